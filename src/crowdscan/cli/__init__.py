@@ -1,0 +1,12 @@
+"""The ``crowdscan`` command line: the only module that prints or exits.
+
+Each command lives in its own module here and registers itself on :data:`main`
+when imported; add new command modules to the import list below.
+"""
+
+from crowdscan.cli.base import main
+
+# command modules (each registers itself on `main`)
+
+
+__all__ = ["main"]

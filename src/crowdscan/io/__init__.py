@@ -1,0 +1,1 @@
+"""Reading and writing recordings, scanner poses, trajectories and results."""
