@@ -1,0 +1,1 @@
+"""Multi-person tracking ([C] §6): Kalman filters, coherency likelihood, association, management."""

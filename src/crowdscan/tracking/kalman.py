@@ -1,0 +1,255 @@
+"""Constant-velocity Kalman filter, pure and stackable over leading batch axes.
+
+Every function takes means ``(..., 4)`` and covariances ``(..., 4, 4)`` with any
+number of leading batch axes (targets; particles × targets for RBMC-DAF) and
+returns new arrays; nothing is modified in place.  The measurement is the
+position ``y = H x + r`` with ``H = [I₂ 0]`` (SPEC.md §5.1), so the
+innovation covariance is a 2 × 2 matrix whose inverse and determinant are
+written out in closed form (faster than ``np.linalg`` on tiny matrices and
+exactly vectorised).
+
+State ``x = [x, y, vx, vy]``; model ``x_k = A x_{k-1} + w``, ``A = [[I, dt I],
+[0, I]]``, ``w ~ N(0, Q)`` with the continuous white-noise-acceleration ``Q``
+of spectral density ``q`` (m² s⁻³):
+
+    Q = q [[dt³/3 I, dt²/2 I], [dt²/2 I, dt I]]
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from crowdscan.types import FloatArray
+
+LOG_2PI = math.log(2.0 * math.pi)
+
+
+def transition(dt: ArrayLike) -> FloatArray:
+    """The constant-velocity transition ``A``.
+
+    Parameters
+    ----------
+    dt : float or (...,) ndarray
+        Time step(s) in seconds.
+
+    Returns
+    -------
+    (..., 4, 4) ndarray
+    """
+    d = np.asarray(dt, dtype=np.float64)
+    A = np.broadcast_to(np.eye(4), (*d.shape, 4, 4)).copy()
+    A[..., 0, 2] = d
+    A[..., 1, 3] = d
+    return A
+
+
+def process_noise(dt: ArrayLike, q: ArrayLike) -> FloatArray:
+    """White-noise-acceleration process covariance ``Q(dt)``.
+
+    Parameters
+    ----------
+    dt : float or (...,) ndarray
+        Time step(s) in seconds.
+    q : float or (...,) ndarray
+        Acceleration spectral density, m² s⁻³ (broadcast with ``dt``).
+
+    Returns
+    -------
+    (..., 4, 4) ndarray
+
+    Notes
+    -----
+    SPEC.md §5.1; the discretisation of a continuous white acceleration
+    (Bar-Shalom, *Estimation with Applications to Tracking*, §6.2.2).
+    """
+    d, qq = np.broadcast_arrays(np.asarray(dt, np.float64), np.asarray(q, np.float64))
+    Q = np.zeros((*d.shape, 4, 4))
+    pp = qq * d**3 / 3.0
+    pv = qq * d**2 / 2.0
+    vv = qq * d
+    for i in (0, 1):
+        Q[..., i, i] = pp
+        Q[..., i, i + 2] = pv
+        Q[..., i + 2, i] = pv
+        Q[..., i + 2, i + 2] = vv
+    return Q
+
+
+def predict(mean: ArrayLike, cov: ArrayLike, dt: ArrayLike, q: ArrayLike
+            ) -> tuple[FloatArray, FloatArray]:
+    """Kalman prediction ``x⁻ = A x``, ``P⁻ = A P Aᵀ + Q``.
+
+    Parameters
+    ----------
+    mean : (..., 4) ndarray
+    cov : (..., 4, 4) ndarray
+    dt : float or (...,) ndarray
+        Time step(s), seconds; broadcast against the batch axes.
+    q : float or (...,) ndarray
+        Acceleration spectral density, m² s⁻³.
+
+    Returns
+    -------
+    mean : (..., 4) ndarray
+    cov : (..., 4, 4) ndarray
+
+    Notes
+    -----
+    [C] eq. 19–20 (the analytic prediction of each particle's Gaussian).
+    Written element-wise rather than as ``A @ P @ A.T`` so that a batch of
+    thousands of targets costs a few array operations.
+    """
+    m = np.asarray(mean, dtype=np.float64)
+    P = np.asarray(cov, dtype=np.float64)
+    d = np.asarray(dt, dtype=np.float64)
+    dm = d[..., None] if d.ndim else d
+    out_m = m.copy()
+    out_m[..., 0:2] = m[..., 0:2] + dm * m[..., 2:4]
+    # A P Aᵀ with A = [[I, dI], [0, I]] in 2 × 2 blocks
+    dP = d[..., None, None] if d.ndim else d
+    Ppp, Ppv = P[..., 0:2, 0:2], P[..., 0:2, 2:4]
+    Pvp, Pvv = P[..., 2:4, 0:2], P[..., 2:4, 2:4]
+    out_P = np.empty(np.broadcast_shapes(P.shape, np.shape(dP)))
+    out_P[..., 0:2, 0:2] = Ppp + dP * (Ppv + Pvp) + dP * dP * Pvv
+    out_P[..., 0:2, 2:4] = Ppv + dP * Pvv
+    out_P[..., 2:4, 0:2] = Pvp + dP * Pvv
+    out_P[..., 2:4, 2:4] = Pvv
+    out_P = out_P + process_noise(d, q)
+    return out_m, out_P
+
+
+def _inv2(S: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Closed-form inverse and determinant of stacked 2 × 2 matrices."""
+    a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
+    det = a * d - b * c
+    inv = np.empty_like(S)
+    inv[..., 0, 0] = d / det
+    inv[..., 0, 1] = -b / det
+    inv[..., 1, 0] = -c / det
+    inv[..., 1, 1] = a / det
+    return inv, det
+
+
+def innovation(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
+               ) -> tuple[FloatArray, FloatArray]:
+    """Innovation ``ν = z − H x`` and its covariance ``S = H P Hᵀ + R``.
+
+    Parameters
+    ----------
+    mean : (..., 4) ndarray
+    cov : (..., 4, 4) ndarray
+    z : (..., 2) ndarray
+        Measurement(s), broadcast against the batch axes (e.g. means
+        ``(N, 1, 4)`` against measurements ``(1, M, 2)`` gives all pairs).
+    R : (..., 2, 2) ndarray
+        Measurement noise covariance(s).
+
+    Returns
+    -------
+    nu : (..., 2) ndarray
+    S : (..., 2, 2) ndarray
+    """
+    m = np.asarray(mean, dtype=np.float64)
+    P = np.asarray(cov, dtype=np.float64)
+    nu = np.asarray(z, dtype=np.float64) - m[..., 0:2]
+    S = P[..., 0:2, 0:2] + np.asarray(R, dtype=np.float64)
+    return nu, S
+
+
+def mahalanobis2(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike) -> FloatArray:
+    """Squared Mahalanobis distance ``νᵀ S⁻¹ ν`` of measurement(s) to prediction(s).
+
+    Shapes as in :func:`innovation`; returns the broadcast batch shape ``(...)``.
+    Used for gating (a χ² with 2 degrees of freedom under the model).
+    """
+    nu, S = innovation(mean, cov, z, R)
+    Si, _ = _inv2(S)
+    return np.einsum("...i,...ij,...j->...", nu, Si, nu)  # type: ignore[no-any-return]
+
+
+def log_likelihood(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike) -> FloatArray:
+    """Log predictive likelihood ``ln N(z; H x⁻, H P⁻ Hᵀ + R)``.
+
+    Shapes as in :func:`innovation`; returns the broadcast batch shape ``(...)``.
+
+    Notes
+    -----
+    ``Z_position`` of [C] eq. 15 (SPEC.md §5.2); the Gaussian factor of the
+    Rao-Blackwellised predictive likelihood of [C] eq. 23.
+    """
+    nu, S = innovation(mean, cov, z, R)
+    Si, det = _inv2(S)
+    d2 = np.einsum("...i,...ij,...j->...", nu, Si, nu)
+    return -0.5 * (d2 + np.log(det)) - LOG_2PI  # type: ignore[no-any-return]
+
+
+def predictive_likelihood(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
+                          ) -> FloatArray:
+    """``N(z; H x⁻, H P⁻ Hᵀ + R)``; ``exp`` of :func:`log_likelihood`."""
+    return np.exp(log_likelihood(mean, cov, z, R))
+
+
+def update(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
+           ) -> tuple[FloatArray, FloatArray]:
+    """Kalman update with a position measurement.
+
+    Parameters
+    ----------
+    mean : (..., 4) ndarray
+        Predicted means.
+    cov : (..., 4, 4) ndarray
+        Predicted covariances.
+    z : (..., 2) ndarray
+        Measurements, one per batch element.
+    R : (..., 2, 2) ndarray
+        Their noise covariances.
+
+    Returns
+    -------
+    mean : (..., 4) ndarray
+    cov : (..., 4, 4) ndarray
+
+    Notes
+    -----
+    ``K = P Hᵀ S⁻¹``, ``x⁺ = x⁻ + K ν``, ``P⁺ = (I − K H) P (I − K H)ᵀ + K R Kᵀ``
+    (Joseph form, which stays symmetric positive definite in floating point).
+    [C] §6.2 and the per-particle update of §6.3.2.
+    """
+    m = np.asarray(mean, dtype=np.float64)
+    P = np.asarray(cov, dtype=np.float64)
+    Rm = np.asarray(R, dtype=np.float64)
+    nu, S = innovation(m, P, z, Rm)
+    Si, _ = _inv2(S)
+    PHt = P[..., :, 0:2]                                   # (..., 4, 2)
+    K = PHt @ Si                                           # (..., 4, 2)
+    new_m = m + np.einsum("...ij,...j->...i", K, nu)
+    IKH = np.broadcast_to(np.eye(4), (*K.shape[:-2], 4, 4)).copy()
+    IKH[..., :, 0:2] -= K
+    new_P = IKH @ P @ np.swapaxes(IKH, -1, -2) + K @ Rm @ np.swapaxes(K, -1, -2)
+    new_P = 0.5 * (new_P + np.swapaxes(new_P, -1, -2))
+    return new_m, new_P
+
+
+def initial_covariance(pos_var: ArrayLike, vel_var: float) -> FloatArray:
+    """A birth covariance: position block from the measurement, velocity ``vel_var I``.
+
+    Parameters
+    ----------
+    pos_var : (..., 2, 2) ndarray
+        Position covariance of the birth measurement(s).
+    vel_var : float
+        Prior velocity variance, (m/s)².
+
+    Returns
+    -------
+    (..., 4, 4) ndarray
+    """
+    Pp = np.asarray(pos_var, dtype=np.float64)
+    P = np.zeros((*Pp.shape[:-2], 4, 4))
+    P[..., 0:2, 0:2] = Pp
+    P[..., 2, 2] = vel_var
+    P[..., 3, 3] = vel_var
+    return P

@@ -1,0 +1,106 @@
+"""Kalman filter against closed-form one-step results and the textbook matrix forms."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from crowdscan.tracking import kalman
+
+
+def _textbook(mean, cov, dt, q, z, R):
+    A = np.eye(4)
+    A[0, 2] = A[1, 3] = dt
+    Q = q * np.block([[dt**3 / 3 * np.eye(2), dt**2 / 2 * np.eye(2)],
+                      [dt**2 / 2 * np.eye(2), dt * np.eye(2)]])
+    m = A @ mean
+    P = A @ cov @ A.T + Q
+    H = np.hstack([np.eye(2), np.zeros((2, 2))])
+    S = H @ P @ H.T + R
+    K = P @ H.T @ np.linalg.inv(S)
+    m2 = m + K @ (z - H @ m)
+    P2 = (np.eye(4) - K @ H) @ P
+    nu = z - H @ m
+    ll = (-0.5 * nu @ np.linalg.solve(S, nu) - 0.5 * math.log(np.linalg.det(S))
+          - math.log(2 * math.pi))
+    return m, P, m2, P2, ll
+
+
+def test_one_step_closed_form_scalar_case() -> None:
+    # P = I, dt = 1, q = 0: P⁻ position block = 2, velocity 1, cross 1; R = I → S = 3 I,
+    # K position gain = 2/3, velocity gain 1/3.
+    mean = np.array([0.0, 0.0, 1.0, 0.0])
+    m, P = kalman.predict(mean, np.eye(4), 1.0, 0.0)
+    np.testing.assert_allclose(m, [1.0, 0.0, 1.0, 0.0])
+    np.testing.assert_allclose(P[0, 0], 2.0)
+    np.testing.assert_allclose(P[0, 2], 1.0)
+    m2, P2 = kalman.update(m, P, np.array([4.0, 3.0]), np.eye(2))
+    np.testing.assert_allclose(m2, [1 + 2 / 3 * 3, 2 / 3 * 3, 1 + 1 / 3 * 3, 1 / 3 * 3])
+    np.testing.assert_allclose(P2[0, 0], 2 - 4 / 3)
+    np.testing.assert_allclose(P2[2, 2], 1 - 1 / 3)
+    ll = kalman.log_likelihood(m, P, np.array([4.0, 3.0]), np.eye(2))
+    expected = -0.5 * (9 + 9) / 3 - 0.5 * math.log(9.0) - math.log(2 * math.pi)
+    np.testing.assert_allclose(ll, expected)
+
+
+def test_process_noise_closed_form() -> None:
+    Q = kalman.process_noise(0.5, 2.0)
+    np.testing.assert_allclose(Q[0, 0], 2.0 * 0.125 / 3)
+    np.testing.assert_allclose(Q[0, 2], 2.0 * 0.25 / 2)
+    np.testing.assert_allclose(Q[3, 3], 1.0)
+    assert Q[0, 1] == 0.0 and Q[0, 3] == 0.0
+
+
+def test_batched_matches_textbook_per_target() -> None:
+    rng = np.random.default_rng(1)
+    n = 7
+    means = rng.normal(size=(n, 4))
+    L = rng.normal(size=(n, 4, 4))
+    covs = L @ np.swapaxes(L, -1, -2) + 0.1 * np.eye(4)
+    z = rng.normal(size=(n, 2))
+    Lr = rng.normal(size=(n, 2, 2))
+    R = Lr @ np.swapaxes(Lr, -1, -2) + 0.05 * np.eye(2)
+    dt = rng.uniform(0.01, 1.0, size=n)
+    pm, pP = kalman.predict(means, covs, dt, 0.7)
+    um, uP = kalman.update(pm, pP, z, R)
+    ll = kalman.log_likelihood(pm, pP, z, R)
+    for i in range(n):
+        m, P, m2, P2, lli = _textbook(means[i], covs[i], dt[i], 0.7, z[i], R[i])
+        np.testing.assert_allclose(pm[i], m, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(pP[i], P, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(um[i], m2, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(uP[i], P2, rtol=1e-7, atol=1e-9)
+        np.testing.assert_allclose(ll[i], lli, rtol=1e-10)
+    np.testing.assert_allclose(kalman.predictive_likelihood(pm, pP, z, R), np.exp(ll))
+
+
+def test_two_batch_axes_pairs_and_no_mutation() -> None:
+    rng = np.random.default_rng(2)
+    means = rng.normal(size=(3, 5, 4))  # particles × targets
+    covs = np.broadcast_to(np.eye(4), (3, 5, 4, 4)).copy()
+    before = means.copy()
+    pm, pP = kalman.predict(means, covs, 0.1, 1.0)
+    assert pm.shape == (3, 5, 4) and pP.shape == (3, 5, 4, 4)
+    np.testing.assert_array_equal(means, before)
+    z = rng.normal(size=(6, 2))
+    d2 = kalman.mahalanobis2(pm[..., None, :], pP[..., None, :, :], z, np.eye(2) * 0.01)
+    assert d2.shape == (3, 5, 6)
+    nu = z[None, None] - pm[..., None, 0:2]
+    S = pP[0, 1, 0:2, 0:2] + 0.01 * np.eye(2)
+    np.testing.assert_allclose(d2[0, 1, 4], nu[0, 1, 4] @ np.linalg.solve(S, nu[0, 1, 4]))
+
+
+@pytest.mark.parametrize("dt", [0.0, 1e-3, 10.0])
+def test_covariance_stays_symmetric_positive(dt: float) -> None:
+    m, P = kalman.predict(np.zeros(4), np.eye(4) * 0.01, dt, 0.5)
+    m, P = kalman.update(m, P, np.array([0.1, -0.1]), np.eye(2) * 0.01)
+    np.testing.assert_allclose(P, P.T)
+    assert np.all(np.linalg.eigvalsh(P) > 0)
+
+
+def test_initial_covariance() -> None:
+    P = kalman.initial_covariance(np.eye(2) * 0.04, 1.5)
+    assert P.shape == (4, 4)
+    np.testing.assert_allclose(np.diag(P), [0.04, 0.04, 1.5, 1.5])
