@@ -1,0 +1,291 @@
+"""[R] §3's adaptive polar occupancy grid (SPEC.md §2.2).
+
+Per scanner a polar grid with one column per beam and range bins of
+``bin_size``.  Each scan is a measurement grid: the cells at the return are
+occupied, the cells between the scanner and the return are free, the cells
+behind it are unknown (no update).  The binary Bayes filter of [R] eq. 1–2 is
+run in log-odds form, ``L_t = L_{t−1} + log(p(c|z_t) / (1 − p(c|z_t)))``,
+clamped to ``[0, L_max]``, and a return is static iff its cell has
+``p > p_static``.
+
+The increments are derived from **times**, so one configuration serves 10 Hz
+and 30 Hz scanners:
+
+- ``n_s = round(time_to_static / period)`` consecutive hits take a cell from
+  ``p = 0.5`` to ``p > p_static``: the occupied increment is
+  ``l_occ = logit(p_static) / (n_s − ½)`` (the half keeps the crossing on the
+  ``n_s``-th hit against rounding);
+- the clamp ``L_max = 2 logit(p_static)`` leaves a static cell room to survive
+  a few stray free passes, and ``n_r = round(time_to_release / period)`` free
+  passes take a cell from ``L_max`` down to ``p = 0.5``: ``l_free = L_max / n_r``
+  (it stops being static after about half of that).
+
+The lower clamp is ``p = 0.5`` rather than "surely free" so that *any* cell,
+also one that was free for a long time, turns static after ``n_s`` hits.
+
+Log-odds are stored as ``int16`` multiples of ``δ = l_occ / 2`` (so every
+increment is an exact integer and a grid pass touches half the memory of
+``float32``): hit ``+2``, threshold ``2 n_s − 1``, clamp ``4 n_s − 2``.
+
+Range noise (σ ≈ 1–2 cm) spreads the returns of one surface over neighbouring
+bins.  A hit therefore raises the return bin and its ``tolerance_bins``
+neighbours on either side, the free pass stops ``2 · tolerance_bins`` bins
+before the return bin, and a return is judged by the largest log-odds within
+``± tolerance_bins`` of its bin.  With 5 cm bins a surface is then stable even
+when its returns straddle three bins.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from crowdscan.errors import ConfigError, InputError, where
+from crowdscan.params import check
+from crowdscan.types import NS_PER_S, BoolArray, IntArray, Scan, Scanner
+
+Int16Array = NDArray[np.int16]
+
+
+@dataclass(frozen=True)
+class OccupancyParams:
+    """Parameters of the adaptive polar occupancy grid.
+
+    Parameters
+    ----------
+    time_to_static : float
+        Seconds of continuous hits that turn a cell static (default 10 s, [R]
+        chooses small increments so standing people stay dynamic).
+    time_to_release : float
+        Seconds of continuous free space that take a cell from the upper clamp
+        back to ``p = 0.5`` (default 1 s); a static cell stops being static
+        after roughly half of it.
+    p_static : float
+        A return is static iff its cell's probability exceeds this (default
+        0.999, [R] §3).
+    bin_size : float
+        Range bin size in metres (default 0.05, a few times the range noise).
+    tolerance_bins : int
+        Neighbouring bins on either side that share a hit and are consulted
+        when judging a return (default 1), see the module notes.
+    max_range : float
+        Grid extent in metres; 0 (default) = the scanner's ``range_max``.
+        Returns beyond it are never foreground (nothing is known there) and
+        clear their whole column.
+    learn_time : float
+        Seconds after a scanner's first scan before it is ``ready`` and
+        :meth:`OccupancyBackground.foreground` reports anything (default 15 s).
+        At least ``time_to_static``, and somewhat more: walls that people
+        occlude part of the time need longer than ``time_to_static`` to
+        collect their hits.
+    rate_scans : int
+        When a scanner's ``scan_time`` is 0, its period is the median stamp
+        difference of its first ``rate_scans`` scans (default 5), which are
+        then replayed into the grid.
+    """
+
+    time_to_static: float = 10.0
+    time_to_release: float = 1.0
+    p_static: float = 0.999
+    bin_size: float = 0.05
+    tolerance_bins: int = 1
+    max_range: float = 0.0
+    learn_time: float = 15.0
+    rate_scans: int = 5
+
+    def __post_init__(self) -> None:
+        check(self.time_to_static > 0.0, f"time_to_static = {self.time_to_static} must be > 0")
+        check(self.time_to_release > 0.0,
+              f"time_to_release = {self.time_to_release} must be > 0")
+        check(0.5 < self.p_static < 1.0, f"p_static = {self.p_static} must be in (0.5, 1)")
+        check(self.bin_size > 0.0, f"bin_size = {self.bin_size} must be > 0")
+        check(0 <= self.tolerance_bins <= 5,
+              f"tolerance_bins = {self.tolerance_bins} must be in [0, 5]")
+        check(self.max_range >= 0.0, f"max_range = {self.max_range} must be >= 0")
+        check(self.learn_time >= self.time_to_static,
+              f"learn_time = {self.learn_time} must be >= time_to_static = {self.time_to_static}")
+        check(self.rate_scans >= 2, f"rate_scans = {self.rate_scans} must be >= 2")
+
+
+@dataclass
+class _Grid:
+    """Everything one scanner's grid needs, fixed once its period is known."""
+
+    scanner: Scanner
+    period: float = 0.0
+    first_ns: int | None = None
+    pending: list[Scan] = field(default_factory=list)
+    grid: Int16Array | None = None
+    n_bins: int = 0
+    n_static: int = 0
+    threshold: int = 0
+    cap: int = 0
+    free: int = 0
+    cols: IntArray = field(default_factory=lambda: np.zeros((1, 0), dtype=np.int64))
+    is_ready: bool = False
+
+
+class OccupancyBackground:
+    """Adaptive polar occupancy grids of several scanners ([R] §3, SPEC.md §2.2).
+
+    Parameters
+    ----------
+    scanners : sequence of Scanner
+    params : OccupancyParams, optional
+
+    Notes
+    -----
+    [R] eq. 1–2 in log-odds form; see the module docstring for how the
+    increments follow from the configured times.  ``foreground`` updates the
+    grid and then judges the scan (so a newly appeared object is static from
+    its ``n_s``-th scan on).  ``ready`` is False for the first
+    ``learn_time`` seconds of each scanner, during which ``foreground``
+    reports nothing.
+    """
+
+    def __init__(self, scanners: Sequence[Scanner], params: OccupancyParams | None = None):
+        self.params = params if params is not None else OccupancyParams()
+        self._grids: dict[str, _Grid] = {}
+        for scanner in scanners:
+            if scanner.name in self._grids:
+                raise InputError(f"{where(topic=scanner.name)}duplicate scanner name")
+            g = _Grid(scanner)
+            if scanner.scan_time > 0.0:
+                self._setup(g, scanner.scan_time)
+            self._grids[scanner.name] = g
+
+    # -- set-up -----------------------------------------------------------
+    def _setup(self, g: _Grid, period: float) -> None:
+        p = self.params
+        extent = p.max_range if p.max_range > 0.0 else g.scanner.range_max
+        g.period = period
+        g.n_bins = max(1, math.ceil(extent / p.bin_size))
+        g.n_static = max(1, round(p.time_to_static / period))
+        n_release = max(1, round(p.time_to_release / period))
+        g.threshold = 2 * g.n_static - 1
+        g.cap = 2 * g.threshold
+        g.free = max(1, math.ceil(g.cap / n_release))
+        if g.cap > np.iinfo(np.int16).max - 4:
+            raise ConfigError(f"time_to_static = {p.time_to_static} s is {g.n_static} scans of "
+                              f"{g.scanner.name}; at most 8000 scans are supported")
+        g.grid = np.zeros((g.scanner.n_beams, g.n_bins), dtype=np.int16)
+        # precomputed index row so that each scan is a handful of array operations
+        g.cols = np.arange(g.n_bins, dtype=np.int64)[None, :]
+
+    def _grid(self, scan: Scan) -> _Grid:
+        try:
+            g = self._grids[scan.scanner.name]
+        except KeyError:
+            raise InputError(f"{where(topic=scan.scanner.name, index=scan.index)}"
+                             f"scanner not known to the background model "
+                             f"(known: {', '.join(self._grids)})") from None
+        if scan.ranges.shape[0] != g.scanner.n_beams:
+            raise InputError(f"{where(topic=scan.scanner.name, index=scan.index)}"
+                             f"{scan.ranges.shape[0]} beams, expected {g.scanner.n_beams}")
+        return g
+
+    def _estimate_period(self, g: _Grid, scan: Scan) -> bool:
+        g.pending.append(scan)
+        if len(g.pending) < self.params.rate_scans:
+            return False
+        stamps = np.array([s.stamp_ns for s in g.pending], dtype=np.int64)
+        diffs = np.diff(stamps)
+        diffs = diffs[diffs > 0]
+        if diffs.size == 0:
+            raise InputError(f"{where(topic=scan.scanner.name, index=scan.index)}cannot "
+                             f"estimate the scan rate: the first {len(g.pending)} stamps are equal")
+        self._setup(g, float(np.median(diffs)) / NS_PER_S)
+        pending, g.pending = g.pending, []
+        for s in pending[:-1]:
+            self._update(g, s.ranges)
+        return True
+
+    # -- the filter -------------------------------------------------------
+    def _bins(self, g: _Grid, ranges: NDArray[np.float64]) -> tuple[IntArray, BoolArray]:
+        """Return bin of every beam (``n_bins`` for none) and where a hit lies in the grid."""
+        with np.errstate(invalid="ignore"):
+            b = np.floor(ranges / self.params.bin_size)
+        hit = np.isfinite(b) & (b < g.n_bins)
+        return np.where(hit, b, g.n_bins).astype(np.int64), hit
+
+    def _update(self, g: _Grid, ranges: NDArray[np.float64]) -> tuple[IntArray, BoolArray]:
+        assert g.grid is not None
+        tol = self.params.tolerance_bins
+        b, hit = self._bins(g, ranges)
+        # free cells: before the return (minus the noise gap); +inf and returns beyond the
+        # grid clear the whole column; NaN clears nothing (nothing is known)
+        limit = np.where(hit, b - 2 * tol, np.where(np.isnan(ranges), 0, g.n_bins))
+        free = g.cols < limit[:, None]
+        grid = g.grid
+        np.subtract(grid, np.int16(g.free), out=grid, where=free)
+        np.maximum(grid, np.int16(0), out=grid)
+        rows = np.flatnonzero(hit)
+        if rows.size:
+            cols = b[rows, None] + np.arange(-tol, tol + 1)[None, :]
+            np.clip(cols, 0, g.n_bins - 1, out=cols)
+            r2 = np.broadcast_to(rows[:, None], cols.shape)
+            # clipping may repeat an edge cell; a repeated fancy-index add counts once,
+            # which is what a measurement grid (one hit per cell per scan) wants
+            grid[r2, cols] = np.minimum(grid[r2, cols] + np.int16(2), np.int16(g.cap))
+        return b, hit
+
+    def _judge(self, g: _Grid, b: IntArray, hit: BoolArray) -> BoolArray:
+        """(n_beams,) static flag of each in-grid return (max over ± tolerance bins)."""
+        assert g.grid is not None
+        tol = self.params.tolerance_bins
+        cols = np.clip(b[:, None] + np.arange(-tol, tol + 1)[None, :], 0, g.n_bins - 1)
+        value = g.grid[np.arange(b.shape[0])[:, None], cols].max(axis=1)
+        out: BoolArray = hit & (value > g.threshold)
+        return out
+
+    def _ready(self, g: _Grid, scan: Scan) -> bool:
+        if g.first_ns is None:
+            g.first_ns = scan.stamp_ns
+        if not g.is_ready:
+            elapsed = (scan.stamp_ns - g.first_ns) / NS_PER_S
+            g.is_ready = elapsed >= self.params.learn_time - 1e-9
+        return g.is_ready
+
+    def foreground(self, scan: Scan) -> BoolArray:
+        """(n_beams,) True for in-grid returns whose cell is not static; updates the grid.
+
+        All False while the scanner is learning (its first ``learn_time``
+        seconds) or while its scan rate is being estimated.
+        """
+        g = self._grid(scan)
+        ready = self._ready(g, scan)
+        if g.grid is None and not self._estimate_period(g, scan):
+            return np.zeros(scan.ranges.shape[0], dtype=np.bool_)
+        b, hit = self._update(g, scan.ranges)
+        if not ready:
+            return np.zeros(scan.ranges.shape[0], dtype=np.bool_)
+        out: BoolArray = hit & ~self._judge(g, b, hit)
+        return out
+
+    def static(self, scan: Scan) -> BoolArray:
+        """(n_beams,) True for returns on static cells; does not update the grid."""
+        g = self._grid(scan)
+        if g.grid is None:
+            return np.zeros(scan.ranges.shape[0], dtype=np.bool_)
+        b, hit = self._bins(g, scan.ranges)
+        return self._judge(g, b, hit)
+
+    def ready(self, scanner: str) -> bool:
+        """True once ``scanner`` has seen ``learn_time`` seconds of scans."""
+        g = self._grids.get(scanner)
+        return g is not None and g.grid is not None and g.is_ready
+
+    def probability(self, scanner: str) -> NDArray[np.float64]:
+        """(n_beams, n_bins) occupancy probability of every cell of ``scanner``'s grid."""
+        g = self._grids.get(scanner)
+        if g is None or g.grid is None:
+            raise InputError(f"{where(topic=scanner)}no occupancy grid yet")
+        logodds = g.grid.astype(np.float64) * (math.log(self.params.p_static
+                                                         / (1 - self.params.p_static))
+                                               / (g.threshold))
+        out: NDArray[np.float64] = 1.0 / (1.0 + np.exp(-logodds))
+        return out
