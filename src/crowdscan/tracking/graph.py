@@ -1,0 +1,209 @@
+"""The correlation graph of interacting targets and its size-capped components.
+
+Each step, targets whose predicted regions come close are linked; a connected
+component of size 1 is tracked by the independent filter (SPEC.md §5.3), a
+larger one jointly by RBMC-DAF (§5.4).  This is [C] §6.3.3 (SPEC.md §5.5).
+
+The predicted region of a target is a disc of radius
+``region_radius + gate_sigma · σ_max`` around its predicted position, with
+``σ_max`` the largest standard deviation of its predicted position
+covariance (so an uncertain, coasting target reaches further).  Two targets
+are linked when the gap between their regions is below ``link_distance``
+(default 0.20 m, [C]'s "20 cm, 15 pixels"):
+
+    ‖μ_i − μ_j‖ − ρ_i − ρ_j < d_link
+
+and — optionally, on by default — when they have a measurement inside both
+their gates in this step (then their associations are not independent, which
+is exactly when joint association matters).
+
+The cost of a component is bounded: a component larger than ``max_group``
+is split by its weakest links.  Links are taken strongest (smallest gap) first,
+Kruskal-style, and a link is refused when it would join two pieces whose sizes
+add up to more than ``max_group``; every piece is therefore connected and of at
+most ``max_group`` targets, and the links cut are the weakest ones that had to
+go.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from crowdscan.params import check
+from crowdscan.types import BoolArray, FloatArray, IntArray
+
+
+@dataclass(frozen=True)
+class GraphParams:
+    """Parameters of the correlation graph ([C] §6.3.3).
+
+    Attributes
+    ----------
+    link_distance : float
+        Largest gap between two predicted regions that links them, metres
+        (default 0.20, [C]'s 20 cm).
+    region_radius : float
+        Radius of a person's region around the predicted position, metres
+        (default 0.25: half a shoulder width).
+    gate_sigma : float
+        The region grows by this many standard deviations of the predicted
+        position (default 1.0).
+    link_shared_measurements : bool
+        Also link targets that share a gated measurement (default True).
+    max_group : int
+        Largest component handed to RBMC-DAF; bigger ones are split by their
+        weakest links (default 8).
+    """
+
+    link_distance: float = 0.20
+    region_radius: float = 0.25
+    gate_sigma: float = 1.0
+    link_shared_measurements: bool = True
+    max_group: int = 8
+
+    def __post_init__(self) -> None:
+        check(self.link_distance >= 0.0,
+              f"link_distance = {self.link_distance} must be >= 0")
+        check(self.region_radius >= 0.0,
+              f"region_radius = {self.region_radius} must be >= 0")
+        check(self.gate_sigma >= 0.0, f"gate_sigma = {self.gate_sigma} must be >= 0")
+        check(self.max_group >= 1, f"max_group = {self.max_group} must be >= 1")
+
+
+def region_radii(cov: FloatArray, params: GraphParams) -> FloatArray:
+    """Radius of each target's predicted region.
+
+    Parameters
+    ----------
+    cov : (T, 4, 4) ndarray
+        Predicted state covariances.
+    params : GraphParams
+
+    Returns
+    -------
+    (T,) ndarray
+        ``region_radius + gate_sigma · sqrt(λ_max(P_pos))``, metres.
+    """
+    P = np.asarray(cov, dtype=np.float64)[..., 0:2, 0:2]
+    a, b, d = P[..., 0, 0], P[..., 0, 1], P[..., 1, 1]
+    # largest eigenvalue of a symmetric 2 × 2 matrix in closed form
+    lam = 0.5 * (a + d) + np.sqrt(np.maximum(0.25 * (a - d) ** 2 + b * b, 0.0))
+    radii: FloatArray = params.region_radius + params.gate_sigma * np.sqrt(np.maximum(lam, 0.0))
+    return radii
+
+
+def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
+                      gated: BoolArray | None = None) -> tuple[IntArray, IntArray, FloatArray]:
+    """The links of the correlation graph.
+
+    Parameters
+    ----------
+    mean : (T, 4) ndarray
+        Predicted states.
+    cov : (T, 4, 4) ndarray
+        Predicted covariances.
+    params : GraphParams
+    gated : (T, M) bool ndarray, optional
+        Which measurements fall in which target's gate; with
+        ``link_shared_measurements`` targets sharing one are linked too.
+
+    Returns
+    -------
+    i, j : (E,) int ndarrays
+        The linked pairs, ``i < j``.
+    gap : (E,) ndarray
+        Gap between the two regions, metres (negative when they overlap);
+        smaller is a stronger link.
+
+    Notes
+    -----
+    [C] §6.3.3; SPEC.md §5.5.  All pairs at once: ``O(T²)`` memory, fine for
+    the few hundred targets a floor holds.
+    """
+    m = np.asarray(mean, dtype=np.float64)
+    T = m.shape[0]
+    if T < 2:
+        empty = np.zeros(0, np.int64)
+        return empty, empty.copy(), np.zeros(0)
+    rho = region_radii(cov, params)
+    diff = m[:, None, 0:2] - m[None, :, 0:2]
+    dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    gap = dist - rho[:, None] - rho[None, :]
+    link = gap < params.link_distance
+    if params.link_shared_measurements and gated is not None and gated.size:
+        g = np.asarray(gated, dtype=np.float64)
+        link |= (g @ g.T) > 0.0
+    iu, ju = np.nonzero(np.triu(link, k=1))
+    return iu.astype(np.int64), ju.astype(np.int64), gap[iu, ju]
+
+
+def _capped_components(T: int, i: IntArray, j: IntArray, gap: FloatArray,
+                       max_group: int) -> IntArray:
+    """Kruskal-style union by strongest link first, refusing unions above ``max_group``."""
+    parent = np.arange(T)
+    size = np.ones(T, np.int64)
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = int(parent[a])
+        return a
+
+    # one iteration per link (not per point or beam); links number O(T)
+    for e in np.argsort(gap, kind="stable"):
+        ra, rb = find(int(i[e])), find(int(j[e]))
+        if ra != rb and size[ra] + size[rb] <= max_group:
+            if size[ra] < size[rb]:
+                ra, rb = rb, ra
+            parent[rb] = ra
+            size[ra] += size[rb]
+    roots = np.array([find(a) for a in range(T)], dtype=np.int64)
+    _, labels = np.unique(roots, return_inverse=True)
+    out: IntArray = labels.astype(np.int64)
+    return out
+
+
+def components(mean: FloatArray, cov: FloatArray, params: GraphParams,
+               gated: BoolArray | None = None) -> IntArray:
+    """Label each target with its (size-capped) connected component.
+
+    Parameters
+    ----------
+    mean : (T, 4) ndarray
+    cov : (T, 4, 4) ndarray
+    params : GraphParams
+    gated : (T, M) bool ndarray, optional
+        See :func:`correlation_edges`.
+
+    Returns
+    -------
+    (T,) int ndarray
+        Component label ``0 … C−1`` of each target; every component has at
+        most ``params.max_group`` members and is connected in the graph.
+    """
+    m = np.asarray(mean, dtype=np.float64)
+    T = m.shape[0]
+    if T == 0:
+        return np.zeros(0, np.int64)
+    i, j, gap = correlation_edges(m, cov, params, gated)
+    adj = coo_matrix((np.ones(i.size), (i, j)), shape=(T, T))
+    _, raw = connected_components(adj, directed=False)
+    labels: IntArray = np.asarray(raw, dtype=np.int64)
+    sizes = np.bincount(labels)
+    if sizes.max() <= params.max_group:
+        return labels
+    return _capped_components(T, i, j, gap, params.max_group)
+
+
+def groups(labels: IntArray) -> list[NDArray[np.int64]]:
+    """Member indices of each component, in label order (sorted within)."""
+    if not labels.size:
+        return []
+    order = np.argsort(labels, kind="stable")
+    counts = np.bincount(labels)
+    return [g.astype(np.int64) for g in np.split(order, np.cumsum(counts)[:-1])]

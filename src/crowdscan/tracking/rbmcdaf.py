@@ -1,0 +1,620 @@
+"""Rao-Blackwellised Monte Carlo data association for groups of any size.
+
+[C] §6.3 (SPEC.md §5.4): for targets that interact (a component of the
+correlation graph, :mod:`crowdscan.tracking.graph`) a set of particles is kept;
+each particle holds a Kalman mean and covariance *per target*, stacked as
+``mean (P, T, 4)`` and ``cov (P, T, 4, 4)`` so that every operation is one
+array operation over particles × targets.  Per step with measurements:
+
+1. predict every particle's Gaussians analytically ([C] eq. 19–20);
+2. sample the association *sequentially*, target by target (in a random
+   order drawn once per step), each target choosing among its gated
+   measurements not yet taken in this particle, or none, with probability ∝
+   the Rao-Blackwellised predictive likelihood ([C] eq. 23)::
+
+       π(t → m) ∝ P_D · N(z_m; H x⁻, H P⁻ Hᵀ + R) · Z_coherency(t, m) / λ
+       π(t → ∅) ∝ 1 − P_D
+
+   (``λ`` the clutter density: a measurement explained by a target instead of
+   clutter trades a factor ``λ`` for the target's likelihood) — so every
+   sampled hypothesis is valid, no measurement goes to two targets;
+3. weight each particle by the normaliser of its sequential proposal (the
+   predictive probability of the measurements under the particle, which is the
+   optimal proposal's incremental weight), normalise;
+4. Kalman-update each particle's targets with their sampled measurements;
+5. resample (systematic "roulette wheel") when the effective sample size
+   drops below ``resample_threshold · P``.
+
+The estimate per target is the particle-weighted mean, with the covariance
+moment-matched over the mixture (:func:`collapse`).
+
+Bounded cost: components are capped at ``GraphParams.max_group`` targets by
+the graph (split by their weakest links), and a group of ``T`` targets gets
+``min(n_particles, max(min_particles, max_work // T))`` particles, so the work
+per group step is ``O(max_work · M)`` whatever the group size.  A group whose
+members have no gated measurement in a step costs nothing: its particles are
+left at their last stamp and predicted only when a measurement arrives (the
+constant-velocity prediction over ``dt₁ + dt₂`` equals two predictions), while
+the tracker's own prediction of the collapsed Gaussian stays exact (the moments
+of a Gaussian mixture predict linearly).
+
+Groups that merge or split keep their tracks and ids: :class:`JointAssociation`
+keys particle sets by the member ids; when a component's membership changes,
+the old sets are collapsed (each target takes its particle-weighted,
+moment-matched Gaussian, which the tracker holds) and the new component's
+particles are rebuilt from its members' Gaussians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from crowdscan.params import check
+from crowdscan.tracking import kalman
+from crowdscan.tracking.graph import GraphParams, components, groups
+from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray
+
+
+@dataclass(frozen=True)
+class RBMCDAFParams:
+    """Parameters of RBMC-DAF ([C] §6.3).
+
+    Attributes
+    ----------
+    n_particles : int
+        Particles per group (default 100, as [C]).
+    min_particles : int
+        Fewest particles a large group is cut down to by ``max_work``
+        (default 16).
+    max_work : int
+        Cap on particles × targets per group (default 1600: 100 particles up
+        to 16 targets' worth); bounds the cost of big groups.
+    gate_chi2 : float
+        Gate on the squared Mahalanobis distance (χ², 2 dof; default 11.8,
+        ≈ 3 σ, 99.7 %).
+    p_detect : float
+        Probability that a target yields a measurement in a step, when the
+        caller does not give one per target (default 0.9); in ``(0, 1)``.
+    resample_threshold : float
+        Resample when ESS < ``resample_threshold · P`` (default 0.5).
+    randomise_order : bool
+        Draw the order of the sequential sampling afresh each step (default
+        True) so that no target is always first to choose.
+    """
+
+    n_particles: int = 100
+    min_particles: int = 16
+    max_work: int = 1600
+    gate_chi2: float = 11.8
+    p_detect: float = 0.9
+    resample_threshold: float = 0.5
+    randomise_order: bool = True
+
+    def __post_init__(self) -> None:
+        check(self.n_particles >= 1, f"n_particles = {self.n_particles} must be >= 1")
+        check(self.min_particles >= 1, f"min_particles = {self.min_particles} must be >= 1")
+        check(self.max_work >= 1, f"max_work = {self.max_work} must be >= 1")
+        check(self.gate_chi2 > 0.0, f"gate_chi2 = {self.gate_chi2} must be > 0")
+        check(0.0 < self.p_detect < 1.0, f"p_detect = {self.p_detect} must be in (0, 1)")
+        check(0.0 <= self.resample_threshold <= 1.0,
+              f"resample_threshold = {self.resample_threshold} must be in [0, 1]")
+
+    def particles_for(self, n_targets: int) -> int:
+        """Particles for a group of ``n_targets``: ``n_particles`` capped by ``max_work``."""
+        cap = max(self.min_particles, self.max_work // max(n_targets, 1))
+        return max(1, min(self.n_particles, cap))
+
+
+@dataclass(frozen=True, eq=False)
+class ParticleSet:
+    """The RBMC-DAF belief of one group: a weighted mixture of joint Gaussians.
+
+    Parameters
+    ----------
+    mean : (P, T, 4) ndarray
+        Per particle, per target Kalman mean.
+    cov : (P, T, 4, 4) ndarray
+        Per particle, per target Kalman covariance.
+    log_weight : (P,) ndarray
+        Normalised log weights (``logsumexp = 0``).
+    stamp_ns : int
+        Time the Gaussians refer to.
+    """
+
+    mean: FloatArray
+    cov: FloatArray
+    log_weight: FloatArray
+    stamp_ns: int
+
+    @property
+    def n_particles(self) -> int:
+        """P."""
+        return int(self.mean.shape[0])
+
+    @property
+    def n_targets(self) -> int:
+        """T."""
+        return int(self.mean.shape[1])
+
+    @property
+    def weights(self) -> FloatArray:
+        """(P,) normalised weights."""
+        w: FloatArray = np.exp(self.log_weight)
+        return w
+
+
+def init_particles(mean: ArrayLike, cov: ArrayLike, n_particles: int, stamp_ns: int
+                   ) -> ParticleSet:
+    """All particles equal to the members' Gaussians, equal weights.
+
+    Parameters
+    ----------
+    mean : (T, 4) ndarray
+    cov : (T, 4, 4) ndarray
+    n_particles : int
+    stamp_ns : int
+
+    Returns
+    -------
+    ParticleSet
+        ``mean (P, T, 4)``, ``cov (P, T, 4, 4)``, ``log_weight = −ln P``.
+
+    Notes
+    -----
+    [C] eq. 17: the posterior as a mixture; here one component repeated, which
+    is the Gaussian the tracker held (at a merge, each member's collapsed
+    estimate).
+    """
+    m = np.asarray(mean, dtype=np.float64)
+    P = np.asarray(cov, dtype=np.float64)
+    return ParticleSet(np.broadcast_to(m, (n_particles, *m.shape)).copy(),
+                       np.broadcast_to(P, (n_particles, *P.shape)).copy(),
+                       np.full(n_particles, -np.log(n_particles)), int(stamp_ns))
+
+
+def predict_particles(ps: ParticleSet, stamp_ns: int, q: float) -> ParticleSet:
+    """Predict every particle's Gaussians to ``stamp_ns``.
+
+    Notes
+    -----
+    [C] eq. 19–20; the weights do not change.  A time that goes backwards is
+    treated as ``dt = 0`` (the tracker decides what a jump means).
+    """
+    dt = max(0.0, (int(stamp_ns) - ps.stamp_ns) / NS_PER_S)
+    if dt == 0.0:
+        return ParticleSet(ps.mean, ps.cov, ps.log_weight, int(stamp_ns))
+    m, P = kalman.predict(ps.mean, ps.cov, dt, q)
+    return ParticleSet(m, P, ps.log_weight, int(stamp_ns))
+
+
+def collapse(ps: ParticleSet) -> tuple[FloatArray, FloatArray]:
+    """Particle-weighted mean and moment-matched covariance per target.
+
+    Returns
+    -------
+    mean : (T, 4) ndarray
+        ``Σ_p w_p m_p``.
+    cov : (T, 4, 4) ndarray
+        ``Σ_p w_p (P_p + (m_p − m̄)(m_p − m̄)ᵀ)``.
+
+    Notes
+    -----
+    [C] eq. 24 reduced to its first two moments.
+    """
+    w = ps.weights
+    mbar = np.einsum("p,pti->ti", w, ps.mean)
+    d = ps.mean - mbar[None]
+    cov = np.einsum("p,ptij->tij", w, ps.cov) + np.einsum("p,pti,ptj->tij", w, d, d)
+    return mbar, 0.5 * (cov + np.swapaxes(cov, -1, -2))
+
+
+def effective_sample_size(log_weight: FloatArray) -> float:
+    """ESS ``1 / Σ w²`` of normalised log weights."""
+    w = np.exp(log_weight - np.max(log_weight))
+    w /= w.sum()
+    return float(1.0 / np.sum(w * w))
+
+
+def systematic_resample(weights: FloatArray, rng: np.random.Generator) -> IntArray:
+    """Systematic ("roulette wheel" with one spin) resampling.
+
+    Parameters
+    ----------
+    weights : (P,) ndarray
+        Normalised weights.
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    (P,) int ndarray
+        Indices of the particles drawn; each particle ``p`` appears
+        ``⌊P w_p⌋`` or ``⌈P w_p⌉`` times.
+    """
+    P = weights.shape[0]
+    positions = (rng.random() + np.arange(P)) / P
+    cdf = np.cumsum(weights)
+    cdf[-1] = 1.0
+    idx: IntArray = np.searchsorted(cdf, positions, side="right").astype(np.int64)
+    return idx
+
+
+def _loglik_and_gate(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray,
+                     gate_chi2: float) -> tuple[FloatArray, BoolArray]:
+    """``ln N(z_m; H x_pt, S_ptm)`` and the gate, for all particles × targets × measurements.
+
+    mean (P, T, 4), cov (P, T, 4, 4), z (M, 2), R (T, M, 2, 2) → (P, T, M) twice.
+    """
+    nu = z[None, None, :, :] - mean[:, :, None, 0:2]                  # (P, T, M, 2)
+    S = cov[:, :, None, 0:2, 0:2] + R[None]                           # (P, T, M, 2, 2)
+    a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
+    det = a * d - b * c
+    x, y = nu[..., 0], nu[..., 1]
+    d2 = (d * x * x - (b + c) * x * y + a * y * y) / det
+    loglik = -0.5 * (d2 + np.log(det)) - kalman.LOG_2PI
+    return loglik, d2 < gate_chi2
+
+
+@dataclass(frozen=True, eq=False)
+class SampledAssociation:
+    """One step's sampled associations and incremental weights.
+
+    Attributes
+    ----------
+    assoc : (P, T) int ndarray
+        Measurement index taken by each particle's target, ``-1`` for none.
+    log_increment : (P,) ndarray
+        ``ln Σ`` of each sequential proposal's unnormalised terms, summed over
+        targets: the particle's incremental log weight.
+    """
+
+    assoc: IntArray
+    log_increment: FloatArray
+
+
+def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray,
+                        rng: np.random.Generator, *, log_extra: FloatArray | None = None,
+                        p_detect: FloatArray | float = 0.9, clutter_density: float = 1e-2,
+                        gate_chi2: float = 11.8, order: IntArray | None = None,
+                        allowed: BoolArray | None = None) -> SampledAssociation:
+    """Sample one valid association hypothesis per particle, target by target.
+
+    Parameters
+    ----------
+    mean : (P, T, 4) ndarray
+        Predicted means.
+    cov : (P, T, 4, 4) ndarray
+        Predicted covariances.
+    z : (M, 2) ndarray
+        Measurements.
+    R : (M, 2, 2) or (T, M, 2, 2) ndarray
+        Measurement noise (per target and measurement if the caller's model
+        depends on the target, e.g. aligned with its heading).
+    rng : numpy.random.Generator
+    log_extra : (T, M) ndarray, optional
+        Further log-likelihood terms per target and measurement (``ln
+        Z_coherency``, [C] eq. 16); ``-inf`` forbids a pair.
+    p_detect : float or (T,) ndarray
+        Probability of a measurement from each target this step, in ``(0, 1)``.
+    clutter_density : float
+        ``λ`` (m⁻²), density of false measurements.
+    gate_chi2 : float
+        Gate on the squared Mahalanobis distance.
+    order : (T,) int ndarray, optional
+        The sequence in which targets choose (default ``0 … T−1``).
+    allowed : (M,) bool ndarray, optional
+        Measurements available to this group (default all).
+
+    Returns
+    -------
+    SampledAssociation
+
+    Notes
+    -----
+    [C] eq. 23 and the "practical heuristics" of §6.3.2: gating, and
+    sequential sampling conditional on earlier targets so that a measurement
+    taken earlier is no candidate — only valid hypotheses are drawn.  Each
+    target's choice is drawn from its exact conditional (the locally optimal
+    proposal), so the weight increment is the product of the normalisers.
+    Vectorised over particles; one Python iteration per *target*.
+    """
+    Pn, T = mean.shape[0], mean.shape[1]
+    M = z.shape[0]
+    assoc = np.full((Pn, T), -1, dtype=np.int64)
+    log_inc = np.zeros(Pn)
+    if T == 0:
+        return SampledAssociation(assoc, log_inc)
+    pd = np.broadcast_to(np.asarray(p_detect, dtype=np.float64), (T,))
+    log_miss = np.log1p(-pd)
+    if M == 0:
+        return SampledAssociation(assoc, np.full(Pn, float(log_miss.sum())))
+    Rb = np.broadcast_to(np.asarray(R, dtype=np.float64), (T, M, 2, 2))
+    loglik, gate = _loglik_and_gate(mean, cov, z, Rb, gate_chi2)
+    score = loglik + (np.log(pd) - np.log(clutter_density))[None, :, None]
+    if log_extra is not None:
+        score = score + np.asarray(log_extra, dtype=np.float64)[None]
+    if allowed is not None:
+        gate = gate & np.asarray(allowed, dtype=bool)[None, None, :]
+    score = np.where(gate, score, -np.inf)
+    taken = np.zeros((Pn, M), dtype=bool)
+    rows = np.arange(Pn)
+    seq = np.arange(T) if order is None else np.asarray(order, dtype=np.int64)
+    for t in seq:  # one iteration per target, vectorised over particles × measurements
+        logits = np.empty((Pn, M + 1))
+        logits[:, 0] = log_miss[t]
+        logits[:, 1:] = np.where(taken, -np.inf, score[:, t, :])
+        top = logits.max(axis=1)                       # finite: the miss term always is
+        p = np.exp(logits - top[:, None])
+        tot = p.sum(axis=1)
+        log_inc += top + np.log(tot)
+        cdf = np.cumsum(p, axis=1)
+        u = rng.random(Pn) * tot
+        choice = np.minimum((cdf <= u[:, None]).sum(axis=1), M) - 1
+        # a zero-probability column can never be drawn: cdf is flat across it
+        assoc[:, t] = choice
+        hit = choice >= 0
+        taken[rows[hit], choice[hit]] = True
+    return SampledAssociation(assoc, log_inc)
+
+
+def update_particles(ps: ParticleSet, assoc: IntArray, z: FloatArray, R: FloatArray
+                     ) -> ParticleSet:
+    """Kalman-update each particle's targets with their sampled measurements.
+
+    Parameters
+    ----------
+    ps : ParticleSet
+        Predicted.
+    assoc : (P, T) int ndarray
+        ``-1`` leaves the prediction.
+    z : (M, 2) ndarray
+    R : (M, 2, 2) or (T, M, 2, 2) ndarray
+
+    Returns
+    -------
+    ParticleSet
+        Same weights and stamp.
+    """
+    T = assoc.shape[1]
+    M = z.shape[0]
+    if M == 0 or not (assoc >= 0).any():
+        return ps
+    Rb = np.broadcast_to(np.asarray(R, dtype=np.float64), (T, M, 2, 2))
+    idx = np.maximum(assoc, 0)
+    zs = z[idx]                                         # (P, T, 2)
+    Rs = Rb[np.arange(T)[None, :], idx]                 # (P, T, 2, 2)
+    m_up, P_up = kalman.update(ps.mean, ps.cov, zs, Rs)
+    hit = assoc >= 0
+    mean = np.where(hit[..., None], m_up, ps.mean)
+    cov = np.where(hit[..., None, None], P_up, ps.cov)
+    return ParticleSet(mean, cov, ps.log_weight, ps.stamp_ns)
+
+
+@dataclass(frozen=True, eq=False)
+class GroupStep:
+    """What one RBMC-DAF step made for one group.
+
+    Attributes
+    ----------
+    particles : ParticleSet
+        Posterior (after resampling, if it happened).
+    assoc : (T,) int ndarray
+        The association of the highest-weight particle (a valid hypothesis,
+        ``-1`` for none): what the tracker counts as each target's support.
+    mean : (T, 4) ndarray
+        Particle-weighted mean per target.
+    cov : (T, 4, 4) ndarray
+        Moment-matched covariance per target.
+    ess : float
+        Effective sample size before resampling.
+    resampled : bool
+    """
+
+    particles: ParticleSet
+    assoc: IntArray
+    mean: FloatArray
+    cov: FloatArray
+    ess: float
+    resampled: bool
+
+
+def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, q: float,
+                 rng: np.random.Generator, params: RBMCDAFParams,
+                 log_extra: FloatArray | None = None,
+                 p_detect: FloatArray | float | None = None,
+                 clutter_density: float = 1e-2,
+                 allowed: BoolArray | None = None) -> GroupStep:
+    """One full RBMC-DAF step for one group: predict, sample, weight, update, resample.
+
+    Parameters
+    ----------
+    ps : ParticleSet
+        The group's belief at its last stamp.
+    stamp_ns : int
+        Time of the measurements.
+    z : (M, 2) ndarray
+    R : (M, 2, 2) or (T, M, 2, 2) ndarray
+    q : float
+        Process noise spectral density (m² s⁻³), as in :func:`kalman.predict`.
+    rng : numpy.random.Generator
+    params : RBMCDAFParams
+    log_extra, p_detect, clutter_density, allowed
+        See :func:`sample_associations`; ``p_detect`` defaults to
+        ``params.p_detect``.
+
+    Returns
+    -------
+    GroupStep
+
+    Notes
+    -----
+    [C] eq. 19–24 (SPEC.md §5.4).
+    """
+    zz = np.asarray(z, dtype=np.float64).reshape(-1, 2)
+    pred = predict_particles(ps, stamp_ns, q)
+    order = rng.permutation(pred.n_targets) if params.randomise_order else None
+    sa = sample_associations(pred.mean, pred.cov, zz, np.asarray(R, dtype=np.float64), rng,
+                             log_extra=log_extra,
+                             p_detect=params.p_detect if p_detect is None else p_detect,
+                             clutter_density=clutter_density, gate_chi2=params.gate_chi2,
+                             order=order, allowed=allowed)
+    logw = pred.log_weight + sa.log_increment
+    top = np.max(logw)
+    logw = logw - (top + np.log(np.sum(np.exp(logw - top))))
+    best = int(np.argmax(logw))
+    upd = update_particles(ParticleSet(pred.mean, pred.cov, logw, pred.stamp_ns),
+                           sa.assoc, zz, np.asarray(R, dtype=np.float64))
+    mean, cov = collapse(upd)
+    ess = effective_sample_size(logw)
+    resampled = ess < params.resample_threshold * upd.n_particles
+    if resampled:
+        idx = systematic_resample(upd.weights, rng)
+        upd = ParticleSet(upd.mean[idx], upd.cov[idx],
+                          np.full(upd.n_particles, -np.log(upd.n_particles)), upd.stamp_ns)
+    return GroupStep(upd, sa.assoc[best].copy(), mean, cov, ess, bool(resampled))
+
+
+@dataclass(frozen=True, eq=False)
+class JointResult:
+    """What :meth:`JointAssociation.step` decided for the targets it handled.
+
+    Attributes
+    ----------
+    labels : (T,) int ndarray
+        Component of each target in the correlation graph.
+    joint : (T,) bool ndarray
+        True for targets in a component of ≥ 2 (handled here); the rest are
+        left for the independent path.
+    assoc : (T,) int ndarray
+        For joint targets the measurement they took (``-1`` none); ``-2`` for
+        targets left to the independent path.
+    mean : (T, 4) ndarray
+        Posterior means of joint targets; the input prediction elsewhere.
+    cov : (T, 4, 4) ndarray
+    taken : (M,) bool ndarray
+        Measurements taken by joint targets (not available to the others).
+    n_groups : int
+        Components of size ≥ 2 this step.
+    """
+
+    labels: IntArray
+    joint: BoolArray
+    assoc: IntArray
+    mean: FloatArray
+    cov: FloatArray
+    taken: BoolArray
+    n_groups: int
+
+
+@dataclass(eq=False)
+class JointAssociation:
+    """RBMC-DAF for every correlated group, across steps (the stateful part).
+
+    Holds one :class:`ParticleSet` per group, keyed by the sorted tuple of its
+    members' track ids.  The caller (the tracker) holds each target's
+    collapsed Gaussian, predicts it every frame, and writes back the means and
+    covariances this returns.
+
+    Parameters
+    ----------
+    params : RBMCDAFParams
+    graph : GraphParams
+    rng : numpy.random.Generator
+    """
+
+    params: RBMCDAFParams = field(default_factory=RBMCDAFParams)
+    graph: GraphParams = field(default_factory=GraphParams)
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    sets: dict[tuple[int, ...], ParticleSet] = field(default_factory=dict)
+
+    def step(self, ids: ArrayLike, mean: ArrayLike, cov: ArrayLike, stamp_ns: int,
+             z: ArrayLike, R: ArrayLike, *, q: float,
+             log_extra: FloatArray | None = None,
+             p_detect: FloatArray | float | None = None,
+             clutter_density: float = 1e-2) -> JointResult:
+        """Build the correlation graph and run RBMC-DAF on every group of ≥ 2.
+
+        Parameters
+        ----------
+        ids : (T,) int ndarray
+            Track ids (stable keys of the groups).
+        mean : (T, 4) ndarray
+            The tracker's predicted means at ``stamp_ns``.
+        cov : (T, 4, 4) ndarray
+            Its predicted covariances.
+        stamp_ns : int
+        z : (M, 2) ndarray
+            This step's measurements.
+        R : (M, 2, 2) or (T, M, 2, 2) ndarray
+        q : float
+            Process noise spectral density.
+        log_extra : (T, M) ndarray, optional
+            ``ln Z_coherency`` etc.
+        p_detect : float or (T,) ndarray, optional
+        clutter_density : float
+
+        Returns
+        -------
+        JointResult
+
+        Notes
+        -----
+        Groups are processed largest first; a measurement taken by an
+        earlier group's best hypothesis is not offered to later groups (only
+        possible when ``max_group`` split a component).  A group whose
+        members gate no measurement is left untouched (lazy prediction, see
+        the module docstring).
+        """
+        id_arr = np.asarray(ids, dtype=np.int64).reshape(-1)
+        m = np.asarray(mean, dtype=np.float64).reshape(-1, 4)
+        P = np.asarray(cov, dtype=np.float64).reshape(-1, 4, 4)
+        zz = np.asarray(z, dtype=np.float64).reshape(-1, 2)
+        T, M = m.shape[0], zz.shape[0]
+        Rb = np.broadcast_to(np.asarray(R, dtype=np.float64), (T, M, 2, 2))
+        pd_all = np.broadcast_to(np.asarray(
+            self.params.p_detect if p_detect is None else p_detect, dtype=np.float64), (T,))
+        if M:
+            d2 = kalman.mahalanobis2(m[:, None, :], P[:, None], zz[None], Rb)
+            gated = d2 < self.params.gate_chi2
+            if log_extra is not None:
+                gated &= np.isfinite(np.asarray(log_extra))
+        else:
+            gated = np.zeros((T, 0), dtype=bool)
+        labels = components(m, P, self.graph, gated)
+        out_assoc = np.full(T, -2, dtype=np.int64)
+        out_m, out_P = m.copy(), P.copy()
+        joint = np.zeros(T, dtype=bool)
+        taken = np.zeros(M, dtype=bool)
+        members = [g for g in groups(labels) if g.size >= 2]
+        members.sort(key=lambda g: -g.size)
+        live: dict[tuple[int, ...], ParticleSet] = {}
+        for g in members:
+            # sorted ids make the key independent of the caller's track order
+            g = g[np.argsort(id_arr[g], kind="stable")]
+            key = tuple(int(i) for i in id_arr[g])
+            joint[g] = True
+            cols = gated[g].any(axis=0) & ~taken
+            ps = self.sets.get(key)
+            if not cols.any():
+                out_assoc[g] = -1
+                live[key] = ps if ps is not None else init_particles(
+                    m[g], P[g], self.params.particles_for(g.size), stamp_ns)
+                continue
+            if ps is None:
+                ps = init_particles(m[g], P[g], self.params.particles_for(g.size), stamp_ns)
+            sel = np.flatnonzero(cols)
+            extra = None if log_extra is None else np.asarray(log_extra)[np.ix_(g, sel)]
+            res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[np.ix_(g, sel)], q=q, rng=self.rng,
+                               params=self.params, log_extra=extra, p_detect=pd_all[g],
+                               clutter_density=clutter_density)
+            live[key] = res.particles
+            a = np.where(res.assoc >= 0, sel[np.maximum(res.assoc, 0)], -1)
+            out_assoc[g] = a
+            taken[a[a >= 0]] = True
+            out_m[g], out_P[g] = res.mean, res.cov
+        # sets of groups that dissolved are dropped: their members already hold
+        # the moment-matched Gaussians the last step returned
+        self.sets = live
+        return JointResult(labels, joint, out_assoc, out_m, out_P, taken, len(members))
