@@ -1,0 +1,491 @@
+"""Cui's stance-foot detector: accumulated distribution, Parzen window, new maxima.
+
+A foot that stands still (the stance foot of a walking person) piles up laser
+points in a few cells of a world-frame image accumulated over a short sliding
+window of frames; a swinging foot smears its points along its path.  The
+Parzen density of the accumulated counts therefore has a local maximum at
+every stance foot, and a maximum that was not there in the previous frame is a
+foot that has just landed: [C]'s measurement (SPEC.md §4.2–§4.4).
+
+Sparse by construction
+----------------------
+The image is never allocated.  Each frame's points are turned into integer
+cell keys; the window's counts are a sorted array of occupied cells and their
+counts, updated incrementally (the newest frame is added, the frame leaving
+the window subtracted).  The density is evaluated only at occupied cells that
+can possibly exceed the threshold (a coarse block bound prunes the rest), so
+the cost grows with the number of points, not with the floor area: there is
+no floor to configure, and points anywhere within ±10⁷ cells of the origin are
+accepted (beyond that → :class:`~crowdscan.errors.InputError`).
+
+Units of the density
+--------------------
+[C] eq. 1 normalises the Parzen density by the number of samples ``n``; that
+makes a foot's peak depend on how many *other* people are in view.  Here the
+density is ``D(x) = (1/F) Σ_c n_c k(x − x_c)`` with the un-normalised kernel
+``k(z) = exp(−|z|²/2h²)`` (so ``D = 2πh² n p̂ / F``, a monotone rescaling of
+eq. 1 for one image) and ``F`` the number of frames in a full window: *kernel-
+weighted points per frame*.  A foot seen by one scanner with three beams per
+frame that stands still for the whole window peaks near 3, whatever the crowd.
+The kernel is truncated to the square ``|Δx|, |Δy| ≤ r`` cells with
+``r = int(truncate · h / cell + 0.5)`` — exactly what
+:func:`scipy.ndimage.gaussian_filter` does, so :func:`dense_density` is an exact
+oracle.
+
+The normalised intensity used by the tracker's coherency likelihood
+(SPEC.md §5.2) is ``clip(D / saturation, floor, 1)``: a fixed scale rather than
+the image maximum, so that one person's intensity does not change when
+another person stands still somewhere else.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from crowdscan.errors import ConfigError, InputError
+from crowdscan.params import check
+from crowdscan.types import NS_PER_S, BoolArray, Detections, FloatArray, IntArray, Points
+
+#: cell indices are offset by this before packing two of them into one int64 key
+_OFFSET = 1 << 30
+_SHIFT = 31
+
+
+@dataclass(frozen=True)
+class AccumulationParams:
+    """Parameters of the accumulated-distribution detector ([C] §4.2).
+
+    Parameters
+    ----------
+    window : float
+        Length of the sliding window, seconds (default 0.3 s: shorter than a
+        stance phase of ~0.6 s, longer than a swing foot needs to cross a
+        foot's width).  The window holds the latest ``round(window / period)``
+        frames; a window shorter than one frame period is a ConfigError.
+    cell : float
+        Cell size of the accumulated image, metres (default 0.02).
+    h : float
+        Parzen kernel width (Gaussian σ), metres, ≈ foot size (default 0.04).
+    truncate : float
+        The kernel is cut at ``truncate · h`` along each axis (default 3).
+    min_density : float
+        Minimum density of a maximum, kernel-weighted points per frame
+        (default 0.8).
+    peak_radius : float
+        A maximum is the highest density within this radius, metres (default
+        0.08; must stay below the 15 cm between two feet to separate them).
+    new_radius : float
+        A maximum with no maximum of the previous frame within this radius is
+        *new* (default 0.08 m).
+    saturation : float
+        Density mapped to intensity 1 (default 2 points per frame).
+    floor : float
+        Intensity of empty floor, > 0 so that ``ln`` is finite (default 1e-3).
+    sigma : float
+        Standard deviation of a foot measurement, metres, for the detections'
+        covariance (default 0.05).
+    frame_period : float
+        Nominal frame period, seconds; 0 = take it from the first two stamps.
+    """
+
+    window: float = 0.3
+    cell: float = 0.02
+    h: float = 0.04
+    truncate: float = 3.0
+    min_density: float = 0.8
+    peak_radius: float = 0.08
+    new_radius: float = 0.08
+    saturation: float = 2.0
+    floor: float = 1e-3
+    sigma: float = 0.05
+    frame_period: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("window", "cell", "h", "truncate", "peak_radius", "new_radius",
+                     "saturation", "sigma"):
+            value = getattr(self, name)
+            check(np.isfinite(value) and value > 0, f"{name} = {value} must be > 0")
+        check(np.isfinite(self.min_density) and self.min_density > 0,
+              f"min_density = {self.min_density} must be > 0")
+        check(0 < self.floor <= 1, f"floor = {self.floor} must be in (0, 1]")
+        check(self.cell <= self.h, f"cell = {self.cell} must not exceed h = {self.h}")
+        check(self.frame_period >= 0, f"frame_period = {self.frame_period} must be >= 0")
+        if self.frame_period > 0:
+            _check_window(self.window, self.frame_period)
+
+    @property
+    def radius_cells(self) -> int:
+        """Kernel half-width ``r`` in cells (as :func:`scipy.ndimage.gaussian_filter`)."""
+        return int(self.truncate * self.h / self.cell + 0.5)
+
+
+def _check_window(window: float, period: float) -> None:
+    if window < period * (1.0 - 1e-6):
+        raise ConfigError(
+            f"window = {window} s is shorter than one frame period ({period:.6g} s)")
+
+
+def cell_keys(xy: FloatArray, cell: float) -> IntArray:
+    """Pack the integer cells of ``xy`` into sortable int64 keys.
+
+    Parameters
+    ----------
+    xy : (N, 2) ndarray
+        World-frame points.
+    cell : float
+        Cell size.
+
+    Returns
+    -------
+    (N,) ndarray of int64
+        ``(ix + 2³⁰) · 2³¹ + (iy + 2³⁰)`` with ``ix = floor(x / cell)``.
+    """
+    ij = np.floor(np.asarray(xy, dtype=np.float64) / cell)
+    if ij.size and (np.abs(ij).max() >= _OFFSET - 1):
+        bad = int(np.argmax(np.abs(ij).max(axis=1)))
+        raise InputError(f"point ({xy[bad, 0]:.6g}, {xy[bad, 1]:.6g}) is more than 2^30 "
+                         f"cells of {cell} m from the origin")
+    k = ij.astype(np.int64) + _OFFSET
+    out: IntArray = (k[:, 0] << _SHIFT) + k[:, 1]
+    return out
+
+
+def decode_keys(keys: IntArray) -> IntArray:
+    """(M,) keys → (M, 2) integer cell indices (inverse of :func:`cell_keys`)."""
+    out: IntArray = np.stack(((keys >> _SHIFT) - _OFFSET,
+                              (keys & ((1 << _SHIFT) - 1)) - _OFFSET), axis=1)
+    return out
+
+
+def dense_density(xy: FloatArray, params: AccumulationParams, n_frames: float,
+                  ) -> tuple[FloatArray, IntArray]:
+    """Dense oracle of the windowed density on the bounding box of ``xy``.
+
+    Builds the full count image and filters it with
+    :func:`scipy.ndimage.gaussian_filter` — for tests on small scenes only.
+
+    Parameters
+    ----------
+    xy : (N, 2) ndarray
+        All points in the window.
+    params : AccumulationParams
+    n_frames : float
+        ``F``, the number of frames in a full window.
+
+    Returns
+    -------
+    density : (W, H) ndarray
+        ``D`` at the cell centres (units as :class:`Accumulator`).
+    origin : (2,) ndarray of int64
+        Cell index of ``density[0, 0]``.
+    """
+    from scipy.ndimage import gaussian_filter
+
+    ij = np.floor(np.asarray(xy, dtype=np.float64) / params.cell).astype(np.int64)
+    r = params.radius_cells
+    origin = ij.min(axis=0) - r
+    shape = ij.max(axis=0) - origin + r + 1
+    counts = np.zeros(tuple(int(s) for s in shape))
+    np.add.at(counts, (ij[:, 0] - origin[0], ij[:, 1] - origin[1]), 1.0)
+    s = params.h / params.cell
+    # gaussian_filter normalises its 1-D kernel; undo that to get Σ n_c k(Δ)
+    k1 = np.exp(-0.5 * (np.arange(-r, r + 1) / s) ** 2).sum()
+    out = gaussian_filter(counts, sigma=s, truncate=params.truncate, mode="constant")
+    density: FloatArray = out * k1**2 / n_frames
+    return density, origin
+
+
+class Accumulator:
+    """Sliding-window accumulated image with sparse Parzen density and maxima.
+
+    Parameters
+    ----------
+    params : AccumulationParams
+
+    Notes
+    -----
+    [C] §4.2: accumulation, Parzen window (eq. 1–2, isotropic Gaussian of width
+    ``h``), local maximum search, newly appeared maxima as measurements.
+    One instance holds the state of one recording; feed it frames in time
+    order.
+    """
+
+    def __init__(self, params: AccumulationParams | None = None) -> None:
+        self.params = params or AccumulationParams()
+        p = self.params
+        self._period_ns = round(p.frame_period * NS_PER_S) if p.frame_period > 0 else 0
+        self._n_frames = (max(1, round(p.window / p.frame_period))
+                          if p.frame_period > 0 else 0)
+        self._frames: deque[tuple[IntArray, IntArray]] = deque()
+        self._keys: IntArray = np.zeros(0, np.int64)
+        self._counts: IntArray = np.zeros(0, np.int64)
+        self._last_stamp: int | None = None
+        self._prev_max: FloatArray = np.zeros((0, 2))
+        self._tree: cKDTree | None = None
+        self._cells: FloatArray = np.zeros((0, 2))
+        r = p.radius_cells
+        # squared distance → weight table over the truncated square kernel
+        self._w_table = np.exp(-0.5 * np.arange(2 * r * r + 1) * (p.cell / p.h) ** 2)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def n_frames(self) -> int:
+        """``F``: frames in a full window (0 until the frame period is known)."""
+        return self._n_frames
+
+    @property
+    def occupied(self) -> tuple[IntArray, IntArray]:
+        """The window's occupied cells: ``(M, 2)`` cell indices and ``(M,)`` counts."""
+        return decode_keys(self._keys), self._counts.copy()
+
+    def _update(self, points: Points, stamp_ns: int) -> None:
+        if self._last_stamp is not None and stamp_ns <= self._last_stamp:
+            raise InputError(f"frame at t={stamp_ns / NS_PER_S:.6f} s is not after the "
+                             f"previous frame (t={self._last_stamp / NS_PER_S:.6f} s)")
+        if self._n_frames == 0 and self._last_stamp is not None:
+            self._period_ns = stamp_ns - self._last_stamp
+            period = self._period_ns / NS_PER_S
+            _check_window(self.params.window, period)
+            self._n_frames = max(1, round(self.params.window / period))
+        self._last_stamp = stamp_ns
+        fkeys, fcounts = np.unique(cell_keys(points.xy, self.params.cell), return_counts=True)
+        self._frames.append((fkeys, fcounts.astype(np.int64)))
+        parts_k = [self._keys, fkeys]
+        parts_c = [self._counts, fcounts.astype(np.int64)]
+        limit = max(self._n_frames, 1)
+        while len(self._frames) > limit:
+            old_k, old_c = self._frames.popleft()
+            parts_k.append(old_k)
+            parts_c.append(-old_c)
+        keys, inverse = np.unique(np.concatenate(parts_k), return_inverse=True)
+        counts = np.bincount(inverse, weights=np.concatenate(parts_c),
+                             minlength=keys.size).astype(np.int64)
+        keep = counts > 0
+        self._keys, self._counts = keys[keep], counts[keep]
+        self._tree = None
+
+    def _cell_tree(self) -> cKDTree:
+        if self._tree is None:
+            self._cells = decode_keys(self._keys).astype(np.float64)
+            self._tree = cKDTree(self._cells)
+        return self._tree
+
+    # --------------------------------------------------------------- density
+    def _density_at_cells(self, query: FloatArray) -> tuple[FloatArray, IntArray, IntArray,
+                                                            FloatArray]:
+        """Raw Σ n_c k at ``(Q, 2)`` integer cell coordinates, plus the pair list."""
+        r = self.params.radius_cells
+        tree = self._cell_tree()
+        qtree = cKDTree(query)
+        pairs = qtree.sparse_distance_matrix(tree, r + 0.5, p=np.inf, output_type="ndarray")
+        qi = pairs["i"].astype(np.int64)
+        cj = pairs["j"].astype(np.int64)
+        d = query[qi] - self._cells[cj]
+        d2 = np.rint((d * d).sum(axis=1)).astype(np.int64)
+        w: FloatArray = self._w_table[d2] * self._counts[cj]
+        raw = np.asarray(np.bincount(qi, weights=w, minlength=query.shape[0]), np.float64)
+        return raw, qi, cj, w
+
+    def density_at(self, xy: FloatArray) -> FloatArray:
+        """Windowed density ``D`` at arbitrary points.
+
+        Parameters
+        ----------
+        xy : (K, 2) ndarray
+            World-frame query points.
+
+        Returns
+        -------
+        (K,) ndarray
+            Kernel-weighted points per frame (see the module docstring); 0 where
+            no occupied cell lies within the kernel's support.
+        """
+        q = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        out = np.zeros(q.shape[0])
+        if q.shape[0] == 0 or self._keys.size == 0 or self._n_frames == 0:
+            return out
+        p = self.params
+        r = p.radius_cells
+        tree = self._cell_tree()
+        # query in cell units relative to cell centres (cell (i, j) is centred at i + 0.5)
+        qc = q / p.cell - 0.5
+        qtree = cKDTree(qc)
+        pairs = qtree.sparse_distance_matrix(tree, r + 0.5, p=np.inf, output_type="ndarray")
+        if pairs.size == 0:
+            return out
+        qi = pairs["i"].astype(np.int64)
+        cj = pairs["j"].astype(np.int64)
+        d = qc[qi] - self._cells[cj]
+        w = np.exp(-0.5 * (d * d).sum(axis=1) * (p.cell / p.h) ** 2) * self._counts[cj]
+        raw = np.bincount(qi, weights=w, minlength=q.shape[0])
+        result: FloatArray = raw / self._n_frames
+        return result
+
+    def intensity_at(self, xy: FloatArray) -> FloatArray:
+        """Normalised accumulated-image intensity in ``(0, 1]``.
+
+        Parameters
+        ----------
+        xy : (K, 2) ndarray
+            World-frame query points.
+
+        Returns
+        -------
+        (K,) ndarray
+            ``clip(D / saturation, floor, 1)``; ``floor`` > 0 on empty floor so
+            that its logarithm is finite.
+        """
+        p = self.params
+        out: FloatArray = np.clip(self.density_at(xy) / p.saturation, p.floor, 1.0)
+        return out
+
+    def coherency(self, start: FloatArray, end: FloatArray) -> FloatArray:
+        """Region coherency of ``K`` segments: geometric mean intensity along each.
+
+        Parameters
+        ----------
+        start, end : (K, 2) ndarray
+            Segment end points (e.g. a track's last foot and a measurement).
+
+        Returns
+        -------
+        (K,) ndarray
+            ``exp(mean ln intensity(p))`` over points ``p`` sampled along each
+            segment at about one cell spacing, both ends included.
+
+        Notes
+        -----
+        SPEC.md §5.2, [C] eq. 16 (``Z_coherency``).  All segments are sampled at
+        once: each gets ``n_k = ceil(length / cell) + 1`` samples, padded to the
+        longest with a mask.
+        """
+        a = np.asarray(start, dtype=np.float64).reshape(-1, 2)
+        b = np.asarray(end, dtype=np.float64).reshape(-1, 2)
+        if a.shape != b.shape:
+            raise InputError(f"coherency: start {a.shape} and end {b.shape} differ in shape")
+        k = a.shape[0]
+        if k == 0:
+            return np.zeros(0)
+        length = np.hypot(*(b - a).T)
+        n = np.ceil(length / self.params.cell).astype(np.int64) + 1
+        m = int(n.max())
+        steps = np.arange(m)
+        valid = steps[None, :] < n[:, None]
+        t = np.where(valid, steps[None, :] / np.maximum(n - 1, 1)[:, None], 0.0)
+        samples = a[:, None, :] + t[:, :, None] * (b - a)[:, None, :]
+        logi = np.zeros((k, m))
+        logi[valid] = np.log(self.intensity_at(samples[valid]))
+        out: FloatArray = np.exp(logi.sum(axis=1) / n)
+        return out
+
+    # ---------------------------------------------------------------- maxima
+    def _candidates(self, cells: IntArray, threshold_raw: float) -> BoolArray:
+        """Cells that can reach ``threshold_raw``: their 3×3 coarse-block count does."""
+        s = self.params.radius_cells + 1
+        blocks = np.floor_divide(cells, s)
+        bkeys = cell_keys(blocks.astype(np.float64), 1.0)
+        ukeys, inverse = np.unique(bkeys, return_inverse=True)
+        # counts per block are point counts, not cell counts
+        bsum = np.bincount(inverse, weights=self._counts, minlength=ukeys.size)
+        total = np.zeros(ukeys.size)
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                nk = ukeys + (dx << _SHIFT) + dy
+                pos = np.minimum(np.searchsorted(ukeys, nk), ukeys.size - 1)
+                hit = ukeys[pos] == nk
+                total += np.where(hit, bsum[pos], 0.0)
+        ok: BoolArray = total[inverse] >= threshold_raw
+        return ok
+
+    def maxima(self) -> tuple[FloatArray, FloatArray]:
+        """Every local maximum of the current density above ``min_density``.
+
+        Returns
+        -------
+        xy : (M, 2) ndarray
+            Positions: one mean-shift step from the maximal cell's centre.
+        density : (M,) ndarray
+            ``D`` at the maximal cell.
+        """
+        p = self.params
+        if self._keys.size == 0 or self._n_frames == 0:
+            return np.zeros((0, 2)), np.zeros(0)
+        cells = decode_keys(self._keys)
+        threshold_raw = p.min_density * self._n_frames
+        cand = self._candidates(cells, threshold_raw)
+        if not cand.any():
+            return np.zeros((0, 2)), np.zeros(0)
+        query = cells[cand].astype(np.float64)
+        raw, qi, cj, w = self._density_at_cells(query)
+        above = raw >= threshold_raw
+        if not above.any():
+            return np.zeros((0, 2)), np.zeros(0)
+        idx = np.flatnonzero(above)
+        pts = query[idx]
+        val = raw[idx]
+        # a cell loses when a neighbour within peak_radius is higher (ties: lower key wins)
+        lose = np.zeros(idx.size, bool)
+        if idx.size > 1:
+            pr = cKDTree(pts).query_pairs(p.peak_radius / p.cell, output_type="ndarray")
+            if pr.size:
+                i, j = pr[:, 0], pr[:, 1]
+                # query_pairs gives i < j and the cells are in key order: on a tie
+                # (a plateau) the lower key wins, so exactly one cell survives
+                i_loses = val[i] < val[j]
+                j_loses = ~i_loses
+                lose[i[i_loses]] = True
+                lose[j[j_loses]] = True
+        win = idx[~lose]
+        # one mean-shift step: kernel-weighted mean of the contributing cells
+        sel = np.zeros(query.shape[0], np.int64) - 1
+        sel[win] = np.arange(win.size)
+        on = sel[qi] >= 0
+        wsum = np.bincount(sel[qi[on]], weights=w[on], minlength=win.size)
+        cx = np.bincount(sel[qi[on]], weights=w[on] * self._cells[cj[on], 0], minlength=win.size)
+        cy = np.bincount(sel[qi[on]], weights=w[on] * self._cells[cj[on], 1], minlength=win.size)
+        xy = (np.stack((cx, cy), axis=1) / wsum[:, None] + 0.5) * p.cell
+        density: FloatArray = raw[win] / self._n_frames
+        return xy, density
+
+    # ------------------------------------------------------------------ step
+    def step(self, points: Points, stamp_ns: int) -> Detections:
+        """Add one frame's foreground points and return every current maximum.
+
+        Parameters
+        ----------
+        points : Points
+            The frame's world-frame foreground points (any number, also none).
+        stamp_ns : int
+            The frame's time; must increase from call to call.
+
+        Returns
+        -------
+        Detections
+            ``kind="foot"``; ``new`` marks the newly appeared maxima (no
+            maximum of the previous frame within ``new_radius``) — [C]'s
+            measurements; ``intensity`` is the normalised density in (0, 1].
+            Empty until the frame period is known (the first frame, unless
+            ``frame_period`` is set).
+
+        Raises
+        ------
+        InputError
+            When ``stamp_ns`` does not increase.
+        ConfigError
+            When the window is shorter than the observed frame period.
+        """
+        p = self.params
+        self._update(points, int(stamp_ns))
+        xy, density = self.maxima()
+        new = np.ones(xy.shape[0], bool)
+        if xy.shape[0] and self._prev_max.shape[0]:
+            dist, _ = cKDTree(self._prev_max).query(xy, distance_upper_bound=p.new_radius)
+            new = ~np.isfinite(dist)
+        self._prev_max = xy
+        intensity = np.clip(density / p.saturation, p.floor, 1.0)
+        return Detections.build(int(stamp_ns), xy, p.sigma, new=new, intensity=intensity,
+                                kind="foot")

@@ -1,0 +1,217 @@
+"""Tests of the accumulated-distribution stance-foot detector (SPEC.md §4.2–§4.4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from crowdscan.errors import ConfigError, InputError
+from crowdscan.legs.accumulation import (
+    AccumulationParams,
+    Accumulator,
+    cell_keys,
+    decode_keys,
+    dense_density,
+)
+from crowdscan.types import Points
+
+PERIOD_NS = 33_333_333  # 30 Hz
+CELL = 0.02
+
+
+def pts(xy: np.ndarray) -> Points:
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    n = xy.shape[0]
+    return Points(xy, np.zeros(n, np.int64), np.arange(n, dtype=np.int64))
+
+
+def foot(rng: np.random.Generator, center: np.ndarray, n: int = 3, noise: float = 0.005,
+         ) -> np.ndarray:
+    """``n`` returns on the near side of a 10 cm foot, with range noise."""
+    lateral = np.linspace(-0.03, 0.03, n)
+    xy = np.stack((np.zeros(n), lateral), axis=1) + center
+    return xy + rng.normal(0.0, noise, xy.shape)
+
+
+def run(acc: Accumulator, frames: list[np.ndarray]) -> list:  # type: ignore[type-arg]
+    return [acc.step(pts(f), (k + 1) * PERIOD_NS) for k, f in enumerate(frames)]
+
+
+def test_still_foot_gives_exactly_one_new_maximum_at_its_position() -> None:
+    rng = np.random.default_rng(1)
+    center = np.array([1.234, 5.678])
+    acc = Accumulator(AccumulationParams())
+    dets = run(acc, [foot(rng, center) for _ in range(40)])
+    new = np.concatenate([d.xy[d.new] for d in dets])
+    assert new.shape == (1, 2)
+    assert np.all(np.abs(new[0] - center) <= CELL)
+    first = next(k for k, d in enumerate(dets) if len(d))
+    # from then on exactly one maximum per frame, never new again
+    assert all(len(d) == 1 and not d.new.any() for d in dets[first + 1:])
+    assert all(0 < d.intensity[0] <= 1 for d in dets[first:])
+
+
+def test_swinging_foot_gives_no_maximum() -> None:
+    rng = np.random.default_rng(2)
+    acc = Accumulator(AccumulationParams())
+    speed = 2.5  # m/s, a swing foot's typical speed
+    frames = [foot(rng, np.array([k * speed * PERIOD_NS * 1e-9, 0.0])) for k in range(45)]
+    assert sum(len(d) for d in run(acc, frames)) == 0
+
+
+def test_walking_foot_pattern_gives_one_new_per_stance() -> None:
+    """Stance 0.6 s, swing 0.4 s, 0.7 m steps: one new maximum per landing."""
+    rng = np.random.default_rng(3)
+    frames = []
+    for stance in range(4):
+        x0 = 0.7 * stance
+        frames += [foot(rng, np.array([x0, 0.0])) for _ in range(18)]
+        frames += [foot(rng, np.array([x0 + 0.7 * (k + 1) / 13, 0.0])) for k in range(12)]
+    acc = Accumulator()
+    new = np.concatenate([d.xy[d.new] for d in run(acc, frames)])
+    assert new.shape[0] == 4
+    assert np.allclose(np.sort(new[:, 0]), 0.7 * np.arange(4), atol=CELL)
+
+
+def test_two_feet_15cm_apart_are_separated() -> None:
+    rng = np.random.default_rng(4)
+    a, b = np.array([3.0, 2.0]), np.array([3.0, 2.15])
+    acc = Accumulator()
+    dets = run(acc, [np.vstack((foot(rng, a), foot(rng, b))) for _ in range(20)])
+    last = dets[-1]
+    assert len(last) == 2
+    got = last.xy[np.argsort(last.xy[:, 1])]
+    assert np.all(np.abs(got - np.vstack((a, b))) <= CELL)
+    assert sum(int(d.new.sum()) for d in dets) == 2
+
+
+def test_sparse_density_equals_dense_oracle() -> None:
+    rng = np.random.default_rng(5)
+    params = AccumulationParams(window=0.2)
+    acc = Accumulator(params)
+    frames = [np.vstack([foot(rng, c, n=4, noise=0.02) for c in
+                         ([0.1, 0.1], [0.35, 0.2], [0.5, 0.6])] + [rng.uniform(0, 0.7, (5, 2))])
+              for _ in range(10)]
+    run(acc, frames)
+    assert acc.n_frames == 6
+    window_xy = np.vstack(frames[-6:])
+    dense, origin = dense_density(window_xy, params, acc.n_frames)
+    ii, jj = np.meshgrid(np.arange(dense.shape[0]), np.arange(dense.shape[1]), indexing="ij")
+    centres = (np.stack((ii.ravel(), jj.ravel()), axis=1) + origin + 0.5) * params.cell
+    sparse = acc.density_at(centres).reshape(dense.shape)
+    np.testing.assert_allclose(sparse, dense, rtol=1e-9, atol=1e-12)
+    # the counts themselves: occupied cells == nonzero cells of the dense count image
+    cells, counts = acc.occupied
+    assert counts.sum() == window_xy.shape[0]
+    assert np.array_equal(np.unique(cell_keys(window_xy, params.cell)),
+                          cell_keys((cells + 0.5) * params.cell, params.cell))
+    # maxima agree with a brute-force local search on the dense image (occupied cells)
+    _xy, dens = acc.maxima()
+    occ = cells - origin
+    val = dense[occ[:, 0], occ[:, 1]]
+    ok = val >= params.min_density
+    c, v = cells[ok], val[ok]
+    d = np.hypot(*(c[:, None, :] - c[None, :, :]).transpose(2, 0, 1))
+    near = d <= params.peak_radius / params.cell
+    rank = np.arange(v.size)
+    higher = (v[None, :] > v[:, None]) | ((v[None, :] == v[:, None])
+                                          & (rank[None, :] < rank[:, None]))
+    is_max = ~(near & higher).any(axis=1)
+    np.testing.assert_allclose(np.sort(dens), np.sort(v[is_max]), rtol=1e-9)
+    assert len(dens) >= 3
+
+
+def test_empty_frames_and_draining_window() -> None:
+    rng = np.random.default_rng(6)
+    acc = Accumulator()
+    frames = [np.zeros((0, 2))] * 3 + [foot(rng, np.array([0.0, 0.0]))] * 15
+    frames += [np.zeros((0, 2))] * 12
+    dets = run(acc, frames)
+    assert all(len(d) == 0 for d in dets[:3])
+    assert any(len(d) for d in dets[3:18])
+    assert all(len(d) == 0 for d in dets[-3:])
+    assert acc.occupied[1].size == 0
+
+
+def test_single_point() -> None:
+    acc = Accumulator()
+    d = acc.step(pts([[2.0, 3.0]]), PERIOD_NS)
+    assert len(d) == 0  # period not known yet
+    dets = run(Accumulator(), [np.array([[2.0, 3.0]])] * 12)
+    assert sum(int(x.new.sum()) for x in dets) == 1
+    assert np.allclose(dets[-1].xy, [[2.01, 3.01]])  # the cell's centre
+
+
+def test_far_points_need_no_floor_and_huge_ones_fail() -> None:
+    acc = Accumulator(AccumulationParams(frame_period=1 / 30))
+    for k in range(12):
+        acc.step(pts([[-5000.0, 7000.0]]), (k + 1) * PERIOD_NS)
+    assert acc.maxima()[0].shape == (1, 2)
+    with pytest.raises(InputError, match="from the origin"):
+        acc.step(pts([[1e9, 0.0]]), 100 * PERIOD_NS)
+
+
+def test_window_shorter_than_a_frame_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="shorter than one frame"):
+        AccumulationParams(window=0.02, frame_period=1 / 30)
+    acc = Accumulator(AccumulationParams(window=0.05))
+    acc.step(pts([[0.0, 0.0]]), 0)
+    with pytest.raises(ConfigError, match=r"window = 0\.05"):
+        acc.step(pts([[0.0, 0.0]]), 100_000_000)  # 10 Hz
+
+
+def test_bad_params_and_stamps() -> None:
+    with pytest.raises(ConfigError, match="h = -1"):
+        AccumulationParams(h=-1.0)
+    with pytest.raises(ConfigError, match=r"cell = 0\.1 must not exceed h"):
+        AccumulationParams(cell=0.1)
+    acc = Accumulator()
+    acc.step(pts([[0.0, 0.0]]), 10)
+    with pytest.raises(InputError, match="not after the previous frame"):
+        acc.step(pts([[0.0, 0.0]]), 10)
+
+
+def test_intensity_and_coherency() -> None:
+    rng = np.random.default_rng(7)
+    acc = Accumulator()
+    # a stance foot at 0 and a swing trail from 0 to 0.5 m
+    frames = [np.vstack((foot(rng, np.array([0.0, 0.0])),
+                         foot(rng, np.array([0.5 * k / 9, 0.0])))) for k in range(10)]
+    run(acc, frames)
+    inten = acc.intensity_at(np.array([[0.0, 0.0], [0.25, 0.0], [3.0, 3.0]]))
+    assert inten[0] == 1.0 or inten[0] > 0.9
+    assert acc.params.floor < inten[1] < inten[0]
+    assert inten[2] == acc.params.floor
+    start = np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 1.0]])
+    end = np.array([[0.5, 0.0], [0.0, 0.5], [1.0, 1.0]])
+    coh = acc.coherency(start, end)
+    assert coh[0] > 10 * coh[1]  # along the trail vs. across empty floor
+    assert coh[2] == pytest.approx(acc.params.floor)
+    # vectorised == one segment at a time == explicit geometric mean
+    one = [acc.coherency(start[k:k + 1], end[k:k + 1])[0] for k in range(3)]
+    np.testing.assert_allclose(coh, one, rtol=1e-12)
+    n = int(np.ceil(0.5 / acc.params.cell)) + 1
+    line = np.stack((np.linspace(0, 0.5, n), np.zeros(n)), axis=1)
+    assert coh[0] == pytest.approx(np.exp(np.log(acc.intensity_at(line)).mean()), rel=1e-12)
+    assert acc.coherency(np.zeros((0, 2)), np.zeros((0, 2))).shape == (0,)
+
+
+def test_keys_round_trip() -> None:
+    rng = np.random.default_rng(8)
+    xy = rng.uniform(-1e5, 1e5, (1000, 2))
+    ij = np.floor(xy / 0.01).astype(np.int64)
+    assert np.array_equal(decode_keys(cell_keys(xy, 0.01)), ij)
+    # keys sort like (ix, iy) pairs
+    order = np.argsort(cell_keys(xy, 0.01))
+    assert np.array_equal(ij[order], ij[np.lexsort((ij[:, 1], ij[:, 0]))])
+
+
+def test_inputs_not_modified() -> None:
+    xy = np.array([[0.0, 0.0], [0.01, 0.0]])
+    p = pts(xy)
+    acc = Accumulator()
+    for k in range(12):
+        acc.step(p, (k + 1) * PERIOD_NS)
+    q = np.array([[0.0, 0.0]])
+    acc.intensity_at(q)
+    assert np.array_equal(q, [[0.0, 0.0]]) and np.array_equal(p.xy, xy)
