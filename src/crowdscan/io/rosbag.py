@@ -1,0 +1,619 @@
+"""Read and write recordings of 2-D laser scanners (ROS1 ``.bag``, ROS2 folders, ``.mcap``).
+
+Reading goes through :mod:`rosbags` (no ROS installation needed) and accepts a
+ROS1 ``.bag``, a ROS2 bag folder (``metadata.yaml`` with sqlite3 or mcap
+storage) and a bare ``.mcap`` or ``.db3`` file; a file with another suffix is
+recognised by its magic bytes.  Every ``sensor_msgs/LaserScan`` topic (or the
+ones asked for) becomes one :class:`~crowdscan.types.Scanner`, built from its
+first message; other topics (custom types included) are ignored, their
+definitions only registered.
+
+Ranges are normalised per REP 117 (SPEC §1) — the only meanings a
+:class:`~crowdscan.types.Scan` knows are *finite = a return in
+[range_min, range_max)*, ``+inf`` = *no return* and ``NaN`` = *invalid*:
+
+======================================  ==========
+message value ``r``                     becomes
+======================================  ==========
+``NaN``                                 ``NaN``
+``-inf``                                ``NaN``
+finite ``r < range_min`` (``0`` too)    ``NaN``
+``r >= range_max`` (``+inf`` too)       ``+inf``
+otherwise                               ``r`` (float32 → float64, exact)
+======================================  ==========
+
+``range_min``/``range_max`` are the scanner's (its first message's).  A
+negative ``angle_increment`` keeps the message order (``Scanner.angles``
+descends).  The beam count is ``len(ranges)``; a later message with another
+count, ``angle_increment == 0`` or a non-finite angle field is an
+:class:`~crowdscan.errors.InputError` naming file, topic, scan index and value.
+
+Stamps are ``header.stamp`` (the bag's receive time when the header stamp is
+0).  Scans are streamed in stamp order across topics through a small reorder
+buffer of ``reorder_window_s`` seconds of stamps (bounded memory):
+
+* a scan whose stamp is earlier than its topic's previous one but within the
+  window is put back in order (counted in ``Recording.reordered``);
+* a scan with exactly the stamp of an earlier scan of its topic is a
+  duplicate and dropped (counted in ``Recording.duplicates``);
+* a scan further back than the window behind its topic's last emitted scan is
+  an ``InputError``;
+* topics whose clocks lag each other by more than the window are emitted as
+  they come (then the cross-topic order is not guaranteed).
+
+``Scan.index`` is the message's position within its topic in the recording,
+so that an error and a scan name the same message (dropped duplicates leave a
+gap).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import heapq
+import math
+import os
+import shutil
+import struct
+import tempfile
+from collections.abc import Iterable, Iterator, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING, Any, Self
+
+import numpy as np
+
+from crowdscan.errors import CrowdscanError, InputError, where
+from crowdscan.io.scanners import (
+    StaticTransform,
+    load_scanners_toml,
+    resolve_poses,
+)
+from crowdscan.types import NS_PER_S, Frame, Scan, Scanner
+
+if TYPE_CHECKING:
+    from crowdscan.io.frames import FrameParams
+
+LASERSCAN = "sensor_msgs/msg/LaserScan"
+TFMESSAGE = "tf2_msgs/msg/TFMessage"
+TF_STATIC = "/tf_static"
+
+_ROS1_MAGIC = b"#ROSBAG V2.0"
+_MCAP_MAGIC = b"\x89MCAP"
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+
+# the 7 float32 after the header: angle_min, angle_max, angle_increment,
+# time_increment, scan_time, range_min, range_max; then the ranges' uint32 count
+_FIELDS_LE = struct.Struct("<7fI")
+_FIELDS_BE = struct.Struct(">7fI")
+_U32_LE = struct.Struct("<I")
+_U32_BE = struct.Struct(">I")
+_STAMP_ROS1 = struct.Struct("<II")
+_STAMP_LE = struct.Struct("<iI")
+_STAMP_BE = struct.Struct(">iI")
+
+
+class _Raw:
+    """A LaserScan decoded from its serialised bytes without building a message object.
+
+    The layout is fixed (header, 7 float32, float32[] ranges, float32[]
+    intensities), so the ranges are a zero-copy ``np.frombuffer`` view once
+    the frame_id string's length is known.  Tested against the rosbags
+    deserialiser.
+    """
+
+    __slots__ = (
+        "angle_increment",
+        "angle_max",
+        "angle_min",
+        "dtype",
+        "frame_id",
+        "n",
+        "offset",
+        "range_max",
+        "range_min",
+        "scan_time",
+        "stamp_ns",
+        "time_increment",
+    )
+
+    def __init__(self, raw: bytes | memoryview, cdr: bool) -> None:
+        if cdr:
+            # 4-byte CDR encapsulation header; byte 1 is the endianness flag; alignment
+            # is relative to the end of that header
+            little = raw[1] == 1
+            stamp, u32, fields = ((_STAMP_LE, _U32_LE, _FIELDS_LE) if little
+                                  else (_STAMP_BE, _U32_BE, _FIELDS_BE))
+            sec, nsec = stamp.unpack_from(raw, 4)
+            (slen,) = u32.unpack_from(raw, 12)
+            self.frame_id = bytes(raw[16:16 + max(slen - 1, 0)]).decode("utf-8", "replace")
+            pos = 16 + slen
+            pos += (-(pos - 4)) % 4
+            self.dtype = "<f4" if little else ">f4"
+        else:
+            sec, nsec = _STAMP_ROS1.unpack_from(raw, 4)
+            (slen,) = _U32_LE.unpack_from(raw, 12)
+            self.frame_id = bytes(raw[16:16 + slen]).decode("utf-8", "replace")
+            pos = 16 + slen
+            fields = _FIELDS_LE
+            self.dtype = "<f4"
+        (self.angle_min, self.angle_max, self.angle_increment, self.time_increment,
+         self.scan_time, self.range_min, self.range_max, self.n) = fields.unpack_from(raw, pos)
+        self.offset = pos + fields.size
+        if self.offset + 4 * self.n > len(raw):
+            raise struct.error(f"ranges[{self.n}] run past the message's {len(raw)} bytes")
+        self.stamp_ns = sec * NS_PER_S + nsec
+
+    def ranges(self, raw: bytes | memoryview) -> np.ndarray[Any, np.dtype[np.float32]]:
+        """The (n,) float32 ranges, a view into ``raw``."""
+        return np.frombuffer(raw, dtype=self.dtype, count=self.n, offset=self.offset)
+
+
+def normalize_ranges(
+    ranges: np.ndarray[Any, Any], range_min: float, range_max: float
+) -> np.ndarray[Any, np.dtype[np.float64]]:
+    """Map message ranges to crowdscan's REP 117 meanings (table in the module docstring).
+
+    Parameters
+    ----------
+    ranges : (n,) ndarray
+        As in the message (any float dtype); not modified.
+    range_min, range_max : float
+        The scanner's valid interval.
+
+    Returns
+    -------
+    (n,) ndarray of float64
+        Finite in ``[range_min, range_max)``, ``+inf`` (no return) or ``NaN`` (invalid).
+    """
+    r = np.array(ranges, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        r[r < range_min] = np.nan  # -inf and too close; NaN compares False and stays
+        r[r >= range_max] = np.inf  # +inf and drivers' "max range" for no return
+    return r
+
+
+def _translate(file: Path, err: BaseException, topic: str | None = None) -> InputError:
+    text = str(err).splitlines()[0] if str(err) else type(err).__name__
+    return InputError(f"{where(file, topic)}cannot read recording: {text}")
+
+
+def _sniff(path: Path) -> bytes:
+    try:
+        with path.open("rb") as handle:
+            return handle.read(16)
+    except OSError as err:
+        raise InputError(f"{path}: cannot read: {err.strerror}") from err
+
+
+class Recording:
+    """An open recording: its scanners, and its scans streamed in stamp order.
+
+    Use :func:`open_recording`; close it (or use it as a context manager).
+
+    Attributes
+    ----------
+    path : Path
+        As given.
+    scanners : tuple of Scanner
+        One per LaserScan topic (sorted by topic, or in the order asked for),
+        geometry from its first message, pose resolved.
+    fixed_frame : str
+        The world frame the poses are in.
+    topics : dict of str to str
+        Every topic of the recording → its message type.
+    counts : dict of str to int
+        Messages per LaserScan topic, from the bag's index.
+    start_ns, end_ns : int
+        First and last message time of the bag (receive time).
+    duplicates, reordered : dict of str to int
+        Per scanner topic, filled by the last :meth:`scans` pass.
+    """
+
+    def __init__(self, path: Path, reader: Any, cdr: bool, scanners: tuple[Scanner, ...],
+                 fixed_frame: str, connections: dict[str, list[Any]],
+                 reorder_window_s: float, tmpdir: str | None) -> None:
+        self.path = path
+        self.scanners = scanners
+        self.fixed_frame = fixed_frame
+        self.reorder_window_s = reorder_window_s
+        self._reader = reader
+        self._cdr = cdr
+        self._connections = connections
+        self._tmpdir = tmpdir
+        self._index = {s.name: i for i, s in enumerate(scanners)}
+        self.topics: dict[str, str] = {c.topic: c.msgtype for c in reader.connections}
+        self.counts = {s.name: sum(c.msgcount for c in connections[s.name]) for s in scanners}
+        self.start_ns = int(reader.start_time) if reader.message_count else 0
+        self.end_ns = int(reader.end_time) if reader.message_count else 0
+        self.duplicates = {s.name: 0 for s in scanners}
+        self.reordered = {s.name: 0 for s in scanners}
+
+    def scanner_index(self, name: str) -> int:
+        """Position of the scanner with topic ``name`` in :attr:`scanners`."""
+        try:
+            return self._index[name]
+        except KeyError:
+            raise InputError(f"{where(self.path, name)}not a scanner of this recording "
+                             f"(scanners: {', '.join(self._index)})") from None
+
+    def _decode(self, scanner: Scanner, index: int, bagtime: int, raw: bytes) -> Scan:
+        try:
+            msg = _Raw(raw, self._cdr)
+        except (struct.error, IndexError, UnicodeError) as err:
+            raise InputError(f"{where(self.path, scanner.name, index)}malformed LaserScan "
+                             f"message ({len(raw)} bytes): {err}") from err
+        ctx = where(self.path, scanner.name, index)
+        if msg.n != scanner.n_beams:
+            raise InputError(f"{ctx}beam count changed from {scanner.n_beams} to {msg.n}")
+        if not (math.isfinite(msg.angle_min) and math.isfinite(msg.angle_max)
+                and math.isfinite(msg.angle_increment)):
+            raise InputError(f"{ctx}non-finite angle: angle_min={msg.angle_min}, "
+                             f"angle_max={msg.angle_max}, angle_increment={msg.angle_increment}")
+        if msg.angle_increment == 0.0:
+            raise InputError(f"{ctx}angle_increment is 0")
+        r = normalize_ranges(msg.ranges(raw), scanner.range_min, scanner.range_max)
+        return Scan(scanner, msg.stamp_ns or bagtime, r, index)
+
+    def _messages(self) -> Iterator[tuple[Scanner, int, int, bytes]]:
+        conns = [c for s in self.scanners for c in self._connections[s.name]]
+        owner = {id(c): self.scanners[self._index[c.topic]] for c in conns}
+        counter = dict.fromkeys(self._index, 0)
+        it = self._reader.messages(connections=conns)
+        while True:
+            try:
+                item = next(it)
+            except StopIteration:
+                return
+            except CrowdscanError:
+                raise
+            except Exception as err:  # rosbags and its decompressors raise many kinds
+                raise _translate(self.path, err) from err
+            conn, bagtime, raw = item
+            scanner = owner[id(conn)]
+            index = counter[scanner.name]
+            counter[scanner.name] = index + 1
+            yield scanner, index, bagtime, raw
+
+    def scans(self) -> Iterator[Scan]:
+        """Stream every scan of the chosen topics in stamp order (rules in the module doc).
+
+        Yields
+        ------
+        Scan
+            Normalised ranges, ``index`` = position within its topic.
+        """
+        window = round(self.reorder_window_s * NS_PER_S)
+        self.duplicates = dict.fromkeys(self._index, 0)
+        self.reordered = dict.fromkeys(self._index, 0)
+        last_in = dict.fromkeys(self._index, -1)
+        last_out = dict.fromkeys(self._index, -1)
+        heap: list[tuple[int, int, int, Scan]] = []
+        newest = -1
+        for scanner, index, bagtime, raw in self._messages():
+            scan = self._decode(scanner, index, bagtime, raw)
+            name, stamp = scanner.name, scan.stamp_ns
+            if stamp <= last_out[name]:
+                if stamp == last_out[name]:
+                    self.duplicates[name] += 1
+                    continue
+                raise InputError(
+                    f"{where(self.path, name, index)}stamp {stamp / NS_PER_S:.6f} s goes back "
+                    f"{(last_out[name] - stamp) / NS_PER_S:.6f} s before an earlier scan, more "
+                    f"than the reorder window of {self.reorder_window_s} s")
+            if stamp < last_in[name]:
+                self.reordered[name] += 1
+            last_in[name] = max(last_in[name], stamp)
+            heapq.heappush(heap, (stamp, self._index[name], index, scan))
+            newest = max(newest, stamp)
+            while heap and heap[0][0] <= newest - window:
+                out = heapq.heappop(heap)[3]
+                if out.stamp_ns == last_out[out.scanner.name]:
+                    self.duplicates[out.scanner.name] += 1
+                    continue
+                last_out[out.scanner.name] = out.stamp_ns
+                yield out
+        while heap:
+            out = heapq.heappop(heap)[3]
+            if out.stamp_ns == last_out[out.scanner.name]:
+                self.duplicates[out.scanner.name] += 1
+                continue
+            last_out[out.scanner.name] = out.stamp_ns
+            yield out
+
+    def frames(self, params: FrameParams | None = None) -> Iterator[Frame]:
+        """Assemble :meth:`scans` into frames (:func:`crowdscan.io.frames.assemble_frames`)."""
+        from crowdscan.io.frames import assemble_frames
+
+        return assemble_frames(self.scans(), self.scanners, params)
+
+    def close(self) -> None:
+        """Close the underlying bag (idempotent)."""
+        if self._reader is not None:
+            with contextlib.suppress(Exception):
+                self._reader.close()
+            self._reader = None
+        if self._tmpdir is not None:
+            shutil.rmtree(self._tmpdir, ignore_errors=True)
+            self._tmpdir = None
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def _reader_path(p: Path) -> tuple[Path, str | None]:
+    """The path to give rosbags (suffix decides its plugin) and a temp dir to remove."""
+    if not p.exists():
+        raise InputError(f"{p}: no such file or folder")
+    if p.is_dir():
+        if not (p / "metadata.yaml").is_file():
+            raise InputError(f"{p}: not a ROS bag: folder without metadata.yaml")
+        return p, None
+    if not os.access(p, os.R_OK):
+        raise InputError(f"{p}: cannot read: permission denied")
+    head = _sniff(p)
+    if head.startswith(_ROS1_MAGIC):
+        suffix = ".bag"
+    elif head.startswith(_MCAP_MAGIC):
+        suffix = ".mcap"
+    elif head.startswith(_SQLITE_MAGIC):
+        suffix = ".db3"
+    else:
+        raise InputError(f"{p}: not a ROS bag (neither ROS1 .bag, MCAP nor sqlite3)")
+    if p.suffix == suffix:
+        return p, None
+    # rosbags picks its reader by suffix: give it a correctly named symlink
+    tmpdir = tempfile.mkdtemp(prefix="crowdscan-bag-")
+    link = Path(tmpdir) / f"recording{suffix}"
+    link.symlink_to(p.resolve())
+    return link, tmpdir
+
+
+def _read_tf_static(reader: Any, path: Path) -> list[StaticTransform]:
+    conns = [c for c in reader.connections if c.topic == TF_STATIC and c.msgtype == TFMESSAGE]
+    out: list[StaticTransform] = []
+    if not conns:
+        return out
+    try:
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            for t in msg.transforms:
+                tr, q = t.transform.translation, t.transform.rotation
+                out.append(StaticTransform(t.header.frame_id.lstrip("/"),
+                                           t.child_frame_id.lstrip("/"),
+                                           (tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w)))
+    except CrowdscanError:
+        raise
+    except Exception as err:
+        raise _translate(path, err, TF_STATIC) from err
+    return out
+
+
+def _first_scanner(reader: Any, cdr: bool, path: Path, topic: str, conns: list[Any]) -> Scanner:
+    try:
+        first = next(iter(reader.messages(connections=conns)), None)
+    except Exception as err:
+        raise _translate(path, err, topic) from err
+    if first is None:
+        raise InputError(f"{where(path, topic)}has no messages")
+    raw = first[2]
+    try:
+        msg = _Raw(raw, cdr)
+    except (struct.error, IndexError, UnicodeError) as err:
+        raise InputError(f"{where(path, topic, 0)}malformed LaserScan message: {err}") from err
+    ctx = where(path, topic, 0)
+    for name in ("angle_min", "angle_max", "angle_increment"):
+        if not math.isfinite(getattr(msg, name)):
+            raise InputError(f"{ctx}{name} is {getattr(msg, name)}")
+    if msg.angle_increment == 0.0:
+        raise InputError(f"{ctx}angle_increment is 0")
+    if msg.n == 0:
+        raise InputError(f"{ctx}no ranges (len(ranges) is 0)")
+    try:
+        return Scanner(topic, msg.frame_id.lstrip("/"), msg.angle_min, msg.angle_increment,
+                       msg.n, msg.range_min, msg.range_max, scan_time=msg.scan_time,
+                       time_increment=msg.time_increment)
+    except InputError as err:
+        raise InputError(f"{ctx}{err}") from err
+
+
+def open_recording(
+    path: str | os.PathLike[str],
+    topics: Sequence[str] | None = None,
+    *,
+    scanners_toml: str | os.PathLike[str] | None = None,
+    reorder_window_s: float = 0.5,
+) -> Recording:
+    """Open a recording and resolve its scanners.
+
+    Parameters
+    ----------
+    path : path-like
+        ROS1 ``.bag``, ROS2 bag folder, or bare ``.mcap``/``.db3`` file.
+    topics : sequence of str, optional
+        LaserScan topics to use (default: all, sorted by name).
+    scanners_toml : path-like, optional
+        Scanner poses (:mod:`crowdscan.io.scanners`); otherwise ``/tf_static``,
+        otherwise identity for a single scanner.
+    reorder_window_s : float
+        Stamp tolerance of the reorder buffer (module docstring).
+
+    Returns
+    -------
+    Recording
+
+    Raises
+    ------
+    InputError
+        Missing/unreadable file, not a bag, truncated bag, no LaserScan topic,
+        an asked-for topic missing or not a LaserScan, a bad first message,
+        several scanners without poses.
+    ConfigError
+        A bad scanners TOML file.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    if not (reorder_window_s >= 0.0 and math.isfinite(reorder_window_s)):
+        raise InputError(f"reorder_window_s = {reorder_window_s}: must be finite and >= 0")
+    p = Path(path)
+    toml = None
+    if scanners_toml is not None:
+        fixed, poses = load_scanners_toml(scanners_toml)
+        toml = (scanners_toml, fixed, poses)
+    rpath, tmpdir = _reader_path(p)
+    reader: Any = None
+    try:
+        try:
+            reader = AnyReader([rpath], default_typestore=get_typestore(Stores.LATEST))
+            reader.open()
+        except Exception as err:
+            raise _translate(p, err) from err
+        cdr = bool(reader.is2)
+        scan_conns: dict[str, list[Any]] = {}
+        for c in reader.connections:
+            if c.msgtype == LASERSCAN:
+                scan_conns.setdefault(c.topic, []).append(c)
+        if topics is None:
+            names = sorted(scan_conns)
+            if not names:
+                found = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
+                raise InputError(f"{p}: no sensor_msgs/LaserScan topic (topics: {found})")
+        else:
+            names = list(dict.fromkeys(topics))
+            for name in names:
+                if name not in scan_conns:
+                    types = {c.topic: c.msgtype for c in reader.connections}
+                    what = (f"is {types[name]}, not sensor_msgs/LaserScan" if name in types
+                            else "not in the recording")
+                    raise InputError(f"{where(p, name)}{what} (LaserScan topics: "
+                                     f"{', '.join(sorted(scan_conns)) or 'none'})")
+        scanners = tuple(_first_scanner(reader, cdr, p, n, scan_conns[n]) for n in names)
+        transforms = _read_tf_static(reader, p)
+        resolved, fixed_frame = resolve_poses(scanners, file=p, toml=toml,
+                                              transforms=transforms)
+        return Recording(p, reader, cdr, resolved, fixed_frame,
+                         {n: scan_conns[n] for n in names}, reorder_window_s, tmpdir)
+    except BaseException:
+        if reader is not None:
+            with contextlib.suppress(Exception):
+                reader.close()
+        if tmpdir is not None:
+            shutil.rmtree(tmpdir, ignore_errors=True)
+        raise
+
+
+def write_recording(
+    path: str | os.PathLike[str],
+    scanners: Sequence[Scanner],
+    scans: Iterable[Scan],
+    *,
+    fixed_frame: str = "world",
+) -> None:
+    """Write scans as a bare ROS2 ``.mcap`` file that :func:`open_recording` reads back exactly.
+
+    One ``sensor_msgs/msg/LaserScan`` topic per scanner (topic = ``scanner.name``,
+    ``header.frame_id = scanner.frame_id``) and ``/tf_static`` with one
+    ``fixed_frame → frame_id`` transform per scanner (its pose as x, y and a
+    yaw quaternion; skipped when ``frame_id == fixed_frame``).  Scans are
+    written as they come (streaming); the message time is the scan's stamp.
+    Ranges are stored as float32 (as LaserScan does); intensities empty.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination ``.mcap`` file, replaced atomically (written in a temp
+        folder beside it, then moved).
+    scanners : sequence of Scanner
+    scans : iterable of Scan
+        Each scan's ``scanner.name`` must be one of ``scanners``.
+    fixed_frame : str
+        Parent frame of the ``/tf_static`` transforms.
+
+    Raises
+    ------
+    InputError
+        A scan of an unknown scanner, two scanners with one name, an unwritable destination.
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    target = Path(path)
+    names = [s.name for s in scanners]
+    if len(set(names)) != len(names):
+        raise InputError(f"{target}: scanner names are not unique: {names}")
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    LaserScan, Header, Time = (T[LASERSCAN], T["std_msgs/msg/Header"],
+                               T["builtin_interfaces/msg/Time"])
+    TFMessage, TransformStamped, Transform = (T[TFMESSAGE], T["geometry_msgs/msg/TransformStamped"],
+                                              T["geometry_msgs/msg/Transform"])
+    Vector3, Quaternion = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
+    by_name = {s.name: s for s in scanners}
+    empty = np.zeros(0, np.float32)
+
+    def stamp(ns: int) -> Any:
+        return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+
+    parent = target.parent if str(target.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmpdir = tempfile.mkdtemp(prefix=f".{target.name}.", dir=parent)
+    except OSError as err:
+        raise InputError(f"{target}: cannot write: {err.strerror}") from err
+    try:
+        bagdir = Path(tmpdir) / "bag"
+        iterator = iter(scans)
+        first = next(iterator, None)
+        with Writer(bagdir, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+            conns = {s.name: writer.add_connection(s.name, LASERSCAN, typestore=store)
+                     for s in scanners}
+            tf = [s for s in scanners if s.frame_id != fixed_frame]
+            if tf:
+                t0 = first.stamp_ns if first is not None else 0
+                msg = TFMessage(transforms=[
+                    TransformStamped(
+                        header=Header(stamp=stamp(t0), frame_id=fixed_frame),
+                        child_frame_id=s.frame_id,
+                        transform=Transform(
+                            translation=Vector3(x=s.pose.x, y=s.pose.y, z=0.0),
+                            rotation=Quaternion(x=0.0, y=0.0, z=math.sin(s.pose.yaw / 2),
+                                                w=math.cos(s.pose.yaw / 2))))
+                    for s in tf])
+                tfconn = writer.add_connection(TF_STATIC, TFMESSAGE, typestore=store)
+                writer.write(tfconn, t0, store.serialize_cdr(msg, TFMESSAGE))
+            if first is not None:
+                for scan in _chain(first, iterator):
+                    s = by_name.get(scan.scanner.name)
+                    if s is None:
+                        raise InputError(f"{where(target, scan.scanner.name, scan.index)}scan "
+                                         f"of a scanner not in the list ({', '.join(names)})")
+                    msg = LaserScan(
+                        header=Header(stamp=stamp(scan.stamp_ns), frame_id=s.frame_id),
+                        angle_min=s.angle_min, angle_max=s.angle_max,
+                        angle_increment=s.angle_increment, time_increment=s.time_increment,
+                        scan_time=s.scan_time, range_min=s.range_min, range_max=s.range_max,
+                        ranges=np.asarray(scan.ranges, dtype=np.float32), intensities=empty)
+                    writer.write(conns[s.name], scan.stamp_ns,
+                                 store.serialize_cdr(msg, LASERSCAN))
+        mcaps = sorted(bagdir.glob("*.mcap"))
+        if len(mcaps) != 1:
+            raise InputError(f"{target}: rosbags wrote {len(mcaps)} .mcap files, expected 1")
+        try:
+            os.replace(mcaps[0], target)
+        except OSError as err:
+            raise InputError(f"{target}: cannot write: {err.strerror}") from err
+    except CrowdscanError:
+        raise
+    except OSError as err:
+        raise InputError(f"{target}: cannot write: {err.strerror or err}") from err
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+def _chain(first: Scan, rest: Iterator[Scan]) -> Iterator[Scan]:
+    yield first
+    yield from rest
