@@ -125,7 +125,15 @@ class _Grid:
     threshold: int = 0
     cap: int = 0
     free: int = 0
-    cols: IntArray = field(default_factory=lambda: np.zeros((1, 0), dtype=np.int64))
+    width: int = 0
+    offsets: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    row_start: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    # cells above the lower clamp (flat indices, their beam and padded column) and a flag
+    # per cell: the free pass only needs to visit these
+    active: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    active_beam: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    active_col: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    flag: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=np.bool_))
     is_ready: bool = False
 
 
@@ -172,9 +180,14 @@ class OccupancyBackground:
         if g.cap > np.iinfo(np.int16).max - 4:
             raise ConfigError(f"time_to_static = {p.time_to_static} s is {g.n_static} scans of "
                               f"{g.scanner.name}; at most 8000 scans are supported")
-        g.grid = np.zeros((g.scanner.n_beams, g.n_bins), dtype=np.int16)
-        # precomputed index row so that each scan is a handful of array operations
-        g.cols = np.arange(g.n_bins, dtype=np.int64)[None, :]
+        # flat grid, each beam's row padded by tolerance_bins on both sides so the hit
+        # kernel never needs clipping
+        tol = p.tolerance_bins
+        g.width = g.n_bins + 2 * tol
+        g.grid = np.zeros(g.scanner.n_beams * g.width, dtype=np.int16)
+        g.flag = np.zeros(g.grid.shape[0], dtype=np.bool_)
+        g.offsets = np.arange(-tol, tol + 1, dtype=np.int64)
+        g.row_start = np.arange(g.scanner.n_beams, dtype=np.int64) * g.width
 
     def _grid(self, scan: Scan) -> _Grid:
         try:
@@ -217,28 +230,42 @@ class OccupancyBackground:
         tol = self.params.tolerance_bins
         b, hit = self._bins(g, ranges)
         # free cells: before the return (minus the noise gap); +inf and returns beyond the
-        # grid clear the whole column; NaN clears nothing (nothing is known)
-        limit = np.where(hit, b - 2 * tol, np.where(np.isnan(ranges), 0, g.n_bins))
-        free = g.cols < limit[:, None]
+        # grid clear the whole column; NaN clears nothing (nothing is known).  In padded
+        # column units a cell is free iff col < limit.
+        limit = np.where(hit, b - tol, np.where(np.isnan(ranges), 0, g.n_bins + tol))
         grid = g.grid
-        np.subtract(grid, np.int16(g.free), out=grid, where=free)
-        np.maximum(grid, np.int16(0), out=grid)
+        if g.active.size:
+            # only cells above the lower clamp can change under a free pass
+            fr = g.active_col < limit[g.active_beam]
+            v = grid[g.active]
+            v = np.where(fr, np.maximum(v - np.int16(g.free), np.int16(0)), v)
+            grid[g.active] = v
+            keep = v > 0
+            if not keep.all():
+                g.flag[g.active[~keep]] = False
+                g.active, g.active_beam, g.active_col = (
+                    g.active[keep], g.active_beam[keep], g.active_col[keep])
         rows = np.flatnonzero(hit)
         if rows.size:
-            cols = b[rows, None] + np.arange(-tol, tol + 1)[None, :]
-            np.clip(cols, 0, g.n_bins - 1, out=cols)
-            r2 = np.broadcast_to(rows[:, None], cols.shape)
-            # clipping may repeat an edge cell; a repeated fancy-index add counts once,
-            # which is what a measurement grid (one hit per cell per scan) wants
-            grid[r2, cols] = np.minimum(grid[r2, cols] + np.int16(2), np.int16(g.cap))
+            # padded columns b .. b + 2 tol = bins b − tol .. b + tol: never out of bounds
+            col = b[rows, None] + g.offsets[None, :] + tol
+            cells = (rows[:, None] * g.width + col).ravel()
+            grid[cells] = np.minimum(grid[cells] + np.int16(2), np.int16(g.cap))
+            new = ~g.flag[cells]
+            if new.any():
+                fresh = cells[new]
+                g.flag[fresh] = True
+                g.active = np.concatenate((g.active, fresh))
+                g.active_beam = np.concatenate((g.active_beam, fresh // g.width))
+                g.active_col = np.concatenate((g.active_col, fresh % g.width))
         return b, hit
 
     def _judge(self, g: _Grid, b: IntArray, hit: BoolArray) -> BoolArray:
         """(n_beams,) static flag of each in-grid return (max over ± tolerance bins)."""
         assert g.grid is not None
         tol = self.params.tolerance_bins
-        cols = np.clip(b[:, None] + np.arange(-tol, tol + 1)[None, :], 0, g.n_bins - 1)
-        value = g.grid[np.arange(b.shape[0])[:, None], cols].max(axis=1)
+        base = g.row_start + np.minimum(b, g.n_bins - 1) + tol
+        value = g.grid[base[:, None] + g.offsets[None, :]].max(axis=1)
         out: BoolArray = hit & (value > g.threshold)
         return out
 
@@ -284,7 +311,9 @@ class OccupancyBackground:
         g = self._grids.get(scanner)
         if g is None or g.grid is None:
             raise InputError(f"{where(topic=scanner)}no occupancy grid yet")
-        logodds = g.grid.astype(np.float64) * (math.log(self.params.p_static
+        tol = self.params.tolerance_bins
+        cells = g.grid.reshape(g.scanner.n_beams, g.width)[:, tol:tol + g.n_bins]
+        logodds = cells.astype(np.float64) * (math.log(self.params.p_static
                                                          / (1 - self.params.p_static))
                                                / (g.threshold))
         out: NDArray[np.float64] = 1.0 / (1.0 + np.exp(-logodds))

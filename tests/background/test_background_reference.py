@@ -1,0 +1,103 @@
+"""Reference background: learned ranges, foreground oracle, streaming, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from bgsynth import cast, make_scanner, scan_at
+
+from crowdscan.background import (
+    BackgroundModel,
+    ReferenceBackground,
+    ReferenceParams,
+    make_background,
+)
+from crowdscan.background.reference import background_ranges
+from crowdscan.errors import ConfigError, InputError
+from crowdscan.types import Scan
+
+
+def _walker(k: int) -> list[tuple[float, float, float]]:
+    return [(3.0 * np.cos(0.05 * k), 1.0 + np.sin(0.05 * k), 0.1)]
+
+
+def test_background_percentile_ignores_people_passing() -> None:
+    rng = np.random.default_rng(1)
+    sc = make_scanner()
+    stack = np.stack([cast(sc, 5.0, _walker(k), rng)[0] for k in range(100)])
+    bg = background_ranges(stack, ReferenceParams())
+    assert np.all(np.abs(bg - 5.0) < 0.05)
+
+
+def test_background_inf_and_nan_rules() -> None:
+    stack = np.array([[1.0, np.inf, np.nan, 2.0],
+                      [1.2, np.inf, np.nan, np.inf],
+                      [1.1, 3.0, np.nan, 2.0]])
+    bg = background_ranges(stack, ReferenceParams(percentile=100.0))
+    assert bg[0] == 1.2
+    assert bg[1] == np.inf           # mostly no return
+    assert bg[2] == np.inf           # never valid: nothing known
+    assert bg[3] == 2.0              # one inf of three is below inf_fraction
+
+
+def test_foreground_exact_on_synthetic_room() -> None:
+    rng = np.random.default_rng(2)
+    sc = make_scanner()
+    model = make_background("reference", [sc], ReferenceParams(learn_time=2.0))
+    assert isinstance(model, BackgroundModel)
+    tp = fp = fn = 0
+    for k in range(120):
+        r, hit = cast(sc, 5.0, _walker(k), rng)
+        fg = model.foreground(scan_at(sc, k, r))
+        if k < 20:
+            assert not fg.any() and not model.ready(sc.name)
+            continue
+        assert model.ready(sc.name)
+        tp += int((fg & (hit >= 0)).sum())
+        fp += int((fg & (hit == -1)).sum())
+        fn += int((~fg & (hit >= 0)).sum())
+        static = model.static(scan_at(sc, k, r))
+        assert not (static & fg).any()
+        assert np.array_equal(static | fg, np.isfinite(r))
+    assert tp > 500 and fp == 0 and fn == 0
+
+
+def test_learn_from_separate_recording_and_margin() -> None:
+    rng = np.random.default_rng(3)
+    sc = make_scanner()
+    model = ReferenceBackground([sc], ReferenceParams(margin=0.1, range_factor=0.0))
+    model.learn(scan_at(sc, k, cast(sc, 5.0, [], rng, sigma=0.0)[0]) for k in range(10))
+    assert model.ready(sc.name)
+    ranges = np.full(sc.n_beams, 5.0)
+    ranges[10], ranges[11], ranges[12], ranges[13] = 4.89, 4.91, np.nan, np.inf
+    fg = model.foreground(Scan(sc, 0, ranges))
+    assert np.flatnonzero(fg).tolist() == [10]
+
+
+def test_too_few_scans_and_all_invalid() -> None:
+    sc = make_scanner()
+    model = ReferenceBackground([sc], ReferenceParams(min_scans=10))
+    with pytest.raises(InputError, match="too few scans to learn a background: 3 < min_scans"):
+        model.learn(scan_at(sc, k, np.full(sc.n_beams, 5.0)) for k in range(3))
+    with pytest.raises(InputError, match="no scans given"):
+        model.learn([])
+    with pytest.raises(InputError, match="returns of the learning window are invalid"):
+        model.learn(scan_at(sc, k, np.full(sc.n_beams, np.nan)) for k in range(10))
+    stream = ReferenceBackground([sc], ReferenceParams(learn_time=0.5, min_scans=3))
+    with pytest.raises(InputError, match=r"topic /scan: scan 5: all .* invalid"):
+        for k in range(10):
+            stream.foreground(scan_at(sc, k, np.full(sc.n_beams, np.nan)))
+
+
+def test_unknown_scanner_and_bad_params() -> None:
+    model = ReferenceBackground([make_scanner("/a")])
+    with pytest.raises(InputError, match="topic /b: scan 0: scanner not known"):
+        model.foreground(scan_at(make_scanner("/b"), 0, np.ones(361)))
+    with pytest.raises(InputError, match="no background learned yet"):
+        model.background("/a")
+    with pytest.raises(ConfigError, match=r"percentile = 0\.0"):
+        ReferenceParams(percentile=0.0)
+    with pytest.raises(ConfigError, match="needs ReferenceParams"):
+        make_background("reference", [], params=object())  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="expected 'reference' or 'occupancy'"):
+        make_background("magic", [])  # type: ignore[arg-type]
