@@ -1,0 +1,556 @@
+"""Track management around a pluggable association: birth, confirmation, keep-alive, deletion.
+
+One :class:`Tracker` follows every person of a recording.  Its state is held
+as stacked arrays (structure of arrays: means ``(N, 4)``, covariances
+``(N, 4, 4)``, scores, times), so a step costs a handful of vectorised
+operations whatever the number of people; :class:`~crowdscan.types.Track`
+objects are only built on request (:meth:`Tracker.tracks`).
+
+A step (:meth:`Tracker.step`)
+-----------------------------
+1. **Time.**  All tracks are predicted to the detections' stamp with the
+   constant-velocity model (SPEC.md §5.1).  A stamp *forward* by any amount
+   is just a long prediction: tracks without support for longer than
+   ``max_coast`` are deleted before association, so after a jump of many
+   seconds the tracker starts afresh.  A stamp *backward* by at most
+   ``backward_tolerance`` (unsynchronised scanners) is processed at the
+   tracker's current time (no prediction); a larger backward jump
+   **resets** the tracker — all tracks end, ids keep counting up (never
+   reused) — because a recording that restarts or loops cannot be
+   continued.
+2. **Association.**  Only measurements flagged ``new`` (legs: [C]'s newly
+   appeared maxima, one per landed foot; bodies: every fused object) may
+   update a track or give birth.  The strategy (default
+   :class:`~crowdscan.tracking.association.IndependentMAP`, [C] §6.2; RBMC-DAF
+   plugs in the same way) gets gated pairs scored by
+   ``P_D · e · Z_position · Z_coherency / (λ (1 − P_D))`` ([C] eq. 14–16).
+3. **The measurement is a foot, not the person** (legs mode,
+   ``detections.kind == "foot"``).  A stance foot lies up to half a step ahead
+   of or behind the body centre and half a step width to the side, and left
+   and right feet alternate.  Each pair's measurement noise is therefore the
+   detector's covariance plus a foot-offset covariance aligned with the
+   track's heading (``sigma_along`` along, ``sigma_across`` across; isotropic
+   below ``heading_speed``) — see :func:`~crowdscan.tracking.likelihood.foot_noise`.
+   The Kalman mean then averages successive left/right feet, and it is the
+   mean that is reported: **the person's position is the filtered centre of
+   their stance feet**, not the last foot.  Bodies-mode measurements are body
+   centres and get no extra noise.
+4. **Keep-alive of standing people.**  A standing person yields no new
+   maxima, only persisting ones (``new == False``).  Each persisting maximum
+   supports the nearest track within ``keepalive_radius`` (one track per
+   maximum, so a coasting track cannot live off a neighbour's feet).  Support
+   resets the deletion clock; it is not a motion update — except when a
+   track has had no new foot for ``stand_after`` seconds (longer than a slow
+   step): then the centroid of its supporting maxima is a weak position
+   measurement (``stand_sigma``), which brings a person who stopped to rest
+   and their velocity to zero.
+5. **Score, confirmation, existence.**  Each track carries a log-likelihood
+   ratio score (sequential probability ratio test): birth at ``birth_score
+   + ln e``; a hit adds the pair's log posterior odds (capped at
+   ``hit_score_cap``), so a foot that lies in one *coherent* region of the
+   accumulated image with the previous one counts and one across empty floor
+   (``Z_coherency`` ≈ floor) subtracts; a frame without any support adds
+   ``ln(1 − P_D)``.  A tentative track is confirmed when its score reaches
+   ``confirm_score`` with at least ``min_confirm_hits`` measurements — i.e.
+   on coherent support, not on a count (SPEC.md §5.6a) — or, for a person
+   standing from the start, after ``confirm_stationary`` seconds of
+   uninterrupted support.  The reported existence is ``1/(1 + e^{−score})``;
+   in bodies mode the measurements' existence (from [R]'s segment / object
+   probabilities) enters every hit through ``ln e``.
+6. **Deletion.**  Confirmed: no support (hit or keep-alive) for
+   ``max_coast`` seconds (longer than the slowest step).  Tentative: no hit
+   for ``tentative_coast`` seconds or score below ``tentative_delete_score``.
+   Duplicates: of two tracks closer than ``merge_distance`` for
+   ``merge_time``, the younger ends.
+7. **Birth** from unassigned new measurements farther than
+   ``birth_exclusion`` from every track (the other foot of a tracked person
+   is not a new person); new measurements closer than that to each other
+   (two feet seen at once) give one birth at their mean.
+
+Per-frame probability of detection: in legs mode a walking person lands a new
+foot ``step_rate`` times a second, so ``P_D = 1 − exp(−step_rate · dt)``;
+otherwise ``P_D = p_detect``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from crowdscan.params import check
+from crowdscan.tracking import kalman
+from crowdscan.tracking.association import (
+    AssociationProblem,
+    AssociationStrategy,
+    IndependentMAP,
+)
+from crowdscan.tracking.likelihood import Coherency, clutter_density, foot_noise
+from crowdscan.types import (
+    NS_PER_S,
+    BoolArray,
+    Detections,
+    FloatArray,
+    IntArray,
+    Track,
+    TrackEstimate,
+    TrackStatus,
+)
+
+_TENTATIVE, _CONFIRMED = 0, 1
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    """Parameters of track management and of the filters (SPEC.md §5.1–5.3, §5.6).
+
+    Parameters
+    ----------
+    q : float
+        Process noise spectral density of the constant-velocity model,
+        m² s⁻³ (default 0.5: people accelerate gently).
+    velocity_var : float
+        Prior velocity variance of a new track, (m/s)² (default 1.0).
+    gate_d2 : float
+        Mahalanobis² gate (default 11.8, the 99.7 % point of χ²₂ — "3 σ").
+    gate_distance : float
+        Euclidean gate cap, metres (default 1.2: more than a long stride
+        plus foot offsets at 2 steps per second).
+    step_rate : float
+        New stance feet per second of a walking person, legs mode (default 1.8).
+    p_detect : float
+        Per-frame detection probability of a person for non-foot measurements
+        (default 0.9).
+    sigma_along, sigma_across : float
+        Foot offset from the body centre along / across the heading, metres
+        (defaults 0.2 and 0.1; legs mode only).
+    heading_speed : float
+        Speed (m/s) above which the heading is trusted for the foot noise
+        (default 0.3).
+    clutter : float
+        Clutter intensity λ in m⁻²; 0 = ``expected_clutter / area`` with the
+        area given to the tracker (default 0).
+    expected_clutter : float
+        False new measurements per frame over the covered area (default 2.0).
+    coherency_floor : float
+        Smallest ``Z_coherency`` used (default 1e-3).
+    birth_score, confirm_score, tentative_delete_score : float
+        Log-likelihood-ratio score at birth, for confirmation, and below which
+        a tentative track ends (defaults 0, 4, −3).
+    hit_score_cap : float
+        Largest score gain from one hit (default 3: one very sharp foot
+        cannot confirm a track alone).
+    score_max : float
+        Scores are capped here, so existence can drop again (default 10).
+    min_confirm_hits : int
+        Measurements needed (birth included) for confirmation (default 3).
+    confirm_stationary : float
+        Seconds of uninterrupted support that confirm a tentative track that
+        gets no new feet (a person standing from the start); 0 disables
+        (default 3.0).
+    max_coast : float
+        A confirmed track without any support for this long ends, seconds
+        (default 1.5: longer than the slowest step).
+    tentative_coast : float
+        A tentative track without a hit for this long ends, seconds (default 1.0).
+    keepalive_radius : float
+        A persisting maximum within this distance supports the nearest track,
+        metres (default 0.45: half a step plus a foot).
+    stand_after : float
+        Seconds without a new foot after which persisting maxima update the
+        position (default 1.0).
+    stand_sigma : float
+        Standard deviation of that keep-alive position measurement, metres
+        (default 0.15).
+    birth_exclusion : float
+        No birth within this distance of an existing track, metres (default 0.4).
+    min_birth_existence : float
+        Measurements less likely than this to be real give no birth (default 0.3).
+    merge_distance : float
+        Tracks closer than this are duplicates, metres (default 0.25).
+    merge_time : float
+        …after being that close for this long, seconds (default 0.3).
+    backward_tolerance : float
+        A stamp at most this far back is processed without prediction; further
+        back resets the tracker, seconds (default 0.1).
+    """
+
+    q: float = 0.5
+    velocity_var: float = 1.0
+    gate_d2: float = 11.8
+    gate_distance: float = 1.2
+    step_rate: float = 1.8
+    p_detect: float = 0.9
+    sigma_along: float = 0.2
+    sigma_across: float = 0.1
+    heading_speed: float = 0.3
+    clutter: float = 0.0
+    expected_clutter: float = 2.0
+    coherency_floor: float = 1e-3
+    birth_score: float = 0.0
+    confirm_score: float = 4.0
+    tentative_delete_score: float = -3.0
+    hit_score_cap: float = 3.0
+    score_max: float = 10.0
+    min_confirm_hits: int = 3
+    confirm_stationary: float = 3.0
+    max_coast: float = 1.5
+    tentative_coast: float = 1.0
+    keepalive_radius: float = 0.45
+    stand_after: float = 1.0
+    stand_sigma: float = 0.15
+    birth_exclusion: float = 0.4
+    min_birth_existence: float = 0.3
+    merge_distance: float = 0.25
+    merge_time: float = 0.3
+    backward_tolerance: float = 0.1
+
+    def __post_init__(self) -> None:
+        positive = ("q", "velocity_var", "gate_d2", "gate_distance", "step_rate",
+                    "sigma_along", "sigma_across", "heading_speed", "expected_clutter",
+                    "max_coast", "tentative_coast", "stand_sigma", "hit_score_cap")
+        for name in positive:
+            value = getattr(self, name)
+            check(math.isfinite(value) and value > 0, f"tracker.{name} = {value} must be > 0")
+        non_negative = ("clutter", "confirm_stationary", "keepalive_radius", "stand_after",
+                        "birth_exclusion", "merge_distance", "merge_time",
+                        "backward_tolerance")
+        for name in non_negative:
+            value = getattr(self, name)
+            check(math.isfinite(value) and value >= 0, f"tracker.{name} = {value} must be >= 0")
+        check(0.0 < self.p_detect < 1.0, f"tracker.p_detect = {self.p_detect} must be in (0, 1)")
+        check(0.0 < self.coherency_floor <= 1.0,
+              f"tracker.coherency_floor = {self.coherency_floor} must be in (0, 1]")
+        check(0.0 <= self.min_birth_existence <= 1.0,
+              f"tracker.min_birth_existence = {self.min_birth_existence} must be in [0, 1]")
+        check(self.tentative_delete_score < self.birth_score < self.confirm_score
+              <= self.score_max,
+              "tracker: need tentative_delete_score < birth_score < confirm_score <= score_max, "
+              f"got {self.tentative_delete_score}, {self.birth_score}, {self.confirm_score}, "
+              f"{self.score_max}")
+        check(self.min_confirm_hits >= 1,
+              f"tracker.min_confirm_hits = {self.min_confirm_hits} must be >= 1")
+
+
+def _sigmoid(x: FloatArray) -> FloatArray:
+    out: FloatArray = 1.0 / (1.0 + np.exp(-x))
+    return out
+
+
+class Tracker:
+    """Multi-person tracker: one step per frame of detections.
+
+    Parameters
+    ----------
+    params : TrackerParams, optional
+    association : AssociationStrategy, optional
+        Default :class:`~crowdscan.tracking.association.IndependentMAP`.
+    area : float
+        Covered floor area (m²) for the clutter intensity when
+        ``params.clutter`` is 0 (see
+        :func:`~crowdscan.tracking.likelihood.covered_area`); default 100 m².
+
+    Notes
+    -----
+    The algorithm and every behaviour at the edges (time jumps, standing
+    people, the foot-vs-person model) are described in the module docstring.
+    """
+
+    def __init__(self, params: TrackerParams | None = None,
+                 association: AssociationStrategy | None = None, area: float = 100.0) -> None:
+        self.params = params or TrackerParams()
+        self.association: AssociationStrategy = association or IndependentMAP()
+        self.clutter = (self.params.clutter if self.params.clutter > 0
+                        else clutter_density(area, self.params.expected_clutter))
+        self._next_id = 1
+        self.time_ns: int | None = None
+        self.resets = 0
+        self._clear()
+
+    # ----------------------------------------------------------------- state
+    def _clear(self) -> None:
+        self.ids: IntArray = np.zeros(0, np.int64)
+        self.mean: FloatArray = np.zeros((0, 4))
+        self.cov: FloatArray = np.zeros((0, 4, 4))
+        self.anchor: FloatArray = np.zeros((0, 2))
+        self.score: FloatArray = np.zeros(0)
+        self.status: IntArray = np.zeros(0, np.int64)
+        self.hits: IntArray = np.zeros(0, np.int64)
+        self.born_ns: IntArray = np.zeros(0, np.int64)
+        self.last_hit_ns: IntArray = np.zeros(0, np.int64)
+        self.last_support_ns: IntArray = np.zeros(0, np.int64)
+        self.support_since_ns: IntArray = np.zeros(0, np.int64)
+        self.close_since_ns: IntArray = np.zeros(0, np.int64)
+
+    _FIELDS = ("ids", "mean", "cov", "anchor", "score", "status", "hits", "born_ns",
+               "last_hit_ns", "last_support_ns", "support_since_ns", "close_since_ns")
+
+    def _keep(self, keep: BoolArray) -> None:
+        for name in self._FIELDS:
+            setattr(self, name, getattr(self, name)[keep])
+
+    def _append(self, xy: FloatArray, R: FloatArray, anchor: FloatArray, score: FloatArray,
+                now: int) -> None:
+        k = xy.shape[0]
+        if k == 0:
+            return
+        mean = np.zeros((k, 4))
+        mean[:, 0:2] = xy
+        new = {
+            "ids": np.arange(self._next_id, self._next_id + k, dtype=np.int64),
+            "mean": mean,
+            "cov": kalman.initial_covariance(R, self.params.velocity_var),
+            "anchor": anchor,
+            "score": score,
+            "status": np.full(k, _TENTATIVE, np.int64),
+            "hits": np.ones(k, np.int64),
+            "born_ns": np.full(k, now, np.int64),
+            "last_hit_ns": np.full(k, now, np.int64),
+            "last_support_ns": np.full(k, now, np.int64),
+            "support_since_ns": np.full(k, now, np.int64),
+            "close_since_ns": np.full(k, -1, np.int64),
+        }
+        self._next_id += k
+        for name in self._FIELDS:
+            setattr(self, name, np.concatenate([getattr(self, name), new[name]]))
+
+    def reset(self) -> None:
+        """End every track (ids keep counting up) and forget the time."""
+        self._clear()
+        self.time_ns = None
+        self.association.reset()
+        self.resets += 1
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+    def tracks(self) -> list[Track]:
+        """The live tracks (tentative and confirmed) as :class:`~crowdscan.types.Track`."""
+        out: list[Track] = []
+        for j in range(len(self)):
+            status: TrackStatus = "confirmed" if self.status[j] == _CONFIRMED else "tentative"
+            out.append(Track(int(self.ids[j]), self.mean[j].copy(), self.cov[j].copy(),
+                             float(_sigmoid(self.score[j:j + 1])[0]), status,
+                             int(self.born_ns[j]), int(self.last_hit_ns[j]), int(self.hits[j])))
+        return out
+
+    # ------------------------------------------------------------------ step
+    def step(self, detections: Detections, coherency: Coherency | None = None
+             ) -> tuple[TrackEstimate, ...]:
+        """Advance to ``detections.stamp_ns`` and return every confirmed person.
+
+        Parameters
+        ----------
+        detections : Detections
+            This frame's measurements (``new`` ones update and give birth,
+            persisting ones only keep tracks alive).
+        coherency : callable, optional
+            ``coherency(start (K, 2), end (K, 2)) -> (K,)`` for this frame
+            (legs mode: the accumulator's), default 1 everywhere.
+
+        Returns
+        -------
+        tuple of TrackEstimate
+            Confirmed tracks, in id order: person position and velocity,
+            covariance, existence probability.
+        """
+        p = self.params
+        now = int(detections.stamp_ns)
+        if self.time_ns is not None and now < self.time_ns:
+            if self.time_ns - now <= p.backward_tolerance * NS_PER_S:
+                now = self.time_ns
+            else:
+                self.reset()
+        dt = 0.0 if self.time_ns is None else (now - self.time_ns) / NS_PER_S
+        self.time_ns = now
+
+        self._expire(now)
+        if len(self):
+            prior_mean, prior_cov = self.mean, self.cov
+            self.mean, self.cov = kalman.predict(prior_mean, prior_cov, dt, p.q)
+        else:
+            prior_mean, prior_cov = self.mean, self.cov
+
+        foot = detections.kind == "foot"
+        new_idx = np.flatnonzero(detections.new)
+        z = detections.xy[new_idx]
+        R_meas = detections.cov[new_idx]
+        existence = detections.existence[new_idx]
+        n = len(self)
+        if foot:
+            # frames may be irregular; a long gap gives the person time to land a foot
+            pd_value = 1.0 - math.exp(-p.step_rate * max(dt, 1e-3))
+            R_target = foot_noise(self.mean[:, 2:4], p.sigma_along, p.sigma_across,
+                                  p.heading_speed)
+        else:
+            pd_value = p.p_detect
+            R_target = np.zeros((n, 2, 2))
+        pd_value = min(max(pd_value, 1e-6), 1.0 - 1e-6)
+
+        assigned = np.full(n, -1, np.int64)
+        if n:
+            problem = AssociationProblem(
+                ids=self.ids, prior_mean=prior_mean, prior_cov=prior_cov,
+                dt=np.full(n, dt), q=p.q, mean=self.mean, cov=self.cov, anchor=self.anchor,
+                z=z, R_meas=R_meas, R_target=R_target, existence=existence,
+                coherency=coherency, p_detect=np.full(n, pd_value), clutter=self.clutter,
+                gate_d2=p.gate_d2, gate_dist=p.gate_distance,
+                coherency_floor=p.coherency_floor)
+            result = self.association.associate(problem)
+            assigned = result.assigned
+            self.mean, self.cov = result.mean, result.cov
+            hit = assigned >= 0
+            self.hits[hit] += 1
+            self.last_hit_ns[hit] = now
+            self.anchor[hit] = z[assigned[hit]]
+            self.score[hit] += np.minimum(result.log_ratio[hit], p.hit_score_cap)
+        else:
+            hit = np.zeros(0, bool)
+
+        supported = hit | self._keepalive(detections, now, hit)
+        self.last_support_ns[supported] = now
+        self.support_since_ns[~supported] = now
+        self.score[~supported] += math.log1p(-pd_value)
+        np.minimum(self.score, p.score_max, out=self.score)
+
+        self._confirm(now)
+        self._merge(now)
+        self._delete_tentative()
+        self._birth(z, R_meas, existence, assigned, now, foot)
+        return self.estimates()
+
+    def estimates(self) -> tuple[TrackEstimate, ...]:
+        """The confirmed tracks now, as :class:`~crowdscan.types.TrackEstimate`."""
+        conf = np.flatnonzero(self.status == _CONFIRMED)
+        ex = _sigmoid(self.score[conf])
+        return tuple(TrackEstimate(int(self.ids[j]), self.mean[j], self.cov[j], float(e))
+                     for j, e in zip(conf, ex, strict=True))
+
+    # -------------------------------------------------------------- stages
+    def _expire(self, now: int) -> None:
+        """Delete tracks whose support is too old (before predicting them further)."""
+        if not len(self):
+            return
+        p = self.params
+        conf = self.status == _CONFIRMED
+        stale = np.where(conf, now - self.last_support_ns > p.max_coast * NS_PER_S,
+                         now - self.last_hit_ns > p.tentative_coast * NS_PER_S)
+        if stale.any():
+            self._keep(~stale)
+
+    def _keepalive(self, det: Detections, now: int, hit: BoolArray) -> BoolArray:
+        """Persisting maxima support their nearest track; standing tracks get a weak update."""
+        p = self.params
+        n = len(self)
+        supported = np.zeros(n, bool)
+        persist = np.flatnonzero(~det.new)
+        if n == 0 or persist.size == 0 or p.keepalive_radius <= 0:
+            return supported
+        pts = det.xy[persist]
+        dist, owner = cKDTree(self.mean[:, 0:2]).query(
+            pts, distance_upper_bound=p.keepalive_radius)
+        ok = np.isfinite(dist)
+        if not ok.any():
+            return supported
+        owner = owner[ok]
+        pts = pts[ok]
+        supported[owner] = True
+        standing = supported & ~hit & (now - self.last_hit_ns > p.stand_after * NS_PER_S)
+        if standing.any():
+            cnt = np.bincount(owner, minlength=n).astype(np.float64)
+            cx = np.bincount(owner, weights=pts[:, 0], minlength=n)
+            cy = np.bincount(owner, weights=pts[:, 1], minlength=n)
+            rows = np.flatnonzero(standing)
+            centre = np.stack((cx[rows], cy[rows]), axis=1) / cnt[rows, None]
+            R = np.broadcast_to(np.eye(2) * p.stand_sigma**2, (rows.size, 2, 2))
+            self.mean[rows], self.cov[rows] = kalman.update(self.mean[rows], self.cov[rows],
+                                                            centre, R)
+        return supported
+
+    def _confirm(self, now: int) -> None:
+        p = self.params
+        tent = self.status == _TENTATIVE
+        by_score = (self.score >= p.confirm_score) & (self.hits >= p.min_confirm_hits)
+        by_standing = np.zeros_like(tent)
+        if p.confirm_stationary > 0:
+            by_standing = now - self.support_since_ns >= p.confirm_stationary * NS_PER_S
+        self.status[tent & (by_score | by_standing)] = _CONFIRMED
+
+    def _merge(self, now: int) -> None:
+        """End the younger of two tracks that stay closer than ``merge_distance``."""
+        p = self.params
+        n = len(self)
+        if n < 2 or p.merge_distance <= 0:
+            return
+        pairs = cKDTree(self.mean[:, 0:2]).query_pairs(p.merge_distance, output_type="ndarray")
+        close = np.zeros(n, bool)
+        victim = np.zeros(0, np.int64)
+        if pairs.size:
+            i, j = pairs[:, 0], pairs[:, 1]
+            # the older (confirmed first, then earlier birth, then lower id) survives
+            key = np.stack([self.status, -self.born_ns, -self.ids], axis=1)
+            i_older = np.lexsort(np.stack([key[:, 2], key[:, 1], key[:, 0]]))
+            rank = np.empty(n, np.int64)
+            rank[i_older] = np.arange(n)
+            victim = np.where(rank[i] < rank[j], i, j)
+            close[victim] = True
+        fresh = close & (self.close_since_ns < 0)
+        self.close_since_ns[fresh] = now
+        self.close_since_ns[~close] = -1
+        if victim.size:
+            # a tentative track on top of another one is a second foot: end it at once
+            due = close & ((now - self.close_since_ns >= p.merge_time * NS_PER_S)
+                           | (self.status == _TENTATIVE))
+            if due.any():
+                self._keep(~due)
+
+    def _delete_tentative(self) -> None:
+        bad = (self.status == _TENTATIVE) & (self.score < self.params.tentative_delete_score)
+        if bad.any():
+            self._keep(~bad)
+
+    def _birth(self, z: FloatArray, R: FloatArray, existence: FloatArray,
+               assigned: IntArray, now: int, foot: bool) -> None:
+        p = self.params
+        m = z.shape[0]
+        if m == 0:
+            return
+        free = np.ones(m, bool)
+        free[assigned[assigned >= 0]] = False
+        free &= existence >= p.min_birth_existence
+        if len(self) and free.any() and p.birth_exclusion > 0:
+            dist, _ = cKDTree(self.mean[:, 0:2]).query(z, distance_upper_bound=p.birth_exclusion)
+            free &= ~np.isfinite(dist)
+        idx = np.flatnonzero(free)
+        if idx.size == 0:
+            return
+        seeds, members = _cluster_seeds(z[idx], existence[idx], p.birth_exclusion)
+        xy = np.stack([z[idx[g]].mean(axis=0) for g in members]) if seeds.size else z[:0]
+        anchor = z[idx[seeds]]
+        # a foot is up to half a step from the person: widen the birth position
+        cov = R[idx[seeds]] + (np.eye(2) * p.sigma_along**2 if foot else 0.0)
+        score = p.birth_score + np.log(np.clip(existence[idx[seeds]], 1e-9, 1.0))
+        self._append(xy, cov, anchor, score, now)
+
+
+def _cluster_seeds(xy: FloatArray, weight: FloatArray, radius: float
+                   ) -> tuple[IntArray, Sequence[IntArray]]:
+    """Greedy non-maximum suppression: strongest first, each absorbs its free neighbours."""
+    order = np.argsort(-weight, kind="stable")
+    taken = np.zeros(xy.shape[0], bool)
+    seeds: list[int] = []
+    members: list[IntArray] = []
+    tree = cKDTree(xy)
+    # a loop over births of one frame (a handful), not over points
+    for i in order:
+        if taken[i]:
+            continue
+        near = np.asarray(tree.query_ball_point(xy[i], radius), dtype=np.int64)
+        near = near[~taken[near]]
+        taken[near] = True
+        seeds.append(int(i))
+        members.append(near)
+    return np.asarray(seeds, dtype=np.int64), members
