@@ -1,0 +1,537 @@
+"""Reuter's fuzzy segmentation of one scan: connectedness, split tree, fuzzy counts.
+
+One scanner's dynamic returns ``m_1 … m_L`` (in angular order) are linked by a
+fuzzy connectedness ``μ`` (SPEC §3.2).  Splitting the whole path recursively at
+its weakest link (the first of ties) gives a binary *split tree*: every node is
+a run of consecutive returns with strength ``s(p)`` = its weakest link, and the
+fuzzy number of segments ``n``, the fuzzy number of pedestrians ``n_ped`` and
+every node's probability ``P(p_i)`` follow from it (SPEC §3.3–§3.6).
+
+How the tree is built without recursion
+---------------------------------------
+The split tree at minimum links is the *Cartesian tree* of the link strengths
+(minimum at the root, ties: leftmost is the ancestor).  The node of link ``k``
+spans from just after the nearest link on its left with ``μ ≤ μ_k`` to just
+before the nearest link on its right with ``μ < μ_k``; its parent is the
+deeper of those two links.  Both neighbours come from one ``K × K`` comparison,
+and ancestors are interval containment, so the whole tree, ``n(p)``,
+``n_ped(p)`` and ``P(p_i)`` are a handful of array operations.
+
+Links of strength exactly 1 are never split: any node below a node of strength
+1 has the factor ``1 − s = 0`` in eq. 20 and contributes nothing to ``n``,
+``n_ped`` or ``Σ P``.  Maximal runs of returns joined by ``μ = 1`` links are
+therefore kept as single leaves ("atoms", strength 1), and only the ``K`` weak
+links (``μ < 1``) are organised into the tree; the node list omits the
+zero-probability nodes inside atoms.  A person seen at body height is mostly
+one atom, so ``K`` is a few links per person and a scan costs microseconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from crowdscan.geometry import transform_points
+from crowdscan.params import check
+from crowdscan.types import BoolArray, FloatArray, IntArray, Scan, Scanner, Segment
+
+_A = TypeVar("_A", bound=NDArray[Any])
+
+
+@dataclass(frozen=True)
+class FuzzyParams:
+    """Parameters of the fuzzy connectedness and the pedestrian size model.
+
+    The angular resolution ``φ_res`` is not a parameter: it is the scanner's
+    ``angle_increment``.
+
+    Parameters
+    ----------
+    c : float
+        Base of the angular connectedness ``μ_φ = c^(Δφ/φ_res − 1)`` ([R] eq. 3),
+        in ``[0, 1]``.  Default 0.5: one missing beam halves the connectedness.
+    alpha : float
+        Inflection point (metres) of the range sigmoid ``μ_r = 1 − S(Δr; α, δ)``
+        ([R] eq. 4–5).  Default 0.15 m: consecutive returns that jump more than
+        that in range are more likely two objects than one.
+    delta : float
+        Half-width (metres) of that sigmoid, ``> 0``.  Default 0.10 m, so range
+        jumps below 5 cm (noise, the curve of a torso) give ``μ_r = 1`` and jumps
+        above 25 cm give ``μ_r = 0``.
+    l_min, l_max : float
+        Inflection points (metres) of the size model ``P_ped(w)`` ([R] eq. 18):
+        side view of a small person, front view of a large one.  Defaults 0.15
+        and 0.75 m; ``0 ≤ l_min < l_max``.
+    delta_l : float
+        Half-width (metres) of the size-model sigmoids, ``> 0``.  Default 0.08 m.
+    beam_width : bool
+        Add one beam's angle to ``δφ`` in the width ``w = r̄ tan(δφ)`` (SPEC §3.5
+        leaves it open).  Default True: ``k`` returns cover ``k`` beam footprints,
+        so a single return has a small width instead of zero.
+    """
+
+    c: float = 0.5
+    alpha: float = 0.15
+    delta: float = 0.10
+    l_min: float = 0.15
+    l_max: float = 0.75
+    delta_l: float = 0.08
+    beam_width: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("c", "alpha", "delta", "l_min", "l_max", "delta_l"):
+            value = getattr(self, name)
+            check(isinstance(value, int | float) and math.isfinite(value),
+                  f"{name} = {value!r} must be a finite number")
+        check(0.0 <= self.c <= 1.0, f"c = {self.c} must be in [0, 1]")
+        check(self.delta > 0.0, f"delta = {self.delta} must be > 0")
+        check(self.alpha >= 0.0, f"alpha = {self.alpha} must be >= 0")
+        check(self.delta_l > 0.0, f"delta_l = {self.delta_l} must be > 0")
+        check(self.l_min >= 0.0, f"l_min = {self.l_min} must be >= 0")
+        check(self.l_min < self.l_max,
+              f"l_min = {self.l_min} must be < l_max = {self.l_max}")
+
+
+def spline_sigmoid(x: ArrayLike, alpha: float, delta: float) -> FloatArray:
+    """The quadratic spline sigmoid ``S(x; α, δ)``.
+
+    Parameters
+    ----------
+    x : (...) array_like
+    alpha : float
+        Inflection point, ``S(α) = 0.5``.
+    delta : float
+        Half-width (``> 0``): ``S = 0`` below ``α − δ`` and ``1`` above ``α + δ``.
+
+    Returns
+    -------
+    (...) ndarray of float64
+
+    Notes
+    -----
+    [R] eq. 5 (SPEC §3.2).  ``t = (x − α + δ) / 2δ`` clipped to ``[0, 1]`` gives
+    ``2t²`` on the lower half and ``1 − 2(1 − t)²`` on the upper half, which are
+    the spec's pieces since ``(α + δ − x) / 2δ = 1 − t``.
+    """
+    t = np.clip((np.asarray(x, dtype=np.float64) - alpha + delta) / (2.0 * delta), 0.0, 1.0)
+    out: FloatArray = np.where(t <= 0.5, 2.0 * t * t, 1.0 - 2.0 * (1.0 - t) ** 2)
+    return out
+
+
+def pedestrian_probability(width: ArrayLike, l_min: float, l_max: float,
+                           delta_l: float) -> FloatArray:
+    """Size model ``P_ped(w) = S(w; l_min, δ_l) · (1 − S(w; l_max, δ_l))``.
+
+    Parameters
+    ----------
+    width : (...) array_like
+        Extents in metres.
+    l_min, l_max, delta_l : float
+        Inflections and half-width of the two sigmoids.
+
+    Returns
+    -------
+    (...) ndarray of float64 in ``[0, 1]``
+
+    Notes
+    -----
+    [R] eq. 18 (SPEC §3.5).
+    """
+    w = np.asarray(width, dtype=np.float64)
+    out: FloatArray = spline_sigmoid(w, l_min, delta_l) * (1.0 - spline_sigmoid(w, l_max, delta_l))
+    return out
+
+
+def connectedness(ranges: ArrayLike, angles: ArrayLike, resolution: float,
+                  params: FuzzyParams) -> FloatArray:
+    """Fuzzy connectedness of every pair of consecutive returns, at once.
+
+    Parameters
+    ----------
+    ranges : (L,) array_like
+        Ranges of the returns, in angular order.
+    angles : (L,) array_like
+        Their beam angles (radians).
+    resolution : float
+        The scanner's angular resolution ``φ_res`` (``> 0``).
+    params : FuzzyParams
+
+    Returns
+    -------
+    (L − 1,) ndarray of float64
+        ``μ(m_i, m_{i+1})`` in ``[0, 1]``; 1 for adjacent beams at equal range.
+
+    Notes
+    -----
+    [R] eq. 3, 4 and 6 (SPEC §3.2): ``μ = c^(Δφ/φ_res − 1) · (1 − S(Δr; α, δ))``.
+    """
+    r = np.asarray(ranges, dtype=np.float64)
+    a = np.asarray(angles, dtype=np.float64)
+    steps = np.abs(np.diff(a)) / resolution
+    # angles are angle_min + i·increment: snap float noise so adjacent beams give exactly 1
+    nearest = np.rint(steps)
+    steps = np.where(np.abs(steps - nearest) < 1e-6, nearest, steps)
+    # 0.0 ** 0 == 1, so c = 0 still connects adjacent beams and cuts every gap
+    mu_phi = np.power(params.c, np.maximum(steps - 1.0, 0.0))
+    mu_r = 1.0 - spline_sigmoid(np.abs(np.diff(r)), params.alpha, params.delta)
+    out: FloatArray = mu_phi * mu_r
+    return out
+
+
+def path_strength(mu: ArrayLike) -> float:
+    """Strength ``s(p)`` of a path: its weakest link; 1 for a single return.
+
+    Parameters
+    ----------
+    mu : (l_p − 1,) array_like
+        Connectedness of the path's links.
+
+    Notes
+    -----
+    [R] eq. 7 (SPEC §3.3).
+    """
+    m = np.asarray(mu, dtype=np.float64)
+    return float(m.min()) if m.size else 1.0
+
+
+def _frozen(a: _A) -> _A:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class ScanSegmentation:
+    """The segments of one scan (split-tree nodes, or threshold segments) as arrays.
+
+    Node arrays have one entry per node, in pre-order (every parent before its
+    children; the root, if any, is node 0).  A node covers the returns
+    ``start[i] : stop[i]`` of the scan's returns (not beams).
+
+    Parameters
+    ----------
+    method : str
+        ``"fuzzy"`` or ``"threshold"``.
+    scanner_index : int
+        Index of the scanner in the recording.
+    stamp_ns : int
+        Stamp of the scan.
+    beams : (L,) ndarray of int64
+        Beam index of each return, ascending.
+    ranges, angles : (L,) ndarray of float64
+        Range and scanner-frame angle of each return.
+    start, stop : (N,) ndarray of int64
+        Return interval of each node.
+    strength : (N,) ndarray
+        ``s(p)``; 1 for atoms and threshold segments.
+    width : (N,) ndarray
+        ``w(p)`` (metres).
+    p_ped : (N,) ndarray
+        ``P_ped(w(p))``.
+    p_cv : (N,) ndarray
+        ``P(p) / P_ped(w(p))`` = ``s(p) Π_ancestors (1 − s)`` ([R] eq. 22): the
+        probability that the node is one object, size not counted.
+    probability : (N,) ndarray
+        ``P(p_i)`` ([R] eq. 20); for threshold segments 1 if the size passes, else 0.
+    parent : (N,) ndarray of int64
+        Parent node, ``-1`` for roots.
+    n_segments, n_ped : (N,) ndarray
+        ``n(p)`` and ``n_ped(p)`` of every node ([R] eq. 11, 19).
+    count : float
+        Estimated number of people in the scan (``n_ped(root)`` for fuzzy).
+    """
+
+    method: str
+    scanner_index: int
+    stamp_ns: int
+    beams: IntArray
+    ranges: FloatArray
+    angles: FloatArray
+    start: IntArray
+    stop: IntArray
+    strength: FloatArray
+    width: FloatArray
+    p_ped: FloatArray
+    p_cv: FloatArray
+    probability: FloatArray
+    parent: IntArray
+    n_segments: FloatArray
+    n_ped: FloatArray
+    count: float
+    _world: dict[int, FloatArray] = field(default_factory=dict, repr=False, compare=False)
+
+    def __len__(self) -> int:
+        return int(self.start.shape[0])
+
+    @property
+    def n_returns(self) -> int:
+        """Number of returns ``L``."""
+        return int(self.beams.shape[0])
+
+    def world_xy(self, scanner: Scanner) -> FloatArray:
+        """(L, 2) returns in the world frame (cached per scan)."""
+        key = id(scanner)
+        cached = self._world.get(key)
+        if cached is None:
+            local = np.stack((self.ranges * np.cos(self.angles),
+                              self.ranges * np.sin(self.angles)), axis=-1)
+            cached = _frozen(transform_points(scanner.pose, local))
+            self._world[key] = cached
+        return cached
+
+    def to_segments(self, scanner: Scanner, min_probability: float = 0.0) -> list[Segment]:
+        """The nodes as :class:`~crowdscan.types.Segment` objects (world frame).
+
+        Parameters
+        ----------
+        scanner : Scanner
+            The scanner of this scan (for its pose).
+        min_probability : float
+            Keep nodes with ``P(p_i) ≥`` this; 0 keeps all.  A dropped node's
+            children are re-attached to its nearest kept ancestor.
+
+        Returns
+        -------
+        list of Segment
+            In pre-order; ``parent`` indexes into this list.
+        """
+        xy = self.world_xy(scanner)
+        keep = np.flatnonzero(self.probability >= min_probability)
+        new_index = np.full(len(self), -1, dtype=np.int64)
+        new_index[keep] = np.arange(keep.size)
+        out: list[Segment] = []
+        for i in keep:
+            p = int(self.parent[i])
+            while p >= 0 and new_index[p] < 0:  # walk up past dropped nodes
+                p = int(self.parent[p])
+            a, b = int(self.start[i]), int(self.stop[i])
+            out.append(Segment(self.scanner_index, self.beams[a:b], xy[a:b],
+                               float(min(self.strength[i], 1.0)),
+                               float(np.clip(self.probability[i], 0.0, 1.0)),
+                               int(new_index[p]) if p >= 0 else -1, float(self.width[i])))
+        return out
+
+
+def _empty_float() -> FloatArray:
+    return _frozen(np.zeros(0, dtype=np.float64))
+
+
+def _empty_int() -> IntArray:
+    return _frozen(np.zeros(0, dtype=np.int64))
+
+
+def empty_segmentation(method: str, scanner_index: int, stamp_ns: int) -> ScanSegmentation:
+    """A scan without returns: no nodes, count 0."""
+    e, ei = _empty_float(), _empty_int()
+    return ScanSegmentation(method, scanner_index, stamp_ns, ei, e, e, ei, ei, e, e, e, e, e,
+                            ei, e, e, 0.0)
+
+
+def node_widths(ranges: FloatArray, angles: FloatArray, start: IntArray, stop: IntArray,
+                resolution: float, beam_width: bool) -> FloatArray:
+    """Width ``w(p) = r̄(p) · tan(δφ(p))`` of every node, at once.
+
+    Parameters
+    ----------
+    ranges, angles : (L,) ndarray
+    start, stop : (N,) ndarray of int64
+        Return interval of each node (``stop`` exclusive, ``stop > start``).
+    resolution : float
+        ``φ_res``; added to ``δφ`` when ``beam_width``.
+    beam_width : bool
+
+    Returns
+    -------
+    (N,) ndarray
+
+    Notes
+    -----
+    SPEC §3.5 (the transcription of [R] eq. 17 garbled ``tan`` into ``arctan``).
+    """
+    csum = np.concatenate(([0.0], np.cumsum(ranges)))
+    mean_r = (csum[stop] - csum[start]) / (stop - start)
+    dphi = np.abs(angles[stop - 1] - angles[start]) + (resolution if beam_width else 0.0)
+    out: FloatArray = mean_r * np.tan(np.minimum(dphi, 0.5 * np.pi - 1e-6))
+    return out
+
+
+def split_tree(mu: FloatArray) -> tuple[IntArray, IntArray, IntArray, FloatArray, BoolArray]:
+    """The split tree of a path over its links, atoms kept whole.
+
+    Parameters
+    ----------
+    mu : (L − 1,) ndarray
+        Link strengths.
+
+    Returns
+    -------
+    start, stop : (N,) ndarray of int64
+        Return interval of each node; links first (``K`` of them, in link
+        order), then the ``K + 1`` atoms; ``N = 2K + 1``.
+    parent : (N,) ndarray of int64
+        Parent node (``-1`` for the root).
+    strength : (N,) ndarray
+        ``s(p)`` of each node.
+    ancestors : (N, K) ndarray of bool
+        ``ancestors[q, k]``: link-node ``k`` is a strict ancestor of node ``q``.
+
+    Notes
+    -----
+    [R] §5.3 (SPEC §3.4): split at the weakest link, first of ties — the
+    Cartesian tree of ``mu``; see the module docstring.
+    """
+    L = mu.shape[0] + 1
+    weak = np.flatnonzero(mu < 1.0)
+    K = weak.shape[0]
+    m = mu[weak]
+    atom_start = np.concatenate(([0], weak + 1)).astype(np.int64)
+    atom_end = np.concatenate((weak, [L - 1])).astype(np.int64)  # inclusive
+    j = np.arange(K)
+    if K:
+        before = j[None, :] < j[:, None]
+        left = np.where(before & (m[None, :] <= m[:, None]), j[None, :], -1).max(axis=1)
+        right = np.where(~before & (j[None, :] != j[:, None]) & (m[None, :] < m[:, None]),
+                         j[None, :], K).min(axis=1)
+    else:
+        left = right = np.zeros(0, dtype=np.int64)
+    # atoms spanned by link-node k: left+1 … right; atom a spans a … a
+    lo = np.concatenate((left + 1, np.arange(K + 1))).astype(np.int64)
+    hi = np.concatenate((right, np.arange(K + 1))).astype(np.int64)
+    # parent of a link: the deeper (larger μ, ties → right) of its two bounding links
+    has_l, has_r = left >= 0, right < K
+    m_ext = np.concatenate((m, [-1.0]))
+    pick_right = has_r & (~has_l | (m_ext[np.minimum(right, K)] >= m_ext[left]))
+    link_parent = np.where(pick_right, right, np.where(has_l, left, -1))
+    # parent of atom a: the deeper of links a − 1 and a (ties → a, the left one is higher)
+    a = np.arange(K + 1)
+    lm = np.where(a >= 1, m_ext[a - 1], -1.0)
+    rm = np.where(a < K, m_ext[np.minimum(a, K)], -1.0)
+    atom_parent = np.where(rm >= lm, np.where(a < K, a, -1), a - 1)
+    if K == 0:
+        atom_parent = np.array([-1])
+    parent = np.concatenate((link_parent, atom_parent)).astype(np.int64)
+    strength = np.concatenate((m, np.ones(K + 1)))
+    ancestors = ((lo[None, :K] <= lo[:, None]) & (hi[:, None] <= hi[None, :K])
+                 & ((lo[:, None] != lo[None, :K]) | (hi[:, None] != hi[None, :K])))
+    start = atom_start[lo]
+    stop = atom_end[hi] + 1
+    return start, stop, parent, strength, ancestors
+
+
+def fuzzy_segmentation(ranges: ArrayLike, angles: ArrayLike, resolution: float,
+                       params: FuzzyParams, *, beams: ArrayLike | None = None,
+                       scanner_index: int = 0, stamp_ns: int = 0) -> ScanSegmentation:
+    """Fuzzy segmentation and people count of one scanner's dynamic returns.
+
+    Parameters
+    ----------
+    ranges : (L,) array_like
+        Finite ranges of the dynamic returns, in angular (beam) order.
+    angles : (L,) array_like
+        Their beam angles in the scanner frame.
+    resolution : float
+        ``φ_res`` of the scanner, ``> 0``.
+    params : FuzzyParams
+    beams : (L,) array_like of int, optional
+        Beam indices (default ``0 … L − 1``).
+    scanner_index, stamp_ns : int
+        Carried into the result.
+
+    Returns
+    -------
+    ScanSegmentation
+        Every split-tree node (except the zero-probability nodes inside
+        strength-1 runs) with ``s``, ``w``, ``P_ped``, ``P(p_i)``, ``n(p)``,
+        ``n_ped(p)``; ``count = n_ped(root)``; no returns → no nodes, count 0.
+
+    Notes
+    -----
+    [R] eq. 6–20 (SPEC §3.2–§3.6).  With ``A(q) = Π_{k ∈ anc(q)} (1 − s_k)``,
+    unrolling eq. 11 and 19 gives ``n_ped(p) = Σ_{q ∈ subtree(p)} s_q P_ped(q)
+    A(q) / A(p)``, so ``P(p_i) = s_i P_ped(w_i) A(p_i)`` (eq. 20) and
+    ``Σ_i P(p_i) = n_ped(root)``; the ratios are taken in the log domain so deep
+    chains do not underflow.
+    """
+    r = np.asarray(ranges, dtype=np.float64).reshape(-1)
+    a = np.asarray(angles, dtype=np.float64).reshape(-1)
+    L = r.shape[0]
+    b = (np.arange(L, dtype=np.int64) if beams is None
+         else np.asarray(beams, dtype=np.int64).reshape(-1))
+    if L == 0:
+        return empty_segmentation("fuzzy", scanner_index, stamp_ns)
+    mu = connectedness(r, a, resolution, params)
+    start, stop, parent, s, anc = split_tree(mu)
+    K = (s.shape[0] - 1) // 2
+    width = node_widths(r, a, start, stop, resolution, params.beam_width)
+    pp = pedestrian_probability(width, params.l_min, params.l_max, params.delta_l)
+    log_keep = np.log1p(-s[:K])  # s < 1 on link nodes, so finite
+    log_a = anc @ log_keep if K else np.zeros(s.shape[0])
+    p_cv = s * np.exp(log_a)
+    prob = pp * p_cv
+    # descendants q of link-node p: weight A(q)/A(p)
+    rel = np.exp(np.where(anc, log_a[:, None] - log_a[None, :K], -np.inf))
+    n_seg = np.concatenate((s[:K] + rel.T @ s, np.ones(K + 1)))
+    n_ped = np.concatenate((s[:K] * pp[:K] + rel.T @ (s * pp), pp[K:]))
+    root = int(np.flatnonzero(parent < 0)[0])
+    order = np.lexsort((-stop, start))  # pre-order of an interval tree
+    inv = np.empty_like(order)
+    inv[order] = np.arange(order.shape[0])
+    par = parent[order]
+    par = np.where(par >= 0, inv[np.maximum(par, 0)], -1)
+    return ScanSegmentation(
+        "fuzzy", scanner_index, int(stamp_ns), _frozen(b.copy()), _frozen(r.copy()),
+        _frozen(a.copy()), _frozen(start[order]), _frozen(stop[order]), _frozen(s[order]),
+        _frozen(width[order]), _frozen(pp[order]), _frozen(p_cv[order]),
+        _frozen(prob[order]), _frozen(par.astype(np.int64)), _frozen(n_seg[order]),
+        _frozen(n_ped[order]), float(n_ped[root]))
+
+
+def scan_returns(scan: Scan, mask: ArrayLike | None = None
+                 ) -> tuple[IntArray, FloatArray, FloatArray]:
+    """The returns of a scan to segment: beams, ranges, scanner-frame angles.
+
+    Parameters
+    ----------
+    scan : Scan
+    mask : (n_beams,) array_like of bool, optional
+        Foreground (dynamic) beams; default all.  Non-finite ranges are always
+        dropped.
+
+    Returns
+    -------
+    beams : (L,) ndarray of int64
+    ranges, angles : (L,) ndarray
+        In beam order, sorted by angle when ``angle_increment < 0``.
+    """
+    keep = np.isfinite(scan.ranges)
+    if mask is not None:
+        keep &= np.asarray(mask, dtype=bool).reshape(-1)
+    beams = np.flatnonzero(keep).astype(np.int64)
+    if scan.scanner.angle_increment < 0:
+        beams = beams[::-1].copy()
+    return beams, scan.ranges[beams], scan.scanner.angles[beams]
+
+
+def segment_scan(scan: Scan, params: FuzzyParams, mask: ArrayLike | None = None,
+                 scanner_index: int = 0) -> ScanSegmentation:
+    """Fuzzy-segment the (dynamic) returns of one scan.
+
+    Parameters
+    ----------
+    scan : Scan
+    params : FuzzyParams
+    mask : (n_beams,) array_like of bool, optional
+        The background's foreground mask; default every finite return.
+    scanner_index : int
+
+    Returns
+    -------
+    ScanSegmentation
+        See :func:`fuzzy_segmentation`.
+    """
+    beams, r, a = scan_returns(scan, mask)
+    return fuzzy_segmentation(r, a, scan.scanner.resolution, params, beams=beams,
+                              scanner_index=scanner_index, stamp_ns=scan.stamp_ns)
