@@ -54,6 +54,13 @@ from numpy.typing import ArrayLike
 
 from crowdscan.params import check
 from crowdscan.tracking import kalman
+from crowdscan.tracking.association import (
+    AssociationProblem,
+    AssociationResult,
+    assign_max_ratio,
+    gate,
+    result_from_assignment,
+)
 from crowdscan.tracking.graph import GraphParams, components, groups
 from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray
 
@@ -533,7 +540,8 @@ class JointAssociation:
              z: ArrayLike, R: ArrayLike, *, q: float,
              log_extra: FloatArray | None = None,
              p_detect: FloatArray | float | None = None,
-             clutter_density: float = 1e-2) -> JointResult:
+             clutter_density: float = 1e-2,
+             gated: BoolArray | None = None) -> JointResult:
         """Build the correlation graph and run RBMC-DAF on every group of ≥ 2.
 
         Parameters
@@ -554,6 +562,11 @@ class JointAssociation:
             ``ln Z_coherency`` etc.
         p_detect : float or (T,) ndarray, optional
         clutter_density : float
+        gated : (T, M) bool ndarray, optional
+            The caller's gate on the predicted Gaussians (default: squared
+            Mahalanobis distance below ``params.gate_chi2``).  It decides the
+            graph's shared-measurement links and which measurements a group
+            is offered; each particle is gated again on its own Gaussians.
 
         Returns
         -------
@@ -575,7 +588,9 @@ class JointAssociation:
         Rb = np.broadcast_to(np.asarray(R, dtype=np.float64), (T, M, 2, 2))
         pd_all = np.broadcast_to(np.asarray(
             self.params.p_detect if p_detect is None else p_detect, dtype=np.float64), (T,))
-        if M:
+        if gated is not None:
+            gated = np.asarray(gated, dtype=bool).reshape(T, M)
+        elif M:
             d2 = kalman.mahalanobis2(m[:, None, :], P[:, None], zz[None], Rb)
             gated = d2 < self.params.gate_chi2
             if log_extra is not None:
@@ -618,3 +633,83 @@ class JointAssociation:
         # the moment-matched Gaussians the last step returned
         self.sets = live
         return JointResult(labels, joint, out_assoc, out_m, out_P, taken, len(members))
+
+
+class RBMCDAF:
+    """The tracker's association strategy: RBMC-DAF for groups, independent MAP for the rest.
+
+    Implements :class:`crowdscan.tracking.association.AssociationStrategy`.
+    Each step: gate and score all pairs exactly as the independent strategy
+    does (Mahalanobis and Euclidean gates, ``Z_position``, ``Z_coherency``,
+    existence, ``P_D``, clutter); build the correlation graph on the predicted
+    targets (:mod:`crowdscan.tracking.graph`); run :class:`JointAssociation`
+    on every component of ≥ 2; give the remaining targets the independent MAP
+    assignment ([C] §6.2) over the measurements the groups left.
+
+    Parameters
+    ----------
+    params : RBMCDAFParams
+    graph : GraphParams
+    rng : numpy.random.Generator
+        The only source of randomness (seeded runs are reproducible).
+
+    Notes
+    -----
+    ``params.gate_chi2`` is replaced by the problem's ``gate_d2`` so both
+    paths gate alike; ``Z_coherency`` and the measurement's existence enter
+    the sampling as ``log_extra``.  The strategy keeps a clock advanced by
+    the largest ``problem.dt`` of each call (every track is stepped each
+    frame), which dates the groups' lazily predicted particles.
+    """
+
+    def __init__(self, params: RBMCDAFParams | None = None, graph: GraphParams | None = None,
+                 rng: np.random.Generator | None = None) -> None:
+        self.params = params if params is not None else RBMCDAFParams()
+        self.graph = graph if graph is not None else GraphParams()
+        self._seed_rng = rng if rng is not None else np.random.default_rng(0)
+        self.joint = JointAssociation(self.params, self.graph, self._seed_rng)
+        self._clock_ns = 0
+        self.last: JointResult | None = None
+
+    def reset(self) -> None:
+        """Forget every group's particles (the rng stream continues)."""
+        self.joint.sets = {}
+        self._clock_ns = 0
+        self.last = None
+
+    def associate(self, problem: AssociationProblem) -> AssociationResult:
+        """Joint association for groups, independent MAP for singletons."""
+        n, m = problem.n_targets, problem.n_measurements
+        if n:
+            dt = float(np.max(problem.dt))
+            if np.isfinite(dt) and dt > 0.0:
+                self._clock_ns += round(dt * NS_PER_S)
+        pairs = gate(problem)
+        gated = np.zeros((n, m), dtype=bool)
+        gated[pairs.rows, pairs.cols] = True
+        extra = np.full((n, m), -np.inf)
+        ex = np.clip(problem.existence, 1e-9, 1.0)
+        extra[pairs.rows, pairs.cols] = pairs.log_coherency + np.log(ex[pairs.cols])
+        R = problem.R_meas[None, :, :, :] + problem.R_target[:, None, :, :]
+        params = self.params
+        if params.gate_chi2 != problem.gate_d2:
+            params = RBMCDAFParams(params.n_particles, params.min_particles, params.max_work,
+                                   float(problem.gate_d2), params.p_detect,
+                                   params.resample_threshold, params.randomise_order)
+            self.joint.params = params
+        pd = np.clip(problem.p_detect, 1e-9, 1.0 - 1e-9)
+        jr = self.joint.step(problem.ids, problem.mean, problem.cov, self._clock_ns,
+                             problem.z, R, q=problem.q, log_extra=extra, p_detect=pd,
+                             clutter_density=max(problem.clutter, 1e-300), gated=gated)
+        self.last = jr
+        # independent MAP for the singletons over the measurements groups left
+        keep = ~jr.joint[pairs.rows] & ~jr.taken[pairs.cols]
+        sub = type(pairs)(pairs.rows[keep], pairs.cols[keep], pairs.log_position[keep],
+                          pairs.log_coherency[keep], pairs.log_ratio[keep])
+        assigned = assign_max_ratio(sub, n, m)
+        assigned[jr.joint] = jr.assoc[jr.joint]
+        res = result_from_assignment(problem, pairs, assigned)
+        mean, cov = res.mean.copy(), res.cov.copy()
+        mean[jr.joint], cov[jr.joint] = jr.mean[jr.joint], jr.cov[jr.joint]
+        return AssociationResult(assigned, mean, cov, res.log_ratio, res.log_coherency,
+                                 res.log_position)

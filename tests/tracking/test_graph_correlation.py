@@ -1,0 +1,80 @@
+"""Correlation graph ([C] §6.3.3): links, components, the size cap."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from crowdscan.errors import ConfigError
+from crowdscan.tracking.graph import (
+    GraphParams,
+    components,
+    correlation_edges,
+    groups,
+    region_radii,
+)
+
+
+def _targets(xy: list[tuple[float, float]], sigma: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    mean = np.zeros((len(xy), 4))
+    mean[:, 0:2] = xy
+    cov = np.broadcast_to(np.eye(4) * sigma**2, (len(xy), 4, 4)).copy()
+    return mean, cov
+
+
+def test_region_radius_closed_form() -> None:
+    cov = np.zeros((1, 4, 4))
+    cov[0, 0:2, 0:2] = [[0.04, 0.0], [0.0, 0.01]]
+    p = GraphParams(region_radius=0.25, gate_sigma=2.0)
+    assert region_radii(cov, p)[0] == pytest.approx(0.25 + 2.0 * 0.2)
+
+
+def test_link_threshold_exact() -> None:
+    p = GraphParams(link_distance=0.2, region_radius=0.25, gate_sigma=0.0)
+    # centres 0.69 m apart: gap 0.19 < 0.2 → linked; 0.71 m: gap 0.21 → not
+    mean, cov = _targets([(0.0, 0.0), (0.69, 0.0), (5.0, 0.0), (5.71, 0.0)])
+    i, j, gap = correlation_edges(mean, cov, p)
+    assert list(zip(i.tolist(), j.tolist(), strict=True)) == [(0, 1)]
+    assert gap[0] == pytest.approx(0.19)
+    labels = components(mean, cov, p)
+    assert labels[0] == labels[1]
+    assert len({labels[0], labels[2], labels[3]}) == 3
+
+
+def test_shared_measurement_links() -> None:
+    p = GraphParams(gate_sigma=0.0)
+    mean, cov = _targets([(0.0, 0.0), (3.0, 0.0)])
+    gated = np.array([[True, False], [True, True]])
+    assert components(mean, cov, p, gated).tolist() == [0, 0]
+    p2 = GraphParams(gate_sigma=0.0, link_shared_measurements=False)
+    assert len(set(components(mean, cov, p2, gated).tolist())) == 2
+
+
+def test_cap_splits_by_weakest_links() -> None:
+    # a chain of 6 with one weak link in the middle (gaps 0.0, 0.0, 0.15, 0.0, 0.0)
+    xs = [0.0, 0.5, 1.0, 1.65, 2.15, 2.65]
+    mean, cov = _targets([(x, 0.0) for x in xs])
+    p = GraphParams(link_distance=0.2, region_radius=0.25, gate_sigma=0.0, max_group=3)
+    labels = components(mean, cov, p)
+    members = sorted(sorted(g.tolist()) for g in groups(labels))
+    assert members == [[0, 1, 2], [3, 4, 5]]
+    uncapped = components(mean, cov, GraphParams(link_distance=0.2, region_radius=0.25,
+                                                 gate_sigma=0.0, max_group=10))
+    assert len(set(uncapped.tolist())) == 1
+
+
+def test_cap_bounds_every_component() -> None:
+    rng = np.random.default_rng(3)
+    mean, cov = _targets([tuple(v) for v in rng.uniform(0, 4, (80, 2))], sigma=0.1)
+    for k in (1, 2, 5, 8):
+        labels = components(mean, cov, GraphParams(max_group=k))
+        assert np.bincount(labels).max() <= k
+        assert np.bincount(labels).sum() == 80
+
+
+def test_empty_and_bad_params() -> None:
+    assert components(np.zeros((0, 4)), np.zeros((0, 4, 4)), GraphParams()).size == 0
+    with pytest.raises(ConfigError, match="max_group = 0"):
+        GraphParams(max_group=0)
+    with pytest.raises(ConfigError, match="link_distance"):
+        GraphParams(link_distance=-1.0)

@@ -1,0 +1,219 @@
+"""RBMC-DAF ([C] §6.3): Kalman equivalence, valid hypotheses, weights, seeds, crossings."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from crowdscan.errors import ConfigError
+from crowdscan.tracking import kalman
+from crowdscan.tracking.association import AssociationProblem, IndependentMAP
+from crowdscan.tracking.rbmcdaf import (
+    RBMCDAF,
+    JointAssociation,
+    ParticleSet,
+    RBMCDAFParams,
+    collapse,
+    init_particles,
+    rbmcdaf_step,
+    sample_associations,
+    systematic_resample,
+)
+
+NS = 1_000_000_000
+
+
+def _gauss(xy: np.ndarray, v: np.ndarray, s: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    mean = np.concatenate([xy, v], axis=1)
+    cov = np.broadcast_to(np.diag([s**2, s**2, 0.1, 0.1]), (len(xy), 4, 4)).copy()
+    return mean, cov
+
+
+def test_one_particle_no_ambiguity_equals_kalman() -> None:
+    xy = np.array([[0.0, 0.0], [5.0, 0.0]])
+    mean, cov = _gauss(xy, np.array([[1.0, 0.0], [0.0, 1.0]]))
+    z = np.array([[5.02, 0.09], [0.11, -0.02]])      # each target's own, far from the other
+    R = np.broadcast_to(np.eye(2) * 0.01, (2, 2, 2))
+    params = RBMCDAFParams(n_particles=1, p_detect=1.0 - 1e-12)
+    ps = init_particles(mean, cov, 1, 0)
+    out = rbmcdaf_step(ps, NS // 10, z, R, q=0.5, rng=np.random.default_rng(1), params=params)
+    pm, pc = kalman.predict(mean, cov, 0.1, 0.5)
+    km, kc = kalman.update(pm, pc, z[[1, 0]], R)
+    assert out.assoc.tolist() == [1, 0]
+    np.testing.assert_allclose(out.mean, km, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out.cov, kc, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out.particles.mean[0], km, atol=1e-12)
+    assert out.particles.weights.sum() == pytest.approx(1.0)
+
+
+def test_no_measurement_is_pure_prediction() -> None:
+    mean, cov = _gauss(np.array([[0.0, 0.0], [0.3, 0.0]]), np.ones((2, 2)))
+    ps = init_particles(mean, cov, 20, 0)
+    out = rbmcdaf_step(ps, NS, np.zeros((0, 2)), np.zeros((0, 2, 2)), q=0.3,
+                       rng=np.random.default_rng(0), params=RBMCDAFParams())
+    pm, pc = kalman.predict(mean, cov, 1.0, 0.3)
+    np.testing.assert_allclose(out.mean, pm, atol=1e-12)
+    np.testing.assert_allclose(out.cov, pc, atol=1e-12)
+    assert (out.assoc == -1).all()
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n_t=st.integers(1, 6), n_m=st.integers(0, 8),
+       n_p=st.integers(1, 30))
+def test_sampled_associations_always_valid(seed: int, n_t: int, n_m: int, n_p: int) -> None:
+    rng = np.random.default_rng(seed)
+    # everything in one metre so that gates overlap heavily
+    mean = np.concatenate([rng.uniform(0, 1, (n_p, n_t, 2)), rng.normal(0, 1, (n_p, n_t, 2))],
+                          axis=2)
+    cov = np.broadcast_to(np.diag([0.05, 0.05, 0.1, 0.1]), (n_p, n_t, 4, 4))
+    z = rng.uniform(0, 1, (n_m, 2))
+    R = np.broadcast_to(np.eye(2) * 0.01, (n_m, 2, 2))
+    gate = 4.0
+    sa = sample_associations(mean, cov, z, R, rng, p_detect=0.8, clutter_density=0.1,
+                             gate_chi2=gate, order=rng.permutation(n_t))
+    assert sa.assoc.shape == (n_p, n_t)
+    assert np.isfinite(sa.log_increment).all()
+    for p in range(n_p):
+        taken = sa.assoc[p][sa.assoc[p] >= 0]
+        assert len(set(taken.tolist())) == taken.size          # no measurement to two targets
+        assert ((sa.assoc[p] >= -1) & (sa.assoc[p] < n_m)).all()
+        for t in np.flatnonzero(sa.assoc[p] >= 0):
+            d2 = kalman.mahalanobis2(mean[p, t], cov[p, t], z[sa.assoc[p, t]], R[0])
+            assert d2 < gate                                    # only gated measurements
+
+
+def test_weights_normalised_and_resampling() -> None:
+    rng = np.random.default_rng(5)
+    mean, cov = _gauss(np.array([[0.0, 0.0], [0.25, 0.0], [0.1, 0.3]]), np.zeros((3, 2)))
+    ps = init_particles(mean, cov, 100, 0)
+    params = RBMCDAFParams(resample_threshold=1.0)   # always resample
+    for k in range(1, 6):
+        z = rng.uniform(-0.2, 0.4, (3, 2))
+        out = rbmcdaf_step(ps, k * NS // 30, z, np.broadcast_to(np.eye(2) * 0.01, (3, 2, 2)),
+                           q=0.5, rng=rng, params=params)
+        assert np.exp(out.particles.log_weight).sum() == pytest.approx(1.0, abs=1e-12)
+        assert 1.0 <= out.ess <= 100.0 + 1e-9
+        ps = out.particles
+    idx = systematic_resample(np.array([0.5, 0.25, 0.25, 0.0]), np.random.default_rng(0))
+    assert np.bincount(idx, minlength=4).tolist() == [2, 1, 1, 0]
+
+
+def test_collapse_moment_matching() -> None:
+    m = np.zeros((2, 1, 4))
+    m[0, 0, 0], m[1, 0, 0] = -1.0, 1.0
+    P = np.broadcast_to(np.eye(4) * 0.5, (2, 1, 4, 4)).copy()
+    ps = ParticleSet(m, P, np.log(np.array([0.5, 0.5])), 0)
+    mean, cov = collapse(ps)
+    assert mean[0, 0] == pytest.approx(0.0)
+    assert cov[0, 0, 0] == pytest.approx(1.5)      # 0.5 + spread 1
+    assert cov[0, 1, 1] == pytest.approx(0.5)
+
+
+def _crossing(seed: int, n_steps: int = 80, dt: float = 0.1, sigma: float = 0.12,
+              angle: float = 0.35, speed: float = 1.2
+              ) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
+    """Two walkers crossing at the origin; shuffled noisy detections with misses."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_steps) * dt - n_steps * dt / 2
+    vel = speed * np.array([[np.cos(angle), np.sin(angle)], [np.cos(angle), -np.sin(angle)]])
+    pos = t[:, None, None] * vel[None]
+    zs = []
+    for k in range(n_steps):
+        seen = rng.random(2) < 0.9
+        z = pos[k][seen] + rng.normal(0, sigma, (int(seen.sum()), 2))
+        zs.append(z[rng.permutation(len(z))])
+    return pos, zs, vel
+
+
+def _track(strategy: IndependentMAP | RBMCDAF, pos: np.ndarray, zs: list[np.ndarray],
+           vel: np.ndarray, dt: float = 0.1, sigma: float = 0.12, q: float = 0.5) -> bool:
+    """Run two fixed tracks through the detections; True when their ids end swapped."""
+    mean, cov = _gauss(pos[0], vel, sigma)
+    ids = np.array([1, 2])
+    for z in zs[1:]:
+        pm, pc = kalman.predict(mean, cov, dt, q)
+        m = len(z)
+        prob = AssociationProblem(
+            ids, mean, cov, np.full(2, dt), q, pm, pc, mean[:, :2], z,
+            np.broadcast_to(np.eye(2) * sigma**2, (m, 2, 2)).copy(), np.zeros((2, 2, 2)),
+            np.ones(m), None, np.full(2, 0.9), 0.05, 11.8, 1.5)
+        res = strategy.associate(prob)
+        assigned = res.assigned[res.assigned >= 0]
+        assert len(set(assigned.tolist())) == assigned.size
+        mean, cov = res.mean, res.cov
+    same = np.linalg.norm(mean[:, :2] - pos[-1], axis=1).sum()
+    swap = np.linalg.norm(mean[:, :2] - pos[-1][::-1], axis=1).sum()
+    return bool(swap < same)
+
+
+def test_crossing_independent_swaps_rbmcdaf_does_not() -> None:
+    # seed 1: the independent MAP filters swap the two ids at the crossing
+    pos, zs, vel = _crossing(1)
+    assert _track(IndependentMAP(), pos, zs, vel)
+    assert not _track(RBMCDAF(rng=np.random.default_rng(1)), pos, zs, vel)
+
+
+def test_crossings_fewer_swaps_than_independent() -> None:
+    swaps_ind = swaps_rb = 0
+    for seed in range(20):
+        pos, zs, vel = _crossing(seed)
+        swaps_ind += _track(IndependentMAP(), pos, zs, vel)
+        swaps_rb += _track(RBMCDAF(rng=np.random.default_rng(seed)), pos, zs, vel)
+    assert swaps_rb < swaps_ind
+
+
+def test_seeded_runs_reproducible() -> None:
+    pos, zs, vel = _crossing(3)
+    outs = []
+    for _ in range(2):
+        ja = JointAssociation(rng=np.random.default_rng(42))
+        mean, cov = _gauss(pos[0], vel)
+        trace = []
+        for k, z in enumerate(zs[1:], start=1):
+            pm, pc = kalman.predict(mean, cov, 0.1, 0.5)
+            r = ja.step([7, 9], pm, pc, k * NS // 10, z,
+                        np.broadcast_to(np.eye(2) * 0.0144, (len(z), 2, 2)), q=0.5)
+            mean, cov = r.mean, r.cov
+            trace.append(np.concatenate([mean.ravel(), r.assoc.astype(float)]))
+        outs.append(np.concatenate(trace))
+    np.testing.assert_array_equal(outs[0], outs[1])
+
+
+def test_merge_and_split_keep_ids() -> None:
+    ja = JointAssociation(rng=np.random.default_rng(0))
+    # 1 and 2 close → one group; 3 far away → independent
+    mean, cov = _gauss(np.array([[0.0, 0.0], [0.3, 0.0], [9.0, 0.0]]), np.zeros((3, 2)))
+    R = np.broadcast_to(np.eye(2) * 0.01, (3, 2, 2))
+    z = np.array([[0.02, 0.0], [0.31, 0.01], [9.0, 0.05]])
+    r = ja.step([1, 2, 3], mean, cov, NS // 30, z, R, q=0.5)
+    assert r.joint.tolist() == [True, True, False]
+    assert sorted(ja.sets) == [(1, 2)]
+    assert set(r.assoc[:2].tolist()) <= {0, 1, -1}
+    assert r.assoc[2] == -2
+    # 3 joins: the group (1, 2) dissolves into (1, 2, 3), rebuilt from the members' Gaussians
+    mean2 = mean.copy()
+    mean2[2, 0] = 0.6
+    r2 = ja.step([3, 1, 2], mean2[[2, 0, 1]], cov[[2, 0, 1]], 2 * NS // 30, np.zeros((0, 2)),
+                 np.zeros((0, 2, 2)), q=0.5)
+    assert sorted(ja.sets) == [(1, 2, 3)]
+    np.testing.assert_allclose(r2.mean, mean2[[2, 0, 1]])     # no measurement: prediction kept
+    # split: everyone far apart → no groups left, everyone independent
+    far = mean.copy()
+    far[:, 0] = [0.0, 5.0, 10.0]
+    r3 = ja.step([1, 2, 3], far, cov, 3 * NS // 30, np.zeros((0, 2)), np.zeros((0, 2, 2)), q=0.5)
+    assert not r3.joint.any()
+    assert ja.sets == {}
+
+
+def test_large_group_cost_is_bounded() -> None:
+    p = RBMCDAFParams(n_particles=100, max_work=1600, min_particles=16)
+    assert [p.particles_for(t) for t in (1, 2, 16, 32, 400)] == [100, 100, 100, 50, 16]
+
+
+def test_bad_params() -> None:
+    with pytest.raises(ConfigError, match="n_particles = 0"):
+        RBMCDAFParams(n_particles=0)
+    with pytest.raises(ConfigError, match=r"p_detect = 1\.0"):
+        RBMCDAFParams(p_detect=1.0)
