@@ -535,13 +535,15 @@ class JointAssociation:
     graph: GraphParams = field(default_factory=GraphParams)
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     sets: dict[tuple[int, ...], ParticleSet] = field(default_factory=dict)
+    _returned: dict[tuple[int, ...], FloatArray] = field(default_factory=dict, repr=False)
 
     def step(self, ids: ArrayLike, mean: ArrayLike, cov: ArrayLike, stamp_ns: int,
              z: ArrayLike, R: ArrayLike, *, q: float,
              log_extra: FloatArray | None = None,
              p_detect: FloatArray | float | None = None,
              clutter_density: float = 1e-2,
-             gated: BoolArray | None = None) -> JointResult:
+             gated: BoolArray | None = None,
+             prior_mean: FloatArray | None = None) -> JointResult:
         """Build the correlation graph and run RBMC-DAF on every group of ≥ 2.
 
         Parameters
@@ -567,6 +569,12 @@ class JointAssociation:
             Mahalanobis distance below ``params.gate_chi2``).  It decides the
             graph's shared-measurement links and which measurements a group
             is offered; each particle is gated again on its own Gaussians.
+        prior_mean : (T, 4) ndarray, optional
+            The caller's posteriors of the previous step.  A group whose
+            members' posteriors are not the ones this returned last time (the
+            caller changed them, e.g. a standing person's keep-alive update)
+            is rebuilt from the caller's Gaussians instead of trusting stale
+            particles.
 
         Returns
         -------
@@ -605,6 +613,7 @@ class JointAssociation:
         members = [g for g in groups(labels) if g.size >= 2]
         members.sort(key=lambda g: -g.size)
         live: dict[tuple[int, ...], ParticleSet] = {}
+        returned: dict[tuple[int, ...], FloatArray] = {}
         for g in members:
             # sorted ids make the key independent of the caller's track order
             g = g[np.argsort(id_arr[g], kind="stable")]
@@ -612,10 +621,16 @@ class JointAssociation:
             joint[g] = True
             cols = gated[g].any(axis=0) & ~taken
             ps = self.sets.get(key)
+            if ps is not None and prior_mean is not None:
+                before = self._returned.get(key)
+                if before is None or not np.allclose(np.asarray(prior_mean)[g], before,
+                                                     rtol=0.0, atol=1e-9):
+                    ps = None
             if not cols.any():
                 out_assoc[g] = -1
                 live[key] = ps if ps is not None else init_particles(
                     m[g], P[g], self.params.particles_for(g.size), stamp_ns)
+                returned[key] = m[g]
                 continue
             if ps is None:
                 ps = init_particles(m[g], P[g], self.params.particles_for(g.size), stamp_ns)
@@ -629,9 +644,11 @@ class JointAssociation:
             out_assoc[g] = a
             taken[a[a >= 0]] = True
             out_m[g], out_P[g] = res.mean, res.cov
+            returned[key] = res.mean
         # sets of groups that dissolved are dropped: their members already hold
         # the moment-matched Gaussians the last step returned
         self.sets = live
+        self._returned = returned
         return JointResult(labels, joint, out_assoc, out_m, out_P, taken, len(members))
 
 
@@ -674,6 +691,7 @@ class RBMCDAF:
     def reset(self) -> None:
         """Forget every group's particles (the rng stream continues)."""
         self.joint.sets = {}
+        self.joint._returned = {}
         self._clock_ns = 0
         self.last = None
 
@@ -700,7 +718,8 @@ class RBMCDAF:
         pd = np.clip(problem.p_detect, 1e-9, 1.0 - 1e-9)
         jr = self.joint.step(problem.ids, problem.mean, problem.cov, self._clock_ns,
                              problem.z, R, q=problem.q, log_extra=extra, p_detect=pd,
-                             clutter_density=max(problem.clutter, 1e-300), gated=gated)
+                             clutter_density=max(problem.clutter, 1e-300), gated=gated,
+                             prior_mean=problem.prior_mean)
         self.last = jr
         # independent MAP for the singletons over the measurements groups left
         keep = ~jr.joint[pairs.rows] & ~jr.taken[pairs.cols]
