@@ -7,6 +7,7 @@ when imported; add new command modules to the import list below.
 from crowdscan.cli.base import main
 
 # command modules (each registers itself on `main`)
+from crowdscan.cli import info  # noqa: E402,F401  isort: skip
 
 
 __all__ = ["main"]

@@ -174,7 +174,8 @@ def normalize_ranges(
 
 def _translate(file: Path, err: BaseException, topic: str | None = None) -> InputError:
     text = str(err).splitlines()[0] if str(err) else type(err).__name__
-    return InputError(f"{where(file, topic)}cannot read recording: {text}")
+    return InputError(f"{where(file, topic)}cannot read recording (truncated or damaged?): "
+                      f"{text}")
 
 
 def _sniff(path: Path) -> bytes:
@@ -207,6 +208,8 @@ class Recording:
         First and last message time of the bag (receive time).
     duplicates, reordered : dict of str to int
         Per scanner topic, filled by the last :meth:`scans` pass.
+    storage : str
+        ``"ros1"``, ``"ros2-mcap"`` or ``"ros2-sqlite3"``.
     """
 
     def __init__(self, path: Path, reader: Any, cdr: bool, scanners: tuple[Scanner, ...],
@@ -227,6 +230,7 @@ class Recording:
         self.end_ns = int(reader.end_time) if reader.message_count else 0
         self.duplicates = {s.name: 0 for s in scanners}
         self.reordered = {s.name: 0 for s in scanners}
+        self.storage = _storage_kind(reader)
 
     def scanner_index(self, name: str) -> int:
         """Position of the scanner with topic ``name`` in :attr:`scanners`."""
@@ -342,6 +346,15 @@ class Recording:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.close()
+
+
+def _storage_kind(reader: Any) -> str:
+    if not reader.is2:
+        return "ros1"
+    storage = getattr(reader.readers[0], "storage", None)
+    # a folder's DirectoryReader holds one storage reader per file
+    inner = [*getattr(storage, "storages", []), storage]
+    return "ros2-sqlite3" if any("Sqlite" in type(x).__name__ for x in inner) else "ros2-mcap"
 
 
 def _reader_path(p: Path) -> tuple[Path, str | None]:
