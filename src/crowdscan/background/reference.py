@@ -78,8 +78,10 @@ def background_ranges(ranges: FloatArray, params: ReferenceParams) -> FloatArray
     Returns
     -------
     (n_beams,) ndarray
-        The ``percentile`` of each beam's finite ranges ("higher" rule, so the
-        value is one of the measurements); ``+inf`` where the beam mostly saw
+        The median of the finite ranges within ``margin / 2`` of the
+        ``percentile`` of each beam's finite ranges (the percentile finds the
+        background surface behind the people; the median of its returns
+        removes the percentile's bias of about +1.3 σ); ``+inf`` where the beam mostly saw
         no return, and also where it never had a valid return (nothing known:
         every later return there is foreground).
 
@@ -97,7 +99,16 @@ def background_ranges(ranges: FloatArray, params: ReferenceParams) -> FloatArray
     k = np.clip(k, 0, max(r.shape[0] - 1, 0))
     bg = np.take_along_axis(ordered, k[None, :], axis=0)[0]
     mostly_inf = n_inf > params.inf_fraction * (n_inf + n_finite)
-    out: FloatArray = np.where((n_finite == 0) | mostly_inf, np.inf, bg)
+    none = (n_finite == 0) | mostly_inf
+    # the percentile sits ~1.3 σ behind the surface; the median of the returns near it
+    # is unbiased (registration needs that) and still ignores the people in front
+    near = finite & (np.abs(r - np.where(none, 0.0, bg)[None, :]) <= params.margin / 2)
+    near[:, none] = False
+    count = near.sum(axis=0)
+    ordered = np.sort(np.where(near, r, np.inf), axis=0)
+    lo = np.take_along_axis(ordered, np.maximum((count - 1) // 2, 0)[None, :], axis=0)[0]
+    hi = np.take_along_axis(ordered, np.maximum(count // 2, 0)[None, :], axis=0)[0]
+    out: FloatArray = np.where(none | (count == 0), np.inf, 0.5 * (lo + hi))
     return out
 
 
