@@ -389,13 +389,24 @@ def update_particles(ps: ParticleSet, assoc: IntArray, z: FloatArray, R: FloatAr
     if M == 0 or not (assoc >= 0).any():
         return ps
     Rb = np.broadcast_to(np.asarray(R, dtype=np.float64), (T, M, 2, 2))
-    idx = np.maximum(assoc, 0)
-    zs = z[idx]                                         # (P, T, 2)
-    Rs = Rb[np.arange(T)[None, :], idx]                 # (P, T, 2, 2)
-    m_up, P_up = kalman.update(ps.mean, ps.cov, zs, Rs)
-    hit = assoc >= 0
-    mean = np.where(hit[..., None], m_up, ps.mean)
-    cov = np.where(hit[..., None, None], P_up, ps.cov)
+    pi, ti = np.nonzero(assoc >= 0)
+    mi = assoc[pi, ti]
+    Pm = ps.cov[pi, ti]                                 # (K, 4, 4) only the updated pairs
+    nu = z[mi] - ps.mean[pi, ti, 0:2]
+    S = Pm[:, 0:2, 0:2] + Rb[ti, mi]
+    det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
+    Si = np.empty_like(S)
+    Si[:, 0, 0], Si[:, 1, 1] = S[:, 1, 1] / det, S[:, 0, 0] / det
+    Si[:, 0, 1], Si[:, 1, 0] = -S[:, 0, 1] / det, -S[:, 1, 0] / det
+    PHt = Pm[:, :, 0:2]                                 # P Hᵀ, (K, 4, 2)
+    K = PHt @ Si
+    mean = ps.mean.copy()
+    cov = ps.cov.copy()
+    mean[pi, ti] += np.einsum("kij,kj->ki", K, nu)
+    # standard form P − K S Kᵀ = P − K (P Hᵀ)ᵀ, symmetrised; same posterior as
+    # kalman.update's Joseph form to rounding, at a third of the cost
+    Pu = Pm - K @ np.swapaxes(PHt, 1, 2)
+    cov[pi, ti] = 0.5 * (Pu + np.swapaxes(Pu, 1, 2))
     return ParticleSet(mean, cov, ps.log_weight, ps.stamp_ns)
 
 
