@@ -1,0 +1,502 @@
+"""Fusion of the segments of N scanners into extended objects ([R] §6, SPEC §3.7).
+
+For every pair of scanners ``(i, j)`` with a scan in the frame:
+
+1. **Cross-validation.**  The two boundary returns (first and last) of every
+   candidate segment ``a`` of scanner ``i`` are transformed into scanner ``j``'s
+   frame; ``a`` is *validated* by a segment ``b`` of ``j`` when both boundary
+   angles lie within ``b``'s boundary beam angles, widened by the noise
+   tolerance ``atan(tolerance / distance)``.  ``a`` and ``b`` are
+   *cross-validated* when ``a`` is validated by ``b`` and ``b`` by ``a``.
+   Candidates are the split-tree nodes with ``P(p) ≥ min_probability`` (every
+   threshold segment is a candidate): the thousands of nodes with vanishing
+   probability would only inflate the cross-validation counts ``v``.
+2. **Extended object** per cross-validated pair: centre = midpoint of the
+   crossing of the two bisector rays (of each segment's boundary rays) and the
+   mean of all returns of both segments; PCA of the returns about that centre
+   gives the orientation and the semi-axes ``sqrt(2 λ)`` (exact for returns
+   spread evenly round an ellipse's outline).  If the bisectors are nearly
+   parallel, cross behind a scanner, or cross more than ``max_center_shift``
+   from the mean, the mean stands in for the crossing.
+3. **Probability** ([R] eq. 21–23): ``P(a, b) = ½ (P_cv(a)/v_a + P_cv(b)/v_b) ·
+   P_ped(a, b)`` with ``P_cv = P / P_ped(w)`` and ``P_ped(a, b)`` the product of
+   two size models (eq. 18) for the length and the width of the ellipse.
+
+**N scanners.**  Each pair gives its own object list.  For ``N > 2`` one person
+seen by three scanners appears once in each of the three pair lists; objects of
+*different* pairs are merged when each one's centre lies inside the other's
+ellipse (mutual containment, transitively), the merged object taking the mean
+probability of its members (equal confidence in every pair, as [R] assumes for
+the two scanners), the probability-weighted mean centre and a PCA refit of all
+returns of its segments.  With two scanners there is nothing to merge.
+
+**Single-view objects** (an extension of [R], ``single_view = True``): a
+candidate segment that is cross-validated with nobody is kept as an object of
+its own, with its single-scanner probability ``P(p)`` (eq. 20), when no other
+scanner could have seen it — its boundary returns are outside that scanner's
+field of view or range, or it is validated by a segment of that scanner lying
+nearer than it by ``occlusion_margin`` (occluded).  A segment that another
+scanner should have seen but did not is dropped, as in [R].  Without this
+[R]'s fused count misses every person hidden from one of two scanners.
+
+The fused people count is the sum of the object probabilities (for the
+threshold baseline, the number of objects with probability ≥ 0.5).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from crowdscan.geometry import wrap_angle
+from crowdscan.params import check
+from crowdscan.segmentation.fuzzy import ScanSegmentation, pedestrian_probability
+from crowdscan.types import (
+    BoolArray,
+    Detections,
+    ExtendedObject,
+    FloatArray,
+    IntArray,
+    Scanner,
+)
+
+
+@dataclass(frozen=True)
+class FusionParams:
+    """Parameters of the scanner fusion.
+
+    Parameters
+    ----------
+    tolerance : float
+        Noise tolerance (metres) of the boundary-angle test, turned into an
+        angle at each boundary return's distance.  Default 0.10 m.
+    min_probability : float
+        Split-tree nodes with ``P(p) <`` this take no part (default 0.01).
+    length_min, length_max : float
+        Size model of the ellipse's full length (long axis), metres:
+        inflections of eq. 18.  Defaults 0.20 and 0.90.
+    width_min, width_max : float
+        Size model of its full width (short axis).  Defaults 0.05 and 0.60.
+    delta_size : float
+        Half-width of the size-model sigmoids (default 0.08 m).
+    max_center_shift : float
+        Largest accepted distance (metres) of the bisector crossing from the
+        mean of the returns (default 0.6 m).
+    single_view : bool
+        Keep unobservable, non-cross-validated segments as objects (see module
+        docstring).  Default True; False is exactly [R].
+    occlusion_margin : float
+        A segment counts as occluded for another scanner when a segment of
+        that scanner that validates it is nearer by at least this (metres).
+        Default 0.15 m.
+    single_view_depth : float
+        A single-view object's centre is the mean of its returns moved this far
+        (metres) away from its scanner (the body centre lies behind the seen
+        surface).  Default 0.10 m.
+    """
+
+    tolerance: float = 0.10
+    min_probability: float = 0.01
+    length_min: float = 0.20
+    length_max: float = 0.90
+    width_min: float = 0.05
+    width_max: float = 0.60
+    delta_size: float = 0.08
+    max_center_shift: float = 0.6
+    single_view: bool = True
+    occlusion_margin: float = 0.15
+    single_view_depth: float = 0.10
+
+    def __post_init__(self) -> None:
+        for name in ("tolerance", "min_probability", "length_min", "length_max", "width_min",
+                     "width_max", "delta_size", "max_center_shift", "occlusion_margin",
+                     "single_view_depth"):
+            value = getattr(self, name)
+            check(isinstance(value, int | float) and math.isfinite(value),
+                  f"{name} = {value!r} must be a finite number")
+        check(self.tolerance >= 0.0, f"tolerance = {self.tolerance} must be >= 0")
+        check(0.0 <= self.min_probability <= 1.0,
+              f"min_probability = {self.min_probability} must be in [0, 1]")
+        check(0.0 <= self.length_min < self.length_max,
+              f"length_min = {self.length_min} must be in [0, length_max = {self.length_max})")
+        check(0.0 <= self.width_min < self.width_max,
+              f"width_min = {self.width_min} must be in [0, width_max = {self.width_max})")
+        check(self.delta_size > 0.0, f"delta_size = {self.delta_size} must be > 0")
+        check(self.max_center_shift > 0.0,
+              f"max_center_shift = {self.max_center_shift} must be > 0")
+        check(self.occlusion_margin >= 0.0,
+              f"occlusion_margin = {self.occlusion_margin} must be >= 0")
+
+
+@dataclass(frozen=True, eq=False)
+class FusionResult:
+    """The fused objects of one frame.
+
+    Parameters
+    ----------
+    objects : tuple of ExtendedObject
+        Pair objects first, then single-view objects.
+    count : float
+        Fused people count.
+    pairs : (M, 4) ndarray of int64
+        Every cross-validated pair: ``scanner_i, node_a, scanner_j, node_b``.
+    single_view : int
+        How many of the objects are single-view objects.
+    """
+
+    objects: tuple[ExtendedObject, ...]
+    count: float
+    pairs: IntArray
+    single_view: int = 0
+
+    def __len__(self) -> int:
+        return len(self.objects)
+
+
+@dataclass(frozen=True)
+class _Candidates:
+    """Per-scanner candidate nodes with what the fusion needs, as arrays."""
+
+    scanner_index: int
+    nodes: IntArray          # (n,) node index in the ScanSegmentation
+    first: FloatArray        # (n, 2) world xy of the first return
+    last: FloatArray         # (n, 2) world xy of the last return
+    lo: FloatArray           # (n,) smaller boundary angle, scanner frame
+    hi: FloatArray           # (n,) larger boundary angle
+    bisector: FloatArray     # (n,) world angle of the bisector ray
+    mean_range: FloatArray   # (n,)
+    moments: FloatArray      # (n, 6): count, Σx, Σy, Σxx, Σxy, Σyy (world)
+    p_cv: FloatArray         # (n,)
+    probability: FloatArray  # (n,)
+    width: FloatArray        # (n,)
+
+
+def _candidates(seg: ScanSegmentation, scanner: Scanner, params: FusionParams) -> _Candidates:
+    if seg.method == "threshold":
+        nodes = np.arange(len(seg))
+    else:
+        nodes = np.flatnonzero(seg.probability >= max(params.min_probability, 1e-12))
+    xy = seg.world_xy(scanner)
+    start, stop = seg.start[nodes], seg.stop[nodes]
+    a0, a1 = seg.angles[start], seg.angles[stop - 1]
+    cols = np.stack((np.ones(xy.shape[0]), xy[:, 0], xy[:, 1], xy[:, 0] ** 2,
+                     xy[:, 0] * xy[:, 1], xy[:, 1] ** 2), axis=1)
+    csum = np.concatenate((np.zeros((1, 6)), np.cumsum(cols, axis=0)))
+    rsum = np.concatenate(([0.0], np.cumsum(seg.ranges)))
+    return _Candidates(
+        seg.scanner_index, nodes, xy[start], xy[stop - 1], np.minimum(a0, a1),
+        np.maximum(a0, a1), scanner.pose.yaw + 0.5 * (a0 + a1),
+        (rsum[stop] - rsum[start]) / (stop - start), csum[stop] - csum[start],
+        seg.p_cv[nodes], seg.probability[nodes], seg.width[nodes])
+
+
+def _validated(c: _Candidates, other: _Candidates, other_scanner: Scanner,
+               params: FusionParams) -> tuple[BoolArray, FloatArray]:
+    """``V[a, b]``: segment ``a`` of ``c`` lies within ``b`` of ``other``; and a's distances."""
+    pose = other_scanner.pose
+    cy, sy = math.cos(pose.yaw), math.sin(pose.yaw)
+    ends = np.stack((c.first, c.last), axis=1) - np.array([pose.x, pose.y])  # (n, 2, 2)
+    lx = ends[..., 0] * cy + ends[..., 1] * sy
+    ly = -ends[..., 0] * sy + ends[..., 1] * cy
+    theta, dist = np.arctan2(ly, lx), np.hypot(lx, ly)  # (n, 2)
+    tol = np.arctan2(params.tolerance, np.maximum(dist, 1e-9))
+    mid, half = 0.5 * (other.lo + other.hi), 0.5 * (other.hi - other.lo)
+    off = np.abs(wrap_angle(theta[:, :, None] - mid[None, None, :]))  # (n, 2, m)
+    inside = off <= half[None, None, :] + tol[:, :, None]
+    return inside.all(axis=1), dist
+
+
+def _unseen(c: _Candidates, other: _Candidates, other_scanner: Scanner, valid: BoolArray,
+            dist: FloatArray, params: FusionParams) -> BoolArray:
+    """(n,) True where scanner ``other`` could not have seen segment ``a`` of ``c``."""
+    pose = other_scanner.pose
+    d = np.stack((c.first, c.last), axis=1) - np.array([pose.x, pose.y])
+    local = wrap_angle(np.arctan2(d[..., 1], d[..., 0]) - pose.yaw)
+    lo = min(other_scanner.angle_min, other_scanner.angle_max)
+    hi = max(other_scanner.angle_min, other_scanner.angle_max)
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    outside = ((np.abs(wrap_angle(local - mid)) > half) | (dist >= other_scanner.range_max))
+    occluded = (valid & (other.mean_range[None, :]
+                         < dist.min(axis=1)[:, None] - params.occlusion_margin)).any(axis=1)
+    out: BoolArray = outside.any(axis=1) | occluded
+    return out
+
+
+def _ellipses(moments: FloatArray, center: FloatArray
+              ) -> tuple[FloatArray, FloatArray]:
+    """Semi-axes (M, 2) and orientation (M,) of the returns' PCA about ``center``."""
+    n = moments[:, 0]
+    mx, my = moments[:, 1] / n, moments[:, 2] / n
+    cx, cy = center[:, 0], center[:, 1]
+    sxx = moments[:, 3] / n - 2 * cx * mx + cx * cx
+    sxy = moments[:, 4] / n - cx * my - cy * mx + cx * cy
+    syy = moments[:, 5] / n - 2 * cy * my + cy * cy
+    mean_ev = 0.5 * (sxx + syy)
+    spread = np.sqrt(0.25 * (sxx - syy) ** 2 + sxy * sxy)
+    lam = np.stack((mean_ev + spread, np.maximum(mean_ev - spread, 0.0)), axis=1)
+    return np.sqrt(2.0 * lam), 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+
+
+def _size_probability(axes: FloatArray, params: FusionParams) -> FloatArray:
+    length, width = 2.0 * axes[:, 0], 2.0 * axes[:, 1]
+    out: FloatArray = (
+        pedestrian_probability(length, params.length_min, params.length_max, params.delta_size)
+        * pedestrian_probability(width, params.width_min, params.width_max, params.delta_size))
+    return out
+
+
+def _pair_objects(ci: _Candidates, cj: _Candidates, si: Scanner, sj: Scanner, cv: BoolArray,
+                  params: FusionParams
+                  ) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
+    """Pairs ``(ia, jb)``, centres (M, 2) and summed moments (M, 6) of the cross-validated pairs."""
+    ia, jb = np.nonzero(cv)
+    mom = ci.moments[ia] + cj.moments[jb]
+    mean = mom[:, 1:3] / mom[:, :1]
+    oa, ob = np.array([si.pose.x, si.pose.y]), np.array([sj.pose.x, sj.pose.y])
+    ua = np.stack((np.cos(ci.bisector[ia]), np.sin(ci.bisector[ia])), axis=1)
+    ub = np.stack((np.cos(cj.bisector[jb]), np.sin(cj.bisector[jb])), axis=1)
+    d = ob - oa
+    den = ua[:, 0] * ub[:, 1] - ua[:, 1] * ub[:, 0]
+    safe = np.where(np.abs(den) > 1e-3, den, 1.0)
+    ta = (d[0] * ub[:, 1] - d[1] * ub[:, 0]) / safe
+    tb = (d[0] * ua[:, 1] - d[1] * ua[:, 0]) / safe
+    cross = oa + ta[:, None] * ua
+    # the crossing must lie ahead of both scanners and near the returns
+    ok = ((np.abs(den) > 1e-3) & (ta > 0.0) & (tb > 0.0)
+          & (np.hypot(cross[:, 0] - mean[:, 0], cross[:, 1] - mean[:, 1])
+             <= params.max_center_shift))
+    center = 0.5 * (np.where(ok[:, None], cross, mean) + mean)
+    return ia, jb, center, mom
+
+
+def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
+         params: FusionParams) -> FusionResult:
+    """Fuse the segmentations of one frame (one per scanner) into extended objects.
+
+    Parameters
+    ----------
+    segmentations : sequence of ScanSegmentation
+        At most one per scanner; ``scanner_index`` indexes ``scanners``.  All of
+        one method (``"fuzzy"`` or ``"threshold"``).
+    scanners : sequence of Scanner
+        The recording's scanners (for their poses).
+    params : FusionParams
+
+    Returns
+    -------
+    FusionResult
+
+    Notes
+    -----
+    [R] §6, eq. 21–23 (SPEC §3.7); the combination of pairs for N > 2 and the
+    single-view objects are described in the module docstring.
+    """
+    segs = [s for s in segmentations if s.n_returns > 0]
+    hard = any(s.method == "threshold" for s in segs)
+    cands = [_candidates(s, scanners[s.scanner_index], params) for s in segs]
+    centers: list[FloatArray] = []
+    axes_l: list[FloatArray] = []
+    angles_l: list[FloatArray] = []
+    probs: list[FloatArray] = []
+    members: list[list[tuple[int, int]]] = []
+    pair_id: list[IntArray] = []
+    pair_rows: list[IntArray] = []
+    crossed = [np.zeros(c.nodes.shape[0], dtype=bool) for c in cands]
+    unseen = [np.ones(c.nodes.shape[0], dtype=bool) for c in cands]
+    for x in range(len(cands)):
+        for y in range(x + 1, len(cands)):
+            ci, cj = cands[x], cands[y]
+            si, sj = scanners[ci.scanner_index], scanners[cj.scanner_index]
+            va, da = _validated(ci, cj, sj, params)
+            vb, db = _validated(cj, ci, si, params)
+            if params.single_view:
+                unseen[x] &= _unseen(ci, cj, sj, va, da, params)
+                unseen[y] &= _unseen(cj, ci, si, vb, db, params)
+            cv = va & vb.T
+            if not cv.any():
+                continue
+            crossed[x] |= cv.any(axis=1)
+            crossed[y] |= cv.any(axis=0)
+            ia, jb, center, mom = _pair_objects(ci, cj, si, sj, cv, params)
+            ax, ang = _ellipses(mom, center)
+            va_n, vb_n = cv.sum(axis=1)[ia], cv.sum(axis=0)[jb]
+            p = 0.5 * (ci.p_cv[ia] / va_n + cj.p_cv[jb] / vb_n) * _size_probability(ax, params)
+            centers.append(center)
+            axes_l.append(ax)
+            angles_l.append(ang)
+            probs.append(p)
+            pair_id.append(np.full(ia.shape[0], len(pair_rows)))
+            pair_rows.append(np.stack((np.full(ia.shape[0], ci.scanner_index), ci.nodes[ia],
+                                       np.full(ia.shape[0], cj.scanner_index), cj.nodes[jb]),
+                                      axis=1))
+            members.extend([[(ci.scanner_index, int(ci.nodes[a])), (cj.scanner_index,
+                                                                    int(cj.nodes[b]))]
+                            for a, b in zip(ia, jb, strict=True)])
+    pairs = (np.concatenate(pair_rows).astype(np.int64) if pair_rows
+             else np.zeros((0, 4), dtype=np.int64))
+    if len(pair_rows) > 1:
+        seg_moments = {(c.scanner_index, int(node)): c.moments[k]
+                       for c in cands for k, node in enumerate(c.nodes)}
+        C, A, G, P, M = _merge(np.concatenate(centers), np.concatenate(axes_l),
+                               np.concatenate(angles_l), np.concatenate(probs),
+                               np.concatenate(pair_id), members, seg_moments)
+        centers, axes_l, angles_l, probs, members = [C], [A], [G], [P], M
+    n_single = 0
+    if params.single_view and len(cands) > 1:
+        for x, c in enumerate(cands):
+            keep = unseen[x] & ~crossed[x]
+            if not keep.any():
+                continue
+            k = np.flatnonzero(keep)
+            sc = scanners[c.scanner_index]
+            mean = c.moments[k, 1:3] / c.moments[k, :1]
+            ray = mean - np.array([sc.pose.x, sc.pose.y])
+            ray /= np.maximum(np.hypot(ray[:, 0], ray[:, 1]), 1e-9)[:, None]
+            centers.append(mean + params.single_view_depth * ray)
+            half = np.maximum(0.5 * c.width[k], 0.05)
+            axes_l.append(np.stack((half, 0.5 * half), axis=1))
+            angles_l.append(np.arctan2(ray[:, 1], ray[:, 0]) + 0.5 * np.pi)
+            probs.append(c.probability[k])
+            members.extend([[(c.scanner_index, int(c.nodes[i]))] for i in k])
+            n_single += k.shape[0]
+    if not centers:
+        return FusionResult((), 0.0, pairs, 0)
+    C = np.concatenate(centers)
+    A = np.concatenate(axes_l)
+    G = np.concatenate(angles_l)
+    P = np.clip(np.concatenate(probs), 0.0, 1.0)
+    objects = tuple(ExtendedObject(C[i], A[i], float(G[i]), float(P[i]), tuple(members[i]))
+                    for i in range(C.shape[0]))
+    count = float((P >= 0.5).sum()) if hard else float(P.sum())
+    return FusionResult(objects, count, pairs, n_single)
+
+
+def _inside(points: FloatArray, center: FloatArray, axes: FloatArray, angle: FloatArray
+            ) -> BoolArray:
+    """``out[p, o]``: point ``p`` lies inside ellipse ``o``."""
+    d = points[:, None, :] - center[None, :, :]
+    c, s = np.cos(angle)[None, :], np.sin(angle)[None, :]
+    u = (d[..., 0] * c + d[..., 1] * s) / np.maximum(axes[None, :, 0], 1e-6)
+    v = (-d[..., 0] * s + d[..., 1] * c) / np.maximum(axes[None, :, 1], 1e-6)
+    out: BoolArray = u * u + v * v <= 1.0
+    return out
+
+
+def _merge(C: FloatArray, A: FloatArray, G: FloatArray, P: FloatArray, pair: IntArray,
+           members: list[list[tuple[int, int]]], seg_moments: dict[tuple[int, int], FloatArray]
+           ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, list[list[tuple[int, int]]]]:
+    """Merge objects of different scanner pairs that contain each other's centres."""
+    n = C.shape[0]
+    inside = _inside(C, C, A, G)
+    link = inside & inside.T & (pair[:, None] != pair[None, :])
+    root = np.arange(n)
+    for a, b in zip(*np.nonzero(np.triu(link, 1)), strict=True):  # few objects per frame
+        ra, rb = a, b
+        while root[ra] != ra:
+            ra = root[ra]
+        while root[rb] != rb:
+            rb = root[rb]
+        root[max(ra, rb)] = min(ra, rb)
+    for i in range(n):
+        while root[root[i]] != root[i]:
+            root[i] = root[root[i]]
+    groups = np.unique(root)
+    out_c = np.zeros((groups.shape[0], 2))
+    out_p = np.zeros(groups.shape[0])
+    out_m = np.zeros((groups.shape[0], 6))
+    out_members: list[list[tuple[int, int]]] = []
+    for g, r in enumerate(groups):
+        idx = np.flatnonzero(root == r)
+        w = np.maximum(P[idx], 1e-12)
+        out_c[g] = (C[idx] * w[:, None]).sum(axis=0) / w.sum()
+        out_p[g] = P[idx].mean()
+        seen: dict[tuple[int, int], None] = {}
+        for obj in idx.tolist():
+            for mem in members[obj]:
+                seen[mem] = None
+        out_members.append(list(seen))
+        out_m[g] = np.sum([seg_moments[mem] for mem in seen], axis=0)  # each segment once
+    ax, ang = _ellipses(out_m, out_c)
+    return out_c, ax, ang, out_p, out_members
+
+
+def segments_to_detections(segmentations: Sequence[ScanSegmentation],
+                           scanners: Sequence[Scanner], stamp_ns: int, *,
+                           min_probability: float = 0.05, sigma: float = 0.15,
+                           depth: float = 0.10) -> Detections:
+    """Every segment with ``P(p_i) ≥ min_probability`` as a ``"body"`` detection.
+
+    Parameters
+    ----------
+    segmentations : sequence of ScanSegmentation
+    scanners : sequence of Scanner
+        Indexed by each segmentation's ``scanner_index``.
+    stamp_ns : int
+        Stamp of the detections (the frame's).
+    min_probability : float
+    sigma : float
+        Isotropic position standard deviation (metres).
+    depth : float
+        The body centre is taken this far (metres) behind the mean of the
+        returns, away from the scanner.
+
+    Returns
+    -------
+    Detections
+        ``kind="body"``, ``existence = P(p_i)`` ([R] §5.5: the segment
+        probability is the sensor's existence probability).
+    """
+    xys: list[FloatArray] = []
+    ex: list[FloatArray] = []
+    for seg in segmentations:
+        if not len(seg):
+            continue
+        sc = scanners[seg.scanner_index]
+        keep = np.flatnonzero(seg.probability >= min_probability)
+        xy = seg.world_xy(sc)
+        csum = np.concatenate((np.zeros((1, 2)), np.cumsum(xy, axis=0)))
+        a, b = seg.start[keep], seg.stop[keep]
+        mean = (csum[b] - csum[a]) / (b - a)[:, None]
+        ray = mean - np.array([sc.pose.x, sc.pose.y])
+        ray /= np.maximum(np.hypot(ray[:, 0], ray[:, 1]), 1e-9)[:, None]
+        xys.append(mean + depth * ray)
+        ex.append(np.clip(seg.probability[keep], 0.0, 1.0))
+    if not xys:
+        return Detections.empty(stamp_ns, kind="body")
+    return Detections.build(stamp_ns, np.concatenate(xys), sigma,
+                            existence=np.concatenate(ex), kind="body")
+
+
+def objects_to_detections(result: FusionResult, stamp_ns: int, *, min_probability: float = 0.05,
+                          min_sigma: float = 0.05) -> Detections:
+    """Fused objects with ``probability ≥ min_probability`` as ``"object"`` detections.
+
+    Parameters
+    ----------
+    result : FusionResult
+    stamp_ns : int
+    min_probability : float
+    min_sigma : float
+        Floor (metres) added to the ellipse-shaped covariance.
+
+    Returns
+    -------
+    Detections
+        ``kind="object"``, covariance ``R diag((a/2)², (b/2)²) Rᵀ + min_sigma² I``
+        from the semi-axes ``a ≥ b`` and orientation, ``existence`` = ``P(a, b)``.
+    """
+    objs = [o for o in result.objects if o.probability >= min_probability]
+    if not objs:
+        return Detections.empty(stamp_ns, kind="object")
+    xy = np.array([o.center for o in objs])
+    ax = np.array([o.axes for o in objs]) / 2.0
+    ang = np.array([o.angle for o in objs])
+    c, s = np.cos(ang), np.sin(ang)
+    R = np.stack((np.stack((c, -s), axis=1), np.stack((s, c), axis=1)), axis=1)  # (M, 2, 2)
+    cov = np.einsum("mij,mj,mkj->mik", R, ax**2, R) + min_sigma**2 * np.eye(2)
+    m = len(objs)
+    return Detections(stamp_ns, xy, cov, np.clip([o.probability for o in objs], 0.0, 1.0),
+                      np.ones(m, dtype=bool), np.ones(m), "object")
