@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from crowdscan.errors import InputError
+from crowdscan.io.groundtruth import GroundTruthTable
+from crowdscan.io.results import TrackTable
 from crowdscan.types import FloatArray, IntArray
 
 
@@ -114,3 +116,16 @@ class Trajectories:
             t.shape, bool)
         out = np.where(hit, counts[idx_c] if len(own) else 0, 0)
         return np.asarray(out, np.int64)
+
+
+def trajectories_from_tracks(table: TrackTable) -> Trajectories:
+    """The rows of a ``tracks.csv`` (:class:`~crowdscan.io.results.TrackTable`)."""
+    return Trajectories.build(table.time, table.track_id, np.stack((table.x, table.y), axis=1),
+                              np.stack((table.vx, table.vy), axis=1))
+
+
+def trajectories_from_truth(table: GroundTruthTable) -> Trajectories:
+    """The rows of a ``gt.csv`` (:class:`~crowdscan.io.groundtruth.GroundTruthTable`)."""
+    return Trajectories.build(table.time, table.person_id,
+                              np.stack((table.x, table.y), axis=1),
+                              np.stack((table.vx, table.vy), axis=1))

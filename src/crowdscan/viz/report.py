@@ -1,0 +1,177 @@
+"""One self-contained HTML report: figures and the GIF embedded as base64, no external files.
+
+The page needs nothing but itself (no scripts, no web fonts, no network): a
+browser opened on the file offline renders all of it.  Sections, in order: a
+summary line, the metrics table, the figures (each with its caption), the
+animation, per-stage timings, and the configuration used (TOML).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+from matplotlib.figure import Figure
+
+from crowdscan.io.atomic import atomic_write
+from crowdscan.viz.plots import figure_png
+
+__all__ = ["ReportFigure", "render_report", "write_report"]
+
+
+@dataclass(frozen=True)
+class ReportFigure:
+    """One figure of the report.
+
+    Parameters
+    ----------
+    key : str
+        Short identifier, used as the HTML ``id`` (e.g. ``"scene"``).
+    title : str
+    caption : str
+        What it shows and which paper figure it reproduces.
+    png : bytes
+        The image (see :meth:`from_figure`).
+    """
+
+    key: str
+    title: str
+    caption: str
+    png: bytes = field(repr=False)
+
+    @staticmethod
+    def from_figure(key: str, title: str, caption: str, fig: Figure,
+                    dpi: int = 90) -> ReportFigure:
+        """Render a matplotlib figure into a report figure."""
+        return ReportFigure(key, title, caption, figure_png(fig, dpi))
+
+
+_CSS = """
+body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 0 auto;
+       max-width: 1200px; padding: 1.5em; color: #222; background: #fafafa; }
+h1 { margin-bottom: 0.2em; } h2 { border-bottom: 1px solid #ccc; padding-bottom: 0.2em;
+     margin-top: 1.6em; }
+p.summary { font-size: 1.1em; }
+table { border-collapse: collapse; margin: 0.5em 0; background: #fff; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.8em; text-align: left; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; }
+th { background: #eee; }
+figure { margin: 1em 0; background: #fff; border: 1px solid #ddd; padding: 0.6em; }
+figure img { max-width: 100%; height: auto; display: block; }
+figcaption { color: #555; font-size: 0.92em; margin-top: 0.4em; }
+pre { background: #fff; border: 1px solid #ddd; padding: 0.8em; overflow-x: auto;
+      font-size: 0.85em; }
+nav a { margin-right: 1em; }
+"""
+
+
+def _fmt(value: object) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "—"
+        if value != 0 and (abs(value) >= 1e5 or abs(value) < 1e-3):
+            return f"{value:.3e}"
+        return f"{value:.4g}" if abs(value) < 10 else f"{value:.2f}"
+    return str(value)
+
+
+def _table(rows: Mapping[str, object], headers: tuple[str, str], table_id: str) -> str:
+    out = [f'<table id="{table_id}"><thead><tr><th>{html.escape(headers[0])}</th>'
+           f"<th>{html.escape(headers[1])}</th></tr></thead><tbody>"]
+    for name, value in rows.items():
+        cls = ' class="num"' if isinstance(value, int | float) else ""
+        out.append(f"<tr><td>{html.escape(str(name))}</td>"
+                   f"<td{cls}>{html.escape(_fmt(value))}</td></tr>")
+    out.append("</tbody></table>")
+    return "".join(out)
+
+
+def _img(data: bytes, mime: str, alt: str) -> str:
+    b64 = base64.b64encode(data).decode("ascii")
+    return f'<img src="data:{mime};base64,{b64}" alt="{html.escape(alt)}">'
+
+
+def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
+                  figures: Sequence[ReportFigure] = (), animation: bytes | None = None,
+                  timings: Mapping[str, float] | None = None, config_toml: str = "",
+                  details: Mapping[str, object] | None = None) -> str:
+    """The report as one HTML string.
+
+    Parameters
+    ----------
+    title : str
+    summary : str
+        One sentence under the title (plain text).
+    metrics : mapping of name → value
+        The evaluation (MOTA, IDF1, …); rendered as the table ``#metrics``.
+    figures : sequence of ReportFigure
+        Embedded as base64 PNG, in order.
+    animation : bytes, optional
+        A GIF, embedded as base64.
+    timings : mapping of stage → ms per frame, optional
+        Rendered as the table ``#timings``.
+    config_toml : str
+        The effective configuration, shown verbatim.
+    details : mapping of name → value, optional
+        Run facts (recording, preset, seed, frames, wall time, …): table ``#run``.
+
+    Returns
+    -------
+    str
+    """
+    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+             f"<title>{html.escape(title)}</title>",
+             '<meta name="viewport" content="width=device-width, initial-scale=1">',
+             f"<style>{_CSS}</style></head><body>",
+             f"<h1>{html.escape(title)}</h1>",
+             f'<p class="summary">{html.escape(summary)}</p>']
+    nav = ['<a href="#sec-metrics">metrics</a>']
+    if figures:
+        nav.append('<a href="#sec-figures">figures</a>')
+    if animation:
+        nav.append('<a href="#sec-animation">animation</a>')
+    if timings:
+        nav.append('<a href="#sec-timings">timings</a>')
+    if config_toml:
+        nav.append('<a href="#sec-config">configuration</a>')
+    parts.append(f"<nav>{''.join(nav)}</nav>")
+    if details:
+        parts.append('<h2 id="sec-run">Run</h2>')
+        parts.append(_table(details, ("item", "value"), "run"))
+    parts.append('<h2 id="sec-metrics">Metrics</h2>')
+    parts.append(_table(metrics, ("metric", "value"), "metrics"))
+    if figures:
+        parts.append('<h2 id="sec-figures">Figures</h2>')
+        for f in figures:
+            parts.append(f'<figure id="fig-{html.escape(f.key)}">'
+                         f"<h3>{html.escape(f.title)}</h3>"
+                         f"{_img(f.png, 'image/png', f.title)}"
+                         f"<figcaption>{html.escape(f.caption)}</figcaption></figure>")
+    if animation:
+        parts.append('<h2 id="sec-animation">Animation</h2>')
+        parts.append(f'<figure id="fig-animation">{_img(animation, "image/gif", "animation")}'
+                     "<figcaption>Foreground returns (orange) and tracks (coloured by id, "
+                     "with their recent path) over time; grey crosses are the ground truth."
+                     "</figcaption></figure>")
+    if timings:
+        parts.append('<h2 id="sec-timings">Per-stage timings</h2>')
+        rows: dict[str, object] = {k: float(v) for k, v in timings.items()}
+        parts.append(_table(rows, ("stage", "ms per frame"), "timings"))
+    if config_toml:
+        parts.append('<h2 id="sec-config">Configuration</h2>')
+        parts.append(f'<pre id="config">{html.escape(config_toml)}</pre>')
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def write_report(path: str | os.PathLike[str], **kwargs: object) -> str:
+    """Render the report (see :func:`render_report`) and write it atomically; returns the HTML."""
+    text = render_report(**kwargs)  # type: ignore[arg-type]
+    atomic_write(path, text)
+    return text
