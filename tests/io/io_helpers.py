@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 
 from crowdscan.types import Scan, Scanner, ScannerPose
@@ -29,3 +32,45 @@ def make_scans(scanner: Scanner, count: int, *, start_ns: int = 1_700_000_000_00
         r[rng.random(scanner.n_beams) < 0.05] = np.nan
         out.append(Scan(scanner, start_ns + offset_ns + i * period_ns, r, i))
     return out
+
+
+def write_raw_ros2(path: Path, messages: list[tuple[str, int, dict[str, Any]]], *,
+                   storage: str = "mcap", other_topics: bool = False) -> Path:
+    """A ROS2 bag folder of LaserScan messages with any field values (even invalid ones).
+
+    ``messages`` are ``(topic, stamp_ns, overrides)``; defaults are a 10-beam scan.  The
+    bag's receive time is the list position (in ms), so the bag keeps the list's order
+    whatever the header stamps are.
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    with Writer(path, version=9, storage_plugin=plugin) as writer:
+        conns: dict[str, Any] = {}
+        if other_topics:
+            c = writer.add_connection("/chatter", "std_msgs/msg/String", typestore=store)
+            writer.write(c, 1, store.serialize_cdr(T["std_msgs/msg/String"](data="hi"),
+                                                   "std_msgs/msg/String"))
+        for position, (topic, stamp, over) in enumerate(messages):
+            if topic not in conns:
+                conns[topic] = writer.add_connection(topic, "sensor_msgs/msg/LaserScan",
+                                                     typestore=store)
+            fields: dict[str, Any] = {
+                "angle_min": -0.5, "angle_max": 0.4, "angle_increment": 0.1,
+                "time_increment": 0.0, "scan_time": 0.1, "range_min": 0.1, "range_max": 10.0,
+                "ranges": np.full(10, 2.0, np.float32), "intensities": np.zeros(0, np.float32),
+            }
+            fields.update(over)
+            fields["ranges"] = np.asarray(fields["ranges"], np.float32)
+            header = T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=stamp // 10**9,
+                                                       nanosec=stamp % 10**9),
+                frame_id=over.get("frame_id", topic.strip("/") + "_link"))
+            fields.pop("frame_id", None)
+            msg = T["sensor_msgs/msg/LaserScan"](header=header, **fields)
+            writer.write(conns[topic], (position + 2) * 10**6,
+                         store.serialize_cdr(msg, "sensor_msgs/msg/LaserScan"))
+    return path

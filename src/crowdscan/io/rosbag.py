@@ -302,8 +302,8 @@ class Recording:
                     continue
                 raise InputError(
                     f"{where(self.path, name, index)}stamp {stamp / NS_PER_S:.6f} s goes back "
-                    f"{(last_out[name] - stamp) / NS_PER_S:.6f} s before an earlier scan, more "
-                    f"than the reorder window of {self.reorder_window_s} s")
+                    f"{(last_in[name] - stamp) / NS_PER_S:.6f} s behind the topic's newest "
+                    f"stamp, more than the reorder window of {self.reorder_window_s} s")
             if stamp < last_in[name]:
                 self.reordered[name] += 1
             last_in[name] = max(last_in[name], stamp)
