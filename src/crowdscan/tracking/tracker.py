@@ -37,7 +37,8 @@ A step (:meth:`Tracker.step`)
    centres and get no extra noise.
 4. **Keep-alive of standing people.**  A standing person yields no new
    maxima, only persisting ones (``new == False``).  Each persisting maximum
-   supports the nearest track within ``keepalive_radius`` (one track per
+   supports the nearest track (by its position or its last foot) within
+   ``keepalive_radius`` (one track per
    maximum, so a coasting track cannot live off a neighbour's feet).  Support
    resets the deletion clock; it is not a motion update — except when a
    track has had no new foot for ``stand_after`` seconds (longer than a slow
@@ -121,6 +122,9 @@ class TrackerParams:
         plus foot offsets at 2 steps per second).
     step_rate : float
         New stance feet per second of a walking person, legs mode (default 1.8).
+    min_step_interval : float
+        Legs mode: for this long after a hit a track expects no new foot
+        (``P_D`` = 0.001), seconds (default 0.25: a fast step takes 0.4 s).
     p_detect : float
         Per-frame detection probability of a person for non-foot measurements
         (default 0.9).
@@ -130,6 +134,12 @@ class TrackerParams:
     heading_speed : float
         Speed (m/s) above which the heading is trusted for the foot noise
         (default 0.3).
+    foot_lead : float
+        Seconds by which a newly reported stance foot leads the body (legs
+        mode): a foot lands ahead of the body, which passes over it at
+        mid-stance (≈ 0.3 s after landing); the detector reports it ≈ 0.1 s
+        after landing, so the foot marks where the body will be ``foot_lead``
+        later (default 0.2).  0 disables.
     clutter : float
         Clutter intensity λ in m⁻²; 0 = ``expected_clutter / area`` with the
         area given to the tracker (default 0).
@@ -157,11 +167,12 @@ class TrackerParams:
     tentative_coast : float
         A tentative track without a hit for this long ends, seconds (default 1.0).
     keepalive_radius : float
-        A persisting maximum within this distance supports the nearest track,
-        metres (default 0.45: half a step plus a foot).
+        A persisting maximum within this distance of a track's position or of
+        its last foot supports the nearest such track, metres (default 0.45:
+        half a step plus a foot).
     stand_after : float
         Seconds without a new foot after which persisting maxima update the
-        position (default 1.0).
+        position (default 0.8: longer than a step).
     stand_sigma : float
         Standard deviation of that keep-alive position measurement, metres
         (default 0.15).
@@ -183,10 +194,12 @@ class TrackerParams:
     gate_d2: float = 11.8
     gate_distance: float = 1.2
     step_rate: float = 1.8
+    min_step_interval: float = 0.25
     p_detect: float = 0.9
     sigma_along: float = 0.2
     sigma_across: float = 0.1
     heading_speed: float = 0.3
+    foot_lead: float = 0.2
     clutter: float = 0.0
     expected_clutter: float = 2.0
     coherency_floor: float = 1e-3
@@ -200,7 +213,7 @@ class TrackerParams:
     max_coast: float = 1.5
     tentative_coast: float = 1.0
     keepalive_radius: float = 0.45
-    stand_after: float = 1.0
+    stand_after: float = 0.8
     stand_sigma: float = 0.15
     birth_exclusion: float = 0.4
     min_birth_existence: float = 0.3
@@ -215,9 +228,9 @@ class TrackerParams:
         for name in positive:
             value = getattr(self, name)
             check(math.isfinite(value) and value > 0, f"tracker.{name} = {value} must be > 0")
-        non_negative = ("clutter", "confirm_stationary", "keepalive_radius", "stand_after",
-                        "birth_exclusion", "merge_distance", "merge_time",
-                        "backward_tolerance")
+        non_negative = ("min_step_interval", "foot_lead", "clutter", "confirm_stationary",
+                        "keepalive_radius", "stand_after", "birth_exclusion", "merge_distance",
+                        "merge_time", "backward_tolerance")
         for name in non_negative:
             value = getattr(self, name)
             check(math.isfinite(value) and value >= 0, f"tracker.{name} = {value} must be >= 0")
@@ -268,6 +281,7 @@ class Tracker:
         self._next_id = 1
         self.time_ns: int | None = None
         self.resets = 0
+        self._lead = 0.0
         self._clear()
 
     # ----------------------------------------------------------------- state
@@ -375,6 +389,7 @@ class Tracker:
             prior_mean, prior_cov = self.mean, self.cov
 
         foot = detections.kind == "foot"
+        self._lead = p.foot_lead if foot else 0.0
         new_idx = np.flatnonzero(detections.new)
         z = detections.xy[new_idx]
         R_meas = detections.cov[new_idx]
@@ -382,13 +397,16 @@ class Tracker:
         n = len(self)
         if foot:
             # frames may be irregular; a long gap gives the person time to land a foot
-            pd_value = 1.0 - math.exp(-p.step_rate * max(dt, 1e-3))
+            pd = np.full(n, 1.0 - math.exp(-p.step_rate * max(dt, 1e-3)))
+            # nobody lands two feet within a fraction of a second: right after a
+            # hit a new measurement near the track is almost surely someone else's
+            pd[now - self.last_hit_ns < p.min_step_interval * NS_PER_S] = 1e-3
             R_target = foot_noise(self.mean[:, 2:4], p.sigma_along, p.sigma_across,
                                   p.heading_speed)
         else:
-            pd_value = p.p_detect
+            pd = np.full(n, p.p_detect)
             R_target = np.zeros((n, 2, 2))
-        pd_value = min(max(pd_value, 1e-6), 1.0 - 1e-6)
+        pd = np.clip(pd, 1e-6, 1.0 - 1e-6)
 
         assigned = np.full(n, -1, np.int64)
         if n:
@@ -396,7 +414,7 @@ class Tracker:
                 ids=self.ids, prior_mean=prior_mean, prior_cov=prior_cov,
                 dt=np.full(n, dt), q=p.q, mean=self.mean, cov=self.cov, anchor=self.anchor,
                 z=z, R_meas=R_meas, R_target=R_target, existence=existence,
-                coherency=coherency, p_detect=np.full(n, pd_value), clutter=self.clutter,
+                coherency=coherency, p_detect=pd, clutter=self.clutter,
                 gate_d2=p.gate_d2, gate_dist=p.gate_distance,
                 coherency_floor=p.coherency_floor)
             result = self.association.associate(problem)
@@ -406,14 +424,17 @@ class Tracker:
             self.hits[hit] += 1
             self.last_hit_ns[hit] = now
             self.anchor[hit] = z[assigned[hit]]
-            self.score[hit] += np.minimum(result.log_ratio[hit], p.hit_score_cap)
+            # the cap bounds the kinematic evidence of one hit; the measurement's
+            # own existence ([R] probabilities in bodies mode) always counts
+            log_e = np.log(np.clip(existence[assigned[hit]], 1e-9, 1.0))
+            self.score[hit] += np.minimum(result.log_ratio[hit] - log_e, p.hit_score_cap) + log_e
         else:
             hit = np.zeros(0, bool)
 
         supported = hit | self._keepalive(detections, now, hit)
         self.last_support_ns[supported] = now
         self.support_since_ns[~supported] = now
-        self.score[~supported] += math.log1p(-pd_value)
+        self.score[~supported] += np.log1p(-pd[~supported])
         np.minimum(self.score, p.score_max, out=self.score)
 
         self._confirm(now)
@@ -426,8 +447,12 @@ class Tracker:
         """The confirmed tracks now, as :class:`~crowdscan.types.TrackEstimate`."""
         conf = np.flatnonzero(self.status == _CONFIRMED)
         ex = _sigmoid(self.score[conf])
-        return tuple(TrackEstimate(int(self.ids[j]), self.mean[j], self.cov[j], float(e))
-                     for j, e in zip(conf, ex, strict=True))
+        mean, cov = self.mean[conf], self.cov[conf]
+        if self._lead > 0 and conf.size:
+            # the state leads the body by foot_lead: move it back (no process noise)
+            mean, cov = kalman.predict(mean, cov, -self._lead, 0.0)
+        return tuple(TrackEstimate(int(self.ids[j]), mean[k], cov[k], float(e))
+                     for k, (j, e) in enumerate(zip(conf, ex, strict=True)))
 
     # -------------------------------------------------------------- stages
     def _expire(self, now: int) -> None:
@@ -436,8 +461,11 @@ class Tracker:
             return
         p = self.params
         conf = self.status == _CONFIRMED
+        # a tentative track lives on hits, or on keep-alive support (a person
+        # standing from the start has only persisting maxima)
+        last = np.maximum(self.last_hit_ns, self.last_support_ns)
         stale = np.where(conf, now - self.last_support_ns > p.max_coast * NS_PER_S,
-                         now - self.last_hit_ns > p.tentative_coast * NS_PER_S)
+                         now - last > p.tentative_coast * NS_PER_S)
         if stale.any():
             self._keep(~stale)
 
@@ -450,8 +478,14 @@ class Tracker:
         if n == 0 or persist.size == 0 or p.keepalive_radius <= 0:
             return supported
         pts = det.xy[persist]
-        dist, owner = cKDTree(self.mean[:, 0:2]).query(
-            pts, distance_upper_bound=p.keepalive_radius)
+        r = p.keepalive_radius
+        # near the track's position or its last foot: a person who stops has
+        # their feet behind the coasting prediction
+        d1, o1 = cKDTree(self.mean[:, 0:2]).query(pts, distance_upper_bound=r)
+        d2, o2 = cKDTree(self.anchor).query(pts, distance_upper_bound=r)
+        use2 = d2 < d1
+        dist = np.where(use2, d2, d1)
+        owner = np.where(use2, o2, o1)
         ok = np.isfinite(dist)
         if not ok.any():
             return supported
@@ -478,6 +512,9 @@ class Tracker:
         if p.confirm_stationary > 0:
             by_standing = now - self.support_since_ns >= p.confirm_stationary * NS_PER_S
         self.status[tent & (by_score | by_standing)] = _CONFIRMED
+        # long uninterrupted support is as good evidence as the confirming score
+        standing = tent & by_standing & ~by_score
+        self.score[standing] = np.maximum(self.score[standing], p.confirm_score)
 
     def _merge(self, now: int) -> None:
         """End the younger of two tracks that stay closer than ``merge_distance``."""
