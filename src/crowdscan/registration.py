@@ -390,7 +390,8 @@ def register(
     if not sol.success or not np.all(np.isfinite(sol.x)):
         raise InputError(f"registration: the pose adjustment did not converge: {sol.message}")
     final = [pose_of(sol.x, k) for k in range(n)]
-    final = [ScannerPose(q.x, q.y, float(wrap_angle(q.yaw))) for q in final]
+    final = [q if k == anchor else ScannerPose(q.x, q.y, float(wrap_angle(q.yaw)))
+             for k, q in enumerate(final)]
     done: list[PairResult] = []
     for pr in pairs:
         if pr.accepted:

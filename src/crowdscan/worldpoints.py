@@ -7,13 +7,21 @@ stamp, the frame is the set of latest scans, SPEC.md §1).
 
 from __future__ import annotations
 
+import io
+import itertools
+import zipfile
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from os import PathLike
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from crowdscan.errors import InputError, where
 from crowdscan.geometry import transform_points
-from crowdscan.types import BoolArray, Frame, Points
+from crowdscan.io.atomic import atomic_write
+from crowdscan.types import BoolArray, Frame, IntArray, Points
 
 
 def world_points(
@@ -64,3 +72,108 @@ def world_points(
     if not xys:
         return Points.empty()
     return Points(np.concatenate(xys), np.concatenate(sidx), np.concatenate(beams))
+
+
+# -- the foreground points file -------------------------------------------------------------
+
+FOREGROUND_FORMAT = "crowdscan-foreground-1"
+
+
+@dataclass(frozen=True, eq=False)
+class ForegroundFile:
+    """The content of a foreground points file (``foreground.npz``, docs/formats.md).
+
+    Parameters
+    ----------
+    scanners : tuple of str
+        Scanner names; ``Points.scanner_index`` indexes this tuple.
+    frame_stamp_ns : (F,) ndarray of int64
+        Stamp of each frame.
+    ready : (F,) ndarray of bool
+        True when every scanner of the frame had finished learning.
+    frames : tuple of Points
+        The foreground points of each frame, world frame.
+    scan_stamp_ns : tuple of (N_f,) ndarrays of int64
+        Stamp of the scan each point comes from.
+    """
+
+    scanners: tuple[str, ...]
+    frame_stamp_ns: IntArray
+    ready: BoolArray
+    frames: tuple[Points, ...]
+    scan_stamp_ns: tuple[IntArray, ...]
+
+
+def _cat(parts: list[NDArray[Any]], dtype: type) -> NDArray[Any]:
+    return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
+
+
+def write_foreground(path: str | PathLike[str], scanners: Sequence[str],
+                     frame_stamp_ns: Sequence[int], ready: Sequence[bool],
+                     frames: Sequence[Points], scan_stamp_ns: Sequence[IntArray]) -> None:
+    """Write per-frame foreground points as one compressed ``.npz``, atomically.
+
+    Arrays (F frames, N points in all): ``format`` (str), ``scanners`` (S,)
+    str, ``frame_stamp_ns`` (F,) int64, ``ready`` (F,) bool, ``offsets``
+    (F + 1,) int64 — frame ``f`` owns points ``offsets[f]:offsets[f + 1]`` —,
+    ``xy`` (N, 2) float64 world frame, ``scanner`` (N,) int16, ``beam`` (N,)
+    int32, ``stamp_ns`` (N,) int64 (stamp of the point's scan).
+    """
+    if not len(frames) == len(frame_stamp_ns) == len(ready) == len(scan_stamp_ns):
+        raise InputError(f"{path}: frames, stamps, ready flags and scan stamps differ in length")
+    counts = np.array([len(p) for p in frames], dtype=np.int64)
+    offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+    buf = io.BytesIO()
+    np.savez_compressed(
+        buf,
+        format=np.array(FOREGROUND_FORMAT),
+        scanners=np.array(list(scanners), dtype=np.str_),
+        frame_stamp_ns=np.asarray(frame_stamp_ns, dtype=np.int64).reshape(-1),
+        ready=np.asarray(ready, dtype=np.bool_).reshape(-1),
+        offsets=offsets,
+        xy=_cat([p.xy for p in frames], np.float64).reshape(-1, 2),
+        scanner=_cat([p.scanner_index for p in frames], np.int16),
+        beam=_cat([p.beam for p in frames], np.int32),
+        stamp_ns=_cat(list(scan_stamp_ns), np.int64),
+    )
+    atomic_write(path, buf.getvalue())
+
+
+def read_foreground(path: str | PathLike[str]) -> ForegroundFile:
+    """Read a file written by :func:`write_foreground`.
+
+    Raises
+    ------
+    InputError
+        Missing or unreadable file, another format, inconsistent arrays.
+    """
+    keys = ("format", "scanners", "frame_stamp_ns", "ready", "offsets", "xy", "scanner",
+            "beam", "stamp_ns")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in keys}
+    except FileNotFoundError as err:
+        raise InputError(f"{path}: no such file") from err
+    except KeyError as err:
+        raise InputError(f"{path}: not a crowdscan foreground file: missing {err}") from err
+    except (OSError, ValueError, zipfile.BadZipFile) as err:
+        raise InputError(f"{path}: not a crowdscan foreground file: {err}") from err
+    if str(arrays["format"]) != FOREGROUND_FORMAT:
+        raise InputError(f"{path}: format {str(arrays['format'])!r}, "
+                         f"expected {FOREGROUND_FORMAT!r}")
+    off = arrays["offsets"].astype(np.int64)
+    n = arrays["xy"].shape[0]
+    f = arrays["frame_stamp_ns"].shape[0]
+    if (off.shape != (f + 1,) or off[0] != 0 or off[-1] != n or np.any(np.diff(off) < 0)
+            or arrays["ready"].shape != (f,)
+            or any(arrays[k].shape != (n,) for k in ("scanner", "beam", "stamp_ns"))):
+        raise InputError(f"{path}: inconsistent foreground arrays (frames {f}, points {n})")
+    xy = arrays["xy"].astype(np.float64)
+    sc = arrays["scanner"].astype(np.int64)
+    beam = arrays["beam"].astype(np.int64)
+    st = arrays["stamp_ns"].astype(np.int64)
+    frames = tuple(Points(xy[a:b], sc[a:b], beam[a:b]) for a, b in itertools.pairwise(off))
+    stamps = tuple(st[a:b] for a, b in itertools.pairwise(off))
+    return ForegroundFile(tuple(str(s) for s in arrays["scanners"]),
+                          arrays["frame_stamp_ns"].astype(np.int64),
+                          arrays["ready"].astype(np.bool_), frames, stamps)

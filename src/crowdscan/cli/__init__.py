@@ -8,6 +8,8 @@ from crowdscan.cli.base import main
 
 # command modules (each registers itself on `main`)
 from crowdscan.cli import info  # noqa: E402,F401  isort: skip
+from crowdscan.cli import foreground  # noqa: E402,F401  isort: skip
+from crowdscan.cli import register  # noqa: E402,F401  isort: skip
 from crowdscan.cli import export  # noqa: E402,F401  isort: skip
 
 
