@@ -1,0 +1,316 @@
+"""Run a scene: motion → feet or torsos → ray casting → noisy scans + ground truth."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from os import PathLike
+from typing import Literal
+
+import numpy as np
+
+from crowdscan.errors import ConfigError
+from crowdscan.geometry import wrap_angle
+from crowdscan.io.groundtruth import GroundTruthTable
+from crowdscan.io.trajectories import Trajectories
+from crowdscan.simulation.bodies import leg_radii, torsos
+from crowdscan.simulation.gait import GaitParams, feet
+from crowdscan.simulation.motion import Motion
+from crowdscan.simulation.raycast import (
+    beam_directions,
+    cast_circles,
+    cast_ellipses,
+    cast_segments,
+)
+from crowdscan.simulation.replay import replay_motion
+from crowdscan.simulation.scene import Scene, SensorParams
+from crowdscan.simulation.walkers import SocialForceParams, crowd_motion
+from crowdscan.types import NS_PER_S, FloatArray, IntArray, Scan, Scanner
+
+NO_RETURN = -2
+"""``hit_id`` of a beam without a valid return (beyond max range, dropout, too close)."""
+STATIC = -1
+"""``hit_id`` of a beam that hit the static scene."""
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True, eq=False)
+class Simulation:
+    """A finished simulation, in memory.
+
+    Parameters
+    ----------
+    scanners : tuple of Scanner
+        True poses (``pose_source = "simulation"``), named ``/scan_0`` ….
+    scans : list of Scan
+        Every sweep of every scanner, sorted by stamp (ties by scanner order).
+    hit_id : list of (n_beams,) ndarray of int64
+        Per scan, the person each beam hit; :data:`STATIC` (−1) = the static
+        scene, :data:`NO_RETURN` (−2) = no valid return.
+    gt : GroundTruthTable
+        One row per present person per frame.
+    mode : {"legs", "bodies"}
+    scene : Scene
+    scanner_index : (n_scans,) ndarray of int64
+        Index into ``scanners`` of each scan.
+    frames : list of (n_scanners,) ndarray of int64
+        Per frame, the index into ``scans`` of each scanner's scan (−1: none).
+    motion : Motion
+        The true centres at every stamp (for debugging and plots).
+    duration, seed : float, int
+    """
+
+    scanners: tuple[Scanner, ...]
+    scans: list[Scan]
+    hit_id: list[IntArray]
+    gt: GroundTruthTable
+    mode: Literal["legs", "bodies"]
+    scene: Scene
+    scanner_index: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
+    frames: list[IntArray] = field(default_factory=list)
+    motion: Motion | None = None
+    duration: float = 0.0
+    seed: int = 0
+
+    def write(self, out_dir: str | PathLike[str], progress: Progress | None = None) -> None:
+        """Write recording.mcap, scanners.toml, gt.csv, scene.toml, truth.npz to ``out_dir``."""
+        from crowdscan.simulation.writer import write_simulation
+
+        write_simulation(self, out_dir, progress)
+
+
+def scan_stamps(sensor: SensorParams, duration: float) -> IntArray:
+    """(n,) stamps in ns of a scanner's sweeps in ``[0, duration)``."""
+    n = max(math.ceil((duration - sensor.phase) * sensor.rate - 1e-9), 0)
+    k = np.arange(n, dtype=np.float64)
+    out: IntArray = np.round((sensor.phase + k / sensor.rate) * NS_PER_S).astype(np.int64)
+    return out[out < round(duration * NS_PER_S)]
+
+
+def assemble_frames(scans: list[Scan], scanners: tuple[Scanner, ...]) -> list[IntArray]:
+    """Group scans into frames exactly as the recording reader will.
+
+    Uses :class:`crowdscan.io.frames.FrameAssembler` (frames tick with the
+    fastest scanner; each holds the newest scan of each scanner in its window;
+    its time is the newest scan's stamp), so ``gt.csv`` rows line up with the
+    frames a reader of ``recording.mcap`` gets.
+
+    Parameters
+    ----------
+    scans : list of Scan
+        In stamp order.
+    scanners : tuple of Scanner
+
+    Returns
+    -------
+    list of (S,) ndarray of int64
+        Per frame, the index into ``scans`` of each scanner's scan (−1: none).
+    """
+    from crowdscan.io.frames import assemble_frames as _frames
+
+    where = {id(scan): i for i, scan in enumerate(scans)}
+    column = {s.name: k for k, s in enumerate(scanners)}
+    out = []
+    for frame in _frames(scans, scanners):
+        row = np.full(len(scanners), -1, np.int64)
+        for scan in frame.scans:
+            row[column[scan.scanner.name]] = where[id(scan)]
+        out.append(row)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class _Shapes:
+    """What the beams can hit at one instant: circles (legs) or ellipses (bodies)."""
+
+    centers: FloatArray          # (C, 2)
+    extent: FloatArray           # (C,) bounding radius, for culling
+    owner: IntArray              # (C,) person column
+    axes: FloatArray | None = None
+    angles: FloatArray | None = None
+
+
+def _measure(true_range: FloatArray, hit: IntArray, sensor: SensorParams,
+             rng: np.random.Generator) -> tuple[FloatArray, IntArray]:
+    """Noise, quantisation, dropouts and range limits of one sweep.
+
+    Ranges are Gaussian-noised, rounded to ``quantum`` and stored as float32
+    (what a LaserScan carries); beyond ``range_max`` → +Inf, below
+    ``range_min`` or dropped out → NaN; neither counts as a hit.
+    """
+    n = true_range.shape[0]
+    noise = rng.standard_normal(n) * sensor.noise_sigma
+    drop = rng.random(n) < sensor.dropout
+    r = true_range + noise
+    if sensor.quantum > 0:
+        with np.errstate(invalid="ignore"):
+            r = np.round(r / sensor.quantum) * sensor.quantum
+    r = r.astype(np.float32).astype(np.float64)
+    far = ~(r < sensor.range_max)            # also the +Inf of no hit
+    near = r < sensor.range_min
+    r = np.where(far, np.inf, r)
+    r = np.where(near | drop, np.nan, r)
+    out_hit = np.where(far | near | drop, NO_RETURN, hit).astype(np.int64)
+    return r, out_hit
+
+
+def _cast_people(origin: FloatArray, yaw: float, scanner: Scanner, dirs: FloatArray,
+                 shapes: _Shapes, range_max: float) -> tuple[FloatArray, IntArray]:
+    """Nearest person hit per beam (range, person column or −1), after culling."""
+    rel = shapes.centers - origin
+    d = np.hypot(rel[:, 0], rel[:, 1])
+    keep = d - shapes.extent < range_max
+    if scanner.fov < 2 * math.pi - 1e-6:
+        # shapes whose angular extent misses the fan of beams cannot be hit
+        ang = wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - yaw)
+        half = np.arcsin(np.clip(shapes.extent / np.maximum(d, 1e-9), 0.0, 1.0))
+        lo = min(scanner.angle_min, scanner.angle_max)
+        hi = max(scanner.angle_min, scanner.angle_max)
+        keep &= (ang + half >= lo) & (ang - half <= hi)
+    idx = np.flatnonzero(keep)
+    if idx.size == 0:
+        n = dirs.shape[0]
+        return np.full(n, np.inf), np.full(n, -1, np.int64)
+    if shapes.axes is None:
+        t, k = cast_circles(origin, dirs, shapes.centers[idx], shapes.extent[idx])
+    else:
+        assert shapes.angles is not None
+        t, k = cast_ellipses(origin, dirs, shapes.centers[idx], shapes.axes[idx],
+                             shapes.angles[idx])
+    owner = np.where(k >= 0, shapes.owner[idx][np.maximum(k, 0)], -1)
+    return t, owner
+
+
+def run_scene(scene: Scene, duration: float, seed: int, *, progress: Progress | None = None,
+              trajectories: Trajectories | None = None, gait: GaitParams | None = None,
+              social: SocialForceParams | None = None) -> Simulation:
+    """Simulate ``scene`` for ``duration`` seconds with ``seed``.
+
+    Parameters
+    ----------
+    scene : Scene
+    duration : float
+        Seconds (> 0); scans are stamped in ``[0, duration)``.
+    seed : int
+        Everything random derives from ``numpy.random.default_rng(seed)``.
+    progress : callable, optional
+        Called as ``progress(done, total)`` while scans are cast.
+    trajectories : Trajectories, optional
+        Pre-read replay data.
+    gait, social : optional parameter overrides.
+
+    Returns
+    -------
+    Simulation
+    """
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ConfigError(f"duration = {duration} must be > 0")
+    root = np.random.default_rng(seed)
+    rng_motion, rng_shape, rng_gait, rng_sensor, rng_pick = root.spawn(5)
+    scanners = scene.scanner_list()
+    stamps = [scan_stamps(s, duration) for s in scene.scanners]
+    all_ns = np.unique(np.concatenate(stamps)) if stamps else np.zeros(0, np.int64)
+    if all_ns.size == 0:
+        raise ConfigError(f"duration = {duration} is shorter than every scanner's first sweep")
+    times = all_ns / NS_PER_S
+    if scene.people.source == "replay":
+        motion = replay_motion(scene, times, trajectories)
+        if scene.people.count and scene.people.count < motion.n_people:
+            pick = np.sort(rng_pick.choice(motion.n_people, scene.people.count, replace=False))
+            motion = Motion(motion.times, motion.ids[pick], motion.pos[:, pick],
+                            motion.vel[:, pick], motion.present[:, pick])
+    else:
+        motion = crowd_motion(scene, times, rng_motion, social)
+    n_people = motion.n_people
+    heading = motion.headings()
+    left = right = None
+    if scene.mode == "legs":
+        radii = leg_radii(n_people, scene.people, rng_shape)
+        ft = feet(times, motion.pos, motion.vel, heading, rng_gait, gait)
+        left, right = ft.left, ft.right
+    else:
+        body = torsos(n_people, scene.people, rng_shape)
+        angles = body.angles(heading)
+    # the static scene does not move: cast it once per scanner
+    seg, circ = scene.segments(), scene.circles()
+    statics = []
+    for sc in scanners:
+        origin = np.array([sc.pose.x, sc.pose.y])
+        dirs = beam_directions(sc.pose.yaw, sc.angles)
+        ts, _ = cast_segments(origin, dirs, seg)
+        tc, _ = cast_circles(origin, dirs, circ[:, :2], circ[:, 2])
+        statics.append((origin, dirs, np.minimum(ts, tc)))
+    order = sorted(((int(st), s, k) for s, sts in enumerate(stamps)
+                    for k, st in enumerate(sts.tolist())))
+    scans: list[Scan] = []
+    hits: list[IntArray] = []
+    counts: list[IntArray] = []
+    sidx = np.zeros(len(order), np.int64)
+    total = len(order)
+    for n, (stamp, s, k) in enumerate(order):
+        g = int(np.searchsorted(all_ns, stamp))
+        sc, sensor = scanners[s], scene.scanners[s]
+        origin, dirs, static_t = statics[s]
+        cols = np.flatnonzero(motion.present[g])
+        if scene.mode == "legs":
+            assert left is not None and right is not None
+            shapes = _Shapes(np.vstack((left[g, cols], right[g, cols])),
+                             np.tile(radii[cols], 2), np.tile(cols, 2))
+        else:
+            shapes = _Shapes(motion.pos[g, cols], body.axes[cols, 0], cols,
+                             body.axes[cols], angles[g, cols])
+        tp, owner = _cast_people(origin, sc.pose.yaw, sc, dirs, shapes, sensor.range_max)
+        person = tp < static_t
+        true_r = np.where(person, tp, static_t)
+        hit = np.where(person, owner, np.where(np.isfinite(static_t), STATIC, NO_RETURN))
+        ranges, hit = _measure(true_r, hit.astype(np.int64), sensor, rng_sensor)
+        ids = np.where(hit >= 0, motion.ids[np.maximum(hit, 0)], hit)
+        scans.append(Scan(sc, stamp, ranges, index=k))
+        hits.append(ids.astype(np.int64))
+        counts.append(np.bincount(hit[hit >= 0], minlength=n_people))
+        sidx[n] = s
+        if progress is not None and (n % 64 == 0 or n == total - 1):
+            progress(n + 1, total)
+    frames = assemble_frames(scans, scanners)
+    gt = _ground_truth(frames, scans, counts, motion, all_ns, left, right, scanners)
+    return Simulation(scanners, scans, hits, gt, scene.mode, scene, sidx, frames, motion,
+                      float(duration), int(seed))
+
+
+def _ground_truth(frames: list[IntArray], scans: list[Scan], counts: list[IntArray],
+                  motion: Motion, all_ns: IntArray, left: FloatArray | None,
+                  right: FloatArray | None, scanners: tuple[Scanner, ...]) -> GroundTruthTable:
+    n_s = len(scanners)
+    cols_t, cols_id, cols_p, cols_v, cols_h, cols_l, cols_r = [], [], [], [], [], [], []
+    for f in frames:
+        members = f[f >= 0]
+        stamp = max(scans[int(i)].stamp_ns for i in members)
+        g = int(np.searchsorted(all_ns, stamp))
+        cols = np.flatnonzero(motion.present[g])
+        h = np.zeros((cols.shape[0], n_s), np.int64)
+        for s, i in enumerate(f.tolist()):
+            if i >= 0:
+                h[:, s] = counts[i][cols]
+        cols_t.append(np.full(cols.shape[0], stamp / NS_PER_S))
+        cols_id.append(motion.ids[cols])
+        cols_p.append(motion.pos[g, cols])
+        cols_v.append(motion.vel[g, cols])
+        cols_h.append(h)
+        if left is not None and right is not None:
+            cols_l.append(left[g, cols])
+            cols_r.append(right[g, cols])
+    def cat(parts: list[FloatArray] | list[IntArray], shape: tuple[int, ...]) -> FloatArray:
+        out: FloatArray = np.concatenate(parts) if parts else np.zeros(shape)
+        return out
+    pos, vel = cat(cols_p, (0, 2)), cat(cols_v, (0, 2))
+    hps = cat(cols_h, (0, n_s)).astype(np.int64)
+    ids = cat(cols_id, (0,)).astype(np.int64)
+    t = cat(cols_t, (0,))
+    order = np.lexsort((ids, t))
+    feet_l = cat(cols_l, (0, 2))[order] if left is not None else None
+    feet_r = cat(cols_r, (0, 2))[order] if right is not None else None
+    return GroundTruthTable(t[order], ids[order], pos[order, 0], pos[order, 1], vel[order, 0],
+                            vel[order, 1], hps[order].sum(axis=1), hps[order],
+                            tuple(s.name for s in scanners), feet_l, feet_r)

@@ -1,0 +1,319 @@
+"""A social-force crowd: goals, mutual avoidance, walls, groups, people who stop.
+
+The model is Helbing & Molnár's social force (Phys. Rev. E 51, 4282, 1995)
+with the body-contact term and parameter values of Helbing, Farkas & Vicsek
+(Nature 407, 487, 2000), plus the group cohesion of Moussaïd et al.
+(PLoS ONE 5, e10047, 2010) simplified to "keep your slot beside the group
+centre", which makes groups walk — and stand — side by side.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from crowdscan.errors import ConfigError
+from crowdscan.params import check
+from crowdscan.simulation.motion import Motion, resample
+from crowdscan.simulation.scene import PeopleParams, Scene
+from crowdscan.types import FloatArray, IntArray
+
+
+@dataclass(frozen=True)
+class SocialForceParams:
+    """Parameters of the crowd model (accelerations in m/s², i.e. forces per 80 kg).
+
+    Parameters
+    ----------
+    dt : float
+        Integration step, s.
+    tau : float
+        Relaxation time towards the desired velocity (HFV 2000: 0.5 s).
+    radius : float
+        Body radius used for spacing (HFV 2000: 0.25–0.35 m).
+    social_a, social_b : float
+        Strength and range of the exponential repulsion between people
+        (Helbing & Molnár 1995: V⁰ = 2.1 m²/s², σ = 0.3 m).
+    anisotropy : float
+        λ: weight of people behind you (HFV-style, Moussaïd 2009 uses 0.35… 0.5).
+    group_weight : float
+        Repulsion between members of one group, relative to strangers.
+    wall_a, wall_b : float
+        Repulsion from walls and floor edges.
+    contact_k : float
+        Body compression stiffness (HFV 2000: 1.2·10⁵ kg/s² → 1500 s⁻² per 80 kg).
+    cutoff : float
+        People further apart than this do not interact, m.
+    slot_gain : float
+        Gain pulling a group member towards its slot beside the group centre, 1/s.
+    slot_spacing : float
+        Centre-to-centre distance of neighbours in a group (shoulder to shoulder).
+    max_speed_factor : float
+        Speed cap as a multiple of the desired speed (HFV 2000: 1.3).
+    goal_radius : float
+        A goal is reached within this distance.
+    margin : float
+        Goals and starting points keep this clearance from walls and obstacles.
+    """
+
+    dt: float = 0.05
+    tau: float = 0.5
+    radius: float = 0.25
+    social_a: float = 2.1
+    social_b: float = 0.3
+    anisotropy: float = 0.35
+    group_weight: float = 0.25
+    wall_a: float = 5.0
+    wall_b: float = 0.2
+    contact_k: float = 1500.0
+    cutoff: float = 3.0
+    slot_gain: float = 1.2
+    slot_spacing: float = 0.6
+    max_speed_factor: float = 1.3
+    goal_radius: float = 0.6
+    margin: float = 0.45
+
+    def __post_init__(self) -> None:
+        for name in ("dt", "tau", "radius", "social_b", "wall_b", "cutoff", "slot_spacing",
+                     "goal_radius", "margin"):
+            value = getattr(self, name)
+            check(value > 0, f"social force: {name} = {value} must be > 0")
+        for name in ("social_a", "wall_a", "contact_k", "slot_gain", "group_weight"):
+            value = getattr(self, name)
+            check(value >= 0, f"social force: {name} = {value} must be >= 0")
+        check(0.0 <= self.anisotropy <= 1.0,
+              f"social force: anisotropy = {self.anisotropy} must be in [0, 1]")
+        check(self.max_speed_factor >= 1.0,
+              f"social force: max_speed_factor = {self.max_speed_factor} must be >= 1")
+
+
+def _sample_free(scene: Scene, n: int, rng: np.random.Generator, margin: float) -> FloatArray:
+    """``n`` uniformly random obstacle-free floor points (may be fewer if none fit)."""
+    f = scene.floor
+    out: list[FloatArray] = []
+    have = 0
+    for _ in range(50):
+        cand = np.column_stack((rng.uniform(f.xmin + margin, f.xmax - margin, 4 * n + 16),
+                                rng.uniform(f.ymin + margin, f.ymax - margin, 4 * n + 16)))
+        cand = cand[scene.obstacle_free(cand, margin)]
+        out.append(cand)
+        have += cand.shape[0]
+        if have >= n:
+            break
+    pts = np.vstack(out) if out else np.zeros((0, 2))
+    return pts[:n]
+
+
+def _place(scene: Scene, group: IntArray, rng: np.random.Generator,
+           params: SocialForceParams) -> FloatArray:
+    """Non-overlapping start positions; group members next to each other."""
+    n = group.shape[0]
+    sep = 2 * params.radius + 0.05
+    placed = np.zeros((0, 2))
+    pos = np.zeros((n, 2))
+    cand = _sample_free(scene, 40 * n + 100, rng, params.margin)
+    ci = 0
+    i = 0
+    while i < n:
+        members = np.flatnonzero(group == group[i])
+        size = members.shape[0]
+        ok = False
+        while ci < cand.shape[0]:
+            c = cand[ci]
+            ci += 1
+            ang = rng.uniform(0, 2 * np.pi)
+            offs = (np.arange(size) - (size - 1) / 2) * params.slot_spacing
+            spots = c + offs[:, None] * np.array([math.cos(ang), math.sin(ang)])
+            if not (scene.floor.contains(spots).all()
+                    and scene.obstacle_free(spots, params.margin).all()):
+                continue
+            if placed.shape[0]:
+                d = np.hypot(spots[:, None, 0] - placed[None, :, 0],
+                             spots[:, None, 1] - placed[None, :, 1])
+                if d.min() < sep:
+                    continue
+            pos[members] = spots
+            placed = np.vstack((placed, spots))
+            ok = True
+            break
+        if not ok:
+            raise ConfigError(
+                f"people: count = {n} does not fit on the floor of scene {scene.name!r} "
+                f"(placed {i} with {sep:.2f} m spacing)")
+        i += size
+    return pos
+
+
+def _groups(n: int, fraction: float, rng: np.random.Generator) -> IntArray:
+    """Group index per person: a share ``fraction`` of people in groups of 2–3."""
+    group = np.full(n, -1, np.int64)
+    gid = 0
+    i = 0
+    in_groups = round(n * fraction)
+    while i < in_groups and n - i >= 2:
+        size = min(int(rng.choice([2, 2, 3])), in_groups - i if in_groups - i >= 2 else 2, n - i)
+        group[i:i + size] = gid
+        gid += 1
+        i += size
+    rest = group < 0
+    group[rest] = gid + np.arange(int(rest.sum()))
+    return group
+
+
+def _goals(scene: Scene, people: PeopleParams, n: int, rng: np.random.Generator,
+           margin: float, side: FloatArray | None) -> FloatArray:
+    if people.goals == "ends":
+        f = scene.floor
+        assert side is not None
+        x = np.where(side > 0, f.xmax - 0.3, f.xmin + 0.3)
+        y = rng.uniform(f.ymin + margin, f.ymax - margin, n)
+        return np.column_stack((x, y))
+    pts = _sample_free(scene, n, rng, margin)
+    if pts.shape[0] < n:
+        raise ConfigError(f"scene {scene.name!r}: no free floor for goals")
+    return pts
+
+
+def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
+                 params: SocialForceParams | None = None) -> Motion:
+    """Simulate ``scene.people.count`` people and sample them at ``times``.
+
+    Parameters
+    ----------
+    scene : Scene
+    times : (T,) ndarray
+        Where to sample the result (e.g. every scan stamp), seconds ≥ 0.
+    rng : numpy.random.Generator
+    params : SocialForceParams, optional
+
+    Returns
+    -------
+    Motion
+        Everybody is present all the time (the floor's edges act as walls).
+
+    Notes
+    -----
+    Per person ``i`` (Helbing & Molnár 1995 eq. 1–5; HFV 2000 eq. 1–2):
+    ``a_i = (v⁰_i e_i − v_i)/τ + Σ_j w(φ_ij) A e^{(2r − d_ij)/B} n_ij
+    + k max(2r − d_ij, 0) n_ij + Σ_W (A_W e^{(r − d_iW)/B_W} + k max(r − d_iW, 0)) n_iW``
+    with ``w(φ) = λ + (1 − λ)(1 + cos φ)/2``.  Group members aim at a slot
+    ``c_g + s_i n_g`` beside the group centre ``c_g`` (``n_g`` ⟂ the group's
+    heading), in the spirit of Moussaïd et al. 2010.  Semi-implicit Euler at
+    ``dt``; the states are then resampled at ``times`` by a cubic spline.
+    """
+    p = params or SocialForceParams()
+    people = scene.people
+    n = people.count
+    t_end = float(times[-1]) if times.size else 0.0
+    steps = max(math.ceil(t_end / p.dt) + 1, 2)
+    t_grid: FloatArray = np.arange(steps, dtype=np.float64) * p.dt
+    if n == 0:
+        empty = np.zeros((times.shape[0], 0, 2))
+        return Motion(times, np.zeros(0, np.int64), empty, empty.copy(),
+                      np.zeros((times.shape[0], 0), bool))
+    group = _groups(n, people.group_fraction, rng)
+    n_groups = int(group.max()) + 1
+    pos = _place(scene, group, rng, p)
+    # slot offsets: members spread across the group's heading, shoulder to shoulder
+    size = np.bincount(group, minlength=n_groups)
+    rank = np.zeros(n)
+    for g in range(n_groups):
+        m = np.flatnonzero(group == g)
+        rank[m] = np.arange(m.shape[0]) - (m.shape[0] - 1) / 2
+    slot = rank * p.slot_spacing
+    g_speed = np.clip(rng.normal(people.speed_mean, people.speed_sd, n_groups), 0.5, 2.2)
+    v0 = g_speed[group]
+    side = rng.choice([-1.0, 1.0], n_groups) if people.goals == "ends" else None
+    g_goal = _goals(scene, people, n_groups, rng, p.margin, side)
+    g_stand_until = np.full(n_groups, -1.0)      # > t: the group is standing
+    g_heading = rng.uniform(-np.pi, np.pi, n_groups)
+    vel = np.zeros((n, 2))
+    f = scene.floor
+    edges = np.array([[f.xmin, f.ymin, f.xmax, f.ymin], [f.xmax, f.ymin, f.xmax, f.ymax],
+                      [f.xmax, f.ymax, f.xmin, f.ymax], [f.xmin, f.ymax, f.xmin, f.ymin]])
+    walls = np.vstack((scene.segments(), edges))
+    circles = scene.circles()
+    same = group[:, None] == group[None, :]
+    eye = np.eye(n, dtype=bool)
+    out = np.zeros((steps, n, 2))
+    for k in range(steps):
+        t = k * p.dt
+        out[k] = pos
+        if k == steps - 1:
+            break
+        counts = size.astype(np.float64)
+        centre = np.column_stack((np.bincount(group, pos[:, 0], n_groups),
+                                  np.bincount(group, pos[:, 1], n_groups))) / counts[:, None]
+        # goal bookkeeping per group: arrive → maybe stand, then a new goal
+        to_goal = g_goal - centre
+        dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
+        walking = g_stand_until <= t
+        arrived = walking & (dist < p.goal_radius + 0.3 * (size - 1))
+        if arrived.any():
+            idx = np.flatnonzero(arrived)
+            stand = rng.random(idx.shape[0]) < people.stand_probability
+            g_stand_until[idx[stand]] = t + rng.uniform(people.stand_min, people.stand_max,
+                                                        int(stand.sum()))
+            if people.goals == "ends" and side is not None:
+                side[idx] = -side[idx]
+                g_goal[idx] = _goals(scene, people, idx.shape[0], rng, p.margin, side[idx])
+            else:
+                g_goal[idx] = _goals(scene, people, idx.shape[0], rng, p.margin, None)
+            to_goal = g_goal - centre
+            dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
+        walking = g_stand_until <= t
+        g_heading = np.where(walking, np.arctan2(to_goal[:, 1], to_goal[:, 0]), g_heading)
+        e_g = np.column_stack((np.cos(g_heading), np.sin(g_heading)))
+        n_g = np.column_stack((-e_g[:, 1], e_g[:, 0]))
+        target = centre[group] + slot[:, None] * n_g[group]
+        corr = p.slot_gain * (target - pos) * (size[group] > 1)[:, None]
+        corr_norm = np.hypot(corr[:, 0], corr[:, 1])
+        corr *= np.minimum(1.0, 0.5 * v0 / np.maximum(corr_norm, 1e-9))[:, None]
+        w = walking[group]
+        v_des = np.where(w[:, None], v0[:, None] * e_g[group], 0.0) + corr
+        acc = (v_des - vel) / p.tau
+        # people: exponential social repulsion (anisotropic) + body contact
+        dx = pos[:, None, :] - pos[None, :, :]                     # i − j
+        d = np.hypot(dx[..., 0], dx[..., 1])
+        d = np.where(eye, np.inf, d)
+        near = d < p.cutoff
+        nij = dx / np.maximum(d, 1e-9)[..., None]
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        e_i = np.where((speed > 0.05)[:, None], vel / np.maximum(speed, 1e-9)[:, None],
+                       e_g[group])
+        cosphi = -(nij * e_i[:, None, :]).sum(axis=2)
+        weight = p.anisotropy + (1 - p.anisotropy) * (1 + cosphi) / 2
+        strength = np.where(same, p.group_weight, 1.0) * p.social_a * weight
+        mag = np.where(near, strength * np.exp((2 * p.radius - d) / p.social_b), 0.0)
+        mag += p.contact_k * np.maximum(2 * p.radius - d, 0.0)
+        acc += (mag[..., None] * nij).sum(axis=1)
+        # walls, furniture edges and floor edges; pillars as circles
+        a, b = walls[:, :2], walls[:, 2:]
+        ab = b - a
+        u = np.clip(((pos[:, None, :] - a[None]) * ab[None]).sum(axis=2)
+                    / np.maximum((ab * ab).sum(axis=1), 1e-12), 0.0, 1.0)
+        rel = pos[:, None, :] - (a[None] + u[..., None] * ab[None])
+        dw = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-6)
+        mw = p.wall_a * np.exp((p.radius - dw) / p.wall_b) + p.contact_k * np.maximum(
+            p.radius - dw, 0.0)
+        acc += ((mw / dw)[..., None] * rel).sum(axis=1)
+        if circles.shape[0]:
+            rel = pos[:, None, :] - circles[None, :, :2]
+            dc = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-6)
+            gap = dc - circles[None, :, 2]
+            mc = p.wall_a * np.exp((p.radius - gap) / p.wall_b) + p.contact_k * np.maximum(
+                p.radius - gap, 0.0)
+            acc += ((mc / dc)[..., None] * rel).sum(axis=1)
+        vel = vel + acc * p.dt
+        vmax = np.where(w, p.max_speed_factor * v0, 0.5)
+        sp = np.hypot(vel[:, 0], vel[:, 1])
+        vel *= np.minimum(1.0, vmax / np.maximum(sp, 1e-9))[:, None]
+        pos = pos + vel * p.dt
+        # nobody leaves the floor through its edges (numerical safety only)
+        pos[:, 0] = np.clip(pos[:, 0], f.xmin + 0.05, f.xmax - 0.05)
+        pos[:, 1] = np.clip(pos[:, 1], f.ymin + 0.05, f.ymax - 0.05)
+    P, V = resample(t_grid, out, times)
+    return Motion(times, np.arange(1, n + 1, dtype=np.int64), P, V,
+                  np.ones((times.shape[0], n), bool))
