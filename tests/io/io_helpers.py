@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -35,10 +36,12 @@ def make_scans(scanner: Scanner, count: int, *, start_ns: int = 1_700_000_000_00
 
 
 def write_raw_ros2(path: Path, messages: list[tuple[str, int, dict[str, Any]]], *,
-                   storage: str = "mcap", other_topics: bool = False) -> Path:
+                   storage: str = "mcap", other_topics: bool = False,
+                   tf: Sequence[tuple[str, str, Sequence[float], Sequence[float]]] = ()) -> Path:
     """A ROS2 bag folder of LaserScan messages with any field values (even invalid ones).
 
-    ``messages`` are ``(topic, stamp_ns, overrides)``; defaults are a 10-beam scan.  The
+    ``messages`` are ``(topic, stamp_ns, overrides)``; defaults are a 10-beam scan.
+    ``tf`` entries ``(parent, child, (x, y, z), (qx, qy, qz, qw))`` go to ``/tf_static``.  The
     bag's receive time is the list position (in ms), so the bag keeps the list's order
     whatever the header stamps are.
     """
@@ -54,6 +57,20 @@ def write_raw_ros2(path: Path, messages: list[tuple[str, int, dict[str, Any]]], 
             c = writer.add_connection("/chatter", "std_msgs/msg/String", typestore=store)
             writer.write(c, 1, store.serialize_cdr(T["std_msgs/msg/String"](data="hi"),
                                                    "std_msgs/msg/String"))
+        if tf:
+            c = writer.add_connection("/tf_static", "tf2_msgs/msg/TFMessage", typestore=store)
+            msg = T["tf2_msgs/msg/TFMessage"](transforms=[
+                T["geometry_msgs/msg/TransformStamped"](
+                    header=T["std_msgs/msg/Header"](
+                        stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
+                        frame_id=parent),
+                    child_frame_id=child,
+                    transform=T["geometry_msgs/msg/Transform"](
+                        translation=T["geometry_msgs/msg/Vector3"](x=t[0], y=t[1], z=t[2]),
+                        rotation=T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2],
+                                                                    w=q[3])))
+                for parent, child, t, q in tf])
+            writer.write(c, 1, store.serialize_cdr(msg, "tf2_msgs/msg/TFMessage"))
         for position, (topic, stamp, over) in enumerate(messages):
             if topic not in conns:
                 conns[topic] = writer.add_connection(topic, "sensor_msgs/msg/LaserScan",

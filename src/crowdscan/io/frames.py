@@ -12,8 +12,9 @@ period"; scanners are not synchronised):
    and collects scans while their stamp is ``< open + window_fraction · T``;
    the first scan at or past that closes the frame and opens the next one.
    Anchoring on the opening scan (instead of a fixed time grid) keeps the
-   fastest scanner at one scan per frame even with stamp jitter of up to
-   ``(1 - window_fraction) · T``.
+   fastest scanner at one scan per frame as long as its consecutive stamps
+   are at least ``window_fraction · T`` apart (jitter of each stamp up to
+   ``(1 - window_fraction) · T / 2``), and a grid's phase never drifts.
 3. **Content.**  A frame holds, for each scanner, the newest scan received in
    its window, in the order of the recording's scanners.  Every scan is in at
    most one frame; when a scanner produced two scans in one window the older
@@ -48,7 +49,8 @@ class FrameParams:
         fastest scanner's stamps.
     window_fraction : float
         A frame collects scans for ``window_fraction · period`` after its first
-        scan (default 0.75: tolerates 25 % stamp jitter of the fastest scanner).
+        scan (default 0.75: the fastest scanner's consecutive stamps may come
+        25 % early).
     warmup_scans : int
         Scans buffered per scanner to estimate the period (default 20).
     """
