@@ -66,7 +66,7 @@ def test_info_written_mcap_two_scanners_and_toml(tmp_path: Path) -> None:
     assert info["storage"] == "ros2-mcap"
     sa, sb_ = info["scanners"]
     assert (sa["scans"], sa["rate_hz"], sa["pose_source"]) == (40, pytest.approx(20.0), "tf_static")
-    assert sa["pose"] == {"x": pytest.approx(1.0), "y": pytest.approx(2.0), "yaw": pytest.approx(0.5)}
+    assert sa["pose"] == pytest.approx({"x": 1.0, "y": 2.0, "yaw": 0.5})
     assert (sb_["scans"], sb_["gaps"], sb_["missing_scans"]) == (17, 1, 3)
     assert sb_["longest_gap_s"] == pytest.approx(0.4)
     toml = tmp_path / "s.toml"
