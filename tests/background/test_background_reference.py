@@ -33,11 +33,17 @@ def test_background_inf_and_nan_rules() -> None:
     stack = np.array([[1.0, np.inf, np.nan, 2.0],
                       [1.2, np.inf, np.nan, np.inf],
                       [1.1, 3.0, np.nan, 2.0]])
-    bg = background_ranges(stack, ReferenceParams(percentile=100.0))
+    bg = background_ranges(stack, ReferenceParams(percentile=100.0, consistent_fraction=0.5))
     assert bg[0] == 1.2
-    assert bg[1] == np.inf           # mostly no return
+    assert bg[1] == np.inf           # mostly no return, too few consistent returns
     assert bg[2] == np.inf           # never valid: nothing known
     assert bg[3] == 2.0              # one inf of three is below inf_fraction
+    # a wall at the range limit seen 1 scan in 5 stays background; passers-by do not
+    flicker = np.full((10, 2), np.inf)
+    flicker[::5, 0] = 5.5
+    flicker[::5, 1] = [2.0, 4.0]
+    bg = background_ranges(flicker, ReferenceParams(consistent_fraction=0.2))
+    assert bg[0] == 5.5 and bg[1] == np.inf
 
 
 def test_foreground_exact_on_synthetic_room() -> None:
@@ -72,6 +78,15 @@ def test_learn_from_separate_recording_and_margin() -> None:
     ranges[10], ranges[11], ranges[12], ranges[13] = 4.89, 4.91, np.nan, np.inf
     fg = model.foreground(Scan(sc, 0, ranges))
     assert np.flatnonzero(fg).tolist() == [10]
+    # a beam that saw no return while learning: any finite return on it is foreground
+    open_beam = ReferenceBackground([sc], ReferenceParams(min_scans=2))
+    empty = np.full(sc.n_beams, 5.0)
+    empty[7] = np.inf
+    open_beam.learn([Scan(sc, 0, empty), Scan(sc, 1, empty)])
+    assert open_beam.background(sc.name)[7] == np.inf
+    probe = empty.copy()
+    probe[7] = 29.0
+    assert np.flatnonzero(open_beam.foreground(Scan(sc, 2, probe))).tolist() == [7]
 
 
 def test_too_few_scans_and_all_invalid() -> None:

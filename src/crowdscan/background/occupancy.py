@@ -82,6 +82,11 @@ class OccupancyParams:
         At least ``time_to_static``, and somewhat more: walls that people
         occlude part of the time need longer than ``time_to_static`` to
         collect their hits.
+    inf_free_fraction : float
+        A ``+inf`` (no return) frees its column only up to this fraction of
+        the grid extent (default 0.9): near the range limit a missing return
+        is no evidence of free space (dark or grazing surfaces there come and
+        go), and clearing it would keep such walls dynamic for ever.
     rate_scans : int
         When a scanner's ``scan_time`` is 0, its period is the median stamp
         difference of its first ``rate_scans`` scans (default 5), which are
@@ -95,6 +100,7 @@ class OccupancyParams:
     tolerance_bins: int = 1
     max_range: float = 0.0
     learn_time: float = 15.0
+    inf_free_fraction: float = 0.9
     rate_scans: int = 5
 
     def __post_init__(self) -> None:
@@ -108,6 +114,8 @@ class OccupancyParams:
         check(self.max_range >= 0.0, f"max_range = {self.max_range} must be >= 0")
         check(self.learn_time >= self.time_to_static,
               f"learn_time = {self.learn_time} must be >= time_to_static = {self.time_to_static}")
+        check(0.0 <= self.inf_free_fraction <= 1.0,
+              f"inf_free_fraction = {self.inf_free_fraction} must be in [0, 1]")
         check(self.rate_scans >= 2, f"rate_scans = {self.rate_scans} must be >= 2")
 
 
@@ -122,6 +130,7 @@ class _Grid:
     grid: Int16Array | None = None
     n_bins: int = 0
     n_static: int = 0
+    inf_limit: int = 0
     threshold: int = 0
     cap: int = 0
     free: int = 0
@@ -173,6 +182,7 @@ class OccupancyBackground:
         g.period = period
         g.n_bins = max(1, math.ceil(extent / p.bin_size))
         g.n_static = max(1, round(p.time_to_static / period))
+        g.inf_limit = math.floor(p.inf_free_fraction * g.n_bins)
         n_release = max(1, round(p.time_to_release / period))
         g.threshold = 2 * g.n_static - 1
         g.cap = 2 * g.threshold
@@ -229,10 +239,11 @@ class OccupancyBackground:
         assert g.grid is not None
         tol = self.params.tolerance_bins
         b, hit = self._bins(g, ranges)
-        # free cells: before the return (minus the noise gap); +inf and returns beyond the
-        # grid clear the whole column; NaN clears nothing (nothing is known).  In padded
-        # column units a cell is free iff col < limit.
-        limit = np.where(hit, b - tol, np.where(np.isnan(ranges), 0, g.n_bins + tol))
+        # free cells: before the return (minus the noise gap); returns beyond the grid
+        # clear the whole column, +inf clears it up to inf_free_fraction; NaN clears
+        # nothing (nothing is known).  In padded column units a cell is free iff col < limit.
+        limit = np.where(hit, b - tol, np.where(np.isnan(ranges), 0, np.where(
+            np.isposinf(ranges), g.inf_limit + tol, g.n_bins + tol)))
         grid = g.grid
         if g.active.size:
             # only cells above the lower clamp can change under a free pass

@@ -39,7 +39,14 @@ class ReferenceParams:
     inf_fraction : float
         A beam whose valid (non-NaN) learning returns are ``+inf`` ("no
         return") more often than this has background ``+inf`` (default 0.5):
-        any finite return on it is foreground.
+        any finite return on it is foreground — unless its finite returns
+        are consistent (see ``consistent_fraction``).
+    consistent_fraction : float
+        A mostly-``+inf`` beam keeps its finite background when at least this
+        fraction of its valid returns lie within ``margin / 2`` of it (default
+        0.05): a surface near the range limit that the scanner sees only now
+        and then is still background, whereas people passing through an open
+        beam return at ever different ranges.
     margin : float
         Constant part of the foreground margin, metres (default 0.08).
     range_factor : float
@@ -51,6 +58,7 @@ class ReferenceParams:
     min_scans: int = 10
     percentile: float = 90.0
     inf_fraction: float = 0.5
+    consistent_fraction: float = 0.05
     margin: float = 0.08
     range_factor: float = 0.01
 
@@ -61,6 +69,8 @@ class ReferenceParams:
               f"percentile = {self.percentile} must be in (0, 100]")
         check(0.0 <= self.inf_fraction <= 1.0,
               f"inf_fraction = {self.inf_fraction} must be in [0, 1]")
+        check(0.0 <= self.consistent_fraction <= 1.0,
+              f"consistent_fraction = {self.consistent_fraction} must be in [0, 1]")
         check(self.margin >= 0.0, f"margin = {self.margin} must be >= 0")
         check(0.0 <= self.range_factor < 1.0,
               f"range_factor = {self.range_factor} must be in [0, 1)")
@@ -98,13 +108,17 @@ def background_ranges(ranges: FloatArray, params: ReferenceParams) -> FloatArray
     k = np.ceil(params.percentile / 100.0 * n_finite).astype(np.int64) - 1
     k = np.clip(k, 0, max(r.shape[0] - 1, 0))
     bg = np.take_along_axis(ordered, k[None, :], axis=0)[0]
-    mostly_inf = n_inf > params.inf_fraction * (n_inf + n_finite)
-    none = (n_finite == 0) | mostly_inf
+    # a column of +inf only: placeholder (it is ~seen and ends up +inf)
+    bg = np.where(np.isfinite(bg), bg, 0.0)
+    n_valid = n_inf + n_finite
     # the percentile sits ~1.3 σ behind the surface; the median of the returns near it
     # is unbiased (registration needs that) and still ignores the people in front
-    near = finite & (np.abs(r - np.where(none, 0.0, bg)[None, :]) <= params.margin / 2)
-    near[:, none] = False
+    seen = n_finite > 0
+    near = finite & (np.abs(r - np.where(seen, bg, 0.0)[None, :]) <= params.margin / 2)
     count = near.sum(axis=0)
+    mostly_inf = n_inf > params.inf_fraction * n_valid
+    consistent = count >= params.consistent_fraction * n_valid
+    none = ~seen | (mostly_inf & ~consistent)
     ordered = np.sort(np.where(near, r, np.inf), axis=0)
     lo = np.take_along_axis(ordered, np.maximum((count - 1) // 2, 0)[None, :], axis=0)[0]
     hi = np.take_along_axis(ordered, np.maximum(count // 2, 0)[None, :], axis=0)[0]
@@ -168,7 +182,11 @@ class ReferenceBackground:
         bg = background_ranges(stack, self.params)
         bg.setflags(write=False)
         state.background = bg
-        state.threshold = bg - (self.params.margin + self.params.range_factor * bg)
+        # inf − inf would be NaN (never foreground); a beam without background is +inf
+        finite = np.isfinite(bg)
+        safe = np.where(finite, bg, 0.0)
+        margin = self.params.margin + self.params.range_factor * safe
+        state.threshold = np.where(finite, safe - margin, np.inf)
         state.buffer = []
 
     def learn(self, scans: Iterable[Scan]) -> None:
