@@ -1,0 +1,1 @@
+"""Evaluation of detection, counting and tracking against ground truth."""
