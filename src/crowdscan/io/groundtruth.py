@@ -80,7 +80,10 @@ class GroundTruthTable:
             if value.shape != (n,):
                 raise InputError(f"ground truth: {name} has shape {value.shape}, expected ({n},)")
             object.__setattr__(self, name, _ro(value))
-        hps = np.asarray(self.hits_per_scanner, dtype=np.int64).reshape(n, -1)
+        hps = np.asarray(self.hits_per_scanner, dtype=np.int64)
+        if hps.ndim != 2 or hps.shape[0] != n:
+            raise InputError(f"ground truth: hits_per_scanner has shape {hps.shape}, "
+                             f"expected ({n}, S)")
         if hps.shape[1] != len(self.scanner_names):
             raise InputError(f"ground truth: {hps.shape[1]} hit columns for "
                              f"{len(self.scanner_names)} scanners")

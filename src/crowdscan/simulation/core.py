@@ -266,7 +266,8 @@ def run_scene(scene: Scene, duration: float, seed: int, *, progress: Progress | 
         true_r = np.where(person, tp, static_t)
         hit = np.where(person, owner, np.where(np.isfinite(static_t), STATIC, NO_RETURN))
         ranges, hit = _measure(true_r, hit.astype(np.int64), sensor, rng_sensor)
-        ids = np.where(hit >= 0, motion.ids[np.maximum(hit, 0)], hit)
+        ids = hit.copy()
+        ids[hit >= 0] = motion.ids[hit[hit >= 0]]
         scans.append(Scan(sc, stamp, ranges, index=k))
         hits.append(ids.astype(np.int64))
         counts.append(np.bincount(hit[hit >= 0], minlength=n_people))
