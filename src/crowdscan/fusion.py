@@ -6,7 +6,11 @@ For every pair of scanners ``(i, j)`` with a scan in the frame:
    candidate segment ``a`` of scanner ``i`` are transformed into scanner ``j``'s
    frame; ``a`` is *validated* by a segment ``b`` of ``j`` when both boundary
    angles lie within ``b``'s boundary beam angles, widened by the noise
-   tolerance ``atan(tolerance / distance)``.  ``a`` and ``b`` are
+   tolerance ``atan(tolerance / distance)``.  One refinement of [R]: a
+   boundary return that ``j`` cannot see (outside its field of view, or behind
+   a return of ``j`` nearer by ``occlusion_margin``) is excused, as long as the
+   other one lies within ``b`` — otherwise a person partly hidden from one
+   scanner by another person is never cross-validated.  ``a`` and ``b`` are
    *cross-validated* when ``a`` is validated by ``b`` and ``b`` by ``a``.
    Candidates are the split-tree nodes with ``P(p) ≥ min_probability`` (every
    threshold segment is a candidate): the thousands of nodes with vanishing
@@ -33,9 +37,8 @@ returns of its segments.  With two scanners there is nothing to merge.
 **Single-view objects** (an extension of [R], ``single_view = True``): a
 candidate segment that is cross-validated with nobody is kept as an object of
 its own, with its single-scanner probability ``P(p)`` (eq. 20), when no other
-scanner could have seen it — its boundary returns are outside that scanner's
-field of view or range, or it is validated by a segment of that scanner lying
-nearer than it by ``occlusion_margin`` (occluded).  A segment that another
+scanner could have seen it — both its boundary returns are hidden from every
+other scanner (as in step 1).  A segment that another
 scanner should have seen but did not is dropped, as in [R].  Without this
 [R]'s fused count misses every person hidden from one of two scanners.
 
@@ -89,9 +92,10 @@ class FusionParams:
         Keep unobservable, non-cross-validated segments as objects (see module
         docstring).  Default True; False is exactly [R].
     occlusion_margin : float
-        A segment counts as occluded for another scanner when a segment of
-        that scanner that validates it is nearer by at least this (metres).
-        Default 0.15 m.
+        A boundary return counts as hidden from another scanner when that
+        scanner has a return at (or next to) its bearing nearer by at least
+        this (metres).  Default 0.30 m: more than a torso's depth behind its
+        own front surface is not self-occlusion.
     single_view_depth : float
         A single-view object's centre is the mean of its returns moved this far
         (metres) away from its scanner (the body centre lies behind the seen
@@ -107,7 +111,7 @@ class FusionParams:
     delta_size: float = 0.08
     max_center_shift: float = 0.6
     single_view: bool = True
-    occlusion_margin: float = 0.15
+    occlusion_margin: float = 0.30
     single_view_depth: float = 0.10
 
     def __post_init__(self) -> None:
@@ -170,6 +174,7 @@ class _Candidates:
     mean_range: FloatArray   # (n,)
     moments: FloatArray      # (n, 6): count, Σx, Σy, Σxx, Σxy, Σyy (world)
     p_cv: FloatArray         # (n,)
+    beam_range: FloatArray   # (n_beams,) range of the scan's returns per beam, inf if none
     probability: FloatArray  # (n,)
     width: FloatArray        # (n,)
 
@@ -186,16 +191,33 @@ def _candidates(seg: ScanSegmentation, scanner: Scanner, params: FusionParams) -
                      xy[:, 0] * xy[:, 1], xy[:, 1] ** 2), axis=1)
     csum = np.concatenate((np.zeros((1, 6)), np.cumsum(cols, axis=0)))
     rsum = np.concatenate(([0.0], np.cumsum(seg.ranges)))
+    if seg.scan_ranges is not None and seg.scan_ranges.shape == (scanner.n_beams,):
+        # every return occludes, static ones too; invalid beams hide nothing
+        beam_range = np.where(np.isfinite(seg.scan_ranges), seg.scan_ranges, np.inf)
+    else:
+        beam_range = np.full(scanner.n_beams, np.inf)
+        beam_range[seg.beams] = seg.ranges
     return _Candidates(
         seg.scanner_index, nodes, xy[start], xy[stop - 1], np.minimum(a0, a1),
         np.maximum(a0, a1), scanner.pose.yaw + 0.5 * (a0 + a1),
         (rsum[stop] - rsum[start]) / (stop - start), csum[stop] - csum[start],
-        seg.p_cv[nodes], seg.probability[nodes], seg.width[nodes])
+        seg.p_cv[nodes], beam_range, seg.probability[nodes], seg.width[nodes])
 
 
-def _validated(c: _Candidates, other: _Candidates, other_scanner: Scanner,
-               params: FusionParams) -> tuple[BoolArray, FloatArray]:
-    """``V[a, b]``: segment ``a`` of ``c`` lies within ``b`` of ``other``; and a's distances."""
+def _boundary_view(c: _Candidates, other: _Candidates, other_scanner: Scanner,
+                   params: FusionParams) -> tuple[BoolArray, BoolArray]:
+    """How scanner ``other`` sees the boundary returns of the segments of ``c``.
+
+    Returns
+    -------
+    inside : (n, 2, m) ndarray of bool
+        Boundary return ``e`` of segment ``a`` lies within the boundary angles
+        of segment ``b`` of ``other`` (widened by the noise tolerance).
+    hidden : (n, 2) ndarray of bool
+        ``other`` could not see that boundary return: outside its field of
+        view or range, or behind a return of ``other`` (at that beam or a
+        neighbour) nearer by ``occlusion_margin``.
+    """
     pose = other_scanner.pose
     cy, sy = math.cos(pose.yaw), math.sin(pose.yaw)
     ends = np.stack((c.first, c.last), axis=1) - np.array([pose.x, pose.y])  # (n, 2, 2)
@@ -206,22 +228,33 @@ def _validated(c: _Candidates, other: _Candidates, other_scanner: Scanner,
     mid, half = 0.5 * (other.lo + other.hi), 0.5 * (other.hi - other.lo)
     off = np.abs(wrap_angle(theta[:, :, None] - mid[None, None, :]))  # (n, 2, m)
     inside = off <= half[None, None, :] + tol[:, :, None]
-    return inside.all(axis=1), dist
+    inc = other_scanner.angle_increment
+    turn = theta - other_scanner.angle_min if inc > 0 else other_scanner.angle_min - theta
+    beam = np.rint((turn % (2 * np.pi)) / abs(inc))
+    nb = other_scanner.n_beams
+    in_fov = (beam >= 0) & (beam < nb)
+    k = np.clip(beam, 0, nb - 1).astype(np.int64)
+    padded = np.concatenate(([np.inf], other.beam_range, [np.inf]))
+    nearest = np.minimum(np.minimum(padded[k], padded[k + 1]), padded[k + 2])
+    hidden = (~in_fov | (dist >= other_scanner.range_max)
+              | (nearest < dist - params.occlusion_margin))
+    return inside, hidden
 
 
-def _unseen(c: _Candidates, other: _Candidates, other_scanner: Scanner, valid: BoolArray,
-            dist: FloatArray, params: FusionParams) -> BoolArray:
-    """(n,) True where scanner ``other`` could not have seen segment ``a`` of ``c``."""
-    pose = other_scanner.pose
-    d = np.stack((c.first, c.last), axis=1) - np.array([pose.x, pose.y])
-    local = wrap_angle(np.arctan2(d[..., 1], d[..., 0]) - pose.yaw)
-    lo = min(other_scanner.angle_min, other_scanner.angle_max)
-    hi = max(other_scanner.angle_min, other_scanner.angle_max)
-    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    outside = ((np.abs(wrap_angle(local - mid)) > half) | (dist >= other_scanner.range_max))
-    occluded = (valid & (other.mean_range[None, :]
-                         < dist.min(axis=1)[:, None] - params.occlusion_margin)).any(axis=1)
-    out: BoolArray = outside.any(axis=1) | occluded
+def _validated(inside: BoolArray, hidden: BoolArray) -> BoolArray:
+    """``V[a, b]``: segment ``a`` is validated by segment ``b`` of the other scanner.
+
+    Both boundary returns of ``a`` lie within ``b``'s boundary angles, except
+    that a boundary return the other scanner cannot see (occluded by a nearer
+    object) is excused; at least one must lie within.  The excuse lets a
+    partly occluded person still be cross-validated ([R] §6 leaves occlusion
+    to the non-validated segments); requiring one boundary return that is
+    both within ``b`` and visible keeps a person hidden behind ``b`` from
+    being validated by ``b``.
+    """
+    ok = inside | hidden[:, :, None]
+    seen_inside = inside & ~hidden[:, :, None]
+    out: BoolArray = np.asarray(ok.all(axis=1) & seen_inside.any(axis=1))
     return out
 
 
@@ -310,12 +343,11 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
         for y in range(x + 1, len(cands)):
             ci, cj = cands[x], cands[y]
             si, sj = scanners[ci.scanner_index], scanners[cj.scanner_index]
-            va, da = _validated(ci, cj, sj, params)
-            vb, db = _validated(cj, ci, si, params)
-            if params.single_view:
-                unseen[x] &= _unseen(ci, cj, sj, va, da, params)
-                unseen[y] &= _unseen(cj, ci, si, vb, db, params)
-            cv = va & vb.T
+            ins_a, hid_a = _boundary_view(ci, cj, sj, params)
+            ins_b, hid_b = _boundary_view(cj, ci, si, params)
+            unseen[x] &= hid_a.all(axis=1)
+            unseen[y] &= hid_b.all(axis=1)
+            cv = _validated(ins_a, hid_a) & _validated(ins_b, hid_b).T
             if not cv.any():
                 continue
             crossed[x] |= cv.any(axis=1)

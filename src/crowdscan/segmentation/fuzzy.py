@@ -28,6 +28,7 @@ one atom, so ``K`` is a few links per person and a scan costs microseconds.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -242,6 +243,10 @@ class ScanSegmentation:
         ``n(p)`` and ``n_ped(p)`` of every node ([R] eq. 11, 19).
     count : float
         Estimated number of people in the scan (``n_ped(root)`` for fuzzy).
+    scan_ranges : (n_beams,) ndarray or None
+        All ranges of the scan (static returns included), when segmented from a
+        :class:`~crowdscan.types.Scan`: the fusion uses them to tell what
+        hides what.
     """
 
     method: str
@@ -261,6 +266,7 @@ class ScanSegmentation:
     n_segments: FloatArray
     n_ped: FloatArray
     count: float
+    scan_ranges: FloatArray | None = None
     _world: dict[int, FloatArray] = field(default_factory=dict, repr=False, compare=False)
 
     def __len__(self) -> int:
@@ -533,5 +539,6 @@ def segment_scan(scan: Scan, params: FuzzyParams, mask: ArrayLike | None = None,
         See :func:`fuzzy_segmentation`.
     """
     beams, r, a = scan_returns(scan, mask)
-    return fuzzy_segmentation(r, a, scan.scanner.resolution, params, beams=beams,
-                              scanner_index=scanner_index, stamp_ns=scan.stamp_ns)
+    seg = fuzzy_segmentation(r, a, scan.scanner.resolution, params, beams=beams,
+                             scanner_index=scanner_index, stamp_ns=scan.stamp_ns)
+    return dataclasses.replace(seg, scan_ranges=scan.ranges, _world={})

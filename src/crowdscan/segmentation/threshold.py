@@ -9,6 +9,7 @@ decision, as [R] compares it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -123,5 +124,6 @@ def segment_scan_threshold(scan: Scan, params: ThresholdParams, mask: ArrayLike 
                            scanner_index: int = 0) -> ScanSegmentation:
     """Threshold-segment the (dynamic) returns of one scan (see :func:`threshold_segmentation`)."""
     beams, r, a = scan_returns(scan, mask)
-    return threshold_segmentation(r, a, scan.scanner.resolution, params, beams=beams,
-                                  scanner_index=scanner_index, stamp_ns=scan.stamp_ns)
+    seg = threshold_segmentation(r, a, scan.scanner.resolution, params, beams=beams,
+                                 scanner_index=scanner_index, stamp_ns=scan.stamp_ns)
+    return dataclasses.replace(seg, scan_ranges=scan.ranges, _world={})
