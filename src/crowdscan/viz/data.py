@@ -129,3 +129,69 @@ def trajectories_from_truth(table: GroundTruthTable) -> Trajectories:
     return Trajectories.build(table.time, table.person_id,
                               np.stack((table.x, table.y), axis=1),
                               np.stack((table.vx, table.vy), axis=1))
+
+
+def nearest_times(query: np.ndarray, times: np.ndarray) -> IntArray:
+    """(Q,) index into sorted ``times`` of the nearest time to each query (−1 if none)."""
+    q = np.asarray(query, np.float64)
+    t = np.asarray(times, np.float64)
+    if t.size == 0:
+        return np.full(q.shape, -1, np.int64)
+    i = np.clip(np.searchsorted(t, q), 1, max(t.size - 1, 1))
+    lo = np.clip(i - 1, 0, t.size - 1)
+    hi = np.clip(i, 0, t.size - 1)
+    pick = np.where(np.abs(t[lo] - q) <= np.abs(t[hi] - q), lo, hi)
+    return np.asarray(pick, np.int64)
+
+
+def count_series(tracks: Trajectories, truth: Trajectories, *, every: int = 50,
+                 max_dist: float = 0.5) -> tuple[IntArray, IntArray, IntArray, IntArray]:
+    """True, estimated and correctly matched counts on ground-truth frames sampled every ``every``.
+
+    Parameters
+    ----------
+    tracks : Trajectories
+        The tracker's rows (``tracks.csv``) — or detections, one id per row.
+    truth : Trajectories
+        Ground truth (``gt.csv``).
+    every : int
+        Sample every ``every``-th ground-truth frame ([C] samples every 50).
+    max_dist : float
+        A true person is correctly tracked in a frame when one-to-one matched
+        (Hungarian, on distance) to an estimate within ``max_dist`` metres.
+
+    Returns
+    -------
+    frames : (F,) ndarray of int64
+        Ground-truth frame indices of the samples.
+    true, estimated, correct : (F,) ndarray of int64
+
+    Notes
+    -----
+    Each sampled ground-truth time takes the rows of the nearest time of
+    ``tracks`` (as ``crowdscan evaluate`` does); this is a per-frame match
+    for [C] Fig. 11/20, not [C]'s whole-life success criterion.
+    """
+    from scipy.optimize import linear_sum_assignment
+    from scipy.spatial.distance import cdist
+
+    gt_times = truth.times
+    frames = np.arange(0, gt_times.size, max(1, every), dtype=np.int64)
+    tr_times = tracks.times
+    near = nearest_times(gt_times[frames], tr_times)
+    true = np.zeros(frames.size, np.int64)
+    est = np.zeros(frames.size, np.int64)
+    cor = np.zeros(frames.size, np.int64)
+    period = float(np.median(np.diff(tr_times))) if tr_times.size > 1 else 0.1
+    for k, f in enumerate(frames):
+        g = truth.at(float(gt_times[f]))
+        true[k] = len(g)
+        if near[k] < 0 or abs(tr_times[near[k]] - gt_times[f]) > period:
+            continue
+        e = tracks.at(float(tr_times[near[k]]))
+        est[k] = len(e)
+        if len(g) and len(e):
+            d = cdist(g.xy, e.xy)
+            r, c = linear_sum_assignment(d)
+            cor[k] = int(np.count_nonzero(d[r, c] <= max_dist))
+    return frames, true, est, cor

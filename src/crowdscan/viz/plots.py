@@ -559,7 +559,7 @@ def plot_timings(timings: Mapping[str, float], *, title: str = "Cost per frame")
     """
     names = list(timings)
     values = np.array([float(timings[n]) for n in names])
-    fig = new_figure(7.0, 0.5 + 0.35 * max(len(names), 1))
+    fig = new_figure(7.0, 1.5 + 0.3 * max(len(names), 1))
     ax = fig.add_subplot()
     ax.barh(names, values, color="#1f77b4")
     for y, v in enumerate(values):

@@ -1,0 +1,268 @@
+"""Single figures from a results folder (what ``crowdscan plot`` draws).
+
+Each figure names the files it needs; a missing one is a one-line
+:class:`~crowdscan.errors.InputError` that lists what the folder holds.  The
+figures are drawn from the files (``tracks.csv``, ``counts.csv``,
+``detections.csv``, ``timings.json``, ``gt.csv``) and, where a figure shows
+returns, from the recording.
+
+================  =============================================  ==========================
+figure            needs                                          source
+================  =============================================  ==========================
+``scene``         tracks.csv [+ --recording, gt.csv]             [C] Fig. 15
+``tracks-count``  tracks.csv + gt.csv                            [C] Fig. 20
+``detections-``   detections.csv + gt.csv (legs: foot columns)   [C] Fig. 11
+``count``
+``count-error``   counts.csv (fused rows) + gt.csv               [R] Fig. 5
+``timings``       timings.json                                   per-stage cost
+================  =============================================  ==========================
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from crowdscan.errors import InputError
+from crowdscan.io.groundtruth import GroundTruthTable, read_gt_csv
+from crowdscan.io.results import FUSED, read_counts_csv, read_tracks_csv
+from crowdscan.types import NS_PER_S, FloatArray, Scanner
+from crowdscan.viz import plots
+from crowdscan.viz.data import (
+    Trajectories,
+    count_series,
+    nearest_times,
+    trajectories_from_tracks,
+    trajectories_from_truth,
+)
+
+FIGURES: dict[str, str] = {
+    "scene": "scene with returns, scanners and trajectories by id ([C] Fig. 15)",
+    "tracks-count": "true vs. tracked number of people over frames ([C] Fig. 20)",
+    "detections-count": "true vs. detected number of people over frames ([C] Fig. 11)",
+    "count-error": "Δn of the fused count over time ([R] Fig. 5)",
+    "timings": "per-stage cost, ms per frame",
+}
+
+DETECTIONS_HEADER = ("time", "x", "y", "intensity", "new")
+
+
+def _need(results_dir: Path, name: str, figure: str) -> Path:
+    if not results_dir.is_dir():
+        raise InputError(f"{results_dir}: results folder does not exist")
+    f = results_dir / name
+    if not f.is_file():
+        present = ", ".join(sorted(p.name for p in results_dir.iterdir())) or "nothing"
+        raise InputError(f"{results_dir}: figure {figure!r} needs {name}, which the results "
+                         f"folder does not have (it holds: {present})")
+    return f
+
+
+def find_gt(results_dir: Path, gt: str | os.PathLike[str] | None,
+            recording: str | os.PathLike[str] | None, figure: str) -> GroundTruthTable:
+    """``gt`` if given, else ``gt.csv`` in the results folder or beside the recording."""
+    if gt is not None:
+        return read_gt_csv(gt)
+    candidates = [results_dir / "gt.csv"]
+    if recording is not None:
+        rp = Path(recording)
+        candidates.append((rp if rp.is_dir() else rp.parent) / "gt.csv")
+    for c in candidates:
+        if c.is_file():
+            return read_gt_csv(c)
+    beside = " or beside the recording" if recording else ""
+    raise InputError(f"{results_dir}: figure {figure!r} needs ground truth: pass --gt "
+                     f"(no gt.csv in the results folder{beside})")
+
+
+def read_detections_csv(path: str | os.PathLike[str]) -> tuple[FloatArray, FloatArray,
+                                                               np.ndarray]:
+    """``detections.csv`` → time (N,), xy (N, 2), new (N,) bool (bad file → InputError)."""
+    p = Path(path)
+    try:
+        lines = p.read_text(encoding="utf-8").splitlines()
+    except OSError as err:
+        raise InputError(f"{p}: cannot read: {err}") from err
+    if not lines or tuple(c.strip() for c in lines[0].split(",")) != DETECTIONS_HEADER:
+        raise InputError(f"{p}: line 1: expected header {','.join(DETECTIONS_HEADER)}")
+    rows = [ln.split(",") for ln in lines[1:] if ln.strip()]
+    try:
+        data = np.array(rows, dtype=np.float64).reshape(-1, 5)
+    except ValueError as err:
+        raise InputError(f"{p}: not a numeric table: {err}") from err
+    return data[:, 0], data[:, 1:3], data[:, 4] > 0.5
+
+
+def _check_overlap(results: Path, what: str, times: np.ndarray, rec_start: float,
+                   rec_end: float, recording: str | os.PathLike[str]) -> None:
+    if times.size and (times.min() > rec_end + 1.0 or times.max() < rec_start - 1.0):
+        raise InputError(f"{results / what}: does not match recording {recording}: results span "
+                         f"{times.min():.3f}–{times.max():.3f} s, the recording "
+                         f"{rec_start:.3f}–{rec_end:.3f} s")
+
+
+def frame_returns(recording: str | os.PathLike[str], time: float | None,
+                  scanners_toml: str | os.PathLike[str] | None = None
+                  ) -> tuple[np.ndarray, tuple[Scanner, ...], float, float, float]:
+    """All valid returns (world frame) of the recording's frame nearest ``time``.
+
+    Returns ``(xy (N, 2), scanners, frame time, first time, last time)``; with
+    ``time=None`` the middle frame.  Streams the recording (bounded memory).
+    """
+    from crowdscan.io.rosbag import open_recording
+    from crowdscan.worldpoints import world_points
+
+    with open_recording(recording, scanners_toml=scanners_toml) as rec:
+        index = {s.name: i for i, s in enumerate(rec.scanners)}
+        start, end = rec.start_ns / NS_PER_S, rec.end_ns / NS_PER_S
+        target = 0.5 * (start + end) if time is None else time
+        best = None
+        for frame in rec.frames():
+            if best is None or abs(frame.time - target) < abs(best.time - target):
+                best = frame
+            elif frame.time > target:
+                break
+        if best is None:
+            return np.zeros((0, 2)), tuple(rec.scanners), target, start, end
+        pts = world_points(best, [s.valid for s in best.scans], index)
+        return pts.xy, tuple(rec.scanners), best.time, start, end
+
+
+def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
+                recording: str | os.PathLike[str] | None = None,
+                gt: str | os.PathLike[str] | None = None, time: float | None = None,
+                scanners_toml: str | os.PathLike[str] | None = None, every: int = 50,
+                max_dist: float = 0.5) -> Figure:
+    """Draw one of :data:`FIGURES` from a results folder.
+
+    Parameters
+    ----------
+    figure : str
+        A key of :data:`FIGURES`.
+    results_dir : path-like
+    recording : path-like, optional
+        The recording the results came from (``scene`` draws one frame's returns).
+    gt : path-like, optional
+        Ground truth; default ``gt.csv`` in the results folder or beside the recording.
+    time : float, optional
+        Recording time of the frame ``scene`` shows (default: the middle).
+    scanners_toml : path-like, optional
+    every : int
+        Sample every ``every``-th ground-truth frame for the count figures.
+    max_dist : float
+        Match radius (metres) of the count figures.
+
+    Raises
+    ------
+    InputError
+        Unknown figure, a needed file missing, a recording that does not match.
+    """
+    d = Path(results_dir)
+    if figure not in FIGURES:
+        raise InputError(f"unknown figure {figure!r} (known: {', '.join(FIGURES)})")
+    if figure == "scene":
+        tracks = trajectories_from_tracks(read_tracks_csv(_need(d, "tracks.csv", figure)))
+        truth = None
+        if gt is not None or (d / "gt.csv").is_file() or recording is not None:
+            try:
+                truth = trajectories_from_truth(find_gt(d, gt, recording, figure))
+            except InputError:
+                if gt is not None:
+                    raise
+        bg = np.zeros((0, 2))
+        scanners: tuple[Scanner, ...] = ()
+        title = "Scene"
+        if recording is not None:
+            bg, scanners, t_frame, start, end = frame_returns(recording, time, scanners_toml)
+            _check_overlap(d, "tracks.csv", tracks.time, start, end, recording)
+            title = f"Scene at t = {t_frame:.2f} s"
+        return plots.plot_scene(background=bg, foreground=np.zeros((0, 2)),
+                                scanners=scanners, tracks=tracks, truth=truth,
+                                title=title)
+    if figure == "tracks-count":
+        tracks = trajectories_from_tracks(read_tracks_csv(_need(d, "tracks.csv", figure)))
+        truth = trajectories_from_truth(find_gt(d, gt, recording, figure))
+        _check_times(d, "tracks.csv", tracks.time, truth.time)
+        frames, true, est, cor = count_series(tracks, truth, every=every, max_dist=max_dist)
+        return plots.plot_count_comparison(frames, true, est, correct=cor, what="people",
+                                           estimated_label="confirmed tracks",
+                                           title="True vs. tracked people ([C] Fig. 20)")
+    if figure == "detections-count":
+        t, xy, _new = read_detections_csv(_need(d, "detections.csv", figure))
+        table = find_gt(d, gt, recording, figure)
+        truth = trajectories_from_truth(table)
+        _check_times(d, "detections.csv", t, truth.time)
+        dets = Trajectories.build(t, np.arange(t.size), xy)
+        if table.left is not None and table.right is not None:
+            # a person is detected when a maximum lies near one of their feet: match feet
+            feet = Trajectories.build(np.r_[table.time, table.time],
+                                      np.r_[table.person_id, table.person_id],
+                                      np.r_[table.left, table.right])
+            frames, true, est, cor = _feet_series(dets, truth, feet, every, max_dist)
+        else:
+            frames, true, est, cor = count_series(dets, truth, every=every, max_dist=max_dist)
+        return plots.plot_count_comparison(frames, true, est, correct=cor, what="people",
+                                           estimated_label="maxima (detections)",
+                                           title="True vs. detected people ([C] Fig. 11)")
+    if figure == "count-error":
+        counts = read_counts_csv(_need(d, "counts.csv", figure))
+        table = find_gt(d, gt, recording, figure)
+        fused = np.array([s == FUSED for s in counts.scanner])
+        if not fused.any():
+            raise InputError(f"{d / 'counts.csv'}: no '{FUSED}' rows to compare with the truth")
+        t = counts.time[fused]
+        truth = trajectories_from_truth(table)
+        _check_times(d, "counts.csv", t, truth.time)
+        gt_t = truth.times
+        idx = nearest_times(t, gt_t)
+        n_true = truth.count_per_time(gt_t)[idx]
+        return plots.plot_count_error(t - t[0], {"fused": counts.count[fused] - n_true})
+    # timings
+    f = _need(d, "timings.json", figure)
+    try:
+        timings = json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as err:
+        raise InputError(f"{f}: not readable JSON: {err}") from err
+    if not isinstance(timings, Mapping) or not all(
+            isinstance(v, int | float) for v in timings.values()):
+        raise InputError(f"{f}: expected an object of stage → ms per frame")
+    return plots.plot_timings({str(k): float(v) for k, v in timings.items()})
+
+
+def _check_times(d: Path, what: str, times: np.ndarray, gt_times: np.ndarray) -> None:
+    if times.size and gt_times.size and (times.min() > gt_times.max() + 1.0
+                                          or times.max() < gt_times.min() - 1.0):
+        raise InputError(f"{d / what}: does not match the ground truth: results span "
+                         f"{times.min():.3f}–{times.max():.3f} s, ground truth "
+                         f"{gt_times.min():.3f}–{gt_times.max():.3f} s")
+
+
+def _feet_series(dets: Trajectories, truth: Trajectories, feet: Trajectories, every: int,
+                 radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Like :func:`count_series`; a person is detected when a maximum is near one of their feet."""
+    from scipy.spatial import cKDTree
+
+    gt_times = truth.times
+    frames = np.arange(0, gt_times.size, max(1, every), dtype=np.int64)
+    d_times = dets.times
+    near = nearest_times(gt_times[frames], d_times)
+    true = np.zeros(frames.size, np.int64)
+    est = np.zeros(frames.size, np.int64)
+    cor = np.zeros(frames.size, np.int64)
+    for k, f in enumerate(frames):
+        t = float(gt_times[f])
+        g = feet.at(t)
+        true[k] = len(truth.at(t))
+        if near[k] < 0 or len(g) == 0:
+            continue
+        e = dets.at(float(d_times[near[k]]))
+        est[k] = len(e)
+        if len(e):
+            dist, _ = cKDTree(e.xy).query(g.xy)
+            cor[k] = len(np.unique(g.ids[dist <= radius]))
+    return frames, true, est, cor
