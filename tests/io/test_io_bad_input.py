@@ -238,3 +238,22 @@ def test_reorder_within_window_and_duplicates(tmp_path: Path) -> None:
         list(rec.scans())
     with pytest.raises(InputError, match="reorder_window_s"):
         open_recording(path, reorder_window_s=-1.0)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_damaged_bag_gives_crowdscan_errors_only(seed: int, tmp_path: Path,
+                                                 demo_bag: Path) -> None:
+    """Bytes overwritten inside the chunks: either still readable or a one-line InputError."""
+    rng = np.random.default_rng(seed)
+    data = bytearray(demo_bag.read_bytes())
+    start = int(rng.integers(5000, len(data) - 200_000))
+    for k in range(int(rng.choice([1, 8, 200]))):
+        data[start + k * 97 % 100_000] = int(rng.integers(256))
+    path = tmp_path / "damaged.bag"
+    path.write_bytes(bytes(data))
+    try:
+        with open_recording(path) as rec:
+            for scan in rec.scans():
+                assert scan.ranges.shape == (512,)
+    except InputError as err:
+        assert str(err).startswith(f"{path}: ") and "\n" not in str(err)

@@ -165,15 +165,18 @@ def normalize_ranges(
     (n,) ndarray of float64
         Finite in ``[range_min, range_max)``, ``+inf`` (no return) or ``NaN`` (invalid).
     """
-    r = np.array(ranges, dtype=np.float64)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore"):  # signalling NaNs warn on the cast
+        r = np.array(ranges, dtype=np.float64)
         r[r < range_min] = np.nan  # -inf and too close; NaN compares False and stays
         r[r >= range_max] = np.inf  # +inf and drivers' "max range" for no return
     return r
 
 
 def _translate(file: Path, err: BaseException, topic: str | None = None) -> InputError:
-    text = str(err).splitlines()[0] if str(err) else type(err).__name__
+    text = str(err).splitlines()[0] if str(err) else ""
+    if not text or isinstance(err, KeyError | IndexError | AssertionError | UnicodeError):
+        # these say little without their type
+        text = f"{type(err).__name__}: {text}" if text else type(err).__name__
     return InputError(f"{where(file, topic)}cannot read recording (truncated or damaged?): "
                       f"{text}")
 
