@@ -1,0 +1,196 @@
+"""The whole configuration: every stage's frozen ``…Params`` composed into one TOML file.
+
+Layout (every table optional; a missing key takes the stage's documented
+default; an unknown table or key is a :class:`~crowdscan.errors.ConfigError`
+naming it)::
+
+    [pipeline]                 mode, background method, association, coverage
+    [background.reference]     crowdscan.background.ReferenceParams
+    [background.occupancy]     crowdscan.background.OccupancyParams
+    [legs.accumulation]        crowdscan.legs.AccumulationParams
+    [legs.clustering]          crowdscan.legs.ClusteringParams
+    [segmentation.fuzzy]       crowdscan.segmentation.fuzzy.FuzzyParams
+    [fusion]                   crowdscan.fusion.FusionParams
+    [tracker]                  crowdscan.tracking.tracker.TrackerParams
+    [tracking.rbmcdaf]         crowdscan.tracking.rbmcdaf.RBMCDAFParams
+    [tracking.graph]           crowdscan.tracking.graph.GraphParams
+    [evaluation]               crowdscan.evaluation.tracking.EvaluationParams
+
+:func:`Config.to_dict` gives the *effective* configuration (every value,
+defaults included), which the CLI writes as ``config.toml`` beside every
+result; loading that file back gives the same :class:`Config`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from os import PathLike
+from typing import Any, Literal
+
+from crowdscan.background import OccupancyParams, ReferenceParams
+from crowdscan.errors import ConfigError
+from crowdscan.evaluation.tracking import EvaluationParams
+from crowdscan.fusion import FusionParams
+from crowdscan.legs import AccumulationParams, ClusteringParams
+from crowdscan.params import check, params_from_dict, params_to_dict
+from crowdscan.segmentation.fuzzy import FuzzyParams
+from crowdscan.tomlio import load_toml
+from crowdscan.tracking.graph import GraphParams
+from crowdscan.tracking.rbmcdaf import RBMCDAFParams
+from crowdscan.tracking.tracker import TrackerParams
+
+Mode = Literal["legs", "bodies"]
+
+
+@dataclass(frozen=True)
+class PipelineParams:
+    """How the stages are wired.
+
+    Parameters
+    ----------
+    mode : {"legs", "bodies"}
+        ``legs``: scanners at ankle height, [C]'s accumulated-distribution
+        stance-foot detector; ``bodies``: waist height, [R]'s fuzzy segments
+        fused over scanners (default ``legs``).
+    background : {"reference", "occupancy"}
+        Static/dynamic separation (default ``reference``, [C] §3).
+    association : {"independent", "rbmcdaf"}
+        Independent MAP association ([C] §6.2) or RBMC-DAF for close groups
+        (§6.3) (default ``independent``).
+    coverage_range : float
+        Range cap (m) of the covered area used for the clutter density
+        (default 15).
+    body_detections : {"objects", "segments"}
+        Bodies mode: fused extended objects ([R] §6) or, e.g. for one scanner,
+        the single-scanner segments (default ``objects``; with one scanner
+        ``objects`` are single-view objects).
+    min_existence : float
+        Bodies mode: objects/segments less probable than this are not given to
+        the tracker (default 0.05).
+    seed : int
+        Seed of the random generator of stochastic stages (RBMC-DAF).
+    """
+
+    mode: Mode = "legs"
+    background: Literal["reference", "occupancy"] = "reference"
+    association: Literal["independent", "rbmcdaf"] = "independent"
+    coverage_range: float = 15.0
+    body_detections: Literal["objects", "segments"] = "objects"
+    min_existence: float = 0.05
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        check(self.mode in ("legs", "bodies"), f"mode = {self.mode!r}: expected legs or bodies")
+        check(self.background in ("reference", "occupancy"),
+              f"background = {self.background!r}: expected reference or occupancy")
+        check(self.association in ("independent", "rbmcdaf"),
+              f"association = {self.association!r}: expected independent or rbmcdaf")
+        check(self.body_detections in ("objects", "segments"),
+              f"body_detections = {self.body_detections!r}: expected objects or segments")
+        check(math.isfinite(self.coverage_range) and self.coverage_range > 0,
+              f"coverage_range = {self.coverage_range} must be > 0")
+        check(0.0 <= self.min_existence <= 1.0,
+              f"min_existence = {self.min_existence} must be in [0, 1]")
+
+
+# (TOML path, Config attribute, params class)
+SECTIONS: tuple[tuple[tuple[str, ...], str, type], ...] = (
+    (("pipeline",), "pipeline", PipelineParams),
+    (("background", "reference"), "reference", ReferenceParams),
+    (("background", "occupancy"), "occupancy", OccupancyParams),
+    (("legs", "accumulation"), "accumulation", AccumulationParams),
+    (("legs", "clustering"), "clustering", ClusteringParams),
+    (("segmentation", "fuzzy"), "fuzzy", FuzzyParams),
+    (("fusion",), "fusion", FusionParams),
+    (("tracker",), "tracker", TrackerParams),
+    (("tracking", "rbmcdaf"), "rbmcdaf", RBMCDAFParams),
+    (("tracking", "graph"), "graph", GraphParams),
+    (("evaluation",), "evaluation", EvaluationParams),
+)
+
+
+@dataclass(frozen=True)
+class Config:
+    """Every stage's parameters (see the module docstring for the TOML layout)."""
+
+    pipeline: PipelineParams = field(default_factory=PipelineParams)
+    reference: ReferenceParams = field(default_factory=ReferenceParams)
+    occupancy: OccupancyParams = field(default_factory=OccupancyParams)
+    accumulation: AccumulationParams = field(default_factory=AccumulationParams)
+    clustering: ClusteringParams = field(default_factory=ClusteringParams)
+    fuzzy: FuzzyParams = field(default_factory=FuzzyParams)
+    fusion: FusionParams = field(default_factory=FusionParams)
+    tracker: TrackerParams = field(default_factory=TrackerParams)
+    rbmcdaf: RBMCDAFParams = field(default_factory=RBMCDAFParams)
+    graph: GraphParams = field(default_factory=GraphParams)
+    evaluation: EvaluationParams = field(default_factory=EvaluationParams)
+
+    @staticmethod
+    def from_dict(table: Mapping[str, Any], source: str = "") -> Config:
+        """Build from a parsed TOML document.
+
+        Raises
+        ------
+        ConfigError
+            Unknown table or key, wrong type, invalid value — naming the
+            ``[table] key`` (and ``source``, e.g. the file).
+        """
+        prefix = f"{source}: " if source else ""
+        known_paths = {path for path, _, _ in SECTIONS}
+        parents = {path[:k] for path in known_paths for k in range(1, len(path))}
+
+        def walk(node: Mapping[str, Any], path: tuple[str, ...]) -> None:
+            for key, value in node.items():
+                sub = (*path, key)
+                if sub in known_paths:
+                    if not isinstance(value, Mapping):
+                        raise ConfigError(f"{prefix}[{'.'.join(sub)}] must be a table")
+                    continue
+                if sub in parents and isinstance(value, Mapping):
+                    walk(value, sub)
+                    continue
+                where = f"[{'.'.join(path)}] key" if path else "table"
+                known = sorted({p[len(path)] for p in known_paths if p[:len(path)] == path
+                                and len(p) > len(path)})
+                raise ConfigError(f"{prefix}unknown {where} {key!r} (known: {', '.join(known)})")
+
+        walk(table, ())
+        kwargs: dict[str, Any] = {}
+        for path, attr, cls in SECTIONS:
+            node: Any = table
+            for part in path:
+                node = node.get(part, {}) if isinstance(node, Mapping) else {}
+            try:
+                kwargs[attr] = params_from_dict(cls, node, ".".join(path))
+            except ConfigError as err:
+                raise ConfigError(f"{prefix}{err}") from err
+        return Config(**kwargs)
+
+    @staticmethod
+    def load(path: str | PathLike[str]) -> Config:
+        """Read a TOML file (missing → InputError, bad TOML/keys/values → ConfigError)."""
+        return Config.from_dict(load_toml(path), str(path))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The effective configuration as nested TOML tables."""
+        out: dict[str, Any] = {}
+        for path, attr, _ in SECTIONS:
+            node = out
+            for part in path[:-1]:
+                node = node.setdefault(part, {})
+            node[path[-1]] = params_to_dict(getattr(self, attr))
+        return out
+
+    def replace(self, **changes: Any) -> Config:
+        """A copy with some sections replaced (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)
+
+    def with_pipeline(self, **changes: Any) -> Config:
+        """A copy with some ``[pipeline]`` values changed (validated)."""
+        try:
+            return self.replace(pipeline=dataclasses.replace(self.pipeline, **changes))
+        except TypeError as err:
+            raise ConfigError(f"[pipeline] {err}") from err
