@@ -132,3 +132,15 @@ def test_reader_applies_rep117(write_mcap: WriteFn) -> None:
         (scan,) = rec.scans()
     assert np.array_equal(scan.ranges, [np.nan, np.nan, np.nan, np.nan, 3.0, np.inf],
                           equal_nan=True)
+
+
+def test_closed_recording_and_unknown_scanner(demo_bag: Path) -> None:
+    from crowdscan.errors import InputError
+
+    rec = open_recording(demo_bag)
+    with pytest.raises(InputError, match=r"topic /nope: not a scanner of this recording"):
+        rec.scanner_index("/nope")
+    rec.close()
+    rec.close()  # idempotent
+    with pytest.raises(InputError, match="recording is closed"):
+        next(rec.scans())

@@ -262,6 +262,8 @@ class Recording:
         return Scan(scanner, msg.stamp_ns or bagtime, r, index)
 
     def _messages(self) -> Iterator[tuple[Scanner, int, int, bytes]]:
+        if self._reader is None:
+            raise InputError(f"{self.path}: recording is closed")
         conns = [c for s in self.scanners for c in self._connections[s.name]]
         owner = {id(c): self.scanners[self._index[c.topic]] for c in conns}
         counter = dict.fromkeys(self._index, 0)
