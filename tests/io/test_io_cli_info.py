@@ -95,3 +95,10 @@ def test_ros2_folder_merges_topics_in_stamp_order(tmp_path: Path, storage: str) 
         assert rec.reordered == {"/a": 0, "/b": 0}
     info = json.loads(run(str(path), "--json"))
     assert [s["scans"] for s in info["scanners"]] == [10, 10]
+
+
+def test_info_reports_duplicates_and_reordering(tmp_path: Path) -> None:
+    stamps = [10 * S, 11 * S, 11 * S - S // 10, 12 * S, 12 * S, 13 * S]
+    path = write_raw_ros2(tmp_path / "bag", [("/scan_0", t, {}) for t in stamps])
+    (s,) = json.loads(run(str(path), "--json"))["scanners"]
+    assert (s["scans"], s["duplicates_dropped"], s["reordered"], s["messages"]) == (5, 1, 1, 6)
