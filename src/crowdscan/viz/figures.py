@@ -31,10 +31,9 @@ from matplotlib.figure import Figure
 from crowdscan.errors import InputError
 from crowdscan.io.groundtruth import GroundTruthTable, read_gt_csv
 from crowdscan.io.results import FUSED, read_counts_csv, read_tracks_csv
-from crowdscan.types import NS_PER_S, FloatArray, Scanner
+from crowdscan.types import NS_PER_S, Scanner
 from crowdscan.viz import plots
 from crowdscan.viz.data import (
-    Trajectories,
     count_series,
     nearest_times,
     trajectories_from_tracks,
@@ -49,7 +48,6 @@ FIGURES: dict[str, str] = {
     "timings": "per-stage cost, ms per frame",
 }
 
-DETECTIONS_HEADER = ("time", "x", "y", "intensity", "new")
 
 
 def _need(results_dir: Path, name: str, figure: str) -> Path:
@@ -78,24 +76,6 @@ def find_gt(results_dir: Path, gt: str | os.PathLike[str] | None,
     beside = " or beside the recording" if recording else ""
     raise InputError(f"{results_dir}: figure {figure!r} needs ground truth: pass --gt "
                      f"(no gt.csv in the results folder{beside})")
-
-
-def read_detections_csv(path: str | os.PathLike[str]) -> tuple[FloatArray, FloatArray,
-                                                               np.ndarray]:
-    """``detections.csv`` → time (N,), xy (N, 2), new (N,) bool (bad file → InputError)."""
-    p = Path(path)
-    try:
-        lines = p.read_text(encoding="utf-8").splitlines()
-    except OSError as err:
-        raise InputError(f"{p}: cannot read: {err}") from err
-    if not lines or tuple(c.strip() for c in lines[0].split(",")) != DETECTIONS_HEADER:
-        raise InputError(f"{p}: line 1: expected header {','.join(DETECTIONS_HEADER)}")
-    rows = [ln.split(",") for ln in lines[1:] if ln.strip()]
-    try:
-        data = np.array(rows, dtype=np.float64).reshape(-1, 5)
-    except ValueError as err:
-        raise InputError(f"{p}: not a numeric table: {err}") from err
-    return data[:, 0], data[:, 1:3], data[:, 4] > 0.5
 
 
 def _check_overlap(results: Path, what: str, times: np.ndarray, rec_start: float,
@@ -193,22 +173,18 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
                                            estimated_label="confirmed tracks",
                                            title="True vs. tracked people ([C] Fig. 20)")
     if figure == "detections-count":
-        t, xy, _new = read_detections_csv(_need(d, "detections.csv", figure))
+        from crowdscan.evaluation.detection import (
+            DetectionEvalParams,
+            evaluate_detection,
+            read_detections_csv,
+        )
+
+        dets = read_detections_csv(_need(d, "detections.csv", figure))
         table = find_gt(d, gt, recording, figure)
-        truth = trajectories_from_truth(table)
-        _check_times(d, "detections.csv", t, truth.time)
-        dets = Trajectories.build(t, np.arange(t.size), xy)
-        if table.left is not None and table.right is not None:
-            # a person is detected when a maximum lies near one of their feet: match feet
-            feet = Trajectories.build(np.r_[table.time, table.time],
-                                      np.r_[table.person_id, table.person_id],
-                                      np.r_[table.left, table.right])
-            frames, true, est, cor = _feet_series(dets, truth, feet, every, max_dist)
-        else:
-            frames, true, est, cor = count_series(dets, truth, every=every, max_dist=max_dist)
-        return plots.plot_count_comparison(frames, true, est, correct=cor, what="people",
-                                           estimated_label="maxima (detections)",
-                                           title="True vs. detected people ([C] Fig. 11)")
+        _check_times(d, "detections.csv", dets.time, table.time)
+        report = evaluate_detection(dets, table, DetectionEvalParams(every=every, start=0.0),
+                                    source=str(d / "detections.csv"))
+        return detection_count_figure(report.per_frame, dets.time)
     if figure == "count-error":
         counts = read_counts_csv(_need(d, "counts.csv", figure))
         table = find_gt(d, gt, recording, figure)
@@ -242,27 +218,19 @@ def _check_times(d: Path, what: str, times: np.ndarray, gt_times: np.ndarray) ->
                          f"{gt_times.min():.3f}–{gt_times.max():.3f} s")
 
 
-def _feet_series(dets: Trajectories, truth: Trajectories, feet: Trajectories, every: int,
-                 radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Like :func:`count_series`; a person is detected when a maximum is near one of their feet."""
-    from scipy.spatial import cKDTree
+def detection_count_figure(per_frame: list[dict[str, object]], det_time: np.ndarray) -> Figure:
+    """[C] Fig. 11 from :func:`~crowdscan.evaluation.detection.evaluate_detection`'s samples.
 
-    gt_times = truth.times
-    frames = np.arange(0, gt_times.size, max(1, every), dtype=np.int64)
-    d_times = dets.times
-    near = nearest_times(gt_times[frames], d_times)
-    true = np.zeros(frames.size, np.int64)
-    est = np.zeros(frames.size, np.int64)
-    cor = np.zeros(frames.size, np.int64)
-    for k, f in enumerate(frames):
-        t = float(gt_times[f])
-        g = feet.at(t)
-        true[k] = len(truth.at(t))
-        if near[k] < 0 or len(g) == 0:
-            continue
-        e = dets.at(float(d_times[near[k]]))
-        est[k] = len(e)
-        if len(e):
-            dist, _ = cKDTree(e.xy).query(g.xy)
-            cor[k] = len(np.unique(g.ids[dist <= radius]))
-    return frames, true, est, cor
+    ``per_frame`` rows carry ``time, true_I, detected_I``; the number of maxima
+    of each sampled frame is counted from ``det_time`` (the detections' times).
+    """
+    t = np.array([float(r["time"]) for r in per_frame])  # type: ignore[arg-type]
+    true = np.array([int(r["true_I"]) for r in per_frame])  # type: ignore[call-overload]
+    det = np.array([int(r["detected_I"]) for r in per_frame])  # type: ignore[call-overload]
+    own, counts = np.unique(np.round(np.asarray(det_time, np.float64), 4), return_counts=True)
+    pos = np.clip(np.searchsorted(own, np.round(t, 4)), 0, max(own.size - 1, 0))
+    n_max = np.where((own.size > 0) & (own[pos] == np.round(t, 4)) if own.size else
+                     np.zeros(t.shape, bool), counts[pos] if own.size else 0, 0)
+    return plots.plot_count_comparison(np.arange(t.size), true, n_max, correct=det,
+                                       what="people", estimated_label="maxima in the frame",
+                                       title="True vs. detected people ([C] Fig. 11)")
