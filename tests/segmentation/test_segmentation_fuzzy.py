@@ -175,12 +175,12 @@ def test_params_rejected(key: str, value: float) -> None:
 
 
 def test_two_people_shoulder_to_shoulder() -> None:
-    # two ~0.5 m wide torsos 3 m away, side by side, one 20 cm behind the other
+    # two ~0.5 m wide torsos 3 m away, side by side, one 17 cm behind the other
     p = FuzzyParams()
     angles = np.arange(-40, 40) * RES
-    ranges = np.where(angles < 0.0, 3.0, 3.2)
+    ranges = np.where(angles < 0.0, 3.0, 3.17)
     seg = fuzzy_segmentation(ranges, angles, RES, p)
-    s = 1.0 - float(spline_sigmoid(0.2, p.alpha, p.delta))
+    s = 1.0 - float(spline_sigmoid(0.17, p.alpha, p.delta))
     w = node_widths(ranges, angles, np.array([0, 0, 40]), np.array([80, 40, 80]), RES, True)
     pp = pedestrian_probability(w, p.l_min, p.l_max, p.delta_l)
     assert len(seg) == 3 and seg.strength[0] == pytest.approx(s)

@@ -54,18 +54,19 @@ class FuzzyParams:
     ----------
     c : float
         Base of the angular connectedness ``μ_φ = c^(Δφ/φ_res − 1)`` ([R] eq. 3),
-        in ``[0, 1]``.  Default 0.5: one missing beam halves the connectedness.
+        in ``[0, 1]``.  Default 0.6: each missing beam multiplies the
+        connectedness by 0.6.
     alpha : float
         Inflection point (metres) of the range sigmoid ``μ_r = 1 − S(Δr; α, δ)``
         ([R] eq. 4–5).  Default 0.15 m: consecutive returns that jump more than
         that in range are more likely two objects than one.
     delta : float
-        Half-width (metres) of that sigmoid, ``> 0``.  Default 0.10 m, so range
-        jumps below 5 cm (noise, the curve of a torso) give ``μ_r = 1`` and jumps
-        above 25 cm give ``μ_r = 0``.
+        Half-width (metres) of that sigmoid, ``> 0``.  Default 0.05 m, so range
+        jumps below 10 cm (noise of a few cm, the curve of a torso) give
+        ``μ_r = 1`` and jumps above 20 cm give ``μ_r = 0``.
     l_min, l_max : float
         Inflection points (metres) of the size model ``P_ped(w)`` ([R] eq. 18):
-        side view of a small person, front view of a large one.  Defaults 0.15
+        side view of a small person (seen partly), front view of a large one.  Defaults 0.10
         and 0.75 m; ``0 ≤ l_min < l_max``.
     delta_l : float
         Half-width (metres) of the size-model sigmoids, ``> 0``.  Default 0.08 m.
@@ -75,10 +76,10 @@ class FuzzyParams:
         so a single return has a small width instead of zero.
     """
 
-    c: float = 0.5
+    c: float = 0.6
     alpha: float = 0.15
-    delta: float = 0.10
-    l_min: float = 0.15
+    delta: float = 0.05
+    l_min: float = 0.10
     l_max: float = 0.75
     delta_l: float = 0.08
     beam_width: bool = True
