@@ -8,12 +8,15 @@ Numbers (best of ``REPEATS`` passes, after one warm-up pass):
 * ``rosbags_deserialize_per_s`` — AnyReader + ``deserialize`` of every message;
 * ``frames_per_s`` — ``Recording.frames()`` (reading included);
 * ``write_scans_per_s`` — :func:`write_recording` of the demo bag's scans to .mcap;
-* ``read_mcap_scans_per_s`` — reading that .mcap back.
+* ``read_mcap_scans_per_s`` — reading that .mcap back;
+* ``ratio_to_rosbags_deserialize`` — ours / rosbags-deserialise: comparable across
+  machine loads (the 2-core machine is shared; ``load_average_1min`` says how busy).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import tempfile
 import time
 from collections.abc import Callable
@@ -91,6 +94,8 @@ def run() -> dict[str, object]:
         "frames_per_s": round(frame_rate),
         "write_scans_per_s": round(write_rate),
         "read_mcap_scans_per_s": round(mcap_rate),
+        "ratio_to_rosbags_deserialize": round(read_rate / deser_rate, 3),
+        "load_average_1min": os.getloadavg()[0],
         "target_scans_per_s": 20000,
         "meets_target": read_rate >= 20000,
     }

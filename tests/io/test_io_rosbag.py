@@ -65,7 +65,7 @@ def test_raw_decoder_matches_rosbags_deserialiser(demo_bag: Path, write_mcap: Wr
             for i, (conn, _, raw) in enumerate(reader.messages(connections=conns)):
                 msg = reader.deserialize(raw, conn.msgtype)
                 fast = _Raw(raw, cdr)
-                assert fast.frame_id == msg.header.frame_id
+                assert fast.frame_id(raw) == msg.header.frame_id
                 assert fast.stamp_ns == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
                 assert np.array_equal(fast.ranges(raw), msg.ranges, equal_nan=True)
                 assert fast.angle_increment == np.float32(msg.angle_increment)

@@ -106,7 +106,7 @@ class _Raw:
         "angle_max",
         "angle_min",
         "dtype",
-        "frame_id",
+        "id_span",
         "n",
         "offset",
         "range_max",
@@ -125,14 +125,14 @@ class _Raw:
                                   else (_STAMP_BE, _U32_BE, _FIELDS_BE))
             sec, nsec = stamp.unpack_from(raw, 4)
             (slen,) = u32.unpack_from(raw, 12)
-            self.frame_id = bytes(raw[16:16 + max(slen - 1, 0)]).decode("utf-8", "replace")
+            self.id_span = (16, 16 + max(slen - 1, 0))  # CDR strings end in a NUL
             pos = 16 + slen
             pos += (-(pos - 4)) % 4
             self.dtype = "<f4" if little else ">f4"
         else:
             sec, nsec = _STAMP_ROS1.unpack_from(raw, 4)
             (slen,) = _U32_LE.unpack_from(raw, 12)
-            self.frame_id = bytes(raw[16:16 + slen]).decode("utf-8", "replace")
+            self.id_span = (16, 16 + slen)
             pos = 16 + slen
             fields = _FIELDS_LE
             self.dtype = "<f4"
@@ -142,6 +142,10 @@ class _Raw:
         if self.offset + 4 * self.n > len(raw):
             raise struct.error(f"ranges[{self.n}] run past the message's {len(raw)} bytes")
         self.stamp_ns = sec * NS_PER_S + nsec
+
+    def frame_id(self, raw: bytes | memoryview) -> str:
+        """``header.frame_id`` (decoded only when asked: most scans don't need it)."""
+        return bytes(raw[self.id_span[0]:self.id_span[1]]).decode("utf-8", "replace")
 
     def ranges(self, raw: bytes | memoryview) -> np.ndarray[Any, np.dtype[np.float32]]:
         """The (n,) float32 ranges, a view into ``raw``."""
@@ -311,9 +315,11 @@ class Recording:
                     f"stamp, more than the reorder window of {self.reorder_window_s} s")
             if stamp < last_in[name]:
                 self.reordered[name] += 1
-            last_in[name] = max(last_in[name], stamp)
+            else:
+                last_in[name] = stamp
             heapq.heappush(heap, (stamp, self._index[name], index, scan))
-            newest = max(newest, stamp)
+            if stamp > newest:
+                newest = stamp
             while heap and heap[0][0] <= newest - window:
                 out = heapq.heappop(heap)[3]
                 if out.stamp_ns == last_out[out.scanner.name]:
@@ -431,7 +437,7 @@ def _first_scanner(reader: Any, cdr: bool, path: Path, topic: str, conns: list[A
     if msg.n == 0:
         raise InputError(f"{ctx}no ranges (len(ranges) is 0)")
     try:
-        return Scanner(topic, msg.frame_id.lstrip("/"), msg.angle_min, msg.angle_increment,
+        return Scanner(topic, msg.frame_id(raw).lstrip("/"), msg.angle_min, msg.angle_increment,
                        msg.n, msg.range_min, msg.range_max, scan_time=msg.scan_time,
                        time_increment=msg.time_increment)
     except InputError as err:
