@@ -124,3 +124,32 @@ def test_wall_behind_person_is_occluded(mode: str) -> None:
         # the wall is occluded exactly where the person is
         assert not (static & person).any()
         assert ((hit == NO_RETURN) == ~np.isfinite(r)).all()
+
+
+@pytest.mark.parametrize(("fov", "n", "sign"),
+                         [(180.0, 361, 1), (270.0, 1081, 1), (110.0, 441, -1)])
+def test_fan_candidates_give_the_dense_result(fov: float, n: int, sign: int) -> None:
+    from crowdscan.simulation.raycast import cast_circles_fan, cast_ellipses_fan, fan_candidates
+
+    rng = np.random.default_rng(7)
+    origin = np.array([0.5, -1.0])
+    yaw = 0.7
+    inc = sign * np.radians(fov) / (n - 1)
+    a0 = -sign * np.radians(fov) / 2
+    angles = a0 + inc * np.arange(n)
+    dirs = beam_directions(yaw, angles)
+    centers = origin + rng.uniform(-8, 8, (300, 2))
+    radii = rng.uniform(0.04, 0.3, 300)
+    shape, beam = fan_candidates(origin, yaw, a0, inc, n, centers, radii)
+    assert shape.size < 0.2 * n * 300
+    t_dense, i_dense = cast_circles(origin, dirs, centers, radii)
+    t_fan, i_fan = cast_circles_fan(origin, dirs, shape, beam, centers, radii)
+    np.testing.assert_allclose(t_fan, t_dense, rtol=1e-12)
+    np.testing.assert_array_equal(i_fan, i_dense)
+    assert (i_dense >= 0).sum() > 50
+    axes = np.column_stack((radii, radii * rng.uniform(0.4, 1.0, 300)))
+    rot = rng.uniform(-np.pi, np.pi, 300)
+    t_dense, i_dense = cast_ellipses(origin, dirs, centers, axes, rot)
+    t_fan, i_fan = cast_ellipses_fan(origin, dirs, shape, beam, centers, axes, rot)
+    np.testing.assert_allclose(t_fan, t_dense, rtol=1e-12)
+    np.testing.assert_array_equal(i_fan, i_dense)

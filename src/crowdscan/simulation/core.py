@@ -11,7 +11,6 @@ from typing import Literal
 import numpy as np
 
 from crowdscan.errors import ConfigError
-from crowdscan.geometry import wrap_angle
 from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.io.trajectories import Trajectories
 from crowdscan.simulation.bodies import leg_radii, torsos
@@ -20,8 +19,10 @@ from crowdscan.simulation.motion import Motion
 from crowdscan.simulation.raycast import (
     beam_directions,
     cast_circles,
-    cast_ellipses,
+    cast_circles_fan,
+    cast_ellipses_fan,
     cast_segments,
+    fan_candidates,
 )
 from crowdscan.simulation.replay import replay_motion
 from crowdscan.simulation.scene import Scene, SensorParams
@@ -156,30 +157,30 @@ def _measure(true_range: FloatArray, hit: IntArray, sensor: SensorParams,
     return r, out_hit
 
 
-def _cast_people(origin: FloatArray, yaw: float, scanner: Scanner, dirs: FloatArray,
-                 shapes: _Shapes, range_max: float) -> tuple[FloatArray, IntArray]:
-    """Nearest person hit per beam (range, person column or −1), after culling."""
+def _cast_people(origin: FloatArray, scanner: Scanner, dirs: FloatArray, shapes: _Shapes,
+                 range_max: float) -> tuple[FloatArray, IntArray]:
+    """Nearest person hit per beam (range, person column or −1).
+
+    Shapes beyond ``range_max`` are culled, then only the (shape, beam)
+    pairs inside each shape's angular extent are intersected
+    (:func:`~crowdscan.simulation.raycast.fan_candidates`): exact, and a few
+    beams per shape instead of all of them.
+    """
     rel = shapes.centers - origin
-    d = np.hypot(rel[:, 0], rel[:, 1])
-    keep = d - shapes.extent < range_max
-    if scanner.fov < 2 * math.pi - 1e-6:
-        # shapes whose angular extent misses the fan of beams cannot be hit
-        ang = wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - yaw)
-        half = np.arcsin(np.clip(shapes.extent / np.maximum(d, 1e-9), 0.0, 1.0))
-        lo = min(scanner.angle_min, scanner.angle_max)
-        hi = max(scanner.angle_min, scanner.angle_max)
-        keep &= (ang + half >= lo) & (ang - half <= hi)
-    idx = np.flatnonzero(keep)
-    if idx.size == 0:
-        n = dirs.shape[0]
+    keep = np.flatnonzero(np.hypot(rel[:, 0], rel[:, 1]) - shapes.extent < range_max)
+    n = dirs.shape[0]
+    if keep.size == 0:
         return np.full(n, np.inf), np.full(n, -1, np.int64)
+    centers, extent = shapes.centers[keep], shapes.extent[keep]
+    shape, beam = fan_candidates(origin, scanner.pose.yaw, scanner.angle_min,
+                                 scanner.angle_increment, scanner.n_beams, centers, extent)
     if shapes.axes is None:
-        t, k = cast_circles(origin, dirs, shapes.centers[idx], shapes.extent[idx])
+        t, k = cast_circles_fan(origin, dirs, shape, beam, centers, extent)
     else:
-        assert shapes.angles is not None
-        t, k = cast_ellipses(origin, dirs, shapes.centers[idx], shapes.axes[idx],
-                             shapes.angles[idx])
-    owner = np.where(k >= 0, shapes.owner[idx][np.maximum(k, 0)], -1)
+        assert shapes.axes is not None and shapes.angles is not None
+        t, k = cast_ellipses_fan(origin, dirs, shape, beam, centers, shapes.axes[keep],
+                                 shapes.angles[keep])
+    owner = np.where(k >= 0, shapes.owner[keep][np.maximum(k, 0)], -1)
     return t, owner
 
 
@@ -261,7 +262,7 @@ def run_scene(scene: Scene, duration: float, seed: int, *, progress: Progress | 
         else:
             shapes = _Shapes(motion.pos[g, cols], body.axes[cols, 0], cols,
                              body.axes[cols], angles[g, cols])
-        tp, owner = _cast_people(origin, sc.pose.yaw, sc, dirs, shapes, sensor.range_max)
+        tp, owner = _cast_people(origin, sc, dirs, shapes, sensor.range_max)
         person = tp < static_t
         true_r = np.where(person, tp, static_t)
         hit = np.where(person, owner, np.where(np.isfinite(static_t), STATIC, NO_RETURN))

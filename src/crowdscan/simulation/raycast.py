@@ -178,3 +178,97 @@ def beam_directions(yaw: float, angles: FloatArray) -> FloatArray:
     """(B, 2) world unit directions of beams at scanner-frame ``angles``, scanner at ``yaw``."""
     a = yaw + np.asarray(angles, np.float64)
     return np.stack((np.cos(a), np.sin(a)), axis=1)
+
+
+def fan_candidates(origin: FloatArray, yaw: float, angle_min: float, angle_increment: float,
+                   n_beams: int, centers: FloatArray, extent: FloatArray
+                   ) -> tuple[IntArray, IntArray]:
+    """The (shape, beam) pairs that can intersect, for a fan of evenly spaced beams.
+
+    Parameters
+    ----------
+    origin : (2,) ndarray
+    yaw : float
+        Scanner heading; beam ``i`` points at ``yaw + angle_min + i·angle_increment``.
+    angle_min, angle_increment : float
+    n_beams : int
+    centers : (C, 2) ndarray
+    extent : (C,) ndarray
+        Radius of a circle enclosing each shape.
+
+    Returns
+    -------
+    shape, beam : (P,) ndarray of int64
+        Every beam whose direction lies within the angular extent
+        ``±asin(extent/d)`` of a shape at distance ``d``: a superset of the
+        beams that hit it, typically a few per shape instead of all ``B``.
+
+    Notes
+    -----
+    Angles are wrapped about the fan's centre direction, so a shape straddling
+    the seam directly behind a 360° scanner loses the beams past the seam.
+    """
+    rel = np.asarray(centers, np.float64).reshape(-1, 2) - origin
+    d = np.hypot(rel[:, 0], rel[:, 1])
+    centre = angle_min + angle_increment * (n_beams - 1) / 2
+    ang = np.arctan2(rel[:, 1], rel[:, 0]) - yaw - centre
+    ang = (ang + np.pi) % (2 * np.pi) - np.pi
+    u = ang / angle_increment + (n_beams - 1) / 2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        half = np.arcsin(np.clip(extent / d, 0.0, 1.0)) / abs(angle_increment)
+    lo = np.maximum(np.ceil(u - half - 1e-9), 0).astype(np.int64)
+    hi = np.minimum(np.floor(u + half + 1e-9), n_beams - 1).astype(np.int64)
+    count = np.where(d > extent, np.maximum(hi - lo + 1, 0), 0)
+    shape = np.repeat(np.arange(rel.shape[0], dtype=np.int64), count)
+    start = np.cumsum(count) - count
+    beam = lo[shape] + np.arange(shape.shape[0], dtype=np.int64) - start[shape]
+    return shape, beam
+
+
+def _nearest_pairs(t: FloatArray, shape: IntArray, beam: IntArray, n_beams: int
+                   ) -> tuple[FloatArray, IntArray]:
+    best = np.full(n_beams, np.inf)
+    np.minimum.at(best, beam, t)
+    idx = np.full(n_beams, -1, np.int64)
+    win = np.isfinite(t) & (t == best[beam])
+    idx[beam[win]] = shape[win]
+    return best, idx
+
+
+def cast_circles_fan(origin: FloatArray, dirs: FloatArray, shape: IntArray, beam: IntArray,
+                     centers: FloatArray, radii: FloatArray) -> tuple[FloatArray, IntArray]:
+    """:func:`cast_circles` restricted to candidate pairs from :func:`fan_candidates`.
+
+    Same results as the dense version (the pairs are a superset of the hits)
+    at a cost proportional to the number of pairs.
+    """
+    rel = centers[shape] - origin
+    dv = dirs[beam]
+    tc = (dv * rel).sum(axis=1)
+    disc = radii[shape] ** 2 - (rel * rel).sum(axis=1) + tc * tc
+    with np.errstate(invalid="ignore"):
+        t = tc - np.sqrt(disc)
+    t = np.where((disc >= 0.0) & (t > 0.0), t, np.inf)
+    return _nearest_pairs(t, shape, beam, dirs.shape[0])
+
+
+def cast_ellipses_fan(origin: FloatArray, dirs: FloatArray, shape: IntArray, beam: IntArray,
+                      centers: FloatArray, axes: FloatArray, angles: FloatArray
+                      ) -> tuple[FloatArray, IntArray]:
+    """:func:`cast_ellipses` restricted to candidate pairs (extent = the major semi-axis)."""
+    c, sn = np.cos(angles[shape]), np.sin(angles[shape])
+    ax = axes[shape]
+    p = origin - centers[shape]
+    px = (p[:, 0] * c + p[:, 1] * sn) / ax[:, 0]
+    py = (-p[:, 0] * sn + p[:, 1] * c) / ax[:, 1]
+    dv = dirs[beam]
+    dx = (dv[:, 0] * c + dv[:, 1] * sn) / ax[:, 0]
+    dy = (-dv[:, 0] * sn + dv[:, 1] * c) / ax[:, 1]
+    qa = dx * dx + dy * dy
+    qb = dx * px + dy * py
+    qc = px * px + py * py - 1.0
+    disc = qb * qb - qa * qc
+    with np.errstate(invalid="ignore"):
+        t = (-qb - np.sqrt(disc)) / qa
+    t = np.where((disc >= 0.0) & (t > 0.0), t, np.inf)
+    return _nearest_pairs(t, shape, beam, dirs.shape[0])
