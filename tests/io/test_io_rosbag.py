@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import WriteFn
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from io_helpers import make_scanner, make_scans
 
 from crowdscan.io.rosbag import LASERSCAN, _Raw, normalize_ranges, open_recording
@@ -144,3 +146,36 @@ def test_closed_recording_and_unknown_scanner(demo_bag: Path) -> None:
     rec.close()  # idempotent
     with pytest.raises(InputError, match="recording is closed"):
         next(rec.scans())
+
+
+
+@settings(max_examples=15, deadline=None)
+@given(n=st.integers(1, 50), inc=st.floats(-0.125, 0.125, width=32).filter(lambda v: abs(v) > 1e-4),
+       amin=st.floats(-3.0, 3.0, width=32), pose=st.tuples(st.floats(-99, 99), st.floats(-99, 99),
+                                                           st.floats(-3.1, 3.1)),
+       data=st.data())
+def test_round_trip_hypothesis(tmp_path_factory: pytest.TempPathFactory, n: int, inc: float,
+                               amin: float, pose: tuple[float, float, float],
+                               data: st.DataObject) -> None:
+    from crowdscan.io.rosbag import write_recording
+    from crowdscan.types import Scan, Scanner
+
+    s = Scanner("/s", "laser", amin, inc, n, 0.125, 30.0,
+                ScannerPose(*pose))
+    valid = st.one_of(st.floats(0.125, 30.0, width=32, exclude_max=True),
+                      st.just(np.inf), st.just(np.nan))
+    stamps = sorted(set(data.draw(st.lists(st.integers(0, 2**62), min_size=1, max_size=5))))
+    scans = [Scan(s, t, np.array(data.draw(st.lists(valid, min_size=n, max_size=n))), i)
+             for i, t in enumerate(stamps)]
+    path = tmp_path_factory.mktemp("rt") / "r.mcap"
+    write_recording(path, [s], scans)
+    with open_recording(path) as rec:
+        (got,) = rec.scanners
+        assert (got.angle_min, got.angle_increment, got.n_beams) == (amin, inc, n)
+        assert got.pose.x == pytest.approx(pose[0], abs=1e-9)
+        assert got.pose.y == pytest.approx(pose[1], abs=1e-9)
+        assert math.cos(got.pose.yaw - pose[2]) == pytest.approx(1.0, abs=1e-12)
+        back = list(rec.scans())
+    assert [b.stamp_ns for b in back] == stamps
+    for b, w in zip(back, scans, strict=True):
+        assert np.array_equal(b.ranges, w.ranges, equal_nan=True)
