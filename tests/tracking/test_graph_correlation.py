@@ -42,7 +42,7 @@ def test_link_threshold_exact() -> None:
 
 
 def test_shared_measurement_links() -> None:
-    p = GraphParams(gate_sigma=0.0)
+    p = GraphParams(gate_sigma=0.0, link_shared_measurements=True)
     mean, cov = _targets([(0.0, 0.0), (3.0, 0.0)])
     gated = np.array([[True, False], [True, True]])
     assert components(mean, cov, p, gated).tolist() == [0, 0]

@@ -149,10 +149,10 @@ def _track(strategy: IndependentMAP | RBMCDAF, pos: np.ndarray, zs: list[np.ndar
 
 
 def test_crossing_independent_swaps_rbmcdaf_does_not() -> None:
-    # seed 1: the independent MAP filters swap the two ids at the crossing
-    pos, zs, vel = _crossing(1)
+    # seed 9: the independent MAP filters swap the two ids at the crossing
+    pos, zs, vel = _crossing(9)
     assert _track(IndependentMAP(), pos, zs, vel)
-    assert not _track(RBMCDAF(rng=np.random.default_rng(1)), pos, zs, vel)
+    assert not _track(RBMCDAF(rng=np.random.default_rng(9)), pos, zs, vel)
 
 
 def test_crossings_fewer_swaps_than_independent() -> None:

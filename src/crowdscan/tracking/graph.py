@@ -9,11 +9,11 @@ The predicted region of a target is a disc of radius
 ``σ_max`` the largest standard deviation of its predicted position
 covariance (so an uncertain, coasting target reaches further).  Two targets
 are linked when the gap between their regions is below ``link_distance``
-(default 0.20 m, [C]'s "20 cm, 15 pixels"):
+(default 0.50 m; [C] uses "20 cm, 15 pixels" between feet):
 
     ‖μ_i − μ_j‖ − ρ_i − ρ_j < d_link
 
-and — optionally, on by default — when they have a measurement inside both
+and — optionally, off by default — when they have a measurement inside both
 their gates in this step (then their associations are not independent, which
 is exactly when joint association matters).
 
@@ -46,24 +46,30 @@ class GraphParams:
     ----------
     link_distance : float
         Largest gap between two predicted regions that links them, metres
-        (default 0.20, [C]'s 20 cm).
+        (default 0.50: centres closer than 1 m.  [C]'s "20 cm" links feet
+        of two people; our targets are people, and on crossings 0.5 m let
+        the groups form early enough to halve the ID swaps of 0.2 m).
     region_radius : float
         Radius of a person's region around the predicted position, metres
         (default 0.25: half a shoulder width).
     gate_sigma : float
         The region grows by this many standard deviations of the predicted
-        position (default 1.0).
+        position (default 0: a coasting track's uncertainty is not
+        closeness; with 1 σ, sparse floors formed large groups and the
+        sampling noise cost more than the joint association gained).
     link_shared_measurements : bool
-        Also link targets that share a gated measurement (default True).
+        Also link targets that share a gated measurement (default False, for
+        the same reason; :class:`~crowdscan.tracking.rbmcdaf.RBMCDAF` keeps
+        a singleton's best measurement out of a neighbouring group instead).
     max_group : int
         Largest component handed to RBMC-DAF; bigger ones are split by their
         weakest links (default 8).
     """
 
-    link_distance: float = 0.20
+    link_distance: float = 0.50
     region_radius: float = 0.25
-    gate_sigma: float = 1.0
-    link_shared_measurements: bool = True
+    gate_sigma: float = 0.0
+    link_shared_measurements: bool = False
     max_group: int = 8
 
     def __post_init__(self) -> None:

@@ -51,6 +51,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.optimize import linear_sum_assignment
 
 from crowdscan.params import check
 from crowdscan.tracking import kalman
@@ -275,10 +276,16 @@ class SampledAssociation:
     log_increment : (P,) ndarray
         ``ln Σ`` of each sequential proposal's unnormalised terms, summed over
         targets: the particle's incremental log weight.
+    prob : (P, T, M + 1) ndarray
+        Each particle's conditional probability of each choice when its
+        target's turn came (column 0: none, column ``1 + m``: measurement
+        ``m``) — averaged with the weights it is the Rao-Blackwellised
+        estimate of the marginal association probabilities.
     """
 
     assoc: IntArray
     log_increment: FloatArray
+    prob: FloatArray
 
 
 def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray,
@@ -331,12 +338,14 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
     M = z.shape[0]
     assoc = np.full((Pn, T), -1, dtype=np.int64)
     log_inc = np.zeros(Pn)
+    prob = np.zeros((Pn, T, M + 1))
+    prob[:, :, 0] = 1.0
     if T == 0:
-        return SampledAssociation(assoc, log_inc)
+        return SampledAssociation(assoc, log_inc, prob)
     pd = np.broadcast_to(np.asarray(p_detect, dtype=np.float64), (T,))
     log_miss = np.log1p(-pd)
     if M == 0:
-        return SampledAssociation(assoc, np.full(Pn, float(log_miss.sum())))
+        return SampledAssociation(assoc, np.full(Pn, float(log_miss.sum())), prob)
     Rb = np.broadcast_to(np.asarray(R, dtype=np.float64), (T, M, 2, 2))
     loglik, gate = _loglik_and_gate(mean, cov, z, Rb, gate_chi2)
     score = loglik + (np.log(pd) - np.log(clutter_density))[None, :, None]
@@ -356,6 +365,7 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
         p = np.exp(logits - top[:, None])
         tot = p.sum(axis=1)
         log_inc += top + np.log(tot)
+        prob[:, t, :] = p / tot[:, None]
         cdf = np.cumsum(p, axis=1)
         u = rng.random(Pn) * tot
         choice = np.minimum((cdf <= u[:, None]).sum(axis=1), M) - 1
@@ -363,7 +373,7 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
         assoc[:, t] = choice
         hit = choice >= 0
         taken[rows[hit], choice[hit]] = True
-    return SampledAssociation(assoc, log_inc)
+    return SampledAssociation(assoc, log_inc, prob)
 
 
 def update_particles(ps: ParticleSet, assoc: IntArray, z: FloatArray, R: FloatArray
@@ -410,6 +420,44 @@ def update_particles(ps: ParticleSet, assoc: IntArray, z: FloatArray, R: FloatAr
     return ParticleSet(mean, cov, ps.log_weight, ps.stamp_ns)
 
 
+def map_assignment(marginal: FloatArray) -> IntArray:
+    """The valid assignment maximising ``Σ_t ln P(t → a_t)``.
+
+    Parameters
+    ----------
+    marginal : (T, M + 1) ndarray
+        Association probabilities per target, column 0 = none.
+
+    Returns
+    -------
+    (T,) int ndarray
+        Measurement per target or ``-1``; no measurement twice.
+
+    Notes
+    -----
+    A linear assignment with one private "none" column per target.  The
+    particles' own sampled hypotheses are draws, not the mode; reporting a
+    draw would count a measurement as missed whenever an unlucky sample said
+    so.
+    """
+    T, M1 = marginal.shape
+    M = M1 - 1
+    if T == 0:
+        return np.zeros(0, np.int64)
+    big = 1e6
+    with np.errstate(divide="ignore"):
+        lm = np.log(marginal)
+    cost = np.full((T, M + T), big)
+    cost[:, :M] = np.where(np.isfinite(lm[:, 1:]), -lm[:, 1:], big)
+    none = np.where(np.isfinite(lm[:, 0]), -lm[:, 0], big)
+    cost[np.arange(T), M + np.arange(T)] = none
+    r, c = linear_sum_assignment(cost)
+    out = np.full(T, -1, dtype=np.int64)
+    take = (c < M) & (cost[r, c] < big)
+    out[r[take]] = c[take]
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class GroupStep:
     """What one RBMC-DAF step made for one group.
@@ -419,8 +467,9 @@ class GroupStep:
     particles : ParticleSet
         Posterior (after resampling, if it happened).
     assoc : (T,) int ndarray
-        The association of the highest-weight particle (a valid hypothesis,
-        ``-1`` for none): what the tracker counts as each target's support.
+        The most probable valid assignment under the estimated marginal
+        association probabilities (:func:`map_assignment`; ``-1`` for none):
+        what the tracker counts as each target's support.
     mean : (T, 4) ndarray
         Particle-weighted mean per target.
     cov : (T, 4, 4) ndarray
@@ -428,6 +477,8 @@ class GroupStep:
     ess : float
         Effective sample size before resampling.
     resampled : bool
+    marginal : (T, M + 1) ndarray
+        Estimated marginal association probabilities (column 0: none).
     """
 
     particles: ParticleSet
@@ -436,6 +487,7 @@ class GroupStep:
     cov: FloatArray
     ess: float
     resampled: bool
+    marginal: FloatArray
 
 
 def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, q: float,
@@ -481,17 +533,24 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     logw = pred.log_weight + sa.log_increment
     top = np.max(logw)
     logw = logw - (top + np.log(np.sum(np.exp(logw - top))))
-    best = int(np.argmax(logw))
+    # weighted frequencies of the sampled choices: a target's proposal
+    # probabilities ignore the targets after it in the sequence, so only the
+    # reweighted samples estimate the posterior marginals
+    marginal = np.zeros((pred.n_targets, zz.shape[0] + 1))
+    np.add.at(marginal, (np.arange(pred.n_targets)[None, :], sa.assoc + 1),
+              np.broadcast_to(np.exp(logw)[:, None], sa.assoc.shape))
     upd = update_particles(ParticleSet(pred.mean, pred.cov, logw, pred.stamp_ns),
                            sa.assoc, zz, np.asarray(R, dtype=np.float64))
-    mean, cov = collapse(upd)
     ess = effective_sample_size(logw)
     resampled = ess < params.resample_threshold * upd.n_particles
     if resampled:
         idx = systematic_resample(upd.weights, rng)
         upd = ParticleSet(upd.mean[idx], upd.cov[idx],
                           np.full(upd.n_particles, -np.log(upd.n_particles)), upd.stamp_ns)
-    return GroupStep(upd, sa.assoc[best].copy(), mean, cov, ess, bool(resampled))
+    # the moments of the set that is kept, so that the tracker's Gaussian and
+    # the particles stay one belief between steps
+    mean, cov = collapse(upd)
+    return GroupStep(upd, map_assignment(marginal), mean, cov, ess, bool(resampled), marginal)
 
 
 @dataclass(frozen=True, eq=False)
@@ -554,7 +613,8 @@ class JointAssociation:
              p_detect: FloatArray | float | None = None,
              clutter_density: float = 1e-2,
              gated: BoolArray | None = None,
-             prior_mean: FloatArray | None = None) -> JointResult:
+             prior_mean: FloatArray | None = None,
+             claims: IntArray | None = None) -> JointResult:
         """Build the correlation graph and run RBMC-DAF on every group of ≥ 2.
 
         Parameters
@@ -586,6 +646,12 @@ class JointAssociation:
             caller changed them, e.g. a standing person's keep-alive update)
             is rebuilt from the caller's Gaussians instead of trusting stale
             particles.
+        claims : (T,) int ndarray, optional
+            A preliminary assignment of every target (e.g. the independent
+            MAP, ``-1`` none).  Measurements it gives to targets that end up
+            alone in the graph are not offered to the groups: without
+            shared-measurement links a singleton may gate a group's
+            measurement, and the one that explains it best should keep it.
 
         Returns
         -------
@@ -621,7 +687,17 @@ class JointAssociation:
         out_m, out_P = m.copy(), P.copy()
         joint = np.zeros(T, dtype=bool)
         taken = np.zeros(M, dtype=bool)
-        members = [g for g in groups(labels) if g.size >= 2]
+        parts = groups(labels)
+        if claims is not None and M:
+            c = np.asarray(claims, dtype=np.int64).reshape(T)
+            alone = np.zeros(T, dtype=bool)
+            for g in parts:
+                alone[g] = g.size == 1
+            reserved = np.zeros(M, dtype=bool)
+            reserved[c[alone & (c >= 0)]] = True
+        else:
+            reserved = np.zeros(M, dtype=bool)
+        members = [g for g in parts if g.size >= 2]
         members.sort(key=lambda g: -g.size)
         live: dict[tuple[int, ...], ParticleSet] = {}
         returned: dict[tuple[int, ...], FloatArray] = {}
@@ -630,7 +706,7 @@ class JointAssociation:
             g = g[np.argsort(id_arr[g], kind="stable")]
             key = tuple(int(i) for i in id_arr[g])
             joint[g] = True
-            cols = gated[g].any(axis=0) & ~taken
+            cols = gated[g].any(axis=0) & ~taken & ~reserved
             ps = self.sets.get(key)
             if ps is not None and prior_mean is not None:
                 before = self._returned.get(key)
@@ -727,10 +803,11 @@ class RBMCDAF:
                                    params.resample_threshold, params.randomise_order)
             self.joint.params = params
         pd = np.clip(problem.p_detect, 1e-9, 1.0 - 1e-9)
+        claims = assign_max_ratio(pairs, n, m)
         jr = self.joint.step(problem.ids, problem.mean, problem.cov, self._clock_ns,
                              problem.z, R, q=problem.q, log_extra=extra, p_detect=pd,
                              clutter_density=max(problem.clutter, 1e-300), gated=gated,
-                             prior_mean=problem.prior_mean)
+                             prior_mean=problem.prior_mean, claims=claims)
         self.last = jr
         # independent MAP for the singletons over the measurements groups left
         keep = ~jr.joint[pairs.rows] & ~jr.taken[pairs.cols]

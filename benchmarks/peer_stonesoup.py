@@ -1,0 +1,306 @@
+"""Peer baseline: the same detections through Stone Soup's GNN and JPDA (EHM) and through ours.
+
+Run it in a separate virtualenv that has Stone Soup (it must not go into the
+project's shared one, it may pin other numpy/scipy)::
+
+    python3.11 -m venv /tmp/ssvenv && /tmp/ssvenv/bin/pip install stonesoup -e .
+    /tmp/ssvenv/bin/python benchmarks/peer_stonesoup.py [--source pipeline|synthetic]
+        [--seconds 60] [--people 50] [--seed 0] [--json]
+
+Without Stone Soup it prints a message and exits 0.
+
+Detections.  ``--source pipeline`` (default when the pipeline exists) runs
+the simulator's ``hall`` preset through crowdscan's legs pipeline and keeps
+every frame's detections and the ground truth; ``--source synthetic``
+generates foot detections directly: people walking on a 30 × 30 m floor, one
+stance foot landing every ≈ 0.55 s (left/right alternating, ±0.12 m to the
+side, up to 0.25 m ahead of the body centre), 3 cm noise, Poisson clutter, 5 %
+missed steps.  Newly landed feet are ``new`` detections; in later frames the
+stance foot persists (``new = False``).
+
+Every tracker gets exactly the ``new`` detections of every frame (the update
+measurements); ours also gets the persisting ones, which only keep tracks
+alive — that is part of our tracker's input, Stone Soup has no notion of it.
+Stone Soup's models are set to ours: constant velocity with the same ``q``,
+an isotropic measurement noise of the detector's σ plus our foot-offset σ, a
+multi-measurement initiator (3 points, like our ``min_confirm_hits``) and an
+update-time deleter with our ``max_coast``.
+
+Scores: motmetrics CLEAR-MOT on every frame, a match within 0.5 m of the
+person's centre: MOTA, IDF1, ID switches; and ms per frame of the tracking
+step alone (detections given), measured on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+NS = 1_000_000_000
+
+
+@dataclass
+class Sequence:
+    """Per frame: stamp, detections (all) and the ground truth."""
+
+    stamps_ns: list[int]
+    xy: list[np.ndarray]          # (M, 2)
+    new: list[np.ndarray]         # (M,) bool
+    sigma: float                  # detector σ of a detection, metres
+    gt_ids: list[np.ndarray]
+    gt_xy: list[np.ndarray]
+    area: float
+    source: str
+
+
+# --------------------------------------------------------------- detections
+def synthetic(seconds: float, people: int, seed: int, rate: float = 30.0) -> Sequence:
+    """Foot detections of ``people`` walkers (see module docstring)."""
+    rng = np.random.default_rng(seed)
+    half = 15.0
+    n_frames = int(seconds * rate)
+    dt = 1.0 / rate
+    pos = rng.uniform(-half + 1, half - 1, (people, 2))
+    speed = rng.uniform(0.8, 1.5, people)
+    goal = rng.uniform(-half + 1, half - 1, (people, 2))
+    step_T = rng.uniform(0.5, 0.62, people)
+    phase = rng.uniform(0, 1, people) * step_T
+    side = rng.choice([-1.0, 1.0], people)
+    foot = pos.copy()
+    foot_age = np.full(people, 1e9)
+    stamps, xys, news, gids, gxys = [], [], [], [], []
+    for k in range(n_frames):
+        to_goal = goal - pos
+        d = np.linalg.norm(to_goal, axis=1)
+        far = d < 0.5
+        goal[far] = rng.uniform(-half + 1, half - 1, (int(far.sum()), 2))
+        to_goal = goal - pos
+        d = np.linalg.norm(to_goal, axis=1, keepdims=True)
+        heading = to_goal / np.maximum(d, 1e-9)
+        vel = heading * speed[:, None]
+        pos = pos + vel * dt
+        t = k * dt
+        landed = np.floor((t + phase) / step_T) != np.floor((t - dt + phase) / step_T)
+        landed &= rng.random(people) > 0.05
+        normal = np.stack([-heading[:, 1], heading[:, 0]], axis=1)
+        side = np.where(landed, -side, side)
+        lead = rng.uniform(0.0, 0.25, people)
+        new_foot = pos + heading * lead[:, None] + normal * (0.12 * side)[:, None]
+        foot = np.where(landed[:, None], new_foot + rng.normal(0, 0.03, (people, 2)), foot)
+        foot_age = np.where(landed, 0.0, foot_age + dt)
+        visible = foot_age < step_T            # the stance foot persists for one step
+        n_clutter = rng.poisson(0.3)
+        clutter = rng.uniform(-half, half, (n_clutter, 2))
+        xy = np.concatenate([foot[visible], clutter])
+        new = np.concatenate([foot_age[visible] == 0.0, rng.random(n_clutter) < 0.3])
+        stamps.append(round(t * NS))
+        xys.append(xy)
+        news.append(new)
+        gids.append(np.arange(people))
+        gxys.append(pos.copy())
+    return Sequence(stamps, xys, news, 0.03, gids, gxys, (2 * half) ** 2, "synthetic")
+
+
+def from_pipeline(seconds: float, seed: int, preset: str = "hall") -> Sequence:
+    """Run crowdscan's legs pipeline on a simulated preset and keep its detections + GT."""
+    from crowdscan.benchmarks_support import pipeline_detections  # type: ignore[import-not-found]
+    return pipeline_detections(seconds, seed, preset)  # type: ignore[no-any-return]
+
+
+# --------------------------------------------------------------- scoring
+def score(seq: Sequence, track_ids: list[np.ndarray], track_xy: list[np.ndarray],
+          max_dist: float = 0.5) -> dict[str, float]:
+    """CLEAR-MOT over every frame with motmetrics."""
+    import motmetrics as mm
+
+    acc = mm.MOTAccumulator(auto_id=True)
+    for gi, gx, ti, tx in zip(seq.gt_ids, seq.gt_xy, track_ids, track_xy, strict=True):
+        dist = mm.distances.norm2squared_matrix(gx, tx, max_d2=max_dist**2)
+        acc.update(gi.tolist(), ti.tolist(), np.sqrt(dist))
+    mh = mm.metrics.create()
+    s = mh.compute(acc, metrics=["mota", "motp", "idf1", "num_switches", "num_false_positives",
+                                 "num_misses"], name="x")
+    return {"mota": round(float(s["mota"].iloc[0]), 4), "motp": round(float(s["motp"].iloc[0]), 4),
+            "idf1": round(float(s["idf1"].iloc[0]), 4),
+            "id_switches": int(s["num_switches"].iloc[0]),
+            "false_positives": int(s["num_false_positives"].iloc[0]),
+            "misses": int(s["num_misses"].iloc[0])}
+
+
+# --------------------------------------------------------------- trackers
+def run_ours(seq: Sequence, association: str, seed: int) -> dict[str, Any]:
+    """crowdscan's Tracker with the chosen association strategy."""
+    from crowdscan.tracking.association import IndependentMAP
+    from crowdscan.tracking.rbmcdaf import RBMCDAF
+    from crowdscan.tracking.tracker import Tracker
+    from crowdscan.types import Detections
+
+    strategy = (RBMCDAF(rng=np.random.default_rng(seed)) if association == "rbmcdaf"
+                else IndependentMAP())
+    tracker = Tracker(association=strategy, area=seq.area)
+    ids, xys = [], []
+    elapsed = 0.0
+    for stamp, xy, new in zip(seq.stamps_ns, seq.xy, seq.new, strict=True):
+        det = Detections.build(stamp, xy, seq.sigma, new=new)
+        t0 = time.perf_counter()
+        est = tracker.step(det)
+        elapsed += time.perf_counter() - t0
+        ids.append(np.array([e.id for e in est], dtype=np.int64))
+        xys.append(np.array([e.state[0:2] for e in est]).reshape(-1, 2))
+    out: dict[str, Any] = {"tracker": f"crowdscan {association}"}
+    out.update(score(seq, ids, xys))
+    out["ms_per_frame"] = round(1e3 * elapsed / len(seq.stamps_ns), 4)
+    return out
+
+
+def run_stonesoup(seq: Sequence, kind: str) -> dict[str, Any]:
+    """Stone Soup GNN or JPDA-with-EHM on the ``new`` detections of every frame."""
+    from stonesoup.dataassociator.neighbour import GNNWith2DAssignment
+    from stonesoup.dataassociator.probability import JPDAwithEHM
+    from stonesoup.deleter.time import UpdateTimeDeleter
+    from stonesoup.hypothesiser.distance import DistanceHypothesiser
+    from stonesoup.hypothesiser.probability import PDAHypothesiser
+    from stonesoup.initiator.simple import MultiMeasurementInitiator
+    from stonesoup.measures import Mahalanobis
+    from stonesoup.models.measurement.linear import LinearGaussian
+    from stonesoup.models.transition.linear import (
+        CombinedLinearGaussianTransitionModel,
+        ConstantVelocity,
+    )
+    from stonesoup.predictor.kalman import KalmanPredictor
+    from stonesoup.tracker.simple import MultiTargetMixtureTracker, MultiTargetTracker
+    from stonesoup.types.detection import Clutter, Detection
+    from stonesoup.types.state import GaussianState
+    from stonesoup.updater.kalman import KalmanUpdater
+
+    from crowdscan.tracking.tracker import TrackerParams
+
+    tp = TrackerParams()
+    # same motion model as ours; the foot offset folded into an isotropic noise
+    sigma2 = seq.sigma**2 + 0.5 * (tp.sigma_along**2 + tp.sigma_across**2)
+    transition = CombinedLinearGaussianTransitionModel([ConstantVelocity(tp.q),
+                                                        ConstantVelocity(tp.q)])
+    measurement = LinearGaussian(ndim_state=4, mapping=(0, 2), noise_covar=np.eye(2) * sigma2)
+    predictor = KalmanPredictor(transition)
+    updater = KalmanUpdater(measurement)
+    gate = math.sqrt(tp.gate_d2)
+    gnn = GNNWith2DAssignment(DistanceHypothesiser(predictor, updater, Mahalanobis(),
+                                                   missed_distance=gate))
+    deleter = UpdateTimeDeleter(datetime.timedelta(seconds=tp.max_coast))
+    prior = GaussianState(np.zeros((4, 1)), np.diag([0.0, tp.velocity_var, 0.0,
+                                                     tp.velocity_var]))
+    initiator = MultiMeasurementInitiator(
+        prior_state=prior, measurement_model=measurement,
+        deleter=UpdateTimeDeleter(datetime.timedelta(seconds=tp.tentative_coast)),
+        data_associator=gnn, updater=updater, min_points=tp.min_confirm_hits)
+    t0_dt = datetime.datetime(2000, 1, 1)
+    frames: list[tuple[datetime.datetime, set[Detection]]] = []
+    for stamp, xy, new in zip(seq.stamps_ns, seq.xy, seq.new, strict=True):
+        when = t0_dt + datetime.timedelta(microseconds=stamp / 1000)
+        frames.append((when, {Detection(np.array([[x], [y]]), timestamp=when,
+                                        measurement_model=measurement)
+                              for x, y in xy[new]}))
+    if kind == "gnn":
+        tracker: Any = MultiTargetTracker(initiator=initiator, deleter=deleter,
+                                          detector=frames, data_associator=gnn,
+                                          updater=updater)
+    else:
+        # P_D per frame as ours: a walking person lands a foot step_rate times a second
+        dt = (seq.stamps_ns[1] - seq.stamps_ns[0]) / NS if len(seq.stamps_ns) > 1 else 1 / 30
+        pd = 1.0 - math.exp(-tp.step_rate * dt)
+        clutter = tp.expected_clutter / seq.area
+        jpda = JPDAwithEHM(PDAHypothesiser(predictor, updater, clutter_spatial_density=clutter,
+                                           prob_detect=pd, prob_gate=0.997))
+        tracker = MultiTargetMixtureTracker(initiator=initiator, deleter=deleter,
+                                            detector=frames, data_associator=jpda,
+                                            updater=updater)
+    del Clutter
+    ids: list[np.ndarray] = []
+    xys: list[np.ndarray] = []
+    number: dict[int, int] = {}
+    it = iter(tracker)
+    elapsed = 0.0
+    for _ in frames:
+        t0 = time.perf_counter()
+        _, tracks = next(it)
+        elapsed += time.perf_counter() - t0
+        row_ids, row_xy = [], []
+        for tr in tracks:
+            key = id(tr)
+            if key not in number:
+                number[key] = len(number) + 1
+            sv = tr.state_vector
+            row_ids.append(number[key])
+            row_xy.append((float(sv[0, 0]), float(sv[2, 0])))
+        ids.append(np.array(row_ids, dtype=np.int64))
+        xys.append(np.array(row_xy).reshape(-1, 2))
+    out: dict[str, Any] = {"tracker": f"stonesoup {kind}"}
+    out.update(score(seq, ids, xys))
+    out["ms_per_frame"] = round(1e3 * elapsed / len(frames), 4)
+    return out
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--source", choices=["pipeline", "synthetic"], default=None)
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--people", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--trackers", default="rbmcdaf,independent,gnn,jpda")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        import stonesoup  # noqa: F401
+    except ImportError:
+        print("peer_stonesoup: stonesoup is not installed here; run it from a separate venv: "
+              "python3.11 -m venv /tmp/ssvenv && /tmp/ssvenv/bin/pip install stonesoup -e . "
+              "&& /tmp/ssvenv/bin/python benchmarks/peer_stonesoup.py")
+        return 0
+    source = args.source
+    if source is None:
+        try:
+            import crowdscan.pipeline  # noqa: F401
+            source = "pipeline"
+        except ImportError:
+            source = "synthetic"
+    seq = (from_pipeline(args.seconds, args.seed) if source == "pipeline"
+           else synthetic(args.seconds, args.people, args.seed))
+    n_new = int(sum(int(n.sum()) for n in seq.new))
+    results = []
+    for name in args.trackers.split(","):
+        if name in ("rbmcdaf", "independent"):
+            results.append(run_ours(seq, name, args.seed))
+        else:
+            results.append(run_stonesoup(seq, name))
+        print(f"  {results[-1]}", file=sys.stderr, flush=True)
+    ours = next((r for r in results if r["tracker"] == "crowdscan rbmcdaf"), None)
+    if ours is not None:
+        for r in results:
+            r["speedup_of_ours"] = round(r["ms_per_frame"] / max(ours["ms_per_frame"], 1e-9), 1)
+    report = {"source": seq.source, "frames": len(seq.stamps_ns), "new_detections": n_new,
+              "people": int(max(len(g) for g in seq.gt_ids)), "seed": args.seed,
+              "results": results}
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(f"source {seq.source}: {report['frames']} frames, {n_new} new detections, "
+              f"{report['people']} people at most")
+        print(f"{'tracker':24s} {'MOTA':>7s} {'IDF1':>7s} {'IDsw':>6s} {'FP':>7s} {'FN':>7s} "
+              f"{'ms/frame':>9s} {'x ours':>7s}")
+        for r in results:
+            print(f"{r['tracker']:24s} {r['mota']:7.3f} {r['idf1']:7.3f} {r['id_switches']:6d} "
+                  f"{r['false_positives']:7d} {r['misses']:7d} {r['ms_per_frame']:9.3f} "
+                  f"{r.get('speedup_of_ours', float('nan')):7.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
