@@ -164,7 +164,8 @@ def test_round_trip_hypothesis(tmp_path_factory: pytest.TempPathFactory, n: int,
                 ScannerPose(*pose))
     valid = st.one_of(st.floats(0.125, 30.0, width=32, exclude_max=True),
                       st.just(np.inf), st.just(np.nan))
-    stamps = sorted(set(data.draw(st.lists(st.integers(0, 2**62), min_size=1, max_size=5))))
+    ros2_times = st.integers(0, 2**31 * 10**9 - 1)  # Time.sec is int32
+    stamps = sorted(set(data.draw(st.lists(ros2_times, min_size=1, max_size=5))))
     scans = [Scan(s, t, np.array(data.draw(st.lists(valid, min_size=n, max_size=n))), i)
              for i, t in enumerate(stamps)]
     path = tmp_path_factory.mktemp("rt") / "r.mcap"
@@ -179,3 +180,21 @@ def test_round_trip_hypothesis(tmp_path_factory: pytest.TempPathFactory, n: int,
     assert [b.stamp_ns for b in back] == stamps
     for b, w in zip(back, scans, strict=True):
         assert np.array_equal(b.ranges, w.ranges, equal_nan=True)
+
+
+def test_writer_rejects_unrepresentable_stamp_and_unknown_scanner(tmp_path: Path) -> None:
+    from crowdscan.errors import InputError
+    from crowdscan.io.rosbag import write_recording
+    from crowdscan.types import Scan
+
+    s = make_scanner(n=3)
+    bad = Scan(s, 2**31 * 10**9, np.ones(3), 4)
+    with pytest.raises(InputError, match=r"r\.mcap: topic /scan_0: scan 4: stamp .* ROS2 time"):
+        write_recording(tmp_path / "r.mcap", [s], [bad])
+    other = make_scanner("/other", n=3)
+    with pytest.raises(InputError, match=r"topic /other: scan 0: scan of a scanner not in"):
+        write_recording(tmp_path / "r.mcap", [s], [Scan(other, 5, np.ones(3), 0)])
+    with pytest.raises(InputError, match="not unique"):
+        write_recording(tmp_path / "r.mcap", [s, s], [])
+    assert not (tmp_path / "r.mcap").exists()
+    assert list(tmp_path.iterdir()) == []  # temp folders removed

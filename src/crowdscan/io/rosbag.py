@@ -78,6 +78,7 @@ TFMESSAGE = "tf2_msgs/msg/TFMessage"
 TF_STATIC = "/tf_static"
 
 _ROS1_MAGIC = b"#ROSBAG V2.0"
+_MAX_STAMP_NS = 2**31 * NS_PER_S  # builtin_interfaces/Time.sec is int32
 _MCAP_MAGIC = b"\x89MCAP"
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
@@ -598,6 +599,7 @@ def write_recording(
             tf = [s for s in scanners if s.frame_id != fixed_frame]
             if tf:
                 t0 = first.stamp_ns if first is not None else 0
+                t0 = t0 if 0 <= t0 < _MAX_STAMP_NS else 0  # the scan loop reports it
                 msg = TFMessage(transforms=[
                     TransformStamped(
                         header=Header(stamp=stamp(t0), frame_id=fixed_frame),
@@ -615,6 +617,10 @@ def write_recording(
                     if s is None:
                         raise InputError(f"{where(target, scan.scanner.name, scan.index)}scan "
                                          f"of a scanner not in the list ({', '.join(names)})")
+                    if not 0 <= scan.stamp_ns < _MAX_STAMP_NS:
+                        raise InputError(f"{where(target, s.name, scan.index)}stamp "
+                                         f"{scan.stamp_ns} ns does not fit a ROS2 time "
+                                         f"(0 <= sec < 2**31)")
                     msg = LaserScan(
                         header=Header(stamp=stamp(scan.stamp_ns), frame_id=s.frame_id),
                         angle_min=s.angle_min, angle_max=s.angle_max,
