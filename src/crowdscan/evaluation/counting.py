@@ -1,0 +1,390 @@
+"""People-count error against ground truth, as [R] Table 1 (SPEC §3.8).
+
+For every row of ``counts.csv`` (one per scan of each scanner, plus ``fused``
+rows per frame) the error is ``Δn = n̂ − n_true``; per scanner and for
+``fused`` we report mean ``|Δn|``, the variance of ``Δn``, the mean ``Δn``
+(bias) and the share of rows with ``|Δn| < 0.5``.
+
+What is the truth
+-----------------
+A count row is matched to the ground-truth frame nearest in time (``gt.csv``
+rows carry the frame's time).  For a scanner's row the true number is the
+number of people with at least ``min_hits`` returns *from that scanner* in that
+frame (the ``hits_<k>`` column of the scanner's topic); for a ``fused`` row,
+the people with at least ``min_hits`` returns summed over all scanners (the
+``hits`` column).  Default ``min_hits = 5``: five returns at 0.25° span 10 cm
+at 4.5 m — less than that is a sliver no segmentation can call a person.
+``gt.csv`` has no row for a frame without people, so a row whose nearest
+ground-truth frame is more than ``max_gap`` seconds away has the truth 0; rows
+before ``start`` seconds (after the first ground-truth frame) are skipped, for
+a background model that is still learning.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from crowdscan.errors import InputError
+from crowdscan.io.groundtruth import GroundTruthTable
+from crowdscan.io.results import CountTable
+from crowdscan.params import check
+from crowdscan.types import NS_PER_S, FloatArray, IntArray
+
+if TYPE_CHECKING:
+    from crowdscan.fusion import FusionParams, FusionResult
+    from crowdscan.segmentation.fuzzy import FuzzyParams, ScanSegmentation
+    from crowdscan.simulation import Simulation
+
+FUSED = "fused"
+
+
+@dataclass(frozen=True)
+class CountEvalParams:
+    """How counts are judged (see the module docstring).
+
+    Parameters
+    ----------
+    min_hits : int
+        A person counts as present for a scanner with at least this many of its
+        returns (default 5), for ``fused`` with this many over all scanners.
+    start : float
+        Skip rows earlier than this many seconds after the first ground-truth
+        frame (default 0).
+    max_gap : float
+        Largest time (seconds) between a row and its ground-truth frame; beyond
+        it the truth is 0 people (default 0.25 s).
+    """
+
+    min_hits: int = 5
+    start: float = 0.0
+    max_gap: float = 0.25
+
+    def __post_init__(self) -> None:
+        check(isinstance(self.min_hits, int) and self.min_hits >= 1,
+              f"min_hits = {self.min_hits!r} must be an integer >= 1")
+        check(math.isfinite(self.start) and self.start >= 0.0,
+              f"start = {self.start} must be >= 0")
+        check(math.isfinite(self.max_gap) and self.max_gap > 0.0,
+              f"max_gap = {self.max_gap} must be > 0")
+
+
+@dataclass(frozen=True)
+class CountStats:
+    """Summary of the errors ``Δn`` of one scanner (or ``fused``)."""
+
+    rows: int
+    mean_abs: float
+    var: float
+    bias: float
+    share_ok: float
+
+    def as_dict(self) -> dict[str, float | int]:
+        """Plain dict for JSON."""
+        return {"rows": self.rows, "mean_abs": self.mean_abs, "var": self.var,
+                "bias": self.bias, "share_ok": self.share_ok}
+
+
+def count_stats(errors: Sequence[float] | FloatArray) -> CountStats:
+    """Mean ``|Δn|``, variance and mean of ``Δn``, share of ``|Δn| < 0.5``.
+
+    Parameters
+    ----------
+    errors : (n,) array_like
+        ``Δn = n̂ − n_true`` per row.
+
+    Notes
+    -----
+    [R] Table 1 reports mean ``|Δn|`` and ``var(Δn)`` (population variance).
+    """
+    e = np.asarray(errors, dtype=np.float64).reshape(-1)
+    if e.size == 0:
+        return CountStats(0, math.nan, math.nan, math.nan, math.nan)
+    return CountStats(int(e.size), float(np.abs(e).mean()), float(e.var()), float(e.mean()),
+                      float((np.abs(e) < 0.5).mean()))
+
+
+@dataclass(frozen=True)
+class CountReport:
+    """Errors and summaries per scanner name (topic or ``fused``)."""
+
+    stats: dict[str, CountStats]
+    errors: dict[str, FloatArray] = field(repr=False)
+    params: dict[str, Any]
+    source: str = ""
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict for JSON (without the per-row errors)."""
+        return {"source": self.source, "params": self.params,
+                "scanners": {k: v.as_dict() for k, v in self.stats.items()}}
+
+
+def true_counts(gt: GroundTruthTable, stamps_ns: IntArray, column: int | None,
+                min_hits: int, max_gap: float) -> IntArray:
+    """True number of people at each stamp (nearest ground-truth frame).
+
+    Parameters
+    ----------
+    gt : GroundTruthTable
+    stamps_ns : (n,) ndarray of int64
+    column : int or None
+        Scanner column of ``hits_per_scanner``; None for all scanners (``hits``).
+    min_hits : int
+    max_gap : float
+        Seconds; a stamp farther from every ground-truth frame has truth 0.
+
+    Returns
+    -------
+    (n,) ndarray of int64
+    """
+    times = np.asarray(stamps_ns, dtype=np.int64) / NS_PER_S
+    ft = gt.frame_times
+    if ft.size == 0:
+        return np.zeros(times.shape[0], dtype=np.int64)
+    hits = gt.hits if column is None else gt.hits_per_scanner[:, column]
+    seen = (hits >= min_hits).astype(np.int64)
+    frame_start = np.searchsorted(gt.time, ft)
+    per_frame = np.add.reduceat(seen, frame_start) if seen.size else np.zeros(0, np.int64)
+    j = np.clip(np.searchsorted(ft, times), 1, ft.size - 1) if ft.size > 1 else \
+        np.zeros(times.shape[0], dtype=np.int64)
+    if ft.size > 1:
+        j = np.where(np.abs(ft[j - 1] - times) <= np.abs(ft[j] - times), j - 1, j)
+    near = np.abs(ft[j] - times) <= max_gap
+    out: IntArray = np.where(near, per_frame[j], 0).astype(np.int64)
+    return out
+
+
+def evaluate_counts(counts: CountTable, gt: GroundTruthTable,
+                    params: CountEvalParams | None = None, source: str = "") -> CountReport:
+    """Judge every row of a count table against the ground truth.
+
+    Parameters
+    ----------
+    counts : CountTable
+        ``counts.csv`` rows (scanner topics and ``fused``).
+    gt : GroundTruthTable
+    params : CountEvalParams, optional
+    source : str
+        Name of the counts file, for messages.
+
+    Returns
+    -------
+    CountReport
+        One entry per scanner name in order of first appearance (``fused`` last).
+
+    Raises
+    ------
+    InputError
+        A scanner topic without a ``hits_<k>`` column in the ground truth, or
+        counts that do not overlap the ground truth's time span.
+    """
+    p = params or CountEvalParams()
+    prefix = f"{source}: " if source else ""
+    if len(counts) == 0:
+        raise InputError(f"{prefix}no count rows")
+    ft = gt.frame_times
+    if ft.size:
+        t = counts.time
+        if t.max() < ft[0] - p.max_gap or t.min() > ft[-1] + p.max_gap:
+            raise InputError(
+                f"{prefix}counts span {t.min():.3f}–{t.max():.3f} s, ground truth "
+                f"{ft[0]:.3f}–{ft[-1]:.3f} s: not the same recording")
+        t0 = float(ft[0])
+    else:
+        t0 = float(counts.time.min())
+    names = list(dict.fromkeys(counts.scanner))
+    names = [n for n in names if n != FUSED] + ([FUSED] if FUSED in names else [])
+    column_of = {name: k for k, name in enumerate(gt.scanner_names)}
+    scanner_arr = np.array(counts.scanner, dtype=object)
+    keep_time = counts.time >= t0 + p.start
+    stats: dict[str, CountStats] = {}
+    errors: dict[str, FloatArray] = {}
+    for name in names:
+        if name != FUSED and name not in column_of:
+            known = ", ".join(gt.scanner_names) or "none"
+            raise InputError(f"{prefix}scanner {name}: no hits column in the ground truth "
+                             f"(scanners there: {known})")
+        rows = np.flatnonzero((scanner_arr == name) & keep_time)
+        truth = true_counts(gt, counts.stamp_ns[rows], None if name == FUSED else column_of[name],
+                            p.min_hits, p.max_gap)
+        e = counts.count[rows] - truth
+        errors[name] = e
+        stats[name] = count_stats(e)
+    return CountReport(stats, errors, {"min_hits": p.min_hits, "start": p.start,
+                                       "max_gap": p.max_gap}, source)
+
+
+def format_count_report(report: CountReport) -> str:
+    """The report as a text table (the CLI prints it)."""
+    head = f"{'scanner':<16} {'rows':>7} {'mean|Δn|':>9} {'var(Δn)':>9} {'mean Δn':>9} " \
+           f"{'|Δn|<0.5':>9}"
+    lines = [f"min_hits {report.params['min_hits']}, start {report.params['start']} s", head]
+    for name, s in report.stats.items():
+        lines.append(f"{name:<16} {s.rows:>7d} {s.mean_abs:>9.3f} {s.var:>9.3f} {s.bias:>+9.3f} "
+                     f"{100 * s.share_ok:>8.1f}%")
+    return "\n".join(lines)
+
+
+# --- [R] Table 1 on a simulation (per-return truth instead of a background) ---
+
+def _pair_separated(seg: ScanSegmentation, hit: IntArray, a: int, b: int) -> bool:
+    """Does the scanner's most probable segmentation keep persons ``a`` and ``b`` apart?
+
+    Each person's returns go to the node of highest ``P`` among the nodes that
+    contain any of them; the pair is separated when neither node holds returns
+    of the other person.
+    """
+    who = hit[seg.beams]
+    for me, other in ((a, b), (b, a)):
+        mine = np.flatnonzero(who == me)
+        if mine.size == 0:
+            continue
+        holds = (seg.start[:, None] <= mine[None, :]) & (mine[None, :] < seg.stop[:, None])
+        cand = np.flatnonzero(holds.any(axis=1))
+        if cand.size == 0:
+            continue
+        best = cand[np.argmax(seg.probability[cand])]
+        if np.any(who[seg.start[best]:seg.stop[best]] == other):
+            return False
+    return True
+
+
+def _pair_resolved(result: FusionResult, xy_a: FloatArray, xy_b: FloatArray,
+                   radius: float) -> bool:
+    """Fused mass of at least 0.5 near each of the two people (nearer to them than the other)."""
+    if not result.objects:
+        return False
+    c = np.array([o.center for o in result.objects])
+    p = np.array([o.probability for o in result.objects])
+    da, db = np.hypot(*(c - xy_a).T), np.hypot(*(c - xy_b).T)
+    mass_a = p[(da < radius) & (da < db)].sum()
+    mass_b = p[(db < radius) & (db < da)].sum()
+    return bool(mass_a >= 0.5 and mass_b >= 0.5)
+
+
+def compare_on_simulation(sim: Simulation, *, fuzzy: FuzzyParams, fusion: FusionParams,
+                          d_max: Sequence[float] = (0.35, 0.25, 0.20), min_hits: int = 5,
+                          close: float = 0.8, resolve_radius: float = 0.3
+                          ) -> dict[str, Any]:
+    """[R] Table 1 on a simulation: fuzzy vs threshold, per scanner and fused.
+
+    The simulation's per-return truth (``hit_id ≥ 0``) stands in for the
+    background model, so that the comparison judges the segmentation alone.
+
+    Parameters
+    ----------
+    sim : Simulation
+    fuzzy : FuzzyParams
+    fusion : FusionParams
+    d_max : sequence of float
+        Threshold baselines to run (``φ_max`` and the size model as the
+        defaults of :class:`~crowdscan.segmentation.threshold.ThresholdParams`
+        with ``l_min, l_max, δ_l`` taken from ``fuzzy``).
+    min_hits : int
+        Truth as in :func:`evaluate_counts`.
+    close : float
+        Two people are a *close pair* in a frame when their centres are less
+        than this apart (metres) and both have ``min_hits`` returns from each
+        scanner.
+    resolve_radius : float
+        See :func:`_pair_resolved`.
+
+    Returns
+    -------
+    dict
+        ``table``: method → scanner → :meth:`CountStats.as_dict`;
+        ``close_pairs``: frames with a close pair, how many of them no single
+        scanner separates (in its fuzzy segmentation's most probable nodes),
+        and how many of those the fuzzy fusion resolves;
+        ``scans``, ``frames``.
+    """
+    from crowdscan.fusion import fuse
+    from crowdscan.segmentation.fuzzy import segment_scan
+    from crowdscan.segmentation.threshold import ThresholdParams, segment_scan_threshold
+
+    gt = sim.gt
+    ft = gt.frame_times
+    starts = np.searchsorted(gt.time, ft)
+    stops = np.r_[starts[1:], len(gt)].astype(np.int64)
+    scanner_of = sim.scanner_index
+    stamps = np.array([s.stamp_ns for s in sim.scans], dtype=np.int64)
+    methods: dict[str, Any] = {"fuzzy": fuzzy}
+    for d in d_max:
+        methods[f"threshold d_max={d:.2f}"] = ThresholdParams(
+            d_max=d, l_min=fuzzy.l_min, l_max=fuzzy.l_max, delta_l=fuzzy.delta_l,
+            beam_width=fuzzy.beam_width)
+    frames = [f for f in sim.frames if (f >= 0).any()]
+    frame_stamps = np.array([max(int(stamps[j]) for j in f if j >= 0) for f in frames],
+                            dtype=np.int64)
+    fused_truth = true_counts(gt, frame_stamps, None, min_hits, 0.25)
+    table: dict[str, dict[str, Any]] = {}
+    fuzzy_segs: list[ScanSegmentation] = []
+    fuzzy_fused: list[FusionResult] = []
+    for name, params in methods.items():
+        segs: list[ScanSegmentation] = []
+        for i, scan in enumerate(sim.scans):
+            mask = sim.hit_id[i] >= 0
+            k = int(scanner_of[i])
+            segs.append(segment_scan(scan, params, mask, k) if name == "fuzzy"
+                        else segment_scan_threshold(scan, params, mask, k))
+        row: dict[str, Any] = {}
+        for k, sc in enumerate(sim.scanners):
+            idx = np.flatnonzero(scanner_of == k)
+            truth = true_counts(gt, stamps[idx], k, min_hits, 0.25)
+            row[sc.name] = count_stats(np.array([segs[i].count for i in idx]) - truth).as_dict()
+        results = [fuse([segs[j] for j in f if j >= 0], sim.scanners, fusion) for f in frames]
+        row[FUSED] = count_stats(np.array([r.count for r in results]) - fused_truth).as_dict()
+        table[name] = row
+        if name == "fuzzy":
+            fuzzy_segs, fuzzy_fused = segs, results
+    # close pairs that no single scanner separates, resolved by fusion
+    n_close = n_unseparated = n_resolved = 0
+    gt_frame = np.clip(np.searchsorted(ft, frame_stamps / NS_PER_S), 0, max(ft.size - 1, 0))
+    for fi, f in enumerate(frames):
+        if ft.size == 0 or np.any(f < 0):
+            continue
+        j = int(gt_frame[fi])
+        if j > 0 and abs(ft[j - 1] - frame_stamps[fi] / NS_PER_S) < abs(
+                ft[j] - frame_stamps[fi] / NS_PER_S):
+            j -= 1
+        rows = np.arange(starts[j], stops[j])
+        both = rows[(gt.hits_per_scanner[rows] >= min_hits).all(axis=1)]
+        if both.size < 2:
+            continue
+        xy = np.stack((gt.x[both], gt.y[both]), axis=1)
+        dist = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+        pairs = np.argwhere(np.triu(dist < close, 1))
+        if pairs.size == 0:
+            continue
+        n_close += 1
+        found = False
+        for a, b in pairs:
+            ida, idb = int(gt.person_id[both[a]]), int(gt.person_id[both[b]])
+            if any(_pair_separated(fuzzy_segs[int(s)], sim.hit_id[int(s)], ida, idb) for s in f):
+                continue
+            found = True
+            if _pair_resolved(fuzzy_fused[fi], xy[a], xy[b], resolve_radius):
+                n_resolved += 1
+                break
+        n_unseparated += int(found)
+    return {"table": table, "scans": len(sim.scans), "frames": len(frames),
+            "min_hits": min_hits,
+            "close_pairs": {"frames_with_close_pair": n_close,
+                            "not_separated_by_any_scanner": n_unseparated,
+                            "resolved_by_fusion": n_resolved, "close": close}}
+
+
+def format_comparison(result: Mapping[str, Any]) -> str:
+    """The comparison as a Markdown table (for docs/results.md)."""
+    table = result["table"]
+    scanners = list(next(iter(table.values())))
+    lines = ["| method | " + " | ".join(f"{s} mean\\|Δn\\| | {s} var(Δn)" for s in scanners)
+             + " |", "|---|" + "---:|---:|" * len(scanners)]
+    for name, row in table.items():
+        cells = " | ".join(f"{row[s]['mean_abs']:.3f} | {row[s]['var']:.3f}" for s in scanners)
+        lines.append(f"| {name} | {cells} |")
+    return "\n".join(lines)
