@@ -12,6 +12,7 @@ from crowdscan.cli import foreground  # noqa: E402,F401  isort: skip
 from crowdscan.cli import register  # noqa: E402,F401  isort: skip
 from crowdscan.cli import export  # noqa: E402,F401  isort: skip
 from crowdscan.cli import plot  # noqa: E402,F401  isort: skip
+from crowdscan.cli import demo  # noqa: E402,F401  isort: skip
 from crowdscan.cli import simulate  # noqa: E402,F401  isort: skip
 
 

@@ -1,0 +1,53 @@
+"""``crowdscan demo``: simulate → track → evaluate → ``DIR/report.html``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from crowdscan.cli.base import handle_errors, main
+
+
+@main.command()
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=Path("demo_out"),
+              show_default=True, help="Output folder (recordings, results, report.html).")
+@click.option("--preset", type=click.Choice(["hall", "lab"]), default="hall", show_default=True,
+              help="hall: [C]'s crowd at leg height; lab: [R]'s room at body height.")
+@click.option("--duration", type=click.FloatRange(min=0.0, min_open=True), default=40.0,
+              show_default=True, help="Simulated seconds (the first 10 s learn the background).")
+@click.option("--seed", type=int, default=1, show_default=True)
+@click.option("--extra-duration", type=click.FloatRange(min=0.0), default=30.0,
+              show_default=True,
+              help="After a legs preset, seconds of a bodies-mode lab run for [R]'s figures "
+                   "(0 = none).")
+@handle_errors
+def demo(out_dir: Path, preset: str, duration: float, seed: int, extra_duration: float) -> None:
+    """Simulate a crowd, track it, evaluate against the ground truth, write a report.
+
+    Prints a short summary (people, frames, MOTA, IDF1, real-time factor) and
+    the path of the self-contained HTML report.
+    """
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
+
+    from crowdscan.demo import DemoParams, run_demo
+
+    params = DemoParams(preset=preset, duration=duration, seed=seed,
+                        extra_duration=extra_duration)
+    console = Console(stderr=True)
+    with Progress(TextColumn("{task.description:<16}"), BarColumn(),
+                  TextColumn("{task.percentage:>3.0f} %"), TimeElapsedColumn(), console=console,
+                  transient=True) as bar:
+        tasks: dict[str, TaskID] = {}
+
+        def progress(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total or None)
+            if total:
+                bar.update(tasks[stage], completed=done, total=total)
+
+        result = run_demo(out_dir, params, progress)
+    for line in result.summary_lines():
+        click.echo(line)
+    click.echo(f"demo wall time: {result.wall_s:.1f} s")

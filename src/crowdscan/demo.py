@@ -1,0 +1,648 @@
+"""``crowdscan demo``: simulate → track → evaluate → one self-contained HTML report.
+
+What it does, in order (every file lands under the output folder):
+
+1. **Simulate** the preset (default ``hall``: [C]'s 30 × 30 m floor, 4
+   scanners at leg height, people replayed from real trajectories) and write
+   ``<preset>/recording/`` (``recording.mcap``, ``scanners.toml``, ``gt.csv``, …).
+2. **Track**: read the recording back through the normal reader and stream
+   its frames through :class:`~crowdscan.pipeline.Pipeline` (the mode follows
+   the preset's mounting height: ``legs`` or ``bodies``); write
+   ``<preset>/results/`` — ``tracks.csv``, ``counts.csv``, ``config.toml``,
+   ``detections.csv`` (legs), ``timings.json``, ``metrics.json``.
+3. **Evaluate** against the simulator's ground truth with
+   :func:`~crowdscan.evaluation.tracking.evaluate_tracking` (and, in legs
+   mode, [C]'s detection measures).  Ground-truth frames before the
+   background model is ready (``learn_time``) are left out: nothing can be
+   detected while the background is learnt, and the report says so.
+4. **Figures** from what the run produced: the scene ([C] Fig. 15), the
+   accumulated image and Parzen density of a snapshot frame ([C] Fig. 7–9),
+   static/dynamic returns ([R] Fig. 2), true vs. detected and tracked counts
+   ([C] Fig. 11, 20), per-stage timings, and an animated GIF.  For a legs
+   preset a short ``lab`` run in bodies mode is added (``extra_duration``
+   seconds, 0 = none) for [R]'s figures: fuzzy segments (Fig. 6), fused
+   objects (Fig. 8), Δn over scans for fuzzy and threshold segmentation
+   (Fig. 5); the polar occupancy grid ([R] Fig. 1) is that of scanner 0's
+   occupancy model, run alongside the main pipeline for the figure.
+5. **Report**: ``report.html`` (figures and GIF embedded) beside the runs.
+
+The library never prints: progress goes through the ``progress`` callback,
+and :class:`DemoResult` carries everything the CLI summarises.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from crowdscan.errors import InputError
+from crowdscan.io.atomic import atomic_write, ensure_dir
+from crowdscan.params import check
+from crowdscan.types import FloatArray, Frame, Scanner, StepResult
+
+Progress = Callable[[str, int, int], None]
+"""``progress(stage, done, total)``; ``total`` 0 when unknown."""
+
+MIN_HITS = 3
+"""Ground truth per scanner for Δn: people with at least this many returns from it."""
+
+
+@dataclass(frozen=True)
+class DemoParams:
+    """What the demo runs.
+
+    Parameters
+    ----------
+    preset : str
+        Simulator preset of the main run (default ``hall``).
+    duration : float
+        Simulated seconds of the main run (default 40: the reference background
+        learns for the first 10 s, so 30 s are tracked).
+    seed : int
+        Seed of the simulation and of the pipeline's stochastic stages.
+    extra_duration : float
+        Seconds of the extra bodies-mode ``lab`` run after a legs preset, for
+        [R]'s figures (default 30; 0 = none).
+    gif_frames : int
+        Frames of the animation (the run is sub-sampled evenly; default 120).
+    snapshot : float
+        Where in the tracked part of the run the single-frame figures are
+        taken, as a fraction (default 0.6).
+    every : int
+        Count figures sample every ``every``-th ground-truth frame (default 15;
+        [C] uses 50 over 1000 frames, the demo is shorter).
+    """
+
+    preset: str = "hall"
+    duration: float = 40.0
+    seed: int = 1
+    extra_duration: float = 30.0
+    gif_frames: int = 120
+    snapshot: float = 0.6
+    every: int = 15
+
+    def __post_init__(self) -> None:
+        check(math.isfinite(self.duration) and self.duration > 0,
+              f"duration = {self.duration} must be > 0")
+        check(math.isfinite(self.extra_duration) and self.extra_duration >= 0,
+              f"extra_duration = {self.extra_duration} must be >= 0")
+        check(self.gif_frames >= 1, f"gif_frames = {self.gif_frames} must be >= 1")
+        check(0.0 <= self.snapshot <= 1.0, f"snapshot = {self.snapshot} must be in [0, 1]")
+        check(self.every >= 1, f"every = {self.every} must be >= 1")
+
+
+@dataclass
+class Snapshot:
+    """One frame's stage outputs, kept for the single-frame figures."""
+
+    time: float
+    returns: FloatArray
+    static: np.ndarray
+    foreground: FloatArray
+    detections_xy: FloatArray
+    detections_new: np.ndarray
+    accumulation: tuple[FloatArray, FloatArray, tuple[float, float, float, float]] | None = None
+    segments: list[Any] = field(default_factory=list)
+    segment_returns: FloatArray | None = None
+    objects: tuple[Any, ...] = ()
+    truth_xy: FloatArray | None = None
+    occupancy: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+
+
+@dataclass
+class RunResult:
+    """One preset's simulate → track → evaluate."""
+
+    preset: str
+    mode: str
+    duration: float
+    folder: Path
+    scanners: tuple[Scanner, ...]
+    frames: int
+    people: int
+    peak: int
+    pipeline_s: float
+    simulate_s: float
+    evaluate_s: float
+    learn_time: float
+    timings_ms: dict[str, float]
+    metrics: dict[str, Any]
+    detection: dict[str, Any] | None
+    config_toml: str
+    tracks: Any
+    truth: Any
+    gt: Any
+    snapshot: Snapshot | None
+    anim_times: list[float]
+    anim_points: list[FloatArray]
+    count_delta: dict[str, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
+    detection_per_frame: list[dict[str, Any]] = field(default_factory=list)
+    detection_times: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def realtime_factor(self) -> float:
+        """Recording seconds processed per wall-clock second of the pipeline."""
+        return self.duration / self.pipeline_s if self.pipeline_s > 0 else math.inf
+
+
+@dataclass
+class DemoResult:
+    """What :func:`run_demo` made."""
+
+    out_dir: Path
+    report: Path
+    runs: list[RunResult]
+    wall_s: float
+
+    @property
+    def main(self) -> RunResult:
+        """The main run."""
+        return self.runs[0]
+
+    def summary_lines(self) -> list[str]:
+        """A few lines for the terminal."""
+        out = []
+        for r in self.runs:
+            m = r.metrics
+            out.append(
+                f"{r.preset} ({r.mode}, {r.duration:g} s): {r.people} people "
+                f"(up to {r.peak} at once), {r.frames} frames, MOTA {_pct(m.get('mota'))}, "
+                f"IDF1 {_pct(m.get('idf1'))}, success {_pct(m.get('success_ratio'))}, "
+                f"real-time factor {r.realtime_factor:.1f}×")
+        out.append(f"report: {self.report}")
+        return out
+
+
+def _pct(value: object) -> str:
+    if isinstance(value, int | float) and math.isfinite(float(value)):
+        return f"{100 * float(value):.1f} %"
+    return "n/a"
+
+
+# ---------------------------------------------------------------------------- the run
+def _masks_from_points(frame: Frame, result: StepResult,
+                       index: dict[str, int]) -> list[np.ndarray]:
+    """Each scan's foreground mask, recovered exactly from the step's world points."""
+    out = []
+    for scan in frame.scans:
+        m = np.zeros(scan.scanner.n_beams, bool)
+        k = index[scan.scanner.name]
+        m[result.points.beam[result.points.scanner_index == k]] = True
+        out.append(m)
+    return out
+
+
+def _accumulation_view(acc: Any, centre: FloatArray, half: float
+                       ) -> tuple[FloatArray, FloatArray, tuple[float, float, float, float]]:
+    """Counts image and density of the accumulator around ``centre`` (the stage's own state)."""
+    cell = float(acc.params.cell)
+    cells, counts = acc.occupied
+    i0 = np.floor((centre - half) / cell).astype(np.int64)
+    n = round(2 * half / cell)
+    img = np.zeros((n, n))
+    rel = cells - i0
+    ok = (rel >= 0).all(axis=1) & (rel < n).all(axis=1)
+    np.add.at(img, (rel[ok, 1], rel[ok, 0]), counts[ok])
+    jj, ii = np.mgrid[0:n, 0:n]
+    xy = (np.stack((ii.ravel(), jj.ravel()), axis=1) + i0 + 0.5) * cell
+    density = np.asarray(acc.density_at(xy), np.float64).reshape(n, n)
+    lo = i0 * cell
+    return img, density, (float(lo[0]), float(lo[0] + n * cell), float(lo[1]),
+                          float(lo[1] + n * cell))
+
+
+def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoParams,
+         progress: Progress | None, *, side_occupancy: bool) -> RunResult:
+    from crowdscan.background import OccupancyBackground
+    from crowdscan.config import Config
+    from crowdscan.evaluation.tracking import Hypotheses, evaluate_tracking
+    from crowdscan.io.results import (
+        CountTable,
+        TrackTable,
+        write_config_toml,
+        write_counts_csv,
+        write_tracks_csv,
+    )
+    from crowdscan.io.rosbag import open_recording
+    from crowdscan.pipeline import Pipeline
+    from crowdscan.segmentation.threshold import ThresholdParams, segment_scan_threshold
+    from crowdscan.simulation import simulate
+    from crowdscan.tomlio import dumps_toml
+    from crowdscan.viz.animate import pick_frames
+    from crowdscan.viz.data import trajectories_from_tracks, trajectories_from_truth
+    from crowdscan.worldpoints import world_points
+
+    def tell(stage: str, done: int, total: int) -> None:
+        if progress is not None:
+            progress(stage, done, total)
+
+    t0 = time.perf_counter()
+    tell(f"simulate {preset}", 0, 0)
+    sim = simulate(preset, duration=duration, seed=seed,
+                   progress=lambda d, t: tell(f"simulate {preset}", d, t))
+    rec_dir = ensure_dir(folder / "recording")
+    sim.write(rec_dir)
+    simulate_s = time.perf_counter() - t0
+
+    config = Config().with_pipeline(mode=sim.mode, seed=seed)
+    learn = float(config.reference.learn_time if config.pipeline.background == "reference"
+                  else config.occupancy.learn_time)
+    rec = open_recording(rec_dir / "recording.mcap", scanners_toml=rec_dir / "scanners.toml")
+    n_frames = len(sim.frames)
+    anim_pick = set(pick_frames(n_frames, params.gif_frames).tolist())
+    t_start = sim.gt.time[0] if len(sim.gt) else 0.0
+    snap_time = t_start + learn + params.snapshot * max(duration - learn, 0.0)
+    index = {s.name: i for i, s in enumerate(rec.scanners)}
+    occ = OccupancyBackground(rec.scanners[:1]) if side_occupancy else None
+    thr = ThresholdParams(d_max=0.25)
+
+    tables: list[Any] = []
+    count_rows: list[Any] = []
+    frame_times: list[float] = []
+    dets: list[Any] = []
+    timing_sum: dict[str, float] = {}
+    anim_times: list[float] = []
+    anim_points: list[FloatArray] = []
+    delta: dict[str, list[tuple[float, float]]] = {}
+    snapshot: Snapshot | None = None
+    pipeline_s = 0.0
+    try:
+        pipe = Pipeline.from_config(config, rec.scanners)
+        for k, frame in enumerate(rec.frames()):
+            tp = time.perf_counter()
+            res = pipe.step(frame)
+            pipeline_s += time.perf_counter() - tp
+            for name, v in res.timings.items():
+                timing_sum[name] = timing_sum.get(name, 0.0) + v
+            frame_times.append(frame.time)
+            tables.append(TrackTable.from_estimates(frame.stamp_ns, res.tracks))
+            if sim.mode == "legs":
+                dets.append(res.detections)
+                count_rows.append(CountTable(np.array([frame.stamp_ns]), ("fused",),
+                                             np.array([float(len(res.tracks))])))
+            else:
+                masks = _masks_from_points(frame, res, index)
+                for scan, mask in zip(frame.scans, masks, strict=True):
+                    _, fuzzy = pipe.scanner_counts.get(scan.scanner.name, (0, math.nan))
+                    count_rows.append(CountTable(np.array([scan.stamp_ns]),
+                                                 (scan.scanner.name,), np.array([fuzzy])))
+                    t_seg = segment_scan_threshold(scan, thr, mask, index[scan.scanner.name])
+                    delta.setdefault(f"fuzzy {scan.scanner.name}", []).append(
+                        (scan.time, fuzzy))
+                    delta.setdefault(f"threshold 0.25 m {scan.scanner.name}", []).append(
+                        (scan.time, float(t_seg.count)))
+                fused = pipe.fused_count if pipe.fused_count is not None else math.nan
+                count_rows.append(CountTable(np.array([frame.stamp_ns]), ("fused",),
+                                             np.array([fused])))
+                delta.setdefault("fused", []).append((frame.time, fused))
+            if occ is not None:
+                for scan in frame.scans:
+                    if scan.scanner.name == rec.scanners[0].name:
+                        occ.foreground(scan)
+            if k in anim_pick:
+                anim_times.append(frame.time)
+                anim_points.append(np.array(res.points.xy))
+            if snapshot is None and frame.time >= snap_time:
+                snapshot = _snapshot(frame, res, pipe, index, sim, occ, world_points)
+            tell(f"track {preset}", k + 1, n_frames)
+    finally:
+        rec.close()
+    if snapshot is None and frame_times:
+        raise InputError(f"demo: {preset} run of {duration} s is shorter than the background's "
+                         f"learning time ({learn:g} s); use a longer --duration")
+
+    # results, as `crowdscan track` writes them
+    res_dir = ensure_dir(folder / "results")
+    track_table = TrackTable.concat(tables)
+    write_tracks_csv(res_dir / "tracks.csv", track_table)
+    write_counts_csv(res_dir / "counts.csv", CountTable.concat(count_rows))
+    write_config_toml(res_dir, config.to_dict())
+    n = max(len(frame_times), 1)
+    timings_ms = {name: 1000.0 * v / n for name, v in timing_sum.items()}
+    timings_ms["total"] = 1000.0 * pipeline_s / n
+    atomic_write(res_dir / "timings.json", json.dumps(timings_ms, indent=2) + "\n")
+
+    # evaluation after the background's learning time
+    t1 = time.perf_counter()
+    tell(f"evaluate {preset}", 0, 0)
+    gt = sim.gt
+    rows = np.flatnonzero(gt.time >= t_start + learn)
+    gt_eval = gt.select(rows)
+    hyp = Hypotheses(track_table.time, track_table.track_id, track_table.x, track_table.y)
+    metrics = evaluate_tracking(hyp, gt_eval, config.evaluation,
+                                np.asarray(frame_times)).as_dict()
+    detection = None
+    det_per_frame: list[dict[str, Any]] = []
+    det_times = np.zeros(0)
+    if sim.mode == "legs":
+        from crowdscan.evaluation.detection import (
+            DetectionEvalParams,
+            DetectionTable,
+            evaluate_detection,
+            write_detections_csv,
+        )
+
+        write_detections_csv(res_dir / "detections.csv", dets)
+        table = DetectionTable.from_detections(dets)
+        scanners_xy = np.array([[s.pose.x, s.pose.y] for s in rec.scanners])
+        report = evaluate_detection(table, gt_eval, DetectionEvalParams(every=params.every,
+                                                                        start=0.0),
+                                    scanners_xy=scanners_xy)
+        detection = {k: v for k, v in report.as_dict().items() if k != "per_frame"}
+        det_per_frame = report.per_frame
+        det_times = table.time
+    evaluate_s = time.perf_counter() - t1
+    atomic_write(res_dir / "metrics.json",
+                 json.dumps({"tracking": metrics, "detection": detection,
+                             "evaluated_from": float(t_start + learn)}, indent=2) + "\n")
+
+    counts_delta: dict[str, tuple[FloatArray, FloatArray]] = {}
+    if delta:
+        gt_times = np.unique(gt.time)
+        for name, series in delta.items():
+            arr = np.array(series, np.float64).reshape(-1, 2)
+            keep = arr[:, 0] >= t_start + learn
+            arr = arr[keep]
+            near = np.clip(np.searchsorted(gt_times, arr[:, 0]), 0, gt_times.size - 1)
+            if name == "fused":
+                truth_n = np.array([np.count_nonzero(gt.hits[gt.time == gt_times[i]] >= MIN_HITS)
+                                    for i in near])
+            else:
+                k = gt.scanner_names.index(name.split()[-1])
+                truth_n = np.array([np.count_nonzero(
+                    gt.hits_per_scanner[gt.time == gt_times[i], k] >= MIN_HITS) for i in near])
+            counts_delta[name] = (arr[:, 0] - t_start, arr[:, 1] - truth_n)
+
+    ids = np.unique(gt.person_id)
+    _, per_time = np.unique(gt.time, return_counts=True)
+    return RunResult(
+        preset=preset, mode=sim.mode, duration=duration, folder=folder,
+        scanners=tuple(rec.scanners), frames=len(frame_times), people=int(ids.size),
+        peak=int(per_time.max()) if per_time.size else 0, pipeline_s=pipeline_s,
+        simulate_s=simulate_s, evaluate_s=evaluate_s, learn_time=learn,
+        timings_ms=timings_ms, metrics=metrics, detection=detection,
+        config_toml=dumps_toml(config.to_dict()),
+        tracks=trajectories_from_tracks(track_table), truth=trajectories_from_truth(gt),
+        gt=gt, snapshot=snapshot, anim_times=anim_times, anim_points=anim_points,
+        count_delta=counts_delta, detection_per_frame=det_per_frame,
+        detection_times=det_times)
+
+
+def _snapshot(frame: Frame, res: StepResult, pipe: Any, index: dict[str, int], sim: Any,
+              occ: Any, world_points: Any) -> Snapshot:
+    """The stage outputs of one frame, for the single-frame figures."""
+    from crowdscan.fusion import fuse
+    from crowdscan.segmentation.fuzzy import segment_scan
+
+    all_pts = world_points(frame, [s.valid for s in frame.scans], index)
+    fg_keys = set(zip(res.points.scanner_index.tolist(), res.points.beam.tolist(), strict=True))
+    static = np.array([(int(s), int(b)) not in fg_keys for s, b in
+                       zip(all_pts.scanner_index.tolist(), all_pts.beam.tolist(), strict=True)],
+                      bool)
+    gt_rows = sim.gt.time == sim.gt.time[np.argmin(np.abs(sim.gt.time - frame.time))]
+    snap = Snapshot(time=frame.time, returns=np.array(all_pts.xy), static=static,
+                    foreground=np.array(res.points.xy), detections_xy=np.array(res.detections.xy),
+                    detections_new=np.array(res.detections.new),
+                    truth_xy=np.stack((sim.gt.x[gt_rows], sim.gt.y[gt_rows]), axis=1))
+    if pipe.mode == "legs" and len(res.detections):
+        # centre the view on the strongest new maximum (else the strongest of all)
+        pick = res.detections.new if res.detections.new.any() else np.ones(len(res.detections),
+                                                                             bool)
+        cand = np.flatnonzero(pick)
+        centre = res.detections.xy[cand[np.argmax(res.detections.intensity[cand])]]
+        snap.accumulation = _accumulation_view(pipe.accumulator, centre, 1.5)
+    if pipe.mode == "bodies":
+        masks = _masks_from_points(frame, res, index)
+        segs = [segment_scan(scan, pipe.config.fuzzy, mask, index[scan.scanner.name])
+                for scan, mask in zip(frame.scans, masks, strict=True)]
+        first = segs[0]
+        scanner = pipe.scanners[first.scanner_index]
+        snap.segments = first.to_segments(scanner, min_probability=0.01)
+        only_first = [s.valid if k == 0 else np.zeros(s.ranges.shape, bool)
+                      for k, s in enumerate(frame.scans)]
+        snap.segment_returns = np.array(world_points(frame, only_first, index).xy)
+        snap.objects = fuse(segs, pipe.scanners, pipe.config.fusion).objects
+    if occ is not None:
+        name = pipe.scanners[0].name
+        try:
+            prob = occ.probability(name)
+        except InputError:
+            prob = None
+        if prob is not None:
+            scan0 = next((s for s in frame.scans if s.scanner.name == name), None)
+            bin_size = occ.params.bin_size
+            edges = np.arange(prob.shape[1] + 1) * bin_size
+            ranges = scan0.ranges if scan0 is not None else np.full(prob.shape[0], np.nan)
+            snap.occupancy = (prob, np.array(pipe.scanners[0].angles), edges, np.array(ranges))
+    return snap
+
+
+# ---------------------------------------------------------------------------- figures
+def _figures(runs: list[RunResult], params: DemoParams) -> list[Any]:
+    from crowdscan.viz import plots
+    from crowdscan.viz.data import count_series
+    from crowdscan.viz.figures import detection_count_figure
+    from crowdscan.viz.report import ReportFigure
+
+    figs: list[ReportFigure] = []
+
+    def add(key: str, title: str, caption: str, fig: Any) -> None:
+        figs.append(ReportFigure.from_figure(key, title, caption, fig))
+
+    for r in runs:
+        s = r.snapshot
+        tag = f"{r.preset} ({r.mode})"
+        if s is not None:
+            add(f"scene-{r.preset}", f"Scene — {tag}",
+                f"[C] Fig. 15: static returns (grey) and moving returns (orange) of the frame at "
+                f"t = {s.time - r.truth.time[0]:.1f} s, the scanners (triangles, with their "
+                "field-of-view edges), every confirmed trajectory of the run coloured by id, "
+                "and the true paths (thick grey).",
+                plots.plot_scene(background=s.returns[s.static], foreground=s.foreground,
+                                 scanners=r.scanners, tracks=r.tracks, truth=r.truth,
+                                 title=f"Scene — {r.preset}"))
+        if s is not None and s.accumulation is not None:
+            img, den, ext = s.accumulation
+            add("accumulation", "Accumulated image and Parzen density",
+                "[C] Fig. 7–9: foreground points accumulated over the sliding window (left; the "
+                "current frame in orange) and their Parzen density (right) in a 3 × 3 m window "
+                "around a stance foot; red stars are newly appeared maxima (the tracker's "
+                "measurements), white circles persisting maxima.",
+                plots.plot_accumulation(image=img, density=den, extent=ext,
+                                        maxima=s.detections_xy, new=s.detections_new,
+                                        foreground=s.foreground))
+        if s is not None:
+            add(f"static-{r.preset}", f"Static and dynamic returns — {tag}",
+                "[R] Fig. 2: the returns of one frame split by the background model into static "
+                "(grey) and dynamic (red).",
+                plots.plot_static_dynamic(xy=s.returns, static=s.static, scanners=r.scanners))
+        if s is not None and s.occupancy is not None:
+            prob, ang, edges, ranges = s.occupancy
+            add("occupancy", f"Polar occupancy grid — {r.scanners[0].name}",
+                f"[R] Fig. 1: the adaptive polar occupancy grid of scanner {r.scanners[0].name} "
+                "(run alongside the pipeline for this figure) in the scanner's frame, with the "
+                "frame's scan; the black mark in the colour bar is the static threshold 0.999.",
+                plots.plot_occupancy_grid(probability=prob, angles=ang, range_edges=edges,
+                                          ranges=ranges))
+        if s is not None and s.segments:
+            add("segments", "Fuzzy segments",
+                "[R] Fig. 6: every node of the split tree of one scan of scanner "
+                f"{r.scanners[0].name}, drawn as the PCA ellipse of its returns and labelled "
+                "with its probability P(p_i) (eq. 20); nested ellipses are parents.",
+                plots.plot_segments(s.segments, returns=s.segment_returns,
+                                    scanners=r.scanners[:1]))
+        if s is not None and r.mode == "bodies":
+            add("objects", "Fused objects",
+                "[R] Fig. 8: the extended objects fused from both scanners (ellipses labelled "
+                "with P(a, b), eq. 23), the dynamic returns coloured by scanner, the true "
+                "positions as crosses.",
+                plots.plot_objects(s.objects, points=s.foreground, scanners=r.scanners,
+                                   truth=s.truth_xy))
+        if r.count_delta:
+            t_ref = next(iter(r.count_delta.values()))[0]
+            sel = {k: v[1] for k, v in r.count_delta.items()
+                   if k == "fused" or k.endswith(r.scanners[0].name)}
+            # every series must share the time axis of the plot: per-scanner series only
+            same = {k: v for k, v in sel.items() if v.shape == t_ref.shape}
+            add("count-error", "Count error over scans",
+                f"[R] Fig. 5: Δn = estimated − true number of people per scan of "
+                f"{r.scanners[0].name}, for the fuzzy count n_ped(root) and threshold "
+                f"segmentation (d_max = 0.25 m); truth = people with ≥ {MIN_HITS} returns from "
+                "that scanner.",
+                plots.plot_count_error(t_ref, same))
+        if r.detection_per_frame:
+            add("detections-count", "True vs. detected people",
+                f"[C] Fig. 11: on ground-truth frames sampled every {params.every}: the true "
+                "number of people (situation I: at least one return), the maxima in the frame, "
+                "and the people with a maximum within 0.15 m of a foot.",
+                detection_count_figure(r.detection_per_frame, r.detection_times))
+        after = r.truth.select(r.truth.time >= r.truth.time[0] + r.learn_time)
+        frames, true, est, cor = count_series(r.tracks, after, every=params.every)
+        add(f"tracks-count-{r.preset}", f"True vs. tracked people — {tag}",
+            f"[C] Fig. 20: on ground-truth frames sampled every {params.every} (after the "
+            f"background's learning time): the true number of people, the confirmed tracks, "
+            "and the people matched one-to-one to a track within 0.5 m.",
+            plots.plot_count_comparison(frames, true, est, correct=cor, what="people",
+                                        estimated_label="confirmed tracks",
+                                        title=f"True vs. tracked people — {r.preset}"))
+        add(f"timings-{r.preset}", f"Cost per frame — {tag}",
+            "Mean wall time per frame of each pipeline stage on this machine.",
+            plots.plot_timings(r.timings_ms, title=f"Cost per frame — {r.preset}"))
+    return figs
+
+
+def _report_tables(runs: list[RunResult], wall_s: float) -> tuple[dict[str, object],
+                                                                   dict[str, object],
+                                                                   dict[str, float]]:
+    metrics: dict[str, object] = {}
+    details: dict[str, object] = {}
+    timings: dict[str, float] = {}
+    for k, r in enumerate(runs):
+        pre = "" if k == 0 else f"{r.preset}: "
+        m = r.metrics
+        details[f"{pre}preset / mode"] = f"{r.preset} / {r.mode}"
+        details[f"{pre}simulated"] = (f"{r.duration:g} s, {len(r.scanners)} scanners, "
+                                      f"{r.people} people (up to {r.peak} at once)")
+        details[f"{pre}frames"] = r.frames
+        details[f"{pre}evaluated from"] = (f"t = {r.learn_time:g} s (the background model "
+                                           "learns before)")
+        details[f"{pre}pipeline wall time"] = f"{r.pipeline_s:.1f} s"
+        details[f"{pre}real-time factor"] = f"{r.realtime_factor:.2f}×"
+        details[f"{pre}folder"] = str(r.folder)
+        for key, label in (("mota", "MOTA"), ("motp", "MOTP [m]"), ("idf1", "IDF1"),
+                           ("id_switches", "ID switches"), ("false_positives", "FP"),
+                           ("misses", "FN"), ("precision", "precision"), ("recall", "recall"),
+                           ("mostly_tracked", "mostly tracked"),
+                           ("partially_tracked", "partially tracked"),
+                           ("mostly_lost", "mostly lost"), ("trajectories", "trajectories"),
+                           ("successful", "successful trajectories"),
+                           ("success_ratio", "[C] success ratio")):
+            v = m.get(key)
+            metrics[f"{pre}{label}"] = math.nan if v is None else v
+        for cls, n in (m.get("failures") or {}).items():
+            metrics[f"{pre}failures: {cls}"] = n
+        if r.detection:
+            for sit in ("I", "II"):
+                st = r.detection.get("situation", {}).get(sit, {})
+                for stat in ("mean", "min", "max"):
+                    if stat in st and st[stat] is not None:
+                        metrics[f"{pre}detection ratio {sit} ({stat})"] = st[stat]
+        for name, (_, dn) in r.count_delta.items():
+            if dn.size:
+                metrics[f"{pre}mean |Δn| {name}"] = float(np.mean(np.abs(dn)))
+                metrics[f"{pre}var Δn {name}"] = float(np.var(dn))
+        metrics[f"{pre}real-time factor"] = r.realtime_factor
+        for stage, ms in r.timings_ms.items():
+            timings[f"{pre}{stage}"] = ms
+    details["demo wall time"] = f"{wall_s:.1f} s"
+    return metrics, details, timings
+
+
+def run_demo(out_dir: str | Path, params: DemoParams | None = None,
+             progress: Progress | None = None) -> DemoResult:
+    """Simulate, track, evaluate and write ``out_dir/report.html``.
+
+    Parameters
+    ----------
+    out_dir : path-like
+        Output folder (created; existing files of a previous demo are replaced).
+    params : DemoParams, optional
+    progress : callable, optional
+        ``progress(stage, done, total)``.
+
+    Returns
+    -------
+    DemoResult
+
+    Raises
+    ------
+    InputError
+        Unwritable output folder, a duration shorter than the learning time.
+    ConfigError
+        Unknown preset, bad parameters.
+    """
+    from crowdscan.viz.animate import AnimationParams, ScanAnimation
+    from crowdscan.viz.report import write_report
+
+    p = params or DemoParams()
+    t0 = time.perf_counter()
+    out = ensure_dir(out_dir)
+    runs = [_run(p.preset, p.duration, p.seed, out / p.preset, p, progress,
+                 side_occupancy=True)]
+    if runs[0].mode == "legs" and p.extra_duration > 0:
+        runs.append(_run("lab", p.extra_duration, p.seed, out / "lab", p, progress,
+                         side_occupancy=False))
+    if progress is not None:
+        progress("figures", 0, 0)
+    figs = _figures(runs, p)
+    main = runs[0]
+    if progress is not None:
+        progress("animation", 0, 0)
+    anim = ScanAnimation(np.array(main.anim_times), main.anim_points, main.tracks,
+                         scanners=main.scanners,
+                         background=(main.snapshot.returns[main.snapshot.static]
+                                     if main.snapshot is not None else None),
+                         truth=main.truth,
+                         params=AnimationParams(max_frames=p.gif_frames, fps=10, dpi=70))
+    gif = anim.write_gif(out / "animation.gif")
+    wall = time.perf_counter() - t0
+    metrics, details, timings = _report_tables(runs, wall)
+    config = "\n".join(f"# ---- {r.preset} ({r.mode}) ----\n{r.config_toml}" for r in runs)
+    m = main.metrics
+    summary = (f"{main.preset} preset, {main.duration:g} s simulated: {main.people} people "
+               f"(up to {main.peak} at once) seen by {len(main.scanners)} scanners, "
+               f"{main.frames} frames; MOTA {_pct(m.get('mota'))}, IDF1 {_pct(m.get('idf1'))}, "
+               f"[C] success ratio {_pct(m.get('success_ratio'))}; the pipeline ran at "
+               f"{main.realtime_factor:.1f}× real time.")
+    report = out / "report.html"
+    write_report(report, title=f"crowdscan demo — {main.preset} ({main.mode})",
+                 summary=summary, metrics=metrics, figures=figs, animation=gif,
+                 timings=timings, config_toml=config, details=details)
+    return DemoResult(out, report, runs, time.perf_counter() - t0)
