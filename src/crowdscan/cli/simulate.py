@@ -54,4 +54,5 @@ def simulate(preset: str, out_dir: Path, duration: float, seed: int, people: int
         sim.write(out_dir, progress=on_write)
     peak = max((s.stop - s.start for _, s in sim.gt.frames()), default=0)
     console.print(f"{len(sim.scans)} scans of {len(sim.scanners)} scanners, "
-                  f"{len(sim.frames)} frames, up to {peak} people at once → {out_dir}")
+                  f"{len(sim.frames)} frames, up to {peak} people at once → {out_dir}",
+                  soft_wrap=True)

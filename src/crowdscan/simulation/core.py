@@ -13,7 +13,7 @@ import numpy as np
 from crowdscan.errors import ConfigError
 from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.io.trajectories import Trajectories
-from crowdscan.simulation.bodies import leg_radii, torsos
+from crowdscan.simulation.bodies import arms, leg_radii, torsos
 from crowdscan.simulation.gait import GaitParams, feet
 from crowdscan.simulation.motion import Motion
 from crowdscan.simulation.raycast import (
@@ -33,6 +33,8 @@ NO_RETURN = -2
 """``hit_id`` of a beam without a valid return (beyond max range, dropout, too close)."""
 STATIC = -1
 """``hit_id`` of a beam that hit the static scene."""
+MIXED = -3
+"""``hit_id`` of a mixed pixel: a phantom return between a near and a far surface."""
 
 Progress = Callable[[int, int], None]
 
@@ -49,7 +51,8 @@ class Simulation:
         Every sweep of every scanner, sorted by stamp (ties by scanner order).
     hit_id : list of (n_beams,) ndarray of int64
         Per scan, the person each beam hit; :data:`STATIC` (−1) = the static
-        scene, :data:`NO_RETURN` (−2) = no valid return.
+        scene, :data:`NO_RETURN` (−2) = no valid return, :data:`MIXED` (−3) =
+        a mixed pixel at a depth edge (a phantom in free space).
     gt : GroundTruthTable
         One row per present person per frame.
     mode : {"legs", "bodies"}
@@ -131,6 +134,35 @@ class _Shapes:
     owner: IntArray              # (C,) person column
     axes: FloatArray | None = None
     angles: FloatArray | None = None
+
+
+def _mixed_pixels(true_range: FloatArray, hit: IntArray, sensor: SensorParams,
+                  rng: np.random.Generator) -> tuple[FloatArray, IntArray]:
+    """Mixed pixels at depth edges (the beam spot straddles a near and a far surface).
+
+    At each jump of more than ``mixed_jump`` between neighbouring beams with
+    a finite far side, with probability ``mixed_pixel`` the far beam returns
+    a range uniformly between 10 % and 90 % of the way from the near surface
+    to the far one; it is labelled :data:`MIXED`.  This is the "veiling"
+    artefact of SICK-type scanners at object edges (e.g. Ye & Borenstein,
+    ICRA 2002, on the LMS200).
+    """
+    if sensor.mixed_pixel <= 0.0 or true_range.shape[0] < 2:
+        return true_range, hit
+    draw = rng.random(true_range.shape[0] - 1)
+    frac = rng.uniform(0.1, 0.9, true_range.shape[0] - 1)
+    a, b = true_range[:-1], true_range[1:]
+    with np.errstate(invalid="ignore"):
+        jump = np.isfinite(a) & np.isfinite(b) & (np.abs(a - b) > sensor.mixed_jump)
+    pick = np.flatnonzero(jump & (draw < sensor.mixed_pixel))
+    if pick.size == 0:
+        return true_range, hit
+    near, far = np.minimum(a[pick], b[pick]), np.maximum(a[pick], b[pick])
+    beam = np.where(a[pick] > b[pick], pick, pick + 1)
+    r, h = true_range.copy(), hit.copy()
+    r[beam] = near + frac[pick] * (far - near)
+    h[beam] = MIXED
+    return r, h
 
 
 def _measure(true_range: FloatArray, hit: IntArray, sensor: SensorParams,
@@ -234,6 +266,11 @@ def run_scene(scene: Scene, duration: float, seed: int, *, progress: Progress | 
     else:
         body = torsos(n_people, scene.people, rng_shape)
         angles = body.angles(heading)
+        if scene.people.arms:
+            # the gait phase drives the arm swing
+            ft = feet(times, motion.pos, motion.vel, heading, rng_gait, gait)
+            arm_l, arm_r = arms(motion.pos, motion.vel, heading, ft.phase, body, scene.people)
+            arm_radius = np.full(n_people, scene.people.arm_radius)
     # the static scene does not move: cast it once per scanner
     seg, circ = scene.segments(), scene.circles()
     statics = []
@@ -263,10 +300,18 @@ def run_scene(scene: Scene, duration: float, seed: int, *, progress: Progress | 
             shapes = _Shapes(motion.pos[g, cols], body.axes[cols, 0], cols,
                              body.axes[cols], angles[g, cols])
         tp, owner = _cast_people(origin, sc, dirs, shapes, sensor.range_max)
+        if scene.mode == "bodies" and scene.people.arms:
+            hands = _Shapes(np.vstack((arm_l[g, cols], arm_r[g, cols])),
+                            np.tile(arm_radius[cols], 2), np.tile(cols, 2))
+            ta, owner_a = _cast_people(origin, sc, dirs, hands, sensor.range_max)
+            closer = ta < tp
+            tp = np.where(closer, ta, tp)
+            owner = np.where(closer, owner_a, owner)
         person = tp < static_t
         true_r = np.where(person, tp, static_t)
         hit = np.where(person, owner, np.where(np.isfinite(static_t), STATIC, NO_RETURN))
-        ranges, hit = _measure(true_r, hit.astype(np.int64), sensor, rng_sensor)
+        true_r, hit = _mixed_pixels(true_r, hit.astype(np.int64), sensor, rng_sensor)
+        ranges, hit = _measure(true_r, hit, sensor, rng_sensor)
         ids = hit.copy()
         ids[hit >= 0] = motion.ids[hit[hit >= 0]]
         scans.append(Scan(sc, stamp, ranges, index=k))

@@ -12,6 +12,9 @@
   bidirectional flow.
 - ``crowd`` — ``people`` walkers (1–500) on a floor that grows with them
   (≈ 6 m² per person), ``scanners`` LMS200-like scanners around it.
+
+Every preset's scanners have Gaussian range noise (1–2 cm), mm quantisation,
+dropouts (0.1–0.2 %) and mixed pixels at 5 % of depth edges.
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ from crowdscan.simulation.scene import (
 )
 
 PRESETS = ("hall", "lab", "corridor", "crowd")
+MIXED_PIXEL = 0.05
+"""Probability of a mixed pixel per depth edge in every preset."""
 
 
 def _phase(k: int, rate: float) -> float:
@@ -38,8 +43,8 @@ def _phase(k: int, rate: float) -> float:
 
 
 def ring_scanners(floor: FloorParams, n: int, *, margin: float, fov_deg: float, n_beams: int,
-                  rate: float, range_max: float, noise_sigma: float, dropout: float
-                  ) -> tuple[SensorParams, ...]:
+                  rate: float, range_max: float, noise_sigma: float, dropout: float,
+                  mixed_pixel: float = MIXED_PIXEL) -> tuple[SensorParams, ...]:
     """``n`` scanners around the floor, ``margin`` outside its edge, facing its centre.
 
     Topics are ``/scan_0`` … (zero-padded beyond 10 scanners so that name
@@ -62,7 +67,7 @@ def ring_scanners(floor: FloorParams, n: int, *, margin: float, fov_deg: float, 
             y=round(cy + uy * (s + margin), 6),
             yaw_deg=round(math.degrees(th + math.pi), 6), fov_deg=fov_deg, n_beams=n_beams,
             rate=rate, phase=_phase(k, rate), range_max=range_max, noise_sigma=noise_sigma,
-            dropout=dropout))
+            dropout=dropout, mixed_pixel=mixed_pixel))
     return tuple(out)
 
 
@@ -94,7 +99,8 @@ def lab(people: int | None = None, scanners: int | None = None) -> Scene:
                (0.15, 5.85, -45.0)]
     sensors = tuple(SensorParams(
         name=f"/scan_{k}", x=x, y=y, yaw_deg=yaw, fov_deg=110.0, n_beams=441, rate=12.5,
-        phase=_phase(k, 12.5), range_max=20.0, noise_sigma=0.02, dropout=0.002)
+        phase=_phase(k, 12.5), range_max=20.0, noise_sigma=0.02, dropout=0.002,
+        mixed_pixel=MIXED_PIXEL)
         for k, (x, y, yaw) in enumerate(corners[: scanners or 2]))
     furniture = (FurnitureParams(6.4, 1.0, 1.6, 0.8), FurnitureParams(0.3, 4.0, 0.6, 1.8))
     return Scene("lab", "bodies", floor, sensors, (wall,), (), furniture, PeopleParams(
@@ -112,7 +118,7 @@ def corridor(people: int | None = None, scanners: int | None = None) -> Scene:
         name=f"/scan_{k}", x=round(-5.0 + 10.0 * k / max(n - 1, 1), 6) if n > 1 else 0.0,
         y=-1.55 if k % 2 == 0 else 1.55, yaw_deg=90.0 if k % 2 == 0 else -90.0,
         fov_deg=270.0, n_beams=1081, rate=40.0, phase=_phase(k, 40.0), range_max=30.0,
-        noise_sigma=0.01, dropout=0.002) for k in range(n))
+        noise_sigma=0.01, dropout=0.002, mixed_pixel=MIXED_PIXEL) for k in range(n))
     return Scene("corridor", "legs", floor, sensors, walls, (), (), PeopleParams(
         source="crowd", count=12 if people is None else people, goals="ends",
         group_fraction=0.3, stand_probability=0.1))

@@ -148,6 +148,10 @@ class SensorParams:
         Range resolution; ranges are rounded to it (1 mm) then stored as float32.
     dropout : float
         Probability that a beam returns nothing valid (NaN).
+    mixed_pixel : float
+        Probability of a mixed pixel at each depth edge (0 = none).
+    mixed_jump : float
+        Range difference between neighbouring beams that makes a depth edge, m.
     """
 
     name: str = "/scan_0"
@@ -163,6 +167,8 @@ class SensorParams:
     noise_sigma: float = 0.01
     quantum: float = 0.001
     dropout: float = 0.001
+    mixed_pixel: float = 0.0
+    mixed_jump: float = 0.3
 
     def __post_init__(self) -> None:
         check(self.name.startswith("/") and len(self.name) > 1,
@@ -181,6 +187,10 @@ class SensorParams:
         check(self.quantum >= 0.0, f"scanner {self.name}: quantum = {self.quantum} must be >= 0")
         check(0.0 <= self.dropout < 1.0,
               f"scanner {self.name}: dropout = {self.dropout} must be in [0, 1)")
+        check(0.0 <= self.mixed_pixel <= 1.0,
+              f"scanner {self.name}: mixed_pixel = {self.mixed_pixel} must be in [0, 1]")
+        check(self.mixed_jump > 0.0,
+              f"scanner {self.name}: mixed_jump = {self.mixed_jump} must be > 0")
 
     @property
     def period(self) -> float:
@@ -240,6 +250,10 @@ class PeopleParams:
     torso_a, torso_b, torso_sd : float
         Bodies mode: mean shoulder (across) and chest (front-back) semi-axes and
         their per-person standard deviation, metres.
+    arms : bool
+        Bodies mode: also cast the two forearms/hands beside the torso.
+    arm_radius, arm_swing : float
+        Their cross-section radius (m) and fore-aft swing per unit speed (s).
     """
 
     source: Literal["crowd", "replay"] = "crowd"
@@ -262,6 +276,9 @@ class PeopleParams:
     torso_a: float = 0.22
     torso_b: float = 0.13
     torso_sd: float = 0.015
+    arms: bool = True
+    arm_radius: float = 0.045
+    arm_swing: float = 0.17
 
     def __post_init__(self) -> None:
         check(self.count >= 0, f"people: count = {self.count} must be >= 0")
@@ -286,6 +303,10 @@ class PeopleParams:
               "must satisfy 0 < b <= a <= 0.5")
         check(0.0 <= self.torso_sd < self.torso_b / 2,
               f"people: torso_sd = {self.torso_sd} must be in [0, torso_b/2)")
+        check(0.0 < self.arm_radius <= 0.1,
+              f"people: arm_radius = {self.arm_radius} must be in (0, 0.1]")
+        check(0.0 <= self.arm_swing <= 0.5,
+              f"people: arm_swing = {self.arm_swing} must be in [0, 0.5]")
         check(self.source != "replay" or bool(self.file),
               "people: source = 'replay' needs file = '<trajectory file>'")
 
