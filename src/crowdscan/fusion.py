@@ -29,10 +29,11 @@ For every pair of scanners ``(i, j)`` with a scan in the frame:
 **N scanners.**  Each pair gives its own object list.  For ``N > 2`` one person
 seen by three scanners appears once in each of the three pair lists; objects of
 *different* pairs are merged when each one's centre lies inside the other's
-ellipse (mutual containment, transitively), the merged object taking the mean
-probability of its members (equal confidence in every pair, as [R] assumes for
-the two scanners), the probability-weighted mean centre and a PCA refit of all
-returns of its segments.  With two scanners there is nothing to merge.
+ellipse (mutual containment, transitively).  The merged object's probability
+is the mean over the pairs in the group of that pair's summed probability in it
+(equal confidence in every pair, as [R] assumes for the two scanners); its
+centre is the probability-weighted mean, its ellipse a PCA refit of all returns
+of its segments.  With two scanners there is nothing to merge.
 
 **Single-view objects** (an extension of [R], ``single_view = True``): a
 candidate segment that is cross-validated with nobody is kept as an object of
@@ -42,6 +43,7 @@ other scanner (as in step 1).  A segment that another
 scanner should have seen but did not is dropped, as in [R].  Without this
 [R]'s fused count misses every person hidden from one of two scanners.
 
+With a single scanner in the frame every candidate is a single-view object.
 The fused people count is the sum of the object probabilities (for the
 threshold baseline, the number of objects with probability ≥ 0.5).
 """
@@ -327,7 +329,7 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
     [R] §6, eq. 21–23 (SPEC §3.7); the combination of pairs for N > 2 and the
     single-view objects are described in the module docstring.
     """
-    segs = [s for s in segmentations if s.n_returns > 0]
+    segs = list(segmentations)  # empty ones too: seeing nothing is evidence
     hard = any(s.method == "threshold" for s in segs)
     cands = [_candidates(s, scanners[s.scanner_index], params) for s in segs]
     centers: list[FloatArray] = []
@@ -377,7 +379,7 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
                                np.concatenate(pair_id), members, seg_moments)
         centers, axes_l, angles_l, probs, members = [C], [A], [G], [P], M
     n_single = 0
-    if params.single_view and len(cands) > 1:
+    if params.single_view:
         for x, c in enumerate(cands):
             keep = unseen[x] & ~crossed[x]
             if not keep.any():
@@ -444,7 +446,9 @@ def _merge(C: FloatArray, A: FloatArray, G: FloatArray, P: FloatArray, pair: Int
         idx = np.flatnonzero(root == r)
         w = np.maximum(P[idx], 1e-12)
         out_c[g] = (C[idx] * w[:, None]).sum(axis=0) / w.sum()
-        out_p[g] = P[idx].mean()
+        # per scanner pair, the group's mass; then the mean over the pairs that saw it
+        per_pair = np.bincount(pair[idx], weights=P[idx])
+        out_p[g] = per_pair[np.unique(pair[idx])].mean()
         seen: dict[tuple[int, int], None] = {}
         for obj in idx.tolist():
             for mem in members[obj]:
