@@ -77,3 +77,22 @@ def test_mixed_pixel_rate_in_a_scene() -> None:
     n_mixed = int((hits == MIXED).sum())
     # 5 people × 2 legs × ≤ 2 edges per scan, half of them mixed
     assert 0 < n_mixed < 0.5 * 20 * len(sim.scans)
+
+
+def test_lab_people_leave_and_come_back_through_the_door() -> None:
+    from crowdscan.simulation import simulate
+
+    sim = simulate("lab", duration=120.0, seed=5)
+    m = sim.motion
+    assert m is not None
+    counts = m.present.sum(axis=1)
+    assert counts.max() <= 6 and counts.min() >= 1 and np.ptp(counts) >= 2
+    # presence changes only near the door, and present people are on the floor
+    assert sim.scene.floor.contains(m.pos[m.present]).all()
+    change = np.argwhere(m.present[1:] != m.present[:-1])
+    assert change.shape[0] >= 2
+    at = m.pos[change[:, 0] + 1, change[:, 1]]
+    assert (np.hypot(at[:, 0] - 4.0, at[:, 1] - 6.0) < 1.0).all()
+    # ground truth rows only for people in the room
+    per_frame = [s.stop - s.start for _, s in sim.gt.frames()]
+    assert min(per_frame) >= 1 and max(per_frame) <= 6

@@ -5,8 +5,9 @@
   from UCY ``students03`` scaled ×1.6 in space *and* time (walking speeds stay
   real) to fill the floor.
 - ``lab`` — [R]: an 8 × 6 m room, 2 multilayer-like scanners (441 beams over
-  110°, 0.25°, 12.5 Hz) in two opposite corners at body height, 2–6 people
-  who often walk and stand shoulder to shoulder in groups.
+  110°, 0.25°, 12.5 Hz) in two opposite corners at body height; 6 people
+  (mostly in groups of 2–3) who often walk and stand shoulder to shoulder and
+  leave and come back through a door, so that 2–6 are in the room.
 - ``corridor`` — a 20 × 3 m corridor, two Hokuyo UTM-30LX-like scanners
   (1081 beams over 270°, 40 Hz) on the side walls at leg height,
   bidirectional flow.
@@ -94,7 +95,8 @@ def lab(people: int | None = None, scanners: int | None = None) -> Scene:
     """The [R] set-up (see module docstring)."""
     _check_count("scanners", scanners, 1, 4)
     floor = FloorParams(0.0, 8.0, 0.0, 6.0)
-    wall = WallParams(((0.0, 0.0), (8.0, 0.0), (8.0, 6.0), (0.0, 6.0)), closed=True)
+    # the room's walls, with a 1 m door in the far wall through which people come and go
+    wall = WallParams(((4.5, 6.0), (8.0, 6.0), (8.0, 0.0), (0.0, 0.0), (0.0, 6.0), (3.5, 6.0)))
     corners = [(0.15, 0.15, 45.0), (7.85, 5.85, -135.0), (7.85, 0.15, 135.0),
                (0.15, 5.85, -45.0)]
     sensors = tuple(SensorParams(
@@ -104,8 +106,9 @@ def lab(people: int | None = None, scanners: int | None = None) -> Scene:
         for k, (x, y, yaw) in enumerate(corners[: scanners or 2]))
     furniture = (FurnitureParams(6.4, 1.0, 1.6, 0.8), FurnitureParams(0.3, 4.0, 0.6, 1.8))
     return Scene("lab", "bodies", floor, sensors, (wall,), (), furniture, PeopleParams(
-        source="crowd", count=4 if people is None else people, group_fraction=0.7,
-        stand_probability=0.6, stand_min=3.0, stand_max=15.0, speed_mean=1.1, speed_sd=0.15))
+        source="crowd", count=6 if people is None else people, group_fraction=0.7,
+        stand_probability=0.6, stand_min=3.0, stand_max=15.0, speed_mean=1.1, speed_sd=0.15,
+        doors=((4.0, 6.0),), leave_probability=0.3, away_min=5.0, away_max=40.0))
 
 
 def corridor(people: int | None = None, scanners: int | None = None) -> Scene:

@@ -254,6 +254,14 @@ class PeopleParams:
         Bodies mode: also cast the two forearms/hands beside the torso.
     arm_radius, arm_swing : float
         Their cross-section radius (m) and fore-aft swing per unit speed (s).
+    doors : tuple of (x, y)
+        Crowd: points on the floor's edge (gaps in the walls) where people
+        leave and come back.
+    leave_probability : float
+        Crowd: probability that a person (group) leaves through a door on
+        reaching a goal; they stay away ``away_min``–``away_max`` seconds.
+    loop : bool
+        Replay: repeat the data (new ids) when the simulation outlasts it.
     """
 
     source: Literal["crowd", "replay"] = "crowd"
@@ -279,6 +287,11 @@ class PeopleParams:
     arms: bool = True
     arm_radius: float = 0.045
     arm_swing: float = 0.17
+    doors: tuple[tuple[float, float], ...] = ()
+    leave_probability: float = 0.0
+    away_min: float = 5.0
+    away_max: float = 30.0
+    loop: bool = False
 
     def __post_init__(self) -> None:
         check(self.count >= 0, f"people: count = {self.count} must be >= 0")
@@ -307,6 +320,17 @@ class PeopleParams:
               f"people: arm_radius = {self.arm_radius} must be in (0, 0.1]")
         check(0.0 <= self.arm_swing <= 0.5,
               f"people: arm_swing = {self.arm_swing} must be in [0, 0.5]")
+        check(0.0 <= self.leave_probability <= 1.0,
+              f"people: leave_probability = {self.leave_probability} must be in [0, 1]")
+        check(self.leave_probability == 0.0 or bool(self.doors),
+              f"people: leave_probability = {self.leave_probability} needs doors = [[x, y], …]")
+        check(0.0 <= self.away_min <= self.away_max,
+              f"people: away_min = {self.away_min}, away_max = {self.away_max} "
+              "must satisfy 0 <= min <= max")
+        for d in self.doors:
+            check(len(d) == 2 and all(math.isfinite(v) for v in d),
+                  f"people: door {list(d)} must be two finite numbers")
+        object.__setattr__(self, "doors", tuple(tuple(float(v) for v in d) for d in self.doors))
         check(self.source != "replay" or bool(self.file),
               "people: source = 'replay' needs file = '<trajectory file>'")
 

@@ -20,6 +20,8 @@ from crowdscan.simulation.motion import Motion, resample
 from crowdscan.simulation.scene import PeopleParams, Scene
 from crowdscan.types import FloatArray, IntArray
 
+ROAM, TO_DOOR, OUT_DOOR, AWAY, ENTER = range(5)
+
 
 @dataclass(frozen=True)
 class SocialForceParams:
@@ -191,7 +193,9 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
     Returns
     -------
     Motion
-        Everybody is present all the time (the floor's edges act as walls).
+        Without doors everybody is present all the time (the floor's edges
+        act as walls); with doors, people who left are absent until they
+        walk in again (present = on the floor).
 
     Notes
     -----
@@ -229,30 +233,63 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
     g_goal = _goals(scene, people, n_groups, rng, p.margin, side)
     g_stand_until = np.full(n_groups, -1.0)      # > t: the group is standing
     g_heading = rng.uniform(-np.pi, np.pi, n_groups)
+    # door state machine: roam → to the door (inside, then outside) → away → in again
+    g_mode = np.full(n_groups, ROAM, np.int64)
+    g_away_until = np.full(n_groups, -np.inf)
+    g_door = np.zeros(n_groups, np.int64)
+    doors = np.array(people.doors, np.float64).reshape(-1, 2)
+    outward = _outward(scene, doors)
+    door_in, door_out = doors - 0.7 * outward, doors + 1.0 * outward
     vel = np.zeros((n, 2))
     f = scene.floor
     edges = np.array([[f.xmin, f.ymin, f.xmax, f.ymin], [f.xmax, f.ymin, f.xmax, f.ymax],
                       [f.xmax, f.ymax, f.xmin, f.ymax], [f.xmin, f.ymax, f.xmin, f.ymin]])
-    walls = np.vstack((scene.segments(), edges))
+    # without doors the floor's edges are walls; with doors the scene's walls must enclose it
+    walls = scene.segments() if doors.size else np.vstack((scene.segments(), edges))
     circles = scene.circles()
     same = group[:, None] == group[None, :]
     eye = np.eye(n, dtype=bool)
     out = np.zeros((steps, n, 2))
+    away_log = np.zeros((steps, n), bool)
     for k in range(steps):
         t = k * p.dt
         out[k] = pos
+        away_g = g_mode == AWAY
+        away_log[k] = away_g[group]
         if k == steps - 1:
             break
         counts = size.astype(np.float64)
         centre = np.column_stack((np.bincount(group, pos[:, 0], n_groups),
                                   np.bincount(group, pos[:, 1], n_groups))) / counts[:, None]
-        # goal bookkeeping per group: arrive → maybe stand, then a new goal
+        # back from outside: walk in through the door
+        back = away_g & (g_away_until <= t)
+        if back.any():
+            g_mode[back] = ENTER
+            g_goal[back] = door_in[g_door[back]]
+            g_stand_until[back] = -1.0
+        # goal bookkeeping per group: arrive → maybe stand or leave, then a new goal
         to_goal = g_goal - centre
         dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
-        walking = g_stand_until <= t
+        walking = (g_stand_until <= t) & (g_mode != AWAY)
         arrived = walking & (dist < p.goal_radius + 0.3 * (size - 1))
+        if doors.size:
+            # a group is through a door only when all its members are
+            fl = scene.floor
+            deep = ((pos[:, 0] > fl.xmin + 0.3) & (pos[:, 0] < fl.xmax - 0.3)
+                    & (pos[:, 1] > fl.ymin + 0.3) & (pos[:, 1] < fl.ymax - 0.3))
+            n_in = np.bincount(group, deep.astype(np.float64), n_groups)
+            n_out = np.bincount(group, (~fl.contains(pos)).astype(np.float64), n_groups)
+            arrived &= np.where(g_mode == ENTER, n_in == size,
+                                np.where(g_mode == OUT_DOOR, n_out == size, True))
         if arrived.any():
-            idx = np.flatnonzero(arrived)
+            idx = np.flatnonzero(arrived & (g_mode == ROAM))
+            leave = rng.random(idx.shape[0]) < people.leave_probability
+            go = idx[leave]
+            if go.size:
+                g_mode[go] = TO_DOOR
+                g_door[go] = rng.integers(0, doors.shape[0], go.size)
+                g_goal[go] = door_in[g_door[go]]
+            idx = idx[~leave]
             stand = rng.random(idx.shape[0]) < people.stand_probability
             g_stand_until[idx[stand]] = t + rng.uniform(people.stand_min, people.stand_max,
                                                         int(stand.sum()))
@@ -261,23 +298,50 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
                 g_goal[idx] = _goals(scene, people, idx.shape[0], rng, p.margin, side[idx])
             else:
                 g_goal[idx] = _goals(scene, people, idx.shape[0], rng, p.margin, None)
+            through = np.flatnonzero(arrived & (g_mode == TO_DOOR))
+            g_mode[through] = OUT_DOOR
+            g_goal[through] = door_out[g_door[through]]
+            gone = np.flatnonzero(arrived & (g_mode == OUT_DOOR) & ~np.isin(
+                np.arange(n_groups), through))
+            if gone.size:
+                g_mode[gone] = AWAY
+                g_away_until[gone] = t + rng.uniform(people.away_min, people.away_max, gone.size)
+                for g in gone.tolist():
+                    # parked side by side beyond the door, a little apart
+                    m = group == g
+                    perp = np.array([-outward[g_door[g], 1], outward[g_door[g], 0]])
+                    pos[m] = (door_out[g_door[g]] + slot[m, None] * perp
+                              + rng.normal(0.0, 0.03, (int(m.sum()), 2)))
+                    vel[m] = 0.0
+            inside = np.flatnonzero(arrived & (g_mode == ENTER))
+            if inside.size:
+                g_mode[inside] = ROAM
+                g_goal[inside] = _goals(scene, people, inside.shape[0], rng, p.margin,
+                                        None if side is None else side[inside])
             to_goal = g_goal - centre
-            dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
-        walking = g_stand_until <= t
+        away_g = g_mode == AWAY
+        walking = (g_stand_until <= t) & ~away_g
         g_heading = np.where(walking, np.arctan2(to_goal[:, 1], to_goal[:, 0]), g_heading)
         e_g = np.column_stack((np.cos(g_heading), np.sin(g_heading)))
         n_g = np.column_stack((-e_g[:, 1], e_g[:, 0]))
         target = centre[group] + slot[:, None] * n_g[group]
-        corr = p.slot_gain * (target - pos) * (size[group] > 1)[:, None]
+        # side by side while roaming or standing; single file through doors
+        formation = (size[group] > 1) & (g_mode[group] == ROAM)
+        corr = p.slot_gain * (target - pos) * formation[:, None]
         corr_norm = np.hypot(corr[:, 0], corr[:, 1])
         corr *= np.minimum(1.0, 0.5 * v0 / np.maximum(corr_norm, 1e-9))[:, None]
         w = walking[group]
-        v_des = np.where(w[:, None], v0[:, None] * e_g[group], 0.0) + corr
+        active = ~away_g[group]
+        # through a door everybody steers at the waypoint themselves (single file)
+        own = g_goal[group] - pos
+        own /= np.maximum(np.hypot(own[:, 0], own[:, 1]), 1e-9)[:, None]
+        e_des = np.where((g_mode[group] == ROAM)[:, None], e_g[group], own)
+        v_des = np.where(w[:, None], v0[:, None] * e_des, 0.0) + corr
         acc = (v_des - vel) / p.tau
         # people: exponential social repulsion (anisotropic) + body contact
         dx = pos[:, None, :] - pos[None, :, :]                     # i − j
         d = np.hypot(dx[..., 0], dx[..., 1])
-        d = np.where(eye, np.inf, d)
+        d = np.where(eye | ~active[:, None] | ~active[None, :], np.inf, d)
         near = d < p.cutoff
         nij = dx / np.maximum(d, 1e-9)[..., None]
         speed = np.hypot(vel[:, 0], vel[:, 1])
@@ -290,15 +354,16 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
         mag += p.contact_k * np.maximum(2 * p.radius - d, 0.0)
         acc += (mag[..., None] * nij).sum(axis=1)
         # walls, furniture edges and floor edges; pillars as circles
-        a, b = walls[:, :2], walls[:, 2:]
-        ab = b - a
-        u = np.clip(((pos[:, None, :] - a[None]) * ab[None]).sum(axis=2)
-                    / np.maximum((ab * ab).sum(axis=1), 1e-12), 0.0, 1.0)
-        rel = pos[:, None, :] - (a[None] + u[..., None] * ab[None])
-        dw = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-6)
-        mw = p.wall_a * np.exp((p.radius - dw) / p.wall_b) + p.contact_k * np.maximum(
-            p.radius - dw, 0.0)
-        acc += ((mw / dw)[..., None] * rel).sum(axis=1)
+        if walls.shape[0]:
+            a, b = walls[:, :2], walls[:, 2:]
+            ab = b - a
+            u = np.clip(((pos[:, None, :] - a[None]) * ab[None]).sum(axis=2)
+                        / np.maximum((ab * ab).sum(axis=1), 1e-12), 0.0, 1.0)
+            rel = pos[:, None, :] - (a[None] + u[..., None] * ab[None])
+            dw = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-6)
+            mw = p.wall_a * np.exp((p.radius - dw) / p.wall_b) + p.contact_k * np.maximum(
+                p.radius - dw, 0.0)
+            acc += ((mw / dw)[..., None] * rel).sum(axis=1)
         if circles.shape[0]:
             rel = pos[:, None, :] - circles[None, :, :2]
             dc = np.maximum(np.hypot(rel[..., 0], rel[..., 1]), 1e-6)
@@ -306,14 +371,29 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
             mc = p.wall_a * np.exp((p.radius - gap) / p.wall_b) + p.contact_k * np.maximum(
                 p.radius - gap, 0.0)
             acc += ((mc / dc)[..., None] * rel).sum(axis=1)
-        vel = vel + acc * p.dt
+        vel = np.where(active[:, None], vel + acc * p.dt, 0.0)
         vmax = np.where(w, p.max_speed_factor * v0, 0.5)
         sp = np.hypot(vel[:, 0], vel[:, 1])
         vel *= np.minimum(1.0, vmax / np.maximum(sp, 1e-9))[:, None]
         pos = pos + vel * p.dt
-        # nobody leaves the floor through its edges (numerical safety only)
-        pos[:, 0] = np.clip(pos[:, 0], f.xmin + 0.05, f.xmax - 0.05)
-        pos[:, 1] = np.clip(pos[:, 1], f.ymin + 0.05, f.ymax - 0.05)
+        if not doors.size:
+            # nobody leaves the floor through its edges (numerical safety only)
+            pos[:, 0] = np.clip(pos[:, 0], f.xmin + 0.05, f.xmax - 0.05)
+            pos[:, 1] = np.clip(pos[:, 1], f.ymin + 0.05, f.ymax - 0.05)
     P, V = resample(t_grid, out, times)
-    return Motion(times, np.arange(1, n + 1, dtype=np.int64), P, V,
-                  np.ones((times.shape[0], n), bool))
+    step = np.clip(np.round(times / p.dt).astype(np.int64), 0, steps - 1)
+    present = ~away_log[step] & scene.floor.contains(P)
+    V = np.where(away_log[step][..., None], 0.0, V)
+    return Motion(times, np.arange(1, n + 1, dtype=np.int64), P, V, present)
+
+
+def _outward(scene: Scene, doors: FloatArray) -> FloatArray:
+    """(D, 2) unit normal of the floor edge nearest each door, pointing out of the floor."""
+    f = scene.floor
+    normals = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
+    if doors.size == 0:
+        return np.zeros((0, 2))
+    gaps = np.column_stack((np.abs(doors[:, 0] - f.xmin), np.abs(doors[:, 0] - f.xmax),
+                            np.abs(doors[:, 1] - f.ymin), np.abs(doors[:, 1] - f.ymax)))
+    out: FloatArray = normals[np.argmin(gaps, axis=1)]
+    return out
