@@ -197,12 +197,17 @@ def test_merge_and_split_keep_ids() -> None:
     mean2[2, 0] = 0.6
     r2 = ja.step([3, 1, 2], mean2[[2, 0, 1]], cov[[2, 0, 1]], 2 * NS // 30, np.zeros((0, 2)),
                  np.zeros((0, 2, 2)), q=0.5)
-    assert sorted(ja.sets) == [(1, 2, 3)]
+    assert r2.joint.all() and r2.n_groups == 1
     np.testing.assert_allclose(r2.mean, mean2[[2, 0, 1]])     # no measurement: prediction kept
+    assert ja.sets == {}                                       # particles wait for a measurement
+    r2b = ja.step([3, 1, 2], mean2[[2, 0, 1]], cov[[2, 0, 1]], 3 * NS // 30,
+                  np.array([[0.61, 0.0]]), np.eye(2)[None] * 0.01, q=0.5)
+    assert sorted(ja.sets) == [(1, 2, 3)]
+    assert r2b.assoc.tolist() == [0, -1, -1]                  # id 3 sits on it
     # split: everyone far apart → no groups left, everyone independent
     far = mean.copy()
     far[:, 0] = [0.0, 5.0, 10.0]
-    r3 = ja.step([1, 2, 3], far, cov, 3 * NS // 30, np.zeros((0, 2)), np.zeros((0, 2, 2)), q=0.5)
+    r3 = ja.step([1, 2, 3], far, cov, 4 * NS // 30, np.zeros((0, 2)), np.zeros((0, 2, 2)), q=0.5)
     assert not r3.joint.any()
     assert ja.sets == {}
 

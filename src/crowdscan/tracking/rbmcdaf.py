@@ -666,6 +666,8 @@ class JointAssociation:
         the module docstring).
         """
         id_arr = np.asarray(ids, dtype=np.int64).reshape(-1)
+        if prior_mean is not None:
+            prior_mean = np.asarray(prior_mean, dtype=np.float64).reshape(-1, 4)
         m = np.asarray(mean, dtype=np.float64).reshape(-1, 4)
         P = np.asarray(cov, dtype=np.float64).reshape(-1, 4, 4)
         zz = np.asarray(z, dtype=np.float64).reshape(-1, 2)
@@ -710,14 +712,15 @@ class JointAssociation:
             ps = self.sets.get(key)
             if ps is not None and prior_mean is not None:
                 before = self._returned.get(key)
-                if before is None or not np.allclose(np.asarray(prior_mean)[g], before,
-                                                     rtol=0.0, atol=1e-9):
+                if before is None or float(np.max(np.abs(prior_mean[g] - before))) > 1e-9:
                     ps = None
             if not cols.any():
                 out_assoc[g] = -1
-                live[key] = ps if ps is not None else init_particles(
-                    m[g], P[g], self.params.particles_for(g.size), stamp_ns)
-                returned[key] = m[g]
+                # a group without particles yet gets them when a measurement
+                # comes: until then they would all equal the tracker's Gaussians
+                if ps is not None:
+                    live[key] = ps
+                    returned[key] = m[g]
                 continue
             if ps is None:
                 ps = init_particles(m[g], P[g], self.params.particles_for(g.size), stamp_ns)
@@ -760,8 +763,11 @@ class RBMCDAF:
     Notes
     -----
     ``params.gate_chi2`` is replaced by the problem's ``gate_d2`` so both
-    paths gate alike; ``Z_coherency`` and the measurement's existence enter
-    the sampling as ``log_extra``.  The strategy keeps a clock advanced by
+    paths gate alike; everything in the independent path's log odds besides
+    ``Z_position``, ``P_D`` and ``λ`` (``Z_coherency``, the measurement's
+    existence, the scorer's normalisation of coherency) enters the sampling
+    as ``log_extra``, so that fresh particles weigh each pair exactly as the
+    independent path does.  The strategy keeps a clock advanced by
     the largest ``problem.dt`` of each call (every track is stepped each
     frame), which dates the groups' lazily predicted particles.
     """
@@ -792,9 +798,16 @@ class RBMCDAF:
         pairs = gate(problem)
         gated = np.zeros((n, m), dtype=bool)
         gated[pairs.rows, pairs.cols] = True
+        # Everything in the independent path's log odds except the Gaussian and
+        # the P_D / clutter terms the sampler adds itself (coherency, existence,
+        # any normalisation the scorer applies): with fresh particles the joint
+        # path then weighs each pair exactly as the independent one does.
+        pd = np.clip(problem.p_detect, 1e-9, 1.0 - 1e-9)
+        clutter = max(problem.clutter, 1e-300)
         extra = np.full((n, m), -np.inf)
-        ex = np.clip(problem.existence, 1e-9, 1.0)
-        extra[pairs.rows, pairs.cols] = pairs.log_coherency + np.log(ex[pairs.cols])
+        pr = pd[pairs.rows]
+        extra[pairs.rows, pairs.cols] = (pairs.log_ratio - pairs.log_position - np.log(pr)
+                                         + np.log1p(-pr) + np.log(clutter))
         R = problem.R_meas[None, :, :, :] + problem.R_target[:, None, :, :]
         params = self.params
         if params.gate_chi2 != problem.gate_d2:
@@ -802,11 +815,10 @@ class RBMCDAF:
                                    float(problem.gate_d2), params.p_detect,
                                    params.resample_threshold, params.randomise_order)
             self.joint.params = params
-        pd = np.clip(problem.p_detect, 1e-9, 1.0 - 1e-9)
         claims = assign_max_ratio(pairs, n, m)
         jr = self.joint.step(problem.ids, problem.mean, problem.cov, self._clock_ns,
                              problem.z, R, q=problem.q, log_extra=extra, p_detect=pd,
-                             clutter_density=max(problem.clutter, 1e-300), gated=gated,
+                             clutter_density=clutter, gated=gated,
                              prior_mean=problem.prior_mean, claims=claims)
         self.last = jr
         # independent MAP for the singletons over the measurements groups left
