@@ -112,3 +112,16 @@ def test_hall_preset_peak_count_and_students01() -> None:
     assert 40 <= max(per_frame) <= 62
     tr = read_trajectories(STUDENTS01)
     assert tr.peak_count() > 50
+
+
+@needs_data
+def test_loop_repeats_the_data_with_new_ids() -> None:
+    tr = read_trajectories(STUDENTS03)
+    people = PeopleParams(source="replay", file=str(STUDENTS03), loop=True)
+    span = tr.time.max() - tr.time.min() + 0.4
+    times = np.array([10.0, 10.0 + span])
+    m = replay_motion(_scene(people), times, tr)
+    first = m.ids[m.present[0]]
+    second = m.ids[m.present[1]]
+    assert (second == first + 1000).all() and first.size > 5
+    np.testing.assert_allclose(m.pos[1, m.present[1]], m.pos[0, m.present[0]], atol=1e-9)

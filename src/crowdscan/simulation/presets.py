@@ -88,7 +88,7 @@ def hall(people: int | None = None, scanners: int | None = None) -> Scene:
                             rate=30.0, range_max=30.0, noise_sigma=0.01, dropout=0.001)
     return Scene("hall", "legs", floor, sensors, (wall,), pillars, booths, PeopleParams(
         source="replay", file="students03/obsmat.txt", count=people or 0, scale=1.6,
-        offset=(0.0, 0.0), start=0.0))
+        offset=(0.0, 0.0), start=0.0, loop=True))
 
 
 def lab(people: int | None = None, scanners: int | None = None) -> Scene:

@@ -7,7 +7,8 @@ real people) and shifted so that ``start`` seconds into the (stretched) data
 is the simulation's t = 0.  Each person is a C² cubic spline through their
 annotated samples, so the replay passes exactly through the data; they are
 present from their first to their last sample while on the floor — entries
-and exits as in the data.
+and exits as in the data.  With ``loop`` the data repeats after its end
+(people of copy ``k`` get ids ``k·10^d + id``).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from crowdscan.errors import InputError
-from crowdscan.io.trajectories import Trajectories, read_trajectories
+from crowdscan.io.trajectories import ROW_PERIOD, Trajectories, read_trajectories
 from crowdscan.simulation.motion import Motion
 from crowdscan.simulation.scene import PeopleParams, Scene
 from crowdscan.types import FloatArray
@@ -86,6 +87,14 @@ def replay_motion(scene: Scene, times: FloatArray, traj: Trajectories | None = N
     t, x, y = transform(traj, people)
     t0, t1 = (float(times[0]), float(times[-1])) if times.size else (0.0, 0.0)
     pid = traj.person_id
+    if people.loop and t.size and t.max() < t1:
+        # repeat the data after its end; copy k gets ids k·10^d + id (d digits of the largest id)
+        period = float(t.max() - t.min()) + ROW_PERIOD * people.effective_time_scale
+        stride = 10 ** len(str(int(pid.max())))
+        copies = int(np.ceil((t1 - t.min()) / period))
+        t = np.concatenate([t + k * period for k in range(copies)])
+        x, y = np.tile(x, copies), np.tile(y, copies)
+        pid = np.concatenate([pid + k * stride for k in range(copies)])
     bounds = np.flatnonzero(np.r_[True, pid[1:] != pid[:-1], True])
     ids, P, V, present = [], [], [], []
     # one spline per person: a loop over people, not over beams or samples
