@@ -20,6 +20,7 @@ adjusts all poses together.  Here:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -32,7 +33,9 @@ from crowdscan.background.reference import ReferenceBackground, ReferenceParams
 from crowdscan.errors import InputError, where
 from crowdscan.geometry import compose, invert, relative, rotation, wrap_angle
 from crowdscan.params import check
-from crowdscan.types import FloatArray, Scan, Scanner, ScannerPose
+from crowdscan.types import BoolArray, FloatArray, IntArray, Scan, Scanner, ScannerPose
+
+REGISTRATION_BACKGROUND = ReferenceParams(support_fraction=0.3)
 
 
 @dataclass(frozen=True)
@@ -45,7 +48,16 @@ class RegistrationParams:
         Initial correspondence distance, metres (default 2.0): must exceed the
         initial guess's error at the far points (5° at 20 m is 1.7 m).
     final_correspondence : float
-        Correspondence distance the schedule shrinks to, metres (default 0.1).
+        Nearest-neighbour distance the schedule shrinks to, metres (default
+        0.5).  Far walls are sampled sparsely (0.5° at 20 m is 17 cm, much more
+        at grazing incidence), so the neighbour may lie well along the line;
+        what must be small is the distance *to the line*:
+    line_distance : float
+        Largest point-to-line distance of a match that counts for the final
+        overlap and RMS, metres (default 0.05); during the iterations it is
+        the floor of the Cauchy weight's scale.  It also drops the matches of
+        small objects seen from opposite sides (people who stood still in the
+        learning window: a foot is ~10 cm wide).
     shrink : float
         Factor applied to the correspondence distance per iteration (default 0.8).
     iterations : int
@@ -55,11 +67,42 @@ class RegistrationParams:
         final correspondence distance (default 1e-6).
     normal_neighbours : int
         Neighbours used to fit each target point's line normal (default 6).
+    cluster_gap : float
+        A range jump between neighbouring beams larger than this starts a new
+        cluster, metres (default 0.2); see :func:`split_cloud`.
+    blob_depth : float
+        A blob's neighbouring beams must see at least this much farther
+        (default 0.3 m).
+    blob_extent : float
+        Clusters at most this wide are blobs (default 0.25 m: a leg, a pole).
+    blob_radius : float
+        Assumed radius of a blob, to move its visible side to its centre
+        (default 0.055 m, a leg).
+    blob_distance : float
+        Largest centre distance of a blob match that counts at the end
+        (default 0.1 m).
+    blob_weight : float
+        Weight of one blob match relative to one line point (default 5).
+    min_blobs : int
+        A pair without enough common lines still overlaps with this many
+        matched blobs (default 6; the hall's scanners on adjacent sides share
+        no wall at all, only the people who stood still).
+    sync_time : float
+        Moving legs of two scanners are matched when their scans are at most
+        this far apart, seconds (default 0.02; a stance foot stands still,
+        a swing foot's mismatch is cut by the robust weights).
+    stance_distance : float
+        A moving leg is used only when its centre moved at most this much
+        since the same scanner's previous scan (default 0.01 m: stance feet).
+    max_slots : int
+        At most this many time slots of moving legs per pair (default 400).
     min_points : int
-        Fewest matched points for a pair to count as overlapping (default 30).
+        Fewest matched line points for a pair to overlap by its lines
+        (default 30).
     min_overlap : float
         Fewest fraction of the smaller cloud matched within
-        ``final_correspondence`` at convergence (default 0.1).
+        ``final_correspondence`` and ``line_distance`` at convergence
+        (default 0.1).
     max_rms : float
         Largest accepted point-to-line RMS of a pair, metres (default 0.05).
     sigma_xy, sigma_yaw : float
@@ -72,11 +115,22 @@ class RegistrationParams:
     """
 
     max_correspondence: float = 2.0
-    final_correspondence: float = 0.1
+    final_correspondence: float = 0.5
+    line_distance: float = 0.05
     shrink: float = 0.8
     iterations: int = 100
     tolerance: float = 1e-6
     normal_neighbours: int = 6
+    cluster_gap: float = 0.2
+    blob_extent: float = 0.25
+    blob_radius: float = 0.055
+    blob_depth: float = 0.3
+    blob_distance: float = 0.1
+    blob_weight: float = 5.0
+    min_blobs: int = 6
+    sync_time: float = 0.02
+    stance_distance: float = 0.01
+    max_slots: int = 400
     min_points: int = 30
     min_overlap: float = 0.1
     max_rms: float = 0.05
@@ -88,11 +142,23 @@ class RegistrationParams:
         check(self.max_correspondence >= self.final_correspondence > 0.0,
               f"max_correspondence = {self.max_correspondence} and final_correspondence = "
               f"{self.final_correspondence} must satisfy max >= final > 0")
+        check(self.line_distance > 0.0, f"line_distance = {self.line_distance} must be > 0")
         check(0.0 < self.shrink <= 1.0, f"shrink = {self.shrink} must be in (0, 1]")
         check(self.iterations >= 1, f"iterations = {self.iterations} must be >= 1")
         check(self.tolerance > 0.0, f"tolerance = {self.tolerance} must be > 0")
         check(self.normal_neighbours >= 2,
               f"normal_neighbours = {self.normal_neighbours} must be >= 2")
+        check(self.cluster_gap > 0.0 and self.blob_extent >= 0.0 and self.blob_radius >= 0.0
+              and self.blob_depth >= 0.0,
+              f"cluster_gap = {self.cluster_gap}, blob_extent = {self.blob_extent}, "
+              f"blob_radius = {self.blob_radius}, blob_depth = {self.blob_depth}: must be "
+              f"> 0, >= 0, >= 0, >= 0")
+        check(self.blob_distance > 0.0 and self.blob_weight >= 0.0,
+              f"blob_distance = {self.blob_distance} must be > 0 and blob_weight = "
+              f"{self.blob_weight} >= 0")
+        check(self.sync_time >= 0.0 and self.max_slots >= 1,
+              f"sync_time = {self.sync_time} must be >= 0 and max_slots = {self.max_slots} >= 1")
+        check(self.min_blobs >= 1, f"min_blobs = {self.min_blobs} must be >= 1")
         check(self.min_points >= 3, f"min_points = {self.min_points} must be >= 3")
         check(0.0 <= self.min_overlap <= 1.0,
               f"min_overlap = {self.min_overlap} must be in [0, 1]")
@@ -112,6 +178,7 @@ class PairResult:
     rms: float
     overlap: float
     matched: int
+    blobs: int
     iterations: int
     converged: bool
     accepted: bool
@@ -160,90 +227,286 @@ def _normals(target: FloatArray, tree: cKDTree, k: int) -> FloatArray:
     return out
 
 
-def icp(
-    source: FloatArray,
-    target: FloatArray,
-    initial: ScannerPose,
-    params: RegistrationParams | None = None,
-) -> tuple[ScannerPose, float, float, int, int, bool]:
-    """Align ``source`` to ``target`` by 2-D point-to-line ICP.
+@dataclass(frozen=True, eq=False)
+class Cloud:
+    """Static points of one scanner, split for matching (scanner frame).
 
     Parameters
     ----------
-    source : (N, 2) ndarray
-        Points in the source scanner's frame.
-    target : (M, 2) ndarray
-        Points in the target scanner's frame.
+    lines : (N, 2) ndarray
+        Points of extended surfaces (walls, furniture, pillars): matched
+        point-to-line.
+    blobs : (B, 2) ndarray
+        Estimated centres of small round objects (legs of people who stood
+        still, thin poles): matched point-to-point.  Two scanners see such an
+        object from different sides, so its surface points would not match;
+        its centre does.
+    groups : (B,) ndarray of int64, optional
+        A blob only matches blobs of the same group: group 0 = static, group
+        ``k > 0`` = the legs seen in the ``k``-th time slot (moving people,
+        seen by both scanners at about the same time).  Default all 0.
+    """
+
+    lines: FloatArray
+    blobs: FloatArray
+    groups: IntArray | None = None
+
+    def group_offsets(self) -> FloatArray:
+        """(B, 2) far-apart offsets that keep the groups out of each other's reach."""
+        g = np.zeros(self.blobs.shape[0]) if self.groups is None else self.groups
+        out: FloatArray = np.stack((g * _GROUP_SPACING, np.zeros_like(g, dtype=np.float64)), 1)
+        return out
+
+
+_GROUP_SPACING = 1.0e5  # metres between blob groups in the KD-tree: never a neighbour
+
+
+def split_cloud(background: FloatArray, scanner: Scanner,
+                params: RegistrationParams | None = None,
+                keep: BoolArray | None = None) -> Cloud:
+    """Split a scanner's background into extended surfaces and small blobs.
+
+    Parameters
+    ----------
+    background : (n_beams,) ndarray
+        Per-beam static range (``+inf``/NaN = none), e.g.
+        :meth:`ReferenceBackground.background`.
+    scanner : Scanner
+    params : RegistrationParams, optional
+    keep : (n_beams,) ndarray of bool, optional
+        For a live scan: only blobs all of whose beams are True (foreground)
+        are returned, and no lines.
+
+    Returns
+    -------
+    Cloud
+        Runs of consecutive beams whose ranges differ by at most
+        ``cluster_gap`` are clusters.  A cluster at most ``blob_extent`` wide
+        whose two neighbouring beams both see at least ``blob_depth`` farther
+        (or nothing) is a blob — a leg or pole standing in front of the scene
+        — and becomes one centre: its mean pushed away from the scanner to
+        the centre of a circle of radius ``blob_radius`` through its returns
+        (the scanner sees the near side of a round object).
+        Everything else is line points (far walls, sampled sparsely, stay
+        lines because their neighbours are not behind them).
+    """
+    p = params if params is not None else RegistrationParams()
+    r = np.asarray(background, dtype=np.float64)
+    fin = np.isfinite(r)
+    idx = np.flatnonzero(fin)
+    if idx.size == 0:
+        return Cloud(np.zeros((0, 2)), np.zeros((0, 2)))
+    a = scanner.angles[idx]
+    rr = r[idx]
+    pts = np.stack((rr * np.cos(a), rr * np.sin(a)), axis=-1)
+    # a run breaks at a missing beam or a range jump
+    brk = (np.diff(idx) > 1) | (np.abs(np.diff(rr)) > p.cluster_gap)
+    starts = np.concatenate(([0], np.flatnonzero(brk) + 1))
+    ends = np.concatenate((starts[1:], [idx.size])) - 1
+    lo = np.minimum.reduceat(pts, starts, axis=0)
+    hi = np.maximum.reduceat(pts, starts, axis=0)
+    extent = np.hypot(*(hi - lo).T)
+    nearest = np.minimum.reduceat(rr, starts)
+    far = np.where(np.isnan(r), np.inf, r)
+    left_beam, right_beam = idx[starts] - 1, idx[ends] + 1
+    left = np.where(left_beam >= 0, far[np.clip(left_beam, 0, r.size - 1)], np.inf)
+    right = np.where(right_beam < r.size, far[np.clip(right_beam, 0, r.size - 1)], np.inf)
+    blob = ((extent <= p.blob_extent) & (left > nearest + p.blob_depth)
+            & (right > nearest + p.blob_depth))
+    cluster = np.cumsum(np.concatenate(([False], brk)))
+    size = ends - starts + 1
+    mean = np.add.reduceat(pts, starts, axis=0) / size[:, None]
+    norm = np.maximum(np.hypot(*mean.T), 1e-9)
+    # a return at lateral offset l from the centre's ray lies sqrt(ρ² − l²) in front of
+    # the centre: push each blob's mean by the mean of that over its returns (l measured
+    # from the blob's mean ray); a lone return hit at a uniform offset: E = πρ/4
+    rho = p.blob_radius
+    across = np.stack((-mean[:, 1], mean[:, 0]), 1) / norm[:, None]
+    lat = np.einsum("ij,ij->i", pts - mean[cluster], across[cluster])
+    depth = np.sqrt(np.clip(rho**2 - lat**2, 0.0, None))
+    push = np.add.reduceat(depth, starts) / size
+    push = np.where(size == 1, math.pi * rho / 4.0, push)
+    centres = mean * (1.0 + push / norm)[:, None]
+    if keep is not None:
+        kept = np.logical_and.reduceat(np.asarray(keep, dtype=np.bool_)[idx], starts)
+        return Cloud(np.zeros((0, 2)), centres[blob & kept])
+    return Cloud(pts[~blob[cluster]], centres[blob])
+
+
+def _as_cloud(c: Cloud | FloatArray) -> Cloud:
+    if isinstance(c, Cloud):
+        return c
+    return Cloud(np.asarray(c, dtype=np.float64).reshape(-1, 2), np.zeros((0, 2)))
+
+
+@dataclass(frozen=True)
+class IcpResult:
+    """Outcome of :func:`icp`: the pose and how well the clouds agree there."""
+
+    pose: ScannerPose
+    rms: float
+    overlap: float
+    matched_lines: int
+    matched_blobs: int
+    iterations: int
+    converged: bool
+
+
+def icp(
+    source: Cloud | FloatArray,
+    target: Cloud | FloatArray,
+    initial: ScannerPose,
+    params: RegistrationParams | None = None,
+) -> IcpResult:
+    """Align ``source`` to ``target`` by 2-D point-to-line ICP (plus blob centres).
+
+    Parameters
+    ----------
+    source : Cloud or (N, 2) ndarray
+        Static points in the source scanner's frame (an array = lines only).
+    target : Cloud or (M, 2) ndarray
+        Static points in the target scanner's frame.
     initial : ScannerPose
         Initial guess of the source frame in the target frame.
     params : RegistrationParams, optional
 
     Returns
     -------
-    pose : ScannerPose
-        Source frame in the target frame: ``target ≈ R source + t``.
-    rms : float
-        Point-to-line RMS of the final matches, metres.
-    overlap : float
-        Fraction of the smaller cloud matched within ``final_correspondence``.
-    matched, iterations : int
-    converged : bool
+    IcpResult
+        ``pose`` maps source to target (``target ≈ R source + t``); ``rms``
+        of the final point-to-line (and blob) residuals; ``overlap`` is the
+        fraction of the smaller line cloud matched within
+        ``final_correspondence`` and ``line_distance``; matched counts.
 
     Notes
     -----
-    Point-to-line: minimise ``Σ w (nᵀ(R p + t − q))²`` linearised in the
-    left increment ``(dx, dy, dθ)``; Cauchy weights with a scale of a third of
-    the current correspondence distance curb wrong matches while the
-    distance is large.  ([C] §3 gives no details; this is the standard
-    formulation of Censi's PL-ICP without its exact solution.)
+    Point-to-line: minimise ``Σ w (nᵀ(R p + t − q))²`` (lines) ``+ β Σ w
+    ‖R p + t − q‖²`` (blob centres, ``β = blob_weight``), linearised in the
+    left increment ``(dx, dy, dθ)``; Cauchy weights whose scale shrinks with
+    the correspondence distance (from a quarter of ``max_correspondence``
+    down to ``line_distance / 2``) curb wrong matches.  [C] §3 gives no details; this
+    is the standard Gauss-Newton PL-ICP (Censi 2008) without its exact solver.
     """
     p = params if params is not None else RegistrationParams()
-    src = np.asarray(source, dtype=np.float64).reshape(-1, 2)
-    tgt = np.asarray(target, dtype=np.float64).reshape(-1, 2)
-    if src.shape[0] < p.min_points or tgt.shape[0] < p.min_points:
-        return initial, math.inf, 0.0, 0, 0, False
-    tree = cKDTree(tgt)
-    normals = _normals(tgt, tree, p.normal_neighbours)
+    src, tgt = _as_cloud(source), _as_cloud(target)
+    use_lines = src.lines.shape[0] >= 3 and tgt.lines.shape[0] >= 3
+    use_blobs = src.blobs.shape[0] >= 1 and tgt.blobs.shape[0] >= 1
+    if not (use_lines or use_blobs):
+        return IcpResult(initial, math.inf, 0.0, 0, 0, 0, False)
+    if use_lines:
+        tree = cKDTree(tgt.lines)
+        normals = _normals(tgt.lines, tree, p.normal_neighbours)
+    if use_blobs:
+        btree = cKDTree(tgt.blobs + tgt.group_offsets())
+        src_off = src.group_offsets()
     R = rotation(initial.yaw)
     t = np.array([initial.x, initial.y])
     dmax = p.max_correspondence
     converged = False
     it = 0
+    # the Cauchy scale keeps shrinking after the search radius has stopped at
+    # final_correspondence: far neighbours still serve point-to-line, but only
+    # residuals of the order of the noise keep their full weight
+    scale_floor = p.line_distance / 2.0
+    scale = p.max_correspondence / 4.0
     for it in range(1, p.iterations + 1):  # noqa: B007 - `it` is reported
-        moved = src @ R.T + t
-        d, idx = tree.query(moved, distance_upper_bound=dmax)
-        ok = np.isfinite(d)
-        if ok.sum() < p.min_points:
+        A = 1e-9 * np.eye(3)
+        g = np.zeros(3)
+        n_used = 0
+        if use_lines:
+            moved = src.lines @ R.T + t
+            d, idx = tree.query(moved, distance_upper_bound=dmax)
+            ok = np.isfinite(d)
+            n = normals[idx[ok]]
+            pts = moved[ok]
+            r = np.einsum("ij,ij->i", n, pts - tgt.lines[idx[ok]])
+            J = np.column_stack((n[:, 0], n[:, 1], n[:, 1] * pts[:, 0] - n[:, 0] * pts[:, 1]))
+            w = 1.0 / (1.0 + (r / scale) ** 2)
+            A += J.T @ (J * w[:, None])
+            g += J.T @ (w * r)
+            n_used += int(ok.sum())
+        if use_blobs:
+            moved_b = src.blobs @ R.T + t
+            d, idx = btree.query(moved_b + src_off,
+                                 distance_upper_bound=max(dmax, p.blob_distance))
+            ok = np.isfinite(d)
+            pts = moved_b[ok]
+            e = pts - tgt.blobs[idx[ok]]                            # (k, 2)
+            w = p.blob_weight / (1.0 + (np.hypot(*e.T) / scale) ** 2)
+            # rows [1, 0, −y] and [0, 1, x] per blob, summed in closed form
+            sw, sx, sy = w.sum(), (w * pts[:, 0]).sum(), (w * pts[:, 1]).sum()
+            sxx = (w * (pts[:, 0] ** 2 + pts[:, 1] ** 2)).sum()
+            A += np.array([[sw, 0.0, -sy], [0.0, sw, sx], [-sy, sx, sxx]])
+            g += np.array([(w * e[:, 0]).sum(), (w * e[:, 1]).sum(),
+                           (w * (pts[:, 0] * e[:, 1] - pts[:, 1] * e[:, 0])).sum()])
+            n_used += int(ok.sum())
+        if n_used < 3:
             break
-        q = tgt[idx[ok]]
-        n = normals[idx[ok]]
-        pts = moved[ok]
-        r = np.einsum("ij,ij->i", n, pts - q)
-        J = np.column_stack((n[:, 0], n[:, 1], n[:, 1] * pts[:, 0] - n[:, 0] * pts[:, 1]))
-        scale = dmax / 3.0
-        w = 1.0 / (1.0 + (r / scale) ** 2)
-        A = J.T @ (J * w[:, None]) + 1e-9 * np.eye(3)
-        delta = -np.linalg.solve(A, J.T @ (w * r))
+        delta = -np.linalg.solve(A, g)
         dR = rotation(float(delta[2]))
         R = dR @ R
         t = dR @ t + delta[:2]
         step = math.hypot(delta[0], delta[1]) + abs(delta[2])
-        if dmax <= p.final_correspondence and step < p.tolerance:
+        if dmax <= p.final_correspondence and scale <= scale_floor and step < p.tolerance:
             converged = True
             break
         dmax = max(p.final_correspondence, dmax * p.shrink)
+        scale = max(scale_floor, scale * p.shrink)
     pose = ScannerPose(float(t[0]), float(t[1]), math.atan2(R[1, 0], R[0, 0]))
-    moved = src @ R.T + t
-    d, idx = tree.query(moved, distance_upper_bound=p.final_correspondence)
-    ok = np.isfinite(d)
-    matched = int(ok.sum())
-    if matched:
-        r = np.einsum("ij,ij->i", normals[idx[ok]], moved[ok] - tgt[idx[ok]])
-        rms = float(np.sqrt(np.mean(r**2)))
-    else:
-        rms = math.inf
-    overlap = matched / min(src.shape[0], tgt.shape[0])
-    return pose, rms, overlap, matched, it, converged
+    residuals = []
+    matched_lines = matched_blobs = 0
+    overlap = 0.0
+    if use_lines:
+        moved = src.lines @ R.T + t
+        d, idx = tree.query(moved, distance_upper_bound=p.final_correspondence)
+        ok = np.isfinite(d)
+        r = np.einsum("ij,ij->i", normals[idx[ok]], moved[ok] - tgt.lines[idx[ok]])
+        r = r[np.abs(r) <= p.line_distance]
+        matched_lines = int(r.size)
+        residuals.append(r)
+        overlap = matched_lines / min(src.lines.shape[0], tgt.lines.shape[0])
+    if use_blobs:
+        d, _ = btree.query(src.blobs @ R.T + t + src_off, distance_upper_bound=p.blob_distance)
+        d = d[np.isfinite(d)]
+        matched_blobs = int(d.size)
+        residuals.append(d)
+    # the lines' RMS says how well the surfaces agree; blob centres are only estimates
+    # (assumed radius), so they give the RMS only when there are no line matches
+    allr = next((r for r in residuals if r.size), np.zeros(0))
+    rms = float(np.sqrt(np.mean(allr**2))) if allr.size else math.inf
+    return IcpResult(pose, rms, overlap, matched_lines, matched_blobs, it, converged)
+
+
+def _with_moving(src: Cloud, tgt: Cloud, src_moving: Sequence[tuple[int, FloatArray]],
+                 tgt_moving: Sequence[tuple[int, FloatArray]],
+                 p: RegistrationParams) -> tuple[Cloud, Cloud]:
+    """Add the moving legs of near-simultaneous scans, one blob group per time slot."""
+    if not src_moving or not tgt_moving:
+        return src, tgt
+    t_tgt = np.array([st for st, _ in tgt_moving], dtype=np.int64)
+    t_src = np.array([st for st, _ in src_moving], dtype=np.int64)
+    k = np.clip(np.searchsorted(t_tgt, t_src), 1, t_tgt.size - 1) if t_tgt.size > 1 else (
+        np.zeros(t_src.size, dtype=np.int64))
+    if t_tgt.size > 1:
+        k = np.where(np.abs(t_tgt[k - 1] - t_src) <= np.abs(t_tgt[k] - t_src), k - 1, k)
+    close = np.abs(t_tgt[k] - t_src) <= p.sync_time * 1e9
+    slots = np.flatnonzero(close)
+    if slots.size > p.max_slots:
+        slots = slots[np.linspace(0, slots.size - 1, p.max_slots).round().astype(np.int64)]
+    sb, sg, tb, tg = [src.blobs], [_groups(src)], [tgt.blobs], [_groups(tgt)]
+    for g, m in enumerate(slots.tolist(), start=1):
+        a, b = src_moving[m][1], tgt_moving[int(k[m])][1]
+        if len(a) and len(b):
+            sb.append(a)
+            sg.append(np.full(len(a), g, dtype=np.int64))
+            tb.append(b)
+            tg.append(np.full(len(b), g, dtype=np.int64))
+    return (Cloud(src.lines, np.concatenate(sb), np.concatenate(sg)),
+            Cloud(tgt.lines, np.concatenate(tb), np.concatenate(tg)))
+
+
+def _groups(c: Cloud) -> IntArray:
+    return np.zeros(c.blobs.shape[0], dtype=np.int64) if c.groups is None else c.groups
 
 
 def _check_connected(scanners: Sequence[Scanner], pairs: Sequence[PairResult],
@@ -276,18 +539,27 @@ def register(
     clouds: Mapping[str, FloatArray],
     params: RegistrationParams | None = None,
     anchor: int = 0,
+    moving: Mapping[str, Sequence[tuple[int, FloatArray]]] | None = None,
 ) -> Registration:
-    """Register scanners from their static point clouds.
+    """Register scanners from their static point clouds (and moving legs).
 
     Parameters
     ----------
     scanners : sequence of Scanner
         With their **initial** poses (the guess), in the fixed frame.
-    clouds : mapping of str to (N, 2) ndarray
-        Scanner name → static points in that scanner's own frame.
+    clouds : mapping of str to (n_beams,) ndarray
+        Scanner name → its per-beam static (background) ranges, ``+inf`` =
+        none (split by :func:`split_cloud`).
     params : RegistrationParams, optional
     anchor : int
         Index of the scanner held fixed at its initial pose.
+    moving : mapping of str to sequence of (stamp_ns, (k, 2) ndarray), optional
+        Per scanner and scan, the centres of the moving legs it saw (scanner
+        frame).  Two scanners' scans less than ``sync_time`` apart see the
+        same legs; their centres are matched like static blobs, within that
+        time slot only.  This links scanners that share no static structure
+        (the hall's adjacent sides); [C] §3 integrates the moving points of
+        all scanners the same way for tracking.
 
     Returns
     -------
@@ -319,21 +591,28 @@ def register(
     if n <= 1:
         return Registration(tuple(s.with_pose(s.pose, "registration") for s in scanners), (),
                             anchor)
+    split = {s.name: split_cloud(clouds[s.name], s, p) for s in scanners}
     pairs: list[PairResult] = []
     for i in range(n):
         for j in range(i + 1, n):
             guess = relative(scanners[i].pose, scanners[j].pose)
-            pose, rms, overlap, matched, its, conv = icp(
-                clouds[scanners[j].name], clouds[scanners[i].name], guess, p)
+            src, tgt = split[scanners[j].name], split[scanners[i].name]
+            if moving is not None:
+                src, tgt = _with_moving(src, tgt, moving.get(scanners[j].name, ()),
+                                        moving.get(scanners[i].name, ()), p)
+            res = icp(src, tgt, guess, p)
             reason = ""
-            if matched < p.min_points or overlap < p.min_overlap:
-                reason = (f"overlap too small ({matched} matched points, "
-                          f"{overlap:.1%} < min_overlap {p.min_overlap:.0%})")
-            elif not conv:
-                reason = f"ICP did not converge in {its} iterations"
-            elif rms > p.max_rms:
-                reason = f"point-to-line RMS {rms:.3f} m > max_rms {p.max_rms} m"
-            pairs.append(PairResult(i, j, pose, rms, overlap, matched, its, conv,
+            by_lines = res.matched_lines >= p.min_points and res.overlap >= p.min_overlap
+            if not by_lines and res.matched_blobs < p.min_blobs:
+                reason = (f"overlap too small ({res.matched_lines} matched points, "
+                          f"{res.overlap:.1%} < min_overlap {p.min_overlap:.0%}; "
+                          f"{res.matched_blobs} < min_blobs {p.min_blobs} matched blobs)")
+            elif not res.converged:
+                reason = f"ICP did not converge in {res.iterations} iterations"
+            elif res.rms > p.max_rms:
+                reason = f"ICP RMS {res.rms:.3f} m > max_rms {p.max_rms} m"
+            pairs.append(PairResult(i, j, res.pose, res.rms, res.overlap, res.matched_lines,
+                                    res.matched_blobs, res.iterations, res.converged,
                                     not reason, reason))
     accepted = [pr for pr in pairs if pr.accepted]
     _check_connected(scanners, pairs, accepted, anchor)
@@ -381,8 +660,7 @@ def register(
                            f"{math.degrees(eyaw):.2f}°)")
     if rejected:
         why = {(accepted[e].i, accepted[e].j): reason for e, reason in rejected.items()}
-        pairs = [PairResult(pr.i, pr.j, pr.relative, pr.rms, pr.overlap, pr.matched,
-                            pr.iterations, pr.converged, False, why[(pr.i, pr.j)])
+        pairs = [dataclasses.replace(pr, accepted=False, reason=why[(pr.i, pr.j)])
                  if (pr.i, pr.j) in why else pr for pr in pairs]
         accepted = [pr for pr in pairs if pr.accepted]
         _check_connected(scanners, pairs, accepted, anchor)
@@ -396,8 +674,7 @@ def register(
     for pr in pairs:
         if pr.accepted:
             exy, eyaw = _pose_error(pr.relative, relative(final[pr.i], final[pr.j]))
-            pr = PairResult(pr.i, pr.j, pr.relative, pr.rms, pr.overlap, pr.matched,
-                            pr.iterations, pr.converged, True, "", exy, eyaw)
+            pr = dataclasses.replace(pr, residual_xy=exy, residual_yaw=eyaw)
         done.append(pr)
     out = tuple(s.with_pose(q, "registration") for s, q in zip(scanners, final, strict=True))
     return Registration(out, tuple(done), anchor)
@@ -418,11 +695,13 @@ def register_scans(
         Initial poses.
     scans : iterable of Scan
         Scans of those scanners (all of them are used to learn the background,
-        so people walking through are filtered by the percentile).
+        so people walking through are filtered out, see :func:`background_ranges`).
     params : RegistrationParams, optional
     background : ReferenceParams, optional
         Background learning parameters (``learn_time`` is ignored: every scan
-        is used).
+        is used).  Default :data:`REGISTRATION_BACKGROUND`: a surface must be
+        seen in 30 % of the scans, so that the stance feet of walkers never
+        enter the static points.
     anchor : int
 
     Raises
@@ -430,14 +709,34 @@ def register_scans(
     InputError
         Too few scans to learn a background, and the errors of :func:`register`.
     """
-    model = ReferenceBackground(scanners, background)
+    p = params if params is not None else RegistrationParams()
+    scans = list(scans)
+    model = ReferenceBackground(scanners, background if background is not None
+                                else REGISTRATION_BACKGROUND)
     model.learn(scans)
     clouds: dict[str, FloatArray] = {}
     for s in scanners:
         if not model.ready(s.name):
             raise InputError(f"{where(topic=s.name)}too few scans to learn a background: 0")
-        clouds[s.name] = background_points(model.background(s.name), s)
-    return register(scanners, clouds, params, anchor)
+        clouds[s.name] = model.background(s.name)
+    by_name = {s.name: s for s in scanners}
+    moving: dict[str, list[tuple[int, FloatArray]]] = {s.name: [] for s in scanners}
+    previous: dict[str, FloatArray] = {}
+    for scan in sorted(scans, key=lambda sc: sc.stamp_ns):
+        name = scan.scanner.name
+        fg = model.foreground(scan)
+        blobs = split_cloud(scan.ranges, by_name[name], p, keep=fg).blobs
+        before = previous.get(name)
+        previous[name] = blobs
+        if before is None or not len(blobs) or not len(before):
+            continue
+        # stance feet only: a leg whose centre stayed put since the scanner's previous
+        # scan (a swing foot moves centimetres between two scans of two scanners)
+        d, _ = cKDTree(before).query(blobs)
+        still = blobs[d <= p.stance_distance]
+        if len(still):
+            moving[name].append((scan.stamp_ns, still))
+    return register(scanners, clouds, p, anchor, moving)
 
 
 def pose_error(estimate: ScannerPose, truth: ScannerPose) -> tuple[float, float]:
@@ -447,6 +746,8 @@ def pose_error(estimate: ScannerPose, truth: ScannerPose) -> tuple[float, float]
 
 
 __all__ = [
+    "Cloud",
+    "IcpResult",
     "PairResult",
     "Registration",
     "RegistrationParams",
@@ -455,4 +756,5 @@ __all__ = [
     "pose_error",
     "register",
     "register_scans",
+    "split_cloud",
 ]

@@ -29,21 +29,23 @@ def test_background_percentile_ignores_people_passing() -> None:
     assert np.all(np.abs(bg - 5.0) < 0.05)
 
 
-def test_background_inf_and_nan_rules() -> None:
-    stack = np.array([[1.0, np.inf, np.nan, 2.0],
-                      [1.2, np.inf, np.nan, np.inf],
-                      [1.1, 3.0, np.nan, 2.0]])
-    bg = background_ranges(stack, ReferenceParams(percentile=100.0, consistent_fraction=0.5))
-    assert bg[0] == 1.2
-    assert bg[1] == np.inf           # mostly no return, too few consistent returns
-    assert bg[2] == np.inf           # never valid: nothing known
-    assert bg[3] == 2.0              # one inf of three is below inf_fraction
-    # a wall at the range limit seen 1 scan in 5 stays background; passers-by do not
-    flicker = np.full((10, 2), np.inf)
-    flicker[::5, 0] = 5.5
-    flicker[::5, 1] = [2.0, 4.0]
-    bg = background_ranges(flicker, ReferenceParams(consistent_fraction=0.2))
-    assert bg[0] == 5.5 and bg[1] == np.inf
+def test_background_is_farthest_supported_range() -> None:
+    # beam 0: wall at 5 seen 3 times of 10 behind a person at 2 → 5
+    # beam 1: +inf mostly, a wall at 5.5 seen 3 times → 5.5 (range-limit flicker)
+    # beam 2: never valid → +inf;  beam 3: people passing at ever different ranges → +inf
+    # beam 4: one stray far return does not count → 3
+    stack = np.full((10, 5), np.inf)
+    stack[:, 0] = [2.0] * 7 + [5.0, 5.01, 4.99]
+    stack[[0, 4, 8], 1] = [5.5, 5.51, 5.49]
+    stack[:, 2] = np.nan
+    stack[:, 3] = np.linspace(1.0, 4.0, 10)
+    stack[:, 4] = [3.0] * 9 + [9.0]
+    bg = background_ranges(stack, ReferenceParams(support_fraction=0.3, min_support=3))
+    np.testing.assert_allclose(bg, [5.0, 5.5, np.inf, np.inf, 3.0])
+    # a dense crowd hiding the wall 94 % of the time: still the wall
+    crowd = np.where(np.arange(100)[:, None] % 17 == 0, 8.0, 3.0 + 0.01 * np.arange(100)[:, None])
+    assert background_ranges(crowd, ReferenceParams())[0] == 8.0
+    assert np.all(background_ranges(np.full((5, 3), np.nan), ReferenceParams()) == np.inf)
 
 
 def test_foreground_exact_on_synthetic_room() -> None:
@@ -79,7 +81,7 @@ def test_learn_from_separate_recording_and_margin() -> None:
     fg = model.foreground(Scan(sc, 0, ranges))
     assert np.flatnonzero(fg).tolist() == [10]
     # a beam that saw no return while learning: any finite return on it is foreground
-    open_beam = ReferenceBackground([sc], ReferenceParams(min_scans=2))
+    open_beam = ReferenceBackground([sc], ReferenceParams(min_scans=2, min_support=2))
     empty = np.full(sc.n_beams, 5.0)
     empty[7] = np.inf
     open_beam.learn([Scan(sc, 0, empty), Scan(sc, 1, empty)])
@@ -110,8 +112,8 @@ def test_unknown_scanner_and_bad_params() -> None:
         model.foreground(scan_at(make_scanner("/b"), 0, np.ones(361)))
     with pytest.raises(InputError, match="no background learned yet"):
         model.background("/a")
-    with pytest.raises(ConfigError, match=r"percentile = 0\.0"):
-        ReferenceParams(percentile=0.0)
+    with pytest.raises(ConfigError, match=r"support_fraction = 2\.0"):
+        ReferenceParams(support_fraction=2.0)
     with pytest.raises(ConfigError, match="needs ReferenceParams"):
         make_background("reference", [], params=object())  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="expected 'reference' or 'occupancy'"):

@@ -69,18 +69,17 @@ def test_icp_exact_on_noise_free_points() -> None:
     # source = pts seen from `move`: source = R^T (pts - t)
     c, s = math.cos(move.yaw), math.sin(move.yaw)
     src = (pts - [move.x, move.y]) @ np.array([[c, -s], [s, c]])
-    pose, rms, overlap, matched, _, conv = icp(src, pts, ScannerPose())
-    assert conv and rms < 1e-6 and overlap > 0.95 and matched > 500
-    exy, eyaw = pose_error(pose, move)
+    res = icp(src, pts, ScannerPose())
+    assert res.converged and res.rms < 1e-6 and res.overlap > 0.95 and res.matched_lines > 500
+    exy, eyaw = pose_error(res.pose, move)
     assert exy < 1e-5 and eyaw < 1e-6
 
 
 def test_too_small_overlap_is_refused() -> None:
     a = Scanner("/a", "a", -1.0, 0.01, 200, 0.05, 30.0, ScannerPose())
     b = Scanner("/b", "b", -1.0, 0.01, 200, 0.05, 30.0, ScannerPose(50.0, 0.0, 0.0))
-    t = np.linspace(0, 5, 100)
-    wall = np.stack((t, 0 * t + 1), 1)
-    other = np.stack((0 * t + 3, t), 1)
+    wall = np.full(200, 5.0)           # an arc of radius 5 around each scanner, 50 m apart
+    other = np.full(200, 3.0)
     with pytest.raises(InputError, match=r"topic /b: cannot register: .*overlap too small"):
         register([a, b], {"/a": wall, "/b": other})
     with pytest.raises(InputError, match="no static points to register"):
@@ -100,7 +99,7 @@ def test_not_converging_is_refused(recorded: tuple[list[Scanner], list[Scan]]) -
 
 def test_single_scanner_and_relative_pose_identity() -> None:
     a = Scanner("/a", "a", -1.0, 0.01, 200, 0.05, 30.0, ScannerPose(1, 2, 3))
-    res = register([a], {"/a": np.zeros((0, 2))})
+    res = register([a], {"/a": np.full(200, np.inf)})
     assert res.scanners[0].pose == a.pose and res.pairs == ()
     assert pose_error(relative(a.pose, a.pose), ScannerPose()) == (0.0, 0.0)
 

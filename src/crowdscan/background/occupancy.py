@@ -23,6 +23,14 @@ and 30 Hz scanners:
 The lower clamp is ``p = 0.5`` rather than "surely free" so that *any* cell,
 also one that was free for a long time, turns static after ``n_s`` hits.
 
+A cell that has never been observed (never seen free, never hit) starts its
+first hit from a higher prior, so that it turns static after
+``time_to_static_unseen`` (default 1 s) of hits: walls that people hid since
+the start are learnt as soon as they show, whereas the floor, which the
+scanner has seen free, still needs the full ``time_to_static`` — so people
+standing there stay dynamic.  (An addition to [R]; with
+``time_to_static_unseen = time_to_static`` it is [R]'s grid.)
+
 Log-odds are stored as ``int16`` multiples of ``δ = l_occ / 2`` (so every
 increment is an exact integer and a grid pass touches half the memory of
 ``float32``): hit ``+2``, threshold ``2 n_s − 1``, clamp ``4 n_s − 2``.
@@ -60,6 +68,12 @@ class OccupancyParams:
     time_to_static : float
         Seconds of continuous hits that turn a cell static (default 10 s, [R]
         chooses small increments so standing people stay dynamic).
+    time_to_static_unseen : float
+        Seconds of continuous hits that turn static a cell that has never been
+        observed before (never seen free, never hit; default 1 s).  Structure
+        that people hid since the start (a wall behind a standing group) is
+        then learnt as soon as it shows, while the floor people walk on, which
+        the scanner has seen free, still takes ``time_to_static``.
     time_to_release : float
         Seconds of continuous free space that take a cell from the upper clamp
         back to ``p = 0.5`` (default 1 s); a static cell stops being static
@@ -94,6 +108,7 @@ class OccupancyParams:
     """
 
     time_to_static: float = 10.0
+    time_to_static_unseen: float = 1.0
     time_to_release: float = 1.0
     p_static: float = 0.999
     bin_size: float = 0.05
@@ -105,6 +120,9 @@ class OccupancyParams:
 
     def __post_init__(self) -> None:
         check(self.time_to_static > 0.0, f"time_to_static = {self.time_to_static} must be > 0")
+        check(0.0 < self.time_to_static_unseen <= self.time_to_static,
+              f"time_to_static_unseen = {self.time_to_static_unseen} must be in "
+              f"(0, time_to_static = {self.time_to_static}]")
         check(self.time_to_release > 0.0,
               f"time_to_release = {self.time_to_release} must be > 0")
         check(0.5 < self.p_static < 1.0, f"p_static = {self.p_static} must be in (0.5, 1)")
@@ -131,6 +149,10 @@ class _Grid:
     n_bins: int = 0
     n_static: int = 0
     inf_limit: int = 0
+    unseen_start: int = 0
+    # per beam, the padded column up to which the beam has ever been seen free: free
+    # regions are prefixes, so their union is one number per beam
+    seen_free: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     threshold: int = 0
     cap: int = 0
     free: int = 0
@@ -185,6 +207,8 @@ class OccupancyBackground:
         g.inf_limit = math.floor(p.inf_free_fraction * g.n_bins)
         n_release = max(1, round(p.time_to_release / period))
         g.threshold = 2 * g.n_static - 1
+        n_unseen = max(1, min(g.n_static, round(p.time_to_static_unseen / period)))
+        g.unseen_start = g.threshold - 2 * n_unseen + 1
         g.cap = 2 * g.threshold
         g.free = max(1, math.ceil(g.cap / n_release))
         if g.cap > np.iinfo(np.int16).max - 4:
@@ -198,6 +222,7 @@ class OccupancyBackground:
         g.flag = np.zeros(g.grid.shape[0], dtype=np.bool_)
         g.offsets = np.arange(-tol, tol + 1, dtype=np.int64)
         g.row_start = np.arange(g.scanner.n_beams, dtype=np.int64) * g.width
+        g.seen_free = np.zeros(g.scanner.n_beams, dtype=np.int64)
 
     def _grid(self, scan: Scan) -> _Grid:
         try:
@@ -256,12 +281,17 @@ class OccupancyBackground:
                 g.flag[g.active[~keep]] = False
                 g.active, g.active_beam, g.active_col = (
                     g.active[keep], g.active_beam[keep], g.active_col[keep])
+        np.maximum(g.seen_free, limit, out=g.seen_free)
         rows = np.flatnonzero(hit)
         if rows.size:
             # padded columns b .. b + 2 tol = bins b − tol .. b + tol: never out of bounds
             col = b[rows, None] + g.offsets[None, :] + tol
             cells = (rows[:, None] * g.width + col).ravel()
-            grid[cells] = np.minimum(grid[cells] + np.int16(2), np.int16(g.cap))
+            v = grid[cells]
+            # a cell never seen free keeps every hit it got, so value 0 there = never observed
+            unseen = (v == 0) & (col >= g.seen_free[rows, None]).ravel()
+            v = np.where(unseen, np.int16(g.unseen_start), v)
+            grid[cells] = np.minimum(v + np.int16(2), np.int16(g.cap))
             new = ~g.flag[cells]
             if new.any():
                 fresh = cells[new]

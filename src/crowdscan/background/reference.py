@@ -1,9 +1,10 @@
 """Reference background: one background range per beam, learned once ([C] §3, SPEC.md §2.1).
 
 [C] subtracts a background image taken while the floor is empty; [R] §3 names
-the same idea as its first option.  Here the background of each beam is a high
-percentile of its finite ranges over a learning window, which tolerates people
-walking through the window (they only ever make a beam *shorter*).  A return is
+the same idea as its first option.  Here the background of each beam is the
+farthest range that recurs in a learning window (:func:`background_ranges`),
+which tolerates people walking or standing in the window: they only ever make
+a beam *shorter*.  A return is
 foreground when it is shorter than the background by more than
 ``margin + range_factor · background``.
 """
@@ -14,6 +15,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
 from crowdscan.errors import InputError, where
 from crowdscan.params import check
@@ -28,56 +30,60 @@ class ReferenceParams:
     ----------
     learn_time : float
         Seconds at the start of a stream used to learn the background (default
-        5 s).  Scans in that window get no foreground (see :meth:`foreground`).
+        10 s).  Scans in that window get no foreground (see
+        :meth:`ReferenceBackground.foreground`).
     min_scans : int
         Fewest scans per scanner to learn from (default 10); fewer → InputError.
-    percentile : float
-        Percentile of a beam's finite ranges taken as its background (default
-        90).  People only shorten a beam, so any value well above the fraction
-        of time a beam is occluded works; 90 biases the wall by ~1.3 σ of the
-        range noise, far below ``margin``.
-    inf_fraction : float
-        A beam whose valid (non-NaN) learning returns are ``+inf`` ("no
-        return") more often than this has background ``+inf`` (default 0.5):
-        any finite return on it is foreground — unless its finite returns
-        are consistent (see ``consistent_fraction``).
-    consistent_fraction : float
-        A mostly-``+inf`` beam keeps its finite background when at least this
-        fraction of its valid returns lie within ``margin / 2`` of it (default
-        0.05): a surface near the range limit that the scanner sees only now
-        and then is still background, whereas people passing through an open
-        beam return at ever different ranges.
+    support_fraction : float
+        A range is a background candidate when at least this fraction of the
+        beam's valid (non-NaN) learning returns lie within ``margin / 2`` of
+        it (default 0.05); the background is the *farthest* candidate.  People
+        only ever shorten a beam, so a wall seen through a dense crowd 5 % of
+        the time still wins, and a surface near the range limit that returns
+        only now and then is still background.
+    min_support : int
+        And at least this many returns (default 3), so that a single stray
+        far return is never background.
     margin : float
         Constant part of the foreground margin, metres (default 0.08).
     range_factor : float
-        Range-proportional part of the margin (default 0.01 = 1 cm per metre),
+        Range-proportional part of the margin (default 0.003 = 3 mm per metre),
         for the range noise and beam divergence that grow with distance.
+    recede_time : float
+        The background may only ever *recede*: a beam that returns from beyond
+        its background (by more than the margin), at one range (± margin / 2),
+        in this many seconds' worth of scans takes that farther surface as
+        its background (default 1 s; 0 = never adapt, [C]'s fixed reference).
+        This repairs the beams on which someone stood during the whole
+        learning window, without ever letting people become background:
+        people only shorten a beam.  The count survives occlusions (shorter
+        returns), restarts on a return beyond the background at another range
+        and is cancelled by a return on the background itself.  No-returns
+        (``+inf``) never count: near the range limit they come and go.
     """
 
-    learn_time: float = 5.0
+    learn_time: float = 10.0
     min_scans: int = 10
-    percentile: float = 90.0
-    inf_fraction: float = 0.5
-    consistent_fraction: float = 0.05
+    support_fraction: float = 0.05
+    min_support: int = 3
     margin: float = 0.08
-    range_factor: float = 0.01
+    range_factor: float = 0.003
+    recede_time: float = 1.0
 
     def __post_init__(self) -> None:
         check(self.learn_time >= 0.0, f"learn_time = {self.learn_time} must be >= 0")
         check(self.min_scans >= 1, f"min_scans = {self.min_scans} must be >= 1")
-        check(0.0 < self.percentile <= 100.0,
-              f"percentile = {self.percentile} must be in (0, 100]")
-        check(0.0 <= self.inf_fraction <= 1.0,
-              f"inf_fraction = {self.inf_fraction} must be in [0, 1]")
-        check(0.0 <= self.consistent_fraction <= 1.0,
-              f"consistent_fraction = {self.consistent_fraction} must be in [0, 1]")
-        check(self.margin >= 0.0, f"margin = {self.margin} must be >= 0")
+        check(0.0 <= self.support_fraction <= 1.0,
+              f"support_fraction = {self.support_fraction} must be in [0, 1]")
+        check(self.min_support >= 1, f"min_support = {self.min_support} must be >= 1")
+        check(self.margin > 0.0, f"margin = {self.margin} must be > 0")
         check(0.0 <= self.range_factor < 1.0,
               f"range_factor = {self.range_factor} must be in [0, 1)")
+        check(self.recede_time >= 0.0, f"recede_time = {self.recede_time} must be >= 0")
 
 
 def background_ranges(ranges: FloatArray, params: ReferenceParams) -> FloatArray:
-    """Per-beam background range of a stack of scans.
+    """Per-beam background range of a stack of scans: the farthest consistent surface.
 
     Parameters
     ----------
@@ -88,41 +94,50 @@ def background_ranges(ranges: FloatArray, params: ReferenceParams) -> FloatArray
     Returns
     -------
     (n_beams,) ndarray
-        The median of the finite ranges within ``margin / 2`` of the
-        ``percentile`` of each beam's finite ranges (the percentile finds the
-        background surface behind the people; the median of its returns
-        removes the percentile's bias of about +1.3 σ); ``+inf`` where the beam mostly saw
-        no return, and also where it never had a valid return (nothing known:
-        every later return there is foreground).
+        Per beam, the median of the returns within ``margin / 2`` of the
+        farthest finite range that has the support of ``support_fraction`` of
+        the beam's valid returns (and ``min_support`` returns); ``+inf`` where
+        no range has that support (a beam into open space, or one that only
+        saw people pass): any later return there is foreground.
 
     Notes
     -----
-    [C] §3 (background subtraction); SPEC.md §2.1.
+    [C] §3 (background subtraction of an empty-floor scan); SPEC.md §2.1
+    leaves the robust statistic open ("a high percentile or the mode of a
+    range histogram").  A high percentile fails where a dense crowd hides the
+    wall most of the time; the farthest well-supported range is the mode of
+    the *far* end of the histogram, and the median of its returns removes the
+    bias a percentile would have (registration needs unbiased ranges).
     """
     r = np.asarray(ranges, dtype=np.float64)
+    n_scans, n_beams = r.shape
     finite = np.isfinite(r)
-    n_finite = finite.sum(axis=0)
-    n_inf = np.isposinf(r).sum(axis=0)
-    # NaN and inf sort to the end, so the finite values of each column come first
-    ordered = np.sort(np.where(finite, r, np.inf), axis=0)
-    k = np.ceil(params.percentile / 100.0 * n_finite).astype(np.int64) - 1
-    k = np.clip(k, 0, max(r.shape[0] - 1, 0))
-    bg = np.take_along_axis(ordered, k[None, :], axis=0)[0]
-    # a column of +inf only: placeholder (it is ~seen and ends up +inf)
-    bg = np.where(np.isfinite(bg), bg, 0.0)
-    n_valid = n_inf + n_finite
-    # the percentile sits ~1.3 σ behind the surface; the median of the returns near it
-    # is unbiased (registration needs that) and still ignores the people in front
-    seen = n_finite > 0
-    near = finite & (np.abs(r - np.where(seen, bg, 0.0)[None, :]) <= params.margin / 2)
+    n_valid = (~np.isnan(r)).sum(axis=0)
+    w = params.margin / 2
+    if not finite.any():
+        return np.full(n_beams, np.inf)
+    # all columns in one sorted key array: column b occupies [b·K, b·K + K), non-finite
+    # values sit at the column's top as a sentinel, so one searchsorted counts the
+    # returns within ±w of every return of every column at once
+    top = float(np.max(r[finite])) + 4 * w + 1.0
+    ordered = np.sort(np.where(finite, r, top), axis=0)           # (S, B) ascending
+    K = 2.0 * top
+    keys = (ordered + K * np.arange(n_beams)[None, :]).T.ravel()   # column-major, sorted
+    support = (np.searchsorted(keys, keys + w, side="right")
+               - np.searchsorted(keys, keys - w, side="left")).reshape(n_beams, n_scans).T
+    need = np.maximum(params.min_support, np.ceil(params.support_fraction * n_valid))
+    candidate = (ordered < top) & (support >= need[None, :])
+    has = candidate.any(axis=0)
+    # farthest candidate: the last True of each sorted column
+    last = n_scans - 1 - np.argmax(candidate[::-1], axis=0)
+    far = np.take_along_axis(ordered, last[None, :], axis=0)[0]
+    far = np.where(has, far, 0.0)
+    near = finite & (np.abs(r - far[None, :]) <= w)
     count = near.sum(axis=0)
-    mostly_inf = n_inf > params.inf_fraction * n_valid
-    consistent = count >= params.consistent_fraction * n_valid
-    none = ~seen | (mostly_inf & ~consistent)
     ordered = np.sort(np.where(near, r, np.inf), axis=0)
     lo = np.take_along_axis(ordered, np.maximum((count - 1) // 2, 0)[None, :], axis=0)[0]
     hi = np.take_along_axis(ordered, np.maximum(count // 2, 0)[None, :], axis=0)[0]
-    out: FloatArray = np.where(none | (count == 0), np.inf, 0.5 * (lo + hi))
+    out: FloatArray = np.where(has & (count > 0), 0.5 * (lo + hi), np.inf)
     return out
 
 
@@ -131,9 +146,15 @@ class _State:
     scanner: Scanner
     first_ns: int | None = None
     buffer: list[FloatArray] = field(default_factory=list)
+    stamps: list[int] = field(default_factory=list)
     background: FloatArray | None = None
     # foreground iff range < threshold (NaN/inf compare False): one comparison per scan
     threshold: FloatArray | None = None
+    # receding: returns beyond `beyond` are counted towards candidate far surfaces
+    beyond: FloatArray | None = None
+    candidate: FloatArray | None = None
+    count: NDArray[np.int32] | None = None
+    n_recede: int = 0
 
 
 class ReferenceBackground:
@@ -171,15 +192,7 @@ class ReferenceBackground:
                              f"{scan.ranges.shape[0]} beams, expected {state.scanner.n_beams}")
         return state
 
-    def _fit(self, state: _State, stack: FloatArray, index: int | None) -> None:
-        name = state.scanner.name
-        if stack.shape[0] < self.params.min_scans:
-            raise InputError(f"{where(topic=name)}too few scans to learn a background: "
-                             f"{stack.shape[0]} < min_scans = {self.params.min_scans}")
-        if np.isnan(stack).all():
-            raise InputError(f"{where(topic=name, index=index)}all {stack.size} returns "
-                             f"of the learning window are invalid (NaN)")
-        bg = background_ranges(stack, self.params)
+    def _set_background(self, state: _State, bg: FloatArray) -> None:
         bg.setflags(write=False)
         state.background = bg
         # inf − inf would be NaN (never foreground); a beam without background is +inf
@@ -187,13 +200,35 @@ class ReferenceBackground:
         safe = np.where(finite, bg, 0.0)
         margin = self.params.margin + self.params.range_factor * safe
         state.threshold = np.where(finite, safe - margin, np.inf)
-        state.buffer = []
+        state.beyond = np.where(finite, safe + margin, np.inf)
+
+    def _fit(self, state: _State, stack: FloatArray, index: int | None,
+             stamps: Sequence[int] = ()) -> None:
+        name = state.scanner.name
+        if stack.shape[0] < self.params.min_scans:
+            raise InputError(f"{where(topic=name)}too few scans to learn a background: "
+                             f"{stack.shape[0]} < min_scans = {self.params.min_scans}")
+        if np.isnan(stack).all():
+            raise InputError(f"{where(topic=name, index=index)}all {stack.size} returns "
+                             f"of the learning window are invalid (NaN)")
+        self._set_background(state, background_ranges(stack, self.params))
+        period = state.scanner.scan_time
+        if period <= 0.0:
+            diffs = np.diff(np.sort(np.asarray(stamps, dtype=np.int64)))
+            diffs = diffs[diffs > 0]
+            period = float(np.median(diffs)) / NS_PER_S if diffs.size else 0.1
+        n = state.scanner.n_beams
+        state.n_recede = (max(1, round(self.params.recede_time / period))
+                          if self.params.recede_time > 0 else 0)
+        state.candidate = np.full(n, np.nan)
+        state.count = np.zeros(n, dtype=np.int32)
+        state.buffer, state.stamps = [], []
 
     def learn(self, scans: Iterable[Scan]) -> None:
         """Learn the background of every scanner seen in ``scans`` at once.
 
-        Use an empty recording of the same scene (or any window where people
-        occupy each beam less than ``100 − percentile`` % of the time).
+        Use an empty recording of the same scene, or any window in which each
+        beam sees its background at least ``support_fraction`` of the time.
 
         Raises
         ------
@@ -202,12 +237,15 @@ class ReferenceBackground:
             an unknown scanner.
         """
         stacks: dict[str, list[FloatArray]] = {}
+        stamps: dict[str, list[int]] = {}
         for scan in scans:
-            stacks.setdefault(self._state(scan).scanner.name, []).append(scan.ranges)
+            name = self._state(scan).scanner.name
+            stacks.setdefault(name, []).append(scan.ranges)
+            stamps.setdefault(name, []).append(scan.stamp_ns)
         if not stacks:
             raise InputError("too few scans to learn a background: no scans given")
         for name, rows in stacks.items():
-            self._fit(self._states[name], np.stack(rows), None)
+            self._fit(self._states[name], np.stack(rows), None, stamps[name])
 
     def ready(self, scanner: str) -> bool:
         """True once ``scanner`` has a background."""
@@ -246,13 +284,42 @@ class ReferenceBackground:
             if state.first_ns is None:
                 state.first_ns = scan.stamp_ns
             state.buffer.append(scan.ranges)
+            state.stamps.append(scan.stamp_ns)
             elapsed = (scan.stamp_ns - state.first_ns) / NS_PER_S
             if elapsed < self.params.learn_time or len(state.buffer) < self.params.min_scans:
                 return np.zeros(scan.ranges.shape[0], dtype=np.bool_)
-            self._fit(state, np.stack(state.buffer), scan.index)
+            self._fit(state, np.stack(state.buffer), scan.index, state.stamps)
         assert state.threshold is not None
-        out: BoolArray = scan.ranges < state.threshold
+        r = scan.ranges
+        if state.n_recede:
+            self._recede(state, r)
+        out: BoolArray = r < state.threshold
         return out
+
+    def _recede(self, state: _State, r: FloatArray) -> None:
+        """Count returns beyond the background; adopt a farther surface seen long enough."""
+        assert state.beyond is not None and state.candidate is not None
+        assert state.count is not None and state.background is not None
+        # only finite surfaces: a run of no-returns is no evidence (range-limit flicker)
+        far = np.isfinite(r) & (r > state.beyond)
+        if not far.any():
+            return
+        # the background itself showing again cancels the count (flicker at the range limit)
+        assert state.threshold is not None
+        state.count[(r >= state.threshold) & (r <= state.beyond)] = 0
+        with np.errstate(invalid="ignore"):         # candidate NaN = none yet
+            same = far & (np.abs(r - state.candidate) <= self.params.margin / 2)
+        state.count[same] += 1
+        restart = far & ~same
+        state.count[restart] = 1
+        state.candidate[restart] = r[restart]
+        done = state.count >= state.n_recede
+        if done.any():
+            bg = state.background.copy()
+            bg[done] = state.candidate[done]
+            state.count[done] = 0
+            state.candidate[done] = np.nan
+            self._set_background(state, bg)
 
     def static(self, scan: Scan) -> BoolArray:
         """(n_beams,) True for finite returns that are not foreground (all False while learning)."""
