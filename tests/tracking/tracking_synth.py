@@ -2,9 +2,9 @@
 
 Each person walks in a straight line at constant velocity (or stands).  Foot
 ``k`` lands every ``period`` seconds, alternately left/right of the heading by
-``width/2``, at the place the body centre passes at mid-stance; the detector
-reports it as *new* ``delay`` seconds after landing and as persisting until it
-lifts off (``stance`` seconds later) plus ``linger``.  A standing person's two
+``width/2``, at the place the body centre passes ``lead`` seconds after the
+detector reports it as *new* (``delay`` seconds after landing); it persists
+until it lifts off (``stance`` seconds after landing) plus ``linger``.  A standing person's two
 feet are new in the first frame and persist for ever.
 """
 
@@ -31,7 +31,7 @@ def centre(person: Person, t: np.ndarray) -> np.ndarray:
 
 
 def feet(person: Person, t_end: float, period: float = 0.5, width: float = 0.2,
-         stance: float = 0.6, delay: float = 0.1, linger: float = 0.3):
+         stance: float = 0.6, delay: float = 0.1, linger: float = 0.3, lead: float = 0.1):
     """Rows (x, y, t_new, t_gone) of every foot of the person."""
     v = np.asarray(person.v, float)
     speed = float(np.hypot(*v))
@@ -44,7 +44,7 @@ def feet(person: Person, t_end: float, period: float = 0.5, width: float = 0.2,
     n = np.array([-h[1], h[0]])
     tk = np.arange(person.t0 + person.phase, t1, period)
     side = np.where(np.arange(tk.size) % 2 == 0, 1.0, -1.0)
-    pos = centre(person, tk + stance / 2) + side[:, None] * n * width / 2
+    pos = centre(person, tk + delay + lead) + side[:, None] * n * width / 2
     return np.column_stack([pos, tk + delay, np.minimum(tk + stance + linger, t1)])
 
 

@@ -71,6 +71,12 @@ class AssociationProblem:
         make a coasting track grab a measurement across the room.
     coherency_floor : float
         Smallest coherency value used (see :func:`log_coherency`).
+    clutter_coherency : float
+        ``Z_coherency`` expected of a line to a *clutter* measurement; the
+        coherency enters the odds as ``Z_coherency / clutter_coherency`` (the
+        likelihood ratio of the cue under "same person" against "clutter"),
+        so that its absolute scale, which depends on the detector, cancels.
+        Used only when ``coherency`` is given (default 1).
     """
 
     ids: IntArray
@@ -91,6 +97,7 @@ class AssociationProblem:
     gate_d2: float
     gate_dist: float
     coherency_floor: float = 1e-3
+    clutter_coherency: float = 1.0
 
     @property
     def n_targets(self) -> int:
@@ -121,7 +128,8 @@ class GatedPairs:
     log_coherency : (K,) ndarray
         ``ln Z_coherency`` ([C] eq. 16).
     log_ratio : (K,) ndarray
-        ``ln [P_D · e · Z_position · Z_coherency / (λ (1 − P_D))]``: the log
+        ``ln [P_D · e · Z_position · Z_coherency / (λ (1 − P_D) Z_clutter)]``
+        (``Z_clutter`` = ``clutter_coherency``): the log
         posterior odds of "target j took measurement i" against "target j
         missed and measurement i is clutter" — positive means worth assigning.
     """
@@ -162,6 +170,8 @@ def gate(problem: AssociationProblem) -> GatedPairs:
     ex = np.clip(problem.existence[cols], 1e-9, 1.0)
     lr = (np.log(pd) + np.log(ex) + lp + lc - math.log(max(problem.clutter, 1e-300))
           - np.log1p(-pd))
+    if problem.coherency is not None:
+        lr -= math.log(problem.clutter_coherency)
     return GatedPairs(rows.astype(np.int64), cols.astype(np.int64), lp, lc, lr)
 
 

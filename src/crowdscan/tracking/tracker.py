@@ -62,9 +62,11 @@ A step (:meth:`Tracker.step`)
    ``max_coast`` seconds (longer than the slowest step).  Tentative: no hit
    for ``tentative_coast`` seconds or score below ``tentative_delete_score``.
    Duplicates: of two tracks closer than ``merge_distance`` for
-   ``merge_time``, the younger ends.
+   ``merge_time``, the younger ends; of two within ``duplicate_radius``, the
+   one that has had no hit for ``duplicate_after`` while the other had one
+   ends (a person's left and right feet must not feed two tracks).
 7. **Birth** from unassigned new measurements farther than
-   ``birth_exclusion`` from every track (the other foot of a tracked person
+   ``birth_exclusion`` from every track's position and last foot (the other foot of a tracked person
    is not a new person); new measurements closer than that to each other
    (two feet seen at once) give one birth at their mean.
 
@@ -112,7 +114,8 @@ class TrackerParams:
     ----------
     q : float
         Process noise spectral density of the constant-velocity model,
-        m² s⁻³ (default 0.5: people accelerate gently).
+        m² s⁻³ (default 0.1: people walk steadily, and the sparse, ±10 cm
+        alternating foot measurements must not shake the velocity).
     velocity_var : float
         Prior velocity variance of a new track, (m/s)² (default 1.0).
     gate_d2 : float
@@ -147,6 +150,10 @@ class TrackerParams:
         False new measurements per frame over the covered area (default 2.0).
     coherency_floor : float
         Smallest ``Z_coherency`` used (default 1e-3).
+    clutter_coherency : float
+        ``Z_coherency`` expected of a line to a clutter measurement (or to
+        another person's foot); the cue enters as ``Z_coherency /
+        clutter_coherency`` (default 0.05: a line over mostly empty floor).
     birth_score, confirm_score, tentative_delete_score : float
         Log-likelihood-ratio score at birth, for confirmation, and below which
         a tentative track ends (defaults 0, 4, −3).
@@ -155,6 +162,10 @@ class TrackerParams:
         cannot confirm a track alone).
     score_max : float
         Scores are capped here, so existence can drop again (default 10).
+    support_rate : float
+        Score gained per second of keep-alive support by persisting maxima
+        (a stance foot that stays where the track's foot landed is evidence of
+        a person, not of clutter that flickers); default 0.
     min_confirm_hits : int
         Measurements needed (birth included) for confirmation (default 3).
     confirm_stationary : float
@@ -172,24 +183,32 @@ class TrackerParams:
         half a step plus a foot).
     stand_after : float
         Seconds without a new foot after which persisting maxima update the
-        position (default 0.8: longer than a step).
+        position (default 1.2: longer than a step, and longer than a walking
+        person's last stance foot persists, so that a walker's old foot does
+        not pull the track back).
     stand_sigma : float
         Standard deviation of that keep-alive position measurement, metres
         (default 0.15).
     birth_exclusion : float
-        No birth within this distance of an existing track, metres (default 0.4).
+        No birth within this distance of an existing track's position or last
+        foot, metres (default 0.5: a step width plus half a step).
     min_birth_existence : float
         Measurements less likely than this to be real give no birth (default 0.3).
     merge_distance : float
         Tracks closer than this are duplicates, metres (default 0.25).
     merge_time : float
         …after being that close for this long, seconds (default 0.3).
+    duplicate_radius, duplicate_after : float
+        A track without a hit for ``duplicate_after`` seconds (default 1.0)
+        within ``duplicate_radius`` metres (default 0.5) of a track that had a
+        hit since is a duplicate of the same person and ends (one person's
+        left and right feet must not feed two tracks); radius 0 disables.
     backward_tolerance : float
         A stamp at most this far back is processed without prediction; further
         back resets the tracker, seconds (default 0.1).
     """
 
-    q: float = 0.5
+    q: float = 0.1
     velocity_var: float = 1.0
     gate_d2: float = 11.8
     gate_distance: float = 1.2
@@ -199,26 +218,30 @@ class TrackerParams:
     sigma_along: float = 0.2
     sigma_across: float = 0.1
     heading_speed: float = 0.3
-    foot_lead: float = 0.2
+    foot_lead: float = 0.1
     clutter: float = 0.0
     expected_clutter: float = 2.0
     coherency_floor: float = 1e-3
+    clutter_coherency: float = 0.05
     birth_score: float = 0.0
     confirm_score: float = 4.0
     tentative_delete_score: float = -3.0
     hit_score_cap: float = 3.0
     score_max: float = 10.0
+    support_rate: float = 0.0
     min_confirm_hits: int = 3
     confirm_stationary: float = 3.0
     max_coast: float = 1.5
     tentative_coast: float = 1.0
     keepalive_radius: float = 0.45
-    stand_after: float = 0.8
+    stand_after: float = 1.2
     stand_sigma: float = 0.15
-    birth_exclusion: float = 0.4
+    birth_exclusion: float = 0.5
     min_birth_existence: float = 0.3
     merge_distance: float = 0.25
     merge_time: float = 0.3
+    duplicate_radius: float = 0.5
+    duplicate_after: float = 1.0
     backward_tolerance: float = 0.1
 
     def __post_init__(self) -> None:
@@ -228,13 +251,16 @@ class TrackerParams:
         for name in positive:
             value = getattr(self, name)
             check(math.isfinite(value) and value > 0, f"tracker.{name} = {value} must be > 0")
-        non_negative = ("min_step_interval", "foot_lead", "clutter", "confirm_stationary",
-                        "keepalive_radius", "stand_after", "birth_exclusion", "merge_distance",
-                        "merge_time", "backward_tolerance")
+        non_negative = ("support_rate", "min_step_interval", "foot_lead", "clutter",
+                        "confirm_stationary", "keepalive_radius", "stand_after",
+                        "birth_exclusion", "merge_distance", "merge_time", "duplicate_radius",
+                        "duplicate_after", "backward_tolerance")
         for name in non_negative:
             value = getattr(self, name)
             check(math.isfinite(value) and value >= 0, f"tracker.{name} = {value} must be >= 0")
         check(0.0 < self.p_detect < 1.0, f"tracker.p_detect = {self.p_detect} must be in (0, 1)")
+        check(0.0 < self.clutter_coherency <= 1.0,
+              f"tracker.clutter_coherency = {self.clutter_coherency} must be in (0, 1]")
         check(0.0 < self.coherency_floor <= 1.0,
               f"tracker.coherency_floor = {self.coherency_floor} must be in (0, 1]")
         check(0.0 <= self.min_birth_existence <= 1.0,
@@ -416,7 +442,7 @@ class Tracker:
                 z=z, R_meas=R_meas, R_target=R_target, existence=existence,
                 coherency=coherency, p_detect=pd, clutter=self.clutter,
                 gate_d2=p.gate_d2, gate_dist=p.gate_distance,
-                coherency_floor=p.coherency_floor)
+                coherency_floor=p.coherency_floor, clutter_coherency=p.clutter_coherency)
             result = self.association.associate(problem)
             assigned = result.assigned
             self.mean, self.cov = result.mean, result.cov
@@ -431,7 +457,10 @@ class Tracker:
         else:
             hit = np.zeros(0, bool)
 
-        supported = hit | self._keepalive(detections, now, hit)
+        kept = self._keepalive(detections, now, hit)
+        supported = hit | kept
+        if p.support_rate > 0:
+            self.score[kept & ~hit] += p.support_rate * dt
         self.last_support_ns[supported] = now
         self.support_since_ns[~supported] = now
         self.score[~supported] += np.log1p(-pd[~supported])
@@ -537,12 +566,24 @@ class Tracker:
         fresh = close & (self.close_since_ns < 0)
         self.close_since_ns[fresh] = now
         self.close_since_ns[~close] = -1
+        due = np.zeros(n, bool)
         if victim.size:
             # a tentative track on top of another one is a second foot: end it at once
             due = close & ((now - self.close_since_ns >= p.merge_time * NS_PER_S)
                            | (self.status == _TENTATIVE))
-            if due.any():
-                self._keep(~due)
+        if p.duplicate_radius > 0:
+            # one person, two tracks (one per foot stream): the one the feet stopped
+            # going to is the duplicate
+            near = cKDTree(self.mean[:, 0:2]).query_pairs(p.duplicate_radius,
+                                                          output_type="ndarray")
+            if near.size:
+                i, j = near[:, 0], near[:, 1]
+                starved = now - self.last_hit_ns > p.duplicate_after * NS_PER_S
+                hi, hj = self.last_hit_ns[i], self.last_hit_ns[j]
+                due[i[starved[i] & (hj > hi)]] = True
+                due[j[starved[j] & (hi > hj)]] = True
+        if due.any():
+            self._keep(~due)
 
     def _delete_tentative(self) -> None:
         bad = (self.status == _TENTATIVE) & (self.score < self.params.tentative_delete_score)
@@ -559,8 +600,10 @@ class Tracker:
         free[assigned[assigned >= 0]] = False
         free &= existence >= p.min_birth_existence
         if len(self) and free.any() and p.birth_exclusion > 0:
-            dist, _ = cKDTree(self.mean[:, 0:2]).query(z, distance_upper_bound=p.birth_exclusion)
-            free &= ~np.isfinite(dist)
+            # near a track's position or its last foot: the other foot, not a person
+            for ref in (self.mean[:, 0:2], self.anchor):
+                dist, _ = cKDTree(ref).query(z, distance_upper_bound=p.birth_exclusion)
+                free &= ~np.isfinite(dist)
         idx = np.flatnonzero(free)
         if idx.size == 0:
             return
