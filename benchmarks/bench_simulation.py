@@ -21,6 +21,8 @@ def _peak(sim: object) -> int:
 
 def run() -> dict[str, object]:
     from crowdscan.simulation import simulate
+    from crowdscan.simulation.presets import preset
+    from crowdscan.simulation.walkers import crowd_motion
 
     out: dict[str, object] = {}
     t0 = time.perf_counter()
@@ -43,10 +45,15 @@ def run() -> dict[str, object]:
     scaling = {}
     duration = 5.0
     for n in (10, 50, 200, 500):
+        scene = preset("crowd", n, 4)
+        t0 = time.perf_counter()
+        crowd_motion(scene, np.arange(0.0, duration, 1 / 120), np.random.default_rng(2))
+        motion = time.perf_counter() - t0
         t0 = time.perf_counter()
         s = simulate("crowd", duration=duration, seed=2, people=n, scanners=4)
         wall = time.perf_counter() - t0
-        scaling[str(n)] = {"wall_s": round(wall, 3), "scans": len(s.scans),
+        scaling[str(n)] = {"wall_s": round(wall, 3), "crowd_model_s": round(motion, 3),
+                           "scans": len(s.scans),
                            "scans_per_s": round(len(s.scans) / wall, 1),
                            "ms_per_scan": round(1000 * wall / len(s.scans), 3),
                            "realtime_factor": round(duration / wall, 2)}

@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from crowdscan.errors import ConfigError
 from crowdscan.params import check
@@ -247,8 +248,6 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
     # without doors the floor's edges are walls; with doors the scene's walls must enclose it
     walls = scene.segments() if doors.size else np.vstack((scene.segments(), edges))
     circles = scene.circles()
-    same = group[:, None] == group[None, :]
-    eye = np.eye(n, dtype=bool)
     out = np.zeros((steps, n, 2))
     away_log = np.zeros((steps, n), bool)
     for k in range(steps):
@@ -338,21 +337,27 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
         e_des = np.where((g_mode[group] == ROAM)[:, None], e_g[group], own)
         v_des = np.where(w[:, None], v0[:, None] * e_des, 0.0) + corr
         acc = (v_des - vel) / p.tau
-        # people: exponential social repulsion (anisotropic) + body contact
-        dx = pos[:, None, :] - pos[None, :, :]                     # i − j
-        d = np.hypot(dx[..., 0], dx[..., 1])
-        d = np.where(eye | ~active[:, None] | ~active[None, :], np.inf, d)
-        near = d < p.cutoff
-        nij = dx / np.maximum(d, 1e-9)[..., None]
+        # people: exponential social repulsion (anisotropic) + body contact, over the
+        # pairs closer than the cutoff only (a k-d tree finds them)
         speed = np.hypot(vel[:, 0], vel[:, 1])
         e_i = np.where((speed > 0.05)[:, None], vel / np.maximum(speed, 1e-9)[:, None],
                        e_g[group])
-        cosphi = -(nij * e_i[:, None, :]).sum(axis=2)
-        weight = p.anisotropy + (1 - p.anisotropy) * (1 + cosphi) / 2
-        strength = np.where(same, p.group_weight, 1.0) * p.social_a * weight
-        mag = np.where(near, strength * np.exp((2 * p.radius - d) / p.social_b), 0.0)
-        mag += p.contact_k * np.maximum(2 * p.radius - d, 0.0)
-        acc += (mag[..., None] * nij).sum(axis=1)
+        pairs = cKDTree(pos).query_pairs(p.cutoff, output_type="ndarray")
+        if pairs.shape[0]:
+            pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+            pairs = pairs[active[pairs[:, 0]] & active[pairs[:, 1]]]
+            I = np.concatenate((pairs[:, 0], pairs[:, 1]))
+            J = np.concatenate((pairs[:, 1], pairs[:, 0]))
+            dx = pos[I] - pos[J]                                   # i − j
+            d = np.maximum(np.hypot(dx[:, 0], dx[:, 1]), 1e-9)
+            nij = dx / d[:, None]
+            cosphi = -(nij * e_i[I]).sum(axis=1)
+            weight = p.anisotropy + (1 - p.anisotropy) * (1 + cosphi) / 2
+            strength = np.where(group[I] == group[J], p.group_weight, 1.0) * p.social_a
+            mag = strength * weight * np.exp((2 * p.radius - d) / p.social_b)
+            mag += p.contact_k * np.maximum(2 * p.radius - d, 0.0)
+            acc[:, 0] += np.bincount(I, mag * nij[:, 0], n)
+            acc[:, 1] += np.bincount(I, mag * nij[:, 1], n)
         # walls, furniture edges and floor edges; pillars as circles
         if walls.shape[0]:
             a, b = walls[:, :2], walls[:, 2:]
