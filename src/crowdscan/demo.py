@@ -45,13 +45,13 @@ import numpy as np
 from crowdscan.errors import InputError
 from crowdscan.io.atomic import atomic_write, ensure_dir
 from crowdscan.params import check
-from crowdscan.types import FloatArray, Frame, Scanner, StepResult
+from crowdscan.types import NS_PER_S, FloatArray, Frame, Scanner, StepResult
 
 Progress = Callable[[str, int, int], None]
 """``progress(stage, done, total)``; ``total`` 0 when unknown."""
 
-MIN_HITS = 3
-"""Ground truth per scanner for Δn: people with at least this many returns from it."""
+WARMUP = 1.0
+"""Seconds after the background's learning time before evaluation starts (detector window)."""
 
 
 @dataclass(frozen=True)
@@ -143,6 +143,7 @@ class RunResult:
     anim_times: list[float]
     anim_points: list[FloatArray]
     count_delta: dict[str, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
+    counting: dict[str, Any] = field(default_factory=dict)
     detection_per_frame: list[dict[str, Any]] = field(default_factory=list)
     detection_times: FloatArray = field(default_factory=lambda: np.zeros(0))
 
@@ -258,7 +259,9 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     n_frames = len(sim.frames)
     anim_pick = set(pick_frames(n_frames, params.gif_frames).tolist())
     t_start = sim.gt.time[0] if len(sim.gt) else 0.0
-    snap_time = t_start + learn + params.snapshot * max(duration - learn, 0.0)
+    # evaluation starts once the background is learnt and the detector window is full
+    eval_start = t_start + learn + WARMUP
+    snap_time = eval_start + params.snapshot * max(duration - learn - WARMUP, 0.0)
     index = {s.name: i for i, s in enumerate(rec.scanners)}
     occ = OccupancyBackground(rec.scanners[:1]) if side_occupancy else None
     thr = ThresholdParams(d_max=0.25)
@@ -270,7 +273,7 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     timing_sum: dict[str, float] = {}
     anim_times: list[float] = []
     anim_points: list[FloatArray] = []
-    delta: dict[str, list[tuple[float, float]]] = {}
+    thr_rows: list[Any] = []
     snapshot: Snapshot | None = None
     pipeline_s = 0.0
     try:
@@ -294,14 +297,11 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
                     count_rows.append(CountTable(np.array([scan.stamp_ns]),
                                                  (scan.scanner.name,), np.array([fuzzy])))
                     t_seg = segment_scan_threshold(scan, thr, mask, index[scan.scanner.name])
-                    delta.setdefault(f"fuzzy {scan.scanner.name}", []).append(
-                        (scan.time, fuzzy))
-                    delta.setdefault(f"threshold 0.25 m {scan.scanner.name}", []).append(
-                        (scan.time, float(t_seg.count)))
+                    thr_rows.append(CountTable(np.array([scan.stamp_ns]), (scan.scanner.name,),
+                                               np.array([float(t_seg.count)])))
                 fused = pipe.fused_count if pipe.fused_count is not None else math.nan
                 count_rows.append(CountTable(np.array([frame.stamp_ns]), ("fused",),
                                              np.array([fused])))
-                delta.setdefault("fused", []).append((frame.time, fused))
             if occ is not None:
                 for scan in frame.scans:
                     if scan.scanner.name == rec.scanners[0].name:
@@ -333,7 +333,7 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     t1 = time.perf_counter()
     tell(f"evaluate {preset}", 0, 0)
     gt = sim.gt
-    rows = np.flatnonzero(gt.time >= t_start + learn)
+    rows = np.flatnonzero(gt.time >= eval_start)
     gt_eval = gt.select(rows)
     hyp = Hypotheses(track_table.time, track_table.track_id, track_table.x, track_table.y)
     metrics = evaluate_tracking(hyp, gt_eval, config.evaluation,
@@ -350,7 +350,8 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
         )
 
         write_detections_csv(res_dir / "detections.csv", dets)
-        table = DetectionTable.from_detections(dets)
+        table = DetectionTable.from_detections(
+            [d for d in dets if d.stamp_ns / NS_PER_S >= float(gt_eval.time[0]) - 1e-4])
         scanners_xy = np.array([[s.pose.x, s.pose.y] for s in rec.scanners])
         report = evaluate_detection(table, gt_eval, DetectionEvalParams(every=params.every,
                                                                         start=0.0),
@@ -358,27 +359,26 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
         detection = {k: v for k, v in report.as_dict().items() if k != "per_frame"}
         det_per_frame = report.per_frame
         det_times = table.time
+    counting: dict[str, Any] = {}
+    count_delta: dict[str, tuple[FloatArray, FloatArray]] = {}
+    if thr_rows:
+        from crowdscan.evaluation.counting import CountEvalParams, evaluate_counts
+
+        cp = CountEvalParams(start=eval_start - t_start)
+        for method, rows_of in (("fuzzy", count_rows), ("threshold 0.25 m", thr_rows)):
+            table_c = CountTable.concat(rows_of)
+            rep_c = evaluate_counts(table_c, gt, cp)
+            counting[method] = {name: st.as_dict() for name, st in rep_c.stats.items()}
+            names = np.array(table_c.scanner, dtype=object)
+            for name, err in rep_c.errors.items():
+                sel = np.flatnonzero((names == name) & (table_c.time >= eval_start))
+                count_delta[f"{method} {name}"] = (table_c.time[sel] - t_start,
+                                                   np.asarray(err, np.float64))
+        counting["min_hits"] = cp.min_hits
     evaluate_s = time.perf_counter() - t1
     atomic_write(res_dir / "metrics.json",
-                 json.dumps({"tracking": metrics, "detection": detection,
-                             "evaluated_from": float(t_start + learn)}, indent=2) + "\n")
-
-    counts_delta: dict[str, tuple[FloatArray, FloatArray]] = {}
-    if delta:
-        gt_times = np.unique(gt.time)
-        for name, series in delta.items():
-            arr = np.array(series, np.float64).reshape(-1, 2)
-            keep = arr[:, 0] >= t_start + learn
-            arr = arr[keep]
-            near = np.clip(np.searchsorted(gt_times, arr[:, 0]), 0, gt_times.size - 1)
-            if name == "fused":
-                truth_n = np.array([np.count_nonzero(gt.hits[gt.time == gt_times[i]] >= MIN_HITS)
-                                    for i in near])
-            else:
-                k = gt.scanner_names.index(name.split()[-1])
-                truth_n = np.array([np.count_nonzero(
-                    gt.hits_per_scanner[gt.time == gt_times[i], k] >= MIN_HITS) for i in near])
-            counts_delta[name] = (arr[:, 0] - t_start, arr[:, 1] - truth_n)
+                 json.dumps({"tracking": metrics, "detection": detection, "counting": counting,
+                             "evaluated_from": float(eval_start)}, indent=2) + "\n")
 
     ids = np.unique(gt.person_id)
     _, per_time = np.unique(gt.time, return_counts=True)
@@ -386,12 +386,12 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
         preset=preset, mode=sim.mode, duration=duration, folder=folder,
         scanners=tuple(rec.scanners), frames=len(frame_times), people=int(ids.size),
         peak=int(per_time.max()) if per_time.size else 0, pipeline_s=pipeline_s,
-        simulate_s=simulate_s, evaluate_s=evaluate_s, learn_time=learn,
+        simulate_s=simulate_s, evaluate_s=evaluate_s, learn_time=learn + WARMUP,
         timings_ms=timings_ms, metrics=metrics, detection=detection,
         config_toml=dumps_toml(config.to_dict()),
         tracks=trajectories_from_tracks(track_table), truth=trajectories_from_truth(gt),
         gt=gt, snapshot=snapshot, anim_times=anim_times, anim_points=anim_points,
-        count_delta=counts_delta, detection_per_frame=det_per_frame,
+        count_delta=count_delta, counting=counting, detection_per_frame=det_per_frame,
         detection_times=det_times)
 
 
@@ -506,31 +506,32 @@ def _figures(runs: list[RunResult], params: DemoParams) -> list[Any]:
                 plots.plot_objects(s.objects, points=s.foreground, scanners=r.scanners,
                                    truth=s.truth_xy))
         if r.count_delta:
-            t_ref = next(iter(r.count_delta.values()))[0]
-            sel = {k: v[1] for k, v in r.count_delta.items()
-                   if k == "fused" or k.endswith(r.scanners[0].name)}
-            # every series must share the time axis of the plot: per-scanner series only
-            same = {k: v for k, v in sel.items() if v.shape == t_ref.shape}
+            first = r.scanners[0].name
+            series = {k: v for k, v in r.count_delta.items()
+                      if k.endswith(f" {first}") or k == "fuzzy fused"}
             add("count-error", "Count error over scans",
-                f"[R] Fig. 5: Δn = estimated − true number of people per scan of "
-                f"{r.scanners[0].name}, for the fuzzy count n_ped(root) and threshold "
-                f"segmentation (d_max = 0.25 m); truth = people with ≥ {MIN_HITS} returns from "
-                "that scanner.",
-                plots.plot_count_error(t_ref, same))
+                f"[R] Fig. 5: Δn = estimated − true number of people for every scan of {first} "
+                "with the fuzzy count n_ped(root) and with threshold segmentation "
+                "(d_max = 0.25 m), and for the fused count of each frame; truth = people with "
+                f"at least {r.counting.get('min_hits', 5)} returns from that scanner (from all "
+                "scanners for fused), as `crowdscan evaluate-count` judges it.",
+                plots.plot_count_error(series))
         if r.detection_per_frame:
             add("detections-count", "True vs. detected people",
                 f"[C] Fig. 11: on ground-truth frames sampled every {params.every}: the true "
                 "number of people (situation I: at least one return), the maxima in the frame, "
                 "and the people with a maximum within 0.15 m of a foot.",
-                detection_count_figure(r.detection_per_frame, r.detection_times))
+                detection_count_figure(r.detection_per_frame, r.detection_times,
+                                       float(r.truth.time[0])))
         after = r.truth.select(r.truth.time >= r.truth.time[0] + r.learn_time)
         frames, true, est, cor = count_series(r.tracks, after, every=params.every)
+        sample_t = after.times[frames] - r.truth.time[0]
         add(f"tracks-count-{r.preset}", f"True vs. tracked people — {tag}",
             f"[C] Fig. 20: on ground-truth frames sampled every {params.every} (after the "
             f"background's learning time): the true number of people, the confirmed tracks, "
             "and the people matched one-to-one to a track within 0.5 m.",
-            plots.plot_count_comparison(frames, true, est, correct=cor, what="people",
-                                        estimated_label="confirmed tracks",
+            plots.plot_count_comparison(sample_t, true, est, correct=cor, what="people",
+                                        estimated_label="confirmed tracks", xlabel="time [s]",
                                         title=f"True vs. tracked people — {r.preset}"))
         add(f"timings-{r.preset}", f"Cost per frame — {tag}",
             "Mean wall time per frame of each pipeline stage on this machine.",
@@ -538,24 +539,24 @@ def _figures(runs: list[RunResult], params: DemoParams) -> list[Any]:
     return figs
 
 
-def _report_tables(runs: list[RunResult], wall_s: float) -> tuple[dict[str, object],
-                                                                   dict[str, object],
-                                                                   dict[str, float]]:
-    metrics: dict[str, object] = {}
-    details: dict[str, object] = {}
-    timings: dict[str, float] = {}
-    for k, r in enumerate(runs):
-        pre = "" if k == 0 else f"{r.preset}: "
+def _report_tables(runs: list[RunResult], wall_s: float
+                   ) -> tuple[dict[str, object], dict[str, object], dict[str, object]]:
+    """Metrics, run details and timings: one column per run."""
+    per_run_m: list[dict[str, object]] = []
+    per_run_d: list[dict[str, object]] = []
+    for r in runs:
         m = r.metrics
-        details[f"{pre}preset / mode"] = f"{r.preset} / {r.mode}"
-        details[f"{pre}simulated"] = (f"{r.duration:g} s, {len(r.scanners)} scanners, "
-                                      f"{r.people} people (up to {r.peak} at once)")
-        details[f"{pre}frames"] = r.frames
-        details[f"{pre}evaluated from"] = (f"t = {r.learn_time:g} s (the background model "
-                                           "learns before)")
-        details[f"{pre}pipeline wall time"] = f"{r.pipeline_s:.1f} s"
-        details[f"{pre}real-time factor"] = f"{r.realtime_factor:.2f}×"
-        details[f"{pre}folder"] = str(r.folder)
+        met: dict[str, object] = {}
+        det: dict[str, object] = {
+            "mode": r.mode,
+            "simulated": f"{r.duration:g} s, {len(r.scanners)} scanners",
+            "people": f"{r.people} (up to {r.peak} at once)",
+            "frames": r.frames,
+            "evaluated from": f"t = {r.learn_time:g} s (background learning + detector warm-up)",
+            "pipeline wall time": f"{r.pipeline_s:.1f} s",
+            "real-time factor": f"{r.realtime_factor:.2f}×",
+            "folder": str(r.folder),
+        }
         for key, label in (("mota", "MOTA"), ("motp", "MOTP [m]"), ("idf1", "IDF1"),
                            ("id_switches", "ID switches"), ("false_positives", "FP"),
                            ("misses", "FN"), ("precision", "precision"), ("recall", "recall"),
@@ -565,23 +566,36 @@ def _report_tables(runs: list[RunResult], wall_s: float) -> tuple[dict[str, obje
                            ("successful", "successful trajectories"),
                            ("success_ratio", "[C] success ratio")):
             v = m.get(key)
-            metrics[f"{pre}{label}"] = math.nan if v is None else v
+            met[label] = math.nan if v is None else v
         for cls, n in (m.get("failures") or {}).items():
-            metrics[f"{pre}failures: {cls}"] = n
+            met[f"failures: {cls}"] = n
         if r.detection:
             for sit in ("I", "II"):
                 st = r.detection.get("situation", {}).get(sit, {})
                 for stat in ("mean", "min", "max"):
-                    if stat in st and st[stat] is not None:
-                        metrics[f"{pre}detection ratio {sit} ({stat})"] = st[stat]
-        for name, (_, dn) in r.count_delta.items():
-            if dn.size:
-                metrics[f"{pre}mean |Δn| {name}"] = float(np.mean(np.abs(dn)))
-                metrics[f"{pre}var Δn {name}"] = float(np.var(dn))
-        metrics[f"{pre}real-time factor"] = r.realtime_factor
-        for stage, ms in r.timings_ms.items():
-            timings[f"{pre}{stage}"] = ms
-    details["demo wall time"] = f"{wall_s:.1f} s"
+                    v = st.get(f"ratio_{stat}")
+                    if v is not None:
+                        met[f"[C] detection ratio {sit} ({stat})"] = v
+            fa = r.detection.get("first_appearance", {})
+            for k, n in (fa.get("detected_within") or {}).items():
+                met[f"appearing people detected within {k} frames"] = (
+                    f"{n} of {fa.get('persons', 0)}")
+        for method in ("fuzzy", "threshold 0.25 m"):
+            for name, st in (r.counting.get(method) or {}).items():
+                met[f"mean |Δn| {method} {name}"] = st["mean_abs"]
+                met[f"var Δn {method} {name}"] = st["var"]
+        met["real-time factor"] = r.realtime_factor
+        per_run_m.append(met)
+        per_run_d.append(det)
+
+    def columns(dicts: list[dict[str, object]]) -> dict[str, object]:
+        keys = list(dict.fromkeys(k for d in dicts for k in d))
+        return {k: [d.get(k) for d in dicts] for k in keys}
+
+    metrics = columns(per_run_m)
+    details = columns(per_run_d)
+    details["demo wall time"] = [f"{wall_s:.1f} s"] + [None] * (len(runs) - 1)
+    timings = columns([dict(r.timings_ms) for r in runs])
     return metrics, details, timings
 
 
@@ -644,5 +658,6 @@ def run_demo(out_dir: str | Path, params: DemoParams | None = None,
     report = out / "report.html"
     write_report(report, title=f"crowdscan demo — {main.preset} ({main.mode})",
                  summary=summary, metrics=metrics, figures=figs, animation=gif,
-                 timings=timings, config_toml=config, details=details)
+                 timings=timings, config_toml=config, details=details,
+                 columns=[f"{r.preset} ({r.mode})" for r in runs])
     return DemoResult(out, report, runs, time.perf_counter() - t0)

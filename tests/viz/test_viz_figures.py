@@ -34,7 +34,7 @@ def folder(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     x = np.tile(np.arange(N) * 0.1, 2).reshape(2, N).T.reshape(-1)
     y = np.where(pid == 1, 1.0, 3.0)
     lines = ["time,person_id,x,y,hits,left_x,left_y,right_x,right_y"]
-    lines += [f"{a:.9f},{b},{c},{e},3,{c},{e - 0.1},{c},{e + 0.1}"
+    lines += [f"{a:.9f},{b},{c},{e},6,{c},{e - 0.1},{c},{e + 0.1}"
               for a, b, c, e in zip(t, pid, x, y, strict=True)]
     res.mkdir()
     (res / "gt.csv").write_text("\n".join(lines) + "\n")

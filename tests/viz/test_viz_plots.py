@@ -137,13 +137,13 @@ def test_count_error_reports_stats() -> None:
     t = np.arange(200) / 12.5
     rng = np.random.default_rng(1)
     fuzzy = rng.normal(0, 0.2, 200)
-    thr = rng.integers(-1, 2, 200).astype(float)
-    fig = plots.plot_count_error(t, {"fuzzy": fuzzy, "threshold 0.25 m": thr})
+    thr = rng.integers(-1, 2, 100).astype(float)
+    fig = plots.plot_count_error({"fuzzy": (t, fuzzy), "threshold 0.25 m": (t[::2], thr)})
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert labels[0] == f"fuzzy: mean|Δn| {np.mean(np.abs(fuzzy)):.3f}, var {np.var(fuzzy):.3f}"
     _non_empty(_png_array(fig))
     with pytest.raises(InputError, match="fuzzy"):
-        plots.plot_count_error(t, {"fuzzy": fuzzy[:3]})
+        plots.plot_count_error({"fuzzy": (t, fuzzy[:3])})
 
 
 def test_count_comparison_ratio_in_title() -> None:

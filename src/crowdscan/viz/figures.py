@@ -30,12 +30,11 @@ from matplotlib.figure import Figure
 
 from crowdscan.errors import InputError
 from crowdscan.io.groundtruth import GroundTruthTable, read_gt_csv
-from crowdscan.io.results import FUSED, read_counts_csv, read_tracks_csv
+from crowdscan.io.results import CountTable, read_counts_csv, read_tracks_csv
 from crowdscan.types import NS_PER_S, Scanner
 from crowdscan.viz import plots
 from crowdscan.viz.data import (
     count_series,
-    nearest_times,
     trajectories_from_tracks,
     trajectories_from_truth,
 )
@@ -169,8 +168,10 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
         truth = trajectories_from_truth(find_gt(d, gt, recording, figure))
         _check_times(d, "tracks.csv", tracks.time, truth.time)
         frames, true, est, cor = count_series(tracks, truth, every=every, max_dist=max_dist)
-        return plots.plot_count_comparison(frames, true, est, correct=cor, what="people",
-                                           estimated_label="confirmed tracks",
+        t = truth.times
+        return plots.plot_count_comparison(t[frames] - t[0], true, est, correct=cor,
+                                           what="people", estimated_label="confirmed tracks",
+                                           xlabel="time [s]",
                                            title="True vs. tracked people ([C] Fig. 20)")
     if figure == "detections-count":
         from crowdscan.evaluation.detection import (
@@ -184,20 +185,16 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
         _check_times(d, "detections.csv", dets.time, table.time)
         report = evaluate_detection(dets, table, DetectionEvalParams(every=every, start=0.0),
                                     source=str(d / "detections.csv"))
-        return detection_count_figure(report.per_frame, dets.time)
+        return detection_count_figure(report.per_frame, dets.time,
+                                      float(table.time[0]) if len(table) else 0.0)
     if figure == "count-error":
+        from crowdscan.evaluation.counting import evaluate_counts
+
         counts = read_counts_csv(_need(d, "counts.csv", figure))
         table = find_gt(d, gt, recording, figure)
-        fused = np.array([s == FUSED for s in counts.scanner])
-        if not fused.any():
-            raise InputError(f"{d / 'counts.csv'}: no '{FUSED}' rows to compare with the truth")
-        t = counts.time[fused]
-        truth = trajectories_from_truth(table)
-        _check_times(d, "counts.csv", t, truth.time)
-        gt_t = truth.times
-        idx = nearest_times(t, gt_t)
-        n_true = truth.count_per_time(gt_t)[idx]
-        return plots.plot_count_error(t - t[0], {"fused": counts.count[fused] - n_true})
+        count_report = evaluate_counts(counts, table, source=str(d / "counts.csv"))
+        return count_error_figure(counts, count_report.errors, float(table.time[0]) if len(table)
+                                  else 0.0)
     # timings
     f = _need(d, "timings.json", figure)
     try:
@@ -218,11 +215,13 @@ def _check_times(d: Path, what: str, times: np.ndarray, gt_times: np.ndarray) ->
                          f"{gt_times.min():.3f}–{gt_times.max():.3f} s")
 
 
-def detection_count_figure(per_frame: list[dict[str, object]], det_time: np.ndarray) -> Figure:
+def detection_count_figure(per_frame: list[dict[str, object]], det_time: np.ndarray,
+                           t0: float = 0.0) -> Figure:
     """[C] Fig. 11 from :func:`~crowdscan.evaluation.detection.evaluate_detection`'s samples.
 
     ``per_frame`` rows carry ``time, true_I, detected_I``; the number of maxima
     of each sampled frame is counted from ``det_time`` (the detections' times).
+    The x axis is time in seconds after ``t0`` (e.g. the recording's start).
     """
     t = np.array([float(r["time"]) for r in per_frame])  # type: ignore[arg-type]
     true = np.array([int(r["true_I"]) for r in per_frame])  # type: ignore[call-overload]
@@ -231,6 +230,23 @@ def detection_count_figure(per_frame: list[dict[str, object]], det_time: np.ndar
     pos = np.clip(np.searchsorted(own, np.round(t, 4)), 0, max(own.size - 1, 0))
     n_max = np.where((own.size > 0) & (own[pos] == np.round(t, 4)) if own.size else
                      np.zeros(t.shape, bool), counts[pos] if own.size else 0, 0)
-    return plots.plot_count_comparison(np.arange(t.size), true, n_max, correct=det,
+    return plots.plot_count_comparison(t - t0, true, n_max, correct=det,
                                        what="people", estimated_label="maxima in the frame",
+                                       xlabel="time [s]",
                                        title="True vs. detected people ([C] Fig. 11)")
+
+
+def count_error_figure(counts: CountTable, errors: Mapping[str, np.ndarray], t0: float,
+                       start: float = 0.0, labels: Mapping[str, str] | None = None) -> Figure:
+    """[R] Fig. 5 from :func:`~crowdscan.evaluation.counting.evaluate_counts`' errors.
+
+    ``errors[name]`` holds Δn of the rows of ``counts`` with that scanner name
+    and a time ``>= t0 + start`` (in row order), as the evaluation selects them.
+    """
+    names = np.array(counts.scanner, dtype=object)
+    series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for name, e in errors.items():
+        rows = np.flatnonzero((names == name) & (counts.time >= t0 + start))
+        label = labels.get(name, name) if labels else name
+        series[label] = (counts.time[rows] - t0, np.asarray(e, np.float64))
+    return plots.plot_count_error(series)

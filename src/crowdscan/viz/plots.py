@@ -100,6 +100,16 @@ def _equal_axes(ax: Axes, title: str, adjustable: str = "datalim") -> None:
     ax.grid(True, linewidth=0.3, alpha=0.5)
 
 
+def _legend(ax: Axes) -> None:
+    """A small legend with readable markers whatever the points' own size."""
+    from matplotlib.collections import PathCollection
+
+    leg = ax.legend(loc="upper right", fontsize=7)
+    for handle in leg.legend_handles:
+        if isinstance(handle, PathCollection):
+            handle.set_sizes([16.0])
+
+
 def draw_scanners(ax: Axes, scanners: Sequence[Scanner], fov_length: float = 1.0) -> None:
     """Mark each scanner's position and the edges of its field of view."""
     for k, sc in enumerate(scanners):
@@ -109,7 +119,7 @@ def draw_scanners(ax: Axes, scanners: Sequence[Scanner], fov_length: float = 1.0
         for a in ends:
             ax.plot([p.x, p.x + fov_length * math.cos(a)], [p.y, p.y + fov_length * math.sin(a)],
                     color=color, linewidth=0.8, alpha=0.8)
-        ax.plot([p.x], [p.y], marker="^", color=color, markersize=9, markeredgecolor="k",
+        ax.plot([p.x], [p.y], marker="^", color=color, markersize=8, markeredgecolor="k",
                 linestyle="none", label=f"scanner {sc.name}", zorder=5)
 
 
@@ -181,7 +191,7 @@ def plot_scene(*, background: np.ndarray, foreground: np.ndarray,
         n_ids = len(tracks.unique_ids)
         title = f"{title} — {n_ids} trajectories"
     _equal_axes(ax, title)
-    ax.legend(loc="upper right", fontsize=7, markerscale=2)
+    _legend(ax)
     return fig
 
 
@@ -237,13 +247,17 @@ def plot_accumulation(*, image: np.ndarray, density: np.ndarray,
                     edgecolors="k", linewidths=0.5, label="new maximum = stance foot")
         ax2.legend(loc="upper right", fontsize=7)
     _equal_axes(ax2, "Parzen density and stance feet ([C] Fig. 8–9)", "box")
+    # overlays outside the image must not widen the view
+    for ax in (ax1, ax2):
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])
     fig.suptitle(title)
     return fig
 
 
 def plot_occupancy_grid(*, probability: np.ndarray, angles: np.ndarray,
                         range_edges: np.ndarray, ranges: np.ndarray | None = None,
-                        static_threshold: float = 0.999,
+                        static_threshold: float = 0.999, max_bins: int = 150,
                         title: str = "Polar occupancy grid") -> Figure:
     """One scanner's polar occupancy grid, in its own frame ([R] Fig. 1).
 
@@ -258,7 +272,10 @@ def plot_occupancy_grid(*, probability: np.ndarray, angles: np.ndarray,
     ranges : (B,) ndarray, optional
         The latest scan's ranges, overlaid as points.
     static_threshold : float
-        Cells above it are static ([R]: 0.999); they are outlined in the colour bar.
+        Cells above it are static ([R]: 0.999); marked in the colour bar.
+    max_bins : int
+        For display, range bins are max-pooled down to at most about this many
+        (a wall one 5 cm bin thick would be thinner than a pixel).
     title : str
 
     Returns
@@ -274,6 +291,14 @@ def plot_occupancy_grid(*, probability: np.ndarray, angles: np.ndarray,
     step = float(np.median(np.diff(ang))) if ang.size > 1 else 0.01
     theta = np.r_[ang - step / 2, ang[-1] + step / 2] if step > 0 else np.r_[ang + step / 2,
                                                                              ang[-1] - step / 2]
+    # display only: pool range bins (max) so that one-bin-thin walls stay visible
+    pool = max(1, math.ceil(prob.shape[1] / max_bins))
+    if pool > 1:
+        nb = math.ceil(prob.shape[1] / pool)
+        padded = np.zeros((prob.shape[0], nb * pool))
+        padded[:, :prob.shape[1]] = prob
+        prob = padded.reshape(prob.shape[0], nb, pool).max(axis=2)
+        edges = np.r_[edges[::pool][:nb], edges[-1]]
     fig = new_figure(7.5, 6.0)
     ax = fig.add_subplot(projection="polar")
     assert isinstance(ax, PolarAxes)
@@ -284,7 +309,7 @@ def plot_occupancy_grid(*, probability: np.ndarray, angles: np.ndarray,
     if ranges is not None:
         r = np.asarray(ranges, np.float64)
         ok = np.isfinite(r)
-        ax.scatter(ang[ok], r[ok], s=2, c="k", label="latest scan")
+        ax.scatter(ang[ok], r[ok], s=1.5, c="k", alpha=0.6, label="latest scan")
         ax.legend(loc="lower left", fontsize=7)
     lo, hi = float(min(theta[0], theta[-1])), float(max(theta[0], theta[-1]))
     ax.set_thetamin(math.degrees(lo))
@@ -324,7 +349,7 @@ def plot_static_dynamic(*, xy: np.ndarray, static: np.ndarray,
                zorder=3)
     draw_scanners(ax, scanners)
     _equal_axes(ax, title)
-    ax.legend(loc="upper right", fontsize=7)
+    _legend(ax)
     return fig
 
 
@@ -454,33 +479,37 @@ def plot_objects(objects: Sequence[ExtendedObject], *, points: np.ndarray | None
     return fig
 
 
-def plot_count_error(time: np.ndarray, delta: Mapping[str, np.ndarray], *,
+def plot_count_error(series: Mapping[str, tuple[np.ndarray, np.ndarray]], *,
                      title: str = "Count error Δn = n̂ − n over scans") -> Figure:
     """Δn over scans for fuzzy and threshold segmentation ([R] Fig. 5).
 
     Parameters
     ----------
-    time : (S,) ndarray
-        Scan times (seconds) or indices.
-    delta : mapping of label → (S,) ndarray
-        ``Δn`` per scan for each method (e.g. ``"fuzzy"``, ``"threshold 0.25 m"``).
+    series : mapping of label → ((S,) times, (S,) Δn)
+        Per method (e.g. ``"fuzzy"``, ``"threshold 0.25 m"``) the scan times
+        (seconds) and ``Δn = n̂ − n_true`` of each scan; methods may have
+        different scans (e.g. per scanner and ``fused``).
     title : str
 
     Returns
     -------
     Figure
     """
-    t = np.asarray(time, np.float64)
     fig = new_figure(10.0, 4.5)
     ax1, ax2 = fig.subplots(1, 2, width_ratios=[3, 1])
-    for k, (label, d) in enumerate(delta.items()):
+    for k, (label, (time, d)) in enumerate(series.items()):
+        t = np.asarray(time, np.float64)
         dn = np.asarray(d, np.float64)
         if dn.shape != t.shape:
             raise InputError(f"count error: {label}: {dn.shape} values for {t.shape} scans")
-        stats = f"{label}: mean|Δn| {np.mean(np.abs(dn)):.3f}, var {np.var(dn):.3f}"
+        if dn.size:
+            stats = f"{label}: mean|Δn| {np.mean(np.abs(dn)):.3f}, var {np.var(dn):.3f}"
+        else:
+            stats = f"{label}: no scans"
         ax1.plot(t, dn, linewidth=0.8 if k else 1.2, alpha=0.85, label=stats,
                  drawstyle="steps-mid")
-        ax2.hist(dn, bins=31, range=(-3, 3), histtype="step", label=label, linewidth=1.2)
+        ax2.hist(dn, bins=np.arange(-3.5, 3.6, 0.25), histtype="step", label=label,
+                 linewidth=1.2)
     ax1.axhline(0.0, color="k", linewidth=0.5)
     ax1.set_xlabel("time [s]")
     ax1.set_ylabel("Δn")
@@ -494,7 +523,7 @@ def plot_count_error(time: np.ndarray, delta: Mapping[str, np.ndarray], *,
 
 def plot_count_comparison(frames: np.ndarray, true: np.ndarray, estimated: np.ndarray, *,
                           correct: np.ndarray | None = None, what: str = "persons",
-                          estimated_label: str = "estimated",
+                          estimated_label: str = "estimated", xlabel: str = "frame",
                           title: str = "True vs. estimated count") -> Figure:
     """True vs. estimated count over frames ([C] Fig. 11 for detection, Fig. 20 for tracking).
 
@@ -512,6 +541,8 @@ def plot_count_comparison(frames: np.ndarray, true: np.ndarray, estimated: np.nd
     what : str
         Noun for the y axis.
     estimated_label : str
+    xlabel : str
+        Label of the x axis (``frame``, or ``time [s]`` when ``frames`` are times).
     title : str
 
     Returns
@@ -536,7 +567,7 @@ def plot_count_comparison(frames: np.ndarray, true: np.ndarray, estimated: np.nd
             ratio = cor[ok] / tr[ok]
             title = (f"{title} — ratio avg {100 * ratio.mean():.1f} %, "
                      f"min {100 * ratio.min():.1f} %, max {100 * ratio.max():.1f} %")
-    ax.set_xlabel("frame")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(f"number of {what}")
     ax.set_ylim(bottom=0)
     ax.grid(True, linewidth=0.3)

@@ -81,13 +81,18 @@ def _fmt(value: object) -> str:
     return str(value)
 
 
-def _table(rows: Mapping[str, object], headers: tuple[str, str], table_id: str) -> str:
-    out = [f'<table id="{table_id}"><thead><tr><th>{html.escape(headers[0])}</th>'
-           f"<th>{html.escape(headers[1])}</th></tr></thead><tbody>"]
+def _table(rows: Mapping[str, object], headers: Sequence[str], table_id: str) -> str:
+    """A table of ``name → value`` (a list of values: one per column after the first)."""
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
+    out = [f'<table id="{table_id}"><thead><tr>{head}</tr></thead><tbody>']
     for name, value in rows.items():
-        cls = ' class="num"' if isinstance(value, int | float) else ""
-        out.append(f"<tr><td>{html.escape(str(name))}</td>"
-                   f"<td{cls}>{html.escape(_fmt(value))}</td></tr>")
+        values = list(value) if isinstance(value, list | tuple) else [value]
+        values += [None] * (len(headers) - 1 - len(values))
+        cells = []
+        for v in values:
+            cls = ' class="num"' if isinstance(v, int | float) else ""
+            cells.append(f"<td{cls}>{'' if v is None else html.escape(_fmt(v))}</td>")
+        out.append(f"<tr><td>{html.escape(str(name))}</td>{''.join(cells)}</tr>")
     out.append("</tbody></table>")
     return "".join(out)
 
@@ -99,8 +104,9 @@ def _img(data: bytes, mime: str, alt: str) -> str:
 
 def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
                   figures: Sequence[ReportFigure] = (), animation: bytes | None = None,
-                  timings: Mapping[str, float] | None = None, config_toml: str = "",
-                  details: Mapping[str, object] | None = None) -> str:
+                  timings: Mapping[str, object] | None = None, config_toml: str = "",
+                  details: Mapping[str, object] | None = None,
+                  columns: Sequence[str] = ("value",)) -> str:
     """The report as one HTML string.
 
     Parameters
@@ -110,16 +116,21 @@ def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
         One sentence under the title (plain text).
     metrics : mapping of name → value
         The evaluation (MOTA, IDF1, …); rendered as the table ``#metrics``.
+        With several ``columns`` (e.g. one per run), each value is a list
+        with one entry per column (``None`` = blank).
     figures : sequence of ReportFigure
         Embedded as base64 PNG, in order.
     animation : bytes, optional
         A GIF, embedded as base64.
     timings : mapping of stage → ms per frame, optional
-        Rendered as the table ``#timings``.
+        Rendered as the table ``#timings`` (per column, like ``metrics``).
     config_toml : str
         The effective configuration, shown verbatim.
     details : mapping of name → value, optional
-        Run facts (recording, preset, seed, frames, wall time, …): table ``#run``.
+        Run facts (recording, preset, seed, frames, wall time, …): table ``#run``
+        (per column, like ``metrics``).
+    columns : sequence of str
+        Headers of the value columns of the three tables (default one, "value").
 
     Returns
     -------
@@ -143,9 +154,9 @@ def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
     parts.append(f"<nav>{''.join(nav)}</nav>")
     if details:
         parts.append('<h2 id="sec-run">Run</h2>')
-        parts.append(_table(details, ("item", "value"), "run"))
+        parts.append(_table(details, ("", *columns), "run"))
     parts.append('<h2 id="sec-metrics">Metrics</h2>')
-    parts.append(_table(metrics, ("metric", "value"), "metrics"))
+    parts.append(_table(metrics, ("metric", *columns), "metrics"))
     if figures:
         parts.append('<h2 id="sec-figures">Figures</h2>')
         for f in figures:
@@ -161,8 +172,7 @@ def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
                      "</figcaption></figure>")
     if timings:
         parts.append('<h2 id="sec-timings">Per-stage timings</h2>')
-        rows: dict[str, object] = {k: float(v) for k, v in timings.items()}
-        parts.append(_table(rows, ("stage", "ms per frame"), "timings"))
+        parts.append(_table(timings, ("stage (ms per frame)", *columns), "timings"))
     if config_toml:
         parts.append('<h2 id="sec-config">Configuration</h2>')
         parts.append(f'<pre id="config">{html.escape(config_toml)}</pre>')
