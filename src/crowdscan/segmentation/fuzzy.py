@@ -47,6 +47,10 @@ _A = TypeVar("_A", bound=NDArray[Any])
 class FuzzyParams:
     """Parameters of the fuzzy connectedness and the pedestrian size model.
 
+    The defaults were chosen by a grid search on two seeded 130 s ``lab``
+    simulations (seeds 21, 22; per-return truth as the foreground), minimising
+    the mean per-scan ``|Δn|``; docs/results.md reports other seeds.
+
     The angular resolution ``φ_res`` is not a parameter: it is the scanner's
     ``angle_increment``.
 
@@ -54,8 +58,8 @@ class FuzzyParams:
     ----------
     c : float
         Base of the angular connectedness ``μ_φ = c^(Δφ/φ_res − 1)`` ([R] eq. 3),
-        in ``[0, 1]``.  Default 0.6: each missing beam multiplies the
-        connectedness by 0.6.
+        in ``[0, 1]``.  Default 0.3: each missing beam multiplies the
+        connectedness by 0.3.
     alpha : float
         Inflection point (metres) of the range sigmoid ``μ_r = 1 − S(Δr; α, δ)``
         ([R] eq. 4–5).  Default 0.15 m: consecutive returns that jump more than
@@ -66,7 +70,7 @@ class FuzzyParams:
         ``μ_r = 1`` and jumps above 20 cm give ``μ_r = 0``.
     l_min, l_max : float
         Inflection points (metres) of the size model ``P_ped(w)`` ([R] eq. 18):
-        side view of a small person (seen partly), front view of a large one.  Defaults 0.10
+        side view of a small person (seen partly), front view of a large one.  Defaults 0.15
         and 0.75 m; ``0 ≤ l_min < l_max``.
     delta_l : float
         Half-width (metres) of the size-model sigmoids, ``> 0``.  Default 0.08 m.
@@ -76,10 +80,10 @@ class FuzzyParams:
         so a single return has a small width instead of zero.
     """
 
-    c: float = 0.6
+    c: float = 0.3
     alpha: float = 0.15
     delta: float = 0.05
-    l_min: float = 0.10
+    l_min: float = 0.15
     l_max: float = 0.75
     delta_l: float = 0.08
     beam_width: bool = True

@@ -52,7 +52,7 @@ class ThresholdParams:
 
     d_max: float = 0.25
     phi_max: float = 0.0175
-    l_min: float = 0.10
+    l_min: float = 0.15
     l_max: float = 0.75
     delta_l: float = 0.08
     beam_width: bool = True
