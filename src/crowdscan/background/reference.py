@@ -58,8 +58,17 @@ class ReferenceParams:
         learning window, without ever letting people become background:
         people only shorten a beam.  The count survives occlusions (shorter
         returns), restarts on a return beyond the background at another range
-        and is cancelled by a return on the background itself.  No-returns
-        (``+inf``) never count: near the range limit they come and go.
+        and is cancelled by a return on the background itself (so a surface
+        near the range limit that comes and goes keeps its background).  A
+        run of no-returns (``+inf``) recedes the background to ``+inf``
+        after ``recede_inf_time``.
+    recede_inf_time : float
+        Seconds of no-returns (uninterrupted by the background itself) that
+        recede to ``+inf`` a background near the range limit (beyond
+        ``limit_fraction · range_max``; default 5 s: such a wall drops out
+        for a while now and then).  Nearer backgrounds take ``recede_time``.
+    limit_fraction : float
+        See ``recede_inf_time`` (default 0.9).
     """
 
     learn_time: float = 10.0
@@ -69,6 +78,8 @@ class ReferenceParams:
     margin: float = 0.08
     range_factor: float = 0.003
     recede_time: float = 1.0
+    recede_inf_time: float = 5.0
+    limit_fraction: float = 0.9
 
     def __post_init__(self) -> None:
         check(self.learn_time >= 0.0, f"learn_time = {self.learn_time} must be >= 0")
@@ -80,6 +91,11 @@ class ReferenceParams:
         check(0.0 <= self.range_factor < 1.0,
               f"range_factor = {self.range_factor} must be in [0, 1)")
         check(self.recede_time >= 0.0, f"recede_time = {self.recede_time} must be >= 0")
+        check(self.recede_inf_time >= self.recede_time,
+              f"recede_inf_time = {self.recede_inf_time} must be >= recede_time = "
+              f"{self.recede_time}")
+        check(0.0 < self.limit_fraction <= 1.0,
+              f"limit_fraction = {self.limit_fraction} must be in (0, 1]")
 
 
 def background_ranges(ranges: FloatArray, params: ReferenceParams) -> FloatArray:
@@ -155,6 +171,8 @@ class _State:
     candidate: FloatArray | None = None
     count: NDArray[np.int32] | None = None
     n_recede: int = 0
+    n_recede_inf: int = 0
+    near_limit: BoolArray | None = None
 
 
 class ReferenceBackground:
@@ -201,6 +219,7 @@ class ReferenceBackground:
         margin = self.params.margin + self.params.range_factor * safe
         state.threshold = np.where(finite, safe - margin, np.inf)
         state.beyond = np.where(finite, safe + margin, np.inf)
+        state.near_limit = bg > self.params.limit_fraction * state.scanner.range_max
 
     def _fit(self, state: _State, stack: FloatArray, index: int | None,
              stamps: Sequence[int] = ()) -> None:
@@ -220,6 +239,7 @@ class ReferenceBackground:
         n = state.scanner.n_beams
         state.n_recede = (max(1, round(self.params.recede_time / period))
                           if self.params.recede_time > 0 else 0)
+        state.n_recede_inf = max(state.n_recede, round(self.params.recede_inf_time / period))
         state.candidate = np.full(n, np.nan)
         state.count = np.zeros(n, dtype=np.int32)
         state.buffer, state.stamps = [], []
@@ -300,20 +320,23 @@ class ReferenceBackground:
         """Count returns beyond the background; adopt a farther surface seen long enough."""
         assert state.beyond is not None and state.candidate is not None
         assert state.count is not None and state.background is not None
-        # only finite surfaces: a run of no-returns is no evidence (range-limit flicker)
-        far = np.isfinite(r) & (r > state.beyond)
+        far = r > state.beyond                      # NaN compares False; +inf counts
+
         if not far.any():
             return
         # the background itself showing again cancels the count (flicker at the range limit)
         assert state.threshold is not None
         state.count[(r >= state.threshold) & (r <= state.beyond)] = 0
-        with np.errstate(invalid="ignore"):         # candidate NaN = none yet
-            same = far & (np.abs(r - state.candidate) <= self.params.margin / 2)
+        with np.errstate(invalid="ignore"):         # candidate NaN = none; inf − inf
+            same = far & ((np.abs(r - state.candidate) <= self.params.margin / 2)
+                          | (np.isposinf(r) & np.isposinf(state.candidate)))
         state.count[same] += 1
         restart = far & ~same
         state.count[restart] = 1
         state.candidate[restart] = r[restart]
-        done = state.count >= state.n_recede
+        assert state.near_limit is not None
+        slow = np.isposinf(state.candidate) & state.near_limit
+        done = state.count >= np.where(slow, state.n_recede_inf, state.n_recede)
         if done.any():
             bg = state.background.copy()
             bg[done] = state.candidate[done]
