@@ -12,6 +12,7 @@ from crowdscan.legs.accumulation import (
     cell_keys,
     decode_keys,
     dense_density,
+    key_pairs,
 )
 from crowdscan.types import Points
 
@@ -60,17 +61,21 @@ def test_swinging_foot_gives_no_maximum() -> None:
 
 
 def test_walking_foot_pattern_gives_one_new_per_stance() -> None:
-    """Stance 0.6 s, swing 0.4 s, 0.7 m steps: one new maximum per landing."""
+    """Stance 0.6 s, swing 0.4 s over a 1.4 m stride: one new maximum per landing."""
     rng = np.random.default_rng(3)
     frames = []
+    stride = 1.4
     for stance in range(4):
-        x0 = 0.7 * stance
+        x0 = stride * stance
         frames += [foot(rng, np.array([x0, 0.0])) for _ in range(18)]
-        frames += [foot(rng, np.array([x0 + 0.7 * (k + 1) / 13, 0.0])) for k in range(12)]
+        u = np.arange(1, 13) / 13
+        for s in u * u * (3 - 2 * u):  # smooth swing: slow at lift-off and landing
+            frames.append(foot(rng, np.array([x0 + stride * s, 0.0])))
     acc = Accumulator()
     new = np.concatenate([d.xy[d.new] for d in run(acc, frames)])
     assert new.shape[0] == 4
-    assert np.allclose(np.sort(new[:, 0]), 0.7 * np.arange(4), atol=CELL)
+    assert np.allclose(np.sort(new[:, 0]), stride * np.arange(4), atol=CELL)
+    assert np.allclose(new[:, 1], 0.0, atol=CELL)
 
 
 def test_two_feet_15cm_apart_are_separated() -> None:
@@ -85,9 +90,10 @@ def test_two_feet_15cm_apart_are_separated() -> None:
     assert sum(int(d.new.sum()) for d in dets) == 2
 
 
-def test_sparse_density_equals_dense_oracle() -> None:
+@pytest.mark.parametrize("recent", [0, 1, 3])
+def test_sparse_density_and_maxima_equal_dense_oracle(recent: int) -> None:
     rng = np.random.default_rng(5)
-    params = AccumulationParams(window=0.2)
+    params = AccumulationParams(window=0.2, recent=recent)
     acc = Accumulator(params)
     frames = [np.vstack([foot(rng, c, n=4, noise=0.02) for c in
                          ([0.1, 0.1], [0.35, 0.2], [0.5, 0.6])] + [rng.uniform(0, 0.7, (5, 2))])
@@ -105,15 +111,17 @@ def test_sparse_density_equals_dense_oracle() -> None:
     assert counts.sum() == window_xy.shape[0]
     assert np.array_equal(np.unique(cell_keys(window_xy, params.cell)),
                           cell_keys((cells + 0.5) * params.cell, params.cell))
-    # maxima agree with a brute-force local search on the dense image (occupied cells)
+    # maxima == brute force on the dense image: candidates (cells hit in the latest
+    # `recent` frames, or all) above the threshold, none higher within peak_radius
     _xy, dens = acc.maxima()
-    occ = cells - origin
-    val = dense[occ[:, 0], occ[:, 1]]
-    ok = val >= params.min_density
-    c, v = cells[ok], val[ok]
+    recent_xy = np.vstack(frames[-recent:]) if recent else window_xy
+    cand = np.unique(np.floor(recent_xy / params.cell).astype(np.int64), axis=0)
+    v = dense[cand[:, 0] - origin[0], cand[:, 1] - origin[1]]
+    ok = v >= params.min_density
+    c, v = cand[ok], v[ok]
     d = np.hypot(*(c[:, None, :] - c[None, :, :]).transpose(2, 0, 1))
-    near = d <= params.peak_radius / params.cell
-    rank = np.arange(v.size)
+    near = (d <= params.peak_radius / params.cell) & (d > 0)
+    rank = np.arange(v.size)  # np.unique(axis=0) sorts like the keys
     higher = (v[None, :] > v[:, None]) | ((v[None, :] == v[:, None])
                                           & (rank[None, :] < rank[:, None]))
     is_max = ~(near & higher).any(axis=1)
@@ -154,6 +162,8 @@ def test_far_points_need_no_floor_and_huge_ones_fail() -> None:
 def test_window_shorter_than_a_frame_is_a_config_error() -> None:
     with pytest.raises(ConfigError, match="shorter than one frame"):
         AccumulationParams(window=0.02, frame_period=1 / 30)
+    with pytest.raises(ConfigError, match="recent = -1"):
+        AccumulationParams(recent=-1)
     acc = Accumulator(AccumulationParams(window=0.05))
     acc.step(pts([[0.0, 0.0]]), 0)
     with pytest.raises(ConfigError, match=r"window = 0\.05"):
@@ -215,3 +225,17 @@ def test_inputs_not_modified() -> None:
     q = np.array([[0.0, 0.0]])
     acc.intensity_at(q)
     assert np.array_equal(q, [[0.0, 0.0]]) and np.array_equal(p.xy, xy)
+
+
+def test_key_pairs_equal_brute_force() -> None:
+    rng = np.random.default_rng(9)
+    ij = rng.integers(-20, 20, (300, 2))
+    keys = np.unique(cell_keys((ij + 0.5) * 0.02, 0.02))
+    q = keys[rng.choice(keys.size, 40, replace=False)]
+    qi, cj, d2 = key_pairs(q, keys, 3)
+    got = set(zip(qi.tolist(), cj.tolist(), d2.tolist(), strict=True))
+    a, b = decode_keys(q), decode_keys(keys)
+    diff = a[:, None, :] - b[None, :, :]
+    want = {(i, j, int((diff[i, j] ** 2).sum()))
+            for i, j in zip(*np.nonzero(np.abs(diff).max(axis=2) <= 3), strict=True)}
+    assert got == want

@@ -14,6 +14,7 @@ from crowdscan.cli import export  # noqa: E402,F401  isort: skip
 from crowdscan.cli import plot  # noqa: E402,F401  isort: skip
 from crowdscan.cli import demo  # noqa: E402,F401  isort: skip
 from crowdscan.cli import simulate  # noqa: E402,F401  isort: skip
+from crowdscan.cli import detect  # noqa: E402,F401  isort: skip
 from crowdscan.cli import count  # noqa: E402,F401  isort: skip
 
 

@@ -12,9 +12,11 @@ Sparse by construction
 The image is never allocated.  Each frame's points are turned into integer
 cell keys; the window's counts are a sorted array of occupied cells and their
 counts, updated incrementally (the newest frame is added, the frame leaving
-the window subtracted).  The density is evaluated only at occupied cells that
-can possibly exceed the threshold (a coarse block bound prunes the rest), so
-the cost grows with the number of points, not with the floor area: there is
+the window subtracted).  The density is evaluated exactly, but only at the
+candidate cells of the maximum search (those hit recently, see
+:meth:`Accumulator.maxima`), from the occupied cells within the kernel's
+support (a KD-tree over occupied cells), so the cost grows with the number
+of points, not with the floor area: there is
 no floor to configure, and points anywhere within ±10⁷ cells of the origin are
 accepted (beyond that → :class:`~crowdscan.errors.InputError`).
 
@@ -48,7 +50,7 @@ from scipy.spatial import cKDTree
 
 from crowdscan.errors import ConfigError, InputError
 from crowdscan.params import check
-from crowdscan.types import NS_PER_S, BoolArray, Detections, FloatArray, IntArray, Points
+from crowdscan.types import NS_PER_S, Detections, FloatArray, IntArray, Points
 
 #: cell indices are offset by this before packing two of them into one int64 key
 _OFFSET = 1 << 30
@@ -62,10 +64,11 @@ class AccumulationParams:
     Parameters
     ----------
     window : float
-        Length of the sliding window, seconds (default 0.3 s: shorter than a
-        stance phase of ~0.6 s, longer than a swing foot needs to cross a
-        foot's width).  The window holds the latest ``round(window / period)``
-        frames; a window shorter than one frame period is a ConfigError.
+        Length of the sliding window, seconds (default 0.2 s: a third of a
+        ~0.6 s stance phase, so a landed foot is found within a few frames,
+        and several times what a swing foot needs to cross a foot's width).
+        The window holds the latest ``round(window / period)`` frames; a
+        window shorter than one frame period is a ConfigError.
     cell : float
         Cell size of the accumulated image, metres (default 0.02).
     h : float
@@ -74,7 +77,8 @@ class AccumulationParams:
         The kernel is cut at ``truncate · h`` along each axis (default 3).
     min_density : float
         Minimum density of a maximum, kernel-weighted points per frame
-        (default 0.8).
+        (default 0.6: a foot seen with one return per frame over 60 % of the
+        window; a swing foot at ≥ 1 m/s stays well below).
     peak_radius : float
         A maximum is the highest density within this radius, metres (default
         0.08; must stay below the 15 cm between two feet to separate them).
@@ -90,19 +94,31 @@ class AccumulationParams:
         covariance (default 0.05).
     frame_period : float
         Nominal frame period, seconds; 0 = take it from the first two stamps.
+    recent : int
+        Maxima are searched among cells hit in the latest ``recent`` frames
+        (default 1; 0 = every cell of the window, [C]'s plain search).  See
+        :meth:`Accumulator.maxima`.
+    memory : float
+        A maximum is *new* when no maximum lay within ``new_radius`` in any
+        frame of the last ``memory`` seconds (default 0.1 s, at least the
+        previous frame — [C]'s rule), so that a stance foot missed for a
+        frame or two (occlusion, a scanner's scan missing from a frame) is
+        not reported as landing again.
     """
 
-    window: float = 0.3
+    window: float = 0.2
     cell: float = 0.02
     h: float = 0.04
     truncate: float = 3.0
-    min_density: float = 0.8
+    min_density: float = 0.6
     peak_radius: float = 0.08
     new_radius: float = 0.08
     saturation: float = 2.0
     floor: float = 1e-3
     sigma: float = 0.05
     frame_period: float = 0.0
+    recent: int = 1
+    memory: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("window", "cell", "h", "truncate", "peak_radius", "new_radius",
@@ -114,6 +130,9 @@ class AccumulationParams:
         check(0 < self.floor <= 1, f"floor = {self.floor} must be in (0, 1]")
         check(self.cell <= self.h, f"cell = {self.cell} must not exceed h = {self.h}")
         check(self.frame_period >= 0, f"frame_period = {self.frame_period} must be >= 0")
+        check(self.recent >= 0, f"recent = {self.recent} must be >= 0")
+        check(np.isfinite(self.memory) and self.memory >= 0,
+              f"memory = {self.memory} must be >= 0")
         if self.frame_period > 0:
             _check_window(self.window, self.frame_period)
 
@@ -127,6 +146,51 @@ def _check_window(window: float, period: float) -> None:
     if window < period * (1.0 - 1e-6):
         raise ConfigError(
             f"window = {window} s is shorter than one frame period ({period:.6g} s)")
+
+
+def _pack(ij: IntArray) -> IntArray:
+    """(N, 2) integer indices → sortable int64 keys (no range check)."""
+    k = ij.astype(np.int64) + _OFFSET
+    out: IntArray = (k[:, 0] << _SHIFT) + k[:, 1]
+    return out
+
+
+def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArray, IntArray]:
+    """All pairs (query cell, occupied cell) within Chebyshev distance ``r`` cells.
+
+    Keys sort like ``(ix, iy)``, so the occupied cells of one row ``ix`` with
+    ``|iy − iy_q| ≤ r`` are one contiguous run of ``keys``: two binary
+    searches per query and row find it, with no tree to build.
+
+    Parameters
+    ----------
+    qkeys : (Q,) ndarray of int64
+        Query cells (packed keys).
+    keys : (M,) ndarray of int64
+        Occupied cells, sorted.
+    r : int
+        Half-width of the square neighbourhood, cells.
+
+    Returns
+    -------
+    qi, cj : (P,) ndarray of int64
+        Index into ``qkeys`` and into ``keys`` of every pair.
+    d2 : (P,) ndarray of int64
+        Squared distance between the two cells, in cells².
+    """
+    rows = np.arange(-r, r + 1, dtype=np.int64)
+    base = ((rows << _SHIFT)[:, None] + qkeys[None, :]).ravel()
+    lo = np.searchsorted(keys, base - r)
+    n = np.searchsorted(keys, base + r, side="right") - lo
+    total = int(n.sum())
+    q = qkeys.shape[0]
+    qi = np.repeat(np.tile(np.arange(q, dtype=np.int64), rows.size), n)
+    dx = np.repeat(np.repeat(rows, q), n)
+    cj = np.repeat(lo - (np.cumsum(n) - n), n) + np.arange(total, dtype=np.int64)
+    # within one row the key difference is the iy difference
+    dy = keys[cj] - qkeys[qi] - (dx << _SHIFT)
+    d2: IntArray = dx * dx + dy * dy
+    return qi, cj, d2
 
 
 def cell_keys(xy: FloatArray, cell: float) -> IntArray:
@@ -149,9 +213,7 @@ def cell_keys(xy: FloatArray, cell: float) -> IntArray:
         bad = int(np.argmax(np.abs(ij).max(axis=1)))
         raise InputError(f"point ({xy[bad, 0]:.6g}, {xy[bad, 1]:.6g}) is more than 2^30 "
                          f"cells of {cell} m from the origin")
-    k = ij.astype(np.int64) + _OFFSET
-    out: IntArray = (k[:, 0] << _SHIFT) + k[:, 1]
-    return out
+    return _pack(ij.astype(np.int64))
 
 
 def decode_keys(keys: IntArray) -> IntArray:
@@ -224,11 +286,11 @@ class Accumulator:
         self._keys: IntArray = np.zeros(0, np.int64)
         self._counts: IntArray = np.zeros(0, np.int64)
         self._last_stamp: int | None = None
-        self._prev_max: FloatArray = np.zeros((0, 2))
+        self._memory: deque[FloatArray] = deque()
         self._tree: cKDTree | None = None
         self._cells: FloatArray = np.zeros((0, 2))
         r = p.radius_cells
-        # squared distance → weight table over the truncated square kernel
+        # squared cell distance → kernel weight, over the truncated square kernel
         self._w_table = np.exp(-0.5 * np.arange(2 * r * r + 1) * (p.cell / p.h) ** 2)
 
     # ------------------------------------------------------------------ state
@@ -275,21 +337,6 @@ class Accumulator:
         return self._tree
 
     # --------------------------------------------------------------- density
-    def _density_at_cells(self, query: FloatArray) -> tuple[FloatArray, IntArray, IntArray,
-                                                            FloatArray]:
-        """Raw Σ n_c k at ``(Q, 2)`` integer cell coordinates, plus the pair list."""
-        r = self.params.radius_cells
-        tree = self._cell_tree()
-        qtree = cKDTree(query)
-        pairs = qtree.sparse_distance_matrix(tree, r + 0.5, p=np.inf, output_type="ndarray")
-        qi = pairs["i"].astype(np.int64)
-        cj = pairs["j"].astype(np.int64)
-        d = query[qi] - self._cells[cj]
-        d2 = np.rint((d * d).sum(axis=1)).astype(np.int64)
-        w: FloatArray = self._w_table[d2] * self._counts[cj]
-        raw = np.asarray(np.bincount(qi, weights=w, minlength=query.shape[0]), np.float64)
-        return raw, qi, cj, w
-
     def density_at(self, xy: FloatArray) -> FloatArray:
         """Windowed density ``D`` at arbitrary points.
 
@@ -383,23 +430,14 @@ class Accumulator:
         return out
 
     # ---------------------------------------------------------------- maxima
-    def _candidates(self, cells: IntArray, threshold_raw: float) -> BoolArray:
-        """Cells that can reach ``threshold_raw``: their 3×3 coarse-block count does."""
-        s = self.params.radius_cells + 1
-        blocks = np.floor_divide(cells, s)
-        bkeys = cell_keys(blocks.astype(np.float64), 1.0)
-        ukeys, inverse = np.unique(bkeys, return_inverse=True)
-        # counts per block are point counts, not cell counts
-        bsum = np.bincount(inverse, weights=self._counts, minlength=ukeys.size)
-        total = np.zeros(ukeys.size)
-        for dx in (-1, 0, 1):
-            for dy in (-1, 0, 1):
-                nk = ukeys + (dx << _SHIFT) + dy
-                pos = np.minimum(np.searchsorted(ukeys, nk), ukeys.size - 1)
-                hit = ukeys[pos] == nk
-                total += np.where(hit, bsum[pos], 0.0)
-        ok: BoolArray = total[inverse] >= threshold_raw
-        return ok
+    def _recent_keys(self) -> IntArray:
+        """(Q,) sorted keys of the cells hit in the latest ``recent`` frames (all when 0)."""
+        k = self.params.recent
+        if k <= 0 or k >= len(self._frames):
+            return self._keys
+        parts = [keys for keys, _ in list(self._frames)[-k:]]
+        out: IntArray = np.unique(np.concatenate(parts)) if len(parts) > 1 else parts[0]
+        return out
 
     def maxima(self) -> tuple[FloatArray, FloatArray]:
         """Every local maximum of the current density above ``min_density``.
@@ -410,44 +448,64 @@ class Accumulator:
             Positions: one mean-shift step from the maximal cell's centre.
         density : (M,) ndarray
             ``D`` at the maximal cell.
+
+        Notes
+        -----
+        [C] §4.2 uses "a simple local search".  Here the search runs over the
+        *candidate* cells — those holding points of the latest ``recent``
+        frames (all cells of the window when ``recent`` = 0): a maximum is a
+        candidate whose exact density is ≥ ``min_density`` and which no
+        higher such candidate within ``peak_radius`` suppresses (ties: the
+        lower cell key wins, so a plateau yields one maximum).
+
+        Restricting the candidates to recently hit cells has two reasons.  The
+        density peak of a foot that stands still lies among its current
+        returns, so nothing is lost while the foot is seen; a foot that has
+        lifted off leaves its old pile of points in the window for up to
+        ``window`` seconds, and that stale maximum — behind the walker by a
+        step — is dropped as soon as no recent return supports it.  And the
+        cost is ``O(Q · k)`` for ``Q`` candidates with ``k`` occupied cells
+        within the kernel's support each (found by :func:`key_pairs` on the
+        sorted keys): it follows the number of points, whatever the floor's
+        area.  An occlusion shorter than ``recent``
+        keeps a stance foot's maximum alive.
         """
         p = self.params
+        empty = np.zeros((0, 2)), np.zeros(0)
         if self._keys.size == 0 or self._n_frames == 0:
-            return np.zeros((0, 2)), np.zeros(0)
-        cells = decode_keys(self._keys)
+            return empty
+        r = p.radius_cells
         threshold_raw = p.min_density * self._n_frames
-        cand = self._candidates(cells, threshold_raw)
-        if not cand.any():
-            return np.zeros((0, 2)), np.zeros(0)
-        query = cells[cand].astype(np.float64)
-        raw, qi, cj, w = self._density_at_cells(query)
-        above = raw >= threshold_raw
-        if not above.any():
-            return np.zeros((0, 2)), np.zeros(0)
-        idx = np.flatnonzero(above)
-        pts = query[idx]
-        val = raw[idx]
-        # a cell loses when a neighbour within peak_radius is higher (ties: lower key wins)
-        lose = np.zeros(idx.size, bool)
-        if idx.size > 1:
-            pr = cKDTree(pts).query_pairs(p.peak_radius / p.cell, output_type="ndarray")
-            if pr.size:
-                i, j = pr[:, 0], pr[:, 1]
-                # query_pairs gives i < j and the cells are in key order: on a tie
-                # (a plateau) the lower key wins, so exactly one cell survives
-                i_loses = val[i] < val[j]
-                j_loses = ~i_loses
-                lose[i[i_loses]] = True
-                lose[j[j_loses]] = True
-        win = idx[~lose]
-        # one mean-shift step: kernel-weighted mean of the contributing cells
-        sel = np.zeros(query.shape[0], np.int64) - 1
-        sel[win] = np.arange(win.size)
-        on = sel[qi] >= 0
-        wsum = np.bincount(sel[qi[on]], weights=w[on], minlength=win.size)
-        cx = np.bincount(sel[qi[on]], weights=w[on] * self._cells[cj[on], 0], minlength=win.size)
-        cy = np.bincount(sel[qi[on]], weights=w[on] * self._cells[cj[on], 1], minlength=win.size)
-        xy = (np.stack((cx, cy), axis=1) / wsum[:, None] + 0.5) * p.cell
+        qkeys = self._recent_keys()
+        if qkeys.size == 0:
+            return empty
+        qi, cj, d2 = key_pairs(qkeys, self._keys, r)
+        w = self._w_table[d2] * self._counts[cj]
+        raw = np.bincount(qi, weights=w, minlength=qkeys.size)
+        above = np.flatnonzero(raw >= threshold_raw)
+        if above.size == 0:
+            return empty
+        value = raw[above]
+        # suppression within peak_radius; candidates are in key order, so on a
+        # tie the lower key wins and exactly one cell of a plateau survives
+        rp = p.peak_radius / p.cell
+        ai, aj, ad2 = key_pairs(qkeys[above], qkeys[above], int(rp))
+        near = (ad2 <= rp * rp) & (ai != aj)
+        ai, aj = ai[near], aj[near]
+        beaten = (value[aj] > value[ai]) | ((value[aj] == value[ai]) & (aj < ai))
+        lose = np.zeros(above.size, bool)
+        lose[ai[beaten]] = True
+        win = above[~lose]
+        # one mean-shift step: kernel-weighted mean of the cells around each maximum
+        slot = np.full(qkeys.size, -1, np.int64)
+        slot[win] = np.arange(win.size)
+        on = slot[qi] >= 0
+        sq, wq = slot[qi[on]], w[on]
+        cells = decode_keys(self._keys[cj[on]]).astype(np.float64)
+        wsum = np.bincount(sq, weights=wq, minlength=win.size)
+        mx = np.bincount(sq, weights=wq * cells[:, 0], minlength=win.size)
+        my = np.bincount(sq, weights=wq * cells[:, 1], minlength=win.size)
+        xy = (np.stack((mx, my), axis=1) / wsum[:, None] + 0.5) * p.cell
         density: FloatArray = raw[win] / self._n_frames
         return xy, density
 
@@ -466,8 +524,9 @@ class Accumulator:
         -------
         Detections
             ``kind="foot"``; ``new`` marks the newly appeared maxima (no
-            maximum of the previous frame within ``new_radius``) — [C]'s
-            measurements; ``intensity`` is the normalised density in (0, 1].
+            maximum within ``new_radius`` in the previous frame, or the
+            previous ``memory`` seconds) — [C]'s measurements; ``intensity``
+            is the normalised density in (0, 1].
             Empty until the frame period is known (the first frame, unless
             ``frame_period`` is set).
 
@@ -482,10 +541,15 @@ class Accumulator:
         self._update(points, int(stamp_ns))
         xy, density = self.maxima()
         new = np.ones(xy.shape[0], bool)
-        if xy.shape[0] and self._prev_max.shape[0]:
-            dist, _ = cKDTree(self._prev_max).query(xy, distance_upper_bound=p.new_radius)
-            new = ~np.isfinite(dist)
-        self._prev_max = xy
+        if xy.shape[0] and self._memory:
+            prev = np.concatenate(list(self._memory))
+            if prev.shape[0]:
+                dist, _ = cKDTree(prev).query(xy, distance_upper_bound=p.new_radius)
+                new = ~np.isfinite(dist)
+        self._memory.append(xy)
+        keep = max(1, round(p.memory * NS_PER_S / self._period_ns)) if self._period_ns else 1
+        while len(self._memory) > keep:
+            self._memory.popleft()
         intensity = np.clip(density / p.saturation, p.floor, 1.0)
         return Detections.build(int(stamp_ns), xy, p.sigma, new=new, intensity=intensity,
                                 kind="foot")

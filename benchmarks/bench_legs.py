@@ -1,0 +1,146 @@
+"""Benchmark of the legs detectors: accumulation + Parzen + maxima per frame.
+
+Scene: ``n_people`` walkers with a stance/swing gait (stride 1.3 m, 1.1 s,
+stance 60 %), feet as 5 cm circles, four 361-beam 180° scanners at 30 Hz in
+the corners of a square floor, ray-cast with occlusion
+(:mod:`crowdscan.simulation.raycast`).  The same crowd is timed on a
+30 × 30 m and a 100 × 100 m floor: the sparse accumulator has no floor, so
+its cost follows the number of points, not the area.  When the project's
+``hall`` simulation is importable its foreground points are timed too.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from typing import Any
+
+import numpy as np
+
+from crowdscan.legs.accumulation import AccumulationParams, Accumulator
+from crowdscan.legs.clustering import cluster_points
+from crowdscan.simulation.raycast import beam_directions, cast_circles
+from crowdscan.types import Points
+
+FPS = 30.0
+PERIOD_NS = round(1e9 / FPS)
+
+
+def _feet(t: float, start: np.ndarray, heading: np.ndarray, phase: np.ndarray,
+          stride: float = 1.3, cycle: float = 1.1) -> np.ndarray:
+    """(2P, 2) foot positions of P walkers at time ``t`` (left, right alternating)."""
+    fwd = np.stack((np.cos(heading), np.sin(heading)), axis=1)
+    side = np.stack((-fwd[:, 1], fwd[:, 0]), axis=1)
+    out = []
+    for off, lat in ((0.0, 0.1), (0.5, -0.1)):
+        u = t / cycle + phase + off
+        n, frac = np.floor(u), u - np.floor(u)
+        swing = np.clip((frac - 0.6) / 0.4, 0.0, 1.0)
+        s = stride * (n + swing * swing * (3 - 2 * swing))  # smooth swing
+        out.append(start + s[:, None] * fwd + lat * side)
+    return np.stack(out, axis=1).reshape(-1, 2)
+
+
+def scene(size: float, n_people: int, n_frames: int, seed: int = 0,
+          noise: float = 0.01) -> list[Points]:
+    """Foreground points of a walking crowd seen by four corner scanners."""
+    rng = np.random.default_rng(seed)
+    start = rng.uniform(0.15 * size, 0.85 * size, (n_people, 2))
+    heading = rng.uniform(-np.pi, np.pi, n_people)
+    phase = rng.uniform(0, 1, n_people)
+    angles = np.deg2rad(np.linspace(0.0, 90.0, 181))  # the 90° that look inwards
+    corners = [(np.array([0.0, 0.0]), 0.0), (np.array([size, 0.0]), np.pi / 2),
+               (np.array([size, size]), np.pi), (np.array([0.0, size]), -np.pi / 2)]
+    frames = []
+    for k in range(n_frames):
+        feet = _feet(k / FPS, start, heading, phase)
+        xy, who, beam = [], [], []
+        for s, (origin, yaw) in enumerate(corners):
+            dirs = beam_directions(yaw, angles)
+            r, idx = cast_circles(origin, dirs, feet, np.full(len(feet), 0.05))
+            hit = idx >= 0
+            rr = r[hit] + rng.normal(0.0, noise, int(hit.sum()))
+            xy.append(origin + rr[:, None] * dirs[hit])
+            who.append(np.full(int(hit.sum()), s))
+            beam.append(np.flatnonzero(hit))
+        frames.append(Points(np.vstack(xy), np.concatenate(who), np.concatenate(beam)))
+    return frames
+
+
+def _time(frames: list[Points], params: AccumulationParams, warm: int) -> dict[str, float]:
+    acc = Accumulator(params)
+    times = []
+    n_new = n_max = 0
+    for k, p in enumerate(frames):
+        t0 = time.perf_counter()
+        d = acc.step(p, (k + 1) * PERIOD_NS)
+        times.append(time.perf_counter() - t0)
+        if k >= warm:
+            n_new += int(d.new.sum())
+            n_max += len(d)
+    t = np.array(times[warm:]) * 1e3
+    cluster_t = []
+    for k, p in enumerate(frames[warm:warm + 60]):
+        t0 = time.perf_counter()
+        cluster_points(p, k)
+        cluster_t.append(time.perf_counter() - t0)
+    return {"ms_per_frame_mean": float(t.mean()), "ms_per_frame_median": float(np.median(t)),
+            "ms_per_frame_p95": float(np.percentile(t, 95)),
+            "points_per_frame": float(np.mean([len(p) for p in frames[warm:]])),
+            "occupied_cells_last": int(acc.occupied[1].size),
+            "maxima_per_frame": n_max / max(len(frames) - warm, 1),
+            "new_per_second": n_new / max(len(frames) - warm, 1) * FPS,
+            "clustering_ms_per_frame": float(np.mean(cluster_t) * 1e3)}
+
+
+def run() -> dict[str, object]:
+    """Time the accumulator on the synthetic crowd (and on ``hall`` if available)."""
+    params = AccumulationParams()
+    out: dict[str, Any] = {"params": {"window": params.window, "cell": params.cell,
+                                      "h": params.h}}
+    n_frames, warm = 240, 30
+    for size in (30.0, 100.0):
+        frames = scene(size, 50, n_frames)
+        res = _time(frames, params, warm)
+        res["dense_image_cells_would_be"] = int((size / params.cell) ** 2)
+        out[f"synthetic_{int(size)}x{int(size)}m_50_people"] = res
+        if size == 30.0:
+            shifted = [Points(p.xy + 70.0, p.scanner_index, p.beam) for p in frames]
+            out["synthetic_30x30_crowd_at_(70,70)_of_100x100m"] = _time(shifted, params, warm)
+    try:
+        out["hall"] = _hall(params, warm)
+    except ImportError as err:  # the simulator is another module's work
+        out["hall"] = f"unavailable: {err}"
+    return out
+
+
+def _hall(params: AccumulationParams, warm: int) -> dict[str, float]:
+    from crowdscan.simulation import simulate  # type: ignore[attr-defined]
+
+    sim = simulate("hall", duration=10.0, seed=0)
+    frames = _sim_points(sim)
+    return _time(frames, params, warm)
+
+
+def _sim_points(sim: Any) -> list[Points]:
+    """The simulation's true foreground (beams that hit a person), per frame."""
+    from crowdscan.geometry import polar_to_xy, transform_points
+
+    n_scans = len(sim.scans) // len(sim.scanners)
+    frames = []
+    for k in range(n_scans):
+        xy, who, beam = [], [], []
+        for s, scanner in enumerate(sim.scanners):
+            scan = sim.scans[k * len(sim.scanners) + s]
+            hit = np.flatnonzero((np.asarray(sim.hit_id[k * len(sim.scanners) + s]) >= 0)
+                                 & np.isfinite(scan.ranges))
+            local = polar_to_xy(scan.ranges[hit], scanner.angles[hit])
+            xy.append(transform_points(scanner.pose, local))
+            who.append(np.full(hit.size, s))
+            beam.append(hit)
+        frames.append(Points(np.vstack(xy), np.concatenate(who), np.concatenate(beam)))
+    return frames
+
+
+if __name__ == "__main__":
+    print(json.dumps(run(), indent=2))

@@ -1,0 +1,434 @@
+"""[C] §5's detection measures, and the ``detections.csv`` format.
+
+``detections.csv`` (written by ``crowdscan detect``) has one row per detection
+per frame::
+
+    time,x,y,intensity,new
+
+``time`` is the frame's time in seconds of the recording's clock (9
+decimals), ``x, y`` the world-frame position (metres), ``intensity`` the
+normalised density in (0, 1] (1 for clusters) and ``new`` 1 for a newly
+appeared maximum — a measurement for the tracker — or 0 for a persisting one.
+
+How a detection is judged (SPEC.md §4.5)
+----------------------------------------
+A person counts as *detected* in a frame when a detection of that frame (new
+or persisting) lies within ``radius`` of one of their feet (of their centre
+when the ground truth has no feet).  Frames are sampled every ``every``
+frames from ``start`` seconds on (the background model and the window need
+time to warm up; by default from 1 s after the first detection).  Two situations, as [C] Table 1:
+
+- **I** — the whole coverage: people with at least one return (``hits ≥ 1``);
+- **II** — the central area: people with returns from at least two scanners,
+  whose centre lies in the *central area*: the convex hull of the scanner
+  positions shrunk inwards by ``margin`` metres (on the ``hall`` preset, 4
+  scanners at the middles of the edges of a 30 × 30 m floor and ``margin``
+  = 2 m, a 324 m² square turned by 45° — [C] quotes ≈ 20 × 18 m).  Without
+  scanner positions, or with fewer than three scanners, the central area is
+  the whole floor.
+
+The *detection ratio* of a sampled frame is detected / true count; its
+highest, lowest and mean over the sampled frames are reported, with the pooled
+ratio Σ detected / Σ true.  Over the whole recording: of the people who first
+appear (first frame with ``hits ≥ 1``) after ``start`` and at least
+``late_frames[-1]`` frames before the end, how many are detected within 5 and
+within 10 frames of first appearing.  *Noisy measurements* are detections
+within ``radius`` of no foot of anybody present (visible or not): counted on
+the sampled frames, and for the new ones over every frame.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from crowdscan.errors import InputError
+from crowdscan.io.atomic import atomic_write
+from crowdscan.io.groundtruth import GroundTruthTable
+from crowdscan.params import check
+from crowdscan.types import NS_PER_S, BoolArray, Detections, FloatArray, IntArray
+
+HEADER = ("time", "x", "y", "intensity", "new")
+
+
+# ----------------------------------------------------------------- the table
+@dataclass(frozen=True, eq=False)
+class DetectionTable:
+    """All rows of a ``detections.csv``, sorted by time.
+
+    Parameters
+    ----------
+    time : (D,) ndarray
+        Frame time, seconds.
+    xy : (D, 2) ndarray
+    intensity : (D,) ndarray
+    new : (D,) ndarray of bool
+    """
+
+    time: FloatArray
+    xy: FloatArray
+    intensity: FloatArray
+    new: BoolArray
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    @staticmethod
+    def from_detections(frames: list[Detections]) -> DetectionTable:
+        """Stack per-frame :class:`Detections` into one table."""
+        if not frames:
+            return DetectionTable(np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool))
+        return DetectionTable(
+            np.concatenate([np.full(len(d), d.stamp_ns / NS_PER_S) for d in frames]),
+            np.concatenate([d.xy for d in frames]).reshape(-1, 2),
+            np.concatenate([d.intensity for d in frames]),
+            np.concatenate([d.new for d in frames]).astype(bool))
+
+
+def format_detections(frames: list[Detections]) -> str:
+    """The CSV text of ``frames`` (header first; times 9 decimals, metres 6)."""
+    out = io.StringIO()
+    out.write(",".join(HEADER) + "\n")
+    for d in frames:
+        if not len(d):
+            continue
+        t = f"{d.stamp_ns // NS_PER_S}.{d.stamp_ns % NS_PER_S:09d}"
+        for (x, y), inten, new in zip(d.xy.tolist(), d.intensity.tolist(), d.new.tolist(),
+                                      strict=True):
+            out.write(f"{t},{x:.6f},{y:.6f},{inten:.6f},{int(new)}\n")
+    return out.getvalue()
+
+
+def write_detections_csv(path: str | PathLike[str], frames: list[Detections]) -> None:
+    """Write ``detections.csv`` atomically (format in the module docstring)."""
+    atomic_write(path, format_detections(frames))
+
+
+def read_detections_csv(path: str | PathLike[str]) -> DetectionTable:
+    """Read a ``detections.csv``.
+
+    Raises
+    ------
+    InputError
+        Missing file, wrong header, a row that does not parse, a non-finite
+        value, ``new`` not 0/1, intensity outside (0, 1], or rows out of time
+        order — naming the file, line and value.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as err:
+        raise InputError(f"{p}: cannot read: {err.strerror}") from err
+    except UnicodeDecodeError as err:
+        raise InputError(f"{p}: not a text file: {err}") from err
+    rows = list(csv.reader(io.StringIO(text)))
+    if not rows or tuple(c.strip() for c in rows[0]) != HEADER:
+        got = ",".join(rows[0]) if rows else "an empty file"
+        raise InputError(f"{p}: line 1: expected header {','.join(HEADER)!r}, got {got!r}")
+    values = np.zeros((len(rows) - 1, 5))
+    for k, row in enumerate(rows[1:]):
+        line = k + 2
+        if len(row) != 5:
+            raise InputError(f"{p}: line {line}: expected 5 columns, got {len(row)}")
+        try:
+            vals = [float(c) for c in row]
+        except ValueError as err:
+            raise InputError(f"{p}: line {line}: {err}") from err
+        if not all(math.isfinite(v) for v in vals):
+            raise InputError(f"{p}: line {line}: non-finite value in {','.join(row)!r}")
+        if vals[4] not in (0.0, 1.0):
+            raise InputError(f"{p}: line {line}: new = {row[4]!r}, expected 0 or 1")
+        if not 0.0 < vals[3] <= 1.0:
+            raise InputError(f"{p}: line {line}: intensity = {row[3]!r}, expected (0, 1]")
+        values[k] = vals
+    if values.shape[0] > 1 and np.any(np.diff(values[:, 0]) < 0):
+        bad = int(np.flatnonzero(np.diff(values[:, 0]) < 0)[0]) + 3
+        raise InputError(f"{p}: line {bad}: time goes backwards")
+    return DetectionTable(values[:, 0], values[:, 1:3], values[:, 3], values[:, 4] == 1.0)
+
+
+# ---------------------------------------------------------------- evaluation
+@dataclass(frozen=True)
+class DetectionEvalParams:
+    """How detections are judged (see the module docstring).
+
+    Parameters
+    ----------
+    radius : float
+        A detection within this distance (metres) of a foot detects its
+        person (default 0.15: about a foot's length).
+    every : int
+        Sample every this many frames (default 50, as [C]).
+    start : float or None
+        Skip the first ``start`` seconds of the ground truth (background
+        learning and window warm-up).  ``None`` (default): from 1 s after the
+        first detection.
+    margin : float
+        Inward shrink of the scanners' convex hull for situation II, metres
+        (default 2).
+    late_frames : tuple of int
+        "Detected within k frames of first appearing" for these k (5, 10).
+    """
+
+    radius: float = 0.15
+    every: int = 50
+    start: float | None = None
+    margin: float = 2.0
+    late_frames: tuple[int, ...] = (5, 10)
+
+    def __post_init__(self) -> None:
+        check(math.isfinite(self.radius) and self.radius > 0,
+              f"radius = {self.radius} must be > 0")
+        check(self.every >= 1, f"every = {self.every} must be >= 1")
+        check(self.start is None or (math.isfinite(self.start) and self.start >= 0),
+              f"start = {self.start} must be >= 0")
+        check(math.isfinite(self.margin), f"margin = {self.margin} must be finite")
+        check(len(self.late_frames) >= 1 and all(k >= 0 for k in self.late_frames),
+              f"late_frames = {self.late_frames} must be non-negative")
+
+
+def central_mask(xy: FloatArray, scanners_xy: FloatArray | None, margin: float) -> BoolArray:
+    """True for points inside the scanners' convex hull shrunk by ``margin``.
+
+    Parameters
+    ----------
+    xy : (N, 2) ndarray
+    scanners_xy : (S, 2) ndarray or None
+        Scanner positions; ``None`` or fewer than 3 → everything is central.
+    margin : float
+
+    Returns
+    -------
+    (N,) ndarray of bool
+    """
+    if scanners_xy is None or len(scanners_xy) < 3:
+        return np.ones(xy.shape[0], bool)
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(scanners_xy)
+    except QhullError:  # collinear scanners: no area to speak of
+        return np.ones(xy.shape[0], bool)
+    # hull.equations: n·x + d ≤ 0 inside, with unit normals n
+    eq = hull.equations
+    dist = xy @ eq[:, :2].T + eq[:, 2]
+    out: BoolArray = np.all(dist <= -margin, axis=1)
+    return out
+
+
+@dataclass
+class DetectionReport:
+    """What :func:`evaluate_detection` measured (``as_dict`` for JSON)."""
+
+    sampled_frames: int = 0
+    situation: dict[str, dict[str, Any]] = field(default_factory=dict)
+    first_appearance: dict[str, Any] = field(default_factory=dict)
+    noisy: dict[str, Any] = field(default_factory=dict)
+    per_frame: list[dict[str, Any]] = field(default_factory=list)
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict."""
+        return {"sampled_frames": self.sampled_frames, "situation": self.situation,
+                "first_appearance": self.first_appearance, "noisy": self.noisy,
+                "params": self.params, "per_frame": self.per_frame}
+
+
+def _frame_index(det_time: FloatArray, frame_times: FloatArray, path: str) -> IntArray:
+    """Map each detection to its ground-truth frame (same stamp within 0.5 ms)."""
+    if det_time.size == 0:
+        return np.zeros(0, np.int64)
+    pos = np.clip(np.searchsorted(frame_times, det_time), 1, max(frame_times.size - 1, 1))
+    left = frame_times[pos - 1]
+    right = frame_times[np.minimum(pos, frame_times.size - 1)]
+    pick = np.where(np.abs(det_time - left) <= np.abs(det_time - right), pos - 1,
+                    np.minimum(pos, frame_times.size - 1))
+    off = np.abs(frame_times[pick] - det_time)
+    bad = off > 5e-4
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise InputError(f"{path}: detection time {det_time[k]:.9f} s matches no ground-truth "
+                         f"frame (nearest {frame_times[pick[k]]:.9f} s)")
+    out: IntArray = pick.astype(np.int64)
+    return out
+
+
+def _targets(gt: GroundTruthTable, rows: slice) -> tuple[FloatArray, IntArray]:
+    """The points detections are matched to (feet, else centres) and their person rows."""
+    n = rows.stop - rows.start
+    if gt.left is not None and gt.right is not None:
+        pts = np.vstack((gt.left[rows], gt.right[rows]))
+        owner = np.concatenate((np.arange(n), np.arange(n)))
+    else:
+        pts = gt.xy(rows)
+        owner = np.arange(n)
+    return pts, owner.astype(np.int64)
+
+
+def _match(det_xy: FloatArray, gt: GroundTruthTable, rows: slice, radius: float
+           ) -> tuple[BoolArray, BoolArray]:
+    """(persons detected, detections matching somebody) for one frame."""
+    n = rows.stop - rows.start
+    detected = np.zeros(n, bool)
+    matched = np.zeros(det_xy.shape[0], bool)
+    if n == 0 or det_xy.shape[0] == 0:
+        return detected, matched
+    pts, owner = _targets(gt, rows)
+    d = np.hypot(*(det_xy[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    close = d <= radius
+    detected[owner[close.any(axis=0)]] = True
+    matched = close.any(axis=1)
+    return detected, matched
+
+
+def _ratio_stats(det: IntArray, true: IntArray) -> dict[str, Any]:
+    ok = true > 0
+    ratio = det[ok] / true[ok]
+    return {
+        "true": int(true.sum()), "detected": int(det.sum()),
+        "ratio_mean": float(ratio.mean()) if ratio.size else None,
+        "ratio_min": float(ratio.min()) if ratio.size else None,
+        "ratio_max": float(ratio.max()) if ratio.size else None,
+        "ratio_pooled": float(det.sum() / true.sum()) if true.sum() else None,
+        "frames": int(ok.sum()),
+    }
+
+
+def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
+                       params: DetectionEvalParams | None = None, *,
+                       scanners_xy: FloatArray | None = None,
+                       source: str = "detections") -> DetectionReport:
+    """[C] §5's detection measures of ``dets`` against ``gt``.
+
+    Parameters
+    ----------
+    dets : DetectionTable
+    gt : GroundTruthTable
+        With foot columns for legs mode (centres are used otherwise).
+    params : DetectionEvalParams, optional
+    scanners_xy : (S, 2) ndarray, optional
+        Scanner positions, for the central area of situation II.
+    source : str
+        Name of the detections for error messages.
+
+    Returns
+    -------
+    DetectionReport
+
+    Notes
+    -----
+    SPEC.md §4.5, [C] §5, Table 1 and Fig. 11.
+    """
+    p = params or DetectionEvalParams()
+    frames = list(gt.frames())
+    times = gt.frame_times
+    report = DetectionReport(params={"radius": p.radius, "every": p.every, "start": p.start,
+                                     "margin": p.margin, "late_frames": list(p.late_frames),
+                                     "central": "hull" if scanners_xy is not None
+                                     and len(scanners_xy) >= 3 else "everywhere"})
+    if not frames:
+        raise InputError("ground truth has no rows")
+    fidx = _frame_index(dets.time, times, source)
+    order = np.argsort(fidx, kind="stable")
+    starts = np.searchsorted(fidx[order], np.arange(len(frames) + 1))
+
+    def dets_of(k: int) -> tuple[FloatArray, BoolArray]:
+        sel = order[starts[k]:starts[k + 1]]
+        return dets.xy[sel], dets.new[sel]
+
+    if p.start is not None:
+        t0 = times[0] + p.start
+    else:
+        t0 = (float(dets.time.min()) + 1.0) if len(dets) else float(times[0])
+    report.params["start_time"] = t0
+    first_eval = int(np.searchsorted(times, t0 - 1e-9))
+    sampled = list(range(first_eval, len(frames), p.every))
+    n1, d1, n2, d2 = [], [], [], []
+    noisy_sampled = 0
+    dets_sampled = 0
+    hits = gt.hits
+    multi = (gt.hits_per_scanner > 0).sum(axis=1) >= 2
+    central = central_mask(gt.xy(), scanners_xy, p.margin)
+    for k in sampled:
+        _, rows = frames[k]
+        xy, _new = dets_of(k)
+        detected, matched = _match(xy, gt, rows, p.radius)
+        s1 = hits[rows] >= 1
+        s2 = s1 & multi[rows] & central[rows]
+        n1.append(int(s1.sum()))
+        d1.append(int((detected & s1).sum()))
+        n2.append(int(s2.sum()))
+        d2.append(int((detected & s2).sum()))
+        noisy_sampled += int((~matched).sum())
+        dets_sampled += int(xy.shape[0])
+        report.per_frame.append({"time": float(times[k]), "true_I": n1[-1],
+                                 "detected_I": d1[-1], "true_II": n2[-1],
+                                 "detected_II": d2[-1], "noisy": int((~matched).sum())})
+    report.sampled_frames = len(sampled)
+    report.situation = {"I": _ratio_stats(np.array(d1, np.int64), np.array(n1, np.int64)),
+                        "II": _ratio_stats(np.array(d2, np.int64), np.array(n2, np.int64))}
+
+    # whole recording: first appearance, and noisy new measurements
+    kmax = max(p.late_frames)
+    first: dict[int, int] = {}
+    detected_at: dict[int, list[int]] = {}
+    noisy_new = 0
+    new_total = 0
+    for k in range(first_eval, len(frames)):
+        _, rows = frames[k]
+        xy, new = dets_of(k)
+        detected, matched = _match(xy, gt, rows, p.radius)
+        noisy_new += int((~matched & new).sum())
+        new_total += int(new.sum())
+        ids = gt.person_id[rows]
+        vis = hits[rows] >= 1
+        for pid, v, dd in zip(ids.tolist(), vis.tolist(), detected.tolist(), strict=True):
+            if v and pid not in first:
+                first[pid] = k
+            if dd and pid in first and k - first[pid] <= kmax:
+                detected_at.setdefault(pid, []).append(k - first[pid])
+    # people already visible when evaluation starts did not "appear" then
+    already = {int(pid) for pid, v in zip(gt.person_id[frames[first_eval][1]].tolist(),
+                                          (hits[frames[first_eval][1]] >= 1).tolist(),
+                                          strict=True) if v}
+    eligible = [pid for pid, k in first.items()
+                if pid not in already and k + kmax < len(frames)]
+    within = {str(k): sum(1 for pid in eligible if any(d <= k for d in detected_at.get(pid, [])))
+              for k in p.late_frames}
+    report.first_appearance = {"persons": len(eligible), "detected_within": within}
+    report.noisy = {"sampled_frames": noisy_sampled,
+                    "sampled_detections": dets_sampled,
+                    "per_sampled_frame": noisy_sampled / max(len(sampled), 1),
+                    "new_all_frames": noisy_new, "new_total": new_total,
+                    "new_fraction": noisy_new / new_total if new_total else None}
+    return report
+
+
+def format_report(report: DetectionReport) -> str:
+    """Human-readable summary (the CLI prints it)."""
+    lines = [f"sampled frames: {report.sampled_frames} (every {report.params['every']}, "
+             f"radius {report.params['radius']} m, central area: {report.params['central']})"]
+    for name, s in report.situation.items():
+        if s["ratio_mean"] is None:
+            lines.append(f"situation {name}: nobody")
+            continue
+        lines.append(f"situation {name}: detected {s['detected']} of {s['true']}; ratio mean "
+                     f"{100 * s['ratio_mean']:.2f} %, lowest {100 * s['ratio_min']:.2f} %, "
+                     f"highest {100 * s['ratio_max']:.2f} %, pooled "
+                     f"{100 * s['ratio_pooled']:.2f} %")
+    fa = report.first_appearance
+    within = ", ".join(f"{v} within {k} frames" for k, v in fa["detected_within"].items())
+    lines.append(f"first appearance: {fa['persons']} persons; {within}")
+    nz = report.noisy
+    frac = "n/a" if nz["new_fraction"] is None else f"{100 * nz['new_fraction']:.1f} %"
+    lines.append(f"noisy: {nz['sampled_frames']} of {nz['sampled_detections']} detections on "
+                 f"sampled frames; new ones matching nobody, all frames: {nz['new_all_frames']}"
+                 f" of {nz['new_total']} ({frac})")
+    return "\n".join(lines)
