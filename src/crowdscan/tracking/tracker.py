@@ -127,7 +127,8 @@ class TrackerParams:
         New stance feet per second of a walking person, legs mode (default 1.8).
     min_step_interval : float
         Legs mode: for this long after a hit a track expects no new foot
-        (``P_D`` = 0.001), seconds (default 0.25: a fast step takes 0.4 s).
+        (``P_D`` = 1e-6), seconds (default 0.1: the same landing reported
+        twice as the maximum settles is not a step; a fast step takes 0.4 s).
     p_detect : float
         Per-frame detection probability of a person for non-foot measurements
         (default 0.9).
@@ -165,9 +166,10 @@ class TrackerParams:
     support_rate : float
         Score gained per second of keep-alive support by persisting maxima
         (a stance foot that stays where the track's foot landed is evidence of
-        a person, not of clutter that flickers); default 0.
+        a person, not of clutter that flickers); default 1.5 per second.
     min_confirm_hits : int
-        Measurements needed (birth included) for confirmation (default 3).
+        Measurements needed (birth included) for confirmation (default 2:
+        two successive coherent feet).
     confirm_stationary : float
         Seconds of uninterrupted support that confirm a tentative track that
         gets no new feet (a person standing from the start); 0 disables
@@ -213,7 +215,7 @@ class TrackerParams:
     gate_d2: float = 11.8
     gate_distance: float = 1.2
     step_rate: float = 1.8
-    min_step_interval: float = 0.25
+    min_step_interval: float = 0.1
     p_detect: float = 0.9
     sigma_along: float = 0.2
     sigma_across: float = 0.1
@@ -228,8 +230,8 @@ class TrackerParams:
     tentative_delete_score: float = -3.0
     hit_score_cap: float = 3.0
     score_max: float = 10.0
-    support_rate: float = 0.0
-    min_confirm_hits: int = 3
+    support_rate: float = 1.5
+    min_confirm_hits: int = 2
     confirm_stationary: float = 3.0
     max_coast: float = 1.5
     tentative_coast: float = 1.0
@@ -426,7 +428,7 @@ class Tracker:
             pd = np.full(n, 1.0 - math.exp(-p.step_rate * max(dt, 1e-3)))
             # nobody lands two feet within a fraction of a second: right after a
             # hit a new measurement near the track is almost surely someone else's
-            pd[now - self.last_hit_ns < p.min_step_interval * NS_PER_S] = 1e-3
+            pd[now - self.last_hit_ns < p.min_step_interval * NS_PER_S] = 1e-6
             R_target = foot_noise(self.mean[:, 2:4], p.sigma_along, p.sigma_across,
                                   p.heading_speed)
         else:
