@@ -16,6 +16,7 @@ from crowdscan.cli import demo  # noqa: E402,F401  isort: skip
 from crowdscan.cli import simulate  # noqa: E402,F401  isort: skip
 from crowdscan.cli import detect  # noqa: E402,F401  isort: skip
 from crowdscan.cli import count  # noqa: E402,F401  isort: skip
+from crowdscan.cli import track  # noqa: E402,F401  isort: skip
 
 
 __all__ = ["main"]
