@@ -78,3 +78,15 @@ def test_empty_and_bad_params() -> None:
         GraphParams(max_group=0)
     with pytest.raises(ConfigError, match="link_distance"):
         GraphParams(link_distance=-1.0)
+
+
+def test_kdtree_path_equals_distance_matrix() -> None:
+    rng = np.random.default_rng(11)
+    mean, cov = _targets([tuple(v) for v in rng.uniform(0, 6, (120, 2))], sigma=0.1)
+    fast = correlation_edges(mean, cov, GraphParams(gate_sigma=0.0))
+    # a vanishing σ term takes the all-pairs path with the same radii
+    slow = correlation_edges(mean, cov, GraphParams(gate_sigma=1e-300))
+    assert fast[0].size > 20
+    np.testing.assert_array_equal(fast[0], slow[0])
+    np.testing.assert_array_equal(fast[1], slow[1])
+    np.testing.assert_allclose(fast[2], slow[2], atol=1e-12)

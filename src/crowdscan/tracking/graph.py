@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from crowdscan.params import check
 from crowdscan.types import BoolArray, FloatArray, IntArray
@@ -136,12 +137,28 @@ def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
     if T < 2:
         empty = np.zeros(0, np.int64)
         return empty, empty.copy(), np.zeros(0)
+    share = params.link_shared_measurements and gated is not None and gated.size > 0
+    if params.gate_sigma == 0.0 and not share:
+        # every region has the same radius: a k-d tree finds the close pairs
+        # in O(T log T) instead of the T × T distance matrix
+        reach = 2.0 * params.region_radius + params.link_distance
+        pairs = cKDTree(m[:, 0:2]).query_pairs(np.nextafter(reach, 0.0),
+                                               output_type="ndarray")
+        if pairs.size == 0:
+            empty = np.zeros(0, np.int64)
+            return empty, empty.copy(), np.zeros(0)
+        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+        d = m[pairs[:, 0], 0:2] - m[pairs[:, 1], 0:2]
+        gap = np.sqrt(np.einsum("ij,ij->i", d, d)) - 2.0 * params.region_radius
+        keep = gap < params.link_distance
+        return (pairs[keep, 0].astype(np.int64), pairs[keep, 1].astype(np.int64), gap[keep])
     rho = region_radii(cov, params)
     diff = m[:, None, 0:2] - m[None, :, 0:2]
     dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
     gap = dist - rho[:, None] - rho[None, :]
     link = gap < params.link_distance
-    if params.link_shared_measurements and gated is not None and gated.size:
+    if share:
+        assert gated is not None
         g = np.asarray(gated, dtype=np.float64)
         link |= (g @ g.T) > 0.0
     iu, ju = np.nonzero(np.triu(link, k=1))
