@@ -86,7 +86,7 @@ def test_lab_people_leave_and_come_back_through_the_door() -> None:
     m = sim.motion
     assert m is not None
     counts = m.present.sum(axis=1)
-    assert counts.max() <= 6 and counts.min() >= 1 and np.ptp(counts) >= 2
+    assert counts.max() <= 6 and counts.min() >= 2 and np.ptp(counts) >= 2
     # presence changes only near the door, and present people are on the floor
     assert sim.scene.floor.contains(m.pos[m.present]).all()
     change = np.argwhere(m.present[1:] != m.present[:-1])
@@ -95,4 +95,4 @@ def test_lab_people_leave_and_come_back_through_the_door() -> None:
     assert (np.hypot(at[:, 0] - 4.0, at[:, 1] - 6.0) < 1.0).all()
     # ground truth rows only for people in the room
     per_frame = [s.stop - s.start for _, s in sim.gt.frames()]
-    assert min(per_frame) >= 1 and max(per_frame) <= 6
+    assert min(per_frame) >= 2 and max(per_frame) <= 6

@@ -7,7 +7,7 @@
 - ``lab`` — [R]: an 8 × 6 m room, 2 multilayer-like scanners (441 beams over
   110°, 0.25°, 12.5 Hz) in two opposite corners at body height; 6 people
   (mostly in groups of 2–3) who often walk and stand shoulder to shoulder and
-  leave and come back through a door, so that 2–6 are in the room.
+  leave and come back through a door, keeping 2–6 in the room.
 - ``corridor`` — a 20 × 3 m corridor, two Hokuyo UTM-30LX-like scanners
   (1081 beams over 270°, 40 Hz) on the side walls at leg height,
   bidirectional flow.
@@ -108,7 +108,8 @@ def lab(people: int | None = None, scanners: int | None = None) -> Scene:
     return Scene("lab", "bodies", floor, sensors, (wall,), (), furniture, PeopleParams(
         source="crowd", count=6 if people is None else people, group_fraction=0.7,
         stand_probability=0.6, stand_min=3.0, stand_max=15.0, speed_mean=1.1, speed_sd=0.15,
-        doors=((4.0, 6.0),), leave_probability=0.3, away_min=5.0, away_max=40.0))
+        doors=((4.0, 6.0),), leave_probability=0.3, away_min=5.0, away_max=40.0,
+        min_present=2))
 
 
 def corridor(people: int | None = None, scanners: int | None = None) -> Scene:

@@ -260,6 +260,8 @@ class PeopleParams:
     leave_probability : float
         Crowd: probability that a person (group) leaves through a door on
         reaching a goal; they stay away ``away_min``–``away_max`` seconds.
+    min_present : int
+        Crowd with doors: nobody leaves if fewer would stay in the room.
     loop : bool
         Replay: repeat the data (new ids) when the simulation outlasts it.
     """
@@ -291,6 +293,7 @@ class PeopleParams:
     leave_probability: float = 0.0
     away_min: float = 5.0
     away_max: float = 30.0
+    min_present: int = 0
     loop: bool = False
 
     def __post_init__(self) -> None:
@@ -324,6 +327,7 @@ class PeopleParams:
               f"people: leave_probability = {self.leave_probability} must be in [0, 1]")
         check(self.leave_probability == 0.0 or bool(self.doors),
               f"people: leave_probability = {self.leave_probability} needs doors = [[x, y], …]")
+        check(self.min_present >= 0, f"people: min_present = {self.min_present} must be >= 0")
         check(0.0 <= self.away_min <= self.away_max,
               f"people: away_min = {self.away_min}, away_max = {self.away_max} "
               "must satisfy 0 <= min <= max")

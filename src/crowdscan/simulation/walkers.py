@@ -46,7 +46,9 @@ class SocialForceParams:
     wall_a, wall_b : float
         Repulsion from walls and floor edges.
     contact_k : float
-        Body compression stiffness (HFV 2000: 1.2·10⁵ kg/s² → 1500 s⁻² per 80 kg).
+        Body compression stiffness per unit mass, s⁻² (HFV 2000: 1.2·10⁵ kg/s²,
+        i.e. 1500 s⁻² for 80 kg; softened to 400 so that the explicit step
+        ``dt`` stays well inside stability, ``√k · dt ≈ 1``).
     cutoff : float
         People further apart than this do not interact, m.
     slot_gain : float
@@ -70,9 +72,9 @@ class SocialForceParams:
     group_weight: float = 0.25
     wall_a: float = 5.0
     wall_b: float = 0.2
-    contact_k: float = 1500.0
+    contact_k: float = 400.0
     cutoff: float = 3.0
-    slot_gain: float = 1.2
+    slot_gain: float = 2.0
     slot_spacing: float = 0.6
     max_speed_factor: float = 1.3
     goal_radius: float = 0.6
@@ -228,7 +230,7 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
         m = np.flatnonzero(group == g)
         rank[m] = np.arange(m.shape[0]) - (m.shape[0] - 1) / 2
     slot = rank * p.slot_spacing
-    g_speed = np.clip(rng.normal(people.speed_mean, people.speed_sd, n_groups), 0.5, 2.2)
+    g_speed = np.clip(rng.normal(people.speed_mean, people.speed_sd, n_groups), 0.6, 1.8)
     v0 = g_speed[group]
     side = rng.choice([-1.0, 1.0], n_groups) if people.goals == "ends" else None
     g_goal = _goals(scene, people, n_groups, rng, p.margin, side)
@@ -283,6 +285,14 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
         if arrived.any():
             idx = np.flatnonzero(arrived & (g_mode == ROAM))
             leave = rng.random(idx.shape[0]) < people.leave_probability
+            if leave.any() and people.min_present > 0:
+                # keep at least min_present people in the room
+                staying = int(size[(g_mode == ROAM) | (g_mode == ENTER)].sum())
+                for j in np.flatnonzero(leave).tolist():
+                    if staying - size[idx[j]] < people.min_present:
+                        leave[j] = False
+                    else:
+                        staying -= int(size[idx[j]])
             go = idx[leave]
             if go.size:
                 g_mode[go] = TO_DOOR
@@ -328,7 +338,7 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
         formation = (size[group] > 1) & (g_mode[group] == ROAM)
         corr = p.slot_gain * (target - pos) * formation[:, None]
         corr_norm = np.hypot(corr[:, 0], corr[:, 1])
-        corr *= np.minimum(1.0, 0.5 * v0 / np.maximum(corr_norm, 1e-9))[:, None]
+        corr *= np.minimum(1.0, 0.8 * v0 / np.maximum(corr_norm, 1e-9))[:, None]
         w = walking[group]
         active = ~away_g[group]
         # through a door everybody steers at the waypoint themselves (single file)
