@@ -73,13 +73,18 @@ from crowdscan.types import (
 class FusionParams:
     """Parameters of the scanner fusion.
 
+    ``tolerance``, ``min_probability`` and ``occlusion_margin`` were chosen by
+    a grid search of the fused count on ``lab`` seeds 21 and 22.
+
     Parameters
     ----------
     tolerance : float
         Noise tolerance (metres) of the boundary-angle test, turned into an
-        angle at each boundary return's distance.  Default 0.10 m.
+        angle at each boundary return's distance.  Default 0.20 m (a boundary
+        return lies on the outline of the body, up to a shoulder's width from
+        the other scanner's boundary ray).
     min_probability : float
-        Split-tree nodes with ``P(p) <`` this take no part (default 0.01).
+        Split-tree nodes with ``P(p) <`` this take no part (default 0.05).
     length_min, length_max : float
         Size model of the ellipse's full length (long axis), metres:
         inflections of eq. 18.  Defaults 0.20 and 0.90.
@@ -104,8 +109,8 @@ class FusionParams:
         surface).  Default 0.10 m.
     """
 
-    tolerance: float = 0.10
-    min_probability: float = 0.01
+    tolerance: float = 0.20
+    min_probability: float = 0.05
     length_min: float = 0.20
     length_max: float = 0.90
     width_min: float = 0.05
