@@ -143,6 +143,7 @@ def test_gt_csv_with_feet_round_trip(corridor_dir: tuple[Simulation, Path]) -> N
     assert back.left is not None and sim.gt.left is not None
     np.testing.assert_allclose(back.left, sim.gt.left, atol=1e-6)
     assert isinstance(back, GroundTruthTable)
+    assert back.scanner_names == ("/scan_0", "/scan_1")
 
 
 @pytest.mark.parametrize(("text", "match"), [

@@ -187,6 +187,8 @@ def read_gt_csv(path: str | PathLike[str]) -> GroundTruthTable:
     Only ``time, person_id, x, y`` are required; absent ``vx, vy, hits``
     read as zeros, absent ``hits_k`` as no scanner columns, absent foot
     columns as ``None``.  Rows are re-sorted by ``(time, person_id)``.
+    Scanner names come from a ``scanners.toml`` in the same folder when it
+    lists as many scanners as there are ``hits_k`` columns (else ``scanner_k``).
 
     Raises
     ------
@@ -247,4 +249,20 @@ def read_gt_csv(path: str | PathLike[str]) -> GroundTruthTable:
     return GroundTruthTable(
         get("time"), get("person_id").astype(np.int64), get("x"), get("y"), get("vx"),
         get("vy"), get("hits").astype(np.int64), hps.astype(np.int64),
-        tuple(f"scanner_{i}" for i in range(len(hit_cols))), left, right)
+        _scanner_names(p, len(hit_cols)), left, right)
+
+
+def _scanner_names(path: Path, n: int) -> tuple[str, ...]:
+    """Topics from a ``scanners.toml`` beside ``path`` when it lists ``n``; else ``scanner_k``."""
+    toml = path.parent / "scanners.toml"
+    if n and toml.is_file():
+        try:
+            import tomllib
+
+            table = tomllib.loads(toml.read_text(encoding="utf-8"))
+            topics = [str(s["topic"]) for s in table.get("scanner", [])]
+        except (OSError, ValueError, KeyError, TypeError):
+            topics = []
+        if len(topics) == n:
+            return tuple(topics)
+    return tuple(f"scanner_{i}" for i in range(n))
