@@ -55,15 +55,66 @@ def group_cost(repeats: int = 40) -> list[dict[str, float]]:
     return [_group_case(t, p, repeats) for t in (2, 4, 8, 16) for p in (50, 100, 200)]
 
 
-def pipeline_hall(seconds: float = 20.0) -> dict[str, Any]:
-    """The full legs pipeline on ``hall`` with RBMC-DAF, ms per frame by stage."""
+def simulate_frames(preset: str, seconds: float, seed: int) -> tuple[Any, list[Any]]:
+    """A seeded simulation of ``preset`` and its frames (shared with peer_stonesoup.py)."""
+    from crowdscan.pipeline import frames_of
+    from crowdscan.simulation import simulate
+
+    sim = simulate(preset, duration=seconds, seed=seed)
+    return sim, list(frames_of(sim.scans, sim.frames))
+
+
+def run_pipeline(sim: Any, frames: list[Any], association: str, seed: int = 0,
+                 mode: str = "legs") -> dict[str, Any]:
+    """Every frame through the pipeline: ms per frame by stage, metrics, detections."""
+    from crowdscan.config import Config
+    from crowdscan.evaluation.tracking import Hypotheses, evaluate_tracking
+    from crowdscan.pipeline import Pipeline
+
+    cfg = Config().with_pipeline(association=association, mode=mode, seed=seed)
+    pipe = Pipeline(cfg, sim.scanners)
+    t_, i_, x_, y_, ft = [], [], [], [], []
+    stages: dict[str, float] = {}
+    detections = []
+    start = time.perf_counter()
+    for fr in frames:
+        res = pipe.step(fr)
+        for k, v in res.timings.items():
+            stages[k] = stages.get(k, 0.0) + v
+        ft.append(fr.stamp_ns / NS)
+        detections.append(res.detections)
+        for e in res.tracks:
+            t_.append(fr.stamp_ns / NS)
+            i_.append(e.id)
+            x_.append(float(e.state[0]))
+            y_.append(float(e.state[1]))
+    wall = time.perf_counter() - start
+    metrics = evaluate_tracking(Hypotheses(np.array(t_), np.array(i_, dtype=np.int64),
+                                           np.array(x_), np.array(y_)), sim.gt,
+                                frame_times=np.array(ft))
+    n = max(len(frames), 1)
+    return {"association": association, "frames": len(frames),
+            "ms_per_frame": round(1e3 * wall / n, 3),
+            "stages_ms_per_frame": {k: round(1e3 * v / n, 3) for k, v in stages.items()},
+            "metrics": {k: v for k, v in metrics.as_dict().items()
+                        if k in ("mota", "motp", "idf1", "id_switches", "false_positives",
+                                 "misses", "success_ratio", "failures")},
+            "detections": detections}
+
+
+def pipeline_hall(seconds: float = 30.0, seed: int = 1) -> dict[str, Any]:
+    """The full legs pipeline on ``hall``, RBMC-DAF and independent: ms per frame by stage."""
     try:
-        from crowdscan.pipeline import Pipeline  # noqa: F401
-        from crowdscan.simulation import presets  # noqa: F401
-    except ImportError as err:
+        sim, frames = simulate_frames("hall", seconds, seed)
+    except ImportError as err:  # pragma: no cover - the pipeline is part of the package
         return {"skipped": f"pipeline or simulator not available: {err}"}
-    from benchmarks_support import run_hall  # type: ignore[import-not-found]  # pragma: no cover
-    return run_hall(seconds)  # type: ignore[no-any-return]  # pragma: no cover
+    people = int(np.bincount(np.unique(sim.gt.time, return_inverse=True)[1]).max())
+    out: dict[str, Any] = {"seconds": seconds, "seed": seed, "people_at_once_max": people}
+    for assoc in ("rbmcdaf", "independent"):
+        r = run_pipeline(sim, frames, assoc, seed)
+        r.pop("detections")
+        out[assoc] = r
+    return out
 
 
 def run() -> dict[str, object]:

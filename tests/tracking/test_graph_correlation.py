@@ -9,6 +9,7 @@ from crowdscan.errors import ConfigError
 from crowdscan.tracking.graph import (
     GraphParams,
     components,
+    connected_labels,
     correlation_edges,
     groups,
     region_radii,
@@ -90,3 +91,18 @@ def test_kdtree_path_equals_distance_matrix() -> None:
     np.testing.assert_array_equal(fast[0], slow[0])
     np.testing.assert_array_equal(fast[1], slow[1])
     np.testing.assert_allclose(fast[2], slow[2], atol=1e-12)
+
+
+def test_connected_labels_equal_scipy() -> None:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    rng = np.random.default_rng(2)
+    for n, e in ((1, 0), (10, 4), (60, 50), (200, 180)):
+        i = rng.integers(0, n, e)
+        j = rng.integers(0, n, e)
+        ours = connected_labels(n, i.astype(np.int64), j.astype(np.int64))
+        _, ref = connected_components(coo_matrix((np.ones(e), (i, j)), shape=(n, n)),
+                                      directed=False)
+        # same partition (scipy also numbers by the smallest node)
+        np.testing.assert_array_equal(ours, ref)

@@ -31,8 +31,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from crowdscan.params import check
@@ -191,6 +189,42 @@ def _capped_components(T: int, i: IntArray, j: IntArray, gap: FloatArray,
     return out
 
 
+def connected_labels(n: int, i: IntArray, j: IntArray) -> IntArray:
+    """Connected components of an undirected graph given by its edge list.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    i, j : (E,) int ndarrays
+        Edges.
+
+    Returns
+    -------
+    (n,) int ndarray
+        Component labels ``0 … C−1``, numbered by each component's smallest node.
+
+    Notes
+    -----
+    Minimum-label propagation along the edges with pointer jumping, all in
+    array operations; converges in ``O(log diameter)`` rounds.  Equal to
+    ``scipy.sparse.csgraph.connected_components`` (tested) without the
+    sparse-matrix overhead, which dominated for the few dozen links per frame.
+    """
+    lab = np.arange(n, dtype=np.int64)
+    if i.size:
+        while True:
+            old = lab.copy()
+            np.minimum.at(lab, i, lab[j])
+            np.minimum.at(lab, j, lab[i])
+            lab = lab[lab]
+            if np.array_equal(lab, old):
+                break
+    _, out = np.unique(lab, return_inverse=True)
+    labels: IntArray = out.astype(np.int64).reshape(n)
+    return labels
+
+
 def components(mean: FloatArray, cov: FloatArray, params: GraphParams,
                gated: BoolArray | None = None) -> IntArray:
     """Label each target with its (size-capped) connected component.
@@ -214,9 +248,7 @@ def components(mean: FloatArray, cov: FloatArray, params: GraphParams,
     if T == 0:
         return np.zeros(0, np.int64)
     i, j, gap = correlation_edges(m, cov, params, gated)
-    adj = coo_matrix((np.ones(i.size), (i, j)), shape=(T, T))
-    _, raw = connected_components(adj, directed=False)
-    labels: IntArray = np.asarray(raw, dtype=np.int64)
+    labels = connected_labels(T, i, j)
     sizes = np.bincount(labels)
     if sizes.max() <= params.max_group:
         return labels

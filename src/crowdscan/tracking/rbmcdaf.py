@@ -47,6 +47,7 @@ particles are rebuilt from its members' Gaussians.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -91,6 +92,13 @@ class RBMCDAFParams:
     randomise_order : bool
         Draw the order of the sequential sampling afresh each step (default
         True) so that no target is always first to choose.
+    skip_unambiguous : bool
+        A group without particles yet whose gated pairs are one-to-one (no
+        measurement in two members' gates, no member with two) is no joint
+        problem this step: each member takes its measurement if the
+        posterior odds say so, as the independent filter would, and the
+        particles are built at the first real ambiguity (default True; saves
+        most of the cost in a crowd and the sampling noise of trivial steps).
     """
 
     n_particles: int = 100
@@ -100,6 +108,7 @@ class RBMCDAFParams:
     p_detect: float = 0.9
     resample_threshold: float = 0.5
     randomise_order: bool = True
+    skip_unambiguous: bool = True
 
     def __post_init__(self) -> None:
         check(self.n_particles >= 1, f"n_particles = {self.n_particles} must be >= 1")
@@ -722,10 +731,24 @@ class JointAssociation:
                     live[key] = ps
                     returned[key] = m[g]
                 continue
-            if ps is None:
-                ps = init_particles(m[g], P[g], self.params.particles_for(g.size), stamp_ns)
             sel = np.flatnonzero(cols)
             extra = None if log_extra is None else np.asarray(log_extra)[np.ix_(g, sel)]
+            if ps is None and self.params.skip_unambiguous:
+                sub = gated[np.ix_(g, sel)]
+                if sub.sum(axis=0).max() <= 1 and sub.sum(axis=1).max() <= 1:
+                    a = self._one_to_one(m[g], P[g], zz[sel], Rb[np.ix_(g, sel)], sub, extra,
+                                         pd_all[g], clutter_density)
+                    hit = a >= 0
+                    a = np.where(hit, sel[np.maximum(a, 0)], -1)
+                    out_assoc[g] = a
+                    taken[a[hit]] = True
+                    if hit.any():
+                        rows = g[hit]
+                        out_m[rows], out_P[rows] = kalman.update(m[rows], P[rows], zz[a[hit]],
+                                                                 Rb[rows, a[hit]])
+                    continue
+            if ps is None:
+                ps = init_particles(m[g], P[g], self.params.particles_for(g.size), stamp_ns)
             res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[np.ix_(g, sel)], q=q, rng=self.rng,
                                params=self.params, log_extra=extra, p_detect=pd_all[g],
                                clutter_density=clutter_density)
@@ -740,6 +763,23 @@ class JointAssociation:
         self.sets = live
         self._returned = returned
         return JointResult(labels, joint, out_assoc, out_m, out_P, taken, len(members))
+
+    @staticmethod
+    def _one_to_one(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray,
+                    gated: BoolArray, extra: FloatArray | None, pd: FloatArray,
+                    clutter_density: float) -> IntArray:
+        """Each target's only candidate if its posterior odds beat "none" (no conflicts)."""
+        t, j = np.nonzero(gated)
+        out = np.full(mean.shape[0], -1, dtype=np.int64)
+        if t.size == 0:
+            return out
+        ll = kalman.log_likelihood(mean[t], cov[t], z[j], R[t, j])
+        odds = ll + np.log(pd[t]) - np.log1p(-pd[t]) - np.log(clutter_density)
+        if extra is not None:
+            odds = odds + extra[t, j]
+        ok = odds > 0.0
+        out[t[ok]] = j[ok]
+        return out
 
 
 class RBMCDAF:
@@ -811,9 +851,7 @@ class RBMCDAF:
         R = problem.R_meas[None, :, :, :] + problem.R_target[:, None, :, :]
         params = self.params
         if params.gate_chi2 != problem.gate_d2:
-            params = RBMCDAFParams(params.n_particles, params.min_particles, params.max_work,
-                                   float(problem.gate_d2), params.p_detect,
-                                   params.resample_threshold, params.randomise_order)
+            params = dataclasses.replace(params, gate_chi2=float(problem.gate_d2))
             self.joint.params = params
         claims = assign_max_ratio(pairs, n, m)
         jr = self.joint.step(problem.ids, problem.mean, problem.cov, self._clock_ns,
