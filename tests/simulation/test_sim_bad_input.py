@@ -128,3 +128,13 @@ def test_cli_writes_folder(tmp_path: Path) -> None:
         assert (out / f).is_file()
     text = (out / "scanners.toml").read_text()
     assert text.count("[[scanner]]") == 3
+
+
+def test_cli_bad_trajectory_file(tmp_path: Path) -> None:
+    bad = tmp_path / "traj.txt"
+    bad.write_text("1 2 3 4\n11 2 3\n")
+    scene = _write(tmp_path, GOOD.replace("count = 3", f'source = "replay"\nfile = "{bad}"'))
+    result = CliRunner().invoke(main, ["simulate", "x", "--scene", str(scene), "--out",
+                                       str(tmp_path / "o"), "--quiet"])
+    assert result.exit_code == 2
+    assert result.output.strip() == (f"crowdscan: error: {bad}: line 2: 3 columns, expected 4")
