@@ -53,6 +53,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -144,27 +145,46 @@ class FusionParams:
 
 @dataclass(frozen=True, eq=False)
 class FusionResult:
-    """The fused objects of one frame.
+    """The fused objects of one frame, as arrays (pair objects first, then single-view).
 
     Parameters
     ----------
-    objects : tuple of ExtendedObject
-        Pair objects first, then single-view objects.
+    centers : (M, 2) ndarray
+        World-frame centres.
+    axes : (M, 2) ndarray
+        Semi-axes (long, short), metres.
+    angles : (M,) ndarray
+        Orientation of the long axis, radians.
+    probability : (M,) ndarray
+        ``P(a, b)`` ([R] eq. 23), or ``P(p)`` for single-view objects.
+    members : tuple of tuples of (scanner, node) pairs
+        The segments each object was built from.
     count : float
         Fused people count.
-    pairs : (M, 4) ndarray of int64
+    pairs : (V, 4) ndarray of int64
         Every cross-validated pair: ``scanner_i, node_a, scanner_j, node_b``.
     single_view : int
         How many of the objects are single-view objects.
     """
 
-    objects: tuple[ExtendedObject, ...]
+    centers: FloatArray
+    axes: FloatArray
+    angles: FloatArray
+    probability: FloatArray
+    members: tuple[tuple[tuple[int, int], ...], ...]
     count: float
     pairs: IntArray
     single_view: int = 0
 
     def __len__(self) -> int:
-        return len(self.objects)
+        return int(self.probability.shape[0])
+
+    @cached_property
+    def objects(self) -> tuple[ExtendedObject, ...]:
+        """The objects as :class:`~crowdscan.types.ExtendedObject` (built on first use)."""
+        return tuple(ExtendedObject(self.centers[i], self.axes[i], float(self.angles[i]),
+                                    float(self.probability[i]), self.members[i])
+                     for i in range(len(self)))
 
 
 @dataclass(frozen=True)
@@ -194,10 +214,15 @@ def _candidates(seg: ScanSegmentation, scanner: Scanner, params: FusionParams) -
     xy = seg.world_xy(scanner)
     start, stop = seg.start[nodes], seg.stop[nodes]
     a0, a1 = seg.angles[start], seg.angles[stop - 1]
-    cols = np.stack((np.ones(xy.shape[0]), xy[:, 0], xy[:, 1], xy[:, 0] ** 2,
-                     xy[:, 0] * xy[:, 1], xy[:, 1] ** 2), axis=1)
-    csum = np.concatenate((np.zeros((1, 6)), np.cumsum(cols, axis=0)))
-    rsum = np.concatenate(([0.0], np.cumsum(seg.ranges)))
+    # prefix sums of [1, x, y, x², xy, y², r] give every node's moments at once
+    cols = np.empty((xy.shape[0] + 1, 7))
+    cols[0] = 0.0
+    cols[1:, 0] = 1.0
+    cols[1:, 1:3] = xy
+    cols[1:, 3:6] = xy[:, [0, 0, 1]] * xy[:, [0, 1, 1]]
+    cols[1:, 6] = seg.ranges
+    csum = np.cumsum(cols, axis=0)
+    moments = csum[stop] - csum[start]
     if seg.scan_ranges is not None and seg.scan_ranges.shape == (scanner.n_beams,):
         # every return occludes, static ones too; invalid beams hide nothing
         beam_range = np.where(np.isfinite(seg.scan_ranges), seg.scan_ranges, np.inf)
@@ -207,7 +232,7 @@ def _candidates(seg: ScanSegmentation, scanner: Scanner, params: FusionParams) -
     return _Candidates(
         seg.scanner_index, nodes, xy[start], xy[stop - 1], np.minimum(a0, a1),
         np.maximum(a0, a1), scanner.pose.yaw + 0.5 * (a0 + a1),
-        (rsum[stop] - rsum[start]) / (stop - start), csum[stop] - csum[start],
+        moments[:, 6] / np.maximum(moments[:, 0], 1.0), moments[:, :6],
         seg.p_cv[nodes], beam_range, seg.probability[nodes], seg.width[nodes])
 
 
@@ -371,9 +396,9 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
             pair_rows.append(np.stack((np.full(ia.shape[0], ci.scanner_index), ci.nodes[ia],
                                        np.full(ia.shape[0], cj.scanner_index), cj.nodes[jb]),
                                       axis=1))
-            members.extend([[(ci.scanner_index, int(ci.nodes[a])), (cj.scanner_index,
-                                                                    int(cj.nodes[b]))]
-                            for a, b in zip(ia, jb, strict=True)])
+            members.extend([[(ci.scanner_index, a), (cj.scanner_index, b)]
+                            for a, b in zip(ci.nodes[ia].tolist(), cj.nodes[jb].tolist(),
+                                            strict=True)])
     pairs = (np.concatenate(pair_rows).astype(np.int64) if pair_rows
              else np.zeros((0, 4), dtype=np.int64))
     if len(pair_rows) > 1:
@@ -399,18 +424,16 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
             axes_l.append(np.stack((half, 0.5 * half), axis=1))
             angles_l.append(np.arctan2(ray[:, 1], ray[:, 0]) + 0.5 * np.pi)
             probs.append(c.probability[k])
-            members.extend([[(c.scanner_index, int(c.nodes[i]))] for i in k])
+            members.extend([[(c.scanner_index, i)] for i in c.nodes[k].tolist()])
             n_single += k.shape[0]
     if not centers:
-        return FusionResult((), 0.0, pairs, 0)
-    C = np.concatenate(centers)
-    A = np.concatenate(axes_l)
-    G = np.concatenate(angles_l)
+        return FusionResult(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0), (),
+                            0.0, pairs, 0)
     P = np.clip(np.concatenate(probs), 0.0, 1.0)
-    objects = tuple(ExtendedObject(C[i], A[i], float(G[i]), float(P[i]), tuple(members[i]))
-                    for i in range(C.shape[0]))
     count = float((P >= 0.5).sum()) if hard else float(P.sum())
-    return FusionResult(objects, count, pairs, n_single)
+    return FusionResult(np.concatenate(centers), np.concatenate(axes_l),
+                        np.concatenate(angles_l), P, tuple(tuple(m) for m in members), count,
+                        pairs, n_single)
 
 
 def _inside(points: FloatArray, center: FloatArray, axes: FloatArray, angle: FloatArray
@@ -529,15 +552,15 @@ def objects_to_detections(result: FusionResult, stamp_ns: int, *, min_probabilit
         ``kind="object"``, covariance ``R diag((a/2)², (b/2)²) Rᵀ + min_sigma² I``
         from the semi-axes ``a ≥ b`` and orientation, ``existence`` = ``P(a, b)``.
     """
-    objs = [o for o in result.objects if o.probability >= min_probability]
-    if not objs:
+    keep = np.flatnonzero(result.probability >= min_probability)
+    if not keep.size:
         return Detections.empty(stamp_ns, kind="object")
-    xy = np.array([o.center for o in objs])
-    ax = np.array([o.axes for o in objs]) / 2.0
-    ang = np.array([o.angle for o in objs])
+    xy = result.centers[keep]
+    ax = result.axes[keep] / 2.0
+    ang = result.angles[keep]
     c, s = np.cos(ang), np.sin(ang)
     R = np.stack((np.stack((c, -s), axis=1), np.stack((s, c), axis=1)), axis=1)  # (M, 2, 2)
     cov = np.einsum("mij,mj,mkj->mik", R, ax**2, R) + min_sigma**2 * np.eye(2)
-    m = len(objs)
-    return Detections(stamp_ns, xy, cov, np.clip([o.probability for o in objs], 0.0, 1.0),
+    m = keep.shape[0]
+    return Detections(stamp_ns, xy, cov, result.probability[keep],
                       np.ones(m, dtype=bool), np.ones(m), "object")

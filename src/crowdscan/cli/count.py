@@ -98,11 +98,12 @@ def count(recording: Path, out: Path, method: str, d_max: float | None, config: 
             stamp = format_time(frame.stamp_ns)
             counts.write_count(frame.stamp_ns, "fused", result.count)
             lines = []
-            for i, o in enumerate(result.objects):
-                members = ";".join(f"{scanners[k].name}:{n}" for k, n in o.segments)
-                lines.append(f"{stamp},{i},{o.center[0]:.4f},{o.center[1]:.4f},"
-                             f"{o.axes[0]:.4f},{o.axes[1]:.4f},{o.angle:.4f},"
-                             f"{o.probability:.6g},{members}\n")
+            for i, (c, ax, ang, pr, mem) in enumerate(zip(
+                    result.centers.tolist(), result.axes.tolist(), result.angles.tolist(),
+                    result.probability.tolist(), result.members, strict=True)):
+                members = ";".join(f"{scanners[k].name}:{n}" for k, n in mem)
+                lines.append(f"{stamp},{i},{c[0]:.4f},{c[1]:.4f},{ax[0]:.4f},{ax[1]:.4f},"
+                             f"{ang:.4f},{pr:.6g},{members}\n")
             obj_file.write("".join(lines))
             n_frames += 1
             fused_sum += result.count

@@ -256,10 +256,9 @@ def _pair_separated(seg: ScanSegmentation, hit: IntArray, a: int, b: int) -> boo
 def _pair_resolved(result: FusionResult, xy_a: FloatArray, xy_b: FloatArray,
                    radius: float) -> bool:
     """Fused mass of at least 0.5 near each of the two people (nearer to them than the other)."""
-    if not result.objects:
+    if not len(result):
         return False
-    c = np.array([o.center for o in result.objects])
-    p = np.array([o.probability for o in result.objects])
+    c, p = result.centers, result.probability
     da, db = np.hypot(*(c - xy_a).T), np.hypot(*(c - xy_b).T)
     mass_a = p[(da < radius) & (da < db)].sum()
     mass_b = p[(db < radius) & (db < da)].sum()
