@@ -29,8 +29,13 @@ from crowdscan.cli.base import handle_errors, main
 @click.option("--background", type=click.Choice(["reference", "occupancy"]), default=None,
               help="Static/dynamic separation (default: [pipeline] background, else "
                    "reference).")
+@click.option("--association", type=click.Choice(["independent", "rbmcdaf"]), default=None,
+              help="Data association: rbmcdaf = joint RBMC-DAF for people walking close, "
+                   "independent MAP elsewhere ([C] §6.3); independent = [C] §6.2 only. "
+                   "Default: [pipeline] association of --config when it sets one, else "
+                   "rbmcdaf.")
 def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | None,
-          config: Path | None, background: str | None) -> None:
+          config: Path | None, background: str | None, association: str | None) -> None:
     """Track every person in RECORDING; write tracks.csv, counts.csv and config.toml."""
     from rich.console import Console
     from rich.progress import Progress
@@ -47,6 +52,15 @@ def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | No
         changes["mode"] = mode
     if background is not None:
         changes["background"] = background
+    if association is None:
+        from crowdscan.tomlio import load_toml
+
+        table = load_toml(config) if config is not None else {}
+        pipeline_table = table.get("pipeline", {})
+        if not (isinstance(pipeline_table, dict) and "association" in pipeline_table):
+            association = "rbmcdaf"
+    if association is not None:
+        changes["association"] = association
     if changes:
         cfg = cfg.with_pipeline(**changes)
     out_dir = ensure_dir(out)
