@@ -85,3 +85,20 @@ def test_walls_give_exact_static_ranges_without_noise() -> None:
     np.testing.assert_allclose(sim.scans[0].ranges, (10.0 / np.cos(ang)).astype(np.float32),
                                rtol=1e-7)
     assert (sim.hit_id[0] == STATIC).all()
+
+
+def test_scanners_see_each_others_housing_but_not_their_own() -> None:
+    sensors = (SensorParams(name="/scan_0", x=0.0, y=0.0, yaw_deg=0.0, fov_deg=10.0,
+                            n_beams=11, noise_sigma=0.0, quantum=0.0, dropout=0.0),
+               SensorParams(name="/scan_1", x=5.0, y=0.0, yaw_deg=180.0, fov_deg=10.0,
+                            n_beams=11, noise_sigma=0.0, quantum=0.0, dropout=0.0,
+                            housing_radius=0.1))
+    scene = Scene("t", "legs", FloorParams(1, 2, 3, 4), sensors, (),
+                  people=PeopleParams(count=0))
+    sim = run_scene(scene, 0.05, seed=0)
+    by = {s.scanner.name: (s, h) for s, h in zip(sim.scans, sim.hit_id, strict=True)}
+    s0, h0 = by["/scan_0"]
+    assert s0.ranges[5] == pytest.approx(4.9, abs=1e-6) and h0[5] == STATIC
+    s1, h1 = by["/scan_1"]
+    assert s1.ranges[5] == pytest.approx(5.0 - 0.08, abs=1e-6)
+    assert np.isposinf(s1.ranges[0])

@@ -272,7 +272,7 @@ def run_scene(scene: Scene, duration: float, seed: int, *, progress: Progress | 
             arm_l, arm_r = arms(motion.pos, motion.vel, heading, ft.phase, body, scene.people)
             arm_radius = np.full(n_people, scene.people.arm_radius)
     # the static scene does not move: cast it once per scanner
-    seg, circ = scene.segments(), scene.circles()
+    seg, circ = scene.segments(), scene.visible_circles()
     statics = []
     for sc in scanners:
         origin = np.array([sc.pose.x, sc.pose.y])

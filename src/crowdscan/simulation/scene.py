@@ -152,6 +152,8 @@ class SensorParams:
         Probability of a mixed pixel at each depth edge (0 = none).
     mixed_jump : float
         Range difference between neighbouring beams that makes a depth edge, m.
+    housing_radius : float
+        Radius of the scanner's body, which the other scanners see (0 = invisible).
     """
 
     name: str = "/scan_0"
@@ -169,6 +171,7 @@ class SensorParams:
     dropout: float = 0.001
     mixed_pixel: float = 0.0
     mixed_jump: float = 0.3
+    housing_radius: float = 0.08
 
     def __post_init__(self) -> None:
         check(self.name.startswith("/") and len(self.name) > 1,
@@ -191,6 +194,8 @@ class SensorParams:
               f"scanner {self.name}: mixed_pixel = {self.mixed_pixel} must be in [0, 1]")
         check(self.mixed_jump > 0.0,
               f"scanner {self.name}: mixed_jump = {self.mixed_jump} must be > 0")
+        check(0.0 <= self.housing_radius <= 0.5,
+              f"scanner {self.name}: housing_radius = {self.housing_radius} must be in [0, 0.5]")
 
     @property
     def period(self) -> float:
@@ -398,6 +403,14 @@ class Scene:
         if not self.pillars:
             return np.zeros((0, 3))
         return np.array([[p.x, p.y, p.radius] for p in self.pillars])
+
+    def visible_circles(self) -> FloatArray:
+        """(P + S, 3) what beams hit besides segments: pillars, then the scanners' housings.
+
+        A scanner never sees its own housing: its beams start inside it.
+        """
+        housings = [[s.x, s.y, s.housing_radius] for s in self.scanners if s.housing_radius > 0]
+        return np.vstack((self.circles(), np.array(housings).reshape(-1, 3)))
 
     def free_area(self) -> float:
         """Floor area not covered by pillars or furniture (overlaps ignored), m²."""
