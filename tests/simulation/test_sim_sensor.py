@@ -99,6 +99,6 @@ def test_scanners_see_each_others_housing_but_not_their_own() -> None:
     by = {s.scanner.name: (s, h) for s, h in zip(sim.scans, sim.hit_id, strict=True)}
     s0, h0 = by["/scan_0"]
     assert s0.ranges[5] == pytest.approx(4.9, abs=1e-6) and h0[5] == STATIC
-    s1, h1 = by["/scan_1"]
+    s1, _ = by["/scan_1"]
     assert s1.ranges[5] == pytest.approx(5.0 - 0.08, abs=1e-6)
     assert np.isposinf(s1.ranges[0])
