@@ -27,6 +27,14 @@ time to warm up; by default from 1 s after the first detection).  Two situations
   scanner positions, or with fewer than three scanners, the central area is
   the whole floor.
 
+A stricter count follows [C] §4.1's verdict on clustering ("only one person
+is correctly detected, i.e. both legs extracted correctly with no noise"):
+detections and feet are matched one-to-one (minimum total distance within
+``radius``), and a person is *cleanly detected* when one of their feet is
+matched and no unmatched detection lies within ``radius`` of their feet — a
+leg split into two detections, or a stale maximum beside the person, spoils
+it.  Its ratio is reported beside the plain one (``clean_*``).
+
 The *detection ratio* of a sampled frame is detected / true count; its
 highest, lowest and mean over the sampled frames are reported, with the pooled
 ratio Σ detected / Σ true.  Over the whole recording: of the people who first
@@ -288,10 +296,41 @@ def _match(det_xy: FloatArray, gt: GroundTruthTable, rows: slice, radius: float
     return detected, matched
 
 
-def _ratio_stats(det: IntArray, true: IntArray) -> dict[str, Any]:
+def _match_one_to_one(det_xy: FloatArray, gt: GroundTruthTable, rows: slice, radius: float
+                      ) -> tuple[BoolArray, BoolArray]:
+    """(persons cleanly detected, detections matched one-to-one) for one frame."""
+    from scipy.optimize import linear_sum_assignment
+
+    n = rows.stop - rows.start
+    clean = np.zeros(n, bool)
+    matched = np.zeros(det_xy.shape[0], bool)
+    if n == 0 or det_xy.shape[0] == 0:
+        return clean, matched
+    pts, owner = _targets(gt, rows)
+    d = np.hypot(*(det_xy[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    cost = np.where(d <= radius, d, 1e6)
+    i, j = linear_sum_assignment(cost)
+    ok = cost[i, j] <= radius
+    matched[i[ok]] = True
+    clean[owner[j[ok]]] = True
+    spoiled = np.zeros(n, bool)
+    spoiled[owner[np.nonzero((d <= radius) & ~matched[:, None])[1]]] = True
+    out: BoolArray = clean & ~spoiled
+    return out, matched
+
+
+def _ratio_stats(det: IntArray, true: IntArray, clean: IntArray | None = None
+                 ) -> dict[str, Any]:
     ok = true > 0
     ratio = det[ok] / true[ok]
-    return {
+    extra: dict[str, Any] = {}
+    if clean is not None:
+        cr = clean[ok] / true[ok]
+        extra = {"clean_detected": int(clean.sum()),
+                 "clean_ratio_mean": float(cr.mean()) if cr.size else None,
+                 "clean_ratio_min": float(cr.min()) if cr.size else None,
+                 "clean_ratio_max": float(cr.max()) if cr.size else None}
+    return extra | {
         "true": int(true.sum()), "detected": int(det.sum()),
         "ratio_mean": float(ratio.mean()) if ratio.size else None,
         "ratio_min": float(ratio.min()) if ratio.size else None,
@@ -350,7 +389,8 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
     report.params["start_time"] = t0
     first_eval = int(np.searchsorted(times, t0 - 1e-9))
     sampled = list(range(first_eval, len(frames), p.every))
-    n1, d1, n2, d2 = [], [], [], []
+    n1, d1, n2, d2, c1, c2 = [], [], [], [], [], []
+    unmatched_sampled = 0
     noisy_sampled = 0
     dets_sampled = 0
     hits = gt.hits
@@ -360,20 +400,26 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
         _, rows = frames[k]
         xy, _new = dets_of(k)
         detected, matched = _match(xy, gt, rows, p.radius)
+        clean, one_to_one = _match_one_to_one(xy, gt, rows, p.radius)
         s1 = hits[rows] >= 1
         s2 = s1 & multi[rows] & central[rows]
         n1.append(int(s1.sum()))
         d1.append(int((detected & s1).sum()))
+        c1.append(int((clean & s1).sum()))
         n2.append(int(s2.sum()))
         d2.append(int((detected & s2).sum()))
+        c2.append(int((clean & s2).sum()))
+        unmatched_sampled += int((~one_to_one).sum())
         noisy_sampled += int((~matched).sum())
         dets_sampled += int(xy.shape[0])
         report.per_frame.append({"time": float(times[k]), "true_I": n1[-1],
                                  "detected_I": d1[-1], "true_II": n2[-1],
                                  "detected_II": d2[-1], "noisy": int((~matched).sum())})
     report.sampled_frames = len(sampled)
-    report.situation = {"I": _ratio_stats(np.array(d1, np.int64), np.array(n1, np.int64)),
-                        "II": _ratio_stats(np.array(d2, np.int64), np.array(n2, np.int64))}
+    report.situation = {
+        "I": _ratio_stats(np.array(d1, np.int64), np.array(n1, np.int64), np.array(c1, np.int64)),
+        "II": _ratio_stats(np.array(d2, np.int64), np.array(n2, np.int64),
+                           np.array(c2, np.int64))}
 
     # whole recording: first appearance, and noisy new measurements
     kmax = max(p.late_frames)
@@ -405,6 +451,7 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
     report.first_appearance = {"persons": len(eligible), "detected_within": within}
     report.noisy = {"sampled_frames": noisy_sampled,
                     "sampled_detections": dets_sampled,
+                    "sampled_unmatched_one_to_one": unmatched_sampled,
                     "per_sampled_frame": noisy_sampled / max(len(sampled), 1),
                     "new_all_frames": noisy_new, "new_total": new_total,
                     "new_fraction": noisy_new / new_total if new_total else None}
@@ -422,13 +469,15 @@ def format_report(report: DetectionReport) -> str:
         lines.append(f"situation {name}: detected {s['detected']} of {s['true']}; ratio mean "
                      f"{100 * s['ratio_mean']:.2f} %, lowest {100 * s['ratio_min']:.2f} %, "
                      f"highest {100 * s['ratio_max']:.2f} %, pooled "
-                     f"{100 * s['ratio_pooled']:.2f} %")
+                     f"{100 * s['ratio_pooled']:.2f} %; clean (one-to-one, no split) mean "
+                     f"{100 * s['clean_ratio_mean']:.2f} %")
     fa = report.first_appearance
     within = ", ".join(f"{v} within {k} frames" for k, v in fa["detected_within"].items())
     lines.append(f"first appearance: {fa['persons']} persons; {within}")
     nz = report.noisy
     frac = "n/a" if nz["new_fraction"] is None else f"{100 * nz['new_fraction']:.1f} %"
     lines.append(f"noisy: {nz['sampled_frames']} of {nz['sampled_detections']} detections on "
-                 f"sampled frames; new ones matching nobody, all frames: {nz['new_all_frames']}"
+                 f"sampled frames match nobody ({nz['sampled_unmatched_one_to_one']} unmatched "
+                 f"one-to-one); new ones matching nobody, all frames: {nz['new_all_frames']}"
                  f" of {nz['new_total']} ({frac})")
     return "\n".join(lines)

@@ -81,10 +81,13 @@ class AccumulationParams:
         window; a swing foot at ≥ 1 m/s stays well below).
     peak_radius : float
         A maximum is the highest density within this radius, metres (default
-        0.08; must stay below the 15 cm between two feet to separate them).
+        0.12: a leg seen from several sides leaves arcs up to ~14 cm apart
+        that must give one maximum, while two feet 15 cm apart must stay
+        two).
     new_radius : float
         A maximum with no maximum of the previous frame within this radius is
-        *new* (default 0.08 m).
+        *new* (default 0.12 m, as ``peak_radius``: a maximum that moves by
+        less than that is the same foot).
     saturation : float
         Density mapped to intensity 1 (default 2 points per frame).
     floor : float
@@ -111,8 +114,8 @@ class AccumulationParams:
     h: float = 0.04
     truncate: float = 3.0
     min_density: float = 0.6
-    peak_radius: float = 0.08
-    new_radius: float = 0.08
+    peak_radius: float = 0.12
+    new_radius: float = 0.12
     saturation: float = 2.0
     floor: float = 1e-3
     sigma: float = 0.05
