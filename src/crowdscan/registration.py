@@ -109,6 +109,9 @@ class RegistrationParams:
         Nominal pair uncertainty in the pose graph (metres, radians; defaults
         0.01 and 0.002), scaled by ``1/√matched``-free weights: every accepted
         pair counts the same.
+    use_information : bool
+        Weight the pairs of the final adjustment by their ICP information
+        matrices (default True) instead of ``sigma_xy``/``sigma_yaw``.
     outlier_sigmas : float
         A pair further than this many sigmas from the robust adjustment is
         dropped as a wrong ICP minimum (default 5).
@@ -137,6 +140,7 @@ class RegistrationParams:
     sigma_xy: float = 0.01
     sigma_yaw: float = 0.002
     outlier_sigmas: float = 5.0
+    use_information: bool = True
 
     def __post_init__(self) -> None:
         check(self.max_correspondence >= self.final_correspondence > 0.0,
@@ -186,6 +190,8 @@ class PairResult:
     # after the pose-graph adjustment: disagreement of the pair with the final poses
     residual_xy: float = math.nan
     residual_yaw: float = math.nan
+    # (3, 3) information of the ICP pose (left increment in scanner i's frame)
+    information: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -350,6 +356,7 @@ class IcpResult:
     matched_blobs: int
     iterations: int
     converged: bool
+    information: FloatArray = dataclasses.field(default_factory=lambda: np.zeros((3, 3)))
 
 
 def icp(
@@ -409,6 +416,8 @@ def icp(
     # residuals of the order of the noise keep their full weight
     scale_floor = p.line_distance / 2.0
     scale = p.max_correspondence / 4.0
+    A_lines = np.zeros((3, 3))
+    A_blobs = np.zeros((3, 3))
     for it in range(1, p.iterations + 1):  # noqa: B007 - `it` is reported
         A = 1e-9 * np.eye(3)
         g = np.zeros(3)
@@ -422,7 +431,8 @@ def icp(
             r = np.einsum("ij,ij->i", n, pts - tgt.lines[idx[ok]])
             J = np.column_stack((n[:, 0], n[:, 1], n[:, 1] * pts[:, 0] - n[:, 0] * pts[:, 1]))
             w = 1.0 / (1.0 + (r / scale) ** 2)
-            A += J.T @ (J * w[:, None])
+            A_lines = J.T @ (J * w[:, None])
+            A += A_lines
             g += J.T @ (w * r)
             n_used += int(ok.sum())
         if use_blobs:
@@ -436,7 +446,8 @@ def icp(
             # rows [1, 0, −y] and [0, 1, x] per blob, summed in closed form
             sw, sx, sy = w.sum(), (w * pts[:, 0]).sum(), (w * pts[:, 1]).sum()
             sxx = (w * (pts[:, 0] ** 2 + pts[:, 1] ** 2)).sum()
-            A += np.array([[sw, 0.0, -sy], [0.0, sw, sx], [-sy, sx, sxx]])
+            A_blobs = np.array([[sw, 0.0, -sy], [0.0, sw, sx], [-sy, sx, sxx]])
+            A += A_blobs
             g += np.array([(w * e[:, 0]).sum(), (w * e[:, 1]).sum(),
                            (w * (pts[:, 0] * e[:, 1] - pts[:, 1] * e[:, 0])).sum()])
             n_used += int(ok.sum())
@@ -474,7 +485,18 @@ def icp(
     # (assumed radius), so they give the RMS only when there are no line matches
     allr = next((r for r in residuals if r.size), np.zeros(0))
     rms = float(np.sqrt(np.mean(allr**2))) if allr.size else math.inf
-    return IcpResult(pose, rms, overlap, matched_lines, matched_blobs, it, converged)
+    # information of the left increment: Hessians over the noise of each kind of match
+    # (blob weights carry blob_weight, take it out again)
+    rms_lines = float(np.sqrt(np.mean(residuals[0] ** 2))) if use_lines and residuals[0].size \
+        else math.inf
+    rms_blobs = float(np.sqrt(np.mean(residuals[-1] ** 2))) if use_blobs and residuals[-1].size \
+        else math.inf
+    info = np.zeros((3, 3))
+    if math.isfinite(rms_lines):
+        info += A_lines / max(rms_lines, 0.005) ** 2
+    if math.isfinite(rms_blobs) and p.blob_weight > 0:
+        info += A_blobs / p.blob_weight / max(rms_blobs, 0.01) ** 2
+    return IcpResult(pose, rms, overlap, matched_lines, matched_blobs, it, converged, info)
 
 
 def _with_moving(src: Cloud, tgt: Cloud, src_moving: Sequence[tuple[int, FloatArray]],
@@ -613,7 +635,7 @@ def register(
                 reason = f"ICP RMS {res.rms:.3f} m > max_rms {p.max_rms} m"
             pairs.append(PairResult(i, j, res.pose, res.rms, res.overlap, res.matched_lines,
                                     res.matched_blobs, res.iterations, res.converged,
-                                    not reason, reason))
+                                    not reason, reason, information=res.information))
     accepted = [pr for pr in pairs if pr.accepted]
     _check_connected(scanners, pairs, accepted, anchor)
     free = [k for k in range(n) if k != anchor]
@@ -647,24 +669,61 @@ def register(
             out[3 * e + 2] = float(wrap_angle(pred.yaw - pr.relative.yaw)) / p.sigma_yaw
         return out
 
+    # each pair weighted by its ICP information, so that it counts in the directions its
+    # matches constrain (walls across, legs along) and not in the others; normalised so
+    # that the strongest pair weighs like sigma_xy
+    roots: dict[tuple[int, int], FloatArray] = {}
+    for pr in accepted:
+        info = pr.information if pr.information is not None else np.zeros((3, 3))
+        w, v = np.linalg.eigh(0.5 * (info + info.T))
+        roots[(pr.i, pr.j)] = (v * np.sqrt(np.clip(w, 0.0, None))).T   # root.T @ root = info
+    norm = max(max(float(np.abs(r).max()) for r in roots.values()), 1e-12)
+
+    def weighted(v: FloatArray) -> FloatArray:
+        out = np.empty(3 * len(accepted))
+        for e, pr in enumerate(accepted):
+            pred = relative(pose_of(v, pr.i), pose_of(v, pr.j))
+            d = compose(pred, invert(pr.relative))
+            delta = np.array([d.x, d.y, float(wrap_angle(d.yaw))])
+            out[3 * e:3 * e + 3] = roots[(pr.i, pr.j)] @ delta / norm / p.sigma_xy
+        return out
+
     # a pair that ICP locked into a wrong minimum (symmetric rooms) disagrees with the
-    # others: solve with a robust loss, drop pairs far from the solution, re-solve
-    sol = least_squares(residuals, x0, loss="cauchy", f_scale=3.0)
-    if not sol.success or not np.all(np.isfinite(sol.x)):
-        raise InputError(f"registration: the pose adjustment did not converge: {sol.message}")
-    rejected: dict[int, str] = {}
-    for e, pr in enumerate(accepted):
-        exy, eyaw = _pose_error(pr.relative, relative(pose_of(sol.x, pr.i), pose_of(sol.x, pr.j)))
-        if exy > p.outlier_sigmas * p.sigma_xy or eyaw > p.outlier_sigmas * p.sigma_yaw:
-            rejected[e] = (f"inconsistent with the other pairs ({exy:.3f} m, "
-                           f"{math.degrees(eyaw):.2f}°)")
-    if rejected:
-        why = {(accepted[e].i, accepted[e].j): reason for e, reason in rejected.items()}
-        pairs = [dataclasses.replace(pr, accepted=False, reason=why[(pr.i, pr.j)])
-                 if (pr.i, pr.j) in why else pr for pr in pairs]
-        accepted = [pr for pr in pairs if pr.accepted]
-        _check_connected(scanners, pairs, accepted, anchor)
-    sol = least_squares(residuals, sol.x)
+    # others: solve with a robust loss and drop the worst pair while it is further than
+    # outlier_sigmas from the solution (one at a time: one bad pair drags the others),
+    # keeping every scanner linked to the anchor
+    while True:
+        sol = least_squares(residuals, x0, loss="cauchy", f_scale=3.0)
+        if not sol.success or not np.all(np.isfinite(sol.x)):
+            raise InputError(f"registration: the pose adjustment did not converge: "
+                             f"{sol.message}")
+        errs = []
+        for e, pr in enumerate(accepted):
+            exy, eyaw = _pose_error(pr.relative,
+                                    relative(pose_of(sol.x, pr.i), pose_of(sol.x, pr.j)))
+            errs.append((max(exy / p.sigma_xy, eyaw / p.sigma_yaw), e, exy, eyaw))
+        dropped = False
+        for score, e, exy, eyaw in sorted(errs, reverse=True):
+            if score <= p.outlier_sigmas:
+                break
+            rest = [pr for k, pr in enumerate(accepted) if k != e]
+            try:
+                _check_connected(scanners, pairs, rest, anchor)
+            except InputError:
+                continue
+            bad = accepted[e]
+            reason = (f"inconsistent with the other pairs ({exy:.3f} m, "
+                      f"{math.degrees(eyaw):.2f}°)")
+            pairs = [dataclasses.replace(pr, accepted=False, reason=reason)
+                     if (pr.i, pr.j) == (bad.i, bad.j) else pr for pr in pairs]
+            accepted = rest
+            x0 = sol.x
+            dropped = True
+            break
+        if not dropped:
+            break
+    cost = weighted if p.use_information else residuals
+    sol = least_squares(cost, sol.x)
     if not sol.success or not np.all(np.isfinite(sol.x)):
         raise InputError(f"registration: the pose adjustment did not converge: {sol.message}")
     final = [pose_of(sol.x, k) for k in range(n)]
