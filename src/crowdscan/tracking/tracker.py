@@ -129,6 +129,10 @@ class TrackerParams:
         Legs mode: for this long after a hit a track expects no new foot
         (``P_D`` = 1e-6), seconds (default 0.1: the same landing reported
         twice as the maximum settles is not a step; a fast step takes 0.4 s).
+    min_step_length : float
+        Legs mode: a hit closer than this to the track's last foot adds no
+        score, metres (default 0.15: a step moves the foot; flickering static
+        clutter re-appears in place).  0 disables.
     p_detect : float
         Per-frame detection probability of a person for non-foot measurements
         (default 0.9).
@@ -216,6 +220,7 @@ class TrackerParams:
     gate_distance: float = 1.2
     step_rate: float = 1.8
     min_step_interval: float = 0.1
+    min_step_length: float = 0.15
     p_detect: float = 0.9
     sigma_along: float = 0.2
     sigma_across: float = 0.1
@@ -253,8 +258,8 @@ class TrackerParams:
         for name in positive:
             value = getattr(self, name)
             check(math.isfinite(value) and value > 0, f"tracker.{name} = {value} must be > 0")
-        non_negative = ("support_rate", "min_step_interval", "foot_lead", "clutter",
-                        "confirm_stationary", "keepalive_radius", "stand_after",
+        non_negative = ("support_rate", "min_step_interval", "min_step_length", "foot_lead",
+                        "clutter", "confirm_stationary", "keepalive_radius", "stand_after",
                         "birth_exclusion", "merge_distance", "merge_time", "duplicate_radius",
                         "duplicate_after", "backward_tolerance")
         for name in non_negative:
@@ -451,11 +456,17 @@ class Tracker:
             hit = assigned >= 0
             self.hits[hit] += 1
             self.last_hit_ns[hit] = now
+            step = np.hypot(*(z[assigned[hit]] - self.anchor[hit]).T)
             self.anchor[hit] = z[assigned[hit]]
             # the cap bounds the kinematic evidence of one hit; the measurement's
             # own existence ([R] probabilities in bodies mode) always counts
             log_e = np.log(np.clip(existence[assigned[hit]], 1e-9, 1.0))
-            self.score[hit] += np.minimum(result.log_ratio[hit] - log_e, p.hit_score_cap) + log_e
+            gain = np.minimum(result.log_ratio[hit] - log_e, p.hit_score_cap)
+            if foot and p.min_step_length > 0:
+                # a foot that lands where the last one was is not a step: flickering
+                # static clutter re-appears in place, a walking person moves on
+                gain = np.where(step >= p.min_step_length, gain, np.minimum(gain, 0.0))
+            self.score[hit] += gain + log_e
         else:
             hit = np.zeros(0, bool)
 
