@@ -67,79 +67,96 @@ def scene(size: float, n_people: int, n_frames: int, seed: int = 0,
     return frames
 
 
-def _time(frames: list[Points], params: AccumulationParams, warm: int) -> dict[str, float]:
+def _time(frames: list[Points], params: AccumulationParams, warm: int,
+          stamps: list[int] | None = None) -> dict[str, float]:
+    """Per-frame cost of ``Accumulator.step`` (CPU time: robust to other load)."""
     acc = Accumulator(params)
-    times = []
+    cpu, wall = [], []
     n_new = n_max = 0
     for k, p in enumerate(frames):
-        t0 = time.perf_counter()
-        d = acc.step(p, (k + 1) * PERIOD_NS)
-        times.append(time.perf_counter() - t0)
+        stamp = stamps[k] if stamps is not None else (k + 1) * PERIOD_NS
+        c0, w0 = time.process_time(), time.perf_counter()
+        d = acc.step(p, stamp)
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
         if k >= warm:
             n_new += int(d.new.sum())
             n_max += len(d)
-    t = np.array(times[warm:]) * 1e3
+    c = np.array(cpu[warm:]) * 1e3
+    w = np.array(wall[warm:]) * 1e3
     cluster_t = []
-    for k, p in enumerate(frames[warm:warm + 60]):
-        t0 = time.perf_counter()
+    for k, p in enumerate(frames[warm:warm + 100]):
+        c0 = time.process_time()
         cluster_points(p, k)
-        cluster_t.append(time.perf_counter() - t0)
-    return {"ms_per_frame_mean": float(t.mean()), "ms_per_frame_median": float(np.median(t)),
-            "ms_per_frame_p95": float(np.percentile(t, 95)),
+        cluster_t.append(time.process_time() - c0)
+    n = max(len(frames) - warm, 1)
+    return {"cpu_ms_per_frame_mean": float(c.mean()),
+            "cpu_ms_per_frame_median": float(np.median(c)),
+            "wall_ms_per_frame_median": float(np.median(w)),
+            "wall_ms_per_frame_p95": float(np.percentile(w, 95)),
             "points_per_frame": float(np.mean([len(p) for p in frames[warm:]])),
             "occupied_cells_last": int(acc.occupied[1].size),
-            "maxima_per_frame": n_max / max(len(frames) - warm, 1),
-            "new_per_second": n_new / max(len(frames) - warm, 1) * FPS,
-            "clustering_ms_per_frame": float(np.mean(cluster_t) * 1e3)}
+            "maxima_per_frame": n_max / n,
+            "new_per_second": n_new / n * FPS,
+            "clustering_cpu_ms_per_frame": float(np.mean(cluster_t) * 1e3)}
 
 
 def run() -> dict[str, object]:
-    """Time the accumulator on the synthetic crowd (and on ``hall`` if available)."""
+    """Time the accumulator on ``hall`` and on the synthetic crowd on two floor sizes."""
     params = AccumulationParams()
     out: dict[str, Any] = {"params": {"window": params.window, "cell": params.cell,
-                                      "h": params.h}}
-    n_frames, warm = 240, 30
+                                      "h": params.h, "recent": params.recent},
+                           "note": "cpu = process time of Accumulator.step (accumulate + "
+                                   "Parzen + maxima + novelty); wall times suffer from "
+                                   "other jobs on the machine"}
+    warm = 30
+    try:
+        out["hall_true_foreground"] = _hall(params, warm)
+    except ImportError as err:  # the simulator is another module's work
+        out["hall_true_foreground"] = f"unavailable: {err}"
     for size in (30.0, 100.0):
-        frames = scene(size, 50, n_frames)
+        frames = scene(size, 50, 240)
         res = _time(frames, params, warm)
         res["dense_image_cells_would_be"] = int((size / params.cell) ** 2)
         out[f"synthetic_{int(size)}x{int(size)}m_50_people"] = res
         if size == 30.0:
             shifted = [Points(p.xy + 70.0, p.scanner_index, p.beam) for p in frames]
             out["synthetic_30x30_crowd_at_(70,70)_of_100x100m"] = _time(shifted, params, warm)
-    try:
-        out["hall"] = _hall(params, warm)
-    except ImportError as err:  # the simulator is another module's work
-        out["hall"] = f"unavailable: {err}"
     return out
 
 
 def _hall(params: AccumulationParams, warm: int) -> dict[str, float]:
-    from crowdscan.simulation import simulate  # type: ignore[attr-defined]
+    """The ``hall`` preset (4 × 361 beams, 30 Hz, ≈ 50 people), true foreground."""
+    from crowdscan.simulation import simulate
 
-    sim = simulate("hall", duration=10.0, seed=0)
-    frames = _sim_points(sim)
-    return _time(frames, params, warm)
+    sim = simulate("hall", duration=10.0, seed=1)
+    frames, stamps = _sim_points(sim)
+    res = _time(frames, params, warm, stamps)
+    res["people_max"] = float(max((s.stop - s.start) for _, s in sim.gt.frames()))
+    return res
 
 
-def _sim_points(sim: Any) -> list[Points]:
-    """The simulation's true foreground (beams that hit a person), per frame."""
+def _sim_points(sim: Any) -> tuple[list[Points], list[int]]:
+    """Per frame, the returns that hit a person (the simulator's own labels)."""
     from crowdscan.geometry import polar_to_xy, transform_points
 
-    n_scans = len(sim.scans) // len(sim.scanners)
-    frames = []
-    for k in range(n_scans):
+    frames, stamps = [], []
+    for row in sim.frames:
         xy, who, beam = [], [], []
-        for s, scanner in enumerate(sim.scanners):
-            scan = sim.scans[k * len(sim.scanners) + s]
-            hit = np.flatnonzero((np.asarray(sim.hit_id[k * len(sim.scanners) + s]) >= 0)
-                                 & np.isfinite(scan.ranges))
-            local = polar_to_xy(scan.ranges[hit], scanner.angles[hit])
-            xy.append(transform_points(scanner.pose, local))
+        stamp = 0
+        for s, i in enumerate(row.tolist()):
+            if i < 0:
+                continue
+            scan, scanner = sim.scans[i], sim.scanners[s]
+            stamp = max(stamp, scan.stamp_ns)
+            hit = np.flatnonzero((sim.hit_id[i] >= 0) & np.isfinite(scan.ranges))
+            xy.append(transform_points(scanner.pose, polar_to_xy(scan.ranges[hit],
+                                                                 scanner.angles[hit])))
             who.append(np.full(hit.size, s))
             beam.append(hit)
         frames.append(Points(np.vstack(xy), np.concatenate(who), np.concatenate(beam)))
-    return frames
+        stamps.append(stamp)
+    return frames, stamps
 
 
 if __name__ == "__main__":
