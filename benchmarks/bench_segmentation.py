@@ -134,8 +134,61 @@ def table(seeds: list[int]) -> dict[str, object]:
     return out
 
 
+def figure(path: str, seed: int = 12) -> dict[str, object]:
+    """[R] Fig. 6: the split tree of two people standing close, from a ``lab`` scan.
+
+    Picks, in a 130 s ``lab`` simulation, the scan of a pair of people less
+    than 0.6 m apart with at least 20 returns each whose fuzzy segmentation
+    (of the pair's returns alone, as [R] Fig. 3 and 6) is most ambiguous
+    (``n_ped`` closest to 1.5), and draws every tree node as an ellipse
+    labelled with ``P(p_i)``.
+    """
+    from crowdscan.segmentation import fuzzy_segmentation
+    from crowdscan.segmentation.fuzzy import scan_returns
+    from crowdscan.simulation import simulate
+    from crowdscan.viz.plots import plot_segments, save_png
+
+    sim = simulate("lab", duration=130.0, seed=seed)
+    params = FuzzyParams()
+    best: tuple[float, int, int, int] | None = None
+    for i, scan in enumerate(sim.scans[::3]):
+        i *= 3
+        hit = sim.hit_id[i]
+        ids, n = np.unique(hit[hit >= 0], return_counts=True)
+        ids = ids[n >= 20]
+        for a in range(ids.size):
+            for b in range(a + 1, ids.size):
+                mask = (hit == ids[a]) | (hit == ids[b])
+                beams, r, ang = scan_returns(scan, mask)
+                xy = np.stack((r * np.cos(ang), r * np.sin(ang)), axis=1)
+                ca, cb = xy[hit[beams] == ids[a]].mean(0), xy[hit[beams] == ids[b]].mean(0)
+                if np.hypot(*(ca - cb)) > 0.6:
+                    continue
+                seg = fuzzy_segmentation(r, ang, scan.scanner.resolution, params, beams=beams)
+                score = abs(seg.count - 1.5)
+                if best is None or score < best[0]:
+                    best = (score, i, int(ids[a]), int(ids[b]))
+    assert best is not None, "no close pair in this simulation"
+    _, i, pa, pb = best
+    scan = sim.scans[i]
+    k = int(sim.scanner_index[i])
+    from crowdscan.segmentation.fuzzy import segment_scan as seg_scan
+
+    seg = seg_scan(scan, params, (sim.hit_id[i] == pa) | (sim.hit_id[i] == pb), k)
+    fig = plot_segments(seg.to_segments(sim.scanners[k]), scanners=[sim.scanners[k]],
+                        margin=0.3,
+                        title=f"lab seed {seed}, scan {i} ({scan.scanner.name}), 2 people: "
+                              f"n_ped = {seg.count:.2f}")
+    save_png(fig, path, dpi=80)
+    return {"scan": i, "scanner": scan.scanner.name, "people": [pa, pb],
+            "n_ped": seg.count, "n_segments": float(seg.n_segments[0]),
+            "nodes": len(seg), "path": path}
+
+
 if __name__ == "__main__":
-    if len(sys.argv) > 1 and sys.argv[1] == "--table":
+    if len(sys.argv) > 2 and sys.argv[1] == "--figure":
+        print(json.dumps(figure(sys.argv[2]), indent=2))
+    elif len(sys.argv) > 1 and sys.argv[1] == "--table":
         print(json.dumps(table([int(a) for a in sys.argv[2:]] or [12, 31]), indent=2))
     else:
         print(json.dumps(run(), indent=2))
