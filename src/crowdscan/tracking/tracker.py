@@ -493,7 +493,11 @@ class Tracker:
         if self._lead > 0 and conf.size:
             # the state leads the body by foot_lead: move it back (no process noise)
             mean, cov = kalman.predict(mean, cov, -self._lead, 0.0)
-        return tuple(TrackEstimate(int(self.ids[j]), mean[k], cov[k], float(e))
+        else:
+            mean, cov = mean.copy(), cov.copy()
+        mean.setflags(write=False)
+        cov.setflags(write=False)
+        return tuple(_estimate(int(self.ids[j]), mean[k], cov[k], float(e))
                      for k, (j, e) in enumerate(zip(conf, ex, strict=True)))
 
     # -------------------------------------------------------------- stages
@@ -523,11 +527,11 @@ class Tracker:
         r = p.keepalive_radius
         # near the track's position or its last foot: a person who stops has
         # their feet behind the coasting prediction
-        d1, o1 = cKDTree(self.mean[:, 0:2]).query(pts, distance_upper_bound=r)
-        d2, o2 = cKDTree(self.anchor).query(pts, distance_upper_bound=r)
-        use2 = d2 < d1
-        dist = np.where(use2, d2, d1)
-        owner = np.where(use2, o2, o1)
+        # one tree over positions and last feet: index k < n is track k's position,
+        # k >= n its last foot
+        dist, owner = cKDTree(np.concatenate([self.mean[:, 0:2], self.anchor])).query(
+            pts, distance_upper_bound=r)
+        owner = np.where(owner >= n, owner - n, owner)
         ok = np.isfinite(dist)
         if not ok.any():
             return supported
@@ -627,6 +631,22 @@ class Tracker:
         cov = R[idx[seeds]] + (np.eye(2) * p.sigma_along**2 if foot else 0.0)
         score = p.birth_score + np.log(np.clip(existence[idx[seeds]], 1e-9, 1.0))
         self._append(xy, cov, anchor, score, now)
+
+
+def _estimate(track_id: int, state: FloatArray, cov: FloatArray, existence: float
+              ) -> TrackEstimate:
+    """A TrackEstimate on read-only rows of the tracker's own fresh output arrays.
+
+    The arrays already have the right shapes and are read-only views of arrays
+    made for this frame alone, so the defensive copy in ``__post_init__`` is
+    skipped (it was a quarter of the tracker's time with 50 people).
+    """
+    est = object.__new__(TrackEstimate)
+    object.__setattr__(est, "id", track_id)
+    object.__setattr__(est, "state", state)
+    object.__setattr__(est, "cov", cov)
+    object.__setattr__(est, "existence", existence)
+    return est
 
 
 def _cluster_seeds(xy: FloatArray, weight: FloatArray, radius: float
