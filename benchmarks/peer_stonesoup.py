@@ -59,6 +59,9 @@ class Sequence:
     gt_xy: list[np.ndarray]
     area: float
     source: str
+    cov: list[np.ndarray] | None = None   # (M, 2, 2) per frame; None: sigma² I
+    existence: list[np.ndarray] | None = None
+    pipeline: dict[str, Any] | None = None   # ours through the full pipeline, for reference
 
 
 # --------------------------------------------------------------- detections
@@ -110,9 +113,33 @@ def synthetic(seconds: float, people: int, seed: int, rate: float = 30.0) -> Seq
 
 
 def from_pipeline(seconds: float, seed: int, preset: str = "hall") -> Sequence:
-    """Run crowdscan's legs pipeline on a simulated preset and keep its detections + GT."""
-    from crowdscan.benchmarks_support import pipeline_detections  # type: ignore[import-not-found]
-    return pipeline_detections(seconds, seed, preset)  # type: ignore[no-any-return]
+    """Run crowdscan's legs pipeline (RBMC-DAF) on a simulated preset; keep detections + GT.
+
+    The pipeline's own scores (with the accumulated image's coherency cue,
+    which a detection list cannot carry) are kept in ``Sequence.pipeline``.
+    """
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
+    from bench_rbmcdaf import run_pipeline, simulate_frames
+    from crowdscan.tracking.likelihood import covered_area
+
+    sim, frames = simulate_frames(preset, seconds, seed)
+    res = run_pipeline(sim, frames, "rbmcdaf", seed)
+    dets = res.pop("detections")
+    gt = sim.gt
+    times, inv = np.unique(gt.time, return_inverse=True)
+    order = np.argsort(inv, kind="stable")
+    split = np.cumsum(np.bincount(inv))[:-1]
+    rows = np.split(order, split)
+    stamps = [int(d.stamp_ns) for d in dets]
+    near = np.abs(np.array(stamps)[:, None] / NS - times[None, :]).argmin(axis=1)
+    from crowdscan.config import Config
+
+    area = covered_area(sim.scanners, Config().pipeline.coverage_range)
+    return Sequence(stamps, [np.asarray(d.xy) for d in dets], [np.asarray(d.new) for d in dets],
+                    0.03, [gt.person_id[rows[k]] for k in near],
+                    [np.stack([gt.x[rows[k]], gt.y[rows[k]]], axis=1) for k in near], area,
+                    f"pipeline:{preset}", [np.asarray(d.cov) for d in dets],
+                    [np.asarray(d.existence) for d in dets], res)
 
 
 # --------------------------------------------------------------- scoring
@@ -148,8 +175,12 @@ def run_ours(seq: Sequence, association: str, seed: int) -> dict[str, Any]:
     tracker = Tracker(association=strategy, area=seq.area)
     ids, xys = [], []
     elapsed = 0.0
-    for stamp, xy, new in zip(seq.stamps_ns, seq.xy, seq.new, strict=True):
-        det = Detections.build(stamp, xy, seq.sigma, new=new)
+    for k, (stamp, xy, new) in enumerate(zip(seq.stamps_ns, seq.xy, seq.new, strict=True)):
+        if seq.cov is not None and seq.existence is not None:
+            m = len(xy)
+            det = Detections(stamp, xy, seq.cov[k], seq.existence[k], new, np.ones(m), "foot")
+        else:
+            det = Detections.build(stamp, xy, seq.sigma, new=new)
         t0 = time.perf_counter()
         est = tracker.step(det)
         elapsed += time.perf_counter() - t0
@@ -288,6 +319,9 @@ def main(argv: list[str]) -> int:
     report = {"source": seq.source, "frames": len(seq.stamps_ns), "new_detections": n_new,
               "people": int(max(len(g) for g in seq.gt_ids)), "seed": args.seed,
               "results": results}
+    if seq.pipeline is not None:
+        report["ours_full_pipeline"] = {k: seq.pipeline[k] for k in
+                                        ("ms_per_frame", "stages_ms_per_frame", "metrics")}
     if args.json:
         print(json.dumps(report, indent=2))
     else:
@@ -299,6 +333,10 @@ def main(argv: list[str]) -> int:
             print(f"{r['tracker']:24s} {r['mota']:7.3f} {r['idf1']:7.3f} {r['id_switches']:6d} "
                   f"{r['false_positives']:7d} {r['misses']:7d} {r['ms_per_frame']:9.3f} "
                   f"{r.get('speedup_of_ours', float('nan')):7.1f}")
+        if seq.pipeline is not None:
+            pm = seq.pipeline["metrics"]
+            print(f"(ours through the whole pipeline, coherency cue included: MOTA "
+                  f"{pm['mota']:.3f}, IDF1 {pm['idf1']:.3f}, ID switches {pm['id_switches']})")
     return 0
 
 

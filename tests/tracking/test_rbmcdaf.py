@@ -15,6 +15,7 @@ from crowdscan.tracking.rbmcdaf import (
     JointAssociation,
     ParticleSet,
     RBMCDAFParams,
+    align_to,
     collapse,
     init_particles,
     rbmcdaf_step,
@@ -222,3 +223,16 @@ def test_bad_params() -> None:
         RBMCDAFParams(n_particles=0)
     with pytest.raises(ConfigError, match=r"p_detect = 1\.0"):
         RBMCDAFParams(p_detect=1.0)
+
+
+def test_align_to_undoes_label_swaps() -> None:
+    ref = np.array([[0.0, 0.0, 1.0, 0.0], [0.3, 0.0, -1.0, 0.0]])
+    m = np.stack([ref, ref[::-1]])                  # particle 1 has the labels swapped
+    P = np.broadcast_to(np.eye(4) * 0.01, (2, 2, 4, 4)).copy()
+    ps = ParticleSet(m, P, np.log(np.array([0.5, 0.5])), 0)
+    perm = align_to(ps, ref)
+    assert perm.tolist() == [[0, 1], [1, 0]]
+    mean, _ = collapse(ps, perm)
+    np.testing.assert_allclose(mean, ref)
+    plain, _ = collapse(ps)
+    np.testing.assert_allclose(plain[:, 0], [0.15, 0.15])   # coalesced without alignment

@@ -48,6 +48,7 @@ particles are rebuilt from its members' Gaussians.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -99,6 +100,16 @@ class RBMCDAFParams:
         posterior odds say so, as the independent filter would, and the
         particles are built at the first real ambiguity (default True; saves
         most of the cost in a crowd and the sampling noise of trivial steps).
+    align_estimate : bool
+        Before averaging, relabel each particle's targets to best match the
+        highest-weight particle (groups of ≤ 4; :func:`align_to`).  The
+        particles keep their hypotheses, swaps included; only the reported
+        estimate follows the most probable labelling.  Without it, two people
+        whose particles disagree about who is who are both reported at the
+        average of the two — they coalesce and the tracker merges or swaps
+        them (the JPDA coalescence problem).  Default False: aligning to
+        one particle made the estimate as noisy as that particle, and on
+        ``hall`` and seeded crossings it doubled the ID switches.
     """
 
     n_particles: int = 100
@@ -109,6 +120,7 @@ class RBMCDAFParams:
     resample_threshold: float = 0.5
     randomise_order: bool = True
     skip_unambiguous: bool = True
+    align_estimate: bool = False
 
     def __post_init__(self) -> None:
         check(self.n_particles >= 1, f"n_particles = {self.n_particles} must be >= 1")
@@ -207,8 +219,50 @@ def predict_particles(ps: ParticleSet, stamp_ns: int, q: float) -> ParticleSet:
     return ParticleSet(m, P, ps.log_weight, int(stamp_ns))
 
 
-def collapse(ps: ParticleSet) -> tuple[FloatArray, FloatArray]:
+def align_to(ps: ParticleSet, reference: FloatArray, horizon: float = 1.0) -> IntArray:
+    """Per particle, the relabelling of its targets closest to ``reference``.
+
+    Parameters
+    ----------
+    ps : ParticleSet
+    reference : (T, 4) ndarray
+        A reference joint state (the best particle's).
+    horizon : float
+        Seconds: positions now and extrapolated this far ahead are compared.
+
+    Returns
+    -------
+    (P, T) int ndarray
+        ``perm[p, t]``: which of particle ``p``'s targets plays target ``t``;
+        minimises the squared distances to the reference now and
+        ``horizon`` ahead over all ``T!`` permutations (``T ≤ 4``; identity
+        for larger groups).
+    """
+    Pn, T = ps.n_particles, ps.n_targets
+    ident = np.broadcast_to(np.arange(T), (Pn, T))
+    if T < 2 or T > 4:
+        return ident.copy()
+    perms = np.array(list(itertools.permutations(range(T))), dtype=np.int64)   # (K, T)
+    # compare where each would be `horizon` from now, so that two people at
+    # one spot (a crossing) are told apart by their velocities
+    ahead = ps.mean[:, :, 0:2] + horizon * ps.mean[:, :, 2:4]
+    ref = reference[:, 0:2] + horizon * reference[:, 2:4]
+    pos = np.concatenate([ps.mean[:, :, 0:2], ahead], axis=2)[:, perms]        # (P, K, T, 4)
+    cost = ((pos - np.concatenate([reference[:, 0:2], ref], axis=1)[None, None]) ** 2
+            ).sum(axis=(2, 3))                                                  # (P, K)
+    best: IntArray = perms[np.argmin(cost, axis=1)]
+    return best
+
+
+def collapse(ps: ParticleSet, perm: IntArray | None = None) -> tuple[FloatArray, FloatArray]:
     """Particle-weighted mean and moment-matched covariance per target.
+
+    Parameters
+    ----------
+    ps : ParticleSet
+    perm : (P, T) int ndarray, optional
+        Relabelling of each particle's targets before averaging
+        (:func:`align_to`); default none.
 
     Returns
     -------
@@ -222,9 +276,13 @@ def collapse(ps: ParticleSet) -> tuple[FloatArray, FloatArray]:
     [C] eq. 24 reduced to its first two moments.
     """
     w = ps.weights
-    mbar = np.einsum("p,pti->ti", w, ps.mean)
-    d = ps.mean - mbar[None]
-    cov = np.einsum("p,ptij->tij", w, ps.cov) + np.einsum("p,pti,ptj->tij", w, d, d)
+    means, covs = ps.mean, ps.cov
+    if perm is not None:
+        rows = np.arange(ps.n_particles)[:, None]
+        means, covs = means[rows, perm], covs[rows, perm]
+    mbar = np.einsum("p,pti->ti", w, means)
+    d = means - mbar[None]
+    cov = np.einsum("p,ptij->tij", w, covs) + np.einsum("p,pti,ptj->tij", w, d, d)
     return mbar, 0.5 * (cov + np.swapaxes(cov, -1, -2))
 
 
@@ -551,6 +609,7 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     upd = update_particles(ParticleSet(pred.mean, pred.cov, logw, pred.stamp_ns),
                            sa.assoc, zz, np.asarray(R, dtype=np.float64))
     ess = effective_sample_size(logw)
+    reference = upd.mean[int(np.argmax(logw))].copy()
     resampled = ess < params.resample_threshold * upd.n_particles
     if resampled:
         idx = systematic_resample(upd.weights, rng)
@@ -558,7 +617,8 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                           np.full(upd.n_particles, -np.log(upd.n_particles)), upd.stamp_ns)
     # the moments of the set that is kept, so that the tracker's Gaussian and
     # the particles stay one belief between steps
-    mean, cov = collapse(upd)
+    perm = align_to(upd, reference) if params.align_estimate else None
+    mean, cov = collapse(upd, perm)
     return GroupStep(upd, map_assignment(marginal), mean, cov, ess, bool(resampled), marginal)
 
 
