@@ -100,8 +100,8 @@ def test_period_fallbacks_and_short_streams() -> None:
 def test_frame_params_validation() -> None:
     with pytest.raises(ConfigError, match=r"frames.period_s = -1.0"):
         FrameParams(period_s=-1.0)
-    with pytest.raises(ConfigError, match="window_fraction"):
-        params_from_dict(FrameParams, {"window_fraction": 1.5}, "frames")
+    with pytest.raises(ConfigError, match="repeat_fraction"):
+        params_from_dict(FrameParams, {"repeat_fraction": 1.5}, "frames")
     with pytest.raises(ConfigError, match="unknown key 'period'"):
         params_from_dict(FrameParams, {"period": 0.1}, "frames")
 
@@ -111,3 +111,15 @@ def test_demo_bag_frames(demo_bag: Path) -> None:
         frames = list(rec.frames())
     assert len(frames) == 1265
     assert all(len(f.scans) == 1 for f in frames)
+
+
+def test_many_unsynchronised_scanners_one_frame_per_period() -> None:
+    rng = np.random.default_rng(3)
+    scanners = [make_scanner(f"/s{k:02d}", n=3) for k in range(12)]
+    phases = rng.integers(0, 33 * MS, len(scanners))
+    jitter = rng.integers(-3 * MS, 3 * MS, (len(scanners), 90))
+    spec = [(s, [int(T0 + p + i * 33_333_333 + j[i]) for i in range(90)])
+            for s, p, j in zip(scanners, phases, jitter, strict=True)]
+    frames = list(assemble_frames(stream(spec), scanners))
+    assert 89 <= len(frames) <= 91
+    assert all(len(f.scans) == 12 for f in frames[1:-1])

@@ -12,6 +12,16 @@ from typing import IO
 from crowdscan.errors import InputError
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+# mkstemp creates 0600 files; results should get the permissions any new file gets
+_FILE_MODE = 0o666 & ~_umask()
+
+
 def ensure_dir(path: str | os.PathLike[str]) -> Path:
     """Create the output folder ``path`` (and parents); unwritable → :class:`InputError`."""
     p = Path(path)
@@ -41,6 +51,7 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO[st
             yield handle
             handle.flush()
             os.fsync(handle.fileno())
+        os.chmod(tmp, _FILE_MODE)
         os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(OSError):

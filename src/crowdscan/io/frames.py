@@ -8,18 +8,20 @@ period"; scanners are not synchronised):
    of the median stamp difference of its first ``warmup_scans`` scans (falling
    back to the smallest positive ``scan_time`` when no scanner has two scans
    yet, then to 0.1 s).
-2. **Windows.**  A frame opens with the first scan after the previous frame
-   and collects scans while their stamp is ``< open + window_fraction · T``;
-   the first scan at or past that closes the frame and opens the next one.
-   Anchoring on the opening scan (instead of a fixed time grid) keeps the
-   fastest scanner at one scan per frame as long as its consecutive stamps
-   are at least ``window_fraction · T`` apart (jitter of each stamp up to
-   ``(1 - window_fraction) · T / 2``), and a grid's phase never drifts.
+2. **Closing.**  A frame opens with the first scan after the previous frame.
+   It closes when a scanner that is already in it delivers its next scan,
+   provided the frame is by then older than ``repeat_fraction · T``; that
+   scan opens the next frame.  Same-rate scanners in any phase therefore give
+   exactly one frame per period, each with one scan of every scanner (the
+   scanner that opened a frame closes it one period later), and the fastest
+   scanner sets the cadence without being singled out, so a drop-out of any
+   scanner, the fastest included, never stalls the stream.  Stamp jitter up
+   to ``(1 - repeat_fraction) · T`` is tolerated.
 3. **Content.**  A frame holds, for each scanner, the newest scan received in
-   its window, in the order of the recording's scanners.  Every scan is in at
-   most one frame; when a scanner produced two scans in one window the older
+   it, in the order of the recording's scanners.  Every scan is in at
+   most one frame; when a scanner produced two scans in one frame the older
    is dropped and counted in :attr:`FrameAssembler.dropped`.  A scanner with
-   no scan in the window is absent — nothing waits for a silent scanner.
+   no scan in the frame is absent — nothing waits for a silent scanner.
 4. **Time.**  ``Frame.stamp_ns`` is the newest scan's stamp; each scan keeps
    its own.  ``Frame.index`` counts frames from 0.
 
@@ -47,23 +49,24 @@ class FrameParams:
     period_s : float
         Frame period in seconds; ``0`` (default) estimates it from the
         fastest scanner's stamps.
-    window_fraction : float
-        A frame collects scans for ``window_fraction · period`` after its first
-        scan (default 0.75: the fastest scanner's consecutive stamps may come
-        25 % early).
+    repeat_fraction : float
+        A scanner's next scan closes the frame once the frame is older than
+        ``repeat_fraction · period``; an earlier one replaces its previous scan
+        (counted as dropped).  Default 0.5: consecutive stamps may come up to
+        half a period early.
     warmup_scans : int
         Scans buffered per scanner to estimate the period (default 20).
     """
 
     period_s: float = 0.0
-    window_fraction: float = 0.75
+    repeat_fraction: float = 0.5
     warmup_scans: int = 20
 
     def __post_init__(self) -> None:
         check(math.isfinite(self.period_s) and self.period_s >= 0.0,
               f"frames.period_s = {self.period_s}: must be >= 0 (0 = estimate)")
-        check(0.0 < self.window_fraction <= 1.0,
-              f"frames.window_fraction = {self.window_fraction}: must be in (0, 1]")
+        check(0.0 < self.repeat_fraction <= 1.0,
+              f"frames.repeat_fraction = {self.repeat_fraction}: must be in (0, 1]")
         check(self.warmup_scans >= 2, f"frames.warmup_scans = {self.warmup_scans}: must be >= 2")
 
 
@@ -107,7 +110,7 @@ class FrameAssembler:
     Attributes
     ----------
     dropped : dict of str to int
-        Per scanner, scans replaced by a newer one of the same window.
+        Per scanner, scans replaced by a newer one in the same frame.
     period_s : float or None
         The period in use (``None`` until estimated).
     """
@@ -121,14 +124,14 @@ class FrameAssembler:
         self._warm: list[Scan] = []
         self._pending: dict[str, Scan] = {}
         self._open_ns = 0
-        self._window_ns = 0
+        self._repeat_ns = 0
         self._count = 0
         if self.period_s is not None:
             self._set_period(self.period_s)
 
     def _set_period(self, period: float) -> None:
         self.period_s = period
-        self._window_ns = max(1, round(period * self.params.window_fraction * NS_PER_S))
+        self._repeat_ns = max(1, round(period * self.params.repeat_fraction * NS_PER_S))
 
     def _emit(self) -> Frame:
         scans = tuple(sorted(self._pending.values(), key=lambda s: self._order[s.scanner.name]))
@@ -139,11 +142,11 @@ class FrameAssembler:
 
     def _add(self, scan: Scan) -> Frame | None:
         out = None
-        if self._pending and scan.stamp_ns >= self._open_ns + self._window_ns:
+        name = scan.scanner.name
+        if name in self._pending and scan.stamp_ns > self._open_ns + self._repeat_ns:
             out = self._emit()
         if not self._pending:
             self._open_ns = scan.stamp_ns
-        name = scan.scanner.name
         if name in self._pending:
             self.dropped[name] += 1
         self._pending[name] = scan
