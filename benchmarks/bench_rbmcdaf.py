@@ -117,10 +117,71 @@ def pipeline_hall(seconds: float = 30.0, seed: int = 1) -> dict[str, Any]:
     return out
 
 
+def crossings(n: int = 40, angle: float = 0.35, sigma: float = 0.12) -> dict[str, Any]:
+    """Two people crossing at a shallow angle, ``n`` seeds: ID swaps of each association.
+
+    Walkers at 1.2 m/s on straight lines crossing at the origin, ±``angle``
+    rad from the x axis; 10 Hz, 90 % detection, ``sigma`` noise, shuffled
+    detections; two tracks started on the truth.  A run counts as swapped
+    when at the end each track is nearer the other person.
+    """
+    from crowdscan.tracking import kalman
+    from crowdscan.tracking.association import AssociationProblem, IndependentMAP
+    from crowdscan.tracking.rbmcdaf import RBMCDAF
+
+    def swapped(strategy: Any, seed: int) -> bool:
+        rng = np.random.default_rng(seed)
+        dt, steps = 0.1, 80
+        t = np.arange(steps) * dt - steps * dt / 2
+        vel = 1.2 * np.array([[np.cos(angle), np.sin(angle)], [np.cos(angle), -np.sin(angle)]])
+        pos = t[:, None, None] * vel[None]
+        mean = np.concatenate([pos[0], vel], axis=1)
+        cov = np.broadcast_to(np.diag([sigma**2, sigma**2, 0.1, 0.1]), (2, 4, 4)).copy()
+        for k in range(1, steps):
+            seen = rng.random(2) < 0.9
+            z = pos[k][seen] + rng.normal(0, sigma, (int(seen.sum()), 2))
+            z = z[rng.permutation(len(z))]
+            pm, pc = kalman.predict(mean, cov, dt, 0.5)
+            m = len(z)
+            prob = AssociationProblem(
+                np.array([1, 2]), mean, cov, np.full(2, dt), 0.5, pm, pc, mean[:, :2], z,
+                np.broadcast_to(np.eye(2) * sigma**2, (m, 2, 2)).copy(), np.zeros((2, 2, 2)),
+                np.ones(m), None, np.full(2, 0.9), 0.05, 11.8, 1.5)
+            res = strategy.associate(prob)
+            mean, cov = res.mean, res.cov
+        same = np.linalg.norm(mean[:, :2] - pos[-1], axis=1).sum()
+        return bool(np.linalg.norm(mean[:, :2] - pos[-1][::-1], axis=1).sum() < same)
+
+    ind = sum(swapped(IndependentMAP(), s) for s in range(n))
+    rb = sum(swapped(RBMCDAF(rng=np.random.default_rng(s)), s) for s in range(n))
+    return {"runs": n, "angle_rad": angle, "sigma_m": sigma,
+            "swaps_independent": int(ind), "swaps_rbmcdaf": int(rb)}
+
+
+def close_pairs(seconds: float = 60.0, seed: int = 1) -> dict[str, Any]:
+    """Pairs side by side and people crossing: the ``corridor`` preset (two-way flow,
+    30 % walking in groups) through the full pipeline with each association, and the
+    synthetic crossings of :func:`crossings`."""
+    sim, frames = simulate_frames("corridor", seconds, seed)
+    out: dict[str, Any] = {"corridor": {"seconds": seconds, "seed": seed}}
+    for assoc in ("rbmcdaf", "independent"):
+        r = run_pipeline(sim, frames, assoc, seed)
+        r.pop("detections")
+        out["corridor"][assoc] = r
+    out["crossings"] = crossings()
+    return out
+
+
 def run() -> dict[str, object]:
     """Everything this benchmark measures."""
-    return {"group_cost": group_cost(), "pipeline_hall": pipeline_hall()}
+    return {"group_cost": group_cost(), "pipeline_hall": pipeline_hall(),
+            "close_pairs": close_pairs()}
 
 
 if __name__ == "__main__":
-    print(json.dumps(run(), indent=2))
+    import sys
+
+    parts = {"group_cost": group_cost, "pipeline_hall": pipeline_hall,
+             "close_pairs": close_pairs, "crossings": crossings}
+    wanted = sys.argv[1:] or list(parts)
+    print(json.dumps({name: parts[name]() for name in wanted}, indent=2))
