@@ -250,16 +250,23 @@ class DetectionReport:
 
 
 def _frame_index(det_time: FloatArray, frame_times: FloatArray, path: str) -> IntArray:
-    """Map each detection to its ground-truth frame (same stamp within 0.5 ms)."""
+    """Map each detection to its ground-truth frame: the nearest frame time.
+
+    The reader and the ground truth may group unsynchronised scans into frames
+    a scan apart, so a detection belongs to the nearest ground-truth frame
+    within half a frame period; farther → :class:`InputError`.
+    """
     if det_time.size == 0:
         return np.zeros(0, np.int64)
-    pos = np.clip(np.searchsorted(frame_times, det_time), 1, max(frame_times.size - 1, 1))
+    n = frame_times.size
+    half = 0.5 * float(np.median(np.diff(frame_times))) if n > 1 else 5e-4
+    pos = np.clip(np.searchsorted(frame_times, det_time), 1, max(n - 1, 1))
     left = frame_times[pos - 1]
-    right = frame_times[np.minimum(pos, frame_times.size - 1)]
+    right = frame_times[np.minimum(pos, n - 1)]
     pick = np.where(np.abs(det_time - left) <= np.abs(det_time - right), pos - 1,
-                    np.minimum(pos, frame_times.size - 1))
+                    np.minimum(pos, n - 1))
     off = np.abs(frame_times[pick] - det_time)
-    bad = off > 5e-4
+    bad = off > half + 1e-9
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
         raise InputError(f"{path}: detection time {det_time[k]:.9f} s matches no ground-truth "
