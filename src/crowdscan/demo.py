@@ -32,6 +32,7 @@ and :class:`DemoResult` carries everything the CLI summarises.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -76,8 +77,11 @@ class DemoParams:
         Where in the tracked part of the run the single-frame figures are
         taken, as a fraction (default 0.6).
     every : int
-        Count figures sample every ``every``-th ground-truth frame (default 15;
-        [C] uses 50 over 1000 frames, the demo is shorter).
+        Count figures sample every ``every``-th ground-truth frame; 0 (default)
+        = every 0.5 s ([C] samples every 50 frames over 1000; the demo is shorter).
+    learn_time : float
+        Learning time of the reference background, seconds; 0 (default) keeps
+        the configured default (10 s).  Shorter only for quick tests.
     """
 
     preset: str = "hall"
@@ -86,7 +90,8 @@ class DemoParams:
     extra_duration: float = 30.0
     gif_frames: int = 120
     snapshot: float = 0.6
-    every: int = 15
+    every: int = 0
+    learn_time: float = 0.0
 
     def __post_init__(self) -> None:
         check(math.isfinite(self.duration) and self.duration > 0,
@@ -95,7 +100,9 @@ class DemoParams:
               f"extra_duration = {self.extra_duration} must be >= 0")
         check(self.gif_frames >= 1, f"gif_frames = {self.gif_frames} must be >= 1")
         check(0.0 <= self.snapshot <= 1.0, f"snapshot = {self.snapshot} must be in [0, 1]")
-        check(self.every >= 1, f"every = {self.every} must be >= 1")
+        check(self.every >= 0, f"every = {self.every} must be >= 0 (0 = every 0.5 s)")
+        check(math.isfinite(self.learn_time) and self.learn_time >= 0,
+              f"learn_time = {self.learn_time} must be >= 0")
 
 
 @dataclass
@@ -106,6 +113,7 @@ class Snapshot:
     returns: FloatArray
     static: np.ndarray
     foreground: FloatArray
+    foreground_scanner: np.ndarray
     detections_xy: FloatArray
     detections_new: np.ndarray
     accumulation: tuple[FloatArray, FloatArray, tuple[float, float, float, float]] | None = None
@@ -144,6 +152,7 @@ class RunResult:
     anim_points: list[FloatArray]
     count_delta: dict[str, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
     counting: dict[str, Any] = field(default_factory=dict)
+    every: int = 15
     detection_per_frame: list[dict[str, Any]] = field(default_factory=list)
     detection_times: FloatArray = field(default_factory=lambda: np.zeros(0))
 
@@ -253,12 +262,19 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     simulate_s = time.perf_counter() - t0
 
     config = Config().with_pipeline(mode=sim.mode, seed=seed)
+    if params.learn_time > 0:
+        config = config.replace(reference=dataclasses.replace(config.reference,
+                                                              learn_time=params.learn_time))
     learn = float(config.reference.learn_time if config.pipeline.background == "reference"
                   else config.occupancy.learn_time)
     rec = open_recording(rec_dir / "recording.mcap", scanners_toml=rec_dir / "scanners.toml")
     n_frames = len(sim.frames)
-    anim_pick = set(pick_frames(n_frames, params.gif_frames).tolist())
     t_start = sim.gt.time[0] if len(sim.gt) else 0.0
+    # the animation shows the tracked part: from the end of the background's learning on
+    period = duration / max(n_frames, 1)
+    first_anim = min(int(learn / period), max(n_frames - 1, 0))
+    anim_pick = set((first_anim + pick_frames(n_frames - first_anim, params.gif_frames)).tolist())
+    every = params.every or max(1, round(0.5 / period))
     # evaluation starts once the background is learnt and the detector window is full
     eval_start = t_start + learn + WARMUP
     snap_time = eval_start + params.snapshot * max(duration - learn - WARMUP, 0.0)
@@ -309,7 +325,10 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
             if k in anim_pick:
                 anim_times.append(frame.time)
                 anim_points.append(np.array(res.points.xy))
-            if snapshot is None and frame.time >= snap_time:
+            # the single-frame figures: the first frame after snap_time (legs: with a new
+            # stance foot, so that Fig. 9's newly appeared maxima are there to see)
+            if snapshot is None and frame.time >= snap_time and (
+                    sim.mode != "legs" or bool(res.detections.new.any())):
                 snapshot = _snapshot(frame, res, pipe, index, sim, occ, world_points)
             tell(f"track {preset}", k + 1, n_frames)
     finally:
@@ -326,6 +345,9 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     write_config_toml(res_dir, config.to_dict())
     n = max(len(frame_times), 1)
     timings_ms = {name: 1000.0 * v / n for name, v in timing_sum.items()}
+    if "segment" in timings_ms:
+        # bodies mode: "detect" is segment + fuse, shown by its parts
+        timings_ms.pop("detect", None)
     timings_ms["total"] = 1000.0 * pipeline_s / n
     atomic_write(res_dir / "timings.json", json.dumps(timings_ms, indent=2) + "\n")
 
@@ -353,7 +375,7 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
         table = DetectionTable.from_detections(
             [d for d in dets if d.stamp_ns / NS_PER_S >= float(gt_eval.time[0]) - 1e-4])
         scanners_xy = np.array([[s.pose.x, s.pose.y] for s in rec.scanners])
-        report = evaluate_detection(table, gt_eval, DetectionEvalParams(every=params.every,
+        report = evaluate_detection(table, gt_eval, DetectionEvalParams(every=every,
                                                                         start=0.0),
                                     scanners_xy=scanners_xy)
         detection = {k: v for k, v in report.as_dict().items() if k != "per_frame"}
@@ -392,6 +414,7 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
         tracks=trajectories_from_tracks(track_table), truth=trajectories_from_truth(gt),
         gt=gt, snapshot=snapshot, anim_times=anim_times, anim_points=anim_points,
         count_delta=count_delta, counting=counting, detection_per_frame=det_per_frame,
+        every=every,
         detection_times=det_times)
 
 
@@ -408,7 +431,9 @@ def _snapshot(frame: Frame, res: StepResult, pipe: Any, index: dict[str, int], s
                       bool)
     gt_rows = sim.gt.time == sim.gt.time[np.argmin(np.abs(sim.gt.time - frame.time))]
     snap = Snapshot(time=frame.time, returns=np.array(all_pts.xy), static=static,
-                    foreground=np.array(res.points.xy), detections_xy=np.array(res.detections.xy),
+                    foreground=np.array(res.points.xy),
+                    foreground_scanner=np.array(res.points.scanner_index),
+                    detections_xy=np.array(res.detections.xy),
                     detections_new=np.array(res.detections.new),
                     truth_xy=np.stack((sim.gt.x[gt_rows], sim.gt.y[gt_rows]), axis=1))
     if pipe.mode == "legs" and len(res.detections):
@@ -417,7 +442,7 @@ def _snapshot(frame: Frame, res: StepResult, pipe: Any, index: dict[str, int], s
                                                                              bool)
         cand = np.flatnonzero(pick)
         centre = res.detections.xy[cand[np.argmax(res.detections.intensity[cand])]]
-        snap.accumulation = _accumulation_view(pipe.accumulator, centre, 1.5)
+        snap.accumulation = _accumulation_view(pipe.accumulator, centre, 0.75)
     if pipe.mode == "bodies":
         masks = _masks_from_points(frame, res, index)
         segs = [segment_scan(scan, pipe.config.fuzzy, mask, index[scan.scanner.name])
@@ -503,7 +528,8 @@ def _figures(runs: list[RunResult], params: DemoParams) -> list[Any]:
                 "[R] Fig. 8: the extended objects fused from both scanners (ellipses labelled "
                 "with P(a, b), eq. 23), the dynamic returns coloured by scanner, the true "
                 "positions as crosses.",
-                plots.plot_objects(s.objects, points=s.foreground, scanners=r.scanners,
+                plots.plot_objects(s.objects, points=s.foreground,
+                                   point_scanner=s.foreground_scanner, scanners=r.scanners,
                                    truth=s.truth_xy))
         if r.count_delta:
             first = r.scanners[0].name
@@ -518,16 +544,16 @@ def _figures(runs: list[RunResult], params: DemoParams) -> list[Any]:
                 plots.plot_count_error(series))
         if r.detection_per_frame:
             add("detections-count", "True vs. detected people",
-                f"[C] Fig. 11: on ground-truth frames sampled every {params.every}: the true "
+                f"[C] Fig. 11: on ground-truth frames sampled every {r.every}: the true "
                 "number of people (situation I: at least one return), the maxima in the frame, "
                 "and the people with a maximum within 0.15 m of a foot.",
                 detection_count_figure(r.detection_per_frame, r.detection_times,
                                        float(r.truth.time[0])))
         after = r.truth.select(r.truth.time >= r.truth.time[0] + r.learn_time)
-        frames, true, est, cor = count_series(r.tracks, after, every=params.every)
+        frames, true, est, cor = count_series(r.tracks, after, every=r.every)
         sample_t = after.times[frames] - r.truth.time[0]
         add(f"tracks-count-{r.preset}", f"True vs. tracked people — {tag}",
-            f"[C] Fig. 20: on ground-truth frames sampled every {params.every} (after the "
+            f"[C] Fig. 20: on ground-truth frames sampled every {r.every} (after the "
             f"background's learning time): the true number of people, the confirmed tracks, "
             "and the people matched one-to-one to a track within 0.5 m.",
             plots.plot_count_comparison(sample_t, true, est, correct=cor, what="people",
@@ -553,7 +579,9 @@ def _report_tables(runs: list[RunResult], wall_s: float
             "people": f"{r.people} (up to {r.peak} at once)",
             "frames": r.frames,
             "evaluated from": f"t = {r.learn_time:g} s (background learning + detector warm-up)",
+            "simulation (incl. writing)": f"{r.simulate_s:.1f} s",
             "pipeline wall time": f"{r.pipeline_s:.1f} s",
+            "evaluation": f"{r.evaluate_s:.1f} s",
             "real-time factor": f"{r.realtime_factor:.2f}×",
             "folder": str(r.folder),
         }
@@ -644,7 +672,8 @@ def run_demo(out_dir: str | Path, params: DemoParams | None = None,
                          background=(main.snapshot.returns[main.snapshot.static]
                                      if main.snapshot is not None else None),
                          truth=main.truth,
-                         params=AnimationParams(max_frames=p.gif_frames, fps=10, dpi=70))
+                         params=AnimationParams(max_frames=p.gif_frames, fps=10, size=7.0,
+                                                dpi=75))
     gif = anim.write_gif(out / "animation.gif")
     wall = time.perf_counter() - t0
     metrics, details, timings = _report_tables(runs, wall)

@@ -1,22 +1,28 @@
-"""An animated GIF of scans and tracks over time (Pillow through matplotlib's PillowWriter).
+"""An animated GIF of scans and tracks over time, written by Pillow.
 
-No system ffmpeg is needed: Pillow is a pip dependency.  Long recordings are
-frame-skipped to at most ``max_frames`` evenly spaced frames, so a GIF stays
-small (a few MB) whatever the recording's length.  The figure's artists are
-created once and updated per frame (offsets, segments, colours), so a frame
-costs one Agg draw, not a new figure.
+No system ffmpeg is needed: Pillow is a pip dependency (the frames are what
+matplotlib's ``PillowWriter`` would hand it; writing them directly avoids a
+``savefig`` per frame).  Long recordings are frame-skipped to at most
+``max_frames`` evenly spaced frames, so a GIF stays small (a few MB) whatever
+the recording's length.
+
+Speed: the static part (axes, walls, scanners) is drawn once and kept as a
+bitmap; each frame restores it and draws only the moving artists (points,
+tracks, tails, labels, title) — matplotlib's blitting — so a frame costs a few
+milliseconds instead of a full figure render.
 """
 
 from __future__ import annotations
 
+import io
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from typing import Any
 
 import numpy as np
-from matplotlib.animation import PillowWriter
+from matplotlib.artist import Artist
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.text import Text
@@ -26,7 +32,7 @@ from crowdscan.io.atomic import atomic_write
 from crowdscan.params import check
 from crowdscan.types import FloatArray, IntArray, Scanner
 from crowdscan.viz.data import Trajectories
-from crowdscan.viz.plots import draw_scanners, figure_png, id_colors, new_figure
+from crowdscan.viz.plots import draw_scanners, id_colors, new_figure, polylines
 
 __all__ = ["AnimationParams", "ScanAnimation", "pick_frames"]
 
@@ -115,7 +121,8 @@ class ScanAnimation:
               else np.asarray(background, np.float64).reshape(-1, 2))
         self._track_times = tracks.times
         p = self.params
-        self.figure: Figure = new_figure(p.size, p.size)
+        self.figure: Figure = new_figure(p.size, p.size, layout=False)
+        self.figure.subplots_adjust(left=0.1, right=0.97, bottom=0.08, top=0.94)
         ax = self.figure.add_subplot()
         self._ax = ax
         ax.scatter(bg[:, 0], bg[:, 1], s=1, c="0.6", rasterized=True)
@@ -132,6 +139,11 @@ class ScanAnimation:
         self._title = ax.set_title("")
         ax.set_xlim(*(extent[:2] if extent else self._auto_extent(bg, scanners)[:2]))
         ax.set_ylim(*(extent[2:] if extent else self._auto_extent(bg, scanners)[2:]))
+        self._moving: list[Artist] = [self._truth_art, self._points_art, self._tails,
+                                      self._heads, self._title]
+        for a in self._moving:
+            a.set_animated(True)
+        self._background: object | None = None
 
     def _auto_extent(self, bg: np.ndarray,
                      scanners: Sequence[Scanner]) -> tuple[float, float, float, float]:
@@ -170,15 +182,14 @@ class ScanAnimation:
             now = past = Trajectories.empty()
         self._heads.set_offsets(now.xy)
         self._heads.set_facecolor(id_colors(now.ids) if len(now) else "none")  # type: ignore[arg-type]
-        order = np.lexsort((past.time, past.ids))
-        ids, xy = past.ids[order], past.xy[order]
-        same = ids[1:] == ids[:-1]
-        self._tails.set_segments(list(np.stack((xy[:-1][same], xy[1:][same]), axis=1)))
-        self._tails.set_colors(list(id_colors(ids[:-1][same])))
+        lines, first, _ = polylines(past)
+        ids = past.ids[np.lexsort((past.time, past.ids))]
+        self._tails.set_segments(lines)
+        self._tails.set_color(id_colors(ids[first]) if len(lines) else "none")  # type: ignore[arg-type]
         if len(now) <= 80:
             for (x, y), tid in zip(now.xy, now.ids, strict=True):
                 self._labels.append(self._ax.text(float(x) + 0.15, float(y) + 0.15,
-                                                  str(int(tid)), fontsize=6))
+                                                  str(int(tid)), fontsize=6, animated=True))
         if self.truth is not None:
             j = self.truth.times
             jj = int(np.searchsorted(j, t + 1e-6, side="right")) - 1
@@ -187,24 +198,40 @@ class ScanAnimation:
         self._title.set_text(f"t = {t:7.2f} s   frame {f}   {len(now)} tracks   "
                              f"{len(pts)} points")
 
+    def render(self, k: int) -> np.ndarray:
+        """Draw frame ``k`` onto the kept static bitmap; (H, W, 4) RGBA uint8 pixels."""
+        assert isinstance(self.figure.canvas, FigureCanvasAgg)
+        # Any: the Agg canvas' blitting methods carry no type annotations
+        canvas: Any = self.figure.canvas
+        if self._background is None or self.figure.dpi != self.params.dpi:
+            self.figure.set_dpi(self.params.dpi)
+            canvas.draw()  # everything not animated
+            self._background = canvas.copy_from_bbox(self.figure.bbox)
+        canvas.restore_region(self._background)
+        self.draw(k)
+        for artist in [*self._moving, *self._labels]:
+            self.figure.draw_artist(artist)
+        return np.asarray(canvas.buffer_rgba()).copy()
+
     def frame_png(self, k: int) -> bytes:
         """PNG of drawn frame ``k`` (for docs and the report)."""
-        self.draw(k)
-        return figure_png(self.figure, self.params.dpi)
+        from PIL import Image
+
+        buf = io.BytesIO()
+        Image.fromarray(self.render(k)).convert("RGB").save(buf, format="PNG")
+        return buf.getvalue()
 
     def gif(self) -> bytes:
-        """Render every drawn frame into an animated GIF and return its bytes."""
+        """Render every drawn frame into an animated GIF (looping) and return its bytes."""
+        from PIL import Image
+
         if len(self) == 0:
             raise InputError("animation: no frames to draw")
-        with tempfile.TemporaryDirectory(prefix="crowdscan-gif-") as tmp:
-            path = Path(tmp) / "animation.gif"
-            writer = PillowWriter(fps=self.params.fps)
-            writer.setup(self.figure, str(path), dpi=self.params.dpi)
-            for k in range(len(self)):
-                self.draw(k)
-                writer.grab_frame()
-            writer.finish()
-            return path.read_bytes()
+        frames = [Image.fromarray(self.render(k)).convert("RGB") for k in range(len(self))]
+        buf = io.BytesIO()
+        frames[0].save(buf, format="GIF", save_all=True, append_images=frames[1:],
+                       duration=round(1000 / self.params.fps), loop=0)
+        return buf.getvalue()
 
     def write_gif(self, path: str | os.PathLike[str]) -> bytes:
         """Write the GIF to ``path`` atomically and return its bytes."""

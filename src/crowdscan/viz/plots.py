@@ -41,7 +41,7 @@ from matplotlib.projections.polar import PolarAxes
 
 from crowdscan.errors import InputError
 from crowdscan.io.atomic import atomic_write
-from crowdscan.types import ExtendedObject, FloatArray, Scanner, Segment
+from crowdscan.types import BoolArray, ExtendedObject, FloatArray, IntArray, Scanner, Segment
 from crowdscan.viz.data import Trajectories
 
 __all__ = [
@@ -62,9 +62,13 @@ __all__ = [
 _SCANNER_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2")
 
 
-def new_figure(width: float = 7.0, height: float = 6.0) -> Figure:
-    """A figure bound to the Agg canvas (nothing is ever shown)."""
-    fig = Figure(figsize=(width, height), layout="constrained")
+def new_figure(width: float = 7.0, height: float = 6.0, *, layout: bool = True) -> Figure:
+    """A figure bound to the Agg canvas (nothing is ever shown).
+
+    ``layout=False`` skips the constrained layout (for animations: the layout
+    would be recomputed for every frame).
+    """
+    fig = Figure(figsize=(width, height), layout="constrained" if layout else None)
     FigureCanvasAgg(fig)
     return fig
 
@@ -123,21 +127,33 @@ def draw_scanners(ax: Axes, scanners: Sequence[Scanner], fov_length: float = 1.0
                 linestyle="none", label=f"scanner {sc.name}", zorder=5)
 
 
+def polylines(rows: Trajectories) -> tuple[list[FloatArray], IntArray, BoolArray]:
+    """One (n_i, 2) polyline per id, in time order; index of each id's first row; last-row mask.
+
+    Indices and mask refer to the rows sorted by ``(id, time)``.  One path per
+    id (not per segment) keeps drawing cheap for long runs.
+    """
+    order = np.lexsort((rows.time, rows.ids))
+    ids, xy = rows.ids[order], rows.xy[order]
+    cuts = np.flatnonzero(ids[1:] != ids[:-1]) + 1
+    first = np.r_[0, cuts].astype(np.int64) if ids.size else np.zeros(0, np.int64)
+    last = np.zeros(ids.size, bool)
+    if ids.size:
+        last[np.r_[cuts - 1, ids.size - 1]] = True
+    return (np.split(xy, cuts) if ids.size else []), first, last
+
+
 def draw_trajectories(ax: Axes, tracks: Trajectories, *, linewidth: float = 1.4,
                       label_ids: bool = True, alpha: float = 0.95) -> None:
     """Draw every id's path as one line coloured by id (one LineCollection, no loop per row)."""
     if len(tracks) == 0:
         return
+    lines, first, last = polylines(tracks)
     order = np.lexsort((tracks.time, tracks.ids))
-    ids = tracks.ids[order]
-    xy = tracks.xy[order]
-    same = ids[1:] == ids[:-1]
-    segs = np.stack((xy[:-1][same], xy[1:][same]), axis=1)
-    colors = id_colors(ids[:-1][same])
-    ax.add_collection(LineCollection(list(segs), colors=list(colors), linewidths=linewidth,
-                                     alpha=alpha))
+    ids, xy = tracks.ids[order], tracks.xy[order]
+    ax.add_collection(LineCollection(lines, colors=id_colors(ids[first]),
+                                     linewidths=linewidth, alpha=alpha))
     # last position of each id: a dot and its label
-    last = np.r_[~same, True]
     ax.scatter(xy[last, 0], xy[last, 1], s=14, c=id_colors(ids[last]), zorder=4)
     if label_ids and last.sum() <= 120:
         for (x, y), i in zip(xy[last], ids[last], strict=True):
@@ -175,13 +191,10 @@ def plot_scene(*, background: np.ndarray, foreground: np.ndarray,
     fig = new_figure(7.5, 7.0)
     ax = fig.add_subplot()
     if truth is not None and len(truth):
-        order = np.lexsort((truth.time, truth.ids))
-        ids, xy = truth.ids[order], truth.xy[order]
-        same = ids[1:] == ids[:-1]
-        ax.add_collection(LineCollection(list(np.stack((xy[:-1][same], xy[1:][same]), axis=1)),
-                                         colors="0.6", linewidths=3.0, alpha=0.35,
+        lines, _, _ = polylines(truth)
+        ax.add_collection(LineCollection(lines, colors="0.6", linewidths=3.0, alpha=0.35,
                                          label="ground truth"))
-        ax.update_datalim(xy)
+        ax.update_datalim(truth.xy)
     ax.scatter(bg[:, 0], bg[:, 1], s=1.0, c="0.35", label="background returns", rasterized=True)
     ax.scatter(fg[:, 0], fg[:, 1], s=3.0, c="#ff7f0e", label="foreground returns", zorder=3,
                rasterized=True)
@@ -309,7 +322,7 @@ def plot_occupancy_grid(*, probability: np.ndarray, angles: np.ndarray,
     if ranges is not None:
         r = np.asarray(ranges, np.float64)
         ok = np.isfinite(r)
-        ax.scatter(ang[ok], r[ok], s=1.5, c="k", alpha=0.6, label="latest scan")
+        ax.scatter(ang[ok], r[ok], s=0.8, c="#1f77b4", alpha=0.7, label="latest scan")
         ax.legend(loc="lower left", fontsize=7)
     lo, hi = float(min(theta[0], theta[-1])), float(max(theta[0], theta[-1]))
     ax.set_thetamin(math.degrees(lo))
@@ -353,6 +366,15 @@ def plot_static_dynamic(*, xy: np.ndarray, static: np.ndarray,
     return fig
 
 
+def _zoom(ax: Axes, xy: np.ndarray, margin: float) -> None:
+    """Limit the view to the bounding box of ``xy`` (K, 2) grown by ``margin``."""
+    lo, hi = xy.min(axis=0) - margin, xy.max(axis=0) + margin
+    # equal aspect on a fixed view: the box adapts, not the limits
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlim(float(lo[0]), float(hi[0]))
+    ax.set_ylim(float(lo[1]), float(hi[1]))
+
+
 def _ellipse_of(xy: np.ndarray, pad: float) -> tuple[FloatArray, float, float, float]:
     """Centre, semi-axes (long, short) and angle of the PCA ellipse of ``xy`` (K, 2)."""
     c = xy.mean(axis=0)
@@ -367,7 +389,8 @@ def _ellipse_of(xy: np.ndarray, pad: float) -> tuple[FloatArray, float, float, f
 
 def plot_segments(segments: Sequence[Segment], *, returns: np.ndarray | None = None,
                   scanners: Sequence[Scanner] = (), min_probability: float = 0.02,
-                  pad: float = 0.04, title: str = "Fuzzy segments") -> Figure:
+                  pad: float = 0.04, margin: float = 0.8,
+                  title: str = "Fuzzy segments") -> Figure:
     """The split tree's segments as ellipses labelled with ``P(p_i)`` ([R] Fig. 6).
 
     Parameters
@@ -381,6 +404,8 @@ def plot_segments(segments: Sequence[Segment], *, returns: np.ndarray | None = N
         Segments with a lower ``P(p_i)`` are drawn dashed and unlabelled.
     pad : float
         Added to every semi-axis (metres) so a one-return segment stays visible.
+    margin : float
+        The view is the segments' bounding box grown by this (metres).
     title : str
 
     Returns
@@ -421,14 +446,17 @@ def plot_segments(segments: Sequence[Segment], *, returns: np.ndarray | None = N
         total += seg.probability
         ax.update_datalim(np.asarray(seg.xy))
     draw_scanners(ax, scanners, fov_length=0.5)
-    ax.autoscale_view()
     _equal_axes(ax, f"{title} — Σ P(p_i) = {total:.2f}")
+    pts = [np.asarray(seg.xy) for seg in segments if len(seg.xy)]
+    if pts:
+        _zoom(ax, np.concatenate(pts), margin)
     return fig
 
 
 def plot_objects(objects: Sequence[ExtendedObject], *, points: np.ndarray | None = None,
                  point_scanner: np.ndarray | None = None, scanners: Sequence[Scanner] = (),
-                 truth: np.ndarray | None = None, title: str = "Fused objects") -> Figure:
+                 truth: np.ndarray | None = None, margin: float = 0.8,
+                 title: str = "Fused objects") -> Figure:
     """Fused extended objects as ellipses with their probabilities ([R] Fig. 8).
 
     Parameters
@@ -442,6 +470,8 @@ def plot_objects(objects: Sequence[ExtendedObject], *, points: np.ndarray | None
     scanners : sequence of Scanner
     truth : (P, 2) ndarray, optional
         True positions of the people, drawn as crosses.
+    margin : float
+        The view is the bounding box of objects, points and truth grown by this.
     title : str
 
     Returns
@@ -472,8 +502,14 @@ def plot_objects(objects: Sequence[ExtendedObject], *, points: np.ndarray | None
         t = np.asarray(truth, np.float64).reshape(-1, 2)
         ax.scatter(t[:, 0], t[:, 1], marker="x", c="k", s=40, label="ground truth")
     draw_scanners(ax, scanners, fov_length=0.8)
-    ax.autoscale_view()
     _equal_axes(ax, f"{title} — {len(objects)} objects, Σ P = {total:.2f}")
+    extent = [np.asarray([o.center - o.axes[0], o.center + o.axes[0]]) for o in objects]
+    if points is not None:
+        extent.append(np.asarray(points, np.float64).reshape(-1, 2))
+    if truth is not None:
+        extent.append(np.asarray(truth, np.float64).reshape(-1, 2))
+    if extent and np.concatenate(extent).size:
+        _zoom(ax, np.concatenate(extent), margin)
     if points is not None or truth is not None:
         ax.legend(loc="upper right", fontsize=7)
     return fig

@@ -175,7 +175,9 @@ def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
         parts.append(_table(timings, ("stage (ms per frame)", *columns), "timings"))
     if config_toml:
         parts.append('<h2 id="sec-config">Configuration</h2>')
-        parts.append(f'<pre id="config">{html.escape(config_toml)}</pre>')
+        parts.append("<details><summary>the effective configuration of every run "
+                     "(TOML, as written to config.toml)</summary>"
+                     f'<pre id="config">{html.escape(config_toml)}</pre></details>')
     parts.append("</body></html>")
     return "\n".join(parts)
 
