@@ -159,5 +159,69 @@ def _sim_points(sim: Any) -> tuple[list[Points], list[int]]:
     return frames, stamps
 
 
+REAL_BAG = "../shared/data/real/demo_stationary_simple_environment.bag"
+
+
+def figure(out: str, bag: str = REAL_BAG, picks: tuple[float, ...] = (20.0, 45.0, 70.0, 95.0),
+           history: float = 3.0) -> None:
+    """Plot the detector on the real demo bag: returns, foreground, new and current maxima."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from crowdscan.background import make_background
+    from crowdscan.io.rosbag import open_recording
+    from crowdscan.worldpoints import world_points
+
+    log = []
+    with open_recording(bag) as rec:
+        model = make_background("reference", rec.scanners)
+        index = {s.name: i for i, s in enumerate(rec.scanners)}
+        acc = Accumulator()
+        t0 = None
+        for frame in rec.frames():
+            masks = [model.foreground(s) for s in frame.scans]
+            fg = world_points(frame, masks, index)
+            every = world_points(frame, [np.ones(s.ranges.shape, bool) for s in frame.scans],
+                                 index)
+            d = acc.step(fg, frame.stamp_ns)
+            t0 = frame.time if t0 is None else t0
+            log.append((frame.time - t0, every.xy, fg.xy, d.xy, d.new))
+    times = np.array([e[0] for e in log])
+    fig, axes = plt.subplots(1, len(picks), figsize=(3.0 * len(picks), 3.3), sharey=True)
+    for ax, tp in zip(np.atleast_1d(axes), picks, strict=True):
+        k = int(np.argmin(np.abs(times - tp)))
+        t, allxy, fgxy, dxy, _ = log[k]
+        lo = int(np.searchsorted(times, t - history))
+        trail = np.vstack([log[j][2] for j in range(lo, k + 1)])
+        ax.scatter(allxy[:, 0], allxy[:, 1], s=1, c="0.75", lw=0)
+        ax.scatter(trail[:, 0], trail[:, 1], s=1, c="tab:blue", alpha=0.25, lw=0)
+        ax.scatter(fgxy[:, 0], fgxy[:, 1], s=4, c="tab:blue", lw=0)
+        for j in range(lo, k + 1):
+            tj, new_xy = log[j][0], log[j][3][log[j][4]]
+            alpha = 0.25 + 0.75 * (1 - (t - tj) / history)
+            ax.scatter(new_xy[:, 0], new_xy[:, 1], s=18, color=(1.0, 0.2, 0.1, alpha), lw=0)
+        ax.scatter(dxy[:, 0], dxy[:, 1], s=60, facecolors="none", edgecolors="k", lw=0.8)
+        ax.set_title(f"t = {t:.1f} s", fontsize=9)
+        ax.set_aspect("equal")
+        ax.set_xlim(-0.5, 5.0)
+        ax.set_ylim(-3.2, 3.2)
+        ax.tick_params(labelsize=7)
+        ax.set_xlabel("x (m)", fontsize=8)
+    np.atleast_1d(axes)[0].set_ylabel("y (m)", fontsize=8)
+    fig.suptitle("demo_stationary_simple_environment.bag — grey: returns, blue: foreground "
+                 f"(last {history:g} s faint), red: new stance-foot maxima (last {history:g} s, "
+                 "fading), rings: current maxima", fontsize=7)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+
+
 if __name__ == "__main__":
-    print(json.dumps(run(), indent=2))
+    import sys
+
+    if len(sys.argv) == 3 and sys.argv[1] == "--figure":
+        figure(sys.argv[2])
+    else:
+        print(json.dumps(run(), indent=2))
