@@ -165,6 +165,7 @@ class _Grid:
     active_beam: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     active_col: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     flag: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=np.bool_))
+    n_active: int = 0
     is_ready: bool = False
 
 
@@ -255,9 +256,8 @@ class OccupancyBackground:
     # -- the filter -------------------------------------------------------
     def _bins(self, g: _Grid, ranges: NDArray[np.float64]) -> tuple[IntArray, BoolArray]:
         """Return bin of every beam (``n_bins`` for none) and where a hit lies in the grid."""
-        with np.errstate(invalid="ignore"):
-            b = np.floor(ranges / self.params.bin_size)
-        hit = np.isfinite(b) & (b < g.n_bins)
+        b = np.floor(ranges * (1.0 / self.params.bin_size))    # NaN/inf stay, no warning
+        hit = b < g.n_bins                                      # False for NaN and +inf
         return np.where(hit, b, g.n_bins).astype(np.int64), hit
 
     def _update(self, g: _Grid, ranges: NDArray[np.float64]) -> tuple[IntArray, BoolArray]:
@@ -267,20 +267,26 @@ class OccupancyBackground:
         # free cells: before the return (minus the noise gap); returns beyond the grid
         # clear the whole column, +inf clears it up to inf_free_fraction; NaN clears
         # nothing (nothing is known).  In padded column units a cell is free iff col < limit.
-        limit = np.where(hit, b - tol, np.where(np.isnan(ranges), 0, np.where(
-            np.isposinf(ranges), g.inf_limit + tol, g.n_bins + tol)))
+        limit = np.where(hit, b - tol, np.where(ranges == np.inf, g.inf_limit + tol,
+                                                np.where(ranges >= 0.0, g.n_bins + tol, 0)))
         grid = g.grid
-        if g.active.size:
-            # only cells above the lower clamp can change under a free pass
-            fr = g.active_col < limit[g.active_beam]
-            v = grid[g.active]
+        n = g.n_active
+        if n:
+            # only cells above the lower clamp can change under a free pass; cells that
+            # reached it stay listed (harmless: 0 stays 0) until they are half the list
+            act, beam, colx = g.active[:n], g.active_beam[:n], g.active_col[:n]
+            fr = colx < limit[beam]
+            v = grid[act]
             v = np.where(fr, np.maximum(v - np.int16(g.free), np.int16(0)), v)
-            grid[g.active] = v
-            keep = v > 0
-            if not keep.all():
-                g.flag[g.active[~keep]] = False
-                g.active, g.active_beam, g.active_col = (
-                    g.active[keep], g.active_beam[keep], g.active_col[keep])
+            grid[act] = v
+            zero = v == 0
+            if 2 * int(np.count_nonzero(zero)) > n:
+                keep = ~zero
+                g.flag[act[zero]] = False
+                m = n - int(np.count_nonzero(zero))
+                g.active[:m], g.active_beam[:m], g.active_col[:m] = (
+                    act[keep], beam[keep], colx[keep])
+                g.n_active = m
         np.maximum(g.seen_free, limit, out=g.seen_free)
         rows = np.flatnonzero(hit)
         if rows.size:
@@ -296,17 +302,36 @@ class OccupancyBackground:
             if new.any():
                 fresh = cells[new]
                 g.flag[fresh] = True
-                g.active = np.concatenate((g.active, fresh))
-                g.active_beam = np.concatenate((g.active_beam, fresh // g.width))
-                g.active_col = np.concatenate((g.active_col, fresh % g.width))
+                self._append(g, fresh)
         return b, hit
+
+    @staticmethod
+    def _append(g: _Grid, fresh: IntArray) -> None:
+        """Append cells to the active list (amortised: the buffers double when full)."""
+        n, k = g.n_active, fresh.shape[0]
+        if n + k > g.active.shape[0]:
+            size = max(2 * (n + k), 1024)
+            for name in ("active", "active_beam", "active_col"):
+                old = getattr(g, name)
+                buf = np.zeros(size, dtype=np.int64)
+                buf[:n] = old[:n]
+                setattr(g, name, buf)
+        g.active[n:n + k] = fresh
+        g.active_beam[n:n + k] = fresh // g.width
+        g.active_col[n:n + k] = fresh % g.width
+        g.n_active = n + k
 
     def _judge(self, g: _Grid, b: IntArray, hit: BoolArray) -> BoolArray:
         """(n_beams,) static flag of each in-grid return (max over ± tolerance bins)."""
         assert g.grid is not None
         tol = self.params.tolerance_bins
         base = g.row_start + np.minimum(b, g.n_bins - 1) + tol
-        value = g.grid[base[:, None] + g.offsets[None, :]].max(axis=1)
+        grid = g.grid
+        # a loop over the 2·tol + 1 kernel offsets (not over beams): 1-D gathers beat a
+        # (beams × kernel) gather and a max over its short axis
+        value = grid[base - tol]
+        for k in range(1 - tol, tol + 1):
+            np.maximum(value, grid[base + k], out=value)
         out: BoolArray = hit & (value > g.threshold)
         return out
 

@@ -157,6 +157,12 @@ def background_ranges(ranges: FloatArray, params: ReferenceParams) -> FloatArray
     return out
 
 
+# candidate ranges of receding beams: none yet, and "no return" as a finite sentinel so
+# that the comparisons stay free of inf − inf
+_NO_CANDIDATE = -1.0e12
+_NO_RETURN = 1.0e12
+
+
 @dataclass
 class _State:
     scanner: Scanner
@@ -240,7 +246,7 @@ class ReferenceBackground:
         state.n_recede = (max(1, round(self.params.recede_time / period))
                           if self.params.recede_time > 0 else 0)
         state.n_recede_inf = max(state.n_recede, round(self.params.recede_inf_time / period))
-        state.candidate = np.full(n, np.nan)
+        state.candidate = np.full(n, _NO_CANDIDATE)
         state.count = np.zeros(n, dtype=np.int32)
         state.buffer, state.stamps = [], []
 
@@ -317,31 +323,37 @@ class ReferenceBackground:
         return out
 
     def _recede(self, state: _State, r: FloatArray) -> None:
-        """Count returns beyond the background; adopt a farther surface seen long enough."""
+        """Count returns beyond the background; adopt a farther surface seen long enough.
+
+        Works on the few beams involved (index arrays), not on whole scans.
+        """
         assert state.beyond is not None and state.candidate is not None
         assert state.count is not None and state.background is not None
-        far = r > state.beyond                      # NaN compares False; +inf counts
-
-        if not far.any():
+        assert state.threshold is not None and state.near_limit is not None
+        counting = np.flatnonzero(state.count)
+        if counting.size:
+            # the background itself showing again cancels the count (range-limit flicker)
+            rc = r[counting]
+            back = (rc >= state.threshold[counting]) & (rc <= state.beyond[counting])
+            state.count[counting[back]] = 0
+        far = np.flatnonzero(r > state.beyond)      # NaN compares False; +inf counts
+        if not far.size:
             return
-        # the background itself showing again cancels the count (flicker at the range limit)
-        assert state.threshold is not None
-        state.count[(r >= state.threshold) & (r <= state.beyond)] = 0
-        with np.errstate(invalid="ignore"):         # candidate NaN = none; inf − inf
-            same = far & ((np.abs(r - state.candidate) <= self.params.margin / 2)
-                          | (np.isposinf(r) & np.isposinf(state.candidate)))
-        state.count[same] += 1
-        restart = far & ~same
-        state.count[restart] = 1
-        state.candidate[restart] = r[restart]
-        assert state.near_limit is not None
-        slow = np.isposinf(state.candidate) & state.near_limit
-        done = state.count >= np.where(slow, state.n_recede_inf, state.n_recede)
+        rf = np.minimum(r[far], _NO_RETURN)          # +inf as a finite sentinel
+        cf = state.candidate[far]
+        same = np.abs(rf - cf) <= self.params.margin / 2
+        cnt = np.where(same, state.count[far] + 1, 1)
+        state.count[far] = cnt
+        state.candidate[far] = np.where(same, cf, rf)
+        slow = (rf == _NO_RETURN) & state.near_limit[far]
+        done = cnt >= np.where(slow, state.n_recede_inf, state.n_recede)
         if done.any():
+            beams = far[done]
             bg = state.background.copy()
-            bg[done] = state.candidate[done]
-            state.count[done] = 0
-            state.candidate[done] = np.nan
+            c = state.candidate[beams]
+            bg[beams] = np.where(c == _NO_RETURN, np.inf, c)
+            state.count[beams] = 0
+            state.candidate[beams] = _NO_CANDIDATE
             self._set_background(state, bg)
 
     def static(self, scan: Scan) -> BoolArray:
