@@ -253,6 +253,11 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
         if progress is not None:
             progress(stage, done, total)
 
+    learn_cfg = params.learn_time or Config().reference.learn_time
+    if duration <= learn_cfg + WARMUP + 1.0:
+        raise InputError(f"demo: the {preset} run of {duration:g} s is too short: the "
+                         f"background learns for {learn_cfg:g} s and evaluation starts "
+                         f"{WARMUP:g} s later; use a duration above {learn_cfg + WARMUP + 1:g} s")
     t0 = time.perf_counter()
     tell(f"simulate {preset}", 0, 0)
     sim = simulate(preset, duration=duration, seed=seed,
@@ -334,8 +339,8 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     finally:
         rec.close()
     if snapshot is None and frame_times:
-        raise InputError(f"demo: {preset} run of {duration} s is shorter than the background's "
-                         f"learning time ({learn:g} s); use a longer --duration")
+        raise InputError(f"demo: no frame of the {preset} run after the background's learning "
+                         f"time ({learn:g} s) had a detection to show; use a longer duration")
 
     # results, as `crowdscan track` writes them
     res_dir = ensure_dir(folder / "results")

@@ -38,7 +38,7 @@ def demo(out_dir: Path, preset: str, duration: float, seed: int, extra_duration:
     console = Console(stderr=True)
     with Progress(TextColumn("{task.description:<16}"), BarColumn(),
                   TextColumn("{task.percentage:>3.0f} %"), TimeElapsedColumn(), console=console,
-                  transient=True) as bar:
+                  transient=True, disable=not console.is_terminal) as bar:
         tasks: dict[str, TaskID] = {}
 
         def progress(stage: str, done: int, total: int) -> None:

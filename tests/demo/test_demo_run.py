@@ -1,0 +1,110 @@
+"""`crowdscan demo` end to end on a very short run: files, report content, metric floors, errors."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from crowdscan.demo import DemoParams, DemoResult, run_demo
+from crowdscan.errors import ConfigError, InputError
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory) -> DemoResult:
+    out = tmp_path_factory.mktemp("demo")
+    stages: list[str] = []
+    result = run_demo(out, DemoParams(duration=7.0, extra_duration=6.0, learn_time=2.0,
+                                      gif_frames=8),
+                      progress=lambda stage, done, total: stages.append(stage))
+    assert {"simulate hall", "track hall", "evaluate hall", "simulate lab", "track lab",
+            "figures", "animation"} <= set(stages)
+    return result
+
+
+def test_files_of_every_run(demo: DemoResult) -> None:
+    assert demo.report == demo.out_dir / "report.html" and demo.report.is_file()
+    assert (demo.out_dir / "animation.gif").read_bytes()[:6] == b"GIF89a"
+    for run, extra in (("hall", ["detections.csv"]), ("lab", [])):
+        res = demo.out_dir / run / "results"
+        for name in ["tracks.csv", "counts.csv", "config.toml", "timings.json", "metrics.json",
+                     *extra]:
+            assert (res / name).is_file(), f"{run}: {name}"
+        for name in ("recording.mcap", "scanners.toml", "gt.csv"):
+            assert (demo.out_dir / run / "recording" / name).is_file()
+    metrics = json.loads((demo.out_dir / "hall" / "results" / "metrics.json").read_text())
+    assert metrics["tracking"]["mota"] == demo.main.metrics["mota"]
+    assert metrics["evaluated_from"] >= 3.0 - 1e-6  # learning 2 s + 1 s warm-up
+
+
+def test_metric_floors(demo: DemoResult) -> None:
+    hall, lab = demo.runs
+    assert (hall.mode, lab.mode) == ("legs", "bodies")
+    assert hall.people >= 40 and hall.frames == 210 and lab.frames == 75
+    # the seeded runs are short, these are floors well below what they reach
+    assert hall.metrics["recall"] > 0.3
+    assert lab.metrics["mota"] > 0.5
+    assert hall.detection is not None
+    assert hall.detection["situation"]["I"]["ratio_mean"] > 0.6
+    assert set(lab.counting) >= {"fuzzy", "threshold 0.25 m"}
+    assert hall.realtime_factor > 0 and "total" in hall.timings_ms
+
+
+def test_report_content(demo: DemoResult) -> None:
+    text = demo.report.read_text(encoding="utf-8")
+    ids = set(re.findall(r'id="([^"]+)"', text))
+    for key in ("metrics", "timings", "config", "run", "fig-scene-hall", "fig-accumulation",
+                "fig-static-hall", "fig-occupancy", "fig-segments", "fig-objects",
+                "fig-count-error", "fig-detections-count", "fig-tracks-count-hall",
+                "fig-tracks-count-lab", "fig-animation"):
+        assert key in ids, key
+    assert text.count('src="data:image/png;base64,') >= 14
+    assert text.count('src="data:image/gif;base64,') == 1
+    assert "<th>hall (legs)</th><th>lab (bodies)</th>" in text
+    mota = f"{demo.main.metrics['mota']:.4g}"
+    assert f'<td>MOTA</td><td class="num">{mota}</td>' in text
+
+
+def test_summary_lines(demo: DemoResult) -> None:
+    lines = demo.summary_lines()
+    assert lines[0].startswith("hall (legs, 7 s): ") and "MOTA" in lines[0]
+    assert "IDF1" in lines[0] and "real-time factor" in lines[0]
+    assert lines[-1] == f"report: {demo.report}"
+
+
+def test_results_feed_plot_and_export(demo: DemoResult, tmp_path: Path) -> None:
+    from crowdscan.cli import main
+
+    res = demo.out_dir / "hall" / "results"
+    rec = demo.out_dir / "hall" / "recording" / "recording.mcap"
+    runner = CliRunner()
+    for fig in ("scene", "tracks-count", "detections-count", "timings"):
+        r = runner.invoke(main, ["plot", fig, str(res), "--recording", str(rec),
+                                 "--out", str(tmp_path / f"{fig}.png"), "--dpi", "40"])
+        assert r.exit_code == 0, (fig, r.output)
+    lab = demo.out_dir / "lab" / "results"
+    r = runner.invoke(main, ["plot", "count-error", str(lab), "--recording",
+                             str(demo.out_dir / "lab" / "recording" / "recording.mcap"),
+                             "--out", str(tmp_path / "ce.png")])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(main, ["export", str(res), str(rec), "--mcap", str(tmp_path / "v.mcap")])
+    assert r.exit_code == 0, r.output
+    assert "/crowdscan/tracks" in r.output and "   210 ×" in r.output
+
+
+def test_bad_input(tmp_path: Path) -> None:
+    from crowdscan.cli import main
+
+    with pytest.raises(InputError, match="too short"):
+        run_demo(tmp_path / "d", DemoParams(duration=5.0))
+    with pytest.raises(ConfigError, match="duration"):
+        DemoParams(duration=0.0)
+    (tmp_path / "file").write_text("x")
+    r = CliRunner().invoke(main, ["demo", "--out", str(tmp_path / "file" / "sub")])
+    assert r.exit_code == 2 and r.output.startswith("crowdscan: error: ")
+    assert r.output.count("\n") == 1 and "cannot create output folder" in r.output
+    r = CliRunner().invoke(main, ["demo", "--out", str(tmp_path / "o"), "--duration", "5"])
+    assert r.exit_code == 2 and "too short" in r.output and r.output.count("\n") == 1
