@@ -52,8 +52,6 @@ def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | No
         changes["mode"] = mode
     if background is not None:
         changes["background"] = background
-    if association is not None:
-        changes["association"] = association
     if association is None:
         from crowdscan.tomlio import load_toml
 
