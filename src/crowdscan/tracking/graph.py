@@ -255,10 +255,14 @@ def components(mean: FloatArray, cov: FloatArray, params: GraphParams,
     return _capped_components(T, i, j, gap, params.max_group)
 
 
-def groups(labels: IntArray) -> list[NDArray[np.int64]]:
-    """Member indices of each component, in label order (sorted within)."""
+def groups(labels: IntArray, min_size: int = 1) -> list[NDArray[np.int64]]:
+    """Member indices of each component of at least ``min_size``, in label order (sorted)."""
     if not labels.size:
         return []
-    order = np.argsort(labels, kind="stable")
+    order = np.argsort(labels, kind="stable").astype(np.int64)
     counts = np.bincount(labels)
-    return [g.astype(np.int64) for g in np.split(order, np.cumsum(counts)[:-1])]
+    ends = np.cumsum(counts)
+    starts = ends - counts
+    big = np.flatnonzero(counts >= min_size)
+    # plain slices: np.split's overhead dominated when there are many singletons
+    return [order[starts[k]:ends[k]] for k in big.tolist()]

@@ -758,17 +758,12 @@ class JointAssociation:
         out_m, out_P = m.copy(), P.copy()
         joint = np.zeros(T, dtype=bool)
         taken = np.zeros(M, dtype=bool)
-        parts = groups(labels)
+        members = groups(labels, min_size=2)
+        reserved = np.zeros(M, dtype=bool)
         if claims is not None and M:
             c = np.asarray(claims, dtype=np.int64).reshape(T)
-            alone = np.zeros(T, dtype=bool)
-            for g in parts:
-                alone[g] = g.size == 1
-            reserved = np.zeros(M, dtype=bool)
+            alone = np.bincount(labels)[labels] == 1
             reserved[c[alone & (c >= 0)]] = True
-        else:
-            reserved = np.zeros(M, dtype=bool)
-        members = [g for g in parts if g.size >= 2]
         members.sort(key=lambda g: -g.size)
         live: dict[tuple[int, ...], ParticleSet] = {}
         returned: dict[tuple[int, ...], FloatArray] = {}
@@ -850,8 +845,9 @@ class RBMCDAF:
     does (Mahalanobis and Euclidean gates, ``Z_position``, ``Z_coherency``,
     existence, ``P_D``, clutter); build the correlation graph on the predicted
     targets (:mod:`crowdscan.tracking.graph`); run :class:`JointAssociation`
-    on every component of ≥ 2; give the remaining targets the independent MAP
-    assignment ([C] §6.2) over the measurements the groups left.
+    on every component of ≥ 2; the remaining targets keep their part of the
+    independent MAP assignment of all targets ([C] §6.2) — the measurements it
+    gives them are withheld from the groups, so the two never conflict.
 
     Parameters
     ----------
@@ -919,11 +915,9 @@ class RBMCDAF:
                              clutter_density=clutter, gated=gated,
                              prior_mean=problem.prior_mean, claims=claims)
         self.last = jr
-        # independent MAP for the singletons over the measurements groups left
-        keep = ~jr.joint[pairs.rows] & ~jr.taken[pairs.cols]
-        sub = type(pairs)(pairs.rows[keep], pairs.cols[keep], pairs.log_position[keep],
-                          pairs.log_coherency[keep], pairs.log_ratio[keep])
-        assigned = assign_max_ratio(sub, n, m)
+        # singletons keep their part of the independent MAP assignment: groups
+        # were not offered the measurements it gives them
+        assigned = claims.copy()
         assigned[jr.joint] = jr.assoc[jr.joint]
         res = result_from_assignment(problem, pairs, assigned)
         mean, cov = res.mean.copy(), res.cov.copy()
