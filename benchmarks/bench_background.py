@@ -1,9 +1,14 @@
-"""Throughput of the static/dynamic separation and of registration (JSON).
+"""Throughput and quality of the static/dynamic separation and of registration (JSON).
 
 Per scanner of 361 beams (the simulated ``hall``: [C]'s 4 × LMS200 at 30 Hz,
 30 m range, a replayed crowd): scans per second of ``foreground()`` after
 learning, for the reference background and the occupancy grid.  Targets
 (issue 4): reference ≥ 20,000 scans/s, occupancy ≥ 5,000 scans/s.
+
+Quality (docs/results.md): foreground precision / recall against the
+simulator's per-return truth on 60 s of ``hall`` and ``lab`` (seed 1, after
+15 s), and registration errors on ``hall`` (10 s, seeds 1–8) from initial
+poses perturbed by 0.2–0.3 m and 3–5°.
 """
 
 from __future__ import annotations
@@ -23,6 +28,74 @@ def _rate(model: object, scans: list, repeats: int) -> float:
             fg(scan)
         best = max(best, len(scans) / (time.perf_counter() - start))
     return best
+
+
+def foreground_quality(sim: object, method: str, after: float = 15.0,
+                       moving_speed: float = 0.2) -> dict[str, float]:
+    """Precision, recall, and recall on people moving at >= ``moving_speed`` m/s."""
+    from crowdscan.background import make_background
+
+    model = make_background(method, sim.scanners)  # type: ignore[attr-defined,arg-type]
+    gt = sim.gt  # type: ignore[attr-defined]
+    times = np.unique(gt.time)
+    speed = np.hypot(gt.vx, gt.vy)
+    top = int(gt.person_id.max()) + 1 if gt.person_id.size else 1
+    scans = sim.scans  # type: ignore[attr-defined]
+    t0 = scans[0].stamp_ns
+    c = dict.fromkeys(("tp", "fp", "fn", "tp_mv", "fn_mv"), 0)
+    for scan, hit in zip(scans, sim.hit_id, strict=True):  # type: ignore[attr-defined]
+        fg = model.foreground(scan)
+        if not model.ready(scan.scanner.name) or (scan.stamp_ns - t0) / 1e9 < after:
+            continue
+        k = min(int(np.searchsorted(times, scan.time)), times.size - 1)
+        rows = gt.time == times[k]
+        fast = np.zeros(top + 1, bool)
+        fast[gt.person_id[rows]] = speed[rows] >= moving_speed
+        person = hit >= 0
+        moving = person & fast[np.where(person, hit, top)]
+        valid = np.isfinite(scan.ranges)
+        c["tp"] += int((fg & person).sum())
+        c["fp"] += int((fg & (hit == -1)).sum())
+        c["fn"] += int((~fg & person & valid).sum())
+        c["tp_mv"] += int((fg & moving).sum())
+        c["fn_mv"] += int((~fg & moving & valid).sum())
+    return {"precision": round(c["tp"] / max(c["tp"] + c["fp"], 1), 4),
+            "recall": round(c["tp"] / max(c["tp"] + c["fn"], 1), 4),
+            "recall_moving": round(c["tp_mv"] / max(c["tp_mv"] + c["fn_mv"], 1), 4),
+            "person_returns": c["tp"] + c["fn"], "false_positives": c["fp"]}
+
+
+def registration_quality(seeds: range = range(1, 9), duration: float = 10.0) -> dict[str, object]:
+    """Worst per-scanner pose error of hall registrations from perturbed initial poses."""
+    import math
+
+    from crowdscan.registration import pose_error, register_scans
+    from crowdscan.simulation import simulate
+    from crowdscan.types import ScannerPose
+
+    rows = []
+    for seed in seeds:
+        sim = simulate("hall", duration=duration, seed=seed)
+        rng = np.random.default_rng(seed)
+        initial = [sim.scanners[0]]
+        for sc in sim.scanners[1:]:
+            ang, d = rng.uniform(0, 2 * np.pi), rng.uniform(0.2, 0.3)
+            yaw = math.radians(rng.uniform(3.0, 5.0) * rng.choice([-1, 1]))
+            initial.append(sc.with_pose(ScannerPose(sc.pose.x + d * math.cos(ang),
+                                                    sc.pose.y + d * math.sin(ang),
+                                                    sc.pose.yaw + yaw), "toml"))
+        start = time.perf_counter()
+        result = register_scans(initial, sim.scans)
+        took = time.perf_counter() - start
+        errs = [pose_error(a.pose, b.pose) for a, b in zip(result.scanners, sim.scanners,
+                                                           strict=True)]
+        rows.append({"seed": seed, "max_error_cm": round(100 * max(e[0] for e in errs), 2),
+                     "max_error_deg": round(math.degrees(max(e[1] for e in errs)), 3),
+                     "seconds": round(took, 2)})
+    return {"duration_s": duration, "runs": rows,
+            "worst_cm": max(r["max_error_cm"] for r in rows),
+            "worst_deg": max(r["max_error_deg"] for r in rows),
+            "median_cm": float(np.median([r["max_error_cm"] for r in rows]))}
 
 
 def run() -> dict[str, object]:
@@ -53,6 +126,13 @@ def run() -> dict[str, object]:
     start = time.perf_counter()
     register_scans(sim.scanners, [s for s in sim.scans if s.time - sim.scans[0].time < 10.0])
     out["registration_10s_4_scanners_s"] = round(time.perf_counter() - start, 2)
+    quality: dict[str, object] = {}
+    for preset in ("hall", "lab"):
+        qsim = simulate(preset, duration=60.0, seed=1)
+        for method in ("reference", "occupancy"):
+            quality[f"{preset}/{method}"] = foreground_quality(qsim, method)
+    out["foreground_quality_60s_after_15s"] = quality
+    out["registration_hall"] = registration_quality()
     out["numpy"] = np.__version__
     return out
 
