@@ -96,7 +96,18 @@ def test_cli_simulate_track_evaluate(tmp_path: Path) -> None:
 
 
 def test_cli_errors_are_one_line(tmp_path: Path) -> None:
+    from crowdscan.io.rosbag import write_recording
+
     runner = CliRunner()
+    lab = simulate("lab", duration=0.5, seed=1, scanners=1)
+    write_recording(tmp_path / "empty.mcap", lab.scanners, [])
+    r = runner.invoke(main, ["track", str(tmp_path / "empty.mcap"), "--out", str(tmp_path / "e")])
+    assert r.exit_code == 2 and "no messages" in r.output and r.output.count("\n") == 1
+    write_recording(tmp_path / "one.mcap", lab.scanners, lab.scans[:1])
+    r = runner.invoke(main, ["track", str(tmp_path / "one.mcap"), "--out", str(tmp_path / "o1"),
+                             "--mode", "bodies"])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "o1" / "tracks.csv").read_text().count("\n") == 1  # header only
     tracks = tmp_path / "tracks.csv"
     tracks.write_text("time,track_id,x,y,vx,vy,existence\n0.000000000,1,0.0,0.0,0.0,0.0,1.0\n")
     bad_gt = tmp_path / "gt.csv"
