@@ -202,7 +202,13 @@ def test_intensity_and_coherency() -> None:
     np.testing.assert_allclose(coh, one, rtol=1e-12)
     n = int(np.ceil(0.5 / acc.params.cell)) + 1
     line = np.stack((np.linspace(0, 0.5, n), np.zeros(n)), axis=1)
-    assert coh[0] == pytest.approx(np.exp(np.log(acc.intensity_at(line)).mean()), rel=1e-12)
+    centres = (np.floor(line / acc.params.cell) + 0.5) * acc.params.cell
+    assert coh[0] == pytest.approx(np.exp(np.log(acc.intensity_at(centres)).mean()), rel=1e-9)
+    # pixel intensity == intensity at the cell centres, also far from any point
+    probe = np.vstack((line, [[3.0, 3.0], [-0.3, 0.01]]))
+    np.testing.assert_allclose(acc.pixel_intensity(probe),
+                               acc.intensity_at((np.floor(probe / acc.params.cell) + 0.5)
+                                                * acc.params.cell), rtol=1e-9)
     assert acc.coherency(np.zeros((0, 2)), np.zeros((0, 2))).shape == (0,)
 
 

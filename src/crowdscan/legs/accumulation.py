@@ -292,6 +292,7 @@ class Accumulator:
         self._memory: deque[FloatArray] = deque()
         self._tree: cKDTree | None = None
         self._cells: FloatArray = np.zeros((0, 2))
+        self._near: IntArray | None = None
         r = p.radius_cells
         # squared cell distance → kernel weight, over the truncated square kernel
         self._w_table = np.exp(-0.5 * np.arange(2 * r * r + 1) * (p.cell / p.h) ** 2)
@@ -332,6 +333,7 @@ class Accumulator:
         keep = counts > 0
         self._keys, self._counts = keys[keep], counts[keep]
         self._tree = None
+        self._near = None
 
     def _cell_tree(self) -> cKDTree:
         if self._tree is None:
@@ -404,8 +406,9 @@ class Accumulator:
         Returns
         -------
         (K,) ndarray
-            ``exp(mean ln intensity(p))`` over points ``p`` sampled along each
-            segment at about one cell spacing, both ends included.
+            ``exp(mean ln intensity(p))`` over the cells ``p`` of points sampled
+            along each segment at about one cell spacing, both ends included
+            (:meth:`pixel_intensity`).
 
         Notes
         -----
@@ -428,9 +431,58 @@ class Accumulator:
         t = np.where(valid, steps[None, :] / np.maximum(n - 1, 1)[:, None], 0.0)
         samples = a[:, None, :] + t[:, :, None] * (b - a)[:, None, :]
         logi = np.zeros((k, m))
-        logi[valid] = np.log(self.intensity_at(samples[valid]))
+        logi[valid] = np.log(self.pixel_intensity(samples[valid]))
         out: FloatArray = np.exp(logi.sum(axis=1) / n)
         return out
+
+    def pixel_intensity(self, xy: FloatArray) -> FloatArray:
+        """Normalised intensity of the *cells* holding ``xy`` (their centres' density).
+
+        Parameters
+        ----------
+        xy : (K, 2) ndarray
+            World-frame points.
+
+        Returns
+        -------
+        (K,) ndarray
+            ``intensity_at`` of the centre of each point's cell, in
+            ``[floor, 1]``.
+
+        Notes
+        -----
+        The pixels of [C] eq. 16.  Cells whose 3 × 3 block neighbourhood
+        holds no point (most of the floor) are ``floor`` at once; the rest are
+        evaluated exactly by :func:`key_pairs`, once per distinct cell.
+        """
+        p = self.params
+        q = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        out = np.full(q.shape[0], p.floor)
+        if q.shape[0] == 0 or self._keys.size == 0 or self._n_frames == 0:
+            return out
+        r = p.radius_cells
+        keys = cell_keys(q, p.cell)
+        near_blocks = self._near_blocks()
+        blocks = _pack(np.floor_divide(decode_keys(keys), r + 1))
+        pos = np.minimum(np.searchsorted(near_blocks, blocks), near_blocks.size - 1)
+        near = near_blocks[pos] == blocks
+        if not near.any():
+            return out
+        ukeys, inverse = np.unique(keys[near], return_inverse=True)
+        qi, cj, d2 = key_pairs(ukeys, self._keys, r)
+        raw = np.bincount(qi, weights=self._w_table[d2] * self._counts[cj], minlength=ukeys.size)
+        out[near] = np.clip(raw[inverse] / self._n_frames / p.saturation, p.floor, 1.0)
+        return out
+
+    def _near_blocks(self) -> IntArray:
+        """Sorted keys of the blocks (``r + 1`` cells) within one block of an occupied cell."""
+        if self._near is None:
+            s = self.params.radius_cells + 1
+            blocks = np.unique(_pack(np.floor_divide(decode_keys(self._keys), s)))
+            offs = np.array([(dx << _SHIFT) + dy for dx in (-1, 0, 1) for dy in (-1, 0, 1)],
+                            np.int64)
+            self._near = np.unique((blocks[:, None] + offs[None, :]).ravel())
+        return self._near
 
     # ---------------------------------------------------------------- maxima
     def _recent_keys(self) -> IntArray:
