@@ -66,6 +66,15 @@ def test_equal_links_closed_form(s: float, length: int) -> None:
     assert run_equal_links(s, length) == pytest.approx(want, rel=1e-12)
 
 
+@pytest.mark.parametrize("s", [0.3, 0.02])
+def test_deep_chain(s: float) -> None:
+    # 150 equal links: a chain 149 levels deep (the all-descendants code path)
+    seg = fuzzy_from_mu(np.full(149, s), FuzzyParams())
+    assert seg.n_segments[0] == pytest.approx((1 - (1 - s) ** 150) / s, rel=1e-9)
+    assert seg.probability.sum() == pytest.approx(seg.count, rel=1e-9, abs=1e-12)
+    assert len(seg) == 299 and seg.parent[1] == 0
+
+
 def test_limits_of_n() -> None:
     assert run_equal_links(0.3, 1) == 1.0
     assert run_equal_links(1e-9, 12) == pytest.approx(12, rel=1e-6)

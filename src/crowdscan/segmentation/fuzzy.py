@@ -13,9 +13,11 @@ The split tree at minimum links is the *Cartesian tree* of the link strengths
 (minimum at the root, ties: leftmost is the ancestor).  The node of link ``k``
 spans from just after the nearest link on its left with ``μ ≤ μ_k`` to just
 before the nearest link on its right with ``μ < μ_k``; its parent is the
-deeper of those two links.  Both neighbours come from one ``K × K`` comparison,
-and ancestors are interval containment, so the whole tree, ``n(p)``,
-``n_ped(p)`` and ``P(p_i)`` are a handful of array operations.
+deeper of those two links.  Both neighbours come from one ``K × K``
+comparison.  Sorted in pre-order, every subtree is a contiguous block of
+nodes, so the products over ancestors in eq. 20 are a cumulative sum of a
+difference array, and ``n(p)``, ``n_ped(p)`` are summed bottom-up one tree
+level at a time (all-descendant matrices for deep, chain-like trees).
 
 Links of strength exactly 1 are never split: any node below a node of strength
 1 has the factor ``1 − s = 0`` in eq. 20 and contributes nothing to ``n``,
@@ -38,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from crowdscan.geometry import transform_points
 from crowdscan.params import check
-from crowdscan.types import BoolArray, FloatArray, IntArray, Scan, Scanner, Segment
+from crowdscan.types import FloatArray, IntArray, Scan, Scanner, Segment
 
 _A = TypeVar("_A", bound=NDArray[Any])
 
@@ -369,8 +371,8 @@ def node_widths(ranges: FloatArray, angles: FloatArray, start: IntArray, stop: I
     return out
 
 
-def split_tree(mu: FloatArray) -> tuple[IntArray, IntArray, IntArray, FloatArray, BoolArray]:
-    """The split tree of a path over its links, atoms kept whole.
+def split_tree(mu: FloatArray) -> tuple[IntArray, IntArray, IntArray, FloatArray]:
+    """The split tree of a path over its links, atoms kept whole, in pre-order.
 
     Parameters
     ----------
@@ -380,14 +382,13 @@ def split_tree(mu: FloatArray) -> tuple[IntArray, IntArray, IntArray, FloatArray
     Returns
     -------
     start, stop : (N,) ndarray of int64
-        Return interval of each node; links first (``K`` of them, in link
-        order), then the ``K + 1`` atoms; ``N = 2K + 1``.
+        Return interval of each node (``stop`` exclusive), ``N = 2K + 1`` for
+        ``K`` links weaker than 1; in pre-order, so node 0 is the root and the
+        subtree of node ``p`` is the contiguous block of nodes after it.
     parent : (N,) ndarray of int64
         Parent node (``-1`` for the root).
     strength : (N,) ndarray
-        ``s(p)`` of each node.
-    ancestors : (N, K) ndarray of bool
-        ``ancestors[q, k]``: link-node ``k`` is a strict ancestor of node ``q``.
+        ``s(p)`` of each node (1 for the atoms, the leaves).
 
     Notes
     -----
@@ -425,11 +426,37 @@ def split_tree(mu: FloatArray) -> tuple[IntArray, IntArray, IntArray, FloatArray
         atom_parent = np.array([-1])
     parent = np.concatenate((link_parent, atom_parent)).astype(np.int64)
     strength = np.concatenate((m, np.ones(K + 1)))
-    ancestors = ((lo[None, :K] <= lo[:, None]) & (hi[:, None] <= hi[None, :K])
-                 & ((lo[:, None] != lo[None, :K]) | (hi[:, None] != hi[None, :K])))
     start = atom_start[lo]
     stop = atom_end[hi] + 1
-    return start, stop, parent, strength, ancestors
+    order = np.lexsort((-stop, start))  # pre-order of an interval tree
+    inv = np.empty_like(order)
+    inv[order] = np.arange(order.shape[0])
+    par = parent[order]
+    par = np.where(par >= 0, inv[np.maximum(par, 0)], -1).astype(np.int64)
+    return start[order], stop[order], par, strength[order]
+
+
+def _subtree_sums(s: FloatArray, values: FloatArray, parent: IntArray, depth: IntArray
+                  ) -> FloatArray:
+    """``v(p) = s_p x_p + (1 − s_p) Σ_children v`` bottom-up, one depth level at a time.
+
+    ``values`` is ``(N, C)``: ``C`` recursions at once (eq. 11 and 19).
+    """
+    n = s.shape[0]
+    out = np.empty_like(values)
+    acc = np.zeros_like(values)
+    by_depth = np.argsort(depth, kind="stable")
+    bounds = np.searchsorted(depth[by_depth], np.arange(int(depth.max()) + 2))
+    for d in range(int(depth.max()), -1, -1):  # per level of the tree, not per return
+        idx = by_depth[bounds[d]:bounds[d + 1]]
+        sd = s[idx, None]
+        v = sd * values[idx] + (1.0 - sd) * acc[idx]
+        out[idx] = v
+        par = parent[idx]
+        has = par >= 0
+        for col in range(values.shape[1]):
+            acc[:, col] += np.bincount(par[has], weights=v[has, col], minlength=n)
+    return out
 
 
 def fuzzy_segmentation(ranges: ArrayLike, angles: ArrayLike, resolution: float,
@@ -474,30 +501,49 @@ def fuzzy_segmentation(ranges: ArrayLike, angles: ArrayLike, resolution: float,
     if L == 0:
         return empty_segmentation("fuzzy", scanner_index, stamp_ns)
     mu = connectedness(r, a, resolution, params)
-    start, stop, parent, s, anc = split_tree(mu)
-    K = (s.shape[0] - 1) // 2
+    start, stop, parent, s = split_tree(mu)
+    n = s.shape[0]
     width = node_widths(r, a, start, stop, resolution, params.beam_width)
     pp = pedestrian_probability(width, params.l_min, params.l_max, params.delta_l)
-    log_keep = np.log1p(-s[:K])  # s < 1 on link nodes, so finite
-    log_a = anc @ log_keep if K else np.zeros(s.shape[0])
+    # pre-order: the subtree of p is nodes p … p + size − 1, size = 2·(atoms in p) − 1
+    weak_before = np.concatenate(([0], np.cumsum(mu < 1.0)))
+    size = 2 * (weak_before[stop - 1] - weak_before[start]) + 1
+    link = np.flatnonzero(s < 1.0)
+    log_keep = np.log1p(-s[link])  # s < 1 on links, so finite
+    if link.shape[0] <= 96:
+        # few weak links (the usual scan): every (node, ancestor link) pair at once
+        anc = ((start[link][None, :] <= start[:, None]) & (stop[:, None] <= stop[link][None, :])
+               & (np.arange(n)[:, None] != link[None, :]))
+        log_a = anc @ log_keep
+        depth = None
+    else:
+        # Σ over strict ancestors of log(1 − s), and the depth, by difference arrays
+        ends = np.concatenate((link + 1, link + size[link]))
+        log_a = np.cumsum(np.bincount(ends, np.concatenate((log_keep, -log_keep)),
+                                      minlength=n + 1))[:n]
+        depth = np.cumsum(np.bincount(ends, np.repeat([1.0, -1.0], link.shape[0]),
+                                      minlength=n + 1))[:n].round().astype(np.int64)
+        anc = None
     p_cv = s * np.exp(log_a)
     prob = pp * p_cv
-    # descendants q of link-node p: weight A(q)/A(p)
-    rel = np.exp(np.where(anc, log_a[:, None] - log_a[None, :K], -np.inf))
-    n_seg = np.concatenate((s[:K] + rel.T @ s, np.ones(K + 1)))
-    n_ped = np.concatenate((s[:K] * pp[:K] + rel.T @ (s * pp), pp[K:]))
-    root = int(np.flatnonzero(parent < 0)[0])
-    order = np.lexsort((-stop, start))  # pre-order of an interval tree
-    inv = np.empty_like(order)
-    inv[order] = np.arange(order.shape[0])
-    par = parent[order]
-    par = np.where(par >= 0, inv[np.maximum(par, 0)], -1)
+    if depth is not None and int(depth.max()) <= 64:
+        sums = _subtree_sums(s, np.stack((np.ones(n), pp), axis=1), parent, depth)
+        n_seg, n_ped = sums[:, 0], sums[:, 1]
+    else:
+        if anc is None:
+            anc = ((start[link][None, :] <= start[:, None])
+                   & (stop[:, None] <= stop[link][None, :])
+                   & (np.arange(n)[:, None] != link[None, :]))
+        # descendants q of link-node p weigh A(q)/A(p), taken in logs (deep chains)
+        rel = np.exp(np.where(anc, log_a[:, None] - log_a[link][None, :], -np.inf))
+        n_seg, n_ped = np.ones(n), pp.copy()
+        n_seg[link] = s[link] + rel.T @ s
+        n_ped[link] = s[link] * pp[link] + rel.T @ (s * pp)
     return ScanSegmentation(
         "fuzzy", scanner_index, int(stamp_ns), _frozen(b.copy()), _frozen(r.copy()),
-        _frozen(a.copy()), _frozen(start[order]), _frozen(stop[order]), _frozen(s[order]),
-        _frozen(width[order]), _frozen(pp[order]), _frozen(p_cv[order]),
-        _frozen(prob[order]), _frozen(par.astype(np.int64)), _frozen(n_seg[order]),
-        _frozen(n_ped[order]), float(n_ped[root]))
+        _frozen(a.copy()), _frozen(start), _frozen(stop), _frozen(s), _frozen(width),
+        _frozen(pp), _frozen(p_cv), _frozen(prob), _frozen(parent), _frozen(n_seg),
+        _frozen(n_ped), float(n_ped[0]))
 
 
 def scan_returns(scan: Scan, mask: ArrayLike | None = None
