@@ -123,3 +123,15 @@ def test_csv_round_trip_and_errors(tmp_path: Path) -> None:
         path.write_text(text)
         with pytest.raises(InputError, match=msg):
             read_detections_csv(path)
+
+
+def test_without_feet_the_centres_are_matched() -> None:
+    g = gt_table()
+    bodies = GroundTruthTable(g.time, g.person_id, g.x, g.y, g.vx, g.vy, g.hits,
+                              g.hits_per_scanner, g.scanner_names)
+    dets = DetectionTable.from_detections(det_frames())
+    r = evaluate_detection(dets, bodies, DetectionEvalParams(start=0.0))
+    # (0, 0.12) is 0.12 m from person 0's centre, (10.05, -0.1) 0.11 m from person 1's
+    assert r.situation["I"]["detected"] == 2
+    r = evaluate_detection(dets, bodies, DetectionEvalParams(start=0.0, radius=0.1))
+    assert r.situation["I"]["detected"] == 0

@@ -13,12 +13,13 @@ The image is never allocated.  Each frame's points are turned into integer
 cell keys; the window's counts are a sorted array of occupied cells and their
 counts, updated incrementally (the newest frame is added, the frame leaving
 the window subtracted).  The density is evaluated exactly, but only at the
-candidate cells of the maximum search (those hit recently, see
+candidate cells of the maximum search (those hit in the latest frame, see
 :meth:`Accumulator.maxima`), from the occupied cells within the kernel's
-support (a KD-tree over occupied cells), so the cost grows with the number
-of points, not with the floor area: there is
-no floor to configure, and points anywhere within ±10⁷ cells of the origin are
-accepted (beyond that → :class:`~crowdscan.errors.InputError`).
+support — found as contiguous runs of the sorted keys (:func:`key_pairs`), no
+tree and no image — so the cost grows with the number of points, not with the
+floor area.  There is no floor to configure: points anywhere within 2³⁰
+cells of the origin (10⁷ m at 1 cm) are accepted, beyond that →
+:class:`~crowdscan.errors.InputError`.
 
 Units of the density
 --------------------
@@ -28,7 +29,8 @@ density is ``D(x) = (1/F) Σ_c n_c k(x − x_c)`` with the un-normalised kernel
 ``k(z) = exp(−|z|²/2h²)`` (so ``D = 2πh² n p̂ / F``, a monotone rescaling of
 eq. 1 for one image) and ``F`` the number of frames in a full window: *kernel-
 weighted points per frame*.  A foot seen by one scanner with three beams per
-frame that stands still for the whole window peaks near 3, whatever the crowd.
+frame that stands still for the whole window peaks near 3, whatever the crowd
+(and whatever the frame rate).
 The kernel is truncated to the square ``|Δx|, |Δy| ≤ r`` cells with
 ``r = int(truncate · h / cell + 0.5)`` — exactly what
 :func:`scipy.ndimage.gaussian_filter` does, so :func:`dense_density` is an exact
