@@ -4,20 +4,29 @@
 matching the background scans, from an initial guess given by hand, then
 adjusts all poses together.  Here:
 
-1. each scanner's static points are its reference background
-   (:func:`background_points`: the learned per-beam background range, so
-   people walking during the recording do not disturb it);
-2. every pair of scanners is aligned by 2-D point-to-line ICP
-   (:func:`icp`, scipy ``cKDTree``) starting from the relative pose of the
-   initial guess, with a shrinking correspondence distance so that the
-   large initial errors (tens of cm, several degrees) are pulled in first;
-3. pairs whose converged overlap is too small are dropped, and a
-   least-squares pose-graph adjustment over all remaining pairs
-   (``scipy.optimize.least_squares``) gives the poses, with the first
-   scanner (the anchor) held at its initial pose so the result stays in the
-   initial file's fixed frame.
+1. each scanner's static points are its reference background (the learned
+   per-beam background range, a surface seen in 30 % of the scans, so people
+   walking during the recording do not disturb it), split by
+   :func:`split_cloud` into extended surfaces (walls, furniture) and small
+   round *blobs* (legs of people who stood still, poles) replaced by their
+   estimated centres — two scanners see a leg from different sides, so only
+   its centre is common;
+2. :func:`register_scans` adds, per time slot, the stance feet of walking
+   people seen by two scanners within ``sync_time``: in a room whose
+   scanners share little static structure (the hall's adjacent sides share
+   none) they are what links the scanners;
+3. every pair is aligned by 2-D point-to-line ICP (:func:`icp`, scipy
+   ``cKDTree``; blob centres point-to-point, within their time slot) from
+   the relative pose of the initial guess, with a shrinking correspondence
+   distance and robust scale so that large initial errors (tens of cm,
+   several degrees) are pulled in first;
+4. pairs with too little overlap, that did not converge, or that disagree
+   with the others are dropped, and a least-squares pose graph over the
+   rest (``scipy.optimize.least_squares``), each pair weighted by its ICP
+   information, gives the poses, with the first scanner (the anchor) held
+   at its initial pose so that the result stays in the initial file's fixed
+   frame.
 """
-
 from __future__ import annotations
 
 import dataclasses
