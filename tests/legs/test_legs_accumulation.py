@@ -165,9 +165,16 @@ def test_window_shorter_than_a_frame_is_a_config_error() -> None:
     with pytest.raises(ConfigError, match="recent = -1"):
         AccumulationParams(recent=-1)
     acc = Accumulator(AccumulationParams(window=0.05))
-    acc.step(pts([[0.0, 0.0]]), 0)
+    for k, stamp in enumerate((0, 100_000_000, 101_000_000, 200_000_000)):  # 10 Hz, one jitter
+        acc.step(pts([[0.0, 0.0]]), stamp)
+        assert acc.n_frames == 0, k
     with pytest.raises(ConfigError, match=r"window = 0\.05"):
-        acc.step(pts([[0.0, 0.0]]), 100_000_000)  # 10 Hz
+        acc.step(pts([[0.0, 0.0]]), 300_000_000)
+    # the median interval, not the first one
+    acc = Accumulator(AccumulationParams(window=0.2))
+    for stamp in (0, 1_000_000, 100_000_000, 200_000_000, 300_000_000):
+        acc.step(pts([[0.0, 0.0]]), stamp)
+    assert acc.n_frames == 2
 
 
 def test_bad_params_and_stamps() -> None:

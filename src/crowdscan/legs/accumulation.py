@@ -57,6 +57,8 @@ from crowdscan.types import NS_PER_S, Detections, FloatArray, IntArray, Points
 #: cell indices are offset by this before packing two of them into one int64 key
 _OFFSET = 1 << 30
 _SHIFT = 31
+#: frame intervals whose median is the frame period when it is not configured
+_PERIOD_FRAMES = 4
 
 
 @dataclass(frozen=True)
@@ -98,7 +100,8 @@ class AccumulationParams:
         Standard deviation of a foot measurement, metres, for the detections'
         covariance (default 0.05).
     frame_period : float
-        Nominal frame period, seconds; 0 = take it from the first two stamps.
+        Nominal frame period, seconds; 0 (default) = the median of the first
+        four frame intervals (no detections before the fifth frame).
     recent : int
         Maxima are searched among cells hit in the latest ``recent`` frames
         (default 1; 0 = every cell of the window, [C]'s plain search).  See
@@ -291,6 +294,7 @@ class Accumulator:
         self._keys: IntArray = np.zeros(0, np.int64)
         self._counts: IntArray = np.zeros(0, np.int64)
         self._last_stamp: int | None = None
+        self._stamps: list[int] = []
         self._memory: deque[FloatArray] = deque()
         self._tree: cKDTree | None = None
         self._cells: FloatArray = np.zeros((0, 2))
@@ -314,17 +318,21 @@ class Accumulator:
         if self._last_stamp is not None and stamp_ns <= self._last_stamp:
             raise InputError(f"frame at t={stamp_ns / NS_PER_S:.6f} s is not after the "
                              f"previous frame (t={self._last_stamp / NS_PER_S:.6f} s)")
-        if self._n_frames == 0 and self._last_stamp is not None:
-            self._period_ns = stamp_ns - self._last_stamp
-            period = self._period_ns / NS_PER_S
-            _check_window(self.params.window, period)
-            self._n_frames = max(1, round(self.params.window / period))
         self._last_stamp = stamp_ns
+        if self._n_frames == 0:
+            # the period is the median of the first intervals: one short or long
+            # first interval (a scanner's scan missing from a frame) cannot skew it
+            self._stamps.append(stamp_ns)
+            if len(self._stamps) > _PERIOD_FRAMES:
+                self._period_ns = int(np.median(np.diff(self._stamps)))
+                period = self._period_ns / NS_PER_S
+                _check_window(self.params.window, period)
+                self._n_frames = max(1, round(self.params.window / period))
         fkeys, fcounts = np.unique(cell_keys(points.xy, self.params.cell), return_counts=True)
         self._frames.append((fkeys, fcounts.astype(np.int64)))
         parts_k = [self._keys, fkeys]
         parts_c = [self._counts, fcounts.astype(np.int64)]
-        limit = max(self._n_frames, 1)
+        limit = self._n_frames or _PERIOD_FRAMES + 1
         while len(self._frames) > limit:
             old_k, old_c = self._frames.popleft()
             parts_k.append(old_k)
@@ -584,8 +592,8 @@ class Accumulator:
             maximum within ``new_radius`` in the previous frame, or the
             previous ``memory`` seconds) — [C]'s measurements; ``intensity``
             is the normalised density in (0, 1].
-            Empty until the frame period is known (the first frame, unless
-            ``frame_period`` is set).
+            Empty until the frame period is known (the first four frames,
+            unless ``frame_period`` is set).
 
         Raises
         ------
