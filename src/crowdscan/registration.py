@@ -116,8 +116,10 @@ class RegistrationParams:
         Largest accepted point-to-line RMS of a pair, metres (default 0.05).
     sigma_xy, sigma_yaw : float
         Nominal pair uncertainty in the pose graph (metres, radians; defaults
-        0.01 and 0.002), scaled by ``1/√matched``-free weights: every accepted
-        pair counts the same.
+        0.01 and 0.002): the robust first adjustment and the outlier test
+        weigh every accepted pair the same with them; the final adjustment
+        (``use_information``) scales the information so that the strongest
+        pair weighs like ``sigma_xy``.
     use_information : bool
         Weight the pairs of the final adjustment by their ICP information
         matrices (default True) instead of ``sigma_xy``/``sigma_yaw``.
