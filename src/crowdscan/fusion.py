@@ -38,9 +38,13 @@ of its segments.  With two scanners there is nothing to merge.
 **Single-view objects** (an extension of [R], ``single_view = True``): a
 candidate segment that is cross-validated with nobody is kept as an object of
 its own, with its single-scanner probability ``P(p)`` (eq. 20), when no other
-scanner could have seen it — both its boundary returns are hidden from every
-other scanner (as in step 1).  A segment that another
-scanner should have seen but did not is dropped, as in [R].  Without this
+scanner contradicts it: none looked through its boundary returns (a return
+there farther by ``occlusion_margin``, or none, inside its field of view) and
+no candidate segment of another scanner validates it (then that scanner saw
+it too, only as a part of something that failed the cross-validation, and
+[R]'s verdict stands).  This covers people hidden from the other scanner and
+people it saw only as a sliver too improbable to be a candidate.  A segment
+that another scanner looked through is dropped, as in [R].  Without this
 [R]'s fused count misses every person hidden from one of two scanners.
 
 With a single scanner in the frame every candidate is a single-view object.
@@ -54,6 +58,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Literal
 
 import numpy as np
 
@@ -104,6 +109,14 @@ class FusionParams:
         scanner has a return at (or next to) its bearing nearer by at least
         this (metres).  Default 0.30 m: more than a torso's depth behind its
         own front surface is not self-occlusion.
+    single_view_rule : {"consistent", "hidden"}
+        When a non-cross-validated segment becomes a single-view object:
+        ``"hidden"`` — both its boundary returns are hidden from every other
+        scanner; ``"consistent"`` (default; fused ``|Δn|`` 0.22 instead of 0.24
+        on lab seeds 21, 22) — no other scanner looked through either boundary
+        return (a return there farther by ``occlusion_margin``, or none) and no
+        segment of another scanner validates it (that scanner saw it, and the
+        cross-validation's verdict stands).
     single_view_depth : float
         A single-view object's centre is the mean of its returns moved this far
         (metres) away from its scanner (the body centre lies behind the seen
@@ -121,6 +134,7 @@ class FusionParams:
     single_view: bool = True
     occlusion_margin: float = 0.30
     single_view_depth: float = 0.10
+    single_view_rule: Literal["consistent", "hidden"] = "consistent"
 
     def __post_init__(self) -> None:
         for name in ("tolerance", "min_probability", "length_min", "length_max", "width_min",
@@ -139,6 +153,8 @@ class FusionParams:
         check(self.delta_size > 0.0, f"delta_size = {self.delta_size} must be > 0")
         check(self.max_center_shift > 0.0,
               f"max_center_shift = {self.max_center_shift} must be > 0")
+        check(self.single_view_rule in ("consistent", "hidden"),
+              f"single_view_rule = {self.single_view_rule!r}: expected consistent or hidden")
         check(self.occlusion_margin >= 0.0,
               f"occlusion_margin = {self.occlusion_margin} must be >= 0")
 
@@ -237,7 +253,7 @@ def _candidates(seg: ScanSegmentation, scanner: Scanner, params: FusionParams) -
 
 
 def _boundary_view(c: _Candidates, other: _Candidates, other_scanner: Scanner,
-                   params: FusionParams) -> tuple[BoolArray, BoolArray]:
+                   params: FusionParams) -> tuple[BoolArray, BoolArray, BoolArray]:
     """How scanner ``other`` sees the boundary returns of the segments of ``c``.
 
     Returns
@@ -249,6 +265,10 @@ def _boundary_view(c: _Candidates, other: _Candidates, other_scanner: Scanner,
         ``other`` could not see that boundary return: outside its field of
         view or range, or behind a return of ``other`` (at that beam or a
         neighbour) nearer by ``occlusion_margin``.
+    through : (n, 2) ndarray of bool
+        ``other`` looked through it: in view, and its nearest return at that
+        beam and its neighbours is farther by ``occlusion_margin`` (or there
+        is none).  With ``single_view_rule = "hidden"``: not hidden.
     """
     pose = other_scanner.pose
     cy, sy = math.cos(pose.yaw), math.sin(pose.yaw)
@@ -268,9 +288,13 @@ def _boundary_view(c: _Candidates, other: _Candidates, other_scanner: Scanner,
     k = np.clip(beam, 0, nb - 1).astype(np.int64)
     padded = np.concatenate(([np.inf], other.beam_range, [np.inf]))
     nearest = np.minimum(np.minimum(padded[k], padded[k + 1]), padded[k + 2])
-    hidden = (~in_fov | (dist >= other_scanner.range_max)
-              | (nearest < dist - params.occlusion_margin))
-    return inside, hidden
+    blind = ~in_fov | (dist >= other_scanner.range_max)
+    hidden = blind | (nearest < dist - params.occlusion_margin)
+    if params.single_view_rule == "hidden":
+        return inside, hidden, ~hidden
+    # looked through: in view, and the beams there return nothing nearer than beyond it
+    through = ~blind & (nearest > dist + params.occlusion_margin)
+    return inside, hidden, through
 
 
 def _validated(inside: BoolArray, hidden: BoolArray) -> BoolArray:
@@ -375,11 +399,12 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
         for y in range(x + 1, len(cands)):
             ci, cj = cands[x], cands[y]
             si, sj = scanners[ci.scanner_index], scanners[cj.scanner_index]
-            ins_a, hid_a = _boundary_view(ci, cj, sj, params)
-            ins_b, hid_b = _boundary_view(cj, ci, si, params)
-            unseen[x] &= hid_a.all(axis=1)
-            unseen[y] &= hid_b.all(axis=1)
-            cv = _validated(ins_a, hid_a) & _validated(ins_b, hid_b).T
+            ins_a, hid_a, thr_a = _boundary_view(ci, cj, sj, params)
+            ins_b, hid_b, thr_b = _boundary_view(cj, ci, si, params)
+            val_a, val_b = _validated(ins_a, hid_a), _validated(ins_b, hid_b)
+            unseen[x] &= ~thr_a.any(axis=1) & ~val_a.any(axis=1)
+            unseen[y] &= ~thr_b.any(axis=1) & ~val_b.any(axis=1)
+            cv = val_a & val_b.T
             if not cv.any():
                 continue
             crossed[x] |= cv.any(axis=1)
