@@ -54,8 +54,9 @@ A step (:meth:`Tracker.step`)
    ``ln(1 − P_D)``.  A tentative track is confirmed when its score reaches
    ``confirm_score`` with at least ``min_confirm_hits`` measurements — i.e.
    on coherent support, not on a count (SPEC.md §5.6a) — or, for a person
-   standing from the start, after ``confirm_stationary`` seconds of
-   uninterrupted support.  The reported existence is ``1/(1 + e^{−score})``;
+   standing from the start, when it is ``confirm_stationary`` seconds old and
+   keep-alive support (``support_rate`` per second) has brought the score to
+   ``confirm_score``.  The reported existence is ``1/(1 + e^{−score})``;
    in bodies mode the measurements' existence (from [R]'s segment / object
    probabilities) enters every hit through ``ln e``.
 6. **Deletion.**  Confirmed: no support (hit or keep-alive) for
@@ -175,8 +176,9 @@ class TrackerParams:
         Measurements needed (birth included) for confirmation (default 2:
         two successive coherent feet).
     confirm_stationary : float
-        Seconds of uninterrupted support that confirm a tentative track that
-        gets no new feet (a person standing from the start); 0 disables
+        A tentative track this old (seconds) whose score has reached
+        ``confirm_score`` on keep-alive support (``support_rate``) is confirmed
+        without a second foot (a person standing from the start); 0 disables
         (default 3.0).
     max_coast : float
         A confirmed track without any support for this long ends, seconds
@@ -556,11 +558,11 @@ class Tracker:
         by_score = (self.score >= p.confirm_score) & (self.hits >= p.min_confirm_hits)
         by_standing = np.zeros_like(tent)
         if p.confirm_stationary > 0:
-            by_standing = now - self.support_since_ns >= p.confirm_stationary * NS_PER_S
+            # a person standing from the start lands no second foot: a track that has
+            # lived long enough on keep-alive support with a confirming score
+            by_standing = ((now - self.born_ns >= p.confirm_stationary * NS_PER_S)
+                           & (self.score >= p.confirm_score))
         self.status[tent & (by_score | by_standing)] = _CONFIRMED
-        # long uninterrupted support is as good evidence as the confirming score
-        standing = tent & by_standing & ~by_score
-        self.score[standing] = np.maximum(self.score[standing], p.confirm_score)
 
     def _merge(self, now: int) -> None:
         """End the younger of two tracks that stay closer than ``merge_distance``."""
