@@ -158,3 +158,14 @@ def test_bad_gt_csv(tmp_path: Path, text: str, match: str) -> None:
     p.write_text(text)
     with pytest.raises(InputError, match=match):
         read_gt_csv(p)
+
+
+def test_empty_crowd_writes_a_complete_folder(tmp_path: Path) -> None:
+    from crowdscan.io.groundtruth import read_gt_csv
+    from crowdscan.simulation import simulate
+
+    sim = simulate("crowd", duration=1.0, seed=0, people=0)
+    sim.write(tmp_path / "empty")
+    gt = read_gt_csv(tmp_path / "empty" / "gt.csv")
+    assert len(gt) == 0 and list(gt.frames()) == []
+    assert (tmp_path / "empty" / "recording.mcap").stat().st_size > 0

@@ -105,7 +105,8 @@ class GroundTruthTable:
         else:
             starts = np.zeros(0, np.int64)
         object.__setattr__(self, "_starts", starts)
-        object.__setattr__(self, "_stops", np.r_[starts[1:], n].astype(np.int64))
+        stops = np.r_[starts[1:], n] if n else starts
+        object.__setattr__(self, "_stops", stops.astype(np.int64))
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
