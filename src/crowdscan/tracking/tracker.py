@@ -59,8 +59,9 @@ A step (:meth:`Tracker.step`)
    ``confirm_score``.  The reported existence is ``1/(1 + e^{−score})``;
    in bodies mode the measurements' existence (from [R]'s segment / object
    probabilities) enters every hit through ``ln e``.
-6. **Deletion.**  Confirmed: no support (hit or keep-alive) for
-   ``max_coast`` seconds (longer than the slowest step).  Tentative: no hit
+6. **Reporting and deletion.**  A confirmed track is reported while its
+   last support is at most ``report_coast`` old; it ends after no support
+   (hit or keep-alive) for ``max_coast`` seconds (longer than the slowest step).  Tentative: no hit
    for ``tentative_coast`` seconds or score below ``tentative_delete_score``.
    Duplicates: of two tracks closer than ``merge_distance`` for
    ``merge_time``, the younger ends; of two within ``duplicate_radius``, the
@@ -185,6 +186,12 @@ class TrackerParams:
         (default 1.5: longer than the slowest step).
     tentative_coast : float
         A tentative track without a hit for this long ends, seconds (default 1.0).
+    report_coast : float
+        A confirmed track is reported only while its last support (hit or
+        keep-alive) is at most this old, seconds (default 0.3); it lives on
+        unreported until ``max_coast`` to be picked up again.  On ``hall``
+        99 % of the track-frames on a person had support within 0.3 s and
+        two thirds of the false ones had not.
     keepalive_radius : float
         A persisting maximum within this distance of a track's position or of
         its last foot supports the nearest such track, metres (default 0.45:
@@ -242,6 +249,7 @@ class TrackerParams:
     confirm_stationary: float = 3.0
     max_coast: float = 1.5
     tentative_coast: float = 1.0
+    report_coast: float = 0.3
     keepalive_radius: float = 0.45
     stand_after: float = 1.2
     stand_sigma: float = 0.15
@@ -256,7 +264,7 @@ class TrackerParams:
     def __post_init__(self) -> None:
         positive = ("q", "velocity_var", "gate_d2", "gate_distance", "step_rate",
                     "sigma_along", "sigma_across", "heading_speed", "expected_clutter",
-                    "max_coast", "tentative_coast", "stand_sigma", "hit_score_cap")
+                    "max_coast", "tentative_coast", "report_coast", "stand_sigma", "hit_score_cap")
         for name in positive:
             value = getattr(self, name)
             check(math.isfinite(value) and value > 0, f"tracker.{name} = {value} must be > 0")
@@ -488,8 +496,13 @@ class Tracker:
         return self.estimates()
 
     def estimates(self) -> tuple[TrackEstimate, ...]:
-        """The confirmed tracks now, as :class:`~crowdscan.types.TrackEstimate`."""
-        conf = np.flatnonzero(self.status == _CONFIRMED)
+        """The confirmed tracks now (supported within ``report_coast``), as TrackEstimates."""
+        shown = self.status == _CONFIRMED
+        if self.time_ns is not None:
+            # a track coasting without any support is kept for re-acquisition but not
+            # shown: almost every track that is on a person had support just now
+            shown &= self.time_ns - self.last_support_ns <= self.params.report_coast * NS_PER_S
+        conf = np.flatnonzero(shown)
         ex = _sigmoid(self.score[conf])
         mean, cov = self.mean[conf], self.cov[conf]
         if self._lead > 0 and conf.size:
