@@ -502,7 +502,7 @@ def _figures(runs: list[RunResult], params: DemoParams) -> list[Any]:
             img, den, ext = s.accumulation
             add("accumulation", "Accumulated image and Parzen density",
                 "[C] Fig. 7–9: foreground points accumulated over the sliding window (left; the "
-                "current frame in orange) and their Parzen density (right) in a 3 × 3 m window "
+                "current frame in orange) and their Parzen density (right) in a 1.5 × 1.5 m window "
                 "around a stance foot; red stars are newly appeared maxima (the tracker's "
                 "measurements), white circles persisting maxima.",
                 plots.plot_accumulation(image=img, density=den, extent=ext,
@@ -514,13 +514,13 @@ def _figures(runs: list[RunResult], params: DemoParams) -> list[Any]:
                 "(grey) and dynamic (red).",
                 plots.plot_static_dynamic(xy=s.returns, static=s.static, scanners=r.scanners))
         if s is not None and s.occupancy is not None:
-            prob, ang, edges, ranges = s.occupancy
+            prob, ang, edges, _scan_ranges = s.occupancy
             add("occupancy", f"Polar occupancy grid — {r.scanners[0].name}",
                 f"[R] Fig. 1: the adaptive polar occupancy grid of scanner {r.scanners[0].name} "
-                "(run alongside the pipeline for this figure) in the scanner's frame, with the "
-                "frame's scan; the black mark in the colour bar is the static threshold 0.999.",
-                plots.plot_occupancy_grid(probability=prob, angles=ang, range_edges=edges,
-                                          ranges=ranges))
+                "(run alongside the pipeline for this figure) in the scanner's frame: "
+                "p(occupied) per beam and range bin (display pooled to 20 cm); the black mark in "
+                "the colour bar is the static threshold 0.999.",
+                plots.plot_occupancy_grid(probability=prob, angles=ang, range_edges=edges))
         if s is not None and s.segments:
             add("segments", "Fuzzy segments",
                 "[R] Fig. 6: every node of the split tree of one scan of scanner "
@@ -583,7 +583,7 @@ def _report_tables(runs: list[RunResult], wall_s: float
             "simulated": f"{r.duration:g} s, {len(r.scanners)} scanners",
             "people": f"{r.people} (up to {r.peak} at once)",
             "frames": r.frames,
-            "evaluated from": f"t = {r.learn_time:g} s (background learning + detector warm-up)",
+            "evaluated from": f"t = {r.learn_time:g} s (after learning)",
             "simulation (incl. writing)": f"{r.simulate_s:.1f} s",
             "pipeline wall time": f"{r.pipeline_s:.1f} s",
             "evaluation": f"{r.evaluate_s:.1f} s",

@@ -195,8 +195,7 @@ class ScanAnimation:
             jj = int(np.searchsorted(j, t + 1e-6, side="right")) - 1
             gt = self.truth.at(float(j[jj])) if jj >= 0 else Trajectories.empty()
             self._truth_art.set_offsets(gt.xy)
-        self._title.set_text(f"t = {t:7.2f} s   frame {f}   {len(now)} tracks   "
-                             f"{len(pts)} points")
+        self._title.set_text(f"t = {t:7.2f} s   {len(now)} tracks   {len(pts)} points")
 
     def render(self, k: int) -> np.ndarray:
         """Draw frame ``k`` onto the kept static bitmap; (H, W, 4) RGBA uint8 pixels."""

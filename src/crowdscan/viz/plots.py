@@ -441,7 +441,7 @@ def plot_segments(segments: Sequence[Segment], *, returns: np.ndarray | None = N
         ax.scatter(seg.xy[:, 0], seg.xy[:, 1], s=5, color=color, zorder=3)
         if strong:
             ax.annotate(f"{seg.probability:.2f}", (float(c[0]), float(c[1]) + b),
-                        ha="center", va="bottom", fontsize=7, color=color,
+                        ha="center", va="bottom", fontsize=8, color=color,
                         xytext=(0, 1), textcoords="offset points")
         total += seg.probability
         ax.update_datalim(np.asarray(seg.xy))
@@ -471,7 +471,8 @@ def plot_objects(objects: Sequence[ExtendedObject], *, points: np.ndarray | None
     truth : (P, 2) ndarray, optional
         True positions of the people, drawn as crosses.
     margin : float
-        The view is the bounding box of objects, points and truth grown by this.
+        The view is the bounding box of the objects and the truth (of the
+        points when there are no objects) grown by this.
     title : str
 
     Returns
@@ -503,8 +504,9 @@ def plot_objects(objects: Sequence[ExtendedObject], *, points: np.ndarray | None
         ax.scatter(t[:, 0], t[:, 1], marker="x", c="k", s=40, label="ground truth")
     draw_scanners(ax, scanners, fov_length=0.8)
     _equal_axes(ax, f"{title} — {len(objects)} objects, Σ P = {total:.2f}")
+    # the view: objects and people (stray returns elsewhere do not widen it)
     extent = [np.asarray([o.center - o.axes[0], o.center + o.axes[0]]) for o in objects]
-    if points is not None:
+    if points is not None and not objects:
         extent.append(np.asarray(points, np.float64).reshape(-1, 2))
     if truth is not None:
         extent.append(np.asarray(truth, np.float64).reshape(-1, 2))

@@ -2,8 +2,9 @@
 
 The page needs nothing but itself (no scripts, no web fonts, no network): a
 browser opened on the file offline renders all of it.  Sections, in order: a
-summary line, the metrics table, the figures (each with its caption), the
-animation, per-stage timings, and the configuration used (TOML).
+summary line; the metrics table beside the run facts and the animation; the
+figures (each with its caption, two per row on a wide window); per-stage
+timings; the configuration used (TOML, folded).
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ class ReportFigure:
 
 _CSS = """
 body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 0 auto;
-       max-width: 1200px; padding: 1.5em; color: #222; background: #fafafa; }
+       max-width: 1400px; padding: 1.5em; color: #222; background: #fafafa; }
 h1 { margin-bottom: 0.2em; } h2 { border-bottom: 1px solid #ccc; padding-bottom: 0.2em;
      margin-top: 1.6em; }
 p.summary { font-size: 1.1em; }
@@ -60,7 +61,14 @@ table { border-collapse: collapse; margin: 0.5em 0; background: #fff; }
 th, td { border: 1px solid #ccc; padding: 0.25em 0.8em; text-align: left; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; }
 th { background: #eee; }
-figure { margin: 1em 0; background: #fff; border: 1px solid #ddd; padding: 0.6em; }
+figure { margin: 0; background: #fff; border: 1px solid #ddd; padding: 0.6em;
+         flex: 1 1 520px; box-sizing: border-box; }
+figure h3 { margin: 0.2em 0 0.4em 0; font-size: 1.0em; }
+.grid { display: flex; flex-wrap: wrap; gap: 1em; align-items: flex-start; }
+.tables { display: flex; flex-wrap: wrap; gap: 2em; align-items: flex-start; }
+.tables > div { flex: 0 1 auto; min-width: 0; }
+.tables > div:last-child { flex: 1 1 540px; }
+.tables h2 { margin-top: 0.6em; }
 figure img { max-width: 100%; height: auto; display: block; }
 figcaption { color: #555; font-size: 0.92em; margin-top: 0.4em; }
 pre { background: #fff; border: 1px solid #ddd; padding: 0.8em; overflow-x: auto;
@@ -152,24 +160,32 @@ def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
     if config_toml:
         nav.append('<a href="#sec-config">configuration</a>')
     parts.append(f"<nav>{''.join(nav)}</nav>")
+    parts.append('<div class="tables"><div>')
+    parts.append('<h2 id="sec-metrics">Metrics</h2>')
+    parts.append(_table(metrics, ("metric", *columns), "metrics"))
+    parts.append("</div>")
+    if details or animation:
+        parts.append("<div>")
     if details:
         parts.append('<h2 id="sec-run">Run</h2>')
         parts.append(_table(details, ("", *columns), "run"))
-    parts.append('<h2 id="sec-metrics">Metrics</h2>')
-    parts.append(_table(metrics, ("metric", *columns), "metrics"))
-    if figures:
-        parts.append('<h2 id="sec-figures">Figures</h2>')
-        for f in figures:
-            parts.append(f'<figure id="fig-{html.escape(f.key)}">'
-                         f"<h3>{html.escape(f.title)}</h3>"
-                         f"{_img(f.png, 'image/png', f.title)}"
-                         f"<figcaption>{html.escape(f.caption)}</figcaption></figure>")
     if animation:
         parts.append('<h2 id="sec-animation">Animation</h2>')
         parts.append(f'<figure id="fig-animation">{_img(animation, "image/gif", "animation")}'
                      "<figcaption>Foreground returns (orange) and tracks (coloured by id, "
                      "with their recent path) over time; grey crosses are the ground truth."
                      "</figcaption></figure>")
+    if details or animation:
+        parts.append("</div>")
+    parts.append("</div>")
+    if figures:
+        parts.append('<h2 id="sec-figures">Figures</h2><div class="grid">')
+        for f in figures:
+            parts.append(f'<figure id="fig-{html.escape(f.key)}">'
+                         f"<h3>{html.escape(f.title)}</h3>"
+                         f"{_img(f.png, 'image/png', f.title)}"
+                         f"<figcaption>{html.escape(f.caption)}</figcaption></figure>")
+        parts.append("</div>")
     if timings:
         parts.append('<h2 id="sec-timings">Per-stage timings</h2>')
         parts.append(_table(timings, ("stage (ms per frame)", *columns), "timings"))
