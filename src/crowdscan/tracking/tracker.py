@@ -174,8 +174,9 @@ class TrackerParams:
         (a stance foot that stays where the track's foot landed is evidence of
         a person, not of clutter that flickers); default 1.5 per second.
     min_confirm_hits : int
-        Measurements needed (birth included) for confirmation (default 2:
-        two successive coherent feet).
+        Measurements needed (birth included) for confirmation by score; in legs
+        mode only hits that moved the foot by ``min_step_length`` count
+        (default 2: two successive coherent feet).
     confirm_stationary : float
         A tentative track this old (seconds) whose score has reached
         ``confirm_score`` on keep-alive support (``support_rate``) is confirmed
@@ -336,13 +337,14 @@ class Tracker:
         self.score: FloatArray = np.zeros(0)
         self.status: IntArray = np.zeros(0, np.int64)
         self.hits: IntArray = np.zeros(0, np.int64)
+        self.steps: IntArray = np.zeros(0, np.int64)
         self.born_ns: IntArray = np.zeros(0, np.int64)
         self.last_hit_ns: IntArray = np.zeros(0, np.int64)
         self.last_support_ns: IntArray = np.zeros(0, np.int64)
         self.support_since_ns: IntArray = np.zeros(0, np.int64)
         self.close_since_ns: IntArray = np.zeros(0, np.int64)
 
-    _FIELDS = ("ids", "mean", "cov", "anchor", "score", "status", "hits", "born_ns",
+    _FIELDS = ("ids", "mean", "cov", "anchor", "score", "status", "hits", "steps", "born_ns",
                "last_hit_ns", "last_support_ns", "support_since_ns", "close_since_ns")
 
     def _keep(self, keep: BoolArray) -> None:
@@ -364,6 +366,7 @@ class Tracker:
             "score": score,
             "status": np.full(k, _TENTATIVE, np.int64),
             "hits": np.ones(k, np.int64),
+            "steps": np.ones(k, np.int64),
             "born_ns": np.full(k, now, np.int64),
             "last_hit_ns": np.full(k, now, np.int64),
             "last_support_ns": np.full(k, now, np.int64),
@@ -472,10 +475,13 @@ class Tracker:
             # own existence ([R] probabilities in bodies mode) always counts
             log_e = np.log(np.clip(existence[assigned[hit]], 1e-9, 1.0))
             gain = np.minimum(result.log_ratio[hit] - log_e, p.hit_score_cap)
+            moved = np.ones(step.shape, bool)
             if foot and p.min_step_length > 0:
                 # a foot that lands where the last one was is not a step: flickering
                 # static clutter re-appears in place, a walking person moves on
-                gain = np.where(step >= p.min_step_length, gain, np.minimum(gain, 0.0))
+                moved = step >= p.min_step_length
+                gain = np.where(moved, gain, np.minimum(gain, 0.0))
+            self.steps[np.flatnonzero(hit)[moved]] += 1
             self.score[hit] += gain + log_e
         else:
             hit = np.zeros(0, bool)
@@ -568,7 +574,7 @@ class Tracker:
     def _confirm(self, now: int) -> None:
         p = self.params
         tent = self.status == _TENTATIVE
-        by_score = (self.score >= p.confirm_score) & (self.hits >= p.min_confirm_hits)
+        by_score = (self.score >= p.confirm_score) & (self.steps >= p.min_confirm_hits)
         by_standing = np.zeros_like(tent)
         if p.confirm_stationary > 0:
             # a person standing from the start lands no second foot: a track that has
