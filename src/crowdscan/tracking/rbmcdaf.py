@@ -50,6 +50,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -110,6 +111,12 @@ class RBMCDAFParams:
         them (the JPDA coalescence problem).  Default False: aligning to
         one particle made the estimate as noisy as that particle, and on
         ``hall`` and seeded crossings it doubled the ID switches.
+    estimate : {"mean", "map_consistent"}
+        ``mean`` (default): the particle-weighted mean and moment-matched
+        covariance of all particles.  ``map_consistent``: per target, only
+        the particles whose association this step agrees with the reported
+        (MAP) one — the minority hypotheses stay in the particle set but do
+        not pull the reported position.
     """
 
     n_particles: int = 100
@@ -121,6 +128,7 @@ class RBMCDAFParams:
     randomise_order: bool = True
     skip_unambiguous: bool = True
     align_estimate: bool = False
+    estimate: Literal["mean", "map_consistent"] = "mean"
 
     def __post_init__(self) -> None:
         check(self.n_particles >= 1, f"n_particles = {self.n_particles} must be >= 1")
@@ -128,6 +136,8 @@ class RBMCDAFParams:
         check(self.max_work >= 1, f"max_work = {self.max_work} must be >= 1")
         check(self.gate_chi2 > 0.0, f"gate_chi2 = {self.gate_chi2} must be > 0")
         check(0.0 < self.p_detect < 1.0, f"p_detect = {self.p_detect} must be in (0, 1)")
+        check(self.estimate in ("mean", "map_consistent"),
+              f"estimate = {self.estimate!r}: expected mean or map_consistent")
         check(0.0 <= self.resample_threshold <= 1.0,
               f"resample_threshold = {self.resample_threshold} must be in [0, 1]")
 
@@ -610,16 +620,36 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                            sa.assoc, zz, np.asarray(R, dtype=np.float64))
     ess = effective_sample_size(logw)
     reference = upd.mean[int(np.argmax(logw))].copy()
+    best = map_assignment(marginal)
+    consistent = None
+    if params.estimate == "map_consistent":
+        # per target, only the particles whose hypothesis agrees with the MAP
+        consistent = _consistent_moments(upd, sa.assoc, best)
     resampled = ess < params.resample_threshold * upd.n_particles
     if resampled:
         idx = systematic_resample(upd.weights, rng)
         upd = ParticleSet(upd.mean[idx], upd.cov[idx],
                           np.full(upd.n_particles, -np.log(upd.n_particles)), upd.stamp_ns)
-    # the moments of the set that is kept, so that the tracker's Gaussian and
-    # the particles stay one belief between steps
-    perm = align_to(upd, reference) if params.align_estimate else None
-    mean, cov = collapse(upd, perm)
-    return GroupStep(upd, map_assignment(marginal), mean, cov, ess, bool(resampled), marginal)
+    if consistent is not None:
+        mean, cov = consistent
+    else:
+        # the moments of the set that is kept, so that the tracker's Gaussian and
+        # the particles stay one belief between steps
+        perm = align_to(upd, reference) if params.align_estimate else None
+        mean, cov = collapse(upd, perm)
+    return GroupStep(upd, best, mean, cov, ess, bool(resampled), marginal)
+
+
+def _consistent_moments(ps: ParticleSet, assoc: IntArray, best: IntArray
+                        ) -> tuple[FloatArray, FloatArray]:
+    """Per target, weighted moments over the particles whose choice equals ``best``."""
+    W = ps.weights[:, None] * (assoc == best[None, :])          # (P, T)
+    tot = W.sum(axis=0)
+    W = np.where(tot[None, :] > 0, W / np.maximum(tot, 1e-300)[None, :], ps.weights[:, None])
+    mbar = np.einsum("pt,pti->ti", W, ps.mean)
+    d = ps.mean - mbar[None]
+    cov = np.einsum("pt,ptij->tij", W, ps.cov) + np.einsum("pt,pti,ptj->tij", W, d, d)
+    return mbar, 0.5 * (cov + np.swapaxes(cov, -1, -2))
 
 
 @dataclass(frozen=True, eq=False)
