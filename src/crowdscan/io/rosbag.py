@@ -25,8 +25,12 @@ otherwise                               ``r`` (float32 → float64, exact)
 ``range_min``/``range_max`` are the scanner's (its first message's).  A
 negative ``angle_increment`` keeps the message order (``Scanner.angles``
 descends).  The beam count is ``len(ranges)``; a later message with another
-count, ``angle_increment == 0`` or a non-finite angle field is an
-:class:`~crowdscan.errors.InputError` naming file, topic, scan index and value.
+count, ``angle_increment == 0``, a non-finite angle field, another
+``angle_min``/``angle_increment`` than the first message's (beyond 1e-6 rad) or
+another ``header.frame_id`` (leading ``/`` ignored) is an
+:class:`~crowdscan.errors.InputError` naming file, topic, scan index and value:
+the scanner's geometry and pose come from the first message, so a later change
+would silently put its returns in the wrong place.
 
 Stamps are ``header.stamp`` (the bag's receive time when the header stamp is
 0).  Scans are streamed in stamp order across topics through a small reorder
@@ -79,6 +83,9 @@ TF_STATIC = "/tf_static"
 
 _ROS1_MAGIC = b"#ROSBAG V2.0"
 _MAX_STAMP_NS = 2**31 * NS_PER_S  # builtin_interfaces/Time.sec is int32
+#: a later message's angle_min / angle_increment may differ from the first's by this
+#: much (radians) before it is a changed geometry (float32 drivers repeat them exactly)
+_ANGLE_TOL = 1e-6
 _MCAP_MAGIC = b"\x89MCAP"
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
@@ -232,6 +239,10 @@ class Recording:
         self._connections = connections
         self._tmpdir = tmpdir
         self._index = {s.name: i for i, s in enumerate(scanners)}
+        # the first message's frame_id as bytes (with and without the leading "/" that
+        # ROS1 drivers write): a cheap per-message comparison
+        self._frame_bytes = {s.name: (s.frame_id.encode(), b"/" + s.frame_id.encode())
+                             for s in scanners}
         self.topics: dict[str, str] = {c.topic: c.msgtype for c in reader.connections}
         self.counts = {s.name: sum(c.msgcount for c in connections[s.name]) for s in scanners}
         self.start_ns = int(reader.start_time) if reader.message_count else 0
@@ -263,6 +274,18 @@ class Recording:
                              f"angle_max={msg.angle_max}, angle_increment={msg.angle_increment}")
         if msg.angle_increment == 0.0:
             raise InputError(f"{ctx}angle_increment is 0")
+        if (abs(msg.angle_increment - scanner.angle_increment) > _ANGLE_TOL
+                or abs(msg.angle_min - scanner.angle_min) > _ANGLE_TOL):
+            raise InputError(f"{ctx}beam angles changed from angle_min={scanner.angle_min}, "
+                             f"angle_increment={scanner.angle_increment} to "
+                             f"angle_min={msg.angle_min}, "
+                             f"angle_increment={msg.angle_increment}")
+        fid = raw[msg.id_span[0]:msg.id_span[1]]
+        if fid not in self._frame_bytes[scanner.name]:
+            frame = msg.frame_id(raw).lstrip("/")
+            if frame != scanner.frame_id:
+                raise InputError(f"{ctx}header.frame_id changed from {scanner.frame_id!r} "
+                                 f"to {frame!r} (the pose is the first frame's)")
         r = normalize_ranges(msg.ranges(raw), scanner.range_min, scanner.range_max)
         return Scan(scanner, msg.stamp_ns or bagtime, r, index)
 
