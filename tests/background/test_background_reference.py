@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from bgsynth import cast, make_scanner, scan_at
@@ -118,3 +120,27 @@ def test_unknown_scanner_and_bad_params() -> None:
         make_background("reference", [], params=object())  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="expected 'reference' or 'occupancy'"):
         make_background("magic", [])  # type: ignore[arg-type]
+
+
+def test_learn_from_a_separate_empty_recording(tmp_path: Path) -> None:
+    from crowdscan.background import learn_from_recording, make_background
+    from crowdscan.errors import InputError
+    from crowdscan.simulation import simulate
+
+    sim = simulate("corridor", duration=1.0, seed=4, people=4)
+    sim.write(tmp_path / "c")
+    model = make_background("reference", sim.scanners)
+    assert not any(model.ready(s.name) for s in sim.scanners)
+    learn_from_recording(model, tmp_path / "c" / "background.mcap", sim.scanners)
+    assert all(model.ready(s.name) for s in sim.scanners)
+    # learned from the empty scene: every return on a person is foreground from the first scan
+    for scan, hit in zip(sim.scans[:40], sim.hit_id[:40], strict=True):
+        fg = model.foreground(scan)
+        on_person = (hit >= 0) & np.isfinite(scan.ranges)
+        assert fg[on_person].mean() > 0.95 if on_person.any() else True
+        assert not fg[hit == -1].any()
+    with pytest.raises(InputError, match=r"scanners .* differ"):
+        learn_from_recording(model, tmp_path / "c" / "background.mcap", sim.scanners[:1])
+    with pytest.raises(InputError, match="occupancy grid"):
+        learn_from_recording(make_background("occupancy", sim.scanners),
+                             tmp_path / "c" / "background.mcap", sim.scanners)

@@ -17,11 +17,12 @@ walls would be worse than a short blind start.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from os import PathLike
 from typing import Literal, Protocol, runtime_checkable
 
 from crowdscan.background.occupancy import OccupancyBackground, OccupancyParams
 from crowdscan.background.reference import ReferenceBackground, ReferenceParams
-from crowdscan.errors import ConfigError
+from crowdscan.errors import ConfigError, InputError
 from crowdscan.types import BoolArray, Scan, Scanner
 
 __all__ = [
@@ -30,6 +31,7 @@ __all__ = [
     "OccupancyParams",
     "ReferenceBackground",
     "ReferenceParams",
+    "learn_from_recording",
     "make_background",
 ]
 
@@ -89,3 +91,36 @@ def make_background(
                               f"got {type(params).__name__}")
         return OccupancyBackground(scanners, params)
     raise ConfigError(f"background method {method!r}: expected 'reference' or 'occupancy'")
+
+
+def learn_from_recording(model: BackgroundModel, path: str | PathLike[str],
+                         scanners: Sequence[Scanner]) -> None:
+    """Learn a reference background from a separate (empty) recording of the same scanners.
+
+    The scans of ``path`` are re-attached to ``scanners`` (the recording being
+    processed), so poses come from that recording and only the topics and beam
+    geometry need to agree.
+
+    Raises
+    ------
+    InputError
+        ``model`` is not a reference background, the recordings' scanners
+        differ (names or beam counts), or too few scans to learn.
+    """
+    from crowdscan.io.rosbag import open_recording
+
+    if not isinstance(model, ReferenceBackground):
+        raise InputError(f"{path}: learning from an empty recording needs the reference "
+                         "background, not the occupancy grid (which adapts by itself)")
+    by_name = {s.name: s for s in scanners}
+    with open_recording(path) as empty:
+        other = {s.name: s for s in empty.scanners}
+        if set(other) != set(by_name):
+            raise InputError(f"{path}: scanners {sorted(other)} differ from those of the "
+                             f"recording: {sorted(by_name)}")
+        for name, scanner in other.items():
+            if scanner.n_beams != by_name[name].n_beams:
+                raise InputError(f"{path}: topic {name}: {scanner.n_beams} beams, the "
+                                 f"recording has {by_name[name].n_beams}")
+        model.learn(Scan(by_name[s.scanner.name], s.stamp_ns, s.ranges, s.index)
+                    for s in empty.scans())

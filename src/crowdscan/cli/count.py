@@ -59,13 +59,16 @@ def _configs(config: Path | None, background: str, d_max: float | None
               help="Scanner poses TOML (default: the recording's /tf_static).")
 @click.option("--background", type=click.Choice(["reference", "occupancy"]),
               default="reference", show_default=True, help="Static/dynamic separation.")
+@click.option("--learn", "learn", type=click.Path(path_type=Path), default=None,
+              help="Learn the reference background from this (empty) recording of the same "
+                   "scanners instead of the first learn_time seconds.")
 def count(recording: Path, out: Path, method: str, d_max: float | None, config: Path | None,
-          scanners_toml: Path | None, background: str) -> None:
+          scanners_toml: Path | None, background: str, learn: Path | None) -> None:
     """Count people in every scan and every fused frame; write counts, segments, objects."""
     from rich.console import Console
     from rich.progress import Progress
 
-    from crowdscan.background import make_background
+    from crowdscan.background import learn_from_recording, make_background
     from crowdscan.fusion import FusionResult, fuse
     from crowdscan.io.atomic import atomic_open, ensure_dir
     from crowdscan.io.frames import FrameAssembler
@@ -88,6 +91,8 @@ def count(recording: Path, out: Path, method: str, d_max: float | None, config: 
         scanners = rec.scanners
         index = {s.name: i for i, s in enumerate(scanners)}
         model = make_background(background, scanners, bg_params)  # type: ignore[arg-type]
+        if learn is not None:
+            learn_from_recording(model, learn, scanners)
         assembler = FrameAssembler(scanners)
         pending: dict[int, tuple[Scan, ScanSegmentation]] = {}
 

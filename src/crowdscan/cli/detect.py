@@ -51,7 +51,7 @@ def detect(recording: Path, out: Path, detector: str, scanners_toml: Path | None
     from rich.console import Console
     from rich.progress import Progress
 
-    from crowdscan.background import ReferenceBackground, make_background
+    from crowdscan.background import learn_from_recording, make_background
     from crowdscan.errors import InputError
     from crowdscan.evaluation.detection import write_detections_csv
     from crowdscan.io.atomic import atomic_write, ensure_dir
@@ -59,7 +59,7 @@ def detect(recording: Path, out: Path, detector: str, scanners_toml: Path | None
     from crowdscan.legs import Accumulator, cluster_points
     from crowdscan.params import params_to_dict
     from crowdscan.tomlio import dumps_toml
-    from crowdscan.types import Detections, Scan
+    from crowdscan.types import Detections
     from crowdscan.worldpoints import world_points
 
     bg_params, acc_params, clu_params = _configs(config, background)
@@ -70,15 +70,7 @@ def detect(recording: Path, out: Path, detector: str, scanners_toml: Path | None
     with open_recording(recording, scanners_toml=scanners_toml) as rec:
         model = make_background(background, rec.scanners, bg_params)  # type: ignore[arg-type]
         if learn is not None:
-            assert isinstance(model, ReferenceBackground)
-            by_name = {s.name: s for s in rec.scanners}
-            with open_recording(learn) as empty:
-                other = {s.name for s in empty.scanners}
-                if set(by_name) != other:
-                    raise InputError(f"{learn}: scanners {sorted(other)} differ from those of "
-                                     f"{recording}: {sorted(by_name)}")
-                model.learn(Scan(by_name[s.scanner.name], s.stamp_ns, s.ranges, s.index)
-                            for s in empty.scans())
+            learn_from_recording(model, learn, rec.scanners)
         index = {s.name: i for i, s in enumerate(rec.scanners)}
         acc = Accumulator(acc_params)
         n_frames = 0

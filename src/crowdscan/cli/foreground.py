@@ -44,7 +44,7 @@ def foreground(recording: Path, method: str, out: Path, scanners_toml: Path | No
     from rich.console import Console
     from rich.progress import Progress
 
-    from crowdscan.background import ReferenceBackground, make_background
+    from crowdscan.background import learn_from_recording, make_background
     from crowdscan.errors import InputError, where
     from crowdscan.io.atomic import atomic_write, ensure_dir
     from crowdscan.io.rosbag import open_recording
@@ -59,18 +59,7 @@ def foreground(recording: Path, method: str, out: Path, scanners_toml: Path | No
     with open_recording(recording, scanners_toml=scanners_toml) as rec:
         model = make_background(method, rec.scanners, params)  # type: ignore[arg-type]
         if learn is not None:
-            assert isinstance(model, ReferenceBackground)
-            with open_recording(learn) as empty:
-                names = {s.name for s in rec.scanners}
-                other = {s.name for s in empty.scanners}
-                if names != other:
-                    raise InputError(f"{learn}: scanners {sorted(other)} differ from those of "
-                                     f"{recording}: {sorted(names)}")
-                by_name = {s.name: s for s in rec.scanners}
-                from crowdscan.types import Scan
-
-                model.learn(Scan(by_name[s.scanner.name], s.stamp_ns, s.ranges, s.index)
-                            for s in empty.scans())
+            learn_from_recording(model, learn, rec.scanners)
         index = {s.name: i for i, s in enumerate(rec.scanners)}
         stamps: list[int] = []
         ready: list[bool] = []

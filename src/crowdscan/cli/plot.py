@@ -9,7 +9,8 @@ import click
 from crowdscan.cli.base import handle_errors, main
 
 # keep in step with crowdscan.viz.figures.FIGURES (not imported here: matplotlib is heavy)
-_FIGURES = ("scene", "tracks-count", "detections-count", "count-error", "timings")
+_FIGURES = ("scene", "tracks-count", "detections-count", "count-error", "timings",
+            "accumulation", "static-dynamic", "occupancy", "segments", "objects")
 
 
 @main.command()
@@ -20,7 +21,8 @@ _FIGURES = ("scene", "tracks-count", "detections-count", "count-error", "timings
 @click.option("--gt", type=click.Path(path_type=Path), default=None,
               help="Ground truth gt.csv (default: in RESULTS_DIR or beside the recording).")
 @click.option("--time", "time_s", type=float, default=None,
-              help="Recording time (s) of the frame the scene shows (default: the middle).")
+              help="Seconds after the recording's start of the frame the single-frame "
+                   "figures show (default: the middle).")
 @click.option("--scanners", "scanners_toml", type=click.Path(path_type=Path), default=None,
               help="Scanner poses TOML, when the recording has no /tf_static.")
 @click.option("--every", type=click.IntRange(min=1), default=50, show_default=True,
@@ -41,6 +43,14 @@ def plot(figure: str, results_dir: Path, recording: Path | None, gt: Path | None
     detections-count  detections.csv + gt.csv              [C] Fig. 11
     count-error       counts.csv (fused rows) + gt.csv     [R] Fig. 5
     timings           timings.json                         ms per frame per stage
+    accumulation      config.toml + --recording (legs)     [C] Fig. 7-9
+    static-dynamic    config.toml + --recording            [R] Fig. 2
+    occupancy         config.toml + --recording            [R] Fig. 1
+    segments          config.toml + --recording (bodies)   [R] Fig. 6
+    objects           config.toml + --recording (bodies)   [R] Fig. 8
+
+    The last five replay the recording through the configured pipeline up to
+    --time and draw that stage's state there.
     """
     from crowdscan.viz.figures import draw_figure
     from crowdscan.viz.plots import save_png

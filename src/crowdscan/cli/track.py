@@ -34,12 +34,17 @@ from crowdscan.cli.base import handle_errors, main
                    "independent MAP elsewhere ([C] §6.3); independent = [C] §6.2 only. "
                    "Default: [pipeline] association of --config when it sets one, else "
                    "rbmcdaf.")
+@click.option("--learn", "learn", type=click.Path(path_type=Path), default=None,
+              help="Learn the reference background from this (empty) recording of the same "
+                   "scanners instead of the first learn_time seconds.")
 def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | None,
-          config: Path | None, background: str | None, association: str | None) -> None:
+          config: Path | None, background: str | None, association: str | None,
+          learn: Path | None) -> None:
     """Track every person in RECORDING; write tracks.csv, counts.csv and config.toml."""
     from rich.console import Console
     from rich.progress import Progress
 
+    from crowdscan.background import learn_from_recording
     from crowdscan.config import Config
     from crowdscan.io.atomic import ensure_dir
     from crowdscan.io.results import FUSED, CountsWriter, TracksWriter, write_config_toml
@@ -69,6 +74,8 @@ def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | No
     t_start = time.perf_counter()
     with open_recording(recording, scanners_toml=scanners_toml) as rec:
         pipe = Pipeline.from_config(cfg, rec.scanners)
+        if learn is not None:
+            learn_from_recording(pipe.background, learn, rec.scanners)
         bodies = cfg.pipeline.mode == "bodies"
         with (TracksWriter(out_dir / "tracks.csv") as tw,
               CountsWriter(out_dir / "counts.csv") as cw,

@@ -1,7 +1,9 @@
 """Write a :class:`~crowdscan.simulation.core.Simulation` to one output folder.
 
 Files (see ``docs/formats.md``): ``recording.mcap`` (ROS2 LaserScan per
-scanner + ``/tf_static``), ``scanners.toml`` (true poses), ``gt.csv``,
+scanner + ``/tf_static``), ``background.mcap`` (the same scanners looking at
+the empty scene for :data:`BACKGROUND_SECONDS`, for ``--learn``),
+``scanners.toml`` (true poses), ``gt.csv``,
 ``scene.toml`` (reloadable with ``--scene``) and ``truth.npz`` (which person
 each return hit).  Every file is written atomically and byte-reproducibly:
 the same seed gives the same bytes.
@@ -26,6 +28,7 @@ if TYPE_CHECKING:
     from crowdscan.simulation.core import Progress, Simulation
 
 FIXED_FRAME = "world"
+BACKGROUND_SECONDS = 3.0  # of empty scene: comfortably above the reference's min_scans at 10 Hz
 _EPOCH = (1980, 1, 1, 0, 0, 0)  # fixed zip member time: reproducible bytes
 
 
@@ -77,6 +80,23 @@ def read_truth(path: str | PathLike[str]) -> dict[str, np.ndarray]:
         return {k: data[k] for k in data.files}
 
 
+def background_scans(sim: Simulation) -> list[Scan]:
+    """The scanners of ``sim`` looking at its scene with nobody in it.
+
+    What a user records before opening the doors, to learn the reference
+    background from (``--learn background.mcap``) instead of from a crowd
+    that may stand still through the learning window.
+    """
+    import dataclasses
+
+    from crowdscan.simulation.core import run_scene
+
+    scene = sim.scene
+    empty = dataclasses.replace(scene, people=dataclasses.replace(
+        scene.people, source="crowd", count=0, min_present=0))
+    return run_scene(empty, BACKGROUND_SECONDS, sim.seed + 1).scans
+
+
 def write_simulation(sim: Simulation, out_dir: str | PathLike[str],
                      progress: Progress | None = None) -> None:
     """Write all output files of ``sim`` into ``out_dir`` (created if needed)."""
@@ -93,6 +113,8 @@ def write_simulation(sim: Simulation, out_dir: str | PathLike[str],
             yield scan
 
     write_recording(out / "recording.mcap", sim.scanners, scans(), fixed_frame=FIXED_FRAME)
+    write_recording(out / "background.mcap", sim.scanners, background_scans(sim),
+                    fixed_frame=FIXED_FRAME)
     write_scanners_toml(out / "scanners.toml", sim.scanners, FIXED_FRAME)
     write_gt_csv(out / "gt.csv", sim.gt)
     header = (f"# crowdscan simulation scene ({sim.scene.name}); "
