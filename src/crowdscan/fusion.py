@@ -112,7 +112,7 @@ class FusionParams:
     single_view_rule : {"consistent", "hidden"}
         When a non-cross-validated segment becomes a single-view object:
         ``"hidden"`` — both its boundary returns are hidden from every other
-        scanner; ``"consistent"`` (default; fused ``|Δn|`` 0.22 instead of 0.24
+        scanner; ``"consistent"`` (default; fused ``|Δn|`` 0.48 instead of 0.54
         on lab seeds 21, 22) — no other scanner looked through either boundary
         return (a return there farther by ``occlusion_margin``, or none) and no
         segment of another scanner validates it (that scanner saw it, and the
