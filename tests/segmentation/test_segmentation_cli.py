@@ -85,7 +85,7 @@ def test_count_error_floor(counted: dict) -> None:
         assert fz[name]["mean_abs"] < 0.6  # measured 0.31 and 0.40
         assert fz[name]["mean_abs"] < th[name]["mean_abs"]
         assert fz[name]["var"] < th[name]["var"]
-    assert fz["fused"]["mean_abs"] < 0.9  # measured 0.58
+    assert fz["fused"]["mean_abs"] < 0.9  # measured 0.54
 
 
 def test_evaluate_count_table(lab: Path, counted: dict) -> None:
@@ -162,8 +162,8 @@ def test_table1_shape_on_short_lab() -> None:
     for scanner in ("/scan_0", "/scan_1", "fused"):
         fuzzy = table["fuzzy"][scanner]
         others = [row[scanner] for name, row in table.items() if name != "fuzzy"]
-        assert fuzzy["var"] < min(o["var"] for o in others)  # measured 0.30 / 0.40 / 0.51
-        assert fuzzy["mean_abs"] < 0.7  # measured 0.45 / 0.44 / 0.59
+        assert fuzzy["var"] < min(o["var"] for o in others)  # measured 0.30 / 0.40 / 0.44
+        assert fuzzy["mean_abs"] < 0.7  # measured 0.45 / 0.44 / 0.54
     cp = res["close_pairs"]
     assert cp["frames_with_close_pair"] >= cp["not_separated_by_any_scanner"] \
         >= cp["resolved_by_fusion"] >= 1
