@@ -247,7 +247,6 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     from crowdscan.tomlio import dumps_toml
     from crowdscan.viz.animate import pick_frames
     from crowdscan.viz.data import trajectories_from_tracks, trajectories_from_truth
-    from crowdscan.worldpoints import world_points
 
     def tell(stage: str, done: int, total: int) -> None:
         if progress is not None:
@@ -295,7 +294,7 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     anim_times: list[float] = []
     anim_points: list[FloatArray] = []
     thr_rows: list[Any] = []
-    snapshot: Snapshot | None = None
+    snap: Snapshot | None = None
     pipeline_s = 0.0
     try:
         pipe = Pipeline.from_config(config, rec.scanners)
@@ -332,13 +331,13 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
                 anim_points.append(np.array(res.points.xy))
             # the single-frame figures: the first frame after snap_time (legs: with a new
             # stance foot, so that Fig. 9's newly appeared maxima are there to see)
-            if snapshot is None and frame.time >= snap_time and (
+            if snap is None and frame.time >= snap_time and (
                     sim.mode != "legs" or bool(res.detections.new.any())):
-                snapshot = _snapshot(frame, res, pipe, index, sim, occ, world_points)
+                snap = snapshot(frame, res, pipe, sim.gt, occ)
             tell(f"track {preset}", k + 1, n_frames)
     finally:
         rec.close()
-    if snapshot is None and frame_times:
+    if snap is None and frame_times:
         raise InputError(f"demo: no frame of the {preset} run after the background's learning "
                          f"time ({learn:g} s) had a detection to show; use a longer duration")
 
@@ -417,30 +416,57 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
         timings_ms=timings_ms, metrics=metrics, detection=detection,
         config_toml=dumps_toml(config.to_dict()),
         tracks=trajectories_from_tracks(track_table), truth=trajectories_from_truth(gt),
-        gt=gt, snapshot=snapshot, anim_times=anim_times, anim_points=anim_points,
+        gt=gt, snapshot=snap, anim_times=anim_times, anim_points=anim_points,
         count_delta=count_delta, counting=counting, detection_per_frame=det_per_frame,
         every=every,
         detection_times=det_times)
 
 
-def _snapshot(frame: Frame, res: StepResult, pipe: Any, index: dict[str, int], sim: Any,
-              occ: Any, world_points: Any) -> Snapshot:
-    """The stage outputs of one frame, for the single-frame figures."""
+def snapshot(frame: Frame, res: StepResult, pipe: Any, gt: Any = None,
+             occupancy: Any = None) -> Snapshot:
+    """The stage outputs of one frame, for the single-frame figures.
+
+    Parameters
+    ----------
+    frame : Frame
+        The frame just given to ``pipe.step``.
+    res : StepResult
+        What that step returned.
+    pipe : Pipeline
+        The pipeline, right after that step (its accumulator, configuration).
+    gt : GroundTruthTable, optional
+        For the true positions in the fused-objects figure.
+    occupancy : OccupancyBackground, optional
+        A polar occupancy model fed with the recording's scans so far (for
+        [R] Fig. 1: its grid of the first scanner).
+
+    Notes
+    -----
+    Bodies mode: the pipeline does not keep its segmentations, so the frame's
+    scans are segmented and fused again with the pipeline's own parameters and
+    the same foreground masks (recovered exactly from ``res.points``): the
+    same stage code on the same input, hence the same segments and objects.
+    """
     from crowdscan.fusion import fuse
     from crowdscan.segmentation.fuzzy import segment_scan
+    from crowdscan.worldpoints import world_points
 
+    index = pipe.scanner_index
     all_pts = world_points(frame, [s.valid for s in frame.scans], index)
-    fg_keys = set(zip(res.points.scanner_index.tolist(), res.points.beam.tolist(), strict=True))
-    static = np.array([(int(s), int(b)) not in fg_keys for s, b in
-                       zip(all_pts.scanner_index.tolist(), all_pts.beam.tolist(), strict=True)],
-                      bool)
-    gt_rows = sim.gt.time == sim.gt.time[np.argmin(np.abs(sim.gt.time - frame.time))]
+    # a return is static unless the step kept it as foreground (same scanner and beam)
+    stride = max(s.n_beams for s in pipe.scanners) + 1
+    static = ~np.isin(all_pts.scanner_index * stride + all_pts.beam,
+                      res.points.scanner_index * stride + res.points.beam)
+    truth_xy = None
+    if gt is not None and len(gt):
+        rows = gt.time == gt.time[np.argmin(np.abs(gt.time - frame.time))]
+        truth_xy = np.stack((gt.x[rows], gt.y[rows]), axis=1)
     snap = Snapshot(time=frame.time, returns=np.array(all_pts.xy), static=static,
                     foreground=np.array(res.points.xy),
                     foreground_scanner=np.array(res.points.scanner_index),
                     detections_xy=np.array(res.detections.xy),
-                    detections_new=np.array(res.detections.new),
-                    truth_xy=np.stack((sim.gt.x[gt_rows], sim.gt.y[gt_rows]), axis=1))
+                    detections_new=np.array(res.detections.new), truth_xy=truth_xy)
+    occ = occupancy
     if pipe.mode == "legs" and len(res.detections):
         # centre the view on the strongest new maximum (else the strongest of all)
         pick = res.detections.new if res.detections.new.any() else np.ones(len(res.detections),

@@ -198,6 +198,7 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
         first_ns: int | None = None
         last_ns: int | None = None
         period_ns = 0
+        frame_stamps: list[int] = []
         bagdir = Path(tmpdir) / "bag"
         with Writer(bagdir, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
             conns = {s.name: writer.add_connection(s.name, LASERSCAN, typestore=store)
@@ -240,6 +241,7 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
                     period_ns = fr.stamp_ns - last_ns
                 first_ns = fr.stamp_ns if first_ns is None else first_ns
                 last_ns = fr.stamp_ns
+                frame_stamps.append(fr.stamp_ns)
                 # the latest track stamp in (previous frame, this frame]
                 k = j
                 while k < len(t_stamps) and t_stamps[k] <= fr.stamp_ns:
@@ -252,6 +254,8 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
                 writer.write(mconn, fr.stamp_ns, store.serialize_cdr(arr, MARKER_ARRAY))
                 counts[TRACKS_TOPIC] += 1
         _check_match(tracks, t_stamps, first_ns, last_ns, period_ns, results_dir, recording)
+        check_frame_stamps(t_stamps, np.asarray(frame_stamps, np.int64),
+                           Path(results_dir) / "tracks.csv", recording)
         mcaps = sorted(bagdir.glob("*.mcap"))
         if len(mcaps) != 1:
             raise InputError(f"{target}: rosbags wrote {len(mcaps)} .mcap files, expected 1")
@@ -292,3 +296,27 @@ def _check_match(tracks: TrackTable, t_stamps: np.ndarray, first_ns: int | None,
             f"{Path(results_dir) / 'tracks.csv'}: does not match recording {recording}: "
             f"tracks span {lo / NS_PER_S:.3f}–{hi / NS_PER_S:.3f} s, the recording's frames "
             f"{first_ns / NS_PER_S:.3f}–{last_ns / NS_PER_S:.3f} s")
+
+
+def check_frame_stamps(result_ns: np.ndarray, frame_ns: np.ndarray,
+                       results_file: str | os.PathLike[str],
+                       recording: str | os.PathLike[str], min_share: float = 0.9) -> None:
+    """Results made from a recording carry its frame stamps exactly: check that they do.
+
+    Of the distinct result stamps within the span of ``frame_ns`` (the frames
+    read so far, in order), at least ``min_share`` must equal a frame stamp to
+    the nanosecond; otherwise the results come from another recording (or
+    another frame assembly) → :class:`InputError`.
+    """
+    f = np.asarray(frame_ns, np.int64)
+    r = np.unique(np.asarray(result_ns, np.int64))
+    if f.size == 0 or r.size == 0:
+        return
+    inside = r[(r >= f[0]) & (r <= f[-1])]
+    if inside.size == 0:
+        return
+    share = float(np.isin(inside, f).mean())
+    if share < min_share:
+        raise InputError(f"{results_file}: does not match recording {recording}: only "
+                         f"{100 * share:.0f} % of its times are frame times of the recording")
+

@@ -108,3 +108,33 @@ def test_bad_input(tmp_path: Path) -> None:
     assert r.output.count("\n") == 1 and "cannot create output folder" in r.output
     r = CliRunner().invoke(main, ["demo", "--out", str(tmp_path / "o"), "--duration", "5"])
     assert r.exit_code == 2 and "too short" in r.output and r.output.count("\n") == 1
+
+
+def test_replayed_figures(demo: DemoResult, tmp_path: Path) -> None:
+    from crowdscan.cli import main
+
+    runner = CliRunner()
+    for run, figures in (("hall", ["accumulation", "static-dynamic", "occupancy"]),
+                         ("lab", ["segments", "objects", "static-dynamic"])):
+        res = demo.out_dir / run / "results"
+        rec = demo.out_dir / run / "recording" / "recording.mcap"
+        for fig in figures:
+            out = tmp_path / f"{run}-{fig}.png"
+            r = runner.invoke(main, ["plot", fig, str(res), "--recording", str(rec),
+                                     "--time", "5", "--out", str(out), "--dpi", "40"])
+            assert r.exit_code == 0, (run, fig, r.output)
+            assert out.read_bytes()[:4] == b"\x89PNG"
+    hall = demo.out_dir / "hall" / "results"
+    lab = demo.out_dir / "lab" / "results"
+    rec = demo.out_dir / "hall" / "recording" / "recording.mcap"
+    for args, needle in [
+        (["accumulation", str(lab), "--recording", str(rec)], "needs a legs-mode result"),
+        (["segments", str(hall), "--recording", str(rec)], "needs a bodies-mode result"),
+        (["occupancy", str(hall)], "pass --recording"),
+        (["static-dynamic", str(hall), "--recording", str(rec), "--time", "99"],
+         "outside the recording"),
+        (["static-dynamic", str(lab), "--recording", str(rec)], "does not match recording"),
+    ]:
+        r = runner.invoke(main, ["plot", *args, "--out", str(tmp_path / "x.png")])
+        assert r.exit_code == 2 and needle in r.output, (args, r.output)
+        assert r.output.count("\n") == 1

@@ -111,6 +111,17 @@ def test_recording_that_does_not_match(case: tuple[Path, Path, TrackTable],
     assert not out.exists() and list(tmp_path.glob(".o.mcap*")) == []
 
 
+def test_results_of_another_frame_timing(case: tuple[Path, Path, TrackTable],
+                                         tmp_path: Path) -> None:
+    rec, _res, table = case
+    # same span, but not this recording's frame stamps (1 ms off): another recording
+    off = TrackTable(table.stamp_ns + 1_000_000, table.track_id, table.x, table.y,
+                     table.vx, table.vy, table.existence)
+    write_tracks_csv(tmp_path / "r" / "tracks.csv", off)
+    with pytest.raises(InputError, match="0 % of its times are frame times"):
+        export_mcap(tmp_path / "r", rec, tmp_path / "o.mcap")
+
+
 def test_unwritable_output(case: tuple[Path, Path, TrackTable], tmp_path: Path) -> None:
     rec, res, _ = case
     (tmp_path / "file").write_text("x")

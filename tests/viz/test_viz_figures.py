@@ -100,8 +100,8 @@ def test_figure_titles_carry_the_numbers(folder: tuple[Path, Path]) -> None:
     err = draw_figure("count-error", res)
     legend = [t.get_text() for t in err.axes[0].get_legend().get_texts()]
     assert legend == ["fused: mean|Δn| 0.250, var 0.062"]
-    scene = draw_figure("scene", res, recording=rec, time=T0 / NS_PER_S + 1.0)
-    assert scene.axes[0].get_title() == "Scene at t = 1001.00 s — 2 trajectories"
+    scene = draw_figure("scene", res, recording=rec, time=1.0)
+    assert scene.axes[0].get_title() == "Scene at t = 1.00 s — 2 trajectories"
 
 
 def test_missing_files_and_mismatch(folder: tuple[Path, Path], tmp_path: Path) -> None:

@@ -15,7 +15,21 @@ figure            needs                                          source
 ``count``
 ``count-error``   counts.csv (fused rows) + gt.csv               [R] Fig. 5
 ``timings``       timings.json                                   per-stage cost
+``accumulation``  config.toml + --recording (legs)               [C] Fig. 7–9
+``static-``       config.toml + --recording                      [R] Fig. 2
+``dynamic``
+``occupancy``     config.toml + --recording                      [R] Fig. 1
+``segments``      config.toml + --recording (bodies)             [R] Fig. 6
+``objects``       config.toml + --recording (bodies)             [R] Fig. 8
 ================  =============================================  ==========================
+
+The last five show a stage's internal state at one frame, which no result
+file holds: they *replay* the recording through the pipeline configured by the
+folder's ``config.toml`` up to ``--time`` and draw the stage's own state
+there (the accumulator's image and density; the background's decisions; a
+polar occupancy model of the first scanner — the pipeline's own when its
+background is ``occupancy``; the frame's segmentation and fusion, see
+:func:`crowdscan.demo.snapshot`).
 """
 
 from __future__ import annotations
@@ -24,6 +38,7 @@ import json
 import os
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -41,6 +56,11 @@ from crowdscan.viz.data import (
 
 FIGURES: dict[str, str] = {
     "scene": "scene with returns, scanners and trajectories by id ([C] Fig. 15)",
+    "accumulation": "accumulated image, Parzen density and stance feet ([C] Fig. 7–9)",
+    "static-dynamic": "one frame's returns split into static and dynamic ([R] Fig. 2)",
+    "occupancy": "polar occupancy grid of the first scanner ([R] Fig. 1)",
+    "segments": "fuzzy segments of one scan with P(p_i) ([R] Fig. 6)",
+    "objects": "fused extended objects of one frame with P(a, b) ([R] Fig. 8)",
     "tracks-count": "true vs. tracked number of people over frames ([C] Fig. 20)",
     "detections-count": "true vs. detected number of people over frames ([C] Fig. 11)",
     "count-error": "Δn of the fused count over time ([R] Fig. 5)",
@@ -86,30 +106,103 @@ def _check_overlap(results: Path, what: str, times: np.ndarray, rec_start: float
 
 
 def frame_returns(recording: str | os.PathLike[str], time: float | None,
-                  scanners_toml: str | os.PathLike[str] | None = None
+                  scanners_toml: str | os.PathLike[str] | None = None,
+                  tracks: tuple[Path, np.ndarray] | None = None
                   ) -> tuple[np.ndarray, tuple[Scanner, ...], float, float, float]:
     """All valid returns (world frame) of the recording's frame nearest ``time``.
 
-    Returns ``(xy (N, 2), scanners, frame time, first time, last time)``; with
-    ``time=None`` the middle frame.  Streams the recording (bounded memory).
+    ``time`` is in seconds after the recording's first message (``None``: the
+    middle).  Returns ``(xy (N, 2), scanners, frame time, first time, last
+    time)``, times in the recording's clock.  Streams the recording.  With
+    ``tracks = (file, stamps_ns)`` the result stamps are checked against the
+    frames read (:func:`crowdscan.export.check_frame_stamps`).
     """
+    from crowdscan.export import check_frame_stamps
     from crowdscan.io.rosbag import open_recording
     from crowdscan.worldpoints import world_points
 
     with open_recording(recording, scanners_toml=scanners_toml) as rec:
         index = {s.name: i for i, s in enumerate(rec.scanners)}
         start, end = rec.start_ns / NS_PER_S, rec.end_ns / NS_PER_S
-        target = 0.5 * (start + end) if time is None else time
+        target = 0.5 * (start + end) if time is None else start + time
         best = None
+        frame_ns: list[int] = []
         for frame in rec.frames():
+            frame_ns.append(frame.stamp_ns)
             if best is None or abs(frame.time - target) < abs(best.time - target):
                 best = frame
             elif frame.time > target:
                 break
+        if tracks is not None:
+            check_frame_stamps(tracks[1], np.array(frame_ns, np.int64), tracks[0], recording)
         if best is None:
             return np.zeros((0, 2)), tuple(rec.scanners), target, start, end
         pts = world_points(best, [s.valid for s in best.scans], index)
         return pts.xy, tuple(rec.scanners), best.time, start, end
+
+
+REPLAY_MODE: dict[str, str | None] = {"accumulation": "legs", "static-dynamic": None,
+                                      "occupancy": None, "segments": "bodies",
+                                      "objects": "bodies"}
+"""Figures drawn by replaying the pipeline, and the mode each needs (None: either)."""
+
+
+def replay_snapshot(results_dir: Path, recording: str | os.PathLike[str] | None,
+                    time: float | None, figure: str,
+                    scanners_toml: str | os.PathLike[str] | None = None,
+                    gt: GroundTruthTable | None = None) -> tuple[Any, tuple[Scanner, ...], float]:
+    """Replay ``recording`` through the results' pipeline up to ``time``; the frame's snapshot.
+
+    Returns ``(snapshot, scanners, seconds after the recording's start)``.
+    """
+    from crowdscan.background import OccupancyBackground
+    from crowdscan.config import Config
+    from crowdscan.demo import snapshot
+    from crowdscan.export import check_frame_stamps
+    from crowdscan.io.rosbag import open_recording
+    from crowdscan.pipeline import Pipeline
+
+    config = Config.load(_need(results_dir, "config.toml", figure))
+    need = REPLAY_MODE[figure]
+    if need is not None and config.pipeline.mode != need:
+        raise InputError(f"{results_dir}: figure {figure!r} needs a {need}-mode result "
+                         f"(config.toml: mode = {config.pipeline.mode!r})")
+    if recording is None:
+        raise InputError(f"{results_dir}: figure {figure!r} replays the pipeline: pass "
+                         "--recording (the recording the results came from)")
+    with open_recording(recording, scanners_toml=scanners_toml) as rec:
+        start, end = rec.start_ns / NS_PER_S, rec.end_ns / NS_PER_S
+        tracks = results_dir / "tracks.csv"
+        if tracks.is_file():
+            _check_overlap(results_dir, "tracks.csv", read_tracks_csv(tracks).time, start, end,
+                           recording)
+        target = 0.5 * (start + end) if time is None else start + time
+        if not start <= target <= end:
+            raise InputError(f"{recording}: --time {target - start:.3f} s is outside the "
+                             f"recording (0–{end - start:.3f} s)")
+        pipe = Pipeline.from_config(config, rec.scanners)
+        occ = None
+        if figure == "occupancy":
+            occ = (pipe.background if isinstance(pipe.background, OccupancyBackground)
+                   else OccupancyBackground(rec.scanners[:1]))
+        first = rec.scanners[0].name
+        frame_ns: list[int] = []
+        for frame in rec.frames():
+            res = pipe.step(frame)
+            frame_ns.append(frame.stamp_ns)
+            if occ is not None and occ is not pipe.background:
+                for scan in frame.scans:
+                    if scan.scanner.name == first:
+                        occ.foreground(scan)
+            if frame.time >= target and (figure != "accumulation"
+                                         or bool(res.detections.new.any())):
+                if tracks.is_file():
+                    check_frame_stamps(read_tracks_csv(tracks).stamp_ns, np.array(frame_ns),
+                                       tracks, recording)
+                return snapshot(frame, res, pipe, gt, occ), tuple(rec.scanners), \
+                    frame.time - start
+    raise InputError(f"{recording}: no frame from t = {target - start:.3f} s on "
+                     + ("with a newly appeared maximum" if figure == "accumulation" else ""))
 
 
 def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
@@ -129,7 +222,9 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
     gt : path-like, optional
         Ground truth; default ``gt.csv`` in the results folder or beside the recording.
     time : float, optional
-        Recording time of the frame ``scene`` shows (default: the middle).
+        Seconds after the recording's start of the frame the single-frame
+        figures show (default: the middle; ``accumulation`` takes the first
+        frame from then on with a newly appeared maximum).
     scanners_toml : path-like, optional
     every : int
         Sample every ``every``-th ground-truth frame for the count figures.
@@ -144,8 +239,48 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
     d = Path(results_dir)
     if figure not in FIGURES:
         raise InputError(f"unknown figure {figure!r} (known: {', '.join(FIGURES)})")
+    if figure in REPLAY_MODE:
+        truth_table = None
+        if figure == "objects":
+            try:
+                truth_table = find_gt(d, gt, recording, figure)
+            except InputError:
+                if gt is not None:
+                    raise
+        snap, scanners_r, t_rel = replay_snapshot(d, recording, time, figure, scanners_toml,
+                                                  truth_table)
+        at = f" at t = {t_rel:.2f} s"
+        if figure == "accumulation":
+            if snap.accumulation is None:
+                raise InputError(f"{recording}: no maximum to centre the view on at "
+                                 f"t = {t_rel:.2f} s")
+            img, den, ext = snap.accumulation
+            return plots.plot_accumulation(image=img, density=den, extent=ext,
+                                           maxima=snap.detections_xy, new=snap.detections_new,
+                                           foreground=snap.foreground,
+                                           title=f"Accumulated distribution{at}")
+        if figure == "static-dynamic":
+            return plots.plot_static_dynamic(xy=snap.returns, static=snap.static,
+                                             scanners=scanners_r,
+                                             title=f"Static and dynamic returns{at}")
+        if figure == "occupancy":
+            if snap.occupancy is None:
+                raise InputError(f"{recording}: the occupancy grid of {scanners_r[0].name} "
+                                 f"is not set up at t = {t_rel:.2f} s (too few scans)")
+            prob, ang, edges, _ = snap.occupancy
+            return plots.plot_occupancy_grid(probability=prob, angles=ang, range_edges=edges,
+                                             title=f"Polar occupancy grid of "
+                                                   f"{scanners_r[0].name}{at}")
+        if figure == "segments":
+            return plots.plot_segments(snap.segments, returns=snap.segment_returns,
+                                       scanners=scanners_r[:1],
+                                       title=f"Fuzzy segments of {scanners_r[0].name}{at}")
+        return plots.plot_objects(snap.objects, points=snap.foreground,
+                                  point_scanner=snap.foreground_scanner, scanners=scanners_r,
+                                  truth=snap.truth_xy, title=f"Fused objects{at}")
     if figure == "scene":
-        tracks = trajectories_from_tracks(read_tracks_csv(_need(d, "tracks.csv", figure)))
+        track_table = read_tracks_csv(_need(d, "tracks.csv", figure))
+        tracks = trajectories_from_tracks(track_table)
         truth = None
         if gt is not None or (d / "gt.csv").is_file() or recording is not None:
             try:
@@ -157,9 +292,10 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
         scanners: tuple[Scanner, ...] = ()
         title = "Scene"
         if recording is not None:
-            bg, scanners, t_frame, start, end = frame_returns(recording, time, scanners_toml)
+            bg, scanners, t_frame, start, end = frame_returns(
+                recording, time, scanners_toml, (d / "tracks.csv", track_table.stamp_ns))
             _check_overlap(d, "tracks.csv", tracks.time, start, end, recording)
-            title = f"Scene at t = {t_frame:.2f} s"
+            title = f"Scene at t = {t_frame - start:.2f} s"
         return plots.plot_scene(background=bg, foreground=np.zeros((0, 2)),
                                 scanners=scanners, tracks=tracks, truth=truth,
                                 title=title)
