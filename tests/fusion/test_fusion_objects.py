@@ -122,3 +122,28 @@ def test_detections() -> None:
 def test_bad_params(key: str, value: float) -> None:
     with pytest.raises(ConfigError, match=key):
         params_from_dict(FusionParams, {key: value}, "fusion")
+
+
+def test_invariant_to_scanner_order_and_world_frame() -> None:
+    import math
+
+    from fusion_scenes import RES
+
+    from crowdscan.types import Scan, Scanner, ScannerPose
+
+    people = np.array([[2.0, 2.0], [3.0, 3.0], [3.5, 3.5], [5.0, 4.0], [4.4, 2.2]])
+    scanners, segs, r = fused(people)
+    swapped = fuse(segs[::-1], scanners, FusionParams())
+    assert swapped.count == pytest.approx(r.count, abs=1e-9)
+    # move the whole world (scanners and people) by a rigid transform: nothing changes
+    yaw, t = 0.7, np.array([-3.0, 11.0])
+    rot = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    moved = [Scanner(s.name, s.frame_id, s.angle_min, RES, s.n_beams, s.range_min, s.range_max,
+                     ScannerPose(*(rot @ [s.pose.x, s.pose.y] + t), s.pose.yaw + yaw))
+             for s in scanners]
+    scans = [Scan(m, 0, seg.scan_ranges, 0) for m, seg in zip(moved, segs, strict=True)]
+    segs2 = [segment_scan(s, FuzzyParams(), scanner_index=k) for k, s in enumerate(scans)]
+    r2 = fuse(segs2, moved, FusionParams())
+    assert r2.count == pytest.approx(r.count, abs=1e-9)
+    assert np.allclose(r2.centers, r.centers @ rot.T + t, atol=1e-9)
+    assert np.allclose(r2.axes, r.axes, atol=1e-9)
