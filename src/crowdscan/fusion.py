@@ -394,7 +394,7 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
     pair_id: list[IntArray] = []
     pair_rows: list[IntArray] = []
     crossed = [np.zeros(c.nodes.shape[0], dtype=bool) for c in cands]
-    unseen = [np.ones(c.nodes.shape[0], dtype=bool) for c in cands]
+    uncontradicted = [np.ones(c.nodes.shape[0], dtype=bool) for c in cands]
     for x in range(len(cands)):
         for y in range(x + 1, len(cands)):
             ci, cj = cands[x], cands[y]
@@ -402,8 +402,8 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
             ins_a, hid_a, thr_a = _boundary_view(ci, cj, sj, params)
             ins_b, hid_b, thr_b = _boundary_view(cj, ci, si, params)
             val_a, val_b = _validated(ins_a, hid_a), _validated(ins_b, hid_b)
-            unseen[x] &= ~thr_a.any(axis=1) & ~val_a.any(axis=1)
-            unseen[y] &= ~thr_b.any(axis=1) & ~val_b.any(axis=1)
+            uncontradicted[x] &= ~thr_a.any(axis=1) & ~val_a.any(axis=1)
+            uncontradicted[y] &= ~thr_b.any(axis=1) & ~val_b.any(axis=1)
             cv = val_a & val_b.T
             if not cv.any():
                 continue
@@ -436,7 +436,7 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
     n_single = 0
     if params.single_view:
         for x, c in enumerate(cands):
-            keep = unseen[x] & ~crossed[x]
+            keep = uncontradicted[x] & ~crossed[x]
             if not keep.any():
                 continue
             k = np.flatnonzero(keep)
