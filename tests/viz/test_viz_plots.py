@@ -174,3 +174,17 @@ def test_save_png_atomic(tmp_path: object) -> None:
 def test_id_colors_stable() -> None:
     a = plots.id_colors(np.array([3, 4, 3]))
     assert np.array_equal(a[0], a[2]) and not np.array_equal(a[0], a[1])
+
+
+def test_occupancy_pooling_keeps_thin_walls_visible() -> None:
+    angles = np.linspace(-1.5, 1.5, 361)
+    edges = np.arange(601) * 0.05  # 30 m in 5 cm bins: one bin is thinner than a pixel
+    prob = np.full((361, 600), 0.5)
+    prob[:, 300] = 1.0  # a wall at 15 m, one bin thick
+    red = (165, 0, 38)  # RdYlBu_r at 1.0
+    pooled = _png_array(plots.plot_occupancy_grid(probability=prob, angles=angles,
+                                                  range_edges=edges))
+    raw = _png_array(plots.plot_occupancy_grid(probability=prob, angles=angles,
+                                               range_edges=edges, max_bins=10_000))
+    # (both include the colour bar's red end; the difference is the wall)
+    assert _color_pixels(pooled, red, 60) > _color_pixels(raw, red, 60) + 60

@@ -126,3 +126,14 @@ def test_report_renders_in_headless_chromium(tmp_path: Path) -> None:
     img = np.asarray(Image.open(shot).convert("RGB")).astype(int)
     assert img.shape[:2] == (2000, 1280)
     assert len(np.unique(img.reshape(-1, 3), axis=0)) > 50  # text and figures, not a blank page
+
+
+def test_report_columns_per_run() -> None:
+    text = render_report(title="t", summary="s", columns=("hall (legs)", "lab (bodies)"),
+                         metrics={"MOTA": [0.5, 0.9], "detection ratio": [0.93, None]},
+                         timings={"track": [1.25, 0.5]}, details={"frames": [1200, 375]})
+    assert "<th>metric</th><th>hall (legs)</th><th>lab (bodies)</th>" in text
+    assert ('<tr><td>MOTA</td><td class="num">0.5</td><td class="num">0.9</td></tr>'
+            in text)
+    assert '<tr><td>detection ratio</td><td class="num">0.93</td><td></td></tr>' in text
+    assert '<td class="num">1200</td><td class="num">375</td>' in text
