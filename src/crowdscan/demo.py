@@ -274,9 +274,10 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     rec = open_recording(rec_dir / "recording.mcap", scanners_toml=rec_dir / "scanners.toml")
     n_frames = len(sim.frames)
     t_start = sim.gt.time[0] if len(sim.gt) else 0.0
-    # the animation shows the tracked part: from the end of the background's learning on
+    # the animation shows the tracked part: from a second after evaluation starts (tracks
+    # need a few steps to be confirmed once the background is learnt)
     period = duration / max(n_frames, 1)
-    first_anim = min(int(learn / period), max(n_frames - 1, 0))
+    first_anim = min(int((learn + 2 * WARMUP) / period), max(n_frames - 1, 0))
     anim_pick = set((first_anim + pick_frames(n_frames - first_anim, params.gif_frames)).tolist())
     every = params.every or max(1, round(0.5 / period))
     # evaluation starts once the background is learnt and the detector window is full
