@@ -87,6 +87,12 @@ def _centre(p: Person, t: float) -> tuple[np.ndarray, np.ndarray]:
     return b - u * (lap - length), -u * p.speed
 
 
+def _beside(cv: tuple[np.ndarray, np.ndarray], lateral: float) -> np.ndarray:
+    """The point ``lateral`` metres left of a centre, across its velocity."""
+    d = cv[1] / max(float(np.hypot(*cv[1])), 1e-9)
+    return cv[0] + np.array([-d[1], d[0]]) * lateral
+
+
 def feet(p: Person, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Centre, velocity and the two foot centres: a stance foot stays put for one step.
 
@@ -103,15 +109,12 @@ def feet(p: Person, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
         phase = tt - k * 2 * ts
         plant0 = _centre(p, k * 2 * ts + 0.5 * ts + j * ts)
         plant1 = _centre(p, (k + 1) * 2 * ts + 0.5 * ts + j * ts)
-        def at(cv: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-            d = cv[1] / max(np.hypot(*cv[1]), 1e-9)
-            side = np.array([-d[1], d[0]]) * (0.09 if j == 0 else -0.09)
-            return cv[0] + side
+        lateral = 0.09 if j == 0 else -0.09
         if phase < ts:
-            out.append(at(plant0))
+            out.append(_beside(plant0, lateral))
         else:
             w = (phase - ts) / ts
-            out.append((1 - w) * at(plant0) + w * at(plant1))
+            out.append((1 - w) * _beside(plant0, lateral) + w * _beside(plant1, lateral))
     return c, v, out[0], out[1]
 
 
@@ -150,7 +153,7 @@ def cast(origin: np.ndarray, ang: np.ndarray, circles: np.ndarray,
         disc = bq ** 2 - cq[None]
         with np.errstate(invalid="ignore"):
             tt = -bq - np.sqrt(disc)
-        return np.where((disc >= 0) & (tt > 0), tt, np.inf)  # type: ignore[no-any-return]
+        return np.where((disc >= 0) & (tt > 0), tt, np.inf)
 
     for arr, n in ((circles, 4), (ellipses, 6)):
         if len(arr) == 0:
@@ -219,8 +222,8 @@ def generate(world: World, out_dir: Path, fmt: str = "ros1", name: str = "rec",
     for t, k in events:
         sp = world.specs[k]
         circles, ellipses = [], []
-        for x, y, r in world.boxes:
-            circles.append((x, y, r, -1))
+        for bx, by, br in world.boxes:
+            circles.append((bx, by, br, -1))
         for p in world.people:
             if t < p.t0:
                 continue
@@ -248,7 +251,8 @@ def generate(world: World, out_dir: Path, fmt: str = "ros1", name: str = "rec",
             r[idx[16:24]] = np.inf
             r[idx[24:32]] = sp.range_max
             r[idx[32:40]] = sp.range_max + 5.0
-        counts = {int(i): int(c) for i, c in zip(*np.unique(hid[hid >= 0], return_counts=True))}
+        counts = {int(i): int(c) for i, c in zip(*np.unique(hid[hid >= 0], return_counts=True),
+                                                     strict=True)}
         hits_at.append((t, k, counts))
         scans.append((t, k, r.astype(np.float32), rng.uniform(0, 1000, sp.n_beams)
                       .astype(np.float32), counters[k]))
@@ -320,7 +324,7 @@ def _write(world: World, out_dir: Path, fmt: str, name: str,
         return bytes(store.serialize_ros1(msg, typ) if ros1 else store.serialize_cdr(msg, typ))
 
     def header(t_s: float, frame: str, seq: int = 0) -> Any:
-        ns = int(round((world.start_s + t_s) * 1e9))
+        ns = round((world.start_s + t_s) * 1e9)
         stamp = T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
         if ros1:
             return T["std_msgs/msg/Header"](seq=seq, stamp=stamp, frame_id=frame)
@@ -368,12 +372,12 @@ def _write(world: World, out_dir: Path, fmt: str, name: str,
 
     lt = "sensor_msgs/msg/LaserScan"
     tt = "tf2_msgs/msg/TFMessage"
-    t0_ns = int(round(world.start_s * 1e9)) + 1
+    t0_ns = round(world.start_s * 1e9) + 1
     if ros1:
-        from rosbags.rosbag1 import Writer as W1
+        from rosbags.rosbag1 import Writer as Ros1Writer
 
         path = out_dir / f"{name}.bag"
-        with W1(path) as w:
+        with Ros1Writer(path) as w:
             if tf != "none":
                 ctf = w.add_connection("/tf_static", tt, typestore=store, latching=1)
                 w.write(ctf, t0_ns, ser(tf_msg, tt))
@@ -381,21 +385,22 @@ def _write(world: World, out_dir: Path, fmt: str, name: str,
                      for sp in world.specs}
             for t, k, r, inten, i in scans:
                 # receive time: a few ms after the stamp
-                w.write(conns[world.specs[k].topic], int(round((world.start_s + t) * 1e9)) +
+                w.write(conns[world.specs[k].topic], round((world.start_s + t) * 1e9) +
                         3_000_000, ser(scan_msg(t, k, r, inten, i), lt))
         return path
-    from rosbags.rosbag2 import StoragePlugin, Writer as W2
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Ros2Writer
 
     path = out_dir / name
     plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
-    with W2(path, version=9, storage_plugin=plugin) as w2:
+    with Ros2Writer(path, version=9, storage_plugin=plugin) as w2:
         if tf != "none":
             ctf = w2.add_connection("/tf_static", tt, typestore=store)
             w2.write(ctf, t0_ns, ser(tf_msg, tt))
         conns = {sp.topic: w2.add_connection(sp.topic, lt, typestore=store)
                  for sp in world.specs}
         for t, k, r, inten, i in scans:
-            w2.write(conns[world.specs[k].topic], int(round((world.start_s + t) * 1e9)) +
+            w2.write(conns[world.specs[k].topic], round((world.start_s + t) * 1e9) +
                      3_000_000, ser(scan_msg(t, k, r, inten, i), lt))
     return path
 

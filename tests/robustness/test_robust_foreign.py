@@ -14,17 +14,14 @@ from __future__ import annotations
 
 import json
 import math
-import sys
+import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
-
-sys.path.insert(0, str(Path(__file__).parent))
-
-from robust_gen import (  # noqa: E402
+from robust_gen import (
     Generated,
     Spec,
     World,
@@ -35,8 +32,8 @@ from robust_gen import (  # noqa: E402
     standard_people,
 )
 
-from crowdscan.cli import main  # noqa: E402
-from crowdscan.io.rosbag import open_recording  # noqa: E402
+from crowdscan.cli import main
+from crowdscan.io.rosbag import open_recording
 
 EPOCH = 1.7e9
 LEARN = 3.0  # background learning time for the short recordings, seconds
@@ -124,7 +121,7 @@ def test_info_reads_foreign_ros1(legs: tuple[World, Generated, Path]) -> None:
 
 
 def test_rep117_values_from_foreign_drivers(legs: tuple[World, Generated, Path]) -> None:
-    world, gen, _ = legs
+    _, gen, _ = legs
     with open_recording(gen.path) as rec:
         seen = {s.name: 0 for s in rec.scanners}
         for scan in rec.scans():
@@ -151,11 +148,12 @@ def test_ros2_folders_read_the_same_scans(tmp_path: Path, fmt: str) -> None:
     b = generate(world, tmp_path / fmt, fmt=fmt)
     with open_recording(a.path) as ra, open_recording(b.path) as rb:
         assert rb.storage == f"ros2-{fmt}"
-        assert [s.pose for s in ra.scanners] == pytest.approx(  # type: ignore[comparison-overlap]
-            [s.pose for s in rb.scanners])
+        np.testing.assert_allclose([(s.pose.x, s.pose.y, s.pose.yaw) for s in ra.scanners],
+                                   [(s.pose.x, s.pose.y, s.pose.yaw) for s in rb.scanners],
+                                   atol=1e-12)
         sa, sb = list(ra.scans()), list(rb.scans())
     assert len(sa) == len(sb) == sum(a.n_scans.values())
-    for x, y in zip(sa, sb):
+    for x, y in zip(sa, sb, strict=True):
         assert (x.scanner.name, x.stamp_ns, x.index) == (y.scanner.name, y.stamp_ns, y.index)
         np.testing.assert_array_equal(x.ranges, y.ranges)
 
@@ -271,8 +269,6 @@ def test_register_recovers_perturbed_poses(legs: tuple[World, Generated, Path],
         for k, s in enumerate(world.specs)))
     out = tmp_path / "registered.toml"
     cli("register", str(gen.path), "--initial", str(init), "--out", str(out), "--scans", "100")
-    import tomllib
-
     got = {s["topic"]: s for s in tomllib.loads(out.read_text())["scanner"]}
     for s in world.specs:
         g = got[s.topic]
