@@ -1,0 +1,12 @@
+"""Figures, animation and report — drawn from results, never re-computing a stage.
+
+- :mod:`crowdscan.viz.plots`: the papers' figures as functions returning a
+  matplotlib ``Figure`` (Agg canvas, no display);
+- :mod:`crowdscan.viz.animate`: an animated GIF of scans and tracks;
+- :mod:`crowdscan.viz.report`: one self-contained HTML report;
+- :mod:`crowdscan.viz.figures`: single figures from a results folder
+  (``crowdscan plot``);
+- :mod:`crowdscan.viz.data`: the small containers they draw from.
+
+Import the submodules directly (matplotlib is imported only with them).
+"""

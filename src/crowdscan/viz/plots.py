@@ -45,8 +45,11 @@ from crowdscan.types import BoolArray, ExtendedObject, FloatArray, IntArray, Sca
 from crowdscan.viz.data import Trajectories
 
 __all__ = [
+    "draw_scanners",
+    "draw_trajectories",
     "figure_png",
     "id_colors",
+    "new_figure",
     "plot_accumulation",
     "plot_count_comparison",
     "plot_count_error",
@@ -56,6 +59,7 @@ __all__ = [
     "plot_segments",
     "plot_static_dynamic",
     "plot_timings",
+    "polylines",
     "save_png",
 ]
 
