@@ -3,17 +3,20 @@
 What the file holds (ROS2 CDR, ``ros2 bag play``-able, Foxglove-openable):
 
 ``<scanner topics>`` — ``sensor_msgs/msg/LaserScan``
-    Every scan of the recording, as read (ranges float32, REP 117 values).
+    Every scan of the recording as the reader yields it (ranges float32, REP
+    117 values; duplicates the reader drops are not repeated).
 ``/tf_static`` — ``tf2_msgs/msg/TFMessage``
     One message at the first scan's stamp: ``fixed_frame → frame_id`` per
     scanner (its pose).
 ``/crowdscan/tracks`` — ``visualization_msgs/msg/MarkerArray``
     **One array per frame of the recording** (frames as
-    :meth:`~crowdscan.io.rosbag.Recording.frames` assembles them, stamped
-    with the frame's time).  Each array starts with a ``DELETEALL`` marker —
-    so tracks that ended vanish and a frame without tracks is empty — then,
-    for every track of the latest ``tracks.csv`` time at or before the
-    frame's time (and after the previous frame's), three markers with the
+    :meth:`~crowdscan.io.rosbag.Recording.frames` assembles them — the frames
+    ``crowdscan track`` saw — stamped with the frame's time; written as each
+    frame completes, so its log time may precede the last scan written).
+    Each array starts with a ``DELETEALL`` marker — so tracks that ended
+    vanish and a frame without tracks is empty — then, for every track of
+    the latest ``tracks.csv`` time at or before the frame's time (and after
+    the previous frame's), three markers with the
     track id as marker id: a ``CYLINDER`` (namespace ``body``, 0.5 m wide,
     1.7 m tall, coloured by id, opacity = existence), an ``ARROW``
     (``velocity``, from the position to one second ahead) and a
@@ -22,7 +25,8 @@ What the file holds (ROS2 CDR, ``ros2 bag play``-able, Foxglove-openable):
 
 A results folder must hold ``tracks.csv``; the recording must be the one the
 results were made from: every track time must lie within the recording's
-frames (± one frame period) — otherwise :class:`~crowdscan.errors.InputError`.
+frames (± one frame period) and at least 90 % of them must be frame times of
+the recording to the nanosecond — otherwise :class:`~crowdscan.errors.InputError`.
 """
 
 from __future__ import annotations
@@ -31,7 +35,6 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,8 +42,9 @@ from typing import Any
 import numpy as np
 
 from crowdscan.errors import CrowdscanError, InputError
+from crowdscan.io.frames import FrameAssembler
 from crowdscan.io.results import TrackTable, read_tracks_csv
-from crowdscan.types import NS_PER_S, Frame, Scan
+from crowdscan.types import NS_PER_S, Frame
 
 __all__ = ["ExportSummary", "export_mcap", "load_tracks"]
 
@@ -206,37 +210,12 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
             mconn = writer.add_connection(TRACKS_TOPIC, MARKER_ARRAY, typestore=store)
             tf_written = False
             j = 0  # next unused distinct track stamp
-            for frame in _frames_with_scans(rec.frames()):
-                scans_of_frame, fr = frame
-                if not tf_written:
-                    t0 = min(s.stamp_ns for s in scans_of_frame) if scans_of_frame \
-                        else fr.stamp_ns
-                    tf = [s for s in rec.scanners if s.frame_id != rec.fixed_frame]
-                    if tf:
-                        msg = TFMessage(transforms=[TransformStamped(
-                            header=Header(stamp=stamp(t0), frame_id=rec.fixed_frame),
-                            child_frame_id=s.frame_id,
-                            transform=Transform(
-                                translation=Vector3(x=s.pose.x, y=s.pose.y, z=0.0),
-                                rotation=Quaternion(x=0.0, y=0.0, z=math.sin(s.pose.yaw / 2),
-                                                    w=math.cos(s.pose.yaw / 2))))
-                            for s in tf])
-                        conn = writer.add_connection("/tf_static", TFMESSAGE, typestore=store)
-                        writer.write(conn, t0, store.serialize_cdr(msg, TFMESSAGE))
-                        counts["/tf_static"] += 1
-                    tf_written = True
-                for scan in scans_of_frame:
-                    sc = scan.scanner
-                    msg = LaserScan(
-                        header=Header(stamp=stamp(scan.stamp_ns), frame_id=sc.frame_id),
-                        angle_min=sc.angle_min, angle_max=sc.angle_max,
-                        angle_increment=sc.angle_increment, time_increment=sc.time_increment,
-                        scan_time=sc.scan_time, range_min=sc.range_min, range_max=sc.range_max,
-                        ranges=np.asarray(scan.ranges, dtype=np.float32),
-                        intensities=empty_f32)
-                    writer.write(conns[sc.name], scan.stamp_ns,
-                                 store.serialize_cdr(msg, LASERSCAN))
-                    counts[sc.name] += 1
+            # every scan the reader yields is written (also one the frame assembly drops as
+            # superseded); frames are assembled alongside, exactly as Recording.frames() does
+            assembler = FrameAssembler(rec.scanners)
+
+            def write_frame(fr: Frame) -> None:
+                nonlocal j, first_ns, last_ns, period_ns
                 if last_ns is not None and period_ns == 0:
                     period_ns = fr.stamp_ns - last_ns
                 first_ns = fr.stamp_ns if first_ns is None else first_ns
@@ -253,6 +232,37 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
                 arr = markers_for(rows, fr.stamp_ns, rec.fixed_frame)
                 writer.write(mconn, fr.stamp_ns, store.serialize_cdr(arr, MARKER_ARRAY))
                 counts[TRACKS_TOPIC] += 1
+
+            for scan in rec.scans():
+                if not tf_written:
+                    t0 = scan.stamp_ns
+                    tf = [s for s in rec.scanners if s.frame_id != rec.fixed_frame]
+                    if tf:
+                        msg = TFMessage(transforms=[TransformStamped(
+                            header=Header(stamp=stamp(t0), frame_id=rec.fixed_frame),
+                            child_frame_id=s.frame_id,
+                            transform=Transform(
+                                translation=Vector3(x=s.pose.x, y=s.pose.y, z=0.0),
+                                rotation=Quaternion(x=0.0, y=0.0, z=math.sin(s.pose.yaw / 2),
+                                                    w=math.cos(s.pose.yaw / 2))))
+                            for s in tf])
+                        conn = writer.add_connection("/tf_static", TFMESSAGE, typestore=store)
+                        writer.write(conn, t0, store.serialize_cdr(msg, TFMESSAGE))
+                        counts["/tf_static"] += 1
+                    tf_written = True
+                sc = scan.scanner
+                msg = LaserScan(
+                    header=Header(stamp=stamp(scan.stamp_ns), frame_id=sc.frame_id),
+                    angle_min=sc.angle_min, angle_max=sc.angle_max,
+                    angle_increment=sc.angle_increment, time_increment=sc.time_increment,
+                    scan_time=sc.scan_time, range_min=sc.range_min, range_max=sc.range_max,
+                    ranges=np.asarray(scan.ranges, dtype=np.float32), intensities=empty_f32)
+                writer.write(conns[sc.name], scan.stamp_ns, store.serialize_cdr(msg, LASERSCAN))
+                counts[sc.name] += 1
+                for fr in assembler.push(scan):
+                    write_frame(fr)
+            for fr in assembler.flush():
+                write_frame(fr)
         _check_match(tracks, t_stamps, first_ns, last_ns, period_ns, results_dir, recording)
         check_frame_stamps(t_stamps, np.asarray(frame_stamps, np.int64),
                            Path(results_dir) / "tracks.csv", recording)
@@ -273,11 +283,6 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
             shutil.rmtree(tmpdir, ignore_errors=True)
     return ExportSummary(target, counts, len(np.unique(tracks.track_id)),
                          counts[TRACKS_TOPIC])
-
-
-def _frames_with_scans(frames: Iterator[Frame]) -> Iterator[tuple[tuple[Scan, ...], Frame]]:
-    for fr in frames:
-        yield tuple(sorted(fr.scans, key=lambda s: s.stamp_ns)), fr
 
 
 def _check_match(tracks: TrackTable, t_stamps: np.ndarray, first_ns: int | None,
