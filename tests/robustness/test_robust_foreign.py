@@ -312,3 +312,47 @@ def test_epoch_and_zero_clocks_give_the_same_detections(tmp_path: Path) -> None:
     np.testing.assert_allclose(b["time"] - EPOCH, a["time"], atol=1e-6)
     np.testing.assert_allclose(a["x"], b["x"], atol=1e-9)
     np.testing.assert_array_equal(a["new"], b["new"])
+
+
+def test_pointcloud_to_laserscan_defaults(tmp_path: Path) -> None:
+    """range_max = +inf and range_min = 0 (pointcloud_to_laserscan's defaults) run."""
+    from crowdscan.io.rosbag import RANGE_MAX_CAP
+
+    spec = Spec("/scan", "laser", 721, 270.0, 25.0, (0.3, 0.3, math.pi / 4),
+                range_min=0.0, range_max=math.inf)
+    world = World([spec], standard_people(2), duration=6.0)
+    gen = generate(world, tmp_path / "rec", fmt="mcap", tf="none")
+    with open_recording(gen.path) as rec:
+        assert rec.scanners[0].range_max == RANGE_MAX_CAP
+        scans = list(rec.scans())
+    assert all(np.isfinite(s.ranges).sum() > 600 for s in scans)  # the room's walls
+    cli("track", str(gen.path), "--out", str(tmp_path / "t"), "--config",
+        str(config(tmp_path)))
+    t = read_csv(tmp_path / "t" / "tracks.csv")
+    assert len(t) > 0 and np.isfinite(t["x"]).all()
+
+
+def test_changed_beam_geometry_is_a_one_line_error(tmp_path: Path) -> None:
+    """A topic whose angle_increment changes mid-recording (e.g. two drivers on one topic)."""
+    from rosbags.rosbag2 import Writer as Ros2Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    with Ros2Writer(tmp_path / "bag", version=9) as w:
+        conn = w.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=store)
+        for i in range(6):
+            inc = 0.01 if i < 4 else 0.0125
+            msg = T["sensor_msgs/msg/LaserScan"](
+                header=T["std_msgs/msg/Header"](
+                    stamp=T["builtin_interfaces/msg/Time"](sec=100 + i, nanosec=0),
+                    frame_id="laser"),
+                angle_min=-0.5, angle_max=-0.5 + 99 * inc, angle_increment=inc,
+                time_increment=0.0, scan_time=0.1, range_min=0.1, range_max=10.0,
+                ranges=np.full(100, 2.0, np.float32), intensities=np.zeros(0, np.float32))
+            w.write(conn, (100 + i) * 10**9,
+                    store.serialize_cdr(msg, "sensor_msgs/msg/LaserScan"))
+    res = CliRunner().invoke(main, ["info", str(tmp_path / "bag")])
+    assert res.exit_code == 2 and res.output.count("\n") == 1
+    assert "topic /scan" in res.output and "scan 4" in res.output
+    assert "0.0125" in res.output

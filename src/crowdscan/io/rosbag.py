@@ -22,7 +22,10 @@ finite ``r < range_min`` (``0`` too)    ``NaN``
 otherwise                               ``r`` (float32 → float64, exact)
 ======================================  ==========
 
-``range_min``/``range_max`` are the scanner's (its first message's).  A
+``range_min``/``range_max`` are the scanner's (its first message's; a non-finite
+``range_max``, as ``pointcloud_to_laserscan`` writes by default, becomes
+:data:`RANGE_MAX_CAP` = 1000 m, and a non-finite ``scan_time`` or
+``time_increment`` becomes 0, "not given").  A
 negative ``angle_increment`` keeps the message order (``Scanner.angles``
 descends).  The beam count is ``len(ranges)``; a later message with another
 count, ``angle_increment == 0``, a non-finite angle field, another
@@ -83,6 +86,9 @@ TF_STATIC = "/tf_static"
 
 _ROS1_MAGIC = b"#ROSBAG V2.0"
 _MAX_STAMP_NS = 2**31 * NS_PER_S  # builtin_interfaces/Time.sec is int32
+#: ``range_max`` of a scanner whose messages say ``+inf`` or NaN (metres; no 2-D
+#: laser scanner reaches this far)
+RANGE_MAX_CAP = 1000.0
 #: a later message's angle_min / angle_increment may differ from the first's by this
 #: much (radians) before it is a changed geometry (float32 drivers repeat them exactly)
 _ANGLE_TOL = 1e-6
@@ -460,10 +466,15 @@ def _first_scanner(reader: Any, cdr: bool, path: Path, topic: str, conns: list[A
         raise InputError(f"{ctx}angle_increment is 0")
     if msg.n == 0:
         raise InputError(f"{ctx}no ranges (len(ranges) is 0)")
+    # pointcloud_to_laserscan's defaults write range_max = +inf (DBL_MAX as float32); a
+    # limit nobody measured is no limit: cap it.  Unknown timing is 0 (= not given).
+    range_max = msg.range_max if math.isfinite(msg.range_max) else RANGE_MAX_CAP
+    scan_time = msg.scan_time if math.isfinite(msg.scan_time) else 0.0
+    time_increment = msg.time_increment if math.isfinite(msg.time_increment) else 0.0
     try:
         return Scanner(topic, msg.frame_id(raw).lstrip("/"), msg.angle_min, msg.angle_increment,
-                       msg.n, msg.range_min, msg.range_max, scan_time=msg.scan_time,
-                       time_increment=msg.time_increment)
+                       msg.n, msg.range_min, range_max, scan_time=scan_time,
+                       time_increment=time_increment)
     except InputError as err:
         raise InputError(f"{ctx}{err}") from err
 
