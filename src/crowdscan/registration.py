@@ -152,6 +152,13 @@ class RegistrationParams:
     sigma_yaw: float = 0.002
     outlier_sigmas: float = 5.0
     use_information: bool = True
+    blob_covariance: bool = True
+    second_pass: bool = True
+    blob_along_sd: float = 0.015
+    blob_bearing_sd: float = 0.0025
+    blob_lateral_min: float = 0.005
+    blob_lateral_max: float = 0.032
+    blob_radius_sd: float = 0.009
 
     def __post_init__(self) -> None:
         check(self.max_correspondence >= self.final_correspondence > 0.0,
@@ -452,15 +459,19 @@ def icp(
                                  distance_upper_bound=max(dmax, p.blob_distance))
             ok = np.isfinite(d)
             pts = moved_b[ok]
-            e = pts - tgt.blobs[idx[ok]]                            # (k, 2)
-            w = p.blob_weight / (1.0 + (np.hypot(*e.T) / scale) ** 2)
-            # rows [1, 0, −y] and [0, 1, x] per blob, summed in closed form
-            sw, sx, sy = w.sum(), (w * pts[:, 0]).sum(), (w * pts[:, 1]).sum()
-            sxx = (w * (pts[:, 0] ** 2 + pts[:, 1] ** 2)).sum()
-            A_blobs = np.array([[sw, 0.0, -sy], [0.0, sw, sx], [-sy, sx, sxx]])
+            q = tgt.blobs[idx[ok]]
+            e = pts - q                                              # (k, 2)
+            W = _blob_weights(pts - t, q, p)                         # (k, 2, 2)
+            m2 = np.einsum("ki,kij,kj->k", e, W, e) / p.blob_weight
+            W = W / (1.0 + m2 / scale**2)[:, None, None]
+            # J = [[1, 0, −y], [0, 1, x]] per blob
+            J = np.zeros((pts.shape[0], 2, 3))
+            J[:, 0, 0] = J[:, 1, 1] = 1.0
+            J[:, 0, 2], J[:, 1, 2] = -pts[:, 1], pts[:, 0]
+            WJ = np.einsum("kij,kjl->kil", W, J)
+            A_blobs = np.einsum("kil,kim->lm", J, WJ)
             A += A_blobs
-            g += np.array([(w * e[:, 0]).sum(), (w * e[:, 1]).sum(),
-                           (w * (pts[:, 0] * e[:, 1] - pts[:, 1] * e[:, 0])).sum()])
+            g += np.einsum("kil,ki->l", WJ, e)
             n_used += int(ok.sum())
         if n_used < 3:
             break
@@ -508,6 +519,35 @@ def icp(
     if math.isfinite(rms_blobs) and p.blob_weight > 0:
         info += A_blobs / p.blob_weight / max(rms_blobs, 0.01) ** 2
     return IcpResult(pose, rms, overlap, matched_lines, matched_blobs, it, converged, info)
+
+
+def _blob_weights(src_ray: FloatArray, tgt: FloatArray, p: RegistrationParams) -> FloatArray:
+    """(k, 2, 2) weight matrices of blob matches: ``blob_weight · 2σ_a² · C⁻¹``.
+
+    Parameters
+    ----------
+    src_ray : (k, 2) ndarray
+        Source blob centres relative to the source scanner, in the target frame.
+    tgt : (k, 2) ndarray
+        Matched target blob centres (target frame, scanner at the origin).
+    p : RegistrationParams
+    """
+    def cov(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        r = np.maximum(np.hypot(*x.T), 1e-9)
+        u = x / r[:, None]
+        v = np.stack((-u[:, 1], u[:, 0]), 1)
+        lat = np.clip(p.blob_bearing_sd * r, p.blob_lateral_min, p.blob_lateral_max)
+        c = (p.blob_along_sd**2 * np.einsum("ki,kj->kij", u, u)
+             + (lat**2)[:, None, None] * np.einsum("ki,kj->kij", v, v))
+        return c, u
+    cs, us = cov(src_ray)
+    ct, ut = cov(tgt)
+    d = us - ut
+    c = cs + ct + p.blob_radius_sd**2 * np.einsum("ki,kj->kij", d, d)
+    if not p.blob_covariance:
+        c = np.broadcast_to(2.0 * p.blob_along_sd**2 * np.eye(2), c.shape)
+    out: FloatArray = p.blob_weight * 2.0 * p.blob_along_sd**2 * np.linalg.inv(c)
+    return out
 
 
 def _with_moving(src: Cloud, tgt: Cloud, src_moving: Sequence[tuple[int, FloatArray]],
@@ -625,15 +665,19 @@ def register(
         return Registration(tuple(s.with_pose(s.pose, "registration") for s in scanners), (),
                             anchor)
     split = {s.name: split_cloud(clouds[s.name], s, p) for s in scanners}
-    pairs: list[PairResult] = []
+    clouds_of: dict[tuple[int, int], tuple[Cloud, Cloud]] = {}
     for i in range(n):
         for j in range(i + 1, n):
-            guess = relative(scanners[i].pose, scanners[j].pose)
             src, tgt = split[scanners[j].name], split[scanners[i].name]
             if moving is not None:
                 src, tgt = _with_moving(src, tgt, moving.get(scanners[j].name, ()),
                                         moving.get(scanners[i].name, ()), p)
-            res = icp(src, tgt, guess, p)
+            clouds_of[(i, j)] = (src, tgt)
+
+    def run_pairs(poses: Sequence[ScannerPose]) -> list[PairResult]:
+        out = []
+        for (i, j), (src, tgt) in clouds_of.items():
+            res = icp(src, tgt, relative(poses[i], poses[j]), p)
             reason = ""
             by_lines = res.matched_lines >= p.min_points and res.overlap >= p.min_overlap
             if not by_lines and res.matched_blobs < p.min_blobs:
@@ -644,9 +688,26 @@ def register(
                 reason = f"ICP did not converge in {res.iterations} iterations"
             elif res.rms > p.max_rms:
                 reason = f"ICP RMS {res.rms:.3f} m > max_rms {p.max_rms} m"
-            pairs.append(PairResult(i, j, res.pose, res.rms, res.overlap, res.matched_lines,
-                                    res.matched_blobs, res.iterations, res.converged,
-                                    not reason, reason, information=res.information))
+            out.append(PairResult(i, j, res.pose, res.rms, res.overlap, res.matched_lines,
+                                  res.matched_blobs, res.iterations, res.converged,
+                                  not reason, reason, information=res.information))
+        return out
+
+    # first pass from the initial guess; the second from the adjusted poses, so that a
+    # pair too far off at first (opposite scanners 30 m apart with 10° of relative yaw
+    # error: far points several metres off) is caught in the basin of the right minimum
+    pairs = run_pairs([s.pose for s in scanners])
+    final, pairs = _adjust(scanners, pairs, p, anchor)
+    if p.second_pass:
+        final, pairs = _adjust(scanners, run_pairs(final), p, anchor)
+    out = tuple(s.with_pose(q, "registration") for s, q in zip(scanners, final, strict=True))
+    return Registration(out, tuple(pairs), anchor)
+
+
+def _adjust(scanners: Sequence[Scanner], pairs: list[PairResult], p: RegistrationParams,
+            anchor: int) -> tuple[list[ScannerPose], list[PairResult]]:
+    """Pose-graph adjustment over the accepted pairs (see :func:`register`, Notes)."""
+    n = len(scanners)
     accepted = [pr for pr in pairs if pr.accepted]
     _check_connected(scanners, pairs, accepted, anchor)
     free = [k for k in range(n) if k != anchor]
@@ -746,8 +807,7 @@ def register(
             exy, eyaw = _pose_error(pr.relative, relative(final[pr.i], final[pr.j]))
             pr = dataclasses.replace(pr, residual_xy=exy, residual_yaw=eyaw)
         done.append(pr)
-    out = tuple(s.with_pose(q, "registration") for s, q in zip(scanners, final, strict=True))
-    return Registration(out, tuple(done), anchor)
+    return final, done
 
 
 def register_scans(
