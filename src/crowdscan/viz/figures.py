@@ -9,7 +9,7 @@ returns, from the recording.
 ================  =============================================  ==========================
 figure            needs                                          source
 ================  =============================================  ==========================
-``scene``         tracks.csv [+ --recording, gt.csv]             [C] Fig. 15
+``scene``         tracks.csv [+ --recording, config.toml, gt.csv]  [C] Fig. 15
 ``tracks-count``  tracks.csv + gt.csv                            [C] Fig. 20
 ``detections-``   detections.csv + gt.csv (legs: foot columns)   [C] Fig. 11
 ``count``
@@ -163,7 +163,7 @@ def replay_snapshot(results_dir: Path, recording: str | os.PathLike[str] | None,
     from crowdscan.pipeline import Pipeline
 
     config = Config.load(_need(results_dir, "config.toml", figure))
-    need = REPLAY_MODE[figure]
+    need = REPLAY_MODE.get(figure)
     if need is not None and config.pipeline.mode != need:
         raise InputError(f"{results_dir}: figure {figure!r} needs a {need}-mode result "
                          f"(config.toml: mode = {config.pipeline.mode!r})")
@@ -289,16 +289,22 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
                 if gt is not None:
                     raise
         bg = np.zeros((0, 2))
+        fg = np.zeros((0, 2))
         scanners: tuple[Scanner, ...] = ()
         title = "Scene"
-        if recording is not None:
+        if recording is not None and (d / "config.toml").is_file():
+            # static and moving returns as the configured background model splits them
+            snap, scanners, t_rel = replay_snapshot(d, recording, time, figure, scanners_toml)
+            bg, fg = snap.returns[snap.static], snap.foreground
+            title = f"Scene at t = {t_rel:.2f} s"
+        elif recording is not None:
+            # no configuration to replay: the frame's returns, unsplit
             bg, scanners, t_frame, start, end = frame_returns(
                 recording, time, scanners_toml, (d / "tracks.csv", track_table.stamp_ns))
             _check_overlap(d, "tracks.csv", tracks.time, start, end, recording)
             title = f"Scene at t = {t_frame - start:.2f} s"
-        return plots.plot_scene(background=bg, foreground=np.zeros((0, 2)),
-                                scanners=scanners, tracks=tracks, truth=truth,
-                                title=title)
+        return plots.plot_scene(background=bg, foreground=fg, scanners=scanners,
+                                tracks=tracks, truth=truth, title=title)
     if figure == "tracks-count":
         tracks = trajectories_from_tracks(read_tracks_csv(_need(d, "tracks.csv", figure)))
         truth = trajectories_from_truth(find_gt(d, gt, recording, figure))

@@ -112,6 +112,8 @@ def _legend(ax: Axes) -> None:
     """A small legend with readable markers whatever the points' own size."""
     from matplotlib.collections import PathCollection
 
+    if not ax.get_legend_handles_labels()[0]:
+        return
     leg = ax.legend(loc="upper right", fontsize=7)
     for handle in leg.legend_handles:
         if isinstance(handle, PathCollection):
@@ -199,9 +201,12 @@ def plot_scene(*, background: np.ndarray, foreground: np.ndarray,
         ax.add_collection(LineCollection(lines, colors="0.6", linewidths=3.0, alpha=0.35,
                                          label="ground truth"))
         ax.update_datalim(truth.xy)
-    ax.scatter(bg[:, 0], bg[:, 1], s=1.0, c="0.35", label="background returns", rasterized=True)
-    ax.scatter(fg[:, 0], fg[:, 1], s=3.0, c="#ff7f0e", label="foreground returns", zorder=3,
-               rasterized=True)
+    if len(bg):
+        ax.scatter(bg[:, 0], bg[:, 1], s=1.0, c="0.35",
+                   label="returns" if not len(fg) else "background returns", rasterized=True)
+    if len(fg):
+        ax.scatter(fg[:, 0], fg[:, 1], s=3.0, c="#ff7f0e", label="foreground returns",
+                   zorder=3, rasterized=True)
     draw_scanners(ax, scanners)
     if tracks is not None:
         draw_trajectories(ax, tracks)
