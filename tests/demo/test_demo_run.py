@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -138,3 +140,36 @@ def test_replayed_figures(demo: DemoResult, tmp_path: Path) -> None:
         r = runner.invoke(main, ["plot", *args, "--out", str(tmp_path / "x.png")])
         assert r.exit_code == 2 and needle in r.output, (args, r.output)
         assert r.output.count("\n") == 1
+
+
+CHROMIUM = next((p for p in ("/usr/bin/chromium", shutil.which("chromium") or "",
+                             shutil.which("chromium-browser") or "") if p and Path(p).exists()),
+                None)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (Debian: "
+                    "apt-get install -y chromium); the headless render check needs it")
+def test_demo_report_renders_in_headless_chromium(demo: DemoResult, tmp_path: Path) -> None:
+    assert CHROMIUM is not None
+    # a copy that records, after load, what the browser decoded and laid out
+    probe = tmp_path / "probe.html"
+    probe.write_text(demo.report.read_text(encoding="utf-8").replace(
+        "</body>", "<script>window.addEventListener('load', () => {"
+        "const imgs = Array.from(document.images);"
+        "document.body.setAttribute('data-images', imgs.length);"
+        "document.body.setAttribute('data-decoded', imgs.filter(i => i.complete && "
+        "i.naturalWidth > 0 && i.getBoundingClientRect().width > 100).length);"
+        "document.body.setAttribute('data-rows', document.querySelectorAll("
+        "'#metrics tbody tr').length);});</script></body>"), encoding="utf-8")
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+           "--no-first-run", "--disable-background-networking", "--disable-component-update",
+           "--disable-sync", "--disable-dev-shm-usage", f"--user-data-dir={tmp_path / 'p'}",
+           "--window-size=1280,2000", "--virtual-time-budget=10000", "--dump-dom",
+           probe.as_uri()]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+    assert res.returncode == 0, res.stderr[-2000:]
+    n_img = int(re.search(r'data-images="(\d+)"', res.stdout).group(1))  # type: ignore[union-attr]
+    assert n_img >= 15
+    assert f'data-decoded="{n_img}"' in res.stdout  # every figure and the GIF, drawn
+    rows = int(re.search(r'data-rows="(\d+)"', res.stdout).group(1))  # type: ignore[union-attr]
+    assert rows >= 30
