@@ -37,6 +37,7 @@ class Spec:
     intensities: bool = False
     noise: float = 0.01
     special: bool = False  # sprinkle NaN / -inf / 0 / >= range_max / == range_max values
+    clock_offset_s: float = 0.0  # added to its header stamps only (a driver's own clock)
 
 
 def hokuyo(topic: str, frame: str, pose: tuple[float, float, float], **kw: Any) -> Spec:
@@ -364,7 +365,7 @@ def _write(world: World, out_dir: Path, fmt: str, name: str,
         if frame_change_at is not None and k == 0 and i >= frame_change_at:
             frame = frame + "_moved"
         return T["sensor_msgs/msg/LaserScan"](
-            header=header(t, frame, i), angle_min=amin, angle_max=amax,
+            header=header(t + sp.clock_offset_s, frame, i), angle_min=amin, angle_max=amax,
             angle_increment=-inc if sp.negative else inc,
             time_increment=1.0 / sp.rate_hz / sp.n_beams * 0.75, scan_time=1.0 / sp.rate_hz,
             range_min=sp.range_min, range_max=sp.range_max, ranges=r,

@@ -356,3 +356,18 @@ def test_changed_beam_geometry_is_a_one_line_error(tmp_path: Path) -> None:
     assert res.exit_code == 2 and res.output.count("\n") == 1
     assert "topic /scan" in res.output and "scan 4" in res.output
     assert "0.0125" in res.output
+
+
+@pytest.mark.parametrize(("offset", "ok"), [(0.3, True), (2.0, False), (-EPOCH, False)])
+def test_unsynchronised_scanner_clocks(tmp_path: Path, offset: float, ok: bool) -> None:
+    """A driver stamping with its own clock (headers off the recorder's receive times)."""
+    specs = three_scanners()[:2]
+    specs[1].clock_offset_s = offset
+    world = World(specs, standard_people(1), duration=1.0, start_s=EPOCH)
+    gen = generate(world, tmp_path, fmt="ros1")
+    res = CliRunner().invoke(main, ["info", str(gen.path), "--json"])
+    if ok:  # transport latency is not a clock error
+        assert res.exit_code == 0, res.output
+        return
+    assert res.exit_code == 2 and res.output.count("\n") == 1
+    assert "/rear/scan" in res.output and "not synchronised" in res.output

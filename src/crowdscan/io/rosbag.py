@@ -25,7 +25,10 @@ otherwise                               ``r`` (float32 → float64, exact)
 ``range_min``/``range_max`` are the scanner's (its first message's; a non-finite
 ``range_max``, as ``pointcloud_to_laserscan`` writes by default, becomes
 :data:`RANGE_MAX_CAP` = 1000 m, and a non-finite ``scan_time`` or
-``time_increment`` becomes 0, "not given").  A
+``time_increment`` becomes 0, "not given").  Topics whose first messages'
+``header.stamp − receive time`` differ by more than :data:`CLOCK_TOLERANCE_S`
+(1 s) stamp with unsynchronised clocks: an :class:`~crowdscan.errors.InputError`
+(frames would pair the wrong scans).  A
 negative ``angle_increment`` keeps the message order (``Scanner.angles``
 descends).  The beam count is ``len(ranges)``; a later message with another
 count, ``angle_increment == 0``, a non-finite angle field, another
@@ -89,6 +92,9 @@ _MAX_STAMP_NS = 2**31 * NS_PER_S  # builtin_interfaces/Time.sec is int32
 #: ``range_max`` of a scanner whose messages say ``+inf`` or NaN (metres; no 2-D
 #: laser scanner reaches this far)
 RANGE_MAX_CAP = 1000.0
+#: largest spread (seconds) of ``header.stamp − receive time`` between topics, at
+#: their first messages, before the scanners' clocks count as unsynchronised
+CLOCK_TOLERANCE_S = 1.0
 #: a later message's angle_min / angle_increment may differ from the first's by this
 #: much (radians) before it is a changed geometry (float32 drivers repeat them exactly)
 _ANGLE_TOL = 1e-6
@@ -446,7 +452,14 @@ def _read_tf_static(reader: Any, path: Path) -> list[StaticTransform]:
     return out
 
 
-def _first_scanner(reader: Any, cdr: bool, path: Path, topic: str, conns: list[Any]) -> Scanner:
+def _first_scanner(reader: Any, cdr: bool, path: Path, topic: str,
+                   conns: list[Any]) -> tuple[Scanner, int]:
+    """The scanner of ``topic`` from its first message, and that message's clock offset.
+
+    The offset is ``header.stamp − receive time`` in ns (0 when the stamp is 0): a
+    driver stamping with its own, unsynchronised clock shows as an offset that the
+    other topics do not share.
+    """
     try:
         first = next(iter(reader.messages(connections=conns)), None)
     except Exception as err:
@@ -471,12 +484,32 @@ def _first_scanner(reader: Any, cdr: bool, path: Path, topic: str, conns: list[A
     range_max = msg.range_max if math.isfinite(msg.range_max) else RANGE_MAX_CAP
     scan_time = msg.scan_time if math.isfinite(msg.scan_time) else 0.0
     time_increment = msg.time_increment if math.isfinite(msg.time_increment) else 0.0
+    offset = msg.stamp_ns - int(first[1]) if msg.stamp_ns else 0
     try:
         return Scanner(topic, msg.frame_id(raw).lstrip("/"), msg.angle_min, msg.angle_increment,
                        msg.n, msg.range_min, range_max, scan_time=scan_time,
-                       time_increment=time_increment)
+                       time_increment=time_increment), offset
     except InputError as err:
         raise InputError(f"{ctx}{err}") from err
+
+
+def _check_clocks(path: Path, names: Sequence[str], offsets: Sequence[int]) -> None:
+    """Topics whose stamps disagree with the recorder's clock by different amounts.
+
+    Frames pair scans by stamp, so two scanners stamping with clocks seconds apart
+    would silently be fused at the wrong times; an offset spread above
+    :data:`CLOCK_TOLERANCE_S` is an :class:`InputError` naming both topics.
+    """
+    if len(offsets) < 2:
+        return
+    lo, hi = int(np.argmin(offsets)), int(np.argmax(offsets))
+    spread = (offsets[hi] - offsets[lo]) / NS_PER_S
+    if spread > CLOCK_TOLERANCE_S:
+        raise InputError(
+            f"{where(path, names[hi], 0)}header stamps run {spread:.3f} s ahead of "
+            f"{names[lo]}'s relative to the recording's receive times (offsets "
+            f"{offsets[hi] / NS_PER_S:+.3f} s and {offsets[lo] / NS_PER_S:+.3f} s): the "
+            f"scanners' clocks are not synchronised (tolerance {CLOCK_TOLERANCE_S} s)")
 
 
 def open_recording(
@@ -550,7 +583,9 @@ def open_recording(
                             else "not in the recording")
                     raise InputError(f"{where(p, name)}{what} (LaserScan topics: "
                                      f"{', '.join(sorted(scan_conns)) or 'none'})")
-        scanners = tuple(_first_scanner(reader, cdr, p, n, scan_conns[n]) for n in names)
+        firsts = [_first_scanner(reader, cdr, p, n, scan_conns[n]) for n in names]
+        scanners = tuple(s for s, _ in firsts)
+        _check_clocks(p, names, [o for _, o in firsts])
         transforms = _read_tf_static(reader, p)
         resolved, fixed_frame = resolve_poses(scanners, file=p, toml=toml,
                                               transforms=transforms)
