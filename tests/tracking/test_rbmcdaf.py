@@ -236,3 +236,34 @@ def test_align_to_undoes_label_swaps() -> None:
     np.testing.assert_allclose(mean, ref)
     plain, _ = collapse(ps)
     np.testing.assert_allclose(plain[:, 0], [0.15, 0.15])   # coalesced without alignment
+
+
+def test_marginals_match_exact_enumeration() -> None:
+    # three targets and three measurements, all in every gate: enumerate the
+    # valid hypotheses and compare with the reweighted samples
+    import itertools
+
+    T, M = 3, 3
+    mean = np.zeros((T, 4))
+    mean[:, 0] = [0.0, 0.3, 0.6]
+    cov = np.broadcast_to(np.diag([0.05, 0.05, 0.1, 0.1]), (T, 4, 4)).copy()
+    z = np.array([[0.1, 0.05], [0.35, -0.1], [0.7, 0.0]])
+    R = np.broadcast_to(np.eye(2) * 0.02, (M, 2, 2))
+    pd, lam = np.array([0.3, 0.6, 0.5]), 0.5
+    ll = kalman.log_likelihood(mean[:, None], cov[:, None], z[None], R[None])
+    exact = np.zeros((T, M + 1))
+    for h in itertools.product(range(-1, M), repeat=T):
+        taken = [x for x in h if x >= 0]
+        if len(taken) != len(set(taken)):
+            continue
+        w = np.prod([(1 - pd[t]) if x < 0 else pd[t] * np.exp(ll[t, x]) / lam
+                     for t, x in enumerate(h)])
+        for t, x in enumerate(h):
+            exact[t, x + 1] += w
+    exact /= exact[0].sum()
+    params = RBMCDAFParams(n_particles=4000, gate_chi2=1e9, skip_unambiguous=False)
+    out = rbmcdaf_step(init_particles(mean, cov, 4000, 0), 0, z, R, q=0.5,
+                       rng=np.random.default_rng(0), params=params, p_detect=pd,
+                       clutter_density=lam)
+    np.testing.assert_allclose(out.marginal, exact, atol=0.03)
+    np.testing.assert_allclose(out.marginal.sum(axis=1), 1.0)

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -66,7 +67,11 @@ from crowdscan.tracking.association import (
     result_from_assignment,
 )
 from crowdscan.tracking.graph import GraphParams, components, groups
+from crowdscan.tracking.likelihood import log_coherency as lc_of
 from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray
+
+LogCoherency = Callable[[FloatArray, FloatArray], FloatArray]
+"""``log_coherency(start (K, 2), end (K, 2)) -> (K,)``: ``ln Z_coherency`` of each line."""
 
 
 @dataclass(frozen=True)
@@ -117,6 +122,10 @@ class RBMCDAFParams:
         the particles whose association this step agrees with the reported
         (MAP) one — the minority hypotheses stay in the particle set but do
         not pull the reported position.
+    particle_coherency : bool
+        Each particle draws the coherency line of a target from the last foot
+        *that particle* gave the target, not the tracker's (default True):
+        two hypotheses about who stepped where differ most in it.
     """
 
     n_particles: int = 100
@@ -129,6 +138,7 @@ class RBMCDAFParams:
     skip_unambiguous: bool = True
     align_estimate: bool = False
     estimate: Literal["mean", "map_consistent"] = "mean"
+    particle_coherency: bool = True
 
     def __post_init__(self) -> None:
         check(self.n_particles >= 1, f"n_particles = {self.n_particles} must be >= 1")
@@ -161,12 +171,17 @@ class ParticleSet:
         Normalised log weights (``logsumexp = 0``).
     stamp_ns : int
         Time the Gaussians refer to.
+    anchor : (P, T, 2) ndarray, optional
+        Per particle, per target, the last foot that particle gave the target:
+        the start of its coherency line ([C] eq. 16), which differs between
+        hypotheses.
     """
 
     mean: FloatArray
     cov: FloatArray
     log_weight: FloatArray
     stamp_ns: int
+    anchor: FloatArray | None = None
 
     @property
     def n_particles(self) -> int:
@@ -185,8 +200,8 @@ class ParticleSet:
         return w
 
 
-def init_particles(mean: ArrayLike, cov: ArrayLike, n_particles: int, stamp_ns: int
-                   ) -> ParticleSet:
+def init_particles(mean: ArrayLike, cov: ArrayLike, n_particles: int, stamp_ns: int,
+                   anchor: ArrayLike | None = None) -> ParticleSet:
     """All particles equal to the members' Gaussians, equal weights.
 
     Parameters
@@ -195,6 +210,8 @@ def init_particles(mean: ArrayLike, cov: ArrayLike, n_particles: int, stamp_ns: 
     cov : (T, 4, 4) ndarray
     n_particles : int
     stamp_ns : int
+    anchor : (T, 2) ndarray, optional
+        Each target's last foot (the tracker's).
 
     Returns
     -------
@@ -209,9 +226,13 @@ def init_particles(mean: ArrayLike, cov: ArrayLike, n_particles: int, stamp_ns: 
     """
     m = np.asarray(mean, dtype=np.float64)
     P = np.asarray(cov, dtype=np.float64)
+    a = None
+    if anchor is not None:
+        an = np.asarray(anchor, dtype=np.float64).reshape(m.shape[0], 2)
+        a = np.broadcast_to(an, (n_particles, *an.shape)).copy()
     return ParticleSet(np.broadcast_to(m, (n_particles, *m.shape)).copy(),
                        np.broadcast_to(P, (n_particles, *P.shape)).copy(),
-                       np.full(n_particles, -np.log(n_particles)), int(stamp_ns))
+                       np.full(n_particles, -np.log(n_particles)), int(stamp_ns), a)
 
 
 def predict_particles(ps: ParticleSet, stamp_ns: int, q: float) -> ParticleSet:
@@ -224,9 +245,9 @@ def predict_particles(ps: ParticleSet, stamp_ns: int, q: float) -> ParticleSet:
     """
     dt = max(0.0, (int(stamp_ns) - ps.stamp_ns) / NS_PER_S)
     if dt == 0.0:
-        return ParticleSet(ps.mean, ps.cov, ps.log_weight, int(stamp_ns))
+        return ParticleSet(ps.mean, ps.cov, ps.log_weight, int(stamp_ns), ps.anchor)
     m, P = kalman.predict(ps.mean, ps.cov, dt, q)
-    return ParticleSet(m, P, ps.log_weight, int(stamp_ns))
+    return ParticleSet(m, P, ps.log_weight, int(stamp_ns), ps.anchor)
 
 
 def align_to(ps: ParticleSet, reference: FloatArray, horizon: float = 1.0) -> IntArray:
@@ -384,9 +405,9 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
         Measurement noise (per target and measurement if the caller's model
         depends on the target, e.g. aligned with its heading).
     rng : numpy.random.Generator
-    log_extra : (T, M) ndarray, optional
-        Further log-likelihood terms per target and measurement (``ln
-        Z_coherency``, [C] eq. 16); ``-inf`` forbids a pair.
+    log_extra : (T, M) or (P, T, M) ndarray, optional
+        Further log-likelihood terms per (particle,) target and measurement
+        (``ln Z_coherency``, [C] eq. 16); ``-inf`` forbids a pair.
     p_detect : float or (T,) ndarray
         Probability of a measurement from each target this step, in ``(0, 1)``.
     clutter_density : float
@@ -427,7 +448,8 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
     loglik, gate = _loglik_and_gate(mean, cov, z, Rb, gate_chi2)
     score = loglik + (np.log(pd) - np.log(clutter_density))[None, :, None]
     if log_extra is not None:
-        score = score + np.asarray(log_extra, dtype=np.float64)[None]
+        le = np.asarray(log_extra, dtype=np.float64)
+        score = score + (le if le.ndim == 3 else le[None])
     if allowed is not None:
         gate = gate & np.asarray(allowed, dtype=bool)[None, None, :]
     score = np.where(gate, score, -np.inf)
@@ -494,7 +516,11 @@ def update_particles(ps: ParticleSet, assoc: IntArray, z: FloatArray, R: FloatAr
     # kalman.update's Joseph form to rounding, at a third of the cost
     Pu = Pm - K @ np.swapaxes(PHt, 1, 2)
     cov[pi, ti] = 0.5 * (Pu + np.swapaxes(Pu, 1, 2))
-    return ParticleSet(mean, cov, ps.log_weight, ps.stamp_ns)
+    anchor = ps.anchor
+    if anchor is not None:
+        anchor = anchor.copy()
+        anchor[pi, ti] = z[mi]
+    return ParticleSet(mean, cov, ps.log_weight, ps.stamp_ns, anchor)
 
 
 def map_assignment(marginal: FloatArray) -> IntArray:
@@ -572,7 +598,8 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                  log_extra: FloatArray | None = None,
                  p_detect: FloatArray | float | None = None,
                  clutter_density: float = 1e-2,
-                 allowed: BoolArray | None = None) -> GroupStep:
+                 allowed: BoolArray | None = None,
+                 log_coherency: LogCoherency | None = None) -> GroupStep:
     """One full RBMC-DAF step for one group: predict, sample, weight, update, resample.
 
     Parameters
@@ -590,6 +617,11 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     log_extra, p_detect, clutter_density, allowed
         See :func:`sample_associations`; ``p_detect`` defaults to
         ``params.p_detect``.
+    log_coherency : callable, optional
+        ``log_coherency(start (K, 2), end (K, 2)) -> (K,)``, ``ln Z_coherency``.
+        With particles that carry anchors, each particle's coherency term is
+        computed from *its* last foot of each target and added to
+        ``log_extra`` (which must then exclude coherency).
 
     Returns
     -------
@@ -602,6 +634,8 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     zz = np.asarray(z, dtype=np.float64).reshape(-1, 2)
     pred = predict_particles(ps, stamp_ns, q)
     order = rng.permutation(pred.n_targets) if params.randomise_order else None
+    if log_coherency is not None and pred.anchor is not None and zz.shape[0]:
+        log_extra = _particle_coherency(pred.anchor, zz, log_extra, log_coherency)
     sa = sample_associations(pred.mean, pred.cov, zz, np.asarray(R, dtype=np.float64), rng,
                              log_extra=log_extra,
                              p_detect=params.p_detect if p_detect is None else p_detect,
@@ -616,7 +650,7 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     marginal = np.zeros((pred.n_targets, zz.shape[0] + 1))
     np.add.at(marginal, (np.arange(pred.n_targets)[None, :], sa.assoc + 1),
               np.broadcast_to(np.exp(logw)[:, None], sa.assoc.shape))
-    upd = update_particles(ParticleSet(pred.mean, pred.cov, logw, pred.stamp_ns),
+    upd = update_particles(ParticleSet(pred.mean, pred.cov, logw, pred.stamp_ns, pred.anchor),
                            sa.assoc, zz, np.asarray(R, dtype=np.float64))
     ess = effective_sample_size(logw)
     reference = upd.mean[int(np.argmax(logw))].copy()
@@ -629,7 +663,8 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     if resampled:
         idx = systematic_resample(upd.weights, rng)
         upd = ParticleSet(upd.mean[idx], upd.cov[idx],
-                          np.full(upd.n_particles, -np.log(upd.n_particles)), upd.stamp_ns)
+                          np.full(upd.n_particles, -np.log(upd.n_particles)), upd.stamp_ns,
+                          None if upd.anchor is None else upd.anchor[idx])
     if consistent is not None:
         mean, cov = consistent
     else:
@@ -638,6 +673,28 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         perm = align_to(upd, reference) if params.align_estimate else None
         mean, cov = collapse(upd, perm)
     return GroupStep(upd, best, mean, cov, ess, bool(resampled), marginal)
+
+
+def _particle_coherency(anchor: FloatArray, z: FloatArray, base: FloatArray | None,
+                        log_coherency: LogCoherency) -> FloatArray:
+    """``base`` (T, M) plus each particle's ``ln Z_coherency`` from its own anchors: (P, T, M).
+
+    The anchors of one target take few distinct values over the particles
+    (the feet it was given), so the line integrals are evaluated once per
+    distinct (anchor, measurement) pair.
+    """
+    Pn, T = anchor.shape[0], anchor.shape[1]
+    M = z.shape[0]
+    flat = anchor.reshape(Pn * T, 2)
+    keys = np.concatenate([np.repeat(np.arange(T)[None, :], Pn, 0).reshape(-1, 1), flat], axis=1)
+    uniq, inv = np.unique(keys, axis=0, return_inverse=True)
+    start = np.repeat(uniq[:, 1:], M, axis=0)
+    end = np.tile(z, (uniq.shape[0], 1))
+    lc = np.asarray(log_coherency(start, end), dtype=np.float64).reshape(uniq.shape[0], M)
+    out: FloatArray = lc[inv.reshape(-1)].reshape(Pn, T, M)
+    if base is not None:
+        out = out + np.asarray(base, dtype=np.float64)[None]
+    return out
 
 
 def _consistent_moments(ps: ParticleSet, assoc: IntArray, best: IntArray
@@ -713,7 +770,10 @@ class JointAssociation:
              clutter_density: float = 1e-2,
              gated: BoolArray | None = None,
              prior_mean: FloatArray | None = None,
-             claims: IntArray | None = None) -> JointResult:
+             claims: IntArray | None = None,
+             anchor: FloatArray | None = None,
+             coherency_term: FloatArray | None = None,
+             log_coherency: LogCoherency | None = None) -> JointResult:
         """Build the correlation graph and run RBMC-DAF on every group of ≥ 2.
 
         Parameters
@@ -751,6 +811,15 @@ class JointAssociation:
             alone in the graph are not offered to the groups: without
             shared-measurement links a singleton may gate a group's
             measurement, and the one that explains it best should keep it.
+        anchor : (T, 2) ndarray, optional
+            Each target's last foot (start of its coherency line).
+        coherency_term : (T, M) ndarray, optional
+            The part of ``log_extra`` that is ``ln Z_coherency`` from
+            ``anchor``.
+        log_coherency : callable, optional
+            ``log_coherency(start (K, 2), end (K, 2)) -> (K,)``.  With all three,
+            particles carry their own anchors and each particle's coherency
+            replaces ``coherency_term`` ([C] eq. 16 per hypothesis).
 
         Returns
         -------
@@ -832,11 +901,22 @@ class JointAssociation:
                         out_m[rows], out_P[rows] = kalman.update(m[rows], P[rows], zz[a[hit]],
                                                                  Rb[rows, a[hit]])
                     continue
+            per_particle = (anchor is not None and coherency_term is not None
+                            and log_coherency is not None and extra is not None)
             if ps is None:
-                ps = init_particles(m[g], P[g], self.params.particles_for(g.size), stamp_ns)
-            res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[np.ix_(g, sel)], q=q, rng=self.rng,
-                               params=self.params, log_extra=extra, p_detect=pd_all[g],
-                               clutter_density=clutter_density)
+                ps = init_particles(m[g], P[g], self.params.particles_for(g.size), stamp_ns,
+                                    np.asarray(anchor)[g] if per_particle else None)
+            if per_particle and ps.anchor is not None and extra is not None:
+                assert coherency_term is not None
+                extra = extra - np.asarray(coherency_term)[np.ix_(g, sel)]
+                res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[np.ix_(g, sel)], q=q,
+                                   rng=self.rng, params=self.params, log_extra=extra,
+                                   p_detect=pd_all[g], clutter_density=clutter_density,
+                                   log_coherency=log_coherency)
+            else:
+                res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[np.ix_(g, sel)], q=q,
+                                   rng=self.rng, params=self.params, log_extra=extra,
+                                   p_detect=pd_all[g], clutter_density=clutter_density)
             live[key] = res.particles
             a = np.where(res.assoc >= 0, sel[np.maximum(res.assoc, 0)], -1)
             out_assoc[g] = a
@@ -940,10 +1020,22 @@ class RBMCDAF:
             params = dataclasses.replace(params, gate_chi2=float(problem.gate_d2))
             self.joint.params = params
         claims = assign_max_ratio(pairs, n, m)
+        coh_term = None
+        log_coh: LogCoherency | None = None
+        if problem.coherency is not None and self.params.particle_coherency:
+            coh_term = np.zeros((n, m))
+            coh_term[pairs.rows, pairs.cols] = pairs.log_coherency
+            fn, floor = problem.coherency, problem.coherency_floor
+
+            def log_coh(start: FloatArray, end: FloatArray) -> FloatArray:
+                return lc_of(fn, start, end, floor)
+
         jr = self.joint.step(problem.ids, problem.mean, problem.cov, self._clock_ns,
                              problem.z, R, q=problem.q, log_extra=extra, p_detect=pd,
                              clutter_density=clutter, gated=gated,
-                             prior_mean=problem.prior_mean, claims=claims)
+                             prior_mean=problem.prior_mean, claims=claims,
+                             anchor=problem.anchor, coherency_term=coh_term,
+                             log_coherency=log_coh)
         self.last = jr
         # singletons keep their part of the independent MAP assignment: groups
         # were not offered the measurements it gives them
