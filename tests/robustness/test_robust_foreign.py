@@ -371,3 +371,12 @@ def test_unsynchronised_scanner_clocks(tmp_path: Path, offset: float, ok: bool) 
         return
     assert res.exit_code == 2 and res.output.count("\n") == 1
     assert "/rear/scan" in res.output and "not synchronised" in res.output
+
+
+def test_zero_is_invalid_even_when_range_min_is_zero() -> None:
+    from crowdscan.io.rosbag import normalize_ranges
+
+    r = normalize_ranges(np.array([0.0, 0.5, -1.0, -np.inf, np.inf, np.nan, 999.0, 1000.0],
+                                  np.float32), 0.0, 1000.0)
+    np.testing.assert_array_equal(r, [np.nan, 0.5, np.nan, np.nan, np.inf, np.nan, 999.0,
+                                      np.inf])

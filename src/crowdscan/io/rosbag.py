@@ -17,7 +17,7 @@ message value ``r``                     becomes
 ======================================  ==========
 ``NaN``                                 ``NaN``
 ``-inf``                                ``NaN``
-finite ``r < range_min`` (``0`` too)    ``NaN``
+finite ``r < range_min``, ``r <= 0``    ``NaN``
 ``r >= range_max`` (``+inf`` too)       ``+inf``
 otherwise                               ``r`` (float32 → float64, exact)
 ======================================  ==========
@@ -189,9 +189,12 @@ def normalize_ranges(
     (n,) ndarray of float64
         Finite in ``[range_min, range_max)``, ``+inf`` (no return) or ``NaN`` (invalid).
     """
+    # 0 is "no measurement" for many drivers even when they claim range_min = 0: a
+    # return at the scanner's own origin would be a phantom foreground point
+    lo = range_min if range_min > 0.0 else float(np.finfo(np.float64).tiny)
     with np.errstate(invalid="ignore"):  # signalling NaNs warn on the cast
         r = np.array(ranges, dtype=np.float64)
-        r[r < range_min] = np.nan  # -inf and too close; NaN compares False and stays
+        r[r < lo] = np.nan  # -inf, 0 and too close; NaN compares False and stays
         r[r >= range_max] = np.inf  # +inf and drivers' "max range" for no return
     return r
 
