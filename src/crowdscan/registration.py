@@ -154,6 +154,9 @@ class RegistrationParams:
     use_information: bool = True
     blob_covariance: bool = True
     second_pass: bool = True
+    blob_correlation: float = 0.0
+    blob_fit: bool = True
+    blob_range_sd: float = 0.01
     blob_along_sd: float = 0.015
     blob_bearing_sd: float = 0.0025
     blob_lateral_min: float = 0.005
@@ -353,8 +356,57 @@ def split_cloud(background: FloatArray, scanner: Scanner,
     centres = mean * (1.0 + push / norm)[:, None]
     if keep is not None:
         kept = np.logical_and.reduceat(np.asarray(keep, dtype=np.bool_)[idx], starts)
-        return Cloud(np.zeros((0, 2)), centres[blob & kept])
+        blob = blob & kept
+    if p.blob_fit and blob.any():
+        # refine the blob centres by a fixed-radius circle fit to their returns: the
+        # range profile places the centre between the beams (the mean of the returns
+        # cannot), and its error changes from scan to scan with the range noise instead
+        # of staying with the beams for the whole stance
+        mine = blob[cluster]
+        sub_starts = np.concatenate(([0], np.cumsum(size[blob])[:-1]))
+        centres = centres.copy()
+        centres[blob] = _fit_circles(pts[mine], np.repeat(np.arange(int(blob.sum())),
+                                                          size[blob]),
+                                     sub_starts, centres[blob], rho, p)
+    if keep is not None:
+        return Cloud(np.zeros((0, 2)), centres[blob])
     return Cloud(pts[~blob[cluster]], centres[blob])
+
+
+def _fit_circles(pts: FloatArray, cluster: IntArray, starts: IntArray, centres: FloatArray,
+                 rho: float, p: RegistrationParams) -> FloatArray:
+    """(B, 2) centres of circles of radius ``rho`` through each cluster's returns.
+
+    Gauss-Newton on ``Σ (‖p_k − c‖ − ρ)² / σ_r²`` plus a prior on the offset from
+    the initial ``centres`` (along the ray ``blob_along_sd``, across it
+    ``blob_lateral_max``), so that a one-return cluster keeps its initial centre.
+    """
+    c0 = centres
+    u = c0 / np.maximum(np.hypot(*c0.T), 1e-9)[:, None]
+    v = np.stack((-u[:, 1], u[:, 0]), 1)
+    wr = 1.0 / p.blob_range_sd**2
+    pa, ps = 1.0 / p.blob_along_sd**2, 1.0 / p.blob_lateral_max**2
+    c = c0.copy()
+    for _ in range(6):
+        d = pts - c[cluster]
+        dist = np.maximum(np.hypot(*d.T), 1e-9)
+        res = dist - rho
+        gx, gy = -d[:, 0] / dist, -d[:, 1] / dist
+        ja = gx * u[cluster, 0] + gy * u[cluster, 1]
+        js = gx * v[cluster, 0] + gy * v[cluster, 1]
+        off = c - c0
+        oa = np.einsum("ij,ij->i", off, u)
+        os_ = np.einsum("ij,ij->i", off, v)
+        haa = np.add.reduceat(wr * ja * ja, starts) + pa
+        has = np.add.reduceat(wr * ja * js, starts)
+        hss = np.add.reduceat(wr * js * js, starts) + ps
+        ga = np.add.reduceat(wr * ja * res, starts) + pa * oa
+        gs = np.add.reduceat(wr * js * res, starts) + ps * os_
+        det = haa * hss - has**2
+        da = -(hss * ga - has * gs) / det
+        ds = -(haa * gs - has * ga) / det
+        c = c + da[:, None] * u + ds[:, None] * v
+    return c
 
 
 def _as_cloud(c: Cloud | FloatArray) -> Cloud:
@@ -516,7 +568,9 @@ def icp(
     info = np.zeros((3, 3))
     if math.isfinite(rms_lines):
         info += A_lines / max(rms_lines, 0.005) ** 2
-    if math.isfinite(rms_blobs) and p.blob_weight > 0:
+    if p.blob_correlation > 0 and p.blob_weight > 0 and math.isfinite(rms_blobs):
+        info += A_blobs / (p.blob_weight * 2.0 * p.blob_along_sd**2) / p.blob_correlation
+    elif math.isfinite(rms_blobs) and p.blob_weight > 0:
         info += A_blobs / p.blob_weight / max(rms_blobs, 0.01) ** 2
     return IcpResult(pose, rms, overlap, matched_lines, matched_blobs, it, converged, info)
 
