@@ -20,6 +20,7 @@ from crowdscan.registration import (
     pose_error,
     register,
     register_scans,
+    split_cloud,
 )
 from crowdscan.types import Scan, Scanner, ScannerPose
 
@@ -128,3 +129,21 @@ def test_register_command(tmp_path, recorded) -> None:  # type: ignore[no-untype
     assert res.exit_code == 2
     assert "crowdscan: error:" in res.output and "/scan_3" in res.output
     assert not (tmp_path / "x.toml").exists()
+
+
+def test_leg_centres_fitted_between_beams() -> None:
+    # noise-free returns of a 5.5 cm leg in front of a far wall: the circle fit puts the
+    # centre where it is, also when the leg sits off a beam (the mean of returns cannot)
+    sc = Scanner("/a", "a", -math.pi / 2, math.radians(0.5), 361, 0.05, 30.0, ScannerPose())
+    rho = RegistrationParams().blob_radius
+    for centre in ([3.0, 0.013], [4.0, -0.6021], [2.5, 1.1037]):
+        c = np.array(centre)
+        d = np.stack((np.cos(sc.angles), np.sin(sc.angles)), 1)
+        b = d @ c
+        disc = b**2 - (c @ c - rho**2)
+        r = np.where(disc > 0, b - np.sqrt(np.clip(disc, 0, None)), 20.0)
+        blobs = split_cloud(r, sc).blobs
+        assert blobs.shape == (1, 2)
+        assert np.hypot(*(blobs[0] - c)) < 2e-3, (centre, blobs[0])
+        off = split_cloud(r, sc, RegistrationParams(blob_fit=False)).blobs[0]
+        assert np.hypot(*(off - c)) > np.hypot(*(blobs[0] - c))

@@ -1,10 +1,10 @@
 """Registration on the simulated hall: initial poses off by up to 0.3 m and 5°.
 
-The issue's goal is 2 cm / 0.2°.  The rotation holds with a wide margin; the
-translation reaches 1.1–2.4 cm over simulation seeds 1–8 (docs/results.md):
-the hall's adjacent scanners share no static structure, so their link rests
-on leg centres, whose estimate carries ~1 cm of bias.  The floor here is
-2.5 cm so that the test guards what is achieved.
+The issue's goal is 2 cm / 0.2° per scanner.  The hall's adjacent scanners
+share no static structure, so their link rests on leg centres: fitted as
+circles to their returns and weighted by their (bearing-limited) covariance,
+they give a worst scanner error of 0.94–1.90 cm and ≤ 0.055° over simulation
+seeds 1–8 (docs/results.md).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ def hall() -> Simulation:
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_hall_registration_within_2p5cm_and_0p2deg(hall: Simulation, seed: int) -> None:
+def test_hall_registration_within_2cm_and_0p2deg(hall: Simulation, seed: int) -> None:
     rng = np.random.default_rng(seed)
     initial = [hall.scanners[0]]
     for sc in hall.scanners[1:]:
@@ -37,6 +37,6 @@ def test_hall_registration_within_2p5cm_and_0p2deg(hall: Simulation, seed: int) 
     result = register_scans(initial, hall.scans)
     for est, true in zip(result.scanners, hall.scanners, strict=True):
         exy, eyaw = pose_error(est.pose, true.pose)
-        assert exy <= 0.025 and eyaw <= math.radians(0.2), (est.name, exy, math.degrees(eyaw))
+        assert exy <= 0.02 and eyaw <= math.radians(0.2), (est.name, exy, math.degrees(eyaw))
     # adjacent scanners share no wall in the hall: their pairs hold by the legs
     assert any(p.accepted and p.matched < 30 and p.blobs >= 6 for p in result.pairs)
