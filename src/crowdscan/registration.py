@@ -9,8 +9,8 @@ adjusts all poses together.  Here:
    walking during the recording do not disturb it), split by
    :func:`split_cloud` into extended surfaces (walls, furniture) and small
    round *blobs* (legs of people who stood still, poles) replaced by their
-   estimated centres — two scanners see a leg from different sides, so only
-   its centre is common;
+   estimated centres (a fixed-radius circle fit to their returns) — two
+   scanners see a leg from different sides, so only its centre is common;
 2. :func:`register_scans` adds, per time slot, the stance feet of walking
    people seen by two scanners within ``sync_time``: in a room whose
    scanners share little static structure (the hall's adjacent sides share
@@ -19,13 +19,17 @@ adjusts all poses together.  Here:
    ``cKDTree``; blob centres point-to-point, within their time slot) from
    the relative pose of the initial guess, with a shrinking correspondence
    distance and robust scale so that large initial errors (tens of cm,
-   several degrees) are pulled in first;
+   several degrees) are pulled in first; a blob match is weighted by the
+   inverse covariance of the two centres (beam-quantised bearing, unknown
+   leg radius), so it counts in the directions the scanners measure well;
 4. pairs with too little overlap, that did not converge, or that disagree
    with the others are dropped, and a least-squares pose graph over the
    rest (``scipy.optimize.least_squares``), each pair weighted by its ICP
    information, gives the poses, with the first scanner (the anchor) held
    at its initial pose so that the result stays in the initial file's fixed
-   frame.
+   frame;
+5. every pair's ICP is run again from the adjusted poses (pairs whose guess
+   was outside the basin now converge) and the adjustment repeated.
 """
 from __future__ import annotations
 
@@ -126,6 +130,34 @@ class RegistrationParams:
     outlier_sigmas : float
         A pair further than this many sigmas from the robust adjustment is
         dropped as a wrong ICP minimum (default 5).
+    blob_covariance : bool
+        Weight each blob match by the inverse of its modelled covariance
+        (default True; False = isotropic, ``blob_weight`` each), see
+        :func:`_blob_weights`.
+    blob_along_sd : float
+        Standard deviation of a blob centre along its scanner's ray, metres
+        (default 0.015: range noise plus the leg-radius spread).
+    blob_bearing_sd : float
+        Across the ray, the centre's standard deviation per metre of range
+        (default 0.0025: a 0.5° beam spacing over √12) …
+    blob_lateral_min, blob_lateral_max : float
+        … clipped to this interval, metres (defaults 0.005 and 0.032: beyond
+        ~13 m a leg gets one return and its centre is anywhere within its
+        radius, ρ/√3).
+    blob_radius_sd : float
+        Spread of real leg radii about ``blob_radius``, metres (default 0.009,
+        4–7 cm): a wrong radius moves both centres along their rays, so the
+        difference of two scanners' centres is uncertain along ``u_i − u_j``.
+    blob_fit : bool
+        Refine each blob centre by a fixed-radius circle fit to its returns
+        (default True), see :func:`_fit_circles`.
+    blob_range_sd : float
+        Range noise assumed by that fit, metres (default 0.01).
+    second_pass : bool
+        Run every pair's ICP again from the adjusted poses and adjust again
+        (default True): a pair whose initial guess was outside its basin (two
+        scanners 30 m apart with 10° of relative yaw error) is then registered
+        too.
     """
 
     max_correspondence: float = 2.0
@@ -154,7 +186,6 @@ class RegistrationParams:
     use_information: bool = True
     blob_covariance: bool = True
     second_pass: bool = True
-    blob_correlation: float = 0.0
     blob_fit: bool = True
     blob_range_sd: float = 0.01
     blob_along_sd: float = 0.015
@@ -189,6 +220,14 @@ class RegistrationParams:
               f"min_overlap = {self.min_overlap} must be in [0, 1]")
         check(self.max_rms > 0.0, f"max_rms = {self.max_rms} must be > 0")
         check(self.outlier_sigmas > 0.0, f"outlier_sigmas = {self.outlier_sigmas} must be > 0")
+        check(self.blob_along_sd > 0.0 and self.blob_bearing_sd >= 0.0
+              and 0.0 < self.blob_lateral_min <= self.blob_lateral_max
+              and self.blob_radius_sd >= 0.0 and self.blob_range_sd > 0.0,
+              f"blob_along_sd = {self.blob_along_sd}, blob_bearing_sd = {self.blob_bearing_sd}, "
+              f"blob_lateral_min = {self.blob_lateral_min}, blob_lateral_max = "
+              f"{self.blob_lateral_max}, blob_radius_sd = {self.blob_radius_sd}, "
+              f"blob_range_sd = {self.blob_range_sd}: must be > 0, >= 0, 0 < min <= max, "
+              f">= 0, > 0")
         check(self.sigma_xy > 0.0 and self.sigma_yaw > 0.0,
               f"sigma_xy = {self.sigma_xy}, sigma_yaw = {self.sigma_yaw} must be > 0")
 
@@ -380,6 +419,29 @@ def _fit_circles(pts: FloatArray, cluster: IntArray, starts: IntArray, centres: 
     Gauss-Newton on ``Σ (‖p_k − c‖ − ρ)² / σ_r²`` plus a prior on the offset from
     the initial ``centres`` (along the ray ``blob_along_sd``, across it
     ``blob_lateral_max``), so that a one-return cluster keeps its initial centre.
+
+    Parameters
+    ----------
+    pts : (N, 2) ndarray
+        Returns of the clusters, cluster after cluster.
+    cluster : (N,) ndarray of int64
+        Cluster of each return.
+    starts : (B,) ndarray of int64
+        First return of each cluster.
+    centres : (B, 2) ndarray
+        Initial centres (mean of the returns pushed back by the radius).
+    rho : float
+        Circle radius (``blob_radius``).
+    p : RegistrationParams
+
+    Notes
+    -----
+    Six Gauss-Newton steps in the (along-ray, across-ray) offset, vectorised
+    over clusters with segment sums.  Two returns with different depths place
+    the centre towards the nearer one (a sub-beam bearing); with 1 cm range
+    noise this is noisy per scan but not stuck to the beams, so its error
+    averages out over the scans of a stance foot, which the mean's does not.
+    Not in [C] (§3 gives no details of the matching).
     """
     c0 = centres
     u = c0 / np.maximum(np.hypot(*c0.T), 1e-9)[:, None]
@@ -568,9 +630,7 @@ def icp(
     info = np.zeros((3, 3))
     if math.isfinite(rms_lines):
         info += A_lines / max(rms_lines, 0.005) ** 2
-    if p.blob_correlation > 0 and p.blob_weight > 0 and math.isfinite(rms_blobs):
-        info += A_blobs / (p.blob_weight * 2.0 * p.blob_along_sd**2) / p.blob_correlation
-    elif math.isfinite(rms_blobs) and p.blob_weight > 0:
+    if math.isfinite(rms_blobs) and p.blob_weight > 0:
         info += A_blobs / p.blob_weight / max(rms_blobs, 0.01) ** 2
     return IcpResult(pose, rms, overlap, matched_lines, matched_blobs, it, converged, info)
 
@@ -585,6 +645,17 @@ def _blob_weights(src_ray: FloatArray, tgt: FloatArray, p: RegistrationParams) -
     tgt : (k, 2) ndarray
         Matched target blob centres (target frame, scanner at the origin).
     p : RegistrationParams
+
+    Notes
+    -----
+    Each centre's covariance is ``σ_a² u uᵀ + σ_l(r)² v vᵀ`` (``u`` its ray, ``v``
+    across it, ``σ_l(r) = clip(blob_bearing_sd · r)``: the beams quantise the
+    bearing); the match's is the sum of both plus ``σ_ρ² (u_s − u_t)(u_s −
+    u_t)ᵀ`` — a leg of radius ``ρ + δ`` moves each centre by ``δ`` along its ray,
+    so two scanners' centres differ by ``δ (u_t − u_s)`` whatever the pose.  The
+    near scanner's precise bearing and both ranges thus count, and the
+    quantised bearings and the unknown radius do not.  Normalised so that two
+    isotropic ``blob_along_sd`` centres weigh ``blob_weight``.
     """
     def cov(x: FloatArray) -> tuple[FloatArray, FloatArray]:
         r = np.maximum(np.hypot(*x.T), 1e-9)
