@@ -380,3 +380,16 @@ def test_zero_is_invalid_even_when_range_min_is_zero() -> None:
                                   np.float32), 0.0, 1000.0)
     np.testing.assert_array_equal(r, [np.nan, 0.5, np.nan, np.nan, np.inf, np.nan, 999.0,
                                       np.inf])
+
+
+def test_window_of_one_nominal_period_on_a_jittery_10hz_scanner() -> None:
+    """window = 0.1 s on a '10 Hz' scanner whose stamps measure 0.10003 s is one frame."""
+    from crowdscan.legs.accumulation import AccumulationParams, Accumulator
+    from crowdscan.types import Points
+
+    acc = Accumulator(AccumulationParams(window=0.1))
+    for k in range(8):
+        xy = np.array([[1.0, 2.0]])
+        acc.step(Points(xy, np.zeros(1, np.int64), np.zeros(1, np.int64)),
+                 k * 100_030_000)
+    assert acc.n_frames == 1

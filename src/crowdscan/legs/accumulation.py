@@ -151,7 +151,9 @@ class AccumulationParams:
 
 
 def _check_window(window: float, period: float) -> None:
-    if window < period * (1.0 - 1e-6):
+    # 5 % slack: a measured period carries stamp jitter (a "10 Hz" scanner measures
+    # 0.10003 s), and a window of one nominal period still holds one frame
+    if window < period * 0.95:
         raise ConfigError(
             f"window = {window} s is shorter than one frame period ({period:.6g} s)")
 
