@@ -28,7 +28,8 @@ update-time deleter with our ``max_coast``.
 
 Scores: motmetrics CLEAR-MOT on every frame, a match within 0.5 m of the
 person's centre: MOTA, IDF1, ID switches; and ms per frame of the tracking
-step alone (detections given), measured on this machine.
+step alone (detections given), as process CPU time (``time.process_time``:
+the machine is shared, and CPU time is what load does not inflate).
 """
 
 from __future__ import annotations
@@ -181,9 +182,9 @@ def run_ours(seq: Sequence, association: str, seed: int) -> dict[str, Any]:
             det = Detections(stamp, xy, seq.cov[k], seq.existence[k], new, np.ones(m), "foot")
         else:
             det = Detections.build(stamp, xy, seq.sigma, new=new)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         est = tracker.step(det)
-        elapsed += time.perf_counter() - t0
+        elapsed += time.process_time() - t0
         ids.append(np.array([e.id for e in est], dtype=np.int64))
         xys.append(np.array([e.state[0:2] for e in est]).reshape(-1, 2))
     out: dict[str, Any] = {"tracker": f"crowdscan {association}"}
@@ -260,9 +261,9 @@ def run_stonesoup(seq: Sequence, kind: str) -> dict[str, Any]:
     it = iter(tracker)
     elapsed = 0.0
     for _ in frames:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         _, tracks = next(it)
-        elapsed += time.perf_counter() - t0
+        elapsed += time.process_time() - t0
         row_ids, row_xy = [], []
         for tr in tracks:
             key = id(tr)
