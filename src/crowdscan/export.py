@@ -76,11 +76,14 @@ def load_tracks(results_dir: str | os.PathLike[str]) -> TrackTable:
     return read_tracks_csv(f)
 
 
-def _rgba(track_id: int) -> tuple[float, float, float]:
+def _colors(track_ids: np.ndarray) -> dict[int, tuple[float, float, float]]:
+    """RGB per track id, the same colour as in the figures (computed once per id)."""
     from crowdscan.viz.plots import id_colors
 
-    c = id_colors(np.array([track_id]))[0]
-    return float(c[0]), float(c[1]), float(c[2])
+    ids = np.unique(track_ids)
+    rgba = id_colors(ids)
+    return {int(i): (float(c[0]), float(c[1]), float(c[2])) for i, c in zip(ids, rgba,
+                                                                           strict=True)}
 
 
 def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLike[str],
@@ -164,7 +167,7 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
             tid = int(tracks.track_id[i])
             x, y = float(tracks.x[i]), float(tracks.y[i])
             vx, vy = float(tracks.vx[i]), float(tracks.vy[i])
-            r, g, b = _rgba(tid)
+            r, g, b = colors[tid]
             alpha = 0.3 + 0.6 * min(max(float(tracks.existence[i]), 0.0), 1.0)
             out_m.append(marker(header, "body", tid, CYLINDER,
                                 Pose(position=Point(x=x, y=y, z=0.85), orientation=ident),
@@ -182,6 +185,7 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
                                 ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0), text=str(tid)))
         return MarkerArray(markers=out_m)
 
+    colors = _colors(tracks.track_id)
     rec = open_recording(recording, scanners_toml=scanners_toml)
     tmpdir: str | None = None
     try:
