@@ -38,6 +38,7 @@ class Spec:
     noise: float = 0.01
     special: bool = False  # sprinkle NaN / -inf / 0 / >= range_max / == range_max values
     clock_offset_s: float = 0.0  # added to its header stamps only (a driver's own clock)
+    upside_down: bool = False  # mounted z-down: tf rotation Rz(yaw)·Rx(π), beams clockwise
 
 
 def hokuyo(topic: str, frame: str, pose: tuple[float, float, float], **kw: Any) -> Spec:
@@ -183,8 +184,10 @@ def cast(origin: np.ndarray, ang: np.ndarray, circles: np.ndarray,
     return best, hit
 
 
-def _quat(yaw: float) -> tuple[float, float, float, float]:
-    return (0.0, 0.0, float(np.sin(yaw / 2)), float(np.cos(yaw / 2)))
+def _quat(yaw: float, flip: bool = False) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of Rz(yaw), or of Rz(yaw)·Rx(π) when ``flip``."""
+    c, s = float(np.cos(yaw / 2)), float(np.sin(yaw / 2))
+    return (c, s, 0.0, 0.0) if flip else (0.0, 0.0, s, c)
 
 
 @dataclass
@@ -238,7 +241,7 @@ def generate(world: World, out_dir: Path, fmt: str = "ros1", name: str = "rec",
         local = -fov / 2 + inc * np.arange(sp.n_beams)
         if sp.negative:
             local = local[::-1]
-        ang = local + sp.pose[2]
+        ang = sp.pose[2] - local if sp.upside_down else sp.pose[2] + local
         origin = np.array(sp.pose[:2])
         r, hid = cast(origin, ang, np.array(circles, float).reshape(-1, 4),
                       np.array(ellipses, float).reshape(-1, 6))
@@ -331,8 +334,9 @@ def _write(world: World, out_dir: Path, fmt: str, name: str,
             return T["std_msgs/msg/Header"](seq=seq, stamp=stamp, frame_id=frame)
         return T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame)
 
-    def transform(parent: str, child: str, x: float, y: float, yaw: float) -> Any:
-        q = _quat(yaw)
+    def transform(parent: str, child: str, x: float, y: float, yaw: float,
+                  flip: bool = False) -> Any:
+        q = _quat(yaw, flip)
         return T["geometry_msgs/msg/TransformStamped"](
             header=header(0.0, parent), child_frame_id=child,
             transform=T["geometry_msgs/msg/Transform"](
@@ -351,9 +355,9 @@ def _write(world: World, out_dir: Path, fmt: str, name: str,
             c, s = np.cos(-base[2]), np.sin(-base[2])
             dx, dy = x - base[0], y - base[1]
             tfs.append(transform("base_link", child, float(c * dx - s * dy),
-                                 float(s * dx + c * dy), yaw - base[2]))
+                                 float(s * dx + c * dy), yaw - base[2], sp.upside_down))
         else:
-            tfs.append(transform("world", child, x, y, yaw))
+            tfs.append(transform("world", child, x, y, yaw, sp.upside_down))
     tf_msg = T["tf2_msgs/msg/TFMessage"](transforms=tfs)
 
     def scan_msg(t: float, k: int, r: np.ndarray, inten: np.ndarray, i: int) -> Any:

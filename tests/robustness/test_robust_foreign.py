@@ -393,3 +393,25 @@ def test_window_of_one_nominal_period_on_a_jittery_10hz_scanner() -> None:
         acc.step(Points(xy, np.zeros(1, np.int64), np.zeros(1, np.int64)),
                  k * 100_030_000)
     assert acc.n_frames == 1
+
+
+@pytest.mark.parametrize("tf", ["chain", "flat"])
+def test_upside_down_scanner_from_tf_static(tmp_path: Path, tf: str) -> None:
+    """A scanner mounted z-down (tf roll = π) sweeps clockwise: its returns land on the walls."""
+    from crowdscan.geometry import polar_to_xy, transform_points
+
+    spec = hokuyo("/scan", "laser", (0.3, 0.3, math.pi / 4), upside_down=True, noise=0.0)
+    world = World([spec], [], duration=0.2)
+    gen = generate(world, tmp_path, fmt="mcap", tf=tf)
+    with open_recording(gen.path) as rec:
+        sc = rec.scanners[0]
+        assert sc.angle_increment < 0 and sc.pose.yaw == pytest.approx(math.pi / 4)
+        scan = next(iter(rec.scans()))
+    ok = np.isfinite(scan.ranges)
+    xy = transform_points(sc.pose, polar_to_xy(scan.ranges[ok], sc.angles[ok]))
+    # every return lies on a wall of the 12 × 10 m room or on a pillar
+    x, y = xy[:, 0], xy[:, 1]
+    d_wall = np.min(np.abs(np.stack([x, 12.0 - x, y, 10.0 - y])), axis=0)
+    d_pillar = np.min([np.abs(np.hypot(x - px, y - py) - pr) for px, py, pr in world.boxes],
+                      axis=0)
+    assert np.minimum(d_wall, d_pillar).max() < 0.01

@@ -244,7 +244,8 @@ class Recording:
 
     def __init__(self, path: Path, reader: Any, cdr: bool, scanners: tuple[Scanner, ...],
                  fixed_frame: str, connections: dict[str, list[Any]],
-                 reorder_window_s: float, tmpdir: str | None) -> None:
+                 reorder_window_s: float, tmpdir: str | None,
+                 mirrored: frozenset[str] = frozenset()) -> None:
         self.path = path
         self.scanners = scanners
         self.fixed_frame = fixed_frame
@@ -258,6 +259,10 @@ class Recording:
         # ROS1 drivers write): a cheap per-message comparison
         self._frame_bytes = {s.name: (s.frame_id.encode(), b"/" + s.frame_id.encode())
                              for s in scanners}
+        # the messages' own beam geometry (an upside-down scanner's is mirrored in
+        # ``scanners``), for the per-message check
+        self._geometry = {s.name: ((-s.angle_min, -s.angle_increment) if s.name in mirrored
+                                   else (s.angle_min, s.angle_increment)) for s in scanners}
         self.topics: dict[str, str] = {c.topic: c.msgtype for c in reader.connections}
         self.counts = {s.name: sum(c.msgcount for c in connections[s.name]) for s in scanners}
         self.start_ns = int(reader.start_time) if reader.message_count else 0
@@ -289,10 +294,10 @@ class Recording:
                              f"angle_max={msg.angle_max}, angle_increment={msg.angle_increment}")
         if msg.angle_increment == 0.0:
             raise InputError(f"{ctx}angle_increment is 0")
-        if (abs(msg.angle_increment - scanner.angle_increment) > _ANGLE_TOL
-                or abs(msg.angle_min - scanner.angle_min) > _ANGLE_TOL):
-            raise InputError(f"{ctx}beam angles changed from angle_min={scanner.angle_min}, "
-                             f"angle_increment={scanner.angle_increment} to "
+        amin, ainc = self._geometry[scanner.name]
+        if abs(msg.angle_increment - ainc) > _ANGLE_TOL or abs(msg.angle_min - amin) > _ANGLE_TOL:
+            raise InputError(f"{ctx}beam angles changed from angle_min={amin}, "
+                             f"angle_increment={ainc} to "
                              f"angle_min={msg.angle_min}, "
                              f"angle_increment={msg.angle_increment}")
         fid = raw[msg.id_span[0]:msg.id_span[1]]
@@ -592,8 +597,11 @@ def open_recording(
         transforms = _read_tf_static(reader, p)
         resolved, fixed_frame = resolve_poses(scanners, file=p, toml=toml,
                                               transforms=transforms)
+        mirrored = frozenset(r.name for r, s in zip(resolved, scanners, strict=True)
+                             if r.angle_increment != s.angle_increment)
         return Recording(p, reader, cdr, resolved, fixed_frame,
-                         {n: scan_conns[n] for n in names}, reorder_window_s, tmpdir)
+                         {n: scan_conns[n] for n in names}, reorder_window_s, tmpdir,
+                         mirrored)
     except BaseException:
         if reader is not None:
             with contextlib.suppress(Exception):

@@ -14,8 +14,10 @@ Every ``[[scanner]]`` needs all four keys; no other key is accepted.
 Precedence when a recording is opened (:func:`resolve_poses`): the TOML file
 when given (it must then name every scanner of the recording and nothing
 else) > the recording's ``/tf_static`` (chains from the fixed frame to each
-scan's ``frame_id``, 3-D transforms projected onto the plane) > the identity
-when the recording has exactly one scanner.  Several scanners and no poses is
+scan's ``frame_id``, 3-D transforms projected onto the plane; a scanner whose z
+axis points down — mounted upside down — gets mirrored beam angles, ``angle_min``
+and ``angle_increment`` negated) > the identity when the recording has exactly
+one scanner.  Several scanners and no poses is
 an :class:`~crowdscan.errors.InputError`.
 """
 
@@ -201,6 +203,19 @@ def poses_from_tf(
         3-D transform is projected onto the plane: ``(x, y)`` of its
         translation and the yaw of its rotation's x axis, ``atan2(R10, R00)``.
     """
+    found = _tf_matrices(transforms, fixed_frame)
+    out: dict[str, ScannerPose] = {}
+    for fid in frame_ids:
+        if fid in found:
+            t = found[fid]
+            out[fid] = ScannerPose(float(t[0, 3]), float(t[1, 3]),
+                                   math.atan2(float(t[1, 0]), float(t[0, 0])))
+    return out
+
+
+def _tf_matrices(transforms: Sequence[StaticTransform], fixed_frame: str
+                 ) -> dict[str, FloatArray]:
+    """Frame → 4×4 transform into ``fixed_frame``, for every frame connected to it."""
     graph = _tf_graph(transforms)
     if fixed_frame not in graph:
         return {}
@@ -213,13 +228,18 @@ def poses_from_tf(
             if other not in found:
                 found[other] = found[frame] @ m
                 queue.append(other)
-    out: dict[str, ScannerPose] = {}
-    for fid in frame_ids:
-        if fid in found:
-            t = found[fid]
-            out[fid] = ScannerPose(float(t[0, 3]), float(t[1, 3]),
-                                   math.atan2(float(t[1, 0]), float(t[0, 0])))
-    return out
+    return found
+
+
+def upside_down_frames(transforms: Sequence[StaticTransform], fixed_frame: str,
+                       frame_ids: Sequence[str]) -> set[str]:
+    """The frames whose z axis points down in ``fixed_frame`` (scanners mounted upside down).
+
+    Such a scanner sweeps clockwise as seen from above: in the plane its rotation is
+    ``Rz(yaw)·diag(1, −1)``, so its beam ``θ`` points at world angle ``yaw − θ``.
+    """
+    found = _tf_matrices(transforms, fixed_frame)
+    return {f for f in frame_ids if f in found and float(found[f][2, 2]) < 0.0}
 
 
 def resolve_poses(
@@ -277,9 +297,16 @@ def resolve_poses(
             if root is not None:
                 fixed = root
     tf_poses = poses_from_tf(transforms, fixed, [s.frame_id for s in scanners])
+    flipped = upside_down_frames(transforms, fixed, [s.frame_id for s in scanners])
     out: list[Scanner] = []
     for s in scanners:
         if s.frame_id in tf_poses:
+            if s.frame_id in flipped:
+                # mounted upside down: mirror the beam angles (θ → −θ), then the pose's
+                # yaw places them (see upside_down_frames)
+                s = Scanner(s.name, s.frame_id, -s.angle_min, -s.angle_increment,
+                            s.n_beams, s.range_min, s.range_max, s.pose, s.scan_time,
+                            s.time_increment, s.pose_source)
             out.append(s.with_pose(tf_poses[s.frame_id], "tf_static"))
         elif len(scanners) == 1:
             out.append(s.with_pose(ScannerPose(), "identity"))
