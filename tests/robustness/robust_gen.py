@@ -54,13 +54,18 @@ def sick_tim(topic: str, frame: str, pose: tuple[float, float, float], **kw: Any
 
 @dataclass
 class Person:
-    """Walks from ``a`` towards ``b`` and back at ``speed`` (m/s), from ``t0`` on."""
+    """Walks from ``a`` towards ``b`` and back at ``speed`` (m/s), from ``t0`` on.
+
+    ``loop=True``: walks counter-clockwise around the ellipse centred at ``a`` with
+    semi-axes ``b`` instead (smooth turns, no about-face).
+    """
 
     pid: int
     a: tuple[float, float]
     b: tuple[float, float]
     speed: float = 1.2
     t0: float = 0.0
+    loop: bool = False
 
 
 @dataclass
@@ -80,6 +85,12 @@ class World:
 def _centre(p: Person, t: float) -> tuple[np.ndarray, np.ndarray]:
     """Centre and velocity of a person at time ``t`` (ping-pong between a and b)."""
     a, b = np.asarray(p.a), np.asarray(p.b)
+    if p.loop:
+        # arc-length parameter approximated by the mean radius (speed within ±20 %)
+        phi = max(t - p.t0, 0.0) * p.speed / float(np.mean(b))
+        pos = a + b * np.array([np.cos(phi), np.sin(phi)])
+        tangent = b * np.array([-np.sin(phi), np.cos(phi)])
+        return pos, tangent / np.hypot(*tangent) * p.speed
     length = float(np.hypot(*(b - a)))
     s = max(t - p.t0, 0.0) * p.speed
     lap = s % (2 * length)
@@ -427,3 +438,11 @@ def gt_at_frames(world: World, gen: Generated) -> Path:
     finally:
         rec.close()
     return write_gt(world, gen.gt_csv.parent, gen.hits_at, times)
+
+
+def loop_people(n: int = 5, speed: float = 1.2) -> list[Person]:
+    """People walking smooth loops (ellipses) in the room, in phase-shifted places."""
+    loops = [((4.0, 3.5), (2.5, 1.8)), ((8.0, 6.5), (2.8, 2.0)), ((6.0, 5.0), (4.5, 3.5)),
+             ((3.5, 7.0), (2.0, 1.5)), ((8.5, 3.0), (2.0, 1.5)), ((6.0, 5.0), (2.0, 2.0))]
+    return [Person(i + 1, a, b, speed * (1 + 0.05 * i), t0=0.0, loop=True)
+            for i, (a, b) in enumerate(loops[:n])]

@@ -4,8 +4,9 @@
 each set-up (``robust_gen`` room, 5 walkers crossing, 20 s, default parameters, the
 first 10.5 s — the reference background's learning — not evaluated) MOTA / IDF1 / ID
 switches of ``crowdscan track`` with both associations, the detection ratio of both
-legs detectors, and in bodies mode the count errors of ``crowdscan count``.  Ground
-truth is written at the reader's frames (gt.csv's definition).
+legs detectors, and in bodies mode the count errors of ``crowdscan count``
+(``--loops``: people walk smooth loops instead of about-faces).  Ground truth is
+written at the reader's frames (gt.csv's definition).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from robust_gen import Spec, World, generate, gt_at_frames, standard_people
+from robust_gen import Spec, World, generate, gt_at_frames, loop_people, standard_people
 
 CROWDSCAN = str(Path(sys.executable).with_name("crowdscan"))
 START = "10.5"
@@ -55,9 +56,10 @@ def setups(quick: bool) -> dict[str, tuple[str, list[Spec]]]:
     return out
 
 
-def measure(name: str, mode: str, specs: list[Spec], root: Path) -> dict[str, Any]:
-    world = World(specs, standard_people(5), duration=20.0, start_s=1.7e9, mode=mode,
-                  seed=len(name))
+def measure(name: str, mode: str, specs: list[Spec], root: Path,
+            loops: bool = False) -> dict[str, Any]:
+    people = loop_people(5) if loops else standard_people(5)
+    world = World(specs, people, duration=20.0, start_s=1.7e9, mode=mode, seed=len(name))
     gen = generate(world, root / name)
     gt_at_frames(world, gen)
     gt, res = str(gen.gt_csv), {}
@@ -91,9 +93,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--loops", action="store_true",
+                    help="people walk smooth loops instead of back and forth")
     args = ap.parse_args()
     root = args.out or Path(tempfile.mkdtemp(prefix="robust_measure_"))
-    results = {name: measure(name, mode, specs, root)
+    results = {name: measure(name, mode, specs, root, args.loops)
                for name, (mode, specs) in setups(args.quick).items()}
     print(json.dumps(results, indent=2))
     if args.out is None:
