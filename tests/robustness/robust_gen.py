@@ -39,6 +39,7 @@ class Spec:
     special: bool = False  # sprinkle NaN / -inf / 0 / >= range_max / == range_max values
     clock_offset_s: float = 0.0  # added to its header stamps only (a driver's own clock)
     upside_down: bool = False  # mounted z-down: tf rotation Rz(yaw)·Rx(π), beams clockwise
+    gaps: tuple[tuple[float, float], ...] = ()  # (start, end) s without scans (a dropout)
 
 
 def hokuyo(topic: str, frame: str, pose: tuple[float, float, float], **kw: Any) -> Spec:
@@ -229,7 +230,8 @@ def generate(world: World, out_dir: Path, fmt: str = "ros1", name: str = "rec",
     for k, sp in enumerate(world.specs):
         n = int(np.floor((world.duration - sp.phase_s) * sp.rate_hz))
         jitter = rng.normal(0, 2e-4, n)
-        events += [(sp.phase_s + i / sp.rate_hz + jitter[i], k) for i in range(n)]
+        times = [sp.phase_s + i / sp.rate_hz + jitter[i] for i in range(n)]
+        events += [(t, k) for t in times if not any(g0 <= t < g1 for g0, g1 in sp.gaps)]
     events.sort()
     scans: list[tuple[float, int, np.ndarray, np.ndarray, int]] = []
     counters = [0] * len(world.specs)

@@ -28,6 +28,7 @@ from robust_gen import (
     generate,
     gt_at_frames,
     hokuyo,
+    loop_people,
     sick_tim,
     standard_people,
 )
@@ -415,3 +416,30 @@ def test_upside_down_scanner_from_tf_static(tmp_path: Path, tf: str) -> None:
     d_pillar = np.min([np.abs(np.hypot(x - px, y - py) - pr) for px, py, pr in world.boxes],
                       axis=0)
     assert np.minimum(d_wall, d_pillar).max() < 0.01
+
+
+def test_scanner_dropouts(tmp_path: Path) -> None:
+    """Both scanners drop out for a while (3 s and 1 s, overlapping): tracks go on."""
+    specs = [hokuyo("/a/scan", "la", (0.3, 0.3, 0.78), gaps=((6.0, 9.0),)),
+             sick_tim("/b/scan", "lb", (11.7, 9.7, -2.35), gaps=((7.0, 8.0),))]
+    world = World(specs, loop_people(3), duration=12.0, start_s=EPOCH)
+    gen = generate(world, tmp_path / "rec", fmt="ros1")
+    gt_at_frames(world, gen)
+    info = json.loads(cli("info", str(gen.path), "--json"))
+    gaps = {s["topic"]: s["longest_gap_s"] for s in info["scanners"]}
+    assert gaps["/a/scan"] == pytest.approx(3.0, abs=0.06)
+    assert gaps["/b/scan"] == pytest.approx(1.0, abs=0.15)
+    cfg = config(tmp_path)
+    cli("track", str(gen.path), "--out", str(tmp_path / "t"), "--config", str(cfg))
+    t = read_csv(tmp_path / "t" / "tracks.csv")
+    _check_times(t["time"], gen)
+    # the SICK alone keeps people tracked while the Hokuyo is out
+    during = t[(t["time"] > EPOCH + 6.3) & (t["time"] < EPOCH + 6.9)]
+    assert len(np.unique(during["time"])) > 5
+    rep = json.loads(cli("evaluate", str(tmp_path / "t" / "tracks.csv"), str(gen.gt_csv),
+                         "--start", str(LEARN + 0.5), "--json"))
+    assert rep["mota"] >= 0.5, rep
+    cli("count", str(gen.path), "--out", str(tmp_path / "c"), "--config", str(cfg))
+    c = read_csv(tmp_path / "c" / "counts.csv")
+    for topic in gen.stamps:
+        assert (c["scanner"] == topic).sum() == gen.n_scans[topic]
