@@ -95,7 +95,13 @@ class RegistrationParams:
         Largest centre distance of a blob match that counts at the end
         (default 0.1 m).
     blob_weight : float
-        Weight of one blob match relative to one line point (default 5).
+        Weight of two isotropic ``blob_along_sd`` centres matched, relative
+        to one line point (default 0.3).  A line point has ~1 cm of range
+        noise; a blob match, 2–5 cm and the same beams for a whole stance, so
+        less weight keeps the legs from bending what shared walls determine
+        (yaw, across the walls) while still setting the along-wall and
+        adjacent-scanner directions (with 5: 1.4 cm worst, with 0.05 the
+        few stray line matches of leg-only pairs take over).
     min_blobs : int
         A pair without enough common lines still overlaps with this many
         matched blobs (default 6; the hall's scanners on adjacent sides share
@@ -118,6 +124,11 @@ class RegistrationParams:
         (default 0.1).
     max_rms : float
         Largest accepted point-to-line RMS of a pair, metres (default 0.05).
+    max_blob_rms : float
+        Largest accepted RMS of the blob-centre distances of a pair that
+        overlaps by its blobs only, metres (default 0.08: far legs get one
+        return each, and their centres scatter by about their radius across
+        the ray).
     sigma_xy, sigma_yaw : float
         Nominal pair uncertainty in the pose graph (metres, radians; defaults
         0.01 and 0.002): the robust first adjustment and the outlier test
@@ -172,7 +183,7 @@ class RegistrationParams:
     blob_radius: float = 0.055
     blob_depth: float = 0.3
     blob_distance: float = 0.1
-    blob_weight: float = 5.0
+    blob_weight: float = 0.3
     min_blobs: int = 6
     sync_time: float = 0.02
     stance_distance: float = 0.01
@@ -180,6 +191,7 @@ class RegistrationParams:
     min_points: int = 30
     min_overlap: float = 0.1
     max_rms: float = 0.05
+    max_blob_rms: float = 0.08
     sigma_xy: float = 0.01
     sigma_yaw: float = 0.002
     outlier_sigmas: float = 5.0
@@ -219,6 +231,7 @@ class RegistrationParams:
         check(0.0 <= self.min_overlap <= 1.0,
               f"min_overlap = {self.min_overlap} must be in [0, 1]")
         check(self.max_rms > 0.0, f"max_rms = {self.max_rms} must be > 0")
+        check(self.max_blob_rms > 0.0, f"max_blob_rms = {self.max_blob_rms} must be > 0")
         check(self.outlier_sigmas > 0.0, f"outlier_sigmas = {self.outlier_sigmas} must be > 0")
         check(self.blob_along_sd > 0.0 and self.blob_bearing_sd >= 0.0
               and 0.0 < self.blob_lateral_min <= self.blob_lateral_max
@@ -618,8 +631,9 @@ def icp(
         matched_blobs = int(d.size)
         residuals.append(d)
     # the lines' RMS says how well the surfaces agree; blob centres are only estimates
-    # (assumed radius), so they give the RMS only when there are no line matches
-    allr = next((r for r in residuals if r.size), np.zeros(0))
+    # (beam-quantised bearings), so they give the RMS only when too few lines matched
+    allr = residuals[0] if use_lines and matched_lines >= p.min_points else (
+        next((r for r in residuals[::-1] if r.size), np.zeros(0)))
     rms = float(np.sqrt(np.mean(allr**2))) if allr.size else math.inf
     # information of the left increment: Hessians over the noise of each kind of match
     # (blob weights carry blob_weight, take it out again)
@@ -811,8 +825,10 @@ def register(
                           f"{res.matched_blobs} < min_blobs {p.min_blobs} matched blobs)")
             elif not res.converged:
                 reason = f"ICP did not converge in {res.iterations} iterations"
-            elif res.rms > p.max_rms:
+            elif by_lines and res.rms > p.max_rms:
                 reason = f"ICP RMS {res.rms:.3f} m > max_rms {p.max_rms} m"
+            elif not by_lines and res.rms > p.max_blob_rms:
+                reason = f"ICP RMS {res.rms:.3f} m of the blobs > max_blob_rms {p.max_blob_rms} m"
             out.append(PairResult(i, j, res.pose, res.rms, res.overlap, res.matched_lines,
                                   res.matched_blobs, res.iterations, res.converged,
                                   not reason, reason, information=res.information))
