@@ -55,10 +55,12 @@ A step (:meth:`Tracker.step`)
    ``confirm_score`` with at least ``min_confirm_hits`` measurements — i.e.
    on coherent support, not on a count (SPEC.md §5.6a) — or, for a person
    standing from the start, when it is ``confirm_stationary`` seconds old and
-   keep-alive support (``support_rate`` per second) has brought the score to
-   ``confirm_score``.  The reported existence is ``1/(1 + e^{−score})``;
-   in bodies mode the measurements' existence (from [R]'s segment / object
-   probabilities) enters every hit through ``ln e``.
+   keep-alive support (``support_rate`` per second, counted only in frames
+   that show both feet, ``stand_feet``) has brought the score to
+   ``confirm_score`` (a static leftover of the background is one spot).  The
+   reported existence is ``1/(1 + e^{−score})``; in bodies mode the
+   measurements' existence (from [R]'s segment / object probabilities)
+   enters every hit through ``ln e``.
 6. **Reporting and deletion.**  A confirmed track is reported while its
    last support is at most ``report_coast`` old; it ends after no support
    (hit or keep-alive) for ``max_coast`` seconds (longer than the slowest step).  Tentative: no hit
@@ -66,7 +68,10 @@ A step (:meth:`Tracker.step`)
    Duplicates: of two tracks closer than ``merge_distance`` for
    ``merge_time``, the younger ends; of two within ``duplicate_radius``, the
    one that has had no hit for ``duplicate_after`` while the other had one
-   ends (a person's left and right feet must not feed two tracks).
+   ends (a person's left and right feet must not feed two tracks) — for two
+   confirmed tracks only if they move alike (``duplicate_speed``): a person
+   standing still never has a hit, and a walker passing them is not their
+   duplicate.
 7. **Birth** from unassigned new measurements farther than
    ``birth_exclusion`` from every track's position and last foot (the other foot of a tracked person
    is not a new person); new measurements closer than that to each other
@@ -131,10 +136,17 @@ class TrackerParams:
         Legs mode: for this long after a hit a track expects no new foot
         (``P_D`` = 1e-6), seconds (default 0.1: the same landing reported
         twice as the maximum settles is not a step; a fast step takes 0.4 s).
+        A frame counts as inside the interval only when it is earlier than
+        ``min_step_interval − dt/2`` (``dt`` = this frame's interval), so that
+        stamp jitter cannot make the interval swallow the next frame at a low
+        scan rate: at 10 Hz the frame 0.1 s after a hit is open, at 30 Hz the
+        two frames within 0.083 s are closed.
     min_step_length : float
-        Legs mode: a hit closer than this to the track's last foot adds no
-        score, metres (default 0.15: a step moves the foot; flickering static
-        clutter re-appears in place).  0 disables.
+        Legs mode: a hit closer than this to the track's last foot, or to the
+        foot before it, adds no score and is no step, metres (default 0.15: a
+        step moves the foot and a stride moves it further; flickering static
+        clutter re-appears in place, or alternates between two spots — two
+        legs of a chair).  0 disables.
     p_detect : float
         Per-frame detection probability of a person for non-foot measurements
         (default 0.9).
@@ -160,7 +172,12 @@ class TrackerParams:
     clutter_coherency : float
         ``Z_coherency`` expected of a line to a clutter measurement (or to
         another person's foot); the cue enters as ``Z_coherency /
-        clutter_coherency`` (default 0.05: a line over mostly empty floor).
+        clutter_coherency`` (default 0.01: a line over mostly empty floor.
+        Between two feet of one person the line crosses the swing foot's
+        path, which the accumulated image holds only at the frames' samples:
+        at 10 Hz those are ~0.3 m apart, so a true line's ``Z_coherency`` is
+        ≈ 0.02–0.1 where at 30 Hz it is ≈ 0.1; 0.05 vetoed a third of the true
+        pairs at 10 Hz).
     birth_score, confirm_score, tentative_delete_score : float
         Log-likelihood-ratio score at birth, for confirmation, and below which
         a tentative track ends (defaults 0, 4, −3).
@@ -219,6 +236,21 @@ class TrackerParams:
         within ``duplicate_radius`` metres (default 0.5) of a track that had a
         hit since is a duplicate of the same person and ends (one person's
         left and right feet must not feed two tracks); radius 0 disables.
+    duplicate_speed : float
+        Two tracks are duplicates (``duplicate_radius``) or merge
+        (``merge_distance``) only if their velocities differ by less than
+        this, m/s (default 0.5): a duplicate on one person's second foot
+        stream moves with the person, whereas a person standing still (who
+        lands no new foot, so never has a hit) next to a walker passing by
+        is a second person.  0 disables the condition.
+    stand_feet : int
+        A track that has never walked (fewer than ``min_confirm_hits``
+        steps) gains keep-alive score (``support_rate``) only in frames in
+        which at least this many persisting maxima support it (default 2:
+        a person standing still shows two feet, a static leftover of the
+        background — a flickering surface near the range limit, a chair leg
+        — is one spot).  Support still keeps such a track alive; a track
+        that has walked gains score from any support.  1 = any support.
     backward_tolerance : float
         A stamp at most this far back is processed without prediction; further
         back resets the tracker, seconds (default 0.1).
@@ -239,7 +271,7 @@ class TrackerParams:
     clutter: float = 0.0
     expected_clutter: float = 2.0
     coherency_floor: float = 1e-3
-    clutter_coherency: float = 0.05
+    clutter_coherency: float = 0.01
     birth_score: float = 0.0
     confirm_score: float = 4.0
     tentative_delete_score: float = -3.0
@@ -260,6 +292,8 @@ class TrackerParams:
     merge_time: float = 0.3
     duplicate_radius: float = 0.5
     duplicate_after: float = 1.0
+    duplicate_speed: float = 0.5
+    stand_feet: int = 2
     backward_tolerance: float = 0.1
 
     def __post_init__(self) -> None:
@@ -270,9 +304,10 @@ class TrackerParams:
             value = getattr(self, name)
             check(math.isfinite(value) and value > 0, f"tracker.{name} = {value} must be > 0")
         non_negative = ("support_rate", "min_step_interval", "min_step_length", "foot_lead",
-                        "clutter", "confirm_stationary", "keepalive_radius", "stand_after",
-                        "birth_exclusion", "merge_distance", "merge_time", "duplicate_radius",
-                        "duplicate_after", "backward_tolerance")
+                        "clutter", "confirm_stationary", "keepalive_radius",
+                        "stand_after", "birth_exclusion", "merge_distance", "merge_time",
+                        "duplicate_radius", "duplicate_after", "duplicate_speed",
+                        "backward_tolerance")
         for name in non_negative:
             value = getattr(self, name)
             check(math.isfinite(value) and value >= 0, f"tracker.{name} = {value} must be >= 0")
@@ -290,6 +325,7 @@ class TrackerParams:
               f"{self.score_max}")
         check(self.min_confirm_hits >= 1,
               f"tracker.min_confirm_hits = {self.min_confirm_hits} must be >= 1")
+        check(self.stand_feet >= 1, f"tracker.stand_feet = {self.stand_feet} must be >= 1")
 
 
 def _sigmoid(x: FloatArray) -> FloatArray:
@@ -334,6 +370,7 @@ class Tracker:
         self.mean: FloatArray = np.zeros((0, 4))
         self.cov: FloatArray = np.zeros((0, 4, 4))
         self.anchor: FloatArray = np.zeros((0, 2))
+        self.anchor2: FloatArray = np.zeros((0, 2))
         self.score: FloatArray = np.zeros(0)
         self.status: IntArray = np.zeros(0, np.int64)
         self.hits: IntArray = np.zeros(0, np.int64)
@@ -344,8 +381,8 @@ class Tracker:
         self.support_since_ns: IntArray = np.zeros(0, np.int64)
         self.close_since_ns: IntArray = np.zeros(0, np.int64)
 
-    _FIELDS = ("ids", "mean", "cov", "anchor", "score", "status", "hits", "steps", "born_ns",
-               "last_hit_ns", "last_support_ns", "support_since_ns", "close_since_ns")
+    _FIELDS = ("ids", "mean", "cov", "anchor", "anchor2", "score", "status", "hits", "steps",
+               "born_ns", "last_hit_ns", "last_support_ns", "support_since_ns", "close_since_ns")
 
     def _keep(self, keep: BoolArray) -> None:
         for name in self._FIELDS:
@@ -363,6 +400,7 @@ class Tracker:
             "mean": mean,
             "cov": kalman.initial_covariance(R, self.params.velocity_var),
             "anchor": anchor,
+            "anchor2": anchor.copy(),
             "score": score,
             "status": np.full(k, _TENTATIVE, np.int64),
             "hits": np.ones(k, np.int64),
@@ -446,7 +484,10 @@ class Tracker:
             pd = np.full(n, 1.0 - math.exp(-p.step_rate * max(dt, 1e-3)))
             # nobody lands two feet within a fraction of a second: right after a
             # hit a new measurement near the track is almost surely someone else's
-            pd[now - self.last_hit_ns < p.min_step_interval * NS_PER_S] = 1e-6
+            # (less half a frame: the interval must not swallow the next frame of a
+            # slow scanner through stamp jitter)
+            closed = (p.min_step_interval - 0.5 * dt) * NS_PER_S
+            pd[now - self.last_hit_ns < closed] = 1e-6
             R_target = foot_noise(self.mean[:, 2:4], p.sigma_along, p.sigma_across,
                                   p.heading_speed)
         else:
@@ -469,8 +510,13 @@ class Tracker:
             hit = assigned >= 0
             self.hits[hit] += 1
             self.last_hit_ns[hit] = now
-            step = np.hypot(*(z[assigned[hit]] - self.anchor[hit]).T)
-            self.anchor[hit] = z[assigned[hit]]
+            zh = z[assigned[hit]]
+            step = np.hypot(*(zh - self.anchor[hit]).T)
+            # a stride (this foot against the one before last) must move too:
+            # static clutter that flickers between two spots alternates A, B, A
+            stride = np.hypot(*(zh - self.anchor2[hit]).T)
+            self.anchor2[hit] = self.anchor[hit]
+            self.anchor[hit] = zh
             # the cap bounds the kinematic evidence of one hit; the measurement's
             # own existence ([R] probabilities in bodies mode) always counts
             log_e = np.log(np.clip(existence[assigned[hit]], 1e-9, 1.0))
@@ -479,17 +525,20 @@ class Tracker:
             if foot and p.min_step_length > 0:
                 # a foot that lands where the last one was is not a step: flickering
                 # static clutter re-appears in place, a walking person moves on
-                moved = step >= p.min_step_length
+                moved = (step >= p.min_step_length) & (stride >= p.min_step_length)
                 gain = np.where(moved, gain, np.minimum(gain, 0.0))
             self.steps[np.flatnonzero(hit)[moved]] += 1
             self.score[hit] += gain + log_e
         else:
             hit = np.zeros(0, bool)
 
-        kept = self._keepalive(detections, now, hit)
+        kept, feet = self._keepalive(detections, now, hit)
         supported = hit | kept
         if p.support_rate > 0:
-            self.score[kept & ~hit] += p.support_rate * dt
+            # a track that never walked is a person standing still only if both
+            # feet are seen: a static leftover maximum is one spot
+            gains = kept & ~hit & ((feet >= p.stand_feet) | (self.steps >= p.min_confirm_hits))
+            self.score[gains] += p.support_rate * dt
         self.last_support_ns[supported] = now
         self.support_since_ns[~supported] = now
         self.score[~supported] += np.log1p(-pd[~supported])
@@ -536,14 +585,19 @@ class Tracker:
         if stale.any():
             self._keep(~stale)
 
-    def _keepalive(self, det: Detections, now: int, hit: BoolArray) -> BoolArray:
-        """Persisting maxima support their nearest track; standing tracks get a weak update."""
+    def _keepalive(self, det: Detections, now: int, hit: BoolArray
+                   ) -> tuple[BoolArray, IntArray]:
+        """Persisting maxima support their nearest track; standing tracks get a weak update.
+
+        Returns which tracks are supported and by how many maxima each.
+        """
         p = self.params
         n = len(self)
         supported = np.zeros(n, bool)
+        count = np.zeros(n, np.int64)
         persist = np.flatnonzero(~det.new)
         if n == 0 or persist.size == 0 or p.keepalive_radius <= 0:
-            return supported
+            return supported, count
         pts = det.xy[persist]
         r = p.keepalive_radius
         # near the track's position or its last foot: a person who stops has
@@ -555,10 +609,11 @@ class Tracker:
         owner = np.where(owner >= n, owner - n, owner)
         ok = np.isfinite(dist)
         if not ok.any():
-            return supported
+            return supported, count
         owner = owner[ok]
         pts = pts[ok]
         supported[owner] = True
+        count = np.bincount(owner, minlength=n).astype(np.int64)
         standing = supported & ~hit & (now - self.last_hit_ns > p.stand_after * NS_PER_S)
         if standing.any():
             cnt = np.bincount(owner, minlength=n).astype(np.float64)
@@ -569,7 +624,7 @@ class Tracker:
             R = np.broadcast_to(np.eye(2) * p.stand_sigma**2, (rows.size, 2, 2))
             self.mean[rows], self.cov[rows] = kalman.update(self.mean[rows], self.cov[rows],
                                                             centre, R)
-        return supported
+        return supported, count
 
     def _confirm(self, now: int) -> None:
         p = self.params
@@ -592,6 +647,7 @@ class Tracker:
         pairs = cKDTree(self.mean[:, 0:2]).query_pairs(p.merge_distance, output_type="ndarray")
         close = np.zeros(n, bool)
         victim = np.zeros(0, np.int64)
+        pairs = self._comoving(pairs)
         if pairs.size:
             i, j = pairs[:, 0], pairs[:, 1]
             # the older (confirmed first, then earlier birth, then lower id) survives
@@ -612,8 +668,8 @@ class Tracker:
         if p.duplicate_radius > 0:
             # one person, two tracks (one per foot stream): the one the feet stopped
             # going to is the duplicate
-            near = cKDTree(self.mean[:, 0:2]).query_pairs(p.duplicate_radius,
-                                                          output_type="ndarray")
+            near = self._comoving(cKDTree(self.mean[:, 0:2]).query_pairs(
+                p.duplicate_radius, output_type="ndarray"))
             if near.size:
                 i, j = near[:, 0], near[:, 1]
                 starved = now - self.last_hit_ns > p.duplicate_after * NS_PER_S
@@ -622,6 +678,22 @@ class Tracker:
                 due[j[starved[j] & (hi > hj)]] = True
         if due.any():
             self._keep(~due)
+
+    def _comoving(self, pairs: IntArray) -> IntArray:
+        """The ``(K, 2)`` track pairs that may be one person.
+
+        A pair of confirmed tracks qualifies only if their velocities differ by
+        less than ``duplicate_speed``; a pair with a tentative track always does
+        (a newborn track's velocity is not known yet).
+        """
+        limit = self.params.duplicate_speed
+        if limit <= 0 or pairs.size == 0:
+            return pairs
+        i, j = pairs[:, 0], pairs[:, 1]
+        dv = self.mean[i, 2:4] - self.mean[j, 2:4]
+        both = (self.status[i] == _CONFIRMED) & (self.status[j] == _CONFIRMED)
+        out: IntArray = pairs[~both | (np.einsum("ki,ki->k", dv, dv) < limit * limit)]
+        return out
 
     def _delete_tentative(self) -> None:
         bad = (self.status == _TENTATIVE) & (self.score < self.params.tentative_delete_score)
