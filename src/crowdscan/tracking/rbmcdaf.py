@@ -17,7 +17,11 @@ array operation over particles × targets.  Per step with measurements:
 
    (``λ`` the clutter density: a measurement explained by a target instead of
    clutter trades a factor ``λ`` for the target's likelihood) — so every
-   sampled hypothesis is valid, no measurement goes to two targets;
+   sampled hypothesis is valid, no measurement goes to two targets.  Each
+   particle draws ``Z_coherency`` from the last foot *it* gave the target
+   (hypotheses differ most there); the other factors of the pair score are
+   the independent path's, so that fresh particles weigh a pair exactly as
+   the independent filter does;
 3. weight each particle by the normaliser of its sequential proposal (the
    predictive probability of the measurements under the particle, which is the
    optimal proposal's incremental weight), normalise;
@@ -26,7 +30,22 @@ array operation over particles × targets.  Per step with measurements:
    drops below ``resample_threshold · P``.
 
 The estimate per target is the particle-weighted mean, with the covariance
-moment-matched over the mixture (:func:`collapse`).
+moment-matched over the mixture (:func:`collapse`).  The association reported
+to the tracker (its evidence for confirming and keeping tracks) is the most
+probable valid assignment under the marginals estimated by the reweighted
+samples (:func:`map_assignment`) — not one particle's draw.
+
+Practical heuristics ([C] §6.3.2 has its own two, gating and sequential
+sampling): a group without particles whose gated pairs are one-to-one is
+handled like the independent filter until its first real ambiguity
+(``skip_unambiguous``); the measurements the independent assignment gives to
+people outside any group are withheld from the groups; a group whose members'
+Gaussians the tracker changed itself (a standing person's keep-alive update)
+is rebuilt from them.
+
+Measured (``docs/results.md``): fewer ID swaps than the independent filter on
+seeded crossings; on ``hall`` and ``corridor``, within ±0.02 MOTA of it, IDF1
+a little higher on ``hall``, ID switches a little higher.
 
 Bounded cost: components are capped at ``GraphParams.max_group`` targets by
 the graph (split by their weakest links), and a group of ``T`` targets gets
