@@ -96,12 +96,16 @@ class RegistrationParams:
         (default 0.1 m).
     blob_weight : float
         Weight of two isotropic ``blob_along_sd`` centres matched, relative
-        to one line point (default 0.3).  A line point has ~1 cm of range
+        to one line point (default 0.5).  A line point has ~1 cm of range
         noise; a blob match, 2–5 cm and the same beams for a whole stance, so
-        less weight keeps the legs from bending what shared walls determine
-        (yaw, across the walls) while still setting the along-wall and
-        adjacent-scanner directions (with 5: 1.4 cm worst, with 0.05 the
-        few stray line matches of leg-only pairs take over).
+        a small weight keeps the legs from bending what shared walls
+        determine (yaw, across the walls).  Too small, and the line points
+        that are not walls (a scanner housing against a wall, people standing
+        at it) take over the along-wall direction.  Measured worst scanner
+        error with 0.3 / 0.5 / 1 / 2: hall (10 s, seeds 1–12) 1.30 / 1.28 /
+        1.77 / 1.66+ cm, corridor (10 s, seeds 1–3) 1.99 / 1.76 / 1.42 /
+        1.0 cm; with 0.05 the few stray line matches of the hall's leg-only
+        pairs take over.
     min_blobs : int
         A pair without enough common lines still overlaps with this many
         matched blobs (default 6; the hall's scanners on adjacent sides share
@@ -161,7 +165,11 @@ class RegistrationParams:
         difference of two scanners' centres is uncertain along ``u_i − u_j``.
     blob_fit : bool
         Refine each blob centre by a fixed-radius circle fit to its returns
-        (default True), see :func:`_fit_circles`.
+        (default True), see :func:`_fit_circles` …
+    blob_fit_returns : int
+        … if it has at most this many returns (default 4; with more, the
+        mean of the returns is already between the beams, and the fixed
+        radius of the fit, wrong by up to 1.5 cm, would bend the arc).
     blob_range_sd : float
         Range noise assumed by that fit, metres (default 0.01).
     second_pass : bool
@@ -183,7 +191,7 @@ class RegistrationParams:
     blob_radius: float = 0.055
     blob_depth: float = 0.3
     blob_distance: float = 0.1
-    blob_weight: float = 0.3
+    blob_weight: float = 0.5
     min_blobs: int = 6
     sync_time: float = 0.02
     stance_distance: float = 0.01
@@ -199,6 +207,7 @@ class RegistrationParams:
     blob_covariance: bool = True
     second_pass: bool = True
     blob_fit: bool = True
+    blob_fit_returns: int = 4
     blob_range_sd: float = 0.01
     blob_along_sd: float = 0.015
     blob_bearing_sd: float = 0.0025
@@ -231,6 +240,8 @@ class RegistrationParams:
         check(0.0 <= self.min_overlap <= 1.0,
               f"min_overlap = {self.min_overlap} must be in [0, 1]")
         check(self.max_rms > 0.0, f"max_rms = {self.max_rms} must be > 0")
+        check(self.blob_fit_returns >= 1,
+              f"blob_fit_returns = {self.blob_fit_returns} must be >= 1")
         check(self.max_blob_rms > 0.0, f"max_blob_rms = {self.max_blob_rms} must be > 0")
         check(self.outlier_sigmas > 0.0, f"outlier_sigmas = {self.outlier_sigmas} must be > 0")
         check(self.blob_along_sd > 0.0 and self.blob_bearing_sd >= 0.0
@@ -409,17 +420,17 @@ def split_cloud(background: FloatArray, scanner: Scanner,
     if keep is not None:
         kept = np.logical_and.reduceat(np.asarray(keep, dtype=np.bool_)[idx], starts)
         blob = blob & kept
-    if p.blob_fit and blob.any():
+    if p.blob_fit and (blob & (size <= p.blob_fit_returns)).any():
         # refine the blob centres by a fixed-radius circle fit to their returns: the
         # range profile places the centre between the beams (the mean of the returns
         # cannot), and its error changes from scan to scan with the range noise instead
         # of staying with the beams for the whole stance
-        mine = blob[cluster]
-        sub_starts = np.concatenate(([0], np.cumsum(size[blob])[:-1]))
+        fit = blob & (size <= p.blob_fit_returns)
+        mine = fit[cluster]
+        sub_starts = np.concatenate(([0], np.cumsum(size[fit])[:-1]))
         centres = centres.copy()
-        centres[blob] = _fit_circles(pts[mine], np.repeat(np.arange(int(blob.sum())),
-                                                          size[blob]),
-                                     sub_starts, centres[blob], rho, p)
+        centres[fit] = _fit_circles(pts[mine], np.repeat(np.arange(int(fit.sum())), size[fit]),
+                                    sub_starts, centres[fit], rho, p)
     if keep is not None:
         return Cloud(np.zeros((0, 2)), centres[blob])
     return Cloud(pts[~blob[cluster]], centres[blob])
