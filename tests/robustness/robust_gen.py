@@ -220,8 +220,9 @@ def generate(world: World, out_dir: Path, fmt: str = "ros1", name: str = "rec",
 
     ``tf``: ``"chain"`` — poses in ``/tf_static`` as world → base_link → laser (base_link
     at (1, 0.5, 0.3), yaw 0.3, so the chain must be composed); ``"flat"`` — world → laser;
-    ``"none"`` — no ``/tf_static`` topic.  ``frame_change_at``: from that scan index on,
-    the first scanner's ``header.frame_id`` changes to ``<frame>_moved``.
+    ``"tf"`` — the chain on ``/tf`` every 0.1 s (old ROS1 ``static_transform_publisher``),
+    no ``/tf_static``; ``"none"`` — no transforms at all.  ``frame_change_at``: from that
+    scan index on, the first scanner's ``header.frame_id`` changes to ``<frame>_moved``.
     """
     rng = np.random.default_rng(world.seed)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -358,7 +359,7 @@ def _write(world: World, out_dir: Path, fmt: str, name: str,
 
     tfs = []
     base = (1.0, 0.5, 0.3)  # world → base_link
-    tf_chain = tf == "chain"
+    tf_chain = tf in ("chain", "tf")
     if tf_chain:
         tfs.append(transform("/world" if ros1 else "world", "base_link", *base))
     for sp in world.specs:
@@ -396,7 +397,11 @@ def _write(world: World, out_dir: Path, fmt: str, name: str,
 
         path = out_dir / f"{name}.bag"
         with Ros1Writer(path) as w:
-            if tf != "none":
+            if tf == "tf":
+                ctf = w.add_connection("/tf", tt, typestore=store)
+                for j in range(int(world.duration * 10)):
+                    w.write(ctf, t0_ns + j * 100_000_000, ser(tf_msg, tt))
+            elif tf != "none":
                 ctf = w.add_connection("/tf_static", tt, typestore=store, latching=1)
                 w.write(ctf, t0_ns, ser(tf_msg, tt))
             conns = {sp.topic: w.add_connection(sp.topic, lt, typestore=store)
@@ -413,8 +418,10 @@ def _write(world: World, out_dir: Path, fmt: str, name: str,
     plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
     with Ros2Writer(path, version=9, storage_plugin=plugin) as w2:
         if tf != "none":
-            ctf = w2.add_connection("/tf_static", tt, typestore=store)
-            w2.write(ctf, t0_ns, ser(tf_msg, tt))
+            ctf = w2.add_connection("/tf" if tf == "tf" else "/tf_static", tt,
+                                    typestore=store)
+            for j in range(int(world.duration * 10) if tf == "tf" else 1):
+                w2.write(ctf, t0_ns + j * 100_000_000, ser(tf_msg, tt))
         conns = {sp.topic: w2.add_connection(sp.topic, lt, typestore=store)
                  for sp in world.specs}
         for t, k, r, inten, i in scans:

@@ -443,3 +443,16 @@ def test_scanner_dropouts(tmp_path: Path) -> None:
     c = read_csv(tmp_path / "c" / "counts.csv")
     for topic in gen.stamps:
         assert (c["scanner"] == topic).sum() == gen.n_scans[topic]
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "mcap"])
+def test_poses_from_tf_when_there_is_no_tf_static(tmp_path: Path, fmt: str) -> None:
+    """Old ROS1 set-ups publish fixed mounts on /tf: the poses come from its start."""
+    world = World(three_scanners(), standard_people(1), duration=1.0, start_s=EPOCH)
+    gen = generate(world, tmp_path, fmt=fmt, tf="tf")
+    info = json.loads(cli("info", str(gen.path), "--json"))
+    assert "/tf_static" not in info["topics"]
+    for spec, s in zip(world.specs, info["scanners"], strict=True):
+        assert s["pose_source"] == "tf"
+        assert (s["pose"]["x"], s["pose"]["y"]) == pytest.approx(spec.pose[:2], abs=1e-5)
+        assert s["pose"]["yaw"] == pytest.approx(spec.pose[2], abs=1e-5)

@@ -76,6 +76,7 @@ from crowdscan.errors import CrowdscanError, InputError, where
 from crowdscan.io.scanners import (
     StaticTransform,
     load_scanners_toml,
+    poses_from_tf,
     resolve_poses,
 )
 from crowdscan.types import NS_PER_S, Frame, Scan, Scanner
@@ -86,6 +87,9 @@ if TYPE_CHECKING:
 LASERSCAN = "sensor_msgs/msg/LaserScan"
 TFMESSAGE = "tf2_msgs/msg/TFMessage"
 TF_STATIC = "/tf_static"
+TF = "/tf"
+#: messages of ``/tf`` read for scanner poses when ``/tf_static`` lacks them
+TF_MESSAGES = 2000
 
 _ROS1_MAGIC = b"#ROSBAG V2.0"
 _MAX_STAMP_NS = 2**31 * NS_PER_S  # builtin_interfaces/Time.sec is int32
@@ -440,13 +444,17 @@ def _reader_path(p: Path) -> tuple[Path, str | None]:
     return link, tmpdir
 
 
-def _read_tf_static(reader: Any, path: Path) -> list[StaticTransform]:
-    conns = [c for c in reader.connections if c.topic == TF_STATIC and c.msgtype == TFMESSAGE]
+def _read_tf_static(reader: Any, path: Path, topic: str = TF_STATIC,
+                    max_messages: int | None = None) -> list[StaticTransform]:
+    """The transforms of ``topic`` (``/tf_static``; or the first ``max_messages`` of ``/tf``)."""
+    conns = [c for c in reader.connections if c.topic == topic and c.msgtype == TFMESSAGE]
     out: list[StaticTransform] = []
     if not conns:
         return out
     try:
-        for conn, _, raw in reader.messages(connections=conns):
+        for k, (conn, _, raw) in enumerate(reader.messages(connections=conns)):
+            if max_messages is not None and k >= max_messages:
+                break
             msg = reader.deserialize(raw, conn.msgtype)
             for t in msg.transforms:
                 tr, q = t.transform.translation, t.transform.rotation
@@ -456,8 +464,26 @@ def _read_tf_static(reader: Any, path: Path) -> list[StaticTransform]:
     except CrowdscanError:
         raise
     except Exception as err:
-        raise _translate(path, err, TF_STATIC) from err
+        raise _translate(path, err, topic) from err
     return out
+
+
+def _with_tf_fallback(reader: Any, path: Path, scanners: Sequence[Scanner],
+                      transforms: list[StaticTransform]) -> list[StaticTransform]:
+    """``/tf_static`` plus, when it does not reach every scanner, the start of ``/tf``.
+
+    Old ROS1 set-ups publish fixed mounts on ``/tf`` (``tf``'s
+    ``static_transform_publisher``); the first :data:`TF_MESSAGES` messages of ``/tf``
+    are read and put *before* ``/tf_static`` (a later transform of a pair wins, so a
+    static one is kept).  Moving transforms are taken at their first value.
+    """
+    if len(scanners) < 2:
+        return transforms
+    frames = {t.parent for t in transforms} | {t.child for t in transforms}
+    if all(s.frame_id in frames for s in scanners):
+        return transforms
+    extra = _read_tf_static(reader, path, TF, TF_MESSAGES)
+    return extra + transforms if extra else transforms
 
 
 def _first_scanner(reader: Any, cdr: bool, path: Path, topic: str,
@@ -594,9 +620,16 @@ def open_recording(
         firsts = [_first_scanner(reader, cdr, p, n, scan_conns[n]) for n in names]
         scanners = tuple(s for s, _ in firsts)
         _check_clocks(p, names, [o for _, o in firsts])
-        transforms = _read_tf_static(reader, p)
+        static = _read_tf_static(reader, p)
+        transforms = static if toml is not None else _with_tf_fallback(reader, p, scanners,
+                                                                        static)
         resolved, fixed_frame = resolve_poses(scanners, file=p, toml=toml,
                                               transforms=transforms)
+        if transforms is not static:
+            # say where each pose came from: poses that /tf_static alone does not give
+            from_static = poses_from_tf(static, fixed_frame, [s.frame_id for s in resolved])
+            resolved = tuple(s.with_pose(s.pose, "tf") if s.pose_source == "tf_static"
+                             and s.frame_id not in from_static else s for s in resolved)
         mirrored = frozenset(r.name for r, s in zip(resolved, scanners, strict=True)
                              if r.angle_increment != s.angle_increment)
         return Recording(p, reader, cdr, resolved, fixed_frame,
