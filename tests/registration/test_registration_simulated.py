@@ -3,8 +3,8 @@
 The issue's goal is 2 cm / 0.2° per scanner.  The hall's adjacent scanners
 share no static structure, so their link rests on leg centres: fitted as
 circles to their returns and weighted by their (bearing-limited) covariance,
-they give a worst scanner error of 0.94–1.90 cm and ≤ 0.055° over simulation
-seeds 1–8 (docs/results.md).
+they give a worst scanner error of 0.38–1.28 cm and ≤ 0.037° over simulation
+seeds 1–12 (docs/results.md).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ def hall() -> Simulation:
     return simulate("hall", duration=10.0, seed=3)
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0, 1, 2])
 def test_hall_registration_within_2cm_and_0p2deg(hall: Simulation, seed: int) -> None:
     rng = np.random.default_rng(seed)
     initial = [hall.scanners[0]]
@@ -40,3 +40,7 @@ def test_hall_registration_within_2cm_and_0p2deg(hall: Simulation, seed: int) ->
         assert exy <= 0.02 and eyaw <= math.radians(0.2), (est.name, exy, math.degrees(eyaw))
     # adjacent scanners share no wall in the hall: their pairs hold by the legs
     assert any(p.accepted and p.matched < 30 and p.blobs >= 6 for p in result.pairs)
+    # every pair is registered: the opposite scanners share the walls, and a pair whose
+    # initial guess is outside its basin is caught by the second pass
+    assert len(result.pairs) == 6 and all(p.accepted for p in result.pairs), [
+        p.reason for p in result.pairs]
