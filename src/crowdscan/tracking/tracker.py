@@ -237,7 +237,7 @@ class TrackerParams:
         hit since is a duplicate of the same person and ends (one person's
         left and right feet must not feed two tracks); radius 0 disables.
     duplicate_speed : float
-        Two tracks are duplicates (``duplicate_radius``) or merge
+        Legs mode: two confirmed tracks are duplicates (``duplicate_radius``) or merge
         (``merge_distance``) only if their velocities differ by less than
         this, m/s (default 0.5): a duplicate on one person's second foot
         stream moves with the person, whereas a person standing still (who
@@ -362,6 +362,7 @@ class Tracker:
         self.time_ns: int | None = None
         self.resets = 0
         self._lead = 0.0
+        self._foot = False
         self._clear()
 
     # ----------------------------------------------------------------- state
@@ -474,6 +475,7 @@ class Tracker:
 
         foot = detections.kind == "foot"
         self._lead = p.foot_lead if foot else 0.0
+        self._foot = foot
         new_idx = np.flatnonzero(detections.new)
         z = detections.xy[new_idx]
         R_meas = detections.cov[new_idx]
@@ -687,7 +689,9 @@ class Tracker:
         (a newborn track's velocity is not known yet).
         """
         limit = self.params.duplicate_speed
-        if limit <= 0 or pairs.size == 0:
+        if limit <= 0 or pairs.size == 0 or not self._foot:
+            # bodies mode: a person standing still is measured every frame, so
+            # the hit-starved-duplicate rule cannot hit them
             return pairs
         i, j = pairs[:, 0], pairs[:, 1]
         dv = self.mean[i, 2:4] - self.mean[j, 2:4]
