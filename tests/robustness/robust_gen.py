@@ -215,7 +215,8 @@ class Generated:
 
 
 def generate(world: World, out_dir: Path, fmt: str = "ros1", name: str = "rec",
-             tf: str = "chain", frame_change_at: int | None = None) -> Generated:
+             tf: str = "chain", frame_change_at: int | None = None,
+             compression: str | None = None) -> Generated:
     """Write the recording (``fmt`` ros1 | sqlite3 | mcap), ``gt.csv`` and ``scanners.toml``.
 
     ``tf``: ``"chain"`` — poses in ``/tf_static`` as world → base_link → laser (base_link
@@ -275,7 +276,7 @@ def generate(world: World, out_dir: Path, fmt: str = "ros1", name: str = "rec",
         scans.append((t, k, r.astype(np.float32), rng.uniform(0, 1000, sp.n_beams)
                       .astype(np.float32), counters[k]))
         counters[k] += 1
-    path = _write(world, out_dir, fmt, name, scans, tf, frame_change_at)
+    path = _write(world, out_dir, fmt, name, scans, tf, frame_change_at, compression)
     gt = write_gt(world, out_dir, hits_at)
     toml = out_dir / "scanners.toml"
     toml.write_text('fixed_frame = "world"\n' + "".join(
@@ -326,7 +327,7 @@ def write_gt(world: World, out_dir: Path, hits_at: list[tuple[float, int, dict[i
 
 def _write(world: World, out_dir: Path, fmt: str, name: str,
            scans: list[tuple[float, int, np.ndarray, np.ndarray, int]], tf: str,
-           frame_change_at: int | None) -> Path:
+           frame_change_at: int | None, compression: str | None = None) -> Path:
     from rosbags.typesys import Stores, get_typestore
 
     ros1 = fmt == "ros1"
@@ -396,7 +397,10 @@ def _write(world: World, out_dir: Path, fmt: str, name: str,
         from rosbags.rosbag1 import Writer as Ros1Writer
 
         path = out_dir / f"{name}.bag"
-        with Ros1Writer(path) as w:
+        w = Ros1Writer(path)
+        if compression:
+            w.set_compression(getattr(Ros1Writer.CompressionFormat, compression.upper()))
+        with w:
             if tf == "tf":
                 ctf = w.add_connection("/tf", tt, typestore=store)
                 for j in range(int(world.duration * 10)):
@@ -416,7 +420,13 @@ def _write(world: World, out_dir: Path, fmt: str, name: str,
 
     path = out_dir / name
     plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
-    with Ros2Writer(path, version=9, storage_plugin=plugin) as w2:
+    w2 = Ros2Writer(path, version=9, storage_plugin=plugin)
+    if compression:
+        from rosbags.rosbag2 import CompressionFormat, CompressionMode
+
+        mode = compression.split("-")[1].upper()
+        w2.set_compression(getattr(CompressionMode, mode), CompressionFormat.ZSTD)
+    with w2:
         if tf != "none":
             ctf = w2.add_connection("/tf" if tf == "tf" else "/tf_static", tt,
                                     typestore=store)

@@ -456,3 +456,19 @@ def test_poses_from_tf_when_there_is_no_tf_static(tmp_path: Path, fmt: str) -> N
         assert s["pose_source"] == "tf"
         assert (s["pose"]["x"], s["pose"]["y"]) == pytest.approx(spec.pose[:2], abs=1e-5)
         assert s["pose"]["yaw"] == pytest.approx(spec.pose[2], abs=1e-5)
+
+
+@pytest.mark.parametrize(("fmt", "compression"), [("ros1", "bz2"), ("ros1", "lz4"),
+                                                  ("mcap", "zstd-message"),
+                                                  ("sqlite3", "zstd-file")])
+def test_compressed_recordings_read_the_same_scans(tmp_path: Path, fmt: str,
+                                                   compression: str) -> None:
+    world = World(three_scanners()[:2], standard_people(2), duration=0.6, start_s=EPOCH)
+    plain = generate(world, tmp_path / "plain", fmt=fmt)
+    packed = generate(world, tmp_path / "packed", fmt=fmt, compression=compression)
+    with open_recording(plain.path) as ra, open_recording(packed.path) as rb:
+        sa, sb = list(ra.scans()), list(rb.scans())
+    assert len(sa) == len(sb) == sum(plain.n_scans.values())
+    for x, y in zip(sa, sb, strict=True):
+        assert (x.scanner.name, x.stamp_ns) == (y.scanner.name, y.stamp_ns)
+        np.testing.assert_array_equal(x.ranges, y.ranges)
