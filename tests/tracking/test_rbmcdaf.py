@@ -267,3 +267,24 @@ def test_marginals_match_exact_enumeration() -> None:
                        clutter_density=lam)
     np.testing.assert_allclose(out.marginal, exact, atol=0.03)
     np.testing.assert_allclose(out.marginal.sum(axis=1), 1.0)
+
+
+def test_particle_coherency_uses_each_particles_anchor() -> None:
+    from crowdscan.tracking.rbmcdaf import _particle_coherency
+
+    rng = np.random.default_rng(4)
+    # 30 particles × 3 targets whose anchors take a few distinct feet
+    feet = rng.uniform(0, 2, (4, 2))
+    anchor = feet[rng.integers(0, 4, (30, 3))]
+    z = rng.uniform(0, 2, (5, 2))
+    calls: list[int] = []
+
+    def lc(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        calls.append(start.shape[0])
+        return -np.linalg.norm(end - start, axis=1)     # any function of both ends
+
+    base = rng.normal(size=(3, 5))
+    out = _particle_coherency(anchor, z, base, lc)
+    brute = -np.linalg.norm(z[None, None] - anchor[:, :, None], axis=3) + base[None]
+    np.testing.assert_allclose(out, brute, atol=1e-12)
+    assert sum(calls) <= 3 * 4 * 5                    # once per distinct (anchor, foot)

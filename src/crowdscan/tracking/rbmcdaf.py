@@ -704,12 +704,17 @@ def _particle_coherency(anchor: FloatArray, z: FloatArray, base: FloatArray | No
     """
     Pn, T = anchor.shape[0], anchor.shape[1]
     M = z.shape[0]
-    flat = anchor.reshape(Pn * T, 2)
-    keys = np.concatenate([np.repeat(np.arange(T)[None, :], Pn, 0).reshape(-1, 1), flat], axis=1)
-    uniq, inv = np.unique(keys, axis=0, return_inverse=True)
-    start = np.repeat(uniq[:, 1:], M, axis=0)
-    end = np.tile(z, (uniq.shape[0], 1))
-    lc = np.asarray(log_coherency(start, end), dtype=np.float64).reshape(uniq.shape[0], M)
+    starts, invs, offset = [], [], 0
+    for t in range(T):  # one iteration per target; a 1-D unique over particles each
+        key = anchor[:, t, 0] + 1j * anchor[:, t, 1]
+        u, inv_t = np.unique(key, return_inverse=True)
+        starts.append(np.stack([u.real, u.imag], axis=1))
+        invs.append(inv_t.reshape(Pn) + offset)
+        offset += u.size
+    uniq = np.concatenate(starts)                                    # (U, 2)
+    inv = np.stack(invs, axis=1)                                     # (P, T) into uniq
+    lc = np.asarray(log_coherency(np.repeat(uniq, M, axis=0), np.tile(z, (uniq.shape[0], 1))),
+                    dtype=np.float64).reshape(uniq.shape[0], M)
     out: FloatArray = lc[inv.reshape(-1)].reshape(Pn, T, M)
     if base is not None:
         out = out + np.asarray(base, dtype=np.float64)[None]
