@@ -103,9 +103,10 @@ class RegistrationParams:
         that are not walls (a scanner housing against a wall, people standing
         at it) take over the along-wall direction.  Measured worst scanner
         error with 0.3 / 0.5 / 1 / 2: hall (10 s, seeds 1–12) 1.30 / 1.28 /
-        1.77 / 1.66+ cm, corridor (10 s, seeds 1–3) 1.99 / 1.76 / 1.42 /
-        1.0 cm; with 0.05 the few stray line matches of the hall's leg-only
-        pairs take over.
+        1.77 / 1.66+ cm, corridor (10 s, seeds 1–3, before the per-scanner
+        bearing sd, which brought 0.5 to 1.50 cm) 1.99 / 1.76 / 1.42 / 1.0 cm;
+        with 0.05 the few stray line matches of the hall's leg-only pairs take
+        over.
     min_blobs : int
         A pair without enough common lines still overlaps with this many
         matched blobs (default 6; the hall's scanners on adjacent sides share
@@ -154,7 +155,9 @@ class RegistrationParams:
         (default 0.015: range noise plus the leg-radius spread).
     blob_bearing_sd : float
         Across the ray, the centre's standard deviation per metre of range
-        (default 0.0025: a 0.5° beam spacing over √12) …
+        (default 0.0025: a 0.5° beam spacing over √12), for clouds that do not
+        carry their scanner's own (:func:`split_cloud` sets the scanner's
+        angle increment over √12) …
     blob_lateral_min, blob_lateral_max : float
         … clipped to this interval, metres (defaults 0.005 and 0.032: beyond
         ~13 m a leg gets one return and its centre is anywhere within its
@@ -335,11 +338,16 @@ class Cloud:
         A blob only matches blobs of the same group: group 0 = static, group
         ``k > 0`` = the legs seen in the ``k``-th time slot (moving people,
         seen by both scanners at about the same time).  Default all 0.
+    bearing_sd : float, optional
+        Standard deviation of a blob centre's bearing from beam quantisation,
+        radians (the scanner's angle increment / √12); default
+        ``RegistrationParams.blob_bearing_sd``.
     """
 
     lines: FloatArray
     blobs: FloatArray
     groups: IntArray | None = None
+    bearing_sd: float | None = None
 
     def group_offsets(self) -> FloatArray:
         """(B, 2) far-apart offsets that keep the groups out of each other's reach."""
@@ -431,9 +439,10 @@ def split_cloud(background: FloatArray, scanner: Scanner,
         centres = centres.copy()
         centres[fit] = _fit_circles(pts[mine], np.repeat(np.arange(int(fit.sum())), size[fit]),
                                     sub_starts, centres[fit], rho, p)
+    bearing = abs(scanner.angle_increment) / math.sqrt(12.0)
     if keep is not None:
-        return Cloud(np.zeros((0, 2)), centres[blob])
-    return Cloud(pts[~blob[cluster]], centres[blob])
+        return Cloud(np.zeros((0, 2)), centres[blob], bearing_sd=bearing)
+    return Cloud(pts[~blob[cluster]], centres[blob], bearing_sd=bearing)
 
 
 def _fit_circles(pts: FloatArray, cluster: IntArray, starts: IntArray, centres: FloatArray,
@@ -599,7 +608,7 @@ def icp(
             pts = moved_b[ok]
             q = tgt.blobs[idx[ok]]
             e = pts - q                                              # (k, 2)
-            W = _blob_weights(pts - t, q, p)                         # (k, 2, 2)
+            W = _blob_weights(pts - t, q, p, src.bearing_sd, tgt.bearing_sd)
             m2 = np.einsum("ki,kij,kj->k", e, W, e) / p.blob_weight
             W = W / (1.0 + m2 / scale**2)[:, None, None]
             # J = [[1, 0, −y], [0, 1, x]] per blob
@@ -660,7 +669,9 @@ def icp(
     return IcpResult(pose, rms, overlap, matched_lines, matched_blobs, it, converged, info)
 
 
-def _blob_weights(src_ray: FloatArray, tgt: FloatArray, p: RegistrationParams) -> FloatArray:
+def _blob_weights(src_ray: FloatArray, tgt: FloatArray, p: RegistrationParams,
+                  src_bearing: float | None = None,
+                  tgt_bearing: float | None = None) -> FloatArray:
     """(k, 2, 2) weight matrices of blob matches: ``blob_weight · 2σ_a² · C⁻¹``.
 
     Parameters
@@ -682,16 +693,17 @@ def _blob_weights(src_ray: FloatArray, tgt: FloatArray, p: RegistrationParams) -
     quantised bearings and the unknown radius do not.  Normalised so that two
     isotropic ``blob_along_sd`` centres weigh ``blob_weight``.
     """
-    def cov(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def cov(x: FloatArray, bearing: float | None) -> tuple[FloatArray, FloatArray]:
         r = np.maximum(np.hypot(*x.T), 1e-9)
         u = x / r[:, None]
         v = np.stack((-u[:, 1], u[:, 0]), 1)
-        lat = np.clip(p.blob_bearing_sd * r, p.blob_lateral_min, p.blob_lateral_max)
+        sd = p.blob_bearing_sd if bearing is None else bearing
+        lat = np.clip(sd * r, p.blob_lateral_min, p.blob_lateral_max)
         c = (p.blob_along_sd**2 * np.einsum("ki,kj->kij", u, u)
              + (lat**2)[:, None, None] * np.einsum("ki,kj->kij", v, v))
         return c, u
-    cs, us = cov(src_ray)
-    ct, ut = cov(tgt)
+    cs, us = cov(src_ray, src_bearing)
+    ct, ut = cov(tgt, tgt_bearing)
     d = us - ut
     c = cs + ct + p.blob_radius_sd**2 * np.einsum("ki,kj->kij", d, d)
     if not p.blob_covariance:
@@ -724,8 +736,8 @@ def _with_moving(src: Cloud, tgt: Cloud, src_moving: Sequence[tuple[int, FloatAr
             sg.append(np.full(len(a), g, dtype=np.int64))
             tb.append(b)
             tg.append(np.full(len(b), g, dtype=np.int64))
-    return (Cloud(src.lines, np.concatenate(sb), np.concatenate(sg)),
-            Cloud(tgt.lines, np.concatenate(tb), np.concatenate(tg)))
+    return (Cloud(src.lines, np.concatenate(sb), np.concatenate(sg), src.bearing_sd),
+            Cloud(tgt.lines, np.concatenate(tb), np.concatenate(tg), tgt.bearing_sd))
 
 
 def _groups(c: Cloud) -> IntArray:
