@@ -134,11 +134,12 @@ def test_tracking_lowrate_real_bag_bounded_ids(tmp_path: Path) -> None:
     life = last - first
     # 2–3 people walk back and forth for ~115 s after the 10 s of learning; they
     # leave the 5.6 m range and hide each other from the one scanner, so some
-    # breaks are unavoidable.  Measured: 29 ids (was 62), median life 7.0 s (was
-    # 3.3 s), 3 ids of static tracks (was 12)
+    # breaks are unavoidable.  Measured: 32 ids (was 62), median life 5.9 s (was
+    # 3.3 s), 6 ids of static tracks (was 12)
     assert ids.size <= 40
     assert np.median(life) >= 5.0
-    # frames after learning: measured 1 / 2 / 3 / 4 tracks in 0.4 / 13 / 72 / 14 %
+    # frames after learning: measured 1 / 2 / 3 / 4 / 5 tracks in 0.4 / 12.6 / 58.5 /
+    # 28.1 / 0.3 % (was 7 / 30 / 44 / 19 / 0 %)
     n = np.asarray(counts.count)[108:]
     assert np.mean((n >= 1) & (n <= 4)) >= 0.95
     # static tracks: confirmed tracks that never move more than half a metre
@@ -149,4 +150,4 @@ def test_tracking_lowrate_real_bag_bounded_ids(tmp_path: Path) -> None:
         np.minimum.at(lo, inverse, axis)
         np.maximum.at(hi, inverse, axis)
         ext = np.hypot(ext, hi - lo)
-    assert int(np.sum(ext < 0.5)) <= 6
+    assert int(np.sum(ext < 0.5)) <= 8

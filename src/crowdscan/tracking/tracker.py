@@ -55,9 +55,9 @@ A step (:meth:`Tracker.step`)
    ``confirm_score`` with at least ``min_confirm_hits`` measurements — i.e.
    on coherent support, not on a count (SPEC.md §5.6a) — or, for a person
    standing from the start, when it is ``confirm_stationary`` seconds old and
-   keep-alive support (``support_rate`` per second, counted only in frames
+   keep-alive support (``support_rate`` per second, optionally only in frames
    that show both feet, ``stand_feet``) has brought the score to
-   ``confirm_score`` (a static leftover of the background is one spot).  The
+   ``confirm_score``.  The
    reported existence is ``1/(1 + e^{−score})``; in bodies mode the
    measurements' existence (from [R]'s segment / object probabilities)
    enters every hit through ``ln e``.
@@ -246,11 +246,11 @@ class TrackerParams:
     stand_feet : int
         A track that has never walked (fewer than ``min_confirm_hits``
         steps) gains keep-alive score (``support_rate``) only in frames in
-        which at least this many persisting maxima support it (default 2:
-        a person standing still shows two feet, a static leftover of the
-        background — a flickering surface near the range limit, a chair leg
-        — is one spot).  Support still keeps such a track alive; a track
-        that has walked gains score from any support.  1 = any support.
+        which at least this many persisting maxima support it (default 1 =
+        any support).  2 asks for both feet of a person standing still: it
+        halves the static tracks on one-spot leftovers of the background on
+        the real demo bag (6 → 3) but also loses people whose two feet give
+        one maximum (``hall``: MOTA 0.850 → 0.826).
     backward_tolerance : float
         A stamp at most this far back is processed without prediction; further
         back resets the tracker, seconds (default 0.1).
@@ -293,7 +293,7 @@ class TrackerParams:
     duplicate_radius: float = 0.5
     duplicate_after: float = 1.0
     duplicate_speed: float = 0.5
-    stand_feet: int = 2
+    stand_feet: int = 1
     backward_tolerance: float = 0.1
 
     def __post_init__(self) -> None:
@@ -537,8 +537,8 @@ class Tracker:
         kept, feet = self._keepalive(detections, now, hit)
         supported = hit | kept
         if p.support_rate > 0:
-            # a track that never walked is a person standing still only if both
-            # feet are seen: a static leftover maximum is one spot
+            # optionally, a track that never walked is a person standing still
+            # only if both feet are seen: a static leftover maximum is one spot
             gains = kept & ~hit & ((feet >= p.stand_feet) | (self.steps >= p.min_confirm_hits))
             self.score[gains] += p.support_rate * dt
         self.last_support_ns[supported] = now
