@@ -474,15 +474,17 @@ def test_compressed_recordings_read_the_same_scans(tmp_path: Path, fmt: str,
         np.testing.assert_array_equal(x.ranges, y.ranges)
 
 
-def test_two_scanners_with_one_frame_id(tmp_path: Path) -> None:
-    """Two drivers left at their default frame id: an error unless a TOML gives poses."""
+def test_two_topics_with_one_frame_id(tmp_path: Path) -> None:
+    """``/scan`` and a filtered copy share a frame id (and so one tf pose): both are read.
+
+    Two *different* scanners left at a driver's default frame id cannot be told from
+    this; give their poses with a scanners TOML file.
+    """
     specs = three_scanners()[:2]
+    specs[1].pose = specs[0].pose
     specs[0].frame_id = specs[1].frame_id = "laser"
     world = World(specs, standard_people(1), duration=0.5, start_s=EPOCH)
     gen = generate(world, tmp_path, fmt="ros1", tf="flat")
-    res = CliRunner().invoke(main, ["info", str(gen.path)])
-    assert res.exit_code == 2 and res.output.count("\n") == 1
-    assert "'laser'" in res.output and "/front/scan" in res.output
-    info = json.loads(cli("info", str(gen.path), "--json", "--scanners",
-                          str(gen.scanners_toml)))
-    assert [s["pose_source"] for s in info["scanners"]] == ["toml", "toml"]
+    info = json.loads(cli("info", str(gen.path), "--json"))
+    poses = [(s["pose"]["x"], s["pose"]["y"], s["pose"]["yaw"]) for s in info["scanners"]]
+    assert poses[0] == pytest.approx(poses[1]) and info["scanners"][0]["frame_id"] == "laser"

@@ -274,8 +274,7 @@ def resolve_poses(
     ConfigError
         The TOML names a topic not in the recording, or misses one that is.
     InputError
-        Several scanners and no poses for some of them, or (without a TOML file) two
-        scanners with the same ``frame_id``.
+        Several scanners and no poses for some of them.
     """
     names = [s.name for s in scanners]
     if toml is not None:
@@ -297,15 +296,6 @@ def resolve_poses(
             root = tf_root(transforms, scanners[0].frame_id)
             if root is not None:
                 fixed = root
-    owners: dict[str, str] = {}
-    for s in scanners:
-        if s.frame_id in owners and len(scanners) > 1:
-            # two drivers left at their default frame id: one tf pose for two scanners
-            raise InputError(
-                f"{file}: topic {s.name}: frame_id {s.frame_id!r} is also the frame of "
-                f"{owners[s.frame_id]}: /tf_static cannot tell their poses apart; give poses "
-                f"with a scanners TOML file (--scanners)")
-        owners[s.frame_id] = s.name
     tf_poses = poses_from_tf(transforms, fixed, [s.frame_id for s in scanners])
     flipped = upside_down_frames(transforms, fixed, [s.frame_id for s in scanners])
     out: list[Scanner] = []
