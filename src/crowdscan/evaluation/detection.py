@@ -249,30 +249,57 @@ class DetectionReport:
                 "params": self.params, "per_frame": self.per_frame}
 
 
-def _frame_index(det_time: FloatArray, frame_times: FloatArray, path: str) -> IntArray:
-    """Map each detection to its ground-truth frame: the nearest frame time.
+def _frame_detections(det_time: FloatArray, frame_times: FloatArray,
+                      path: str) -> tuple[IntArray, IntArray]:
+    """For every ground-truth frame, the detections of the nearest detection frame.
 
-    The reader and the ground truth may group unsynchronised scans into frames
-    a scan apart, so a detection belongs to the nearest ground-truth frame
-    within half a frame period; farther → :class:`InputError`.
+    Ground truth and detections may tick on different schedules (another
+    simulator's ground truth at 10 Hz against 40 Hz frames, or frames a scan
+    apart for unsynchronised scanners), so each ground-truth frame takes the
+    detections stamped at the detection time nearest to it, within half the
+    longer of the two median periods; a frame with none that near has no
+    detections.  Detection frames with no detection are absent from
+    ``detections.csv``, which is why the period is measured on both sides.
+
+    Returns
+    -------
+    order, starts : (D,) and (F + 1,) ndarray of int64
+        Frame ``k``'s detections are ``order[starts[k]:starts[k + 1]]``.
+
+    Raises
+    ------
+    InputError
+        Detections exist but none lies near any ground-truth frame (e.g. the
+        two files use different clocks).
     """
-    if det_time.size == 0:
-        return np.zeros(0, np.int64)
     n = frame_times.size
-    half = 0.5 * float(np.median(np.diff(frame_times))) if n > 1 else 5e-4
-    pos = np.clip(np.searchsorted(frame_times, det_time), 1, max(n - 1, 1))
-    left = frame_times[pos - 1]
-    right = frame_times[np.minimum(pos, n - 1)]
-    pick = np.where(np.abs(det_time - left) <= np.abs(det_time - right), pos - 1,
-                    np.minimum(pos, n - 1))
-    off = np.abs(frame_times[pick] - det_time)
-    bad = off > half + 1e-9
-    if bad.any():
-        k = int(np.flatnonzero(bad)[0])
-        raise InputError(f"{path}: detection time {det_time[k]:.9f} s matches no ground-truth "
-                         f"frame (nearest {frame_times[pick[k]]:.9f} s)")
-    out: IntArray = pick.astype(np.int64)
-    return out
+    if det_time.size == 0:
+        return np.zeros(0, np.int64), np.zeros(n + 1, np.int64)
+    utimes, inverse = np.unique(det_time, return_inverse=True)
+
+    def period(t: FloatArray) -> float:
+        return float(np.median(np.diff(t))) if t.size > 1 else 0.0
+
+    tol = 0.5 * max(period(frame_times), period(utimes), 1e-3)
+    pos = np.clip(np.searchsorted(utimes, frame_times), 1, max(utimes.size - 1, 1))
+    left = utimes[pos - 1]
+    right = utimes[np.minimum(pos, utimes.size - 1)]
+    pick = np.where(np.abs(frame_times - left) <= np.abs(frame_times - right), pos - 1,
+                    np.minimum(pos, utimes.size - 1))
+    pick = np.where(np.abs(utimes[pick] - frame_times) <= tol + 1e-9, pick, -1)
+    if not (pick >= 0).any():
+        raise InputError(
+            f"{path}: detection times {utimes[0]:.9f}–{utimes[-1]:.9f} s match no ground-truth "
+            f"frame ({frame_times[0]:.9f}–{frame_times[-1]:.9f} s): different clocks?")
+    # detections of unique time j, grouped; frame k takes group pick[k]
+    by_time = np.argsort(inverse, kind="stable")
+    bounds = np.searchsorted(inverse[by_time], np.arange(utimes.size + 1))
+    sizes = np.where(pick >= 0, bounds[np.maximum(pick, 0) + 1] - bounds[np.maximum(pick, 0)], 0)
+    starts = np.zeros(n + 1, np.int64)
+    starts[1:] = np.cumsum(sizes)
+    order = np.concatenate([by_time[bounds[j]:bounds[j + 1]] for j in pick.tolist() if j >= 0]
+                           or [np.zeros(0, np.int64)]).astype(np.int64)
+    return order, starts
 
 
 def _targets(gt: GroundTruthTable, rows: slice) -> tuple[FloatArray, IntArray]:
@@ -381,9 +408,7 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
                                      and len(scanners_xy) >= 3 else "everywhere"})
     if not frames:
         raise InputError("ground truth has no rows")
-    fidx = _frame_index(dets.time, times, source)
-    order = np.argsort(fidx, kind="stable")
-    starts = np.searchsorted(fidx[order], np.arange(len(frames) + 1))
+    order, starts = _frame_detections(dets.time, times, source)
 
     def dets_of(k: int) -> tuple[FloatArray, BoolArray]:
         sel = order[starts[k]:starts[k + 1]]
