@@ -72,6 +72,12 @@ class PipelineParams:
         the tracker (default 0.05).
     seed : int
         Seed of the random generator of stochastic stages (RBMC-DAF).
+    range_margin : float
+        Foreground returns farther than ``range_max − range_margin`` of their
+        scanner are not given to the detectors, metres (default 0: none
+        dropped).  Near its range limit a scanner returns a surface only now
+        and then, so the background cannot learn it and it flickers as
+        foreground.
     """
 
     mode: Mode = "legs"
@@ -81,6 +87,7 @@ class PipelineParams:
     body_detections: Literal["objects", "segments"] = "objects"
     min_existence: float = 0.05
     seed: int = 0
+    range_margin: float = 0.0
 
     def __post_init__(self) -> None:
         check(self.mode in ("legs", "bodies"), f"mode = {self.mode!r}: expected legs or bodies")
@@ -94,6 +101,8 @@ class PipelineParams:
               f"coverage_range = {self.coverage_range} must be > 0")
         check(0.0 <= self.min_existence <= 1.0,
               f"min_existence = {self.min_existence} must be in [0, 1]")
+        check(math.isfinite(self.range_margin) and self.range_margin >= 0,
+              f"range_margin = {self.range_margin} must be >= 0")
 
 
 # (TOML path, Config attribute, params class)

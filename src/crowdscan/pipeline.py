@@ -130,6 +130,11 @@ class Pipeline:
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
         masks = [self.background.foreground(scan) for scan in frame.scans]
+        margin = self.config.pipeline.range_margin
+        if margin > 0:
+            # returns at the edge of the range flicker in and out: not people
+            masks = [m & (scan.ranges < scan.scanner.range_max - margin)
+                     for m, scan in zip(masks, frame.scans, strict=True)]
         t1 = time.perf_counter()
         timings["background"] = t1 - t0
         points = world_points(frame, masks, self.scanner_index)

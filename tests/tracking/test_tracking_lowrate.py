@@ -151,3 +151,27 @@ def test_tracking_lowrate_real_bag_bounded_ids(tmp_path: Path) -> None:
         np.maximum.at(hi, inverse, axis)
         ext = np.hypot(ext, hi - lo)
     assert int(np.sum(ext < 0.5)) <= 8
+
+
+@pytest.mark.skipif(not REAL.exists(), reason="real demo bag not available")
+def test_tracking_lowrate_real_bag_range_margin(tmp_path: Path) -> None:
+    # the flickering surface at 5.3 m of the 5.6 m range gives the frames with a
+    # 4th track; [pipeline] range_margin = 0.5 drops it (measured: frames with
+    # 4+ tracks 28 % → 1.5 %, 27 ids)
+    (tmp_path / "c.toml").write_text("[pipeline]\nrange_margin = 0.5\n")
+    r = CliRunner().invoke(main, ["track", str(REAL), "--out", str(tmp_path / "t"),
+                                  "--association", "independent",
+                                  "--config", str(tmp_path / "c.toml")])
+    assert r.exit_code == 0, r.output
+    n = np.asarray(read_counts_csv(tmp_path / "t" / "counts.csv").count)[108:]
+    assert np.mean(n >= 4) < 0.05
+    assert np.mean((n >= 1) & (n <= 3)) >= 0.95
+    assert np.unique(read_tracks_csv(tmp_path / "t" / "tracks.csv").track_id).size <= 35
+
+
+def test_tracking_lowrate_range_margin_is_validated() -> None:
+    from crowdscan.config import Config
+    from crowdscan.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="range_margin"):
+        Config.from_dict({"pipeline": {"range_margin": -1.0}})
