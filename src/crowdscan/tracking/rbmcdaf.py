@@ -135,16 +135,48 @@ class RBMCDAFParams:
         them (the JPDA coalescence problem).  Default False: aligning to
         one particle made the estimate as noisy as that particle, and on
         ``hall`` and seeded crossings it doubled the ID switches.
-    estimate : {"mean", "map_consistent"}
-        ``mean`` (default): the particle-weighted mean and moment-matched
-        covariance of all particles.  ``map_consistent``: per target, only
-        the particles whose association this step agrees with the reported
-        (MAP) one — the minority hypotheses stay in the particle set but do
-        not pull the reported position.
+    estimate : {"mean", "map_consistent", "map_kalman"}
+        ``mean``: the particle-weighted mean and moment-matched covariance of
+        all particles.  ``map_consistent`` (default): per target, only the
+        particles whose association this step agrees with the reported one —
+        the minority hypotheses stay in the particle set but do not pull the
+        reported position (with ``report = "mode"`` and the shared-measurement
+        graph: ``hall`` seed 1 ID switches 50 against 58 independent).
+        ``map_kalman``: the tracker's Gaussian is the Kalman update of its
+        prediction with the reported association (measured: no better).
     particle_coherency : bool
         Each particle draws the coherency line of a target from the last foot
         *that particle* gave the target, not the tracker's (default True):
         two hypotheses about who stepped where differ most in it.
+    align_reference : {"best", "prior"}
+        What ``align_estimate`` aligns to: the highest-weight particle
+        (default) or the tracker's predicted Gaussians (keeps the reported
+        labels continuous; measured on ``corridor``: 222 ID switches against
+        231 unaligned and 288 aligned to the best particle).
+    inherit : bool
+        When a group's membership changes, build its particles from the
+        members' old particle sets (resampled, columns taken over) instead of
+        from their collapsed Gaussians (default False: no measurable gain on
+        ``corridor``, 228 against 231 ID switches).
+    order : {"random", "strongest"}
+        Sequence of the sequential sampling: a random order per step
+        (default, with ``randomise_order``) or, per particle, the target with
+        the strongest claim first (a weak early claimant then cannot take the
+        measurement in nearly every particle; measured: no gain).
+    report : {"marginal", "mode"}
+        The association reported to the tracker: the most probable valid
+        assignment under the estimated per-target marginals
+        (:func:`map_assignment`), or the joint hypothesis with the most
+        particle weight (default ``mode``: per-target marginals can combine
+        into an assignment no particle holds; with fresh particles the mode
+        is the independent path's joint MAP when one hypothesis dominates).
+    relabel : bool
+        Before sampling, relabel each particle's targets to best match the
+        tracker's predicted Gaussians (:func:`align_to`, groups of ≤ 4), so the
+        particles cannot drift into a 50/50 mix of two people's labellings
+        (default False: on synthetic side-by-side pairs it cut label flips
+        134 → 79, still far above independent's 28; not measured on the
+        pipeline).
     """
 
     n_particles: int = 100
@@ -156,8 +188,13 @@ class RBMCDAFParams:
     randomise_order: bool = True
     skip_unambiguous: bool = True
     align_estimate: bool = False
-    estimate: Literal["mean", "map_consistent"] = "mean"
+    estimate: Literal["mean", "map_consistent", "map_kalman"] = "map_consistent"
     particle_coherency: bool = True
+    align_reference: Literal["best", "prior"] = "best"
+    inherit: bool = False
+    order: Literal["random", "strongest"] = "random"
+    report: Literal["marginal", "mode"] = "mode"
+    relabel: bool = False
 
     def __post_init__(self) -> None:
         check(self.n_particles >= 1, f"n_particles = {self.n_particles} must be >= 1")
@@ -165,8 +202,14 @@ class RBMCDAFParams:
         check(self.max_work >= 1, f"max_work = {self.max_work} must be >= 1")
         check(self.gate_chi2 > 0.0, f"gate_chi2 = {self.gate_chi2} must be > 0")
         check(0.0 < self.p_detect < 1.0, f"p_detect = {self.p_detect} must be in (0, 1)")
-        check(self.estimate in ("mean", "map_consistent"),
-              f"estimate = {self.estimate!r}: expected mean or map_consistent")
+        check(self.estimate in ("mean", "map_consistent", "map_kalman"),
+              f"estimate = {self.estimate!r}: expected mean, map_consistent or map_kalman")
+        check(self.align_reference in ("best", "prior"),
+              f"align_reference = {self.align_reference!r}: expected best or prior")
+        check(self.order in ("random", "strongest"),
+              f"order = {self.order!r}: expected random or strongest")
+        check(self.report in ("marginal", "mode"),
+              f"report = {self.report!r}: expected marginal or mode")
         check(0.0 <= self.resample_threshold <= 1.0,
               f"resample_threshold = {self.resample_threshold} must be in [0, 1]")
 
@@ -409,7 +452,8 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
                         rng: np.random.Generator, *, log_extra: FloatArray | None = None,
                         p_detect: FloatArray | float = 0.9, clutter_density: float = 1e-2,
                         gate_chi2: float = 11.8, order: IntArray | None = None,
-                        allowed: BoolArray | None = None) -> SampledAssociation:
+                        allowed: BoolArray | None = None,
+                        strongest_first: bool = False) -> SampledAssociation:
     """Sample one valid association hypothesis per particle, target by target.
 
     Parameters
@@ -472,23 +516,35 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
     if allowed is not None:
         gate = gate & np.asarray(allowed, dtype=bool)[None, None, :]
     score = np.where(gate, score, -np.inf)
+    if strongest_first:
+        # per particle, the target with the strongest claim (its best pair's
+        # score against missing) chooses first: with a fixed order a weak
+        # early claimant takes the measurement in almost every particle and
+        # the hypothesis that the strong claimant owns it may get no sample
+        claim = score.max(axis=2) - log_miss[None, :]
+        order = np.argsort(-claim, axis=1, kind="stable")
     taken = np.zeros((Pn, M), dtype=bool)
     rows = np.arange(Pn)
-    seq = np.arange(T) if order is None else np.asarray(order, dtype=np.int64)
-    for t in seq:  # one iteration per target, vectorised over particles × measurements
+    if order is None:
+        seq = np.broadcast_to(np.arange(T), (Pn, T))
+    else:
+        o = np.asarray(order, dtype=np.int64)
+        seq = np.broadcast_to(o, (Pn, T)) if o.ndim == 1 else o
+    for k in range(T):  # one iteration per target, vectorised over particles × measurements
+        t = seq[:, k]                                  # (P,) whose turn it is, per particle
         logits = np.empty((Pn, M + 1))
         logits[:, 0] = log_miss[t]
-        logits[:, 1:] = np.where(taken, -np.inf, score[:, t, :])
+        logits[:, 1:] = np.where(taken, -np.inf, score[rows, t, :])
         top = logits.max(axis=1)                       # finite: the miss term always is
         p = np.exp(logits - top[:, None])
         tot = p.sum(axis=1)
         log_inc += top + np.log(tot)
-        prob[:, t, :] = p / tot[:, None]
+        prob[rows, t, :] = p / tot[:, None]
         cdf = np.cumsum(p, axis=1)
         u = rng.random(Pn) * tot
         choice = np.minimum((cdf <= u[:, None]).sum(axis=1), M) - 1
         # a zero-probability column can never be drawn: cdf is flat across it
-        assoc[:, t] = choice
+        assoc[rows, t] = choice
         hit = choice >= 0
         taken[rows[hit], choice[hit]] = True
     return SampledAssociation(assoc, log_inc, prob)
@@ -618,7 +674,8 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                  p_detect: FloatArray | float | None = None,
                  clutter_density: float = 1e-2,
                  allowed: BoolArray | None = None,
-                 log_coherency: LogCoherency | None = None) -> GroupStep:
+                 log_coherency: LogCoherency | None = None,
+                 reference: FloatArray | None = None) -> GroupStep:
     """One full RBMC-DAF step for one group: predict, sample, weight, update, resample.
 
     Parameters
@@ -641,6 +698,9 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         With particles that carry anchors, each particle's coherency term is
         computed from *its* last foot of each target and added to
         ``log_extra`` (which must then exclude coherency).
+    reference : (T, 4) ndarray, optional
+        The tracker's predicted means (for ``align_reference = "prior"`` and
+        ``relabel``).
 
     Returns
     -------
@@ -652,14 +712,27 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     """
     zz = np.asarray(z, dtype=np.float64).reshape(-1, 2)
     pred = predict_particles(ps, stamp_ns, q)
-    order = rng.permutation(pred.n_targets) if params.randomise_order else None
+    if params.relabel and reference is not None and pred.n_targets > 1:
+        # identity continuity: relabel each particle's targets to match the
+        # tracker's prediction before sampling.  Two people walking side by side
+        # are exchangeable; left alone the particles drift to a 50/50 mix of
+        # the two labellings, and every reported quantity (mode, marginals,
+        # mean) flips or coalesces with them
+        relab = align_to(pred, reference)
+        rows = np.arange(pred.n_particles)[:, None]
+        pred = ParticleSet(pred.mean[rows, relab], pred.cov[rows, relab], pred.log_weight,
+                           pred.stamp_ns,
+                           None if pred.anchor is None else pred.anchor[rows, relab])
+    order = (rng.permutation(pred.n_targets)
+             if params.randomise_order and params.order == "random" else None)
     if log_coherency is not None and pred.anchor is not None and zz.shape[0]:
         log_extra = _particle_coherency(pred.anchor, zz, log_extra, log_coherency)
     sa = sample_associations(pred.mean, pred.cov, zz, np.asarray(R, dtype=np.float64), rng,
                              log_extra=log_extra,
                              p_detect=params.p_detect if p_detect is None else p_detect,
                              clutter_density=clutter_density, gate_chi2=params.gate_chi2,
-                             order=order, allowed=allowed)
+                             order=order, allowed=allowed,
+                             strongest_first=params.order == "strongest")
     logw = pred.log_weight + sa.log_increment
     top = np.max(logw)
     logw = logw - (top + np.log(np.sum(np.exp(logw - top))))
@@ -672,8 +745,16 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     upd = update_particles(ParticleSet(pred.mean, pred.cov, logw, pred.stamp_ns, pred.anchor),
                            sa.assoc, zz, np.asarray(R, dtype=np.float64))
     ess = effective_sample_size(logw)
-    reference = upd.mean[int(np.argmax(logw))].copy()
-    best = map_assignment(marginal)
+    if reference is None or params.align_reference == "best":
+        reference = upd.mean[int(np.argmax(logw))].copy()
+    if params.report == "mode":
+        # the joint hypothesis with the most weight among the particles' draws:
+        # per-target marginals can combine into an assignment no particle holds
+        uniq, inv = np.unique(sa.assoc, axis=0, return_inverse=True)
+        mass = np.bincount(inv.reshape(-1), weights=np.exp(logw), minlength=uniq.shape[0])
+        best = uniq[int(np.argmax(mass))].astype(np.int64)
+    else:
+        best = map_assignment(marginal)
     consistent = None
     if params.estimate == "map_consistent":
         # per target, only the particles whose hypothesis agrees with the MAP
@@ -901,6 +982,10 @@ class JointAssociation:
                 before = self._returned.get(key)
                 if before is None or float(np.max(np.abs(prior_mean[g] - before))) > 1e-9:
                     ps = None
+            if ps is None and self.params.inherit:
+                ps = self._inherit(key, m[g], P[g], stamp_ns, q,
+                                   None if prior_mean is None else prior_mean[g],
+                                   None if anchor is None else np.asarray(anchor)[g])
             if not cols.any():
                 out_assoc[g] = -1
                 # a group without particles yet gets them when a measurement
@@ -936,22 +1021,83 @@ class JointAssociation:
                 res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[np.ix_(g, sel)], q=q,
                                    rng=self.rng, params=self.params, log_extra=extra,
                                    p_detect=pd_all[g], clutter_density=clutter_density,
-                                   log_coherency=log_coherency)
+                                   log_coherency=log_coherency, reference=m[g])
             else:
                 res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[np.ix_(g, sel)], q=q,
                                    rng=self.rng, params=self.params, log_extra=extra,
-                                   p_detect=pd_all[g], clutter_density=clutter_density)
+                                   p_detect=pd_all[g], clutter_density=clutter_density,
+                                   reference=m[g])
             live[key] = res.particles
             a = np.where(res.assoc >= 0, sel[np.maximum(res.assoc, 0)], -1)
             out_assoc[g] = a
             taken[a[a >= 0]] = True
-            out_m[g], out_P[g] = res.mean, res.cov
-            returned[key] = res.mean
+            if self.params.estimate == "map_kalman":
+                # the particles settle who took which foot; the reported Gaussian
+                # is the Kalman filter of that decision (no mixture spread)
+                gm, gP = m[g].copy(), P[g].copy()
+                hit = res.assoc >= 0
+                if hit.any():
+                    ai = sel[res.assoc[hit]]
+                    gm[hit], gP[hit] = kalman.update(m[g][hit], P[g][hit], zz[ai],
+                                                     Rb[g[hit], ai])
+                out_m[g], out_P[g] = gm, gP
+                returned[key] = gm
+            else:
+                out_m[g], out_P[g] = res.mean, res.cov
+                returned[key] = res.mean
         # sets of groups that dissolved are dropped: their members already hold
         # the moment-matched Gaussians the last step returned
         self.sets = live
         self._returned = returned
         return JointResult(labels, joint, out_assoc, out_m, out_P, taken, len(members))
+
+    def _inherit(self, key: tuple[int, ...], mean: FloatArray, cov: FloatArray, stamp_ns: int,
+                 q: float, prior: FloatArray | None, anchor: FloatArray | None
+                 ) -> ParticleSet | None:
+        """Particles of a group whose membership changed, from its members' old sets.
+
+        Each old set that shares members with ``key`` is predicted to
+        ``stamp_ns`` and resampled to the new particle count (in a random
+        order, the old sets being independent); the new set takes the shared
+        members' columns of it.  Members from no old set (or whose Gaussians
+        the caller changed) get the caller's Gaussian in every particle.  So a
+        merge or split keeps each member's hypotheses and per-particle anchors
+        instead of collapsing them to one Gaussian.  ``None`` when no member
+        comes from an old set.
+        """
+        pos = {tid: k for k, tid in enumerate(key)}
+        n = self.params.particles_for(len(key))
+        out_m = np.broadcast_to(mean, (n, *mean.shape)).copy()
+        out_P = np.broadcast_to(cov, (n, *cov.shape)).copy()
+        out_a = None if anchor is None else np.broadcast_to(anchor, (n, *anchor.shape)).copy()
+        found = False
+        for old_key, ps in self.sets.items():
+            shared = [(i, pos[t]) for i, t in enumerate(old_key) if t in pos]
+            if not shared:
+                continue
+            before = self._returned.get(old_key)
+            if prior is not None:
+                if before is None:
+                    continue
+                shared = [(i, j) for i, j in shared
+                          if float(np.max(np.abs(prior[j] - before[i]))) <= 1e-9]
+                if not shared:
+                    continue
+            src = np.array([i for i, _ in shared], dtype=np.int64)
+            dst = np.array([j for _, j in shared], dtype=np.int64)
+            pred = predict_particles(ps, stamp_ns, q)
+            u = (self.rng.random() + np.arange(n)) / n
+            cdf = np.cumsum(pred.weights)
+            cdf[-1] = 1.0
+            idx = self.rng.permutation(np.searchsorted(cdf, u, side="right"))
+            out_m[:, dst] = pred.mean[idx][:, src]
+            out_P[:, dst] = pred.cov[idx][:, src]
+            if out_a is not None and pred.anchor is not None:
+                out_a[:, dst] = pred.anchor[idx][:, src]
+            found = True
+        if not found:
+            return None
+        return ParticleSet(out_m, out_P, np.full(n, -np.log(n)), int(stamp_ns), out_a)
 
     @staticmethod
     def _one_to_one(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray,

@@ -1,0 +1,86 @@
+"""RBMC-DAF options: reported mode (default), relabelling, inheritance, strongest-first order."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from crowdscan.errors import ConfigError
+from crowdscan.tracking.rbmcdaf import (
+    JointAssociation,
+    RBMCDAFParams,
+    init_particles,
+    rbmcdaf_step,
+    sample_associations,
+)
+
+
+def _group(n: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    mean = np.zeros((n, 4))
+    mean[:, 0] = 0.3 * np.arange(n)
+    mean[:, 2] = 1.0
+    cov = np.broadcast_to(np.diag([0.02, 0.02, 0.1, 0.1]), (n, 4, 4)).copy()
+    return mean, cov
+
+
+@pytest.mark.parametrize("params", [
+    RBMCDAFParams(), RBMCDAFParams(report="marginal"), RBMCDAFParams(order="strongest"),
+    RBMCDAFParams(relabel=True), RBMCDAFParams(estimate="mean"),
+])
+def test_options_give_valid_hypotheses_and_normalised_weights(params: RBMCDAFParams) -> None:
+    rng = np.random.default_rng(4)
+    mean, cov = _group()
+    ps = init_particles(mean, cov, 50, 0)
+    for k in range(1, 6):
+        z = mean[:, 0:2] + rng.normal(0, 0.1, (3, 2)) + [0.1 * k, 0.0]
+        R = np.broadcast_to(np.eye(2) * 0.01, (3, 2, 2))
+        out = rbmcdaf_step(ps, k * 100_000_000, z, R, q=0.5, rng=rng, params=params,
+                           clutter_density=0.05, reference=mean)
+        ps = out.particles
+        hit = out.assoc[out.assoc >= 0]
+        assert len(set(hit.tolist())) == hit.size          # no measurement twice
+        assert np.isclose(np.exp(ps.log_weight).sum(), 1.0)
+        assert np.all(np.isfinite(out.mean))
+
+
+def test_strongest_first_takes_the_strong_claim() -> None:
+    # target 0 is a weak claimant of measurement 0 (far), target 1 a strong one
+    mean = np.zeros((1, 2, 4))
+    mean[0, 0, 0:2] = [0.5, 0.0]
+    cov = np.broadcast_to(np.diag([0.04, 0.04, 0.1, 0.1]), (1, 2, 4, 4)).copy()
+    z = np.array([[0.0, 0.0]])
+    R = np.broadcast_to(np.eye(2) * 0.01, (1, 2, 2))
+    mean = np.broadcast_to(mean, (200, 2, 4)).copy()
+    cov = np.broadcast_to(cov, (200, 2, 4, 4)).copy()
+    sa = sample_associations(mean, cov, z, R, np.random.default_rng(0), clutter_density=0.05,
+                             gate_chi2=50.0, order=np.array([0, 1]))
+    sb = sample_associations(mean, cov, z, R, np.random.default_rng(0), clutter_density=0.05,
+                             gate_chi2=50.0, strongest_first=True)
+    # with target 0 first most particles give it the foot; strongest first, target 1
+    assert (sb.assoc[:, 1] == 0).mean() > 0.9 > (sa.assoc[:, 1] == 0).mean()
+
+
+def test_inherit_keeps_members_particles_on_merge() -> None:
+    rng = np.random.default_rng(2)
+    ja = JointAssociation(RBMCDAFParams(inherit=True, skip_unambiguous=False), rng=rng)
+    mean, cov = _group(2)
+    ids = np.array([1, 2])
+    z = mean[:, 0:2] + 0.02
+    R = np.broadcast_to(np.eye(2) * 0.01, (2, 2, 2))
+    jr = ja.step(ids, mean, cov, 100_000_000, z, R, q=0.5, clutter_density=0.05)
+    old = ja.sets[(1, 2)]
+    # a third person joins: the new group's particles for 1 and 2 come from the old set
+    m3 = np.concatenate([jr.mean, [[0.6, 0.0, 1.0, 0.0]]])
+    c3 = np.concatenate([jr.cov, cov[:1]])
+    got = ja._inherit((1, 2, 3), m3, c3, old.stamp_ns, 0.5, None, None)
+    assert got is not None and got.n_targets == 3
+    rows = {tuple(r) for r in np.round(old.mean[:, 0, 0:2], 12).tolist()}
+    assert {tuple(r) for r in np.round(got.mean[:, 0, 0:2], 12).tolist()} <= rows
+    np.testing.assert_allclose(got.mean[:, 2], np.broadcast_to(m3[2], (got.n_particles, 4)))
+
+
+def test_bad_option_values() -> None:
+    for kw in ({"report": "best"}, {"order": "sorted"}, {"align_reference": "x"},
+               {"estimate": "median"}):
+        with pytest.raises(ConfigError):
+            RBMCDAFParams(**kw)  # type: ignore[arg-type]
