@@ -178,9 +178,12 @@ def _write_segments(handle: Any, seg: Any, scan: Any, stamp: str) -> None:
 @click.option("--scanners", "scanners_toml", type=click.Path(path_type=Path), default=None,
               help="Scanners TOML giving the order of gt.csv's hits_<k> columns (default: "
                    "scanners.toml beside GT, else the order of topics in COUNTS).")
+@click.option("--recording", "recording", type=click.Path(path_type=Path), default=None,
+              help="The counted recording: read each scanner's angular resolution from it, "
+                   "so that --min-hits counts beams at 0.25° (3 returns at 0.5°, 2 at 1°).")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 def evaluate_count(counts: Path, gt: Path, min_hits: int | None, start: float | None,
-                   scanners_toml: Path | None, as_json: bool) -> None:
+                   scanners_toml: Path | None, recording: Path | None, as_json: bool) -> None:
     """Count error per scanner and fused: mean |Δn|, var(Δn), share |Δn| < 0.5 ([R] Table 1)."""
     import dataclasses
 
@@ -212,7 +215,15 @@ def evaluate_count(counts: Path, gt: Path, min_hits: int | None, start: float | 
                          f"({', '.join(topics)})")
     if n_cols:
         truth = dataclasses.replace(truth, scanner_names=tuple(topics))
-    report = evaluate_counts(table, truth, params, source=str(counts))
+    resolutions = None
+    if recording is not None:
+        from crowdscan.io.rosbag import open_recording
+
+        with open_recording(recording, scanners_toml=scanners_toml) as rec:
+            resolutions = {sc.name: sc.resolution for sc in rec.scanners}
+        if not n_cols:
+            resolutions = None
+    report = evaluate_counts(table, truth, params, source=str(counts), resolutions=resolutions)
     if as_json:
         click.echo(json.dumps(report.as_dict(), indent=2))
     else:

@@ -14,6 +14,24 @@ frame (the ``hits_<k>`` column of the scanner's topic); for a ``fused`` row,
 the people with at least ``min_hits`` returns summed over all scanners (the
 ``hits`` column).  Default ``min_hits = 5``: five returns at 0.25° span 10 cm
 at 4.5 m — less than that is a sliver no segmentation can call a person.
+
+``min_hits`` is a count of beams *at the reference resolution* (0.25°): what
+makes a sliver is the angle it spans, not the number of beams.  When the
+scanners' resolutions are known (``resolutions``; ``evaluate-count
+--recording``; always in :func:`compare_on_simulation`), one return of a
+scanner of resolution ``φ`` weighs ``w = φ / φ_ref`` reference beams and a
+person is present with ``hits · w ≥ min_hits``: returns spanning at least
+``min_hits · φ_ref`` = 1.25° (5 returns at 0.25°, 4 at 0.33°, 3 at 0.5°, 2 at
+1°).  For ``fused`` the weighted hits of all scanners are summed.  At 0.25°
+this is exactly ``min_hits`` returns.  With a fixed 5 returns a person at 14 m
+seen at 0.5° (4 returns for a 48 cm torso; 2 returns there already span
+24 cm) is "absent" while every segmentation counts them: that, not the
+segmentation, was most of QA's "over-count at 0.5°" (mean ``|Δn|`` 1.78 →
+0.35 on the same counts).  The rule is an angle, the size model a width, so
+near the limit the truth still depends on the range: at 1° a single return
+is a 24 cm footprint at 14 m (counted, truth absent) but 9 cm at 5 m (not
+counted); see docs/results.md.
+
 ``gt.csv`` has no row for a frame without people, so a row whose nearest
 ground-truth frame is more than ``max_gap`` seconds away has the truth 0; rows
 before ``start`` seconds (after the first ground-truth frame) are skipped, for
@@ -33,7 +51,7 @@ from crowdscan.errors import InputError
 from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.io.results import CountTable
 from crowdscan.params import check
-from crowdscan.types import NS_PER_S, FloatArray, IntArray
+from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray
 
 if TYPE_CHECKING:
     from crowdscan.fusion import FusionParams, FusionResult
@@ -58,11 +76,15 @@ class CountEvalParams:
     max_gap : float
         Largest time (seconds) between a row and its ground-truth frame; beyond
         it the truth is 0 people (default 0.25 s).
+    reference_resolution : float
+        Angular resolution (radians) at which ``min_hits`` is a count of returns
+        (default 0.25°); used only when the scanners' resolutions are given.
     """
 
     min_hits: int = 5
     start: float = 0.0
     max_gap: float = 0.25
+    reference_resolution: float = math.radians(0.25)
 
     def __post_init__(self) -> None:
         check(isinstance(self.min_hits, int) and self.min_hits >= 1,
@@ -71,6 +93,28 @@ class CountEvalParams:
               f"start = {self.start} must be >= 0")
         check(math.isfinite(self.max_gap) and self.max_gap > 0.0,
               f"max_gap = {self.max_gap} must be > 0")
+        check(math.isfinite(self.reference_resolution) and self.reference_resolution > 0.0,
+              f"reference_resolution = {self.reference_resolution} must be > 0")
+
+
+def beam_weights(resolutions: Sequence[float], reference: float) -> FloatArray:
+    """Weight of one return of each scanner in reference beams, ``φ_k / φ_ref``.
+
+    Parameters
+    ----------
+    resolutions : (K,) sequence of float
+        Angular resolution of each scanner (radians, ``> 0``).
+    reference : float
+        Reference resolution (radians).
+
+    Returns
+    -------
+    (K,) ndarray
+        A person is present for scanner ``k`` when ``hits_k · w_k ≥ min_hits``
+        (for ``fused``: ``Σ_k hits_k w_k ≥ min_hits``); see the module docstring.
+    """
+    w: FloatArray = np.abs(np.asarray(resolutions, dtype=np.float64)) / reference
+    return w
 
 
 @dataclass(frozen=True)
@@ -123,8 +167,37 @@ class CountReport:
                 "scanners": {k: v.as_dict() for k, v in self.stats.items()}}
 
 
+def present(gt: GroundTruthTable, column: int | None, min_hits: int,
+            weights: FloatArray | None = None) -> BoolArray:
+    """Is each ground-truth row's person present for scanner ``column`` (None: fused)?
+
+    Parameters
+    ----------
+    gt : GroundTruthTable
+    column : int or None
+    min_hits : int
+        In reference beams when ``weights`` are given (module docstring).
+    weights : (K,) ndarray, optional
+        :func:`beam_weights` of the ``hits_per_scanner`` columns.
+
+    Returns
+    -------
+    (rows,) ndarray of bool
+    """
+    hits_k = gt.hits_per_scanner
+    if weights is None or hits_k.shape[1] != np.asarray(weights).shape[0]:
+        hits = gt.hits if column is None else hits_k[:, column]
+        out: BoolArray = np.asarray(hits >= min_hits)
+        return out
+    w = np.asarray(weights, dtype=np.float64)
+    extent = hits_k @ w if column is None else hits_k[:, column] * w[column]
+    # relative slack: LaserScan stores angle_increment as float32 (0.25° is off by 1e-8)
+    out = np.asarray(extent >= min_hits * (1.0 - 1e-6))
+    return out
+
+
 def true_counts(gt: GroundTruthTable, stamps_ns: IntArray, column: int | None,
-                min_hits: int, max_gap: float) -> IntArray:
+                min_hits: int, max_gap: float, weights: FloatArray | None = None) -> IntArray:
     """True number of people at each stamp (nearest ground-truth frame).
 
     Parameters
@@ -136,6 +209,9 @@ def true_counts(gt: GroundTruthTable, stamps_ns: IntArray, column: int | None,
     min_hits : int
     max_gap : float
         Seconds; a stamp farther from every ground-truth frame has truth 0.
+    weights : (K,) ndarray, optional
+        :func:`beam_weights` of the scanners (``hits_per_scanner`` columns):
+        hits count in reference beams; default one for one.
 
     Returns
     -------
@@ -145,8 +221,7 @@ def true_counts(gt: GroundTruthTable, stamps_ns: IntArray, column: int | None,
     ft = gt.frame_times
     if ft.size == 0:
         return np.zeros(times.shape[0], dtype=np.int64)
-    hits = gt.hits if column is None else gt.hits_per_scanner[:, column]
-    seen = (hits >= min_hits).astype(np.int64)
+    seen = present(gt, column, min_hits, weights).astype(np.int64)
     frame_start = np.searchsorted(gt.time, ft)
     per_frame = np.add.reduceat(seen, frame_start) if seen.size else np.zeros(0, np.int64)
     j = np.clip(np.searchsorted(ft, times), 1, ft.size - 1) if ft.size > 1 else \
@@ -159,7 +234,8 @@ def true_counts(gt: GroundTruthTable, stamps_ns: IntArray, column: int | None,
 
 
 def evaluate_counts(counts: CountTable, gt: GroundTruthTable,
-                    params: CountEvalParams | None = None, source: str = "") -> CountReport:
+                    params: CountEvalParams | None = None, source: str = "",
+                    resolutions: Mapping[str, float] | None = None) -> CountReport:
     """Judge every row of a count table against the ground truth.
 
     Parameters
@@ -170,6 +246,10 @@ def evaluate_counts(counts: CountTable, gt: GroundTruthTable,
     params : CountEvalParams, optional
     source : str
         Name of the counts file, for messages.
+    resolutions : mapping of str to float, optional
+        Angular resolution (radians) of each scanner topic of the ground truth;
+        then ``min_hits`` is counted in reference beams (module docstring).
+        Without it every return counts as one.
 
     Returns
     -------
@@ -201,6 +281,14 @@ def evaluate_counts(counts: CountTable, gt: GroundTruthTable,
     column_of = {name: k for k, name in enumerate(gt.scanner_names)}
     scanner_arr = np.array(counts.scanner, dtype=object)
     keep_time = counts.time >= t0 + p.start
+    weights = None
+    if resolutions is not None and gt.scanner_names:
+        missing = [n for n in gt.scanner_names if n not in resolutions]
+        if missing:
+            raise InputError(f"{prefix}no angular resolution for scanner(s) "
+                             f"{', '.join(missing)}")
+        weights = beam_weights([resolutions[n] for n in gt.scanner_names],
+                               p.reference_resolution)
     stats: dict[str, CountStats] = {}
     errors: dict[str, FloatArray] = {}
     for name in names:
@@ -210,12 +298,17 @@ def evaluate_counts(counts: CountTable, gt: GroundTruthTable,
                              f"(scanners there: {known})")
         rows = np.flatnonzero((scanner_arr == name) & keep_time)
         truth = true_counts(gt, counts.stamp_ns[rows], None if name == FUSED else column_of[name],
-                            p.min_hits, p.max_gap)
+                            p.min_hits, p.max_gap, weights)
         e = counts.count[rows] - truth
         errors[name] = e
         stats[name] = count_stats(e)
-    return CountReport(stats, errors, {"min_hits": p.min_hits, "start": p.start,
-                                       "max_gap": p.max_gap}, source)
+    par: dict[str, Any] = {"min_hits": p.min_hits, "start": p.start, "max_gap": p.max_gap}
+    if weights is not None:
+        par["reference_resolution_deg"] = math.degrees(p.reference_resolution)
+        par["min_hits_per_scanner"] = {
+            n: max(1, math.ceil(p.min_hits * (1.0 - 1e-6) / w))
+            for n, w in zip(gt.scanner_names, weights.tolist(), strict=True)}
+    return CountReport(stats, errors, par, source)
 
 
 def format_count_report(report: CountReport) -> str:
@@ -284,7 +377,9 @@ def compare_on_simulation(sim: Simulation, *, fuzzy: FuzzyParams, fusion: Fusion
         defaults of :class:`~crowdscan.segmentation.threshold.ThresholdParams`
         with ``l_min, l_max, δ_l`` taken from ``fuzzy``).
     min_hits : int
-        Truth as in :func:`evaluate_counts`.
+        Truth as in :func:`evaluate_counts`, in reference beams (0.25°): the
+        scanners' resolutions are known here, so a coarser scanner needs fewer
+        returns (see the module docstring).
     close : float
         Two people are a *close pair* in a frame when their centres are less
         than this apart (metres) and both have ``min_hits`` returns from each
@@ -319,7 +414,12 @@ def compare_on_simulation(sim: Simulation, *, fuzzy: FuzzyParams, fusion: Fusion
     frames = [f for f in sim.frames if (f >= 0).any()]
     frame_stamps = np.array([max(int(stamps[j]) for j in f if j >= 0) for f in frames],
                             dtype=np.int64)
-    fused_truth = true_counts(gt, frame_stamps, None, min_hits, 0.25)
+    weights = beam_weights([sc.resolution for sc in sim.scanners],
+                           CountEvalParams().reference_resolution)
+    fused_truth = true_counts(gt, frame_stamps, None, min_hits, 0.25, weights)
+    seen_by_all = np.ones(len(gt), dtype=bool)
+    for k in range(len(sim.scanners)):
+        seen_by_all &= present(gt, k, min_hits, weights)
     table: dict[str, dict[str, Any]] = {}
     fuzzy_segs: list[ScanSegmentation] = []
     fuzzy_fused: list[FusionResult] = []
@@ -333,7 +433,7 @@ def compare_on_simulation(sim: Simulation, *, fuzzy: FuzzyParams, fusion: Fusion
         row: dict[str, Any] = {}
         for k, sc in enumerate(sim.scanners):
             idx = np.flatnonzero(scanner_of == k)
-            truth = true_counts(gt, stamps[idx], k, min_hits, 0.25)
+            truth = true_counts(gt, stamps[idx], k, min_hits, 0.25, weights)
             row[sc.name] = count_stats(np.array([segs[i].count for i in idx]) - truth).as_dict()
         results = [fuse([segs[j] for j in f if j >= 0], sim.scanners, fusion) for f in frames]
         row[FUSED] = count_stats(np.array([r.count for r in results]) - fused_truth).as_dict()
@@ -351,7 +451,7 @@ def compare_on_simulation(sim: Simulation, *, fuzzy: FuzzyParams, fusion: Fusion
                 ft[j] - frame_stamps[fi] / NS_PER_S):
             j -= 1
         rows = np.arange(starts[j], stops[j])
-        both = rows[(gt.hits_per_scanner[rows] >= min_hits).all(axis=1)]
+        both = rows[seen_by_all[rows]]
         if both.size < 2:
             continue
         xy = np.stack((gt.x[both], gt.y[both]), axis=1)

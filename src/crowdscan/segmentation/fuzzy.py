@@ -79,7 +79,25 @@ class FuzzyParams:
     beam_width : bool
         Add one beam's angle to ``δφ`` in the width ``w = r̄ tan(δφ)`` (SPEC §3.5
         leaves it open).  Default True: ``k`` returns cover ``k`` beam footprints,
-        so a single return has a small width instead of zero.
+        so a single return has a small width instead of zero.  This is also what
+        keeps the width unbiased at every angular resolution: an object of
+        width ``W`` at range ``r`` gets about ``W / (r φ_res)`` returns, whose
+        first-to-last angle falls one beam short of ``W / r``.
+
+    Notes
+    -----
+    *Other resolutions.*  ``α`` and ``δ`` are [R]'s fixed metres, at every
+    resolution.  Making the range tolerance grow with the lateral beam spacing
+    (``α + κ r̄ max(φ_res − 0.25°, 0)``: a surface at incidence ``θ`` changes
+    range by ``≈ r̄ Δφ tan θ`` between beams) was measured and not kept: it
+    merges the close groups of the ``lab`` preset (seed 31 at 1°, per-scan mean
+    ``|Δn|`` 0.61 → 0.83 with κ = 1; tuning seeds 21, 22 worse at 0.5° and 1°
+    for every κ > 0) and on QA's foreign recordings turns an unbiased 1° count
+    into an under-count (mean ``Δn`` +0.01 → −0.20 against people with ≥ 1
+    return).  What looked like over-counting at 0.5° was the ground truth's
+    fixed minimum of returns (see :mod:`crowdscan.evaluation.counting`).
+    The size model needs no change either: with ``beam_width`` a fragment's
+    width is its returns' footprint at any resolution.
     """
 
     c: float = 0.3
