@@ -167,3 +167,14 @@ def test_table1_shape_on_short_lab() -> None:
     cp = res["close_pairs"]
     assert cp["frames_with_close_pair"] >= cp["not_separated_by_any_scanner"] \
         >= cp["resolved_by_fusion"] >= 1
+
+
+def test_evaluate_count_recording_resolutions(lab: Path, counted: dict) -> None:
+    """--recording reads the 0.25° scanners' resolutions: 5 returns each, same numbers."""
+    code, stdout, stderr = run("evaluate-count", lab / "fuzzy" / "counts.csv",
+                               lab / "sim" / "gt.csv", "--start", "4", "--json",
+                               "--recording", lab / "sim" / "recording.mcap")
+    assert code == 0, stderr
+    rep = json.loads(stdout)
+    assert rep["params"]["min_hits_per_scanner"] == {"/scan_0": 5, "/scan_1": 5}
+    assert rep["scanners"] == counted["fuzzy"]
