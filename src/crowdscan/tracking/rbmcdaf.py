@@ -43,9 +43,16 @@ people outside any group are withheld from the groups; a group whose members'
 Gaussians the tracker changed itself (a standing person's keep-alive update)
 is rebuilt from them.
 
-Measured (``docs/results.md``): fewer ID swaps than the independent filter on
-seeded crossings; on ``hall`` and ``corridor``, within ±0.02 MOTA of it, IDF1
-a little higher on ``hall``, ID switches a little higher.
+What is reported (``RBMCDAFParams.report``, ``override_mass``, ``estimate``,
+``relabel``): the particles' joint mode, when it holds ≥ 70 % of the weight,
+overrules the independent MAP assignment of the group; otherwise the group
+takes the independent decision.  The tracker's Gaussian is the Kalman update
+of its prediction with the reported association, not the mixture's moments,
+and each particle's targets are relabelled to the tracker's prediction before
+sampling.  Why: two people walking side by side are exchangeable — the
+posterior honestly spreads over both labellings, and its weighted mean sits
+between the two people (coalescence), which is where the extra ID switches
+came from (measured in ``docs/results.md``).
 
 Bounded cost: components are capped at ``GraphParams.max_group`` targets by
 the graph (split by their weakest links), and a group of ``T`` targets gets
@@ -137,13 +144,16 @@ class RBMCDAFParams:
         ``hall`` and seeded crossings it doubled the ID switches.
     estimate : {"mean", "map_consistent", "map_kalman"}
         ``mean``: the particle-weighted mean and moment-matched covariance of
-        all particles.  ``map_consistent`` (default): per target, only the
-        particles whose association this step agrees with the reported one —
-        the minority hypotheses stay in the particle set but do not pull the
-        reported position (with ``report = "mode"`` and the shared-measurement
-        graph: ``hall`` seed 1 ID switches 50 against 58 independent).
-        ``map_kalman``: the tracker's Gaussian is the Kalman update of its
-        prediction with the reported association (measured: no better).
+        all particles.  ``map_consistent``: per target, only the particles
+        whose association this step agrees with the reported one.
+        ``map_kalman`` (default): the tracker's Gaussian is the Kalman update
+        of its own prediction with the reported association — the particles
+        decide who took which foot, the mixture's spread never reaches the
+        reported position.  Two people walking side by side are exchangeable:
+        an honest posterior spreads over both labellings, and its mean (or
+        any one-step subset of it) sits between them — the coalescence that
+        made the ID switches (``corridor`` seeds 1–3: mean 235 switches
+        with ``map_consistent``, 204 with this and ``override_mass`` 0.97).
     particle_coherency : bool
         Each particle draws the coherency line of a target from the last foot
         *that particle* gave the target, not the tracker's (default True):
@@ -172,11 +182,20 @@ class RBMCDAFParams:
         is the independent path's joint MAP when one hypothesis dominates).
     relabel : bool
         Before sampling, relabel each particle's targets to best match the
-        tracker's predicted Gaussians (:func:`align_to`, groups of ≤ 4), so the
-        particles cannot drift into a 50/50 mix of two people's labellings
-        (default False: on synthetic side-by-side pairs it cut label flips
-        134 → 79, still far above independent's 28; not measured on the
-        pipeline).
+        tracker's predicted Gaussians (:func:`align_to`, groups of ≤ 4), so
+        the particles cannot drift into a 50/50 mix of two people's
+        labellings (default True; synthetic side-by-side pairs, 20 seeds:
+        label flips 134 → 79).
+    override_mass : float
+        The particles' joint mode overrules the independent path's
+        assignment of the group only when it holds at least this much of the
+        particle weight; below it the group takes the independent decision
+        and its Kalman update exactly (default 0.7).  One step's near coin
+        toss is the independent MAP's to make (its choice reinforces itself
+        and keeps two parallel walkers apart); evidence gathered over steps
+        (a crossing's velocities, per-particle coherency) is the particles'.
+        Synthetic side-by-side pairs: flips 67 → 48 (independent 28);
+        crossings 6 of 40 swapped (independent 11); 0 = always the mode.
     """
 
     n_particles: int = 100
@@ -188,13 +207,14 @@ class RBMCDAFParams:
     randomise_order: bool = True
     skip_unambiguous: bool = True
     align_estimate: bool = False
-    estimate: Literal["mean", "map_consistent", "map_kalman"] = "map_consistent"
+    estimate: Literal["mean", "map_consistent", "map_kalman"] = "map_kalman"
     particle_coherency: bool = True
     align_reference: Literal["best", "prior"] = "best"
     inherit: bool = False
     order: Literal["random", "strongest"] = "random"
     report: Literal["marginal", "mode"] = "mode"
-    relabel: bool = False
+    relabel: bool = True
+    override_mass: float = 0.7
 
     def __post_init__(self) -> None:
         check(self.n_particles >= 1, f"n_particles = {self.n_particles} must be >= 1")
@@ -210,6 +230,8 @@ class RBMCDAFParams:
               f"order = {self.order!r}: expected random or strongest")
         check(self.report in ("marginal", "mode"),
               f"report = {self.report!r}: expected marginal or mode")
+        check(0.0 <= self.override_mass <= 1.0,
+              f"override_mass = {self.override_mass} must be in [0, 1]")
         check(0.0 <= self.resample_threshold <= 1.0,
               f"resample_threshold = {self.resample_threshold} must be in [0, 1]")
 
@@ -657,6 +679,9 @@ class GroupStep:
     resampled : bool
     marginal : (T, M + 1) ndarray
         Estimated marginal association probabilities (column 0: none).
+    mode_mass : float
+        Particle weight of the reported joint hypothesis (``report = "mode"``;
+        1 otherwise).
     """
 
     particles: ParticleSet
@@ -666,6 +691,7 @@ class GroupStep:
     ess: float
     resampled: bool
     marginal: FloatArray
+    mode_mass: float = 1.0
 
 
 def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, q: float,
@@ -753,8 +779,10 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         uniq, inv = np.unique(sa.assoc, axis=0, return_inverse=True)
         mass = np.bincount(inv.reshape(-1), weights=np.exp(logw), minlength=uniq.shape[0])
         best = uniq[int(np.argmax(mass))].astype(np.int64)
+        mode_mass = float(mass.max())
     else:
         best = map_assignment(marginal)
+        mode_mass = 1.0
     consistent = None
     if params.estimate == "map_consistent":
         # per target, only the particles whose hypothesis agrees with the MAP
@@ -772,7 +800,7 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         # the particles stay one belief between steps
         perm = align_to(upd, reference) if params.align_estimate else None
         mean, cov = collapse(upd, perm)
-    return GroupStep(upd, best, mean, cov, ess, bool(resampled), marginal)
+    return GroupStep(upd, best, mean, cov, ess, bool(resampled), marginal, mode_mass)
 
 
 def _particle_coherency(anchor: FloatArray, z: FloatArray, base: FloatArray | None,
@@ -1029,15 +1057,24 @@ class JointAssociation:
                                    reference=m[g])
             live[key] = res.particles
             a = np.where(res.assoc >= 0, sel[np.maximum(res.assoc, 0)], -1)
+            fallback = False
+            if res.mode_mass < self.params.override_mass and claims is not None:
+                # the particles are not sure: keep the independent path's decision
+                # (its Kalman update exactly); they overrule it only with
+                # evidence gathered over steps (a crossing's velocities, a
+                # coherent stride), not on one step's coin toss
+                ca = np.asarray(claims, dtype=np.int64).reshape(T)[g]
+                if not taken[ca[ca >= 0]].any():
+                    a, fallback = ca, True
             out_assoc[g] = a
             taken[a[a >= 0]] = True
-            if self.params.estimate == "map_kalman":
+            if fallback or self.params.estimate == "map_kalman":
                 # the particles settle who took which foot; the reported Gaussian
                 # is the Kalman filter of that decision (no mixture spread)
                 gm, gP = m[g].copy(), P[g].copy()
-                hit = res.assoc >= 0
+                hit = a >= 0
                 if hit.any():
-                    ai = sel[res.assoc[hit]]
+                    ai = a[hit]
                     gm[hit], gP[hit] = kalman.update(m[g][hit], P[g][hit], zz[ai],
                                                      Rb[g[hit], ai])
                 out_m[g], out_P[g] = gm, gP
