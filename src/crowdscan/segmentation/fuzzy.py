@@ -91,8 +91,8 @@ class FuzzyParams:
     (``α + κ r̄ max(φ_res − 0.25°, 0)``: a surface at incidence ``θ`` changes
     range by ``≈ r̄ Δφ tan θ`` between beams) was measured and not kept: it
     merges the close groups of the ``lab`` preset (seed 31 at 1°, per-scan mean
-    ``|Δn|`` 0.61 → 0.83 with κ = 1; tuning seeds 21, 22 worse at 0.5° and 1°
-    for every κ > 0) and on QA's foreign recordings turns an unbiased 1° count
+    ``|Δn|`` 0.61 → 0.83 with κ = 1; tuning seed 21 at 1° 0.53 → 0.58 with
+    κ = 0.5) and on QA's foreign recordings turns an unbiased 1° count
     into an under-count (mean ``Δn`` +0.01 → −0.20 against people with ≥ 1
     return).  What looked like over-counting at 0.5° was the ground truth's
     fixed minimum of returns (see :mod:`crowdscan.evaluation.counting`).
