@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -61,7 +62,8 @@ def simulate_frames(preset: str, seconds: float, seed: int) -> tuple[Any, list[A
     from crowdscan.simulation import simulate
 
     sim = simulate(preset, duration=seconds, seed=seed)
-    return sim, list(frames_of(sim.scans, sim.frames))
+    groups: Any = sim.frames   # (K,) index arrays per frame: sequences of ints
+    return sim, list(frames_of(sim.scans, groups))
 
 
 def run_pipeline(sim: Any, frames: list[Any], association: str, seed: int = 0,
@@ -158,6 +160,57 @@ def crossings(n: int = 40, angle: float = 0.35, sigma: float = 0.12) -> dict[str
             "swaps_independent": int(ind), "swaps_rbmcdaf": int(rb)}
 
 
+def side_by_side(n: int = 20, gap: float = 0.4, sigma: float = 0.12) -> dict[str, Any]:
+    """Two people walking side by side, ``n`` seeds: label flips of each association.
+
+    Both at 1.2 m/s along x, ``gap`` apart, swaying ±0.1 m in antiphase
+    (period 3 s), 10 Hz, 90 % detection, ``sigma`` noise, 10 s; two tracks
+    started on the truth.  A flip is a frame where the nearer-person labelling
+    of the two tracks changes.  Also the pre-fix RBMC-DAF settings
+    (``report = "marginal"``, ``estimate = "mean"``, no override, no relabel).
+    """
+    from crowdscan.tracking import kalman
+    from crowdscan.tracking.association import AssociationProblem, IndependentMAP
+    from crowdscan.tracking.rbmcdaf import RBMCDAF
+
+    def flips(strategy: Any, seed: int) -> int:
+        rng = np.random.default_rng(seed)
+        dt, steps = 0.1, 100
+        t = np.arange(steps) * dt
+        sway = [0.1 * np.sin(2 * np.pi * t / 3 + k * np.pi) for k in range(2)]
+        pos = np.stack([np.stack([1.2 * t, s * gap / 2 + sway[k]], axis=1)
+                        for k, s in enumerate((1.0, -1.0))], axis=1)
+        vel = np.array([[1.2, 0.0], [1.2, 0.0]])
+        mean = np.concatenate([pos[0], vel], axis=1)
+        cov = np.broadcast_to(np.diag([sigma**2, sigma**2, 0.1, 0.1]), (2, 4, 4)).copy()
+        count, prev = 0, False
+        for k in range(1, steps):
+            seen = rng.random(2) < 0.9
+            z = pos[k][seen] + rng.normal(0, sigma, (int(seen.sum()), 2))
+            z = z[rng.permutation(len(z))]
+            pm, pc = kalman.predict(mean, cov, dt, 0.5)
+            m = len(z)
+            prob = AssociationProblem(
+                np.array([1, 2]), mean, cov, np.full(2, dt), 0.5, pm, pc, mean[:, :2], z,
+                np.broadcast_to(np.eye(2) * sigma**2, (m, 2, 2)).copy(), np.zeros((2, 2, 2)),
+                np.ones(m), None, np.full(2, 0.9), 0.05, 11.8, 1.5)
+            res = strategy.associate(prob)
+            mean, cov = res.mean, res.cov
+            same = np.linalg.norm(mean[:, :2] - pos[k], axis=1).sum()
+            cur = bool(np.linalg.norm(mean[:, :2] - pos[k][::-1], axis=1).sum() < same)
+            count += cur != prev
+            prev = cur
+        return count
+
+    old = RBMCDAFParams(report="marginal", estimate="mean", override_mass=0.0, relabel=False)
+    return {"runs": n, "gap_m": gap, "sigma_m": sigma,
+            "flips_independent": sum(flips(IndependentMAP(), s) for s in range(n)),
+            "flips_rbmcdaf": sum(flips(RBMCDAF(rng=np.random.default_rng(s)), s)
+                                 for s in range(n)),
+            "flips_rbmcdaf_before": sum(flips(RBMCDAF(old, rng=np.random.default_rng(s)), s)
+                                        for s in range(n))}
+
+
 def close_pairs(seconds: float = 60.0, seed: int = 1) -> dict[str, Any]:
     """Pairs side by side and people crossing: the ``corridor`` preset (two-way flow,
     30 % walking in groups) through the full pipeline with each association, and the
@@ -169,6 +222,7 @@ def close_pairs(seconds: float = 60.0, seed: int = 1) -> dict[str, Any]:
         r.pop("detections")
         out["corridor"][assoc] = r
     out["crossings"] = crossings()
+    out["side_by_side"] = side_by_side()
     return out
 
 
@@ -181,7 +235,8 @@ def run() -> dict[str, object]:
 if __name__ == "__main__":
     import sys
 
-    parts = {"group_cost": group_cost, "pipeline_hall": pipeline_hall,
-             "close_pairs": close_pairs, "crossings": crossings}
+    parts: dict[str, Callable[[], Any]] = {"group_cost": group_cost, "pipeline_hall": pipeline_hall,
+             "close_pairs": close_pairs, "crossings": crossings,
+             "side_by_side": side_by_side}
     wanted = sys.argv[1:] or list(parts)
     print(json.dumps({name: parts[name]() for name in wanted}, indent=2))
