@@ -776,9 +776,17 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     if params.report == "mode":
         # the joint hypothesis with the most weight among the particles' draws:
         # per-target marginals can combine into an assignment no particle holds
-        uniq, inv = np.unique(sa.assoc, axis=0, return_inverse=True)
-        mass = np.bincount(inv.reshape(-1), weights=np.exp(logw), minlength=uniq.shape[0])
-        best = uniq[int(np.argmax(mass))].astype(np.int64)
+        T_, base = sa.assoc.shape[1], zz.shape[0] + 1
+        if T_ * np.log2(max(base, 2)) < 62:
+            # each hypothesis as one integer: a 1-D unique is far cheaper than axis=0
+            code = (sa.assoc + 1) @ (base ** np.arange(T_, dtype=np.int64))
+            ucode, first, inv = np.unique(code, return_index=True, return_inverse=True)
+            mass = np.bincount(inv.reshape(-1), weights=np.exp(logw), minlength=ucode.size)
+            best = sa.assoc[first[int(np.argmax(mass))]].astype(np.int64)
+        else:
+            uniq, inv = np.unique(sa.assoc, axis=0, return_inverse=True)
+            mass = np.bincount(inv.reshape(-1), weights=np.exp(logw), minlength=uniq.shape[0])
+            best = uniq[int(np.argmax(mass))].astype(np.int64)
         mode_mass = float(mass.max())
     else:
         best = map_assignment(marginal)
