@@ -31,11 +31,17 @@ def _rate(model: object, scans: list, repeats: int) -> float:
 
 
 def foreground_quality(sim: object, method: str, after: float = 15.0,
-                       moving_speed: float = 0.2) -> dict[str, float]:
-    """Precision, recall, and recall on people moving at >= ``moving_speed`` m/s."""
+                       moving_speed: float = 0.2, learn: list | None = None) -> dict[str, float]:
+    """Precision, recall, and recall on people moving at >= ``moving_speed`` m/s.
+
+    ``learn``: scans of the empty scene to learn the reference background from
+    first (what ``--learn background.mcap`` does), instead of the first seconds.
+    """
     from crowdscan.background import make_background
 
     model = make_background(method, sim.scanners)  # type: ignore[attr-defined,arg-type]
+    if learn is not None:
+        model.learn(learn)  # type: ignore[attr-defined]
     gt = sim.gt  # type: ignore[attr-defined]
     times = np.unique(gt.time)
     speed = np.hypot(gt.vx, gt.vy)
@@ -102,6 +108,7 @@ def run() -> dict[str, object]:
     from crowdscan.background import make_background
     from crowdscan.registration import register_scans
     from crowdscan.simulation import simulate
+    from crowdscan.simulation.writer import background_scans
 
     sim = simulate("hall", duration=40.0, seed=1)
     beams = sorted({s.scanner.n_beams for s in sim.scans})
@@ -131,6 +138,8 @@ def run() -> dict[str, object]:
         qsim = simulate(preset, duration=60.0, seed=1)
         for method in ("reference", "occupancy"):
             quality[f"{preset}/{method}"] = foreground_quality(qsim, method)
+        quality[f"{preset}/reference learned from background.mcap, from t = 0"] = (
+            foreground_quality(qsim, "reference", after=0.0, learn=background_scans(qsim)))
     out["foreground_quality_60s_after_15s"] = quality
     out["registration_hall"] = registration_quality()
     out["numpy"] = np.__version__
