@@ -25,7 +25,7 @@ def _group(n: int = 3) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize("params", [
     RBMCDAFParams(), RBMCDAFParams(report="marginal"), RBMCDAFParams(order="strongest"),
-    RBMCDAFParams(relabel=True), RBMCDAFParams(estimate="mean"),
+    RBMCDAFParams(relabel=True), RBMCDAFParams(estimate="mean"), RBMCDAFParams(prune=0.1),
 ])
 def test_options_give_valid_hypotheses_and_normalised_weights(params: RBMCDAFParams) -> None:
     rng = np.random.default_rng(4)
@@ -81,7 +81,7 @@ def test_inherit_keeps_members_particles_on_merge() -> None:
 
 def test_bad_option_values() -> None:
     for kw in ({"report": "best"}, {"order": "sorted"}, {"align_reference": "x"},
-               {"estimate": "median"}):
+               {"estimate": "median"}, {"prune": 0.0}, {"override_mass": 1.5}):
         with pytest.raises(ConfigError):
             RBMCDAFParams(**kw)  # type: ignore[arg-type]
 

@@ -196,6 +196,10 @@ class RBMCDAFParams:
         (a crossing's velocities, per-particle coherency) is the particles'.
         Synthetic side-by-side pairs: flips 67 → 48 (independent 28);
         crossings 6 of 40 swapped (independent 11); 0 = always the mode.
+    prune : float
+        After the report, particles whose sampled association disagrees with
+        it keep this fraction of their weight (default 1 = off).  Measured:
+        side-by-side flips 48 → 38 with 0.1, but crossings 6 → 10 swapped.
     """
 
     n_particles: int = 100
@@ -215,6 +219,7 @@ class RBMCDAFParams:
     report: Literal["marginal", "mode"] = "mode"
     relabel: bool = True
     override_mass: float = 0.7
+    prune: float = 1.0
 
     def __post_init__(self) -> None:
         check(self.n_particles >= 1, f"n_particles = {self.n_particles} must be >= 1")
@@ -230,6 +235,7 @@ class RBMCDAFParams:
               f"order = {self.order!r}: expected random or strongest")
         check(self.report in ("marginal", "mode"),
               f"report = {self.report!r}: expected marginal or mode")
+        check(0.0 < self.prune <= 1.0, f"prune = {self.prune} must be in (0, 1]")
         check(0.0 <= self.override_mass <= 1.0,
               f"override_mass = {self.override_mass} must be in [0, 1]")
         check(0.0 <= self.resample_threshold <= 1.0,
@@ -701,7 +707,8 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                  clutter_density: float = 1e-2,
                  allowed: BoolArray | None = None,
                  log_coherency: LogCoherency | None = None,
-                 reference: FloatArray | None = None) -> GroupStep:
+                 reference: FloatArray | None = None,
+                 fallback: IntArray | None = None) -> GroupStep:
     """One full RBMC-DAF step for one group: predict, sample, weight, update, resample.
 
     Parameters
@@ -727,6 +734,11 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     reference : (T, 4) ndarray, optional
         The tracker's predicted means (for ``align_reference = "prior"`` and
         ``relabel``).
+    fallback : (T,) int ndarray, optional
+        The independent assignment of the group (local measurement indices,
+        ``-1`` none), reported instead of the mode when the mode holds less
+        than ``override_mass`` (used here only with ``prune``; otherwise the
+        caller applies the override).
 
     Returns
     -------
@@ -773,6 +785,7 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     ess = effective_sample_size(logw)
     if reference is None or params.align_reference == "best":
         reference = upd.mean[int(np.argmax(logw))].copy()
+    prune_to: IntArray | None = None
     if params.report == "mode":
         # the joint hypothesis with the most weight among the particles' draws:
         # per-target marginals can combine into an assignment no particle holds
@@ -791,10 +804,25 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     else:
         best = map_assignment(marginal)
         mode_mass = 1.0
+    if fallback is not None and mode_mass < params.override_mass:
+        fb = np.asarray(fallback, dtype=np.int64)
+        if fb.shape == best.shape:
+            best = fb
+    prune_to = best
     consistent = None
     if params.estimate == "map_consistent":
         # per target, only the particles whose hypothesis agrees with the MAP
         consistent = _consistent_moments(upd, sa.assoc, best)
+    if prune_to is not None and params.prune < 1.0:
+        # condition the particles on what the tracker is told: hypotheses that
+        # disagree with the reported association keep a fraction of their
+        # weight, so the particles cannot drift away from the reported tracks
+        agree = (sa.assoc == prune_to[None, :]).all(axis=1)
+        if agree.any():
+            lw = upd.log_weight + np.where(agree, 0.0, np.log(max(params.prune, 1e-300)))
+            lw = lw - (np.max(lw) + np.log(np.sum(np.exp(lw - np.max(lw)))))
+            upd = ParticleSet(upd.mean, upd.cov, lw, upd.stamp_ns, upd.anchor)
+            ess = effective_sample_size(lw)
     resampled = ess < params.resample_threshold * upd.n_particles
     if resampled:
         idx = systematic_resample(upd.weights, rng)
@@ -1051,18 +1079,27 @@ class JointAssociation:
             if ps is None:
                 ps = init_particles(m[g], P[g], self.params.particles_for(g.size), stamp_ns,
                                     np.asarray(anchor)[g] if per_particle else None)
+            fb_local = None
+            if claims is not None and self.params.prune < 1.0:
+                ca = np.asarray(claims, dtype=np.int64).reshape(T)[g]
+                pos = np.full(M, -1, dtype=np.int64)
+                pos[sel] = np.arange(sel.size)
+                loc = np.where(ca >= 0, pos[np.maximum(ca, 0)], -1)
+                if not ((ca >= 0) & (loc < 0)).any():
+                    fb_local = loc
             if per_particle and ps.anchor is not None and extra is not None:
                 assert coherency_term is not None
                 extra = extra - np.asarray(coherency_term)[np.ix_(g, sel)]
                 res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[np.ix_(g, sel)], q=q,
                                    rng=self.rng, params=self.params, log_extra=extra,
                                    p_detect=pd_all[g], clutter_density=clutter_density,
-                                   log_coherency=log_coherency, reference=m[g])
+                                   log_coherency=log_coherency, reference=m[g],
+                                   fallback=fb_local)
             else:
                 res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[np.ix_(g, sel)], q=q,
                                    rng=self.rng, params=self.params, log_extra=extra,
                                    p_detect=pd_all[g], clutter_density=clutter_density,
-                                   reference=m[g])
+                                   reference=m[g], fallback=fb_local)
             live[key] = res.particles
             a = np.where(res.assoc >= 0, sel[np.maximum(res.assoc, 0)], -1)
             fallback = False
