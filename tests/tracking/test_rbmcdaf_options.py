@@ -83,18 +83,20 @@ def test_bad_option_values() -> None:
     for kw in ({"report": "best"}, {"order": "sorted"}, {"align_reference": "x"},
                {"estimate": "median"}, {"prune": 0.0}, {"override_mass": 1.5}):
         with pytest.raises(ConfigError):
-            RBMCDAFParams(**kw)  # type: ignore[arg-type]
+            RBMCDAFParams(**kw)  # type: ignore[arg-type,unused-ignore]
 
 
 def test_side_by_side_pairs_flip_less_than_before_the_fix() -> None:
     # two exchangeable walkers 0.4 m apart: the old settings (mixture mean, marginal
     # MAP, no override, no relabel) coalesce them; measured 20 seeds: 138 flips
     # before, 48 now, independent 28 (benchmarks/bench_rbmcdaf.py side_by_side)
-    import sys
+    import importlib.util
     from pathlib import Path
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-    from bench_rbmcdaf import side_by_side  # type: ignore[import-not-found]
-
-    got = side_by_side(n=8)
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_rbmcdaf.py"
+    spec = importlib.util.spec_from_file_location("bench_rbmcdaf_for_test", path)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    got = bench.side_by_side(n=8)
     assert got["flips_rbmcdaf"] < 0.6 * got["flips_rbmcdaf_before"]
