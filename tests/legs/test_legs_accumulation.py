@@ -47,8 +47,12 @@ def test_still_foot_gives_exactly_one_new_maximum_at_its_position() -> None:
     assert new.shape == (1, 2)
     assert np.all(np.abs(new[0] - center) <= CELL)
     first = next(k for k, d in enumerate(dets) if len(d))
+    reported = next(k for k, d in enumerate(dets) if d.new.any())
+    # reported once it has stayed put for the dwell (0.05 s: the 2nd frame at 30 Hz)
+    assert reported - first == 1
     # from then on exactly one maximum per frame, never new again
-    assert all(len(d) == 1 and not d.new.any() for d in dets[first + 1:])
+    assert all(len(d) == 1 and not d.new.any() for d in dets[reported + 1:])
+    assert all(len(d) == 1 for d in dets[first:])
     assert all(0 < d.intensity[0] <= 1 for d in dets[first:])
 
 

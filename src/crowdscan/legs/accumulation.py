@@ -4,8 +4,10 @@ A foot that stands still (the stance foot of a walking person) piles up laser
 points in a few cells of a world-frame image accumulated over a short sliding
 window of frames; a swinging foot smears its points along its path.  The
 Parzen density of the accumulated counts therefore has a local maximum at
-every stance foot, and a maximum that was not there in the previous frame is a
-foot that has just landed: [C]'s measurement (SPEC.md §4.2–§4.4).
+every stance foot, and a maximum that appears and stays put for a short dwell
+time is a foot that has just landed: [C]'s measurement (SPEC.md §4.2–§4.4;
+[C] takes a maximum absent from the previous frame, which means something
+else at every frame rate — :meth:`Accumulator.step`).
 
 Sparse by construction
 ----------------------
@@ -52,7 +54,7 @@ from scipy.spatial import cKDTree
 
 from crowdscan.errors import ConfigError, InputError
 from crowdscan.params import check
-from crowdscan.types import NS_PER_S, Detections, FloatArray, IntArray, Points
+from crowdscan.types import NS_PER_S, BoolArray, Detections, FloatArray, IntArray, Points
 
 #: cell indices are offset by this before packing two of them into one int64 key
 _OFFSET = 1 << 30
@@ -89,9 +91,9 @@ class AccumulationParams:
         that must give one maximum, while two feet 15 cm apart must stay
         two).
     new_radius : float
-        A maximum with no maximum of the previous frame within this radius is
-        *new* (default 0.12 m, as ``peak_radius``: a maximum that moves by
-        less than that is the same foot).
+        While a reported maximum was seen within this radius in the last
+        ``memory`` seconds, no other maximum there is reported new (default
+        0.12 m, as ``peak_radius``: one foot is reported once).
     saturation : float
         Density mapped to intensity 1 (default 2 points per frame).
     floor : float
@@ -107,11 +109,26 @@ class AccumulationParams:
         (default 1; 0 = every cell of the window, [C]'s plain search).  See
         :meth:`Accumulator.maxima`.
     memory : float
-        A maximum is *new* when no maximum lay within ``new_radius`` in any
-        frame of the last ``memory`` seconds (default 0.1 s, at least the
-        previous frame — [C]'s rule), so that a stance foot missed for a
-        frame or two (occlusion, a scanner's scan missing from a frame) is
-        not reported as landing again.
+        A reported (or waiting) maximum not seen for longer than this is
+        forgotten, seconds (default 0.1 s, at least one frame period): a
+        stance foot missed for a frame or two (occlusion, a scanner's scan
+        missing from a frame) is not reported as landing again, nor does it
+        restart its dwell.
+    dwell : float
+        A maximum is a measurement (*new*) once it has stayed within
+        ``still_radius`` of where it first appeared for this long, seconds,
+        each frame counting for one frame period (default 0.05 s: at once at
+        10 Hz — [C]'s rule —, on the 2nd frame at 30 and 40 Hz).  Seconds,
+        not frames, so that the test means the same at every frame rate.  A
+        longer dwell rejects swing feet at low rates too (0.15 s: 2 frames at
+        10 Hz) but reports landings later, which the tracker pays for (see
+        ``docs/results.md``); 0 = new on the frame a maximum appears.  See
+        :meth:`Accumulator.step`.
+    still_radius : float
+        A maximum that stays within this radius of its first position stays
+        put, metres (default 0.05).  A swinging foot (≥ 1.5 m/s) leaves it
+        within a frame at ≥ 30 Hz and always before ``dwell`` has passed
+        (``still_radius / dwell`` = 0.67 m/s), whatever the frame rate.
     """
 
     window: float = 0.2
@@ -127,6 +144,8 @@ class AccumulationParams:
     frame_period: float = 0.0
     recent: int = 1
     memory: float = 0.1
+    dwell: float = 0.05
+    still_radius: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("window", "cell", "h", "truncate", "peak_radius", "new_radius",
@@ -141,6 +160,10 @@ class AccumulationParams:
         check(self.recent >= 0, f"recent = {self.recent} must be >= 0")
         check(np.isfinite(self.memory) and self.memory >= 0,
               f"memory = {self.memory} must be >= 0")
+        check(np.isfinite(self.dwell) and self.dwell >= 0,
+              f"dwell = {self.dwell} must be >= 0")
+        check(np.isfinite(self.still_radius) and self.still_radius > 0,
+              f"still_radius = {self.still_radius} must be > 0")
         if self.frame_period > 0:
             _check_window(self.window, self.frame_period)
 
@@ -297,7 +320,12 @@ class Accumulator:
         self._counts: IntArray = np.zeros(0, np.int64)
         self._last_stamp: int | None = None
         self._stamps: list[int] = []
-        self._memory: deque[FloatArray] = deque()
+        # maxima followed for the dwell test: first position, first and last
+        # time seen, reported yet (see step)
+        self._anchor_xy: FloatArray = np.zeros((0, 2))
+        self._anchor_t0: IntArray = np.zeros(0, np.int64)
+        self._anchor_t1: IntArray = np.zeros(0, np.int64)
+        self._anchor_done = np.zeros(0, bool)
         self._tree: cKDTree | None = None
         self._cells: FloatArray = np.zeros((0, 2))
         self._near: IntArray | None = None
@@ -590,10 +618,9 @@ class Accumulator:
         Returns
         -------
         Detections
-            ``kind="foot"``; ``new`` marks the newly appeared maxima (no
-            maximum within ``new_radius`` in the previous frame, or the
-            previous ``memory`` seconds) — [C]'s measurements; ``intensity``
-            is the normalised density in (0, 1].
+            ``kind="foot"``; ``new`` marks the stance feet reported this frame
+            — [C]'s measurements, see Notes; ``intensity`` is the normalised
+            density in (0, 1].
             Empty until the frame period is known (the first four frames,
             unless ``frame_period`` is set).
 
@@ -603,20 +630,71 @@ class Accumulator:
             When ``stamp_ns`` does not increase.
         ConfigError
             When the window is shorter than the observed frame period.
+
+        Notes
+        -----
+        [C] §4.2 (Fig. 9) reports a maximum that was not there in the previous
+        frame.  That test depends on the frame rate: at 40 Hz a dense swing
+        foot's maximum moves only ~6 cm a frame, continues from frame to
+        frame and carries on into the landed foot, which is then never new;
+        at 10 Hz the same swing jumps 24 cm a frame.  Here the test follows
+        [C]'s reason instead — a stance foot is a maximum that *stays put*:
+
+        * every maximum is matched to the nearest followed maximum
+          ("anchor") within ``still_radius`` of the anchor's *first*
+          position; an unmatched maximum starts a new anchor where it is (a
+          moving maximum keeps starting new ones);
+        * a maximum whose anchor has been seen for ``dwell`` seconds —
+          ``t_now − t_first + T ≥ dwell`` with ``T`` the frame period (each
+          frame stands for one period), less a quarter frame for stamp
+          jitter — is reported new, once: its anchor is marked reported;
+        * it is not reported when a reported anchor within ``new_radius`` was
+          seen in the last ``memory`` seconds (the same foot, its maximum
+          shifted by an occlusion) — the anchor is then marked reported too;
+        * anchors not seen for ``memory`` seconds are forgotten.
+
+        Persisting maxima (matched to a reported anchor, or still dwelling)
+        have ``new`` = 0.  All bookkeeping is array operations over the few
+        dozen maxima and anchors of a frame.
         """
         p = self.params
-        self._update(points, int(stamp_ns))
+        now = int(stamp_ns)
+        self._update(points, now)
         xy, density = self.maxima()
-        new = np.ones(xy.shape[0], bool)
-        if xy.shape[0] and self._memory:
-            prev = np.concatenate(list(self._memory))
-            if prev.shape[0]:
-                dist, _ = cKDTree(prev).query(xy, distance_upper_bound=p.new_radius)
-                new = ~np.isfinite(dist)
-        self._memory.append(xy)
-        keep = max(1, round(p.memory * NS_PER_S / self._period_ns)) if self._period_ns else 1
-        while len(self._memory) > keep:
-            self._memory.popleft()
+        new = self._novelty(xy, now)
         intensity = np.clip(density / p.saturation, p.floor, 1.0)
-        return Detections.build(int(stamp_ns), xy, p.sigma, new=new, intensity=intensity,
+        return Detections.build(now, xy, p.sigma, new=new, intensity=intensity,
                                 kind="foot")
+
+    def _novelty(self, xy: FloatArray, now: int) -> BoolArray:
+        """Dwell test of :meth:`step`: which of the (M, 2) maxima are reported now."""
+        p = self.params
+        period = self._period_ns or round(p.memory * NS_PER_S) or 1
+        memory_ns = max(round(p.memory * NS_PER_S), period)
+        # forget anchors not seen for memory seconds
+        alive = now - self._anchor_t1 <= memory_ns + period // 4
+        a_xy, t0 = self._anchor_xy[alive], self._anchor_t0[alive]
+        t1, done = self._anchor_t1[alive], self._anchor_done[alive]
+        m = xy.shape[0]
+        owner = np.full(m, -1, np.int64)
+        if m and a_xy.shape[0]:
+            dist, idx = cKDTree(a_xy).query(xy, distance_upper_bound=p.still_radius)
+            owner = np.where(np.isfinite(dist), idx, -1)
+        fresh = np.flatnonzero(owner < 0)
+        owner[fresh] = a_xy.shape[0] + np.arange(fresh.size)
+        a_xy = np.concatenate((a_xy, xy[fresh]))
+        t0 = np.concatenate((t0, np.full(fresh.size, now, np.int64)))
+        t1 = np.concatenate((t1, np.full(fresh.size, now, np.int64)))
+        done = np.concatenate((done, np.zeros(fresh.size, bool)))
+        t1[owner] = now
+        ripe = ~done[owner] & (now - t0[owner] + period >= round(p.dwell * NS_PER_S) - period // 4)
+        new = ripe.copy()
+        if ripe.any() and done.any():
+            # a reported anchor near, seen within memory: the same foot
+            rep = np.flatnonzero(done)
+            dist, _ = cKDTree(a_xy[rep]).query(xy[ripe], distance_upper_bound=p.new_radius)
+            new[ripe] = ~np.isfinite(dist)
+        done[owner[ripe]] = True
+        self._anchor_xy, self._anchor_t0, self._anchor_t1 = a_xy, t0, t1
+        self._anchor_done = done
+        return new
