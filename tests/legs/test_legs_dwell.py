@@ -83,10 +83,11 @@ def test_one_new_measurement_per_step_at_every_rate(rate: float) -> None:
     stance_only(news)
 
 
-def test_default_dwell_at_30_hz_and_what_it_gives_at_10() -> None:
-    news, steps = walk(30.0, AccumulationParams())
-    assert 0.8 * steps <= len(news) <= 1.2 * steps, (len(news), steps)
-    stance_only(news)
+def test_default_dwell_at_30_and_40_hz_and_what_it_gives_at_10() -> None:
+    for rate in (30.0, 40.0):
+        news, steps = walk(rate, AccumulationParams())
+        assert 0.8 * steps <= len(news) <= 1.2 * steps, (rate, len(news), steps)
+        stance_only(news)
     # the default dwell (0.05 s) is one 10 Hz frame: a dense swing foot is new
     # there too (one frame cannot tell it from a landing) — a known trade-off
     news, steps = walk(10.0, AccumulationParams())

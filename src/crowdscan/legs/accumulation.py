@@ -126,9 +126,11 @@ class AccumulationParams:
         :meth:`Accumulator.step`.
     still_radius : float
         A maximum that stays within this radius of its first position stays
-        put, metres (default 0.05).  A swinging foot (≥ 1.5 m/s) leaves it
-        within a frame at ≥ 30 Hz and always before ``dwell`` has passed
-        (``still_radius / dwell`` = 0.67 m/s), whatever the frame rate.
+        put, metres (default 0.04: a stance foot's maximum wanders by 1–2 cm).
+        A swinging foot (≥ 1.5 m/s) leaves it within a frame at ≥ 40 Hz and
+        always before ``dwell`` has passed (``still_radius / dwell`` =
+        0.8 m/s), whatever the frame rate; 0.05 let a 40 Hz swing foot,
+        whose window-smeared maximum trails it, through now and then.
     """
 
     window: float = 0.2
@@ -145,7 +147,7 @@ class AccumulationParams:
     recent: int = 1
     memory: float = 0.1
     dwell: float = 0.05
-    still_radius: float = 0.05
+    still_radius: float = 0.04
 
     def __post_init__(self) -> None:
         for name in ("window", "cell", "h", "truncate", "peak_radius", "new_radius",
