@@ -14,7 +14,10 @@ What it does, in order (every file lands under the output folder):
    :func:`~crowdscan.evaluation.tracking.evaluate_tracking` (and, in legs
    mode, [C]'s detection measures).  Ground-truth frames before the
    background model is ready (``learn_time``) are left out: nothing can be
-   detected while the background is learnt, and the report says so.
+   detected while the background is learnt, and the report says so.  By
+   default the reference background is learnt from the simulator's
+   ``background.mcap`` (the empty scene, as a user records it before the
+   doors open), so evaluation starts after the detector's first second.
 4. **Figures** from what the run produced: the scene ([C] Fig. 15), the
    accumulated image and Parzen density of a snapshot frame ([C] Fig. 7–9),
    static/dynamic returns ([R] Fig. 2), true vs. detected and tracked counts
@@ -64,8 +67,7 @@ class DemoParams:
     preset : str
         Simulator preset of the main run (default ``hall``).
     duration : float
-        Simulated seconds of the main run (default 40: the reference background
-        learns for the first 10 s, so 30 s are tracked).
+        Simulated seconds of the main run (default 40).
     seed : int
         Seed of the simulation and of the pipeline's stochastic stages.
     extra_duration : float
@@ -80,8 +82,13 @@ class DemoParams:
         Count figures sample every ``every``-th ground-truth frame; 0 (default)
         = every 0.5 s ([C] samples every 50 frames over 1000; the demo is shorter).
     learn_time : float
-        Learning time of the reference background, seconds; 0 (default) keeps
-        the configured default (10 s).  Shorter only for quick tests.
+        Learning time of the reference background, seconds, when it learns from
+        the recording itself; 0 (default) keeps the configured default (10 s).
+    learn_from_empty : bool
+        Learn the reference background from the simulator's ``background.mcap``
+        (default True, like ``crowdscan track --learn``); False learns it from
+        the first ``learn_time`` seconds of the recording, which is blind then
+        and takes people standing through that window for background.
     """
 
     preset: str = "hall"
@@ -92,6 +99,7 @@ class DemoParams:
     snapshot: float = 0.6
     every: int = 0
     learn_time: float = 0.0
+    learn_from_empty: bool = True
 
     def __post_init__(self) -> None:
         check(math.isfinite(self.duration) and self.duration > 0,
@@ -230,7 +238,7 @@ def _accumulation_view(acc: Any, centre: FloatArray, half: float
 
 def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoParams,
          progress: Progress | None, *, side_occupancy: bool) -> RunResult:
-    from crowdscan.background import OccupancyBackground
+    from crowdscan.background import OccupancyBackground, learn_from_recording
     from crowdscan.config import Config
     from crowdscan.evaluation.tracking import Hypotheses, evaluate_tracking
     from crowdscan.io.results import (
@@ -252,7 +260,8 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
         if progress is not None:
             progress(stage, done, total)
 
-    learn_cfg = params.learn_time or Config().reference.learn_time
+    learn_cfg = 0.0 if params.learn_from_empty else (
+        params.learn_time or Config().reference.learn_time)
     if duration <= learn_cfg + WARMUP + 1.0:
         raise InputError(f"demo: the {preset} run of {duration:g} s is too short: the "
                          f"background learns for {learn_cfg:g} s and evaluation starts "
@@ -269,8 +278,10 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     if params.learn_time > 0:
         config = config.replace(reference=dataclasses.replace(config.reference,
                                                               learn_time=params.learn_time))
-    learn = float(config.reference.learn_time if config.pipeline.background == "reference"
-                  else config.occupancy.learn_time)
+    from_empty = params.learn_from_empty and config.pipeline.background == "reference"
+    learn = 0.0 if from_empty else float(
+        config.reference.learn_time if config.pipeline.background == "reference"
+        else config.occupancy.learn_time)
     rec = open_recording(rec_dir / "recording.mcap", scanners_toml=rec_dir / "scanners.toml")
     n_frames = len(sim.frames)
     t_start = sim.gt.time[0] if len(sim.gt) else 0.0
@@ -299,6 +310,8 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     pipeline_s = 0.0
     try:
         pipe = Pipeline.from_config(config, rec.scanners)
+        if from_empty:
+            learn_from_recording(pipe.background, rec_dir / "background.mcap", rec.scanners)
         for k, frame in enumerate(rec.frames()):
             tp = time.perf_counter()
             res = pipe.step(frame)

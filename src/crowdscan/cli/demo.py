@@ -15,14 +15,18 @@ from crowdscan.cli.base import handle_errors, main
 @click.option("--preset", type=click.Choice(["hall", "lab"]), default="hall", show_default=True,
               help="hall: [C]'s crowd at leg height; lab: [R]'s room at body height.")
 @click.option("--duration", type=click.FloatRange(min=0.0, min_open=True), default=40.0,
-              show_default=True, help="Simulated seconds (the first 10 s learn the background).")
+              show_default=True, help="Simulated seconds.")
 @click.option("--seed", type=int, default=1, show_default=True)
 @click.option("--extra-duration", type=click.FloatRange(min=0.0), default=30.0,
               show_default=True,
               help="After a legs preset, seconds of a bodies-mode lab run for [R]'s figures "
                    "(0 = none).")
+@click.option("--learn-in-recording", is_flag=True,
+              help="Learn the background from the recording's first 10 s (blind then) instead "
+                   "of from the simulator's empty-scene background.mcap.")
 @handle_errors
-def demo(out_dir: Path, preset: str, duration: float, seed: int, extra_duration: float) -> None:
+def demo(out_dir: Path, preset: str, duration: float, seed: int, extra_duration: float,
+         learn_in_recording: bool) -> None:
     """Simulate a crowd, track it, evaluate against the ground truth, write a report.
 
     Prints a short summary (people, frames, MOTA, IDF1, real-time factor) and
@@ -34,7 +38,7 @@ def demo(out_dir: Path, preset: str, duration: float, seed: int, extra_duration:
     from crowdscan.demo import DemoParams, run_demo
 
     params = DemoParams(preset=preset, duration=duration, seed=seed,
-                        extra_duration=extra_duration)
+                        extra_duration=extra_duration, learn_from_empty=not learn_in_recording)
     console = Console(stderr=True)
     with Progress(TextColumn("{task.description:<16}"), BarColumn(),
                   TextColumn("{task.percentage:>3.0f} %"), TimeElapsedColumn(), console=console,

@@ -30,11 +30,14 @@ _FIGURES = ("scene", "tracks-count", "detections-count", "count-error", "timings
 @click.option("--max-dist", type=click.FloatRange(min=0.0, min_open=True), default=0.5,
               show_default=True, help="Count figures: match radius, metres.")
 @click.option("--dpi", type=click.IntRange(20, 600), default=120, show_default=True)
+@click.option("--learn", type=click.Path(path_type=Path), default=None,
+              help="The empty recording the background was learnt from (track's --learn), "
+                   "for the figures that replay the pipeline.")
 @click.option("--out", required=True, type=click.Path(path_type=Path), help="Output PNG.")
 @handle_errors
 def plot(figure: str, results_dir: Path, recording: Path | None, gt: Path | None,
          time_s: float | None, scanners_toml: Path | None, every: int, max_dist: float,
-         dpi: int, out: Path) -> None:
+         dpi: int, out: Path, learn: Path | None) -> None:
     """Draw FIGURE from the files in RESULTS_DIR into a PNG.
 
     \b
@@ -56,6 +59,7 @@ def plot(figure: str, results_dir: Path, recording: Path | None, gt: Path | None
     from crowdscan.viz.plots import save_png
 
     fig = draw_figure(figure, results_dir, recording=recording, gt=gt, time=time_s,
-                      scanners_toml=scanners_toml, every=every, max_dist=max_dist)
+                      scanners_toml=scanners_toml, every=every, max_dist=max_dist,
+                      learn=learn)
     save_png(fig, out, dpi=dpi)
     click.echo(f"wrote {out}")

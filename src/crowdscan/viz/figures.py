@@ -150,12 +150,17 @@ REPLAY_MODE: dict[str, str | None] = {"accumulation": "legs", "static-dynamic": 
 def replay_snapshot(results_dir: Path, recording: str | os.PathLike[str] | None,
                     time: float | None, figure: str,
                     scanners_toml: str | os.PathLike[str] | None = None,
-                    gt: GroundTruthTable | None = None) -> tuple[Any, tuple[Scanner, ...], float]:
+                    gt: GroundTruthTable | None = None,
+                    learn: str | os.PathLike[str] | None = None,
+                    ) -> tuple[Any, tuple[Scanner, ...], float]:
     """Replay ``recording`` through the results' pipeline up to ``time``; the frame's snapshot.
+
+    ``learn``: the empty recording the results' reference background was
+    learnt from (``--learn`` of ``crowdscan track``), if any.
 
     Returns ``(snapshot, scanners, seconds after the recording's start)``.
     """
-    from crowdscan.background import OccupancyBackground
+    from crowdscan.background import OccupancyBackground, learn_from_recording
     from crowdscan.config import Config
     from crowdscan.demo import snapshot
     from crowdscan.export import check_frame_stamps
@@ -181,6 +186,8 @@ def replay_snapshot(results_dir: Path, recording: str | os.PathLike[str] | None,
             raise InputError(f"{recording}: --time {target - start:.3f} s is outside the "
                              f"recording (0–{end - start:.3f} s)")
         pipe = Pipeline.from_config(config, rec.scanners)
+        if learn is not None:
+            learn_from_recording(pipe.background, learn, rec.scanners)
         occ = None
         if figure == "occupancy":
             occ = (pipe.background if isinstance(pipe.background, OccupancyBackground)
@@ -209,7 +216,7 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
                 recording: str | os.PathLike[str] | None = None,
                 gt: str | os.PathLike[str] | None = None, time: float | None = None,
                 scanners_toml: str | os.PathLike[str] | None = None, every: int = 50,
-                max_dist: float = 0.5) -> Figure:
+                max_dist: float = 0.5, learn: str | os.PathLike[str] | None = None) -> Figure:
     """Draw one of :data:`FIGURES` from a results folder.
 
     Parameters
@@ -230,6 +237,9 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
         Sample every ``every``-th ground-truth frame for the count figures.
     max_dist : float
         Match radius (metres) of the count figures.
+    learn : path-like, optional
+        The empty recording the reference background was learnt from, for the
+        figures that replay the pipeline.
 
     Raises
     ------
@@ -248,7 +258,7 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
                 if gt is not None:
                     raise
         snap, scanners_r, t_rel = replay_snapshot(d, recording, time, figure, scanners_toml,
-                                                  truth_table)
+                                                  truth_table, learn=learn)
         at = f" at t = {t_rel:.2f} s"
         if figure == "accumulation":
             if snap.accumulation is None:
@@ -294,7 +304,8 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
         title = "Scene"
         if recording is not None and (d / "config.toml").is_file():
             # static and moving returns as the configured background model splits them
-            snap, scanners, t_rel = replay_snapshot(d, recording, time, figure, scanners_toml)
+            snap, scanners, t_rel = replay_snapshot(d, recording, time, figure, scanners_toml,
+                                                    learn=learn)
             bg, fg = snap.returns[snap.static], snap.foreground
             title = f"Scene at t = {t_rel:.2f} s"
         elif recording is not None:
