@@ -31,44 +31,14 @@ def _rate(model: object, scans: list, repeats: int) -> float:
 
 
 def foreground_quality(sim: object, method: str, after: float = 15.0,
-                       moving_speed: float = 0.2, learn: list | None = None) -> dict[str, float]:
-    """Precision, recall, and recall on people moving at >= ``moving_speed`` m/s.
-
-    ``learn``: scans of the empty scene to learn the reference background from
-    first (what ``--learn background.mcap`` does), instead of the first seconds.
-    """
+                       learn: list | None = None) -> dict[str, float]:
+    """:func:`crowdscan.evaluation.foreground.foreground_quality`, rounded for the JSON."""
     from crowdscan.background import make_background
+    from crowdscan.evaluation.foreground import foreground_quality as quality
 
-    model = make_background(method, sim.scanners)  # type: ignore[attr-defined,arg-type]
-    if learn is not None:
-        model.learn(learn)  # type: ignore[attr-defined]
-    gt = sim.gt  # type: ignore[attr-defined]
-    times = np.unique(gt.time)
-    speed = np.hypot(gt.vx, gt.vy)
-    top = int(gt.person_id.max()) + 1 if gt.person_id.size else 1
-    scans = sim.scans  # type: ignore[attr-defined]
-    t0 = scans[0].stamp_ns
-    c = dict.fromkeys(("tp", "fp", "fn", "tp_mv", "fn_mv"), 0)
-    for scan, hit in zip(scans, sim.hit_id, strict=True):  # type: ignore[attr-defined]
-        fg = model.foreground(scan)
-        if not model.ready(scan.scanner.name) or (scan.stamp_ns - t0) / 1e9 < after:
-            continue
-        k = min(int(np.searchsorted(times, scan.time)), times.size - 1)
-        rows = gt.time == times[k]
-        fast = np.zeros(top + 1, bool)
-        fast[gt.person_id[rows]] = speed[rows] >= moving_speed
-        person = hit >= 0
-        moving = person & fast[np.where(person, hit, top)]
-        valid = np.isfinite(scan.ranges)
-        c["tp"] += int((fg & person).sum())
-        c["fp"] += int((fg & (hit == -1)).sum())
-        c["fn"] += int((~fg & person & valid).sum())
-        c["tp_mv"] += int((fg & moving).sum())
-        c["fn_mv"] += int((~fg & moving & valid).sum())
-    return {"precision": round(c["tp"] / max(c["tp"] + c["fp"], 1), 4),
-            "recall": round(c["tp"] / max(c["tp"] + c["fn"], 1), 4),
-            "recall_moving": round(c["tp_mv"] / max(c["tp_mv"] + c["fn_mv"], 1), 4),
-            "person_returns": c["tp"] + c["fn"], "false_positives": c["fp"]}
+    q = quality(sim, make_background(method, sim.scanners),  # type: ignore[arg-type,attr-defined]
+                after=after, learn=learn)
+    return {k: round(v, 4) if isinstance(v, float) else v for k, v in q.items()}
 
 
 def registration_quality(seeds: range = range(1, 9), duration: float = 10.0) -> dict[str, object]:
