@@ -598,8 +598,8 @@ def _figures(runs: list[RunResult], params: DemoParams) -> list[Any]:
         frames, true, est, cor = count_series(r.tracks, after, every=r.every)
         sample_t = after.times[frames] - r.truth.time[0]
         add(f"tracks-count-{r.preset}", f"True vs. tracked people — {tag}",
-            f"[C] Fig. 20: on ground-truth frames sampled every {r.every} (after the "
-            f"background's learning time): the true number of people, the confirmed tracks, "
+            f"[C] Fig. 20: on ground-truth frames sampled every {r.every} (from the "
+            f"start of evaluation): the true number of people, the confirmed tracks, "
             "and the people matched one-to-one to a track within 0.5 m.",
             plots.plot_count_comparison(sample_t, true, est, correct=cor, what="people",
                                         estimated_label="confirmed tracks", xlabel="time [s]",
@@ -623,7 +623,8 @@ def _report_tables(runs: list[RunResult], wall_s: float
             "simulated": f"{r.duration:g} s, {len(r.scanners)} scanners",
             "people": f"{r.people} (up to {r.peak} at once)",
             "frames": r.frames,
-            "evaluated from": f"t = {r.learn_time:g} s (after learning)",
+            "evaluated from": f"t = {r.learn_time:g} s (after background learning "
+                              "and the detector's warm-up)",
             "simulation (incl. writing)": f"{r.simulate_s:.1f} s",
             "pipeline wall time": f"{r.pipeline_s:.1f} s",
             "evaluation": f"{r.evaluate_s:.1f} s",
