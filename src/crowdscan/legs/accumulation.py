@@ -190,6 +190,23 @@ def _pack(ij: IntArray) -> IntArray:
     return out
 
 
+def _unique_sorted(a: IntArray) -> IntArray:
+    """``np.unique`` of a 1-D integer array, by sorting.
+
+    Same result as ``np.unique(a)``; numpy ≥ 2.3 answers that call with a
+    hash table and a sort of the result, about ten times slower on the
+    few thousand keys of one frame.
+    """
+    s = np.sort(a.ravel())
+    if s.size == 0:
+        return s
+    keep = np.empty(s.size, dtype=bool)
+    keep[0] = True
+    np.not_equal(s[1:], s[:-1], out=keep[1:])
+    out: IntArray = s[keep]
+    return out
+
+
 def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArray, IntArray]:
     """All pairs (query cell, occupied cell) within Chebyshev distance ``r`` cells.
 
@@ -520,10 +537,10 @@ class Accumulator:
         """Sorted keys of the blocks (``r + 1`` cells) within one block of an occupied cell."""
         if self._near is None:
             s = self.params.radius_cells + 1
-            blocks = np.unique(_pack(np.floor_divide(decode_keys(self._keys), s)))
+            blocks = _unique_sorted(_pack(np.floor_divide(decode_keys(self._keys), s)))
             offs = np.array([(dx << _SHIFT) + dy for dx in (-1, 0, 1) for dy in (-1, 0, 1)],
                             np.int64)
-            self._near = np.unique((blocks[:, None] + offs[None, :]).ravel())
+            self._near = _unique_sorted((blocks[:, None] + offs[None, :]).ravel())
         return self._near
 
     # ---------------------------------------------------------------- maxima
@@ -533,7 +550,7 @@ class Accumulator:
         if k <= 0 or k >= len(self._frames):
             return self._keys
         parts = [keys for keys, _ in list(self._frames)[-k:]]
-        out: IntArray = np.unique(np.concatenate(parts)) if len(parts) > 1 else parts[0]
+        out: IntArray = _unique_sorted(np.concatenate(parts)) if len(parts) > 1 else parts[0]
         return out
 
     def maxima(self) -> tuple[FloatArray, FloatArray]:
