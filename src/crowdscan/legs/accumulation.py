@@ -348,6 +348,11 @@ class Accumulator:
         self._tree: cKDTree | None = None
         self._cells: FloatArray = np.zeros((0, 2))
         self._near: IntArray | None = None
+        # raw window density of cells already evaluated since the last update
+        # (sorted keys, values): maxima() evaluates every recent cell and the
+        # coherency lines of one frame cross mostly those cells again
+        self._raw_keys: IntArray = np.zeros(0, np.int64)
+        self._raw_vals: FloatArray = np.zeros(0)
         r = p.radius_cells
         # squared cell distance → kernel weight, over the truncated square kernel
         self._w_table = np.exp(-0.5 * np.arange(2 * r * r + 1) * (p.cell / p.h) ** 2)
@@ -393,6 +398,7 @@ class Accumulator:
         self._keys, self._counts = keys[keep], counts[keep]
         self._tree = None
         self._near = None
+        self._raw_keys, self._raw_vals = np.zeros(0, np.int64), np.zeros(0)
 
     def _cell_tree(self) -> cKDTree:
         if self._tree is None:
@@ -528,10 +534,37 @@ class Accumulator:
         if not near.any():
             return out
         ukeys, inverse = np.unique(keys[near], return_inverse=True)
-        qi, cj, d2 = key_pairs(ukeys, self._keys, r)
-        raw = np.bincount(qi, weights=self._w_table[d2] * self._counts[cj], minlength=ukeys.size)
+        raw = self._raw_density(ukeys)
         out[near] = np.clip(raw[inverse] / self._n_frames / p.saturation, p.floor, 1.0)
         return out
+
+    def _raw_density(self, ukeys: IntArray) -> FloatArray:
+        """Raw window density (kernel-weighted counts) of the sorted distinct cells ``ukeys``.
+
+        Cells evaluated before since the last update are looked up; the rest
+        are evaluated by :func:`key_pairs` and remembered.  A cell's value
+        does not depend on which other cells are asked with it (its pairs
+        are summed in the same order), so the cache changes no bit.
+        """
+        ck, cv = self._raw_keys, self._raw_vals
+        raw = np.empty(ukeys.size)
+        if ck.size:
+            pos = np.minimum(np.searchsorted(ck, ukeys), ck.size - 1)
+            hit = ck[pos] == ukeys
+            raw[hit] = cv[pos[hit]]
+            miss = np.flatnonzero(~hit)
+        else:
+            miss = np.arange(ukeys.size)
+        if miss.size:
+            mk = ukeys[miss]
+            qi, cj, d2 = key_pairs(mk, self._keys, self.params.radius_cells)
+            mv: FloatArray = np.bincount(qi, weights=self._w_table[d2] * self._counts[cj],
+                                         minlength=mk.size).astype(np.float64, copy=False)
+            raw[miss] = mv
+            allk = np.concatenate((ck, mk))
+            order = np.argsort(allk, kind="stable")
+            self._raw_keys, self._raw_vals = allk[order], np.concatenate((cv, mv))[order]
+        return raw
 
     def _near_blocks(self) -> IntArray:
         """Sorted keys of the blocks (``r + 1`` cells) within one block of an occupied cell."""
@@ -596,6 +629,9 @@ class Accumulator:
         qi, cj, d2 = key_pairs(qkeys, self._keys, r)
         w = self._w_table[d2] * self._counts[cj]
         raw = np.bincount(qi, weights=w, minlength=qkeys.size)
+        if not self._raw_keys.size:
+            self._raw_keys = qkeys
+            self._raw_vals = raw.astype(np.float64, copy=False)
         above = np.flatnonzero(raw >= threshold_raw)
         if above.size == 0:
             return empty
