@@ -858,8 +858,25 @@ def _particle_coherency(anchor: FloatArray, z: FloatArray, base: FloatArray | No
         offset += u.size
     uniq = np.concatenate(starts)                                    # (U, 2)
     inv = np.stack(invs, axis=1)                                     # (P, T) into uniq
-    lc = np.asarray(log_coherency(np.repeat(uniq, M, axis=0), np.tile(z, (uniq.shape[0], 1))),
-                    dtype=np.float64).reshape(uniq.shape[0], M)
+    U = uniq.shape[0]
+    start, end = np.repeat(uniq, M, axis=0), np.tile(z, (U, 1))      # (U·M, 2)
+    need = None
+    if base is not None:
+        # a pair outside the gate has base −inf and stays −inf whatever its
+        # coherency: only the gated pairs need the line integral
+        owner = np.repeat(np.arange(T), [s.shape[0] for s in starts])   # (U,) target
+        need = np.isfinite(np.asarray(base, dtype=np.float64)[owner]).reshape(-1)
+    if need is None or need.all():
+        lc = np.asarray(log_coherency(start, end), dtype=np.float64).reshape(U, M)
+    else:
+        flat = np.zeros(U * M)
+        if need.any():
+            # the longest line of the full batch stays in it: every line is
+            # padded to the batch's longest, and the padded length decides
+            # how numpy sums a line's log intensities (so no bit changes)
+            need[int(np.argmax(np.hypot(*(end - start).T)))] = True
+            flat[need] = np.asarray(log_coherency(start[need], end[need]), dtype=np.float64)
+        lc = flat.reshape(U, M)
     out: FloatArray = lc[inv.reshape(-1)].reshape(Pn, T, M)
     if base is not None:
         out = out + np.asarray(base, dtype=np.float64)[None]
