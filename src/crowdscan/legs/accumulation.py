@@ -260,12 +260,18 @@ def cell_keys(xy: FloatArray, cell: float) -> IntArray:
     (N,) ndarray of int64
         ``(ix + 2³⁰) · 2³¹ + (iy + 2³⁰)`` with ``ix = floor(x / cell)``.
     """
+    return _pack(_cell_ij(xy, cell))
+
+
+def _cell_ij(xy: FloatArray, cell: float) -> IntArray:
+    """(N, 2) integer cells ``floor(xy / cell)`` of :func:`cell_keys`, range-checked."""
     ij = np.floor(np.asarray(xy, dtype=np.float64) / cell)
     if ij.size and (np.abs(ij).max() >= _OFFSET - 1):
         bad = int(np.argmax(np.abs(ij).max(axis=1)))
         raise InputError(f"point ({xy[bad, 0]:.6g}, {xy[bad, 1]:.6g}) is more than 2^30 "
                          f"cells of {cell} m from the origin")
-    return _pack(ij.astype(np.int64))
+    out: IntArray = ij.astype(np.int64)
+    return out
 
 
 def decode_keys(keys: IntArray) -> IntArray:
@@ -526,9 +532,10 @@ class Accumulator:
         if q.shape[0] == 0 or self._keys.size == 0 or self._n_frames == 0:
             return out
         r = p.radius_cells
-        keys = cell_keys(q, p.cell)
+        ij = _cell_ij(q, p.cell)
+        keys = _pack(ij)
         near_blocks = self._near_blocks()
-        blocks = _pack(np.floor_divide(decode_keys(keys), r + 1))
+        blocks = _pack(np.floor_divide(ij, r + 1))
         pos = np.minimum(np.searchsorted(near_blocks, blocks), near_blocks.size - 1)
         near = near_blocks[pos] == blocks
         if not near.any():
