@@ -220,8 +220,10 @@ def connected_labels(n: int, i: IntArray, j: IntArray) -> IntArray:
             lab = lab[lab]
             if np.array_equal(lab, old):
                 break
-    _, out = np.unique(lab, return_inverse=True)
-    labels: IntArray = out.astype(np.int64).reshape(n)
+    # converged: lab[lab] == lab, so the labels in use are exactly the roots
+    # (lab[k] == k); numbering the roots in order is np.unique's inverse
+    rank = np.cumsum(lab == np.arange(n, dtype=np.int64)) - 1
+    labels: IntArray = rank[lab].astype(np.int64).reshape(n)
     return labels
 
 

@@ -1055,7 +1055,7 @@ class JointAssociation:
         for g in members:
             # sorted ids make the key independent of the caller's track order
             g = g[np.argsort(id_arr[g], kind="stable")]
-            key = tuple(int(i) for i in id_arr[g])
+            key = tuple(id_arr[g].tolist())
             joint[g] = True
             cols = gated[g].any(axis=0) & ~taken & ~reserved
             ps = self.sets.get(key)

@@ -569,8 +569,10 @@ class Tracker:
             mean, cov = mean.copy(), cov.copy()
         mean.setflags(write=False)
         cov.setflags(write=False)
-        return tuple(_estimate(int(self.ids[j]), mean[k], cov[k], float(e))
-                     for k, (j, e) in enumerate(zip(conf, ex, strict=True)))
+        # Python ints and floats in one call each, rows by iteration (the same
+        # read-only views as mean[k]): per-track scalar indexing was most of this
+        return tuple(_estimate(i, mk, ck, e) for i, mk, ck, e in
+                     zip(self.ids[conf].tolist(), mean, cov, ex.tolist(), strict=True))
 
     # -------------------------------------------------------------- stages
     def _expire(self, now: int) -> None:
