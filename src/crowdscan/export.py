@@ -33,15 +33,13 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from crowdscan.errors import CrowdscanError, InputError
+from crowdscan.errors import InputError
 from crowdscan.io.frames import FrameAssembler
 from crowdscan.io.results import TrackTable, read_tracks_csv
 from crowdscan.types import NS_PER_S, Frame
@@ -112,14 +110,12 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
         Missing results or tracks file, a recording that does not match the
         tracks, an unwritable destination.
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
-    from crowdscan.io.rosbag import open_recording
+    from crowdscan.io.rosbag import mcap_writer, open_recording
 
     tracks = load_tracks(results_dir)
     target = Path(out)
-    parent = target.parent if str(target.parent) else Path(".")
     if target.is_dir():
         raise InputError(f"{target}: is a folder, expected an .mcap file path")
     store = get_typestore(Stores.ROS2_HUMBLE)
@@ -187,13 +183,7 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
 
     colors = _colors(tracks.track_id)
     rec = open_recording(recording, scanners_toml=scanners_toml)
-    tmpdir: str | None = None
     try:
-        try:
-            parent.mkdir(parents=True, exist_ok=True)
-            tmpdir = tempfile.mkdtemp(prefix=f".{target.name}.", dir=parent)
-        except OSError as err:
-            raise InputError(f"{target}: cannot write: {err.strerror}") from err
         # the track rows of each distinct stamp, as slices of the time-sorted table
         order = np.argsort(tracks.stamp_ns, kind="stable")
         tracks = TrackTable(*(getattr(tracks, f)[order] for f in
@@ -207,8 +197,7 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
         last_ns: int | None = None
         period_ns = 0
         frame_stamps: list[int] = []
-        bagdir = Path(tmpdir) / "bag"
-        with Writer(bagdir, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        with mcap_writer(target) as writer:
             conns = {s.name: writer.add_connection(s.name, LASERSCAN, typestore=store)
                      for s in rec.scanners}
             mconn = writer.add_connection(TRACKS_TOPIC, MARKER_ARRAY, typestore=store)
@@ -267,24 +256,12 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
                     write_frame(fr)
             for fr in assembler.flush():
                 write_frame(fr)
-        _check_match(tracks, t_stamps, first_ns, last_ns, period_ns, results_dir, recording)
-        check_frame_stamps(t_stamps, np.asarray(frame_stamps, np.int64),
-                           Path(results_dir) / "tracks.csv", recording)
-        mcaps = sorted(bagdir.glob("*.mcap"))
-        if len(mcaps) != 1:
-            raise InputError(f"{target}: rosbags wrote {len(mcaps)} .mcap files, expected 1")
-        try:
-            os.replace(mcaps[0], target)
-        except OSError as err:
-            raise InputError(f"{target}: cannot write: {err.strerror}") from err
-    except CrowdscanError:
-        raise
-    except OSError as err:
-        raise InputError(f"{target}: cannot write: {err.strerror or err}") from err
+            # inside the writer's block: a mismatch leaves no file behind
+            _check_match(tracks, t_stamps, first_ns, last_ns, period_ns, results_dir, recording)
+            check_frame_stamps(t_stamps, np.asarray(frame_stamps, np.int64),
+                               Path(results_dir) / "tracks.csv", recording)
     finally:
         rec.close()
-        if tmpdir is not None:
-            shutil.rmtree(tmpdir, ignore_errors=True)
     return ExportSummary(target, counts, len(np.unique(tracks.track_id)),
                          counts[TRACKS_TOPIC])
 

@@ -644,6 +644,43 @@ def open_recording(
         raise
 
 
+@contextlib.contextmanager
+def mcap_writer(target: Path) -> Iterator[Any]:
+    """A rosbags ROS2 writer (mcap storage) whose file replaces ``target`` atomically.
+
+    rosbags writes a bag *folder*; this writes it in a temp folder beside
+    ``target`` and moves its single ``.mcap`` over ``target`` when the block
+    ends without error — otherwise ``target`` is left untouched.
+
+    Raises
+    ------
+    InputError
+        An unwritable destination (any ``OSError``, translated).
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    parent = target.parent if str(target.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmpdir = tempfile.mkdtemp(prefix=f".{target.name}.", dir=parent)
+    except OSError as err:
+        raise InputError(f"{target}: cannot write: {err.strerror}") from err
+    try:
+        bagdir = Path(tmpdir) / "bag"
+        with Writer(bagdir, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+            yield writer
+        mcaps = sorted(bagdir.glob("*.mcap"))
+        if len(mcaps) != 1:
+            raise InputError(f"{target}: rosbags wrote {len(mcaps)} .mcap files, expected 1")
+        os.replace(mcaps[0], target)
+    except CrowdscanError:
+        raise
+    except OSError as err:
+        raise InputError(f"{target}: cannot write: {err.strerror or err}") from err
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+
+
 def write_recording(
     path: str | os.PathLike[str],
     scanners: Sequence[Scanner],
@@ -676,7 +713,6 @@ def write_recording(
     InputError
         A scan of an unknown scanner, two scanners with one name, an unwritable destination.
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
     target = Path(path)
@@ -696,65 +732,44 @@ def write_recording(
     def stamp(ns: int) -> Any:
         return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
 
-    parent = target.parent if str(target.parent) else Path(".")
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        tmpdir = tempfile.mkdtemp(prefix=f".{target.name}.", dir=parent)
-    except OSError as err:
-        raise InputError(f"{target}: cannot write: {err.strerror}") from err
-    try:
-        bagdir = Path(tmpdir) / "bag"
-        iterator = iter(scans)
-        first = next(iterator, None)
-        with Writer(bagdir, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-            conns = {s.name: writer.add_connection(s.name, LASERSCAN, typestore=store)
-                     for s in scanners}
-            tf = [s for s in scanners if s.frame_id != fixed_frame]
-            if tf:
-                t0 = first.stamp_ns if first is not None else 0
-                t0 = t0 if 0 <= t0 < _MAX_STAMP_NS else 0  # the scan loop reports it
-                msg = TFMessage(transforms=[
-                    TransformStamped(
-                        header=Header(stamp=stamp(t0), frame_id=fixed_frame),
-                        child_frame_id=s.frame_id,
-                        transform=Transform(
-                            translation=Vector3(x=s.pose.x, y=s.pose.y, z=0.0),
-                            rotation=Quaternion(x=0.0, y=0.0, z=math.sin(s.pose.yaw / 2),
-                                                w=math.cos(s.pose.yaw / 2))))
-                    for s in tf])
-                tfconn = writer.add_connection(TF_STATIC, TFMESSAGE, typestore=store)
-                writer.write(tfconn, t0, store.serialize_cdr(msg, TFMESSAGE))
-            if first is not None:
-                for scan in _chain(first, iterator):
-                    s = by_name.get(scan.scanner.name)
-                    if s is None:
-                        raise InputError(f"{where(target, scan.scanner.name, scan.index)}scan "
-                                         f"of a scanner not in the list ({', '.join(names)})")
-                    if not 0 <= scan.stamp_ns < _MAX_STAMP_NS:
-                        raise InputError(f"{where(target, s.name, scan.index)}stamp "
-                                         f"{scan.stamp_ns} ns does not fit a ROS2 time "
-                                         f"(0 <= sec < 2**31)")
-                    msg = LaserScan(
-                        header=Header(stamp=stamp(scan.stamp_ns), frame_id=s.frame_id),
-                        angle_min=s.angle_min, angle_max=s.angle_max,
-                        angle_increment=s.angle_increment, time_increment=s.time_increment,
-                        scan_time=s.scan_time, range_min=s.range_min, range_max=s.range_max,
-                        ranges=np.asarray(scan.ranges, dtype=np.float32), intensities=empty)
-                    writer.write(conns[s.name], scan.stamp_ns,
-                                 store.serialize_cdr(msg, LASERSCAN))
-        mcaps = sorted(bagdir.glob("*.mcap"))
-        if len(mcaps) != 1:
-            raise InputError(f"{target}: rosbags wrote {len(mcaps)} .mcap files, expected 1")
-        try:
-            os.replace(mcaps[0], target)
-        except OSError as err:
-            raise InputError(f"{target}: cannot write: {err.strerror}") from err
-    except CrowdscanError:
-        raise
-    except OSError as err:
-        raise InputError(f"{target}: cannot write: {err.strerror or err}") from err
-    finally:
-        shutil.rmtree(tmpdir, ignore_errors=True)
+    iterator = iter(scans)
+    first = next(iterator, None)
+    with mcap_writer(target) as writer:
+        conns = {s.name: writer.add_connection(s.name, LASERSCAN, typestore=store)
+                 for s in scanners}
+        tf = [s for s in scanners if s.frame_id != fixed_frame]
+        if tf:
+            t0 = first.stamp_ns if first is not None else 0
+            t0 = t0 if 0 <= t0 < _MAX_STAMP_NS else 0  # the scan loop reports it
+            msg = TFMessage(transforms=[
+                TransformStamped(
+                    header=Header(stamp=stamp(t0), frame_id=fixed_frame),
+                    child_frame_id=s.frame_id,
+                    transform=Transform(
+                        translation=Vector3(x=s.pose.x, y=s.pose.y, z=0.0),
+                        rotation=Quaternion(x=0.0, y=0.0, z=math.sin(s.pose.yaw / 2),
+                                            w=math.cos(s.pose.yaw / 2))))
+                for s in tf])
+            tfconn = writer.add_connection(TF_STATIC, TFMESSAGE, typestore=store)
+            writer.write(tfconn, t0, store.serialize_cdr(msg, TFMESSAGE))
+        if first is not None:
+            for scan in _chain(first, iterator):
+                s = by_name.get(scan.scanner.name)
+                if s is None:
+                    raise InputError(f"{where(target, scan.scanner.name, scan.index)}scan "
+                                     f"of a scanner not in the list ({', '.join(names)})")
+                if not 0 <= scan.stamp_ns < _MAX_STAMP_NS:
+                    raise InputError(f"{where(target, s.name, scan.index)}stamp "
+                                     f"{scan.stamp_ns} ns does not fit a ROS2 time "
+                                     f"(0 <= sec < 2**31)")
+                msg = LaserScan(
+                    header=Header(stamp=stamp(scan.stamp_ns), frame_id=s.frame_id),
+                    angle_min=s.angle_min, angle_max=s.angle_max,
+                    angle_increment=s.angle_increment, time_increment=s.time_increment,
+                    scan_time=s.scan_time, range_min=s.range_min, range_max=s.range_max,
+                    ranges=np.asarray(scan.ranges, dtype=np.float32), intensities=empty)
+                writer.write(conns[s.name], scan.stamp_ns,
+                             store.serialize_cdr(msg, LASERSCAN))
 
 
 def _chain(first: Scan, rest: Iterator[Scan]) -> Iterator[Scan]:
