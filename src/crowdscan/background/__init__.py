@@ -16,9 +16,9 @@ walls would be worse than a short blind start.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from os import PathLike
-from typing import Literal, Protocol, runtime_checkable
+from typing import Any, Literal, Protocol, runtime_checkable
 
 from crowdscan.background.occupancy import OccupancyBackground, OccupancyParams
 from crowdscan.background.reference import ReferenceBackground, ReferenceParams
@@ -31,6 +31,7 @@ __all__ = [
     "OccupancyParams",
     "ReferenceBackground",
     "ReferenceParams",
+    "background_params",
     "learn_from_recording",
     "make_background",
 ]
@@ -58,6 +59,22 @@ class BackgroundModel(Protocol):
     def ready(self, scanner: str) -> bool:
         """False while the model of ``scanner`` is still learning."""
         ...
+
+
+def background_params(method: str, table: Mapping[str, Any]) -> ReferenceParams | OccupancyParams:
+    """The ``[background.<method>]`` table of a configuration file as that method's Params.
+
+    Raises
+    ------
+    ConfigError
+        Unknown or mistyped keys (named with their section).
+    """
+    from crowdscan.params import params_from_dict
+
+    section = table.get("background", {}).get(method, {})
+    if method == "reference":
+        return params_from_dict(ReferenceParams, section, "background.reference")
+    return params_from_dict(OccupancyParams, section, f"background.{method}")
 
 
 def make_background(

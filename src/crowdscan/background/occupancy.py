@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from crowdscan.background._states import scanner_state
 from crowdscan.errors import ConfigError, InputError, where
 from crowdscan.params import check
 from crowdscan.types import NS_PER_S, BoolArray, IntArray, Scan, Scanner
@@ -226,16 +227,7 @@ class OccupancyBackground:
         g.seen_free = np.zeros(g.scanner.n_beams, dtype=np.int64)
 
     def _grid(self, scan: Scan) -> _Grid:
-        try:
-            g = self._grids[scan.scanner.name]
-        except KeyError:
-            raise InputError(f"{where(topic=scan.scanner.name, index=scan.index)}"
-                             f"scanner not known to the background model "
-                             f"(known: {', '.join(self._grids)})") from None
-        if scan.ranges.shape[0] != g.scanner.n_beams:
-            raise InputError(f"{where(topic=scan.scanner.name, index=scan.index)}"
-                             f"{scan.ranges.shape[0]} beams, expected {g.scanner.n_beams}")
-        return g
+        return scanner_state(self._grids, scan)
 
     def _estimate_period(self, g: _Grid, scan: Scan) -> bool:
         g.pending.append(scan)

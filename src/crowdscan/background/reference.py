@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from crowdscan.background._states import scanner_state
 from crowdscan.errors import InputError, where
 from crowdscan.params import check
 from crowdscan.types import NS_PER_S, BoolArray, FloatArray, Scan, Scanner
@@ -205,16 +206,7 @@ class ReferenceBackground:
 
     # -- learning ---------------------------------------------------------
     def _state(self, scan: Scan) -> _State:
-        try:
-            state = self._states[scan.scanner.name]
-        except KeyError:
-            raise InputError(f"{where(topic=scan.scanner.name, index=scan.index)}"
-                             f"scanner not known to the background model "
-                             f"(known: {', '.join(self._states)})") from None
-        if scan.ranges.shape[0] != state.scanner.n_beams:
-            raise InputError(f"{where(topic=scan.scanner.name, index=scan.index)}"
-                             f"{scan.ranges.shape[0]} beams, expected {state.scanner.n_beams}")
-        return state
+        return scanner_state(self._states, scan)
 
     def _set_background(self, state: _State, bg: FloatArray) -> None:
         bg.setflags(write=False)

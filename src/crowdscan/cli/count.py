@@ -20,16 +20,14 @@ def _configs(config: Path | None, background: str, d_max: float | None
     """(background params, FuzzyParams, ThresholdParams, FusionParams) from a TOML file."""
     import dataclasses
 
-    from crowdscan.background import OccupancyParams, ReferenceParams
+    from crowdscan.background import background_params
     from crowdscan.fusion import FusionParams
     from crowdscan.params import params_from_dict
     from crowdscan.segmentation import FuzzyParams, ThresholdParams
     from crowdscan.tomlio import load_toml
 
     table = load_toml(config) if config is not None else {}
-    bg_cls = ReferenceParams if background == "reference" else OccupancyParams
-    bg = params_from_dict(bg_cls, table.get("background", {}).get(background, {}),
-                          f"background.{background}")
+    bg = background_params(background, table)
     seg = table.get("segmentation", {})
     fuzzy = params_from_dict(FuzzyParams, seg.get("fuzzy", {}), "segmentation.fuzzy")
     thr = params_from_dict(ThresholdParams, seg.get("threshold", {}), "segmentation.threshold")

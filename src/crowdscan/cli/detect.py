@@ -13,15 +13,13 @@ from crowdscan.cli.base import handle_errors, main
 
 def _configs(config: Path | None, background: str) -> tuple[Any, Any, Any]:
     """(background params, AccumulationParams, ClusteringParams) from a TOML file."""
-    from crowdscan.background import OccupancyParams, ReferenceParams
+    from crowdscan.background import background_params
     from crowdscan.legs import AccumulationParams, ClusteringParams
     from crowdscan.params import params_from_dict
     from crowdscan.tomlio import load_toml
 
     table = load_toml(config) if config is not None else {}
-    bg_cls = ReferenceParams if background == "reference" else OccupancyParams
-    bg = params_from_dict(bg_cls, table.get("background", {}).get(background, {}),
-                          f"background.{background}")
+    bg = background_params(background, table)
     legs = table.get("legs", {})
     acc = params_from_dict(AccumulationParams, legs.get("accumulation", {}), "legs.accumulation")
     clu = params_from_dict(ClusteringParams, legs.get("clustering", {}), "legs.clustering")

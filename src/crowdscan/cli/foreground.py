@@ -11,16 +11,10 @@ from crowdscan.cli.base import handle_errors, main
 
 
 def _params(method: str, config: Path | None) -> Any:
-    from crowdscan.background import OccupancyParams, ReferenceParams
-    from crowdscan.params import params_from_dict
+    from crowdscan.background import background_params
     from crowdscan.tomlio import load_toml
 
-    cls = ReferenceParams if method == "reference" else OccupancyParams
-    if config is None:
-        return cls()
-    table = load_toml(config)
-    section = table.get("background", {}).get(method, {})
-    return params_from_dict(cls, section, f"background.{method}")
+    return background_params(method, load_toml(config) if config is not None else {})
 
 
 @main.command()
