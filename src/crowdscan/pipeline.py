@@ -156,7 +156,7 @@ class Pipeline:
             detections = self.accumulator.step(points, stamp)
             t3 = time.perf_counter()
             timings["detect"] = t3 - t2
-            tracks = self.tracker.step(detections, self.accumulator.coherency)
+            tracks = self.tracker.step(detections, self.accumulator.coherency, points.xy)
         else:
             detections = self._bodies(frame, masks, timings)
             t3 = time.perf_counter()

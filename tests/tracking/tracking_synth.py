@@ -75,3 +75,30 @@ def detections(people: list[Person], duration: float, rate: float = 30.0, sigma:
         truth = {i: centre(p, np.array([t]))[0] for i, p in enumerate(people)
                  if p.t0 <= t < p.t1}
         yield det, truth
+
+
+def leg_points(people: list[Person], t: float, per_leg: int = 6, radius: float = 0.06,
+               width: float = 0.2, stride: float = 0.35, period: float = 0.5,
+               seed: int = 0) -> np.ndarray:
+    """(N, 2) foreground points of every present person's two legs at time ``t``.
+
+    The legs sit ``width/2`` either side of the heading and swing ``±stride``
+    along it with the step ``period`` (opposite phases); each leg is a disc
+    of ``radius`` sampled at ``per_leg`` points.
+    """
+    rng = np.random.default_rng(seed + round(t * 1000))
+    out = []
+    for p in people:
+        if not p.t0 <= t < p.t1:
+            continue
+        c = centre(p, np.array([t]))[0]
+        v = np.asarray(p.v, float)
+        speed = float(np.hypot(*v))
+        h = v / speed if speed > 1e-9 else np.array([1.0, 0.0])
+        n = np.array([-h[1], h[0]])
+        swing = stride * np.sin(np.pi * t / period) if speed > 1e-9 else 0.0
+        for side in (1.0, -1.0):
+            leg = c + side * n * width / 2 + side * h * swing
+            ang = rng.uniform(0, 2 * np.pi, per_leg)
+            out.append(leg + radius * np.column_stack([np.cos(ang), np.sin(ang)]))
+    return np.concatenate(out) if out else np.zeros((0, 2))

@@ -217,6 +217,17 @@ class AssociationStrategy(Protocol):
         """Forget any internal state (the tracker was reset)."""
         ...
 
+    def observe(self, ids: IntArray, z: FloatArray, R: FloatArray, *, lead: float, q: float,
+                posterior: FloatArray) -> None:
+        """A further measurement of known origin after :meth:`associate`.
+
+        ``z[k]`` (noise ``R[k]``) measures the body centre of track ``ids[k]``,
+        which is the state moved back by ``lead`` seconds; ``posterior[k]`` is
+        the tracker's mean after it.  A stateful strategy conditions its
+        internal beliefs on it too.
+        """
+        ...
+
 
 def assign_max_ratio(pairs: GatedPairs, n: int, m: int) -> IntArray:
     """The assignment maximising the summed positive log ratios, one measurement per target.
@@ -267,6 +278,10 @@ class IndependentMAP:
 
     def reset(self) -> None:
         """Stateless: nothing to forget."""
+
+    def observe(self, ids: IntArray, z: FloatArray, R: FloatArray, *, lead: float, q: float,
+                posterior: FloatArray) -> None:
+        """Stateless: the tracker's own update is all there is."""
 
 
 def result_from_assignment(problem: AssociationProblem, pairs: GatedPairs,

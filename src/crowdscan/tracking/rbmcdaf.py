@@ -1150,6 +1150,47 @@ class JointAssociation:
         self._returned = returned
         return JointResult(labels, joint, out_assoc, out_m, out_P, taken, len(members))
 
+    def observe(self, ids: ArrayLike, z: ArrayLike, R: ArrayLike, *, lead: float, q: float,
+                stamp_ns: int, posterior: ArrayLike) -> None:
+        """Condition every group's particles on measurements of known origin.
+
+        ``z[k]`` measures the body centre of target ``ids[k]`` — the state
+        moved back by ``lead`` seconds (exact: a linear map without process
+        noise).  Each particle's Gaussian of that target gets the Kalman
+        update; the weights do not change.  The measurement's origin was
+        decided from the caller's collapsed estimates (the body points are
+        split by the nearest track), so it is no independent evidence about
+        the labelling: weighting the particles by its likelihood counted the
+        caller's decision again and, measured, lost people (one scanner at
+        10 Hz: MOTA 0.87 → 0.68).  ``posterior[k]`` is the caller's mean
+        after the same update, which is what the next :meth:`step` compares
+        with.
+        """
+        if not self.sets:
+            return
+        id_list = np.asarray(ids, dtype=np.int64).reshape(-1).tolist()
+        row_of = {i: k for k, i in enumerate(id_list)}
+        zz = np.asarray(z, dtype=np.float64).reshape(-1, 2)
+        RR = np.asarray(R, dtype=np.float64).reshape(-1, 2, 2)
+        post = np.asarray(posterior, dtype=np.float64).reshape(-1, 4)
+        for key, ps in list(self.sets.items()):  # a loop over groups
+            cols = [j for j, i in enumerate(key) if i in row_of]
+            if not cols:
+                continue
+            rows = [row_of[key[j]] for j in cols]
+            ps = predict_particles(ps, stamp_ns, q)
+            m, c = kalman.predict(ps.mean[:, cols], ps.cov[:, cols], -lead, 0.0)
+            m, c = kalman.update(m, c, zz[rows], RR[rows])
+            m, c = kalman.predict(m, c, lead, 0.0)
+            mean, cov = ps.mean.copy(), ps.cov.copy()
+            mean[:, cols], cov[:, cols] = m, c
+            self.sets[key] = ParticleSet(mean, cov, ps.log_weight, int(stamp_ns), ps.anchor)
+            before = self._returned.get(key)
+            if before is not None:
+                before = before.copy()
+                before[cols] = post[rows]
+                self._returned[key] = before
+
     def _inherit(self, key: tuple[int, ...], mean: FloatArray, cov: FloatArray, stamp_ns: int,
                  q: float, prior: FloatArray | None, anchor: FloatArray | None
                  ) -> ParticleSet | None:
@@ -1262,6 +1303,13 @@ class RBMCDAF:
         self.joint._returned = {}
         self._clock_ns = 0
         self.last = None
+
+    def observe(self, ids: IntArray, z: FloatArray, R: FloatArray, *, lead: float, q: float,
+                posterior: FloatArray) -> None:
+        """Condition the groups' particles on body-centre measurements (see
+        :meth:`JointAssociation.observe`)."""
+        self.joint.observe(ids, z, R, lead=lead, q=q, stamp_ns=self._clock_ns,
+                           posterior=posterior)
 
     def associate(self, problem: AssociationProblem) -> AssociationResult:
         """Joint association for groups, independent MAP for singletons."""

@@ -35,7 +35,21 @@ A step (:meth:`Tracker.step`)
    mean that is reported: **the person's position is the filtered centre of
    their stance feet**, not the last foot.  Bodies-mode measurements are body
    centres and get no extra noise.
-4. **Keep-alive of standing people.**  A standing person yields no new
+4. **Body centres** (legs mode, beyond [C]).  A stance foot comes about
+   twice a second; between them the person's legs are in every frame.  After
+   the association each foreground point of the frame within ``body_radius``
+   of a track's body position goes to the *nearest* track, and the centroid
+   of a track's points is a measurement of its body centre (``body_sigma``),
+   the state moved back by ``foot_lead`` (a linear map: exact).  The split by
+   nearest track keeps people who walk side by side apart, and the frame-rate
+   measurements keep the velocity right between the feet.  Measured on
+   ``hall`` (60 s, seed 1): MOTP 0.136 → 0.065 m, ID switches 58 → 16,
+   [C] success ratio 60 → 87 %.  The stateful association conditions its own
+   beliefs on the same measurements (:meth:`AssociationStrategy.observe`).
+   Two tracks on one walker's two legs — a newborn one on a tracked person's
+   other leg — would each keep their leg's points; they lie one behind the
+   other on the common heading and merge (``inline_*``).
+5. **Keep-alive of standing people.**  A standing person yields no new
    maxima, only persisting ones (``new == False``).  Each persisting maximum
    supports the nearest track (by its position or its last foot) within
    ``keepalive_radius`` (one track per
@@ -45,7 +59,7 @@ A step (:meth:`Tracker.step`)
    step): then the centroid of its supporting maxima is a weak position
    measurement (``stand_sigma``), which brings a person who stopped to rest
    and their velocity to zero.
-5. **Score, confirmation, existence.**  Each track carries a log-likelihood
+6. **Score, confirmation, existence.**  Each track carries a log-likelihood
    ratio score (sequential probability ratio test): birth at ``birth_score
    + ln e``; a hit adds the pair's log posterior odds (capped at
    ``hit_score_cap``), so a foot that lies in one *coherent* region of the
@@ -61,7 +75,7 @@ A step (:meth:`Tracker.step`)
    reported existence is ``1/(1 + e^{−score})``; in bodies mode the
    measurements' existence (from [R]'s segment / object probabilities)
    enters every hit through ``ln e``.
-6. **Reporting and deletion.**  A confirmed track is reported while its
+7. **Reporting and deletion.**  A confirmed track is reported while its
    last support is at most ``report_coast`` old; it ends after no support
    (hit or keep-alive) for ``max_coast`` seconds (longer than the slowest step).  Tentative: no hit
    for ``tentative_coast`` seconds or score below ``tentative_delete_score``.
@@ -72,7 +86,7 @@ A step (:meth:`Tracker.step`)
    confirmed tracks only if they move alike (``duplicate_speed``): a person
    standing still never has a hit, and a walker passing them is not their
    duplicate.
-7. **Birth** from unassigned new measurements farther than
+8. **Birth** from unassigned new measurements farther than
    ``birth_exclusion`` from every track's position and last foot (the other foot of a tracked person
    is not a new person); new measurements closer than that to each other
    (two feet seen at once) give one birth at their mean.
@@ -199,6 +213,19 @@ class TrackerParams:
         ``confirm_score`` on keep-alive support (``support_rate``) is confirmed
         without a second foot (a person standing from the start); 0 disables
         (default 3.0).
+    start_window, start_confirm : float
+        A track born within ``start_window`` seconds of the tracker's first
+        frame (default 0.5; after a reset too) is someone who was there when
+        the recording began: it is confirmed standing after ``start_confirm``
+        seconds (default 1.5) instead of ``confirm_stationary``, its
+        keep-alive score gain scaled by ``confirm_stationary /
+        start_confirm`` — the same evidence, gathered faster.  People
+        standing at the start were otherwise reported only after 3.2 s
+        (``hall``: 12 of 123 trajectories "missed" by [C]'s criterion); a
+        leftover of the background that appears later, out of nothing and
+        without walking in, still needs the full ``confirm_stationary`` (on
+        the real demo bag one such leftover otherwise showed as a 4th track
+        in 5 % of the frames).  ``start_confirm`` 0 disables.
     max_coast : float
         A confirmed track without any support for this long ends, seconds
         (default 1.5: longer than the slowest step).
@@ -254,6 +281,29 @@ class TrackerParams:
     backward_tolerance : float
         A stamp at most this far back is processed without prediction; further
         back resets the tracker, seconds (default 0.1).
+    body_radius : float
+        Legs mode, body-centre measurement: every foreground point of the
+        frame within this distance of a track's body position goes to the
+        nearest such track, and the centroid of a track's points measures its
+        body centre, metres (default 0.6: half the spacing of people walking
+        side by side plus a leg; the nearest-track split, not the radius,
+        keeps neighbours apart — 0.3–0.4 cut a walker's trailing leg off and
+        lost 0.04 MOTA on ``hall``).  0 disables.
+    body_sigma : float
+        Standard deviation of that measurement, metres (default 0.15: the
+        visible legs' centroid wanders by up to half a step as one leg hides
+        the other; 0.10 over-trusted it, ``hall`` 30 vs 17 ID switches).
+    body_min_points : int
+        Fewest points for a body-centre measurement (default 3).
+    inline_distance, inline_across, inline_age : float
+        Legs mode: two tracks closer than ``inline_distance`` (default 0.5 m),
+        less than ``inline_across`` apart across their common heading
+        (default 0.3 m; headings within 45°, walking at least
+        ``heading_speed``), the younger born less than ``inline_age`` ago
+        (default 2 s), are one walker's two legs — a newborn track on a
+        tracked person's other leg, which the body-points split would
+        otherwise keep apart — and merge like ``merge_distance`` pairs.
+        ``inline_distance`` ≤ ``merge_distance`` disables.
     """
 
     q: float = 0.1
@@ -280,6 +330,8 @@ class TrackerParams:
     support_rate: float = 1.5
     min_confirm_hits: int = 2
     confirm_stationary: float = 3.0
+    start_window: float = 0.5
+    start_confirm: float = 1.5
     max_coast: float = 1.5
     tentative_coast: float = 1.0
     report_coast: float = 0.3
@@ -290,24 +342,32 @@ class TrackerParams:
     min_birth_existence: float = 0.3
     merge_distance: float = 0.25
     merge_time: float = 0.3
+    inline_distance: float = 0.5
+    inline_across: float = 0.3
+    inline_age: float = 2.0
     duplicate_radius: float = 0.5
     duplicate_after: float = 1.0
     duplicate_speed: float = 0.5
     stand_feet: int = 1
     backward_tolerance: float = 0.1
+    body_radius: float = 0.6
+    body_sigma: float = 0.15
+    body_min_points: int = 3
 
     def __post_init__(self) -> None:
         positive = ("q", "velocity_var", "gate_d2", "gate_distance", "step_rate",
                     "sigma_along", "sigma_across", "heading_speed", "expected_clutter",
-                    "max_coast", "tentative_coast", "report_coast", "stand_sigma", "hit_score_cap")
+                    "max_coast", "tentative_coast", "report_coast", "stand_sigma", "hit_score_cap",
+                    "body_sigma")
         for name in positive:
             value = getattr(self, name)
             check(math.isfinite(value) and value > 0, f"tracker.{name} = {value} must be > 0")
-        non_negative = ("support_rate", "min_step_interval", "min_step_length", "foot_lead",
-                        "clutter", "confirm_stationary", "keepalive_radius",
-                        "stand_after", "birth_exclusion", "merge_distance", "merge_time",
-                        "duplicate_radius", "duplicate_after", "duplicate_speed",
-                        "backward_tolerance")
+        non_negative = ("support_rate", "start_window", "start_confirm", "min_step_interval",
+                        "min_step_length", "foot_lead", "clutter", "confirm_stationary",
+                        "keepalive_radius", "stand_after", "birth_exclusion", "merge_distance",
+                        "merge_time", "duplicate_radius", "duplicate_after", "duplicate_speed",
+                        "backward_tolerance", "body_radius", "inline_distance",
+                        "inline_across", "inline_age")
         for name in non_negative:
             value = getattr(self, name)
             check(math.isfinite(value) and value >= 0, f"tracker.{name} = {value} must be >= 0")
@@ -326,6 +386,8 @@ class TrackerParams:
         check(self.min_confirm_hits >= 1,
               f"tracker.min_confirm_hits = {self.min_confirm_hits} must be >= 1")
         check(self.stand_feet >= 1, f"tracker.stand_feet = {self.stand_feet} must be >= 1")
+        check(self.body_min_points >= 1,
+              f"tracker.body_min_points = {self.body_min_points} must be >= 1")
 
 
 def _sigmoid(x: FloatArray) -> FloatArray:
@@ -363,6 +425,7 @@ class Tracker:
         self.resets = 0
         self._lead = 0.0
         self._foot = False
+        self._first_ns = 0
         self._clear()
 
     # ----------------------------------------------------------------- state
@@ -437,8 +500,8 @@ class Tracker:
         return out
 
     # ------------------------------------------------------------------ step
-    def step(self, detections: Detections, coherency: Coherency | None = None
-             ) -> tuple[TrackEstimate, ...]:
+    def step(self, detections: Detections, coherency: Coherency | None = None,
+             points: FloatArray | None = None) -> tuple[TrackEstimate, ...]:
         """Advance to ``detections.stamp_ns`` and return every confirmed person.
 
         Parameters
@@ -449,6 +512,10 @@ class Tracker:
         coherency : callable, optional
             ``coherency(start (K, 2), end (K, 2)) -> (K,)`` for this frame
             (legs mode: the accumulator's), default 1 everywhere.
+        points : (N, 2) ndarray, optional
+            Legs mode: the frame's foreground points (world frame), for the
+            body-centre measurements (``body_radius``); without them only
+            the feet update the tracks.
 
         Returns
         -------
@@ -464,6 +531,8 @@ class Tracker:
             else:
                 self.reset()
         dt = 0.0 if self.time_ns is None else (now - self.time_ns) / NS_PER_S
+        if self.time_ns is None:
+            self._first_ns = now
         self.time_ns = now
 
         self._expire(now)
@@ -540,11 +609,15 @@ class Tracker:
             # optionally, a track that never walked is a person standing still
             # only if both feet are seen: a static leftover maximum is one spot
             gains = kept & ~hit & ((feet >= p.stand_feet) | (self.steps >= p.min_confirm_hits))
-            self.score[gains] += p.support_rate * dt
+            rate = np.where(self._from_start(), p.support_rate * self._start_speedup(),
+                            p.support_rate)
+            self.score[gains] += rate[gains] * dt
         self.last_support_ns[supported] = now
         self.support_since_ns[~supported] = now
         self.score[~supported] += np.log1p(-pd[~supported])
         np.minimum(self.score, p.score_max, out=self.score)
+        if foot and points is not None and p.body_radius > 0:
+            self._body_update(points)
 
         self._confirm(now)
         self._merge(now)
@@ -630,6 +703,44 @@ class Tracker:
                                                             centre, R)
         return supported, count
 
+    def _body_update(self, xy: FloatArray) -> None:
+        """Body-centre measurements from this frame's foreground points (module docstring, 4).
+
+        Parameters
+        ----------
+        xy : (N, 2) ndarray
+            The frame's foreground points, world frame.
+
+        Notes
+        -----
+        The state ``x`` leads the body by ``foot_lead`` (``τ``): the body is
+        ``F(−τ) x``, so the update is done on ``F(−τ) x, F(−τ) P F(−τ)ᵀ`` with
+        ``H = [I 0]`` and mapped back by ``F(τ)`` — no process noise, exact.
+        """
+        p = self.params
+        n = len(self)
+        if n == 0 or xy.shape[0] == 0:
+            return
+        lead = self._lead
+        body = self.mean[:, 0:2] - lead * self.mean[:, 2:4]
+        dist, owner = cKDTree(body).query(xy, distance_upper_bound=p.body_radius)
+        ok = np.isfinite(dist)
+        owner = owner[ok]
+        pts = xy[ok]
+        cnt = np.bincount(owner, minlength=n)
+        rows = np.flatnonzero(cnt >= p.body_min_points)
+        if rows.size == 0:
+            return
+        centre = np.stack((np.bincount(owner, weights=pts[:, 0], minlength=n)[rows],
+                           np.bincount(owner, weights=pts[:, 1], minlength=n)[rows]),
+                          axis=1) / cnt[rows, None]
+        R = np.broadcast_to(np.eye(2) * p.body_sigma**2, (rows.size, 2, 2))
+        m, c = kalman.predict(self.mean[rows], self.cov[rows], -lead, 0.0)
+        m, c = kalman.update(m, c, centre, R)
+        self.mean[rows], self.cov[rows] = kalman.predict(m, c, lead, 0.0)
+        self.association.observe(self.ids[rows], centre, R, lead=lead, q=p.q,
+                                 posterior=self.mean[rows])
+
     def _confirm(self, now: int) -> None:
         p = self.params
         tent = self.status == _TENTATIVE
@@ -638,9 +749,23 @@ class Tracker:
         if p.confirm_stationary > 0:
             # a person standing from the start lands no second foot: a track that has
             # lived long enough on keep-alive support with a confirming score
-            by_standing = ((now - self.born_ns >= p.confirm_stationary * NS_PER_S)
+            wait = np.where(self._from_start(), p.confirm_stationary / self._start_speedup(),
+                            p.confirm_stationary)
+            by_standing = ((now - self.born_ns >= wait * NS_PER_S)
                            & (self.score >= p.confirm_score))
         self.status[tent & (by_score | by_standing)] = _CONFIRMED
+
+    def _from_start(self) -> BoolArray:
+        """Tracks born within ``start_window`` of the first frame (there when it began)."""
+        p = self.params
+        out: BoolArray = self.born_ns - self._first_ns <= p.start_window * NS_PER_S
+        if p.start_confirm <= 0:
+            out[:] = False
+        return out
+
+    def _start_speedup(self) -> float:
+        p = self.params
+        return max(p.confirm_stationary / p.start_confirm, 1.0) if p.start_confirm > 0 else 1.0
 
     def _merge(self, now: int) -> None:
         """End the younger of two tracks that stay closer than ``merge_distance``."""
@@ -648,10 +773,13 @@ class Tracker:
         n = len(self)
         if n < 2 or p.merge_distance <= 0:
             return
-        pairs = cKDTree(self.mean[:, 0:2]).query_pairs(p.merge_distance, output_type="ndarray")
+        tree = cKDTree(self.mean[:, 0:2])
+        pairs = self._comoving(tree.query_pairs(p.merge_distance, output_type="ndarray"))
+        if self._foot and p.inline_distance > p.merge_distance:
+            pairs = np.concatenate([pairs, self._inline(
+                tree.query_pairs(p.inline_distance, output_type="ndarray"), now)])
         close = np.zeros(n, bool)
         victim = np.zeros(0, np.int64)
-        pairs = self._comoving(pairs)
         if pairs.size:
             i, j = pairs[:, 0], pairs[:, 1]
             # the older (confirmed first, then earlier birth, then lower id) survives
@@ -682,6 +810,35 @@ class Tracker:
                 due[j[starved[j] & (hi > hj)]] = True
         if due.any():
             self._keep(~due)
+
+    def _inline(self, pairs: IntArray, now: int) -> IntArray:
+        """The comoving pairs that lie one behind the other on their common heading.
+
+        Two tracks on one walker's two legs (each holding the body points
+        nearer to it) straddle the person along the heading: one leads, one
+        trails, less than ``inline_across`` apart across it.  Two people side
+        by side are apart across the heading.  Each of the two follows one
+        leg, which stands still and swings past in turn, so their velocities
+        differ by up to twice the walking speed: only their headings are
+        asked to agree (within 45°).
+        """
+        if pairs.size == 0:
+            return pairs
+        i, j = pairs[:, 0], pairs[:, 1]
+        # only a young track shadowing another is a leg: two people who have
+        # walked as a close couple for long each have a history of their own
+        age = now - np.maximum(self.born_ns[i], self.born_ns[j])
+        young = age < self.params.inline_age * NS_PER_S
+        pairs, i, j = pairs[young], i[young], j[young]
+        vi, vj = self.mean[i, 2:4], self.mean[j, 2:4]
+        v = 0.5 * (vi + vj)
+        speed = np.hypot(v[:, 0], v[:, 1])
+        agree = np.einsum("ki,ki->k", vi, vj) > math.sqrt(0.5) * np.hypot(*vi.T) * np.hypot(*vj.T)
+        d = self.mean[i, 0:2] - self.mean[j, 0:2]
+        across = np.abs(d[:, 0] * v[:, 1] - d[:, 1] * v[:, 0]) / np.maximum(speed, 1e-9)
+        out: IntArray = pairs[agree & (speed >= self.params.heading_speed)
+                              & (across < self.params.inline_across)]
+        return out
 
     def _comoving(self, pairs: IntArray) -> IntArray:
         """The ``(K, 2)`` track pairs that may be one person.

@@ -1,0 +1,156 @@
+"""Body-centre measurements from the frame's points, leg duplicates, start confirmation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from tracking_synth import Person, detections, leg_points
+
+from crowdscan.errors import ConfigError
+from crowdscan.tracking import kalman
+from crowdscan.tracking.rbmcdaf import JointAssociation
+from crowdscan.tracking.tracker import Tracker, TrackerParams
+from crowdscan.types import NS_PER_S
+
+
+def _run(tracker: Tracker, people: list[Person], duration: float, with_points: bool,
+         **kw: float) -> list:
+    frames = []
+    for det, truth in detections(people, duration, **kw):
+        t = det.stamp_ns / NS_PER_S
+        pts = leg_points(people, t) if with_points else None
+        frames.append((t, tracker.step(det, None, pts), truth))
+    return frames
+
+
+def _errors(frames: list, after: float) -> np.ndarray:
+    return np.array([np.hypot(*(e.state[:2] - truth[0])) for t, est, truth in frames
+                     if t > after for e in est[:1]])
+
+
+def test_body_points_keep_a_walker_tracked_closer() -> None:
+    # feet alone come twice a second; the legs are in every frame
+    people = [Person((-5.0, 0.0), (1.3, 0.3))]
+    feet_only = _errors(_run(Tracker(area=400.0), people, 8.0, False, sigma=0.05), 2.0)
+    with_body = _errors(_run(Tracker(area=400.0), people, 8.0, True, sigma=0.05), 2.0)
+    assert with_body.size > 100 and feet_only.size > 100
+    # measured: mean 0.016 vs 0.076 m, largest 0.033 vs 0.18 m
+    assert np.mean(with_body) < 0.5 * np.mean(feet_only)
+    assert np.max(with_body) < 0.08
+
+
+def test_body_points_are_split_by_the_nearest_track() -> None:
+    # two people side by side 0.7 m apart (hall's walking pairs: median 0.8 m):
+    # each track keeps its own legs.  (At 0.5 m both people's first feet give
+    # one birth between them, which then holds both people's points.)
+    people = [Person((-5.0, 0.35), (1.2, 0.0)), Person((-5.0, -0.35), (1.2, 0.0), phase=0.25)]
+    tr = Tracker(area=400.0)
+    frames = _run(tr, people, 8.0, True)
+    _, est, truth = frames[-1]
+    assert len(est) == 2
+    for e in est:
+        d = [np.hypot(*(e.state[:2] - truth[k])) for k in (0, 1)]
+        assert min(d) < 0.12
+    # the two tracks never swap: each id stays on the side it started on
+    side: dict[int, set[bool]] = {}
+    for t, est, _ in frames:
+        if t > 2.0:
+            for e in est:
+                side.setdefault(e.id, set()).add(bool(e.state[1] > 0))
+    assert len(side) == 2 and all(len(s) == 1 for s in side.values())
+
+
+def test_body_update_disabled_equals_feet_only() -> None:
+    people = [Person((-5.0, 0.0), (1.3, 0.3))]
+    off = Tracker(TrackerParams(body_radius=0.0), area=400.0)
+    a = _run(off, people, 4.0, True)
+    b = _run(Tracker(area=400.0), people, 4.0, False)
+    for (_, ea, _), (_, eb, _) in zip(a, b, strict=True):
+        assert [e.state.tolist() for e in ea] == [e.state.tolist() for e in eb]
+
+
+def _two_tracks(positions: np.ndarray, velocities: np.ndarray, born_s: tuple[float, float],
+                now_s: float) -> Tracker:
+    tr = Tracker(area=400.0)
+    tr._foot = True
+    for k in range(2):
+        tr._append(positions[k:k + 1], np.eye(2)[None] * 0.01, positions[k:k + 1],
+                   np.array([5.0]), round(born_s[k] * NS_PER_S))
+    tr.mean[:, 2:4] = velocities
+    tr.status[:] = 1
+    tr.time_ns = round(now_s * NS_PER_S)
+    return tr
+
+
+@pytest.mark.parametrize(("born", "across", "merged"), [
+    ((0.0, 9.5), 0.15, True),    # a newborn track on the other leg of a walker: merges
+    ((0.0, 1.0), 0.15, False),   # both old: a close couple, one behind the other
+    ((0.0, 9.5), 0.45, False),   # side by side, across the heading: two people
+])
+def test_inline_leg_duplicates_merge(born: tuple[float, float], across: float,
+                                     merged: bool) -> None:
+    pos = np.array([[0.0, 0.0], [-0.3, across]])
+    vel = np.array([[1.2, 0.0], [0.6, 0.1]])      # a standing and a swinging leg
+    tr = _two_tracks(pos, vel, born, 10.0)
+    p = tr.params
+    for k in range(round(p.merge_time * 30) + 2):
+        tr._merge(round((10.0 + k / 30) * NS_PER_S))
+    assert (len(tr) == 1) is merged
+    if merged:
+        assert tr.ids.tolist() == [1]             # the older survives
+
+
+def test_standing_from_the_start_is_confirmed_quickly_later_ones_are_not() -> None:
+    people = [Person((1.0, 2.0), (0.0, 0.0)), Person((-2.0, -1.0), (0.0, 0.0), t0=5.0)]
+    tr = Tracker(area=400.0)
+    first: dict[int, float] = {}
+    for det, _ in detections(people, 12.0, rate=15.0):
+        for e in tr.step(det):
+            pid = 0 if e.state[0] > 0 else 1
+            first.setdefault(pid, det.stamp_ns / NS_PER_S)
+    p = tr.params
+    assert first[0] <= p.start_confirm + 0.2
+    # appeared later, out of nothing: the full confirm_stationary
+    assert first[1] - 5.0 >= p.confirm_stationary - 0.1
+
+
+def test_observe_conditions_particles_and_keeps_the_group() -> None:
+    ja = JointAssociation(rng=np.random.default_rng(3))
+    xy = np.array([[0.0, 0.0], [0.35, 0.0]])
+    mean = np.zeros((2, 4))
+    mean[:, 0:2] = xy
+    mean[:, 2] = 1.0
+    cov = np.broadcast_to(np.diag([0.04, 0.04, 0.2, 0.2]), (2, 4, 4)).copy()
+    R = np.broadcast_to(np.eye(2) * 0.01, (2, 2, 2))
+    z = np.array([[0.12, 0.02], [0.22, -0.01]])    # ambiguous: either could be either's
+    pm, pc = kalman.predict(mean, cov, 0.1, 0.5)
+    r = ja.step([4, 5], pm, pc, NS_PER_S // 10, z, R, q=0.5)
+    (key, before), = ja.sets.items()
+    assert key == (4, 5)
+    body = np.array([[0.13, 0.0]])
+    Rb = np.eye(2)[None] * 0.0225
+    post = kalman.update(r.mean[:1], r.cov[:1], body, Rb)[0]
+    ja.observe([4], body, Rb, lead=0.0, q=0.5, stamp_ns=NS_PER_S // 10, posterior=post)
+    after = ja.sets[key]
+    want_m, want_c = kalman.update(before.mean[:, 0], before.cov[:, 0], body, Rb)
+    np.testing.assert_allclose(after.mean[:, 0], want_m, atol=1e-12)
+    np.testing.assert_allclose(after.cov[:, 0], want_c, atol=1e-12)
+    np.testing.assert_array_equal(after.mean[:, 1], before.mean[:, 1])
+    np.testing.assert_array_equal(after.log_weight, before.log_weight)
+    # the caller's posterior now matches what the group returned: the next step
+    # continues these particles instead of rebuilding them from the Gaussians
+    prior = r.mean.copy()
+    prior[0] = post[0]
+    pm, pc = kalman.predict(prior, r.cov, 0.1, 0.5)
+    ja.step([4, 5], pm, pc, 2 * NS_PER_S // 10, z + 0.1, R, q=0.5, prior_mean=prior)
+    spread = np.ptp(ja.sets[key].mean[:, :, 0], axis=0)
+    assert spread.max() > 1e-6                  # fresh particles would all be equal
+
+
+def test_body_params_are_validated() -> None:
+    with pytest.raises(ConfigError, match="body_sigma"):
+        TrackerParams(body_sigma=0.0)
+    with pytest.raises(ConfigError, match="body_min_points"):
+        TrackerParams(body_min_points=0)
+    with pytest.raises(ConfigError, match="inline_across"):
+        TrackerParams(inline_across=-1.0)
