@@ -25,6 +25,8 @@ from numpy.typing import ArrayLike
 from crowdscan.types import FloatArray
 
 LOG_2PI = math.log(2.0 * math.pi)
+_EYE4 = np.eye(4)
+_EYE4.setflags(write=False)
 
 
 def transition(dt: ArrayLike) -> FloatArray:
@@ -105,6 +107,8 @@ def predict(mean: ArrayLike, cov: ArrayLike, dt: ArrayLike, q: ArrayLike
     m = np.asarray(mean, dtype=np.float64)
     P = np.asarray(cov, dtype=np.float64)
     d = np.asarray(dt, dtype=np.float64)
+    if d.ndim == 0 and np.ndim(q) == 0:
+        return _predict_scalar(m, P, float(d), float(q))  # type: ignore[arg-type]
     dm = d[..., None] if d.ndim else d
     out_m = m.copy()
     out_m[..., 0:2] = m[..., 0:2] + dm * m[..., 2:4]
@@ -118,6 +122,56 @@ def predict(mean: ArrayLike, cov: ArrayLike, dt: ArrayLike, q: ArrayLike
     out_P[..., 2:4, 0:2] = Pvp + dP * Pvv
     out_P[..., 2:4, 2:4] = Pvv
     out_P = out_P + process_noise(d, q)
+    return out_m, out_P
+
+
+_Q_CACHE: dict[tuple[float, float, float, float], FloatArray] = {}
+
+
+def _noise_of(d: float, q: float) -> FloatArray:
+    """``process_noise(d, q)`` as a read-only (4, 4) matrix, memoised.
+
+    Most predictions of a run use a handful of ``(dt, q)`` pairs (the frame
+    period's few jittered values, ``±foot_lead`` with ``q = 0``); building
+    ``Q`` took a fifth of a small batch's prediction.
+    """
+    # the signs too: -0.0 == 0.0 as a key, but Q(-0.0) holds -0.0
+    key = (d, q, math.copysign(1.0, d), math.copysign(1.0, q))
+    Q = _Q_CACHE.get(key)
+    if Q is None:
+        if len(_Q_CACHE) > 4096:
+            _Q_CACHE.clear()
+        Q = process_noise(d, q)
+        Q.setflags(write=False)
+        _Q_CACHE[key] = Q
+    return Q
+
+
+def _predict_scalar(m: FloatArray, P: FloatArray, d: float, q: float
+                    ) -> tuple[FloatArray, FloatArray]:
+    """:func:`predict` with one ``dt`` and ``q`` for the whole batch.
+
+    The same floating-point operations element by element as the general
+    path (so bit-identical results), written into the output blocks in
+    place with a cached ``Q``: a batch of a few dozen targets cost
+    ~45 µs, almost all of it per-operation overhead.
+    """
+    out_m = m.copy()
+    out_m[..., 0:2] += d * m[..., 2:4]
+    Ppp, Ppv = P[..., 0:2, 0:2], P[..., 0:2, 2:4]
+    Pvp, Pvv = P[..., 2:4, 0:2], P[..., 2:4, 2:4]
+    out_P = np.empty(P.shape)
+    pp = out_P[..., 0:2, 0:2]
+    # Ppp + d (Ppv + Pvp) + (d d) Pvv, left to right as in the general path
+    np.add(Ppv, Pvp, out=pp)
+    pp *= d
+    np.add(Ppp, pp, out=pp)
+    pp += (d * d) * Pvv
+    dPvv = d * Pvv
+    np.add(Ppv, dPvv, out=out_P[..., 0:2, 2:4])
+    np.add(Pvp, dPvv, out=out_P[..., 2:4, 0:2])
+    out_P[..., 2:4, 2:4] = Pvv
+    out_P += _noise_of(d, q)
     return out_m, out_P
 
 
@@ -226,7 +280,8 @@ def update(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
     PHt = P[..., :, 0:2]                                   # (..., 4, 2)
     K = PHt @ Si                                           # (..., 4, 2)
     new_m = m + np.einsum("...ij,...j->...i", K, nu)
-    IKH = np.broadcast_to(np.eye(4), (*K.shape[:-2], 4, 4)).copy()
+    IKH = np.empty((*K.shape[:-2], 4, 4))
+    IKH[...] = _EYE4
     IKH[..., :, 0:2] -= K
     new_P = IKH @ P @ np.swapaxes(IKH, -1, -2) + K @ Rm @ np.swapaxes(K, -1, -2)
     new_P = 0.5 * (new_P + np.swapaxes(new_P, -1, -2))

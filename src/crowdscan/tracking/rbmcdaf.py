@@ -325,18 +325,89 @@ def init_particles(mean: ArrayLike, cov: ArrayLike, n_particles: int, stamp_ns: 
                        np.full(n_particles, -np.log(n_particles)), int(stamp_ns), a)
 
 
+# random odd 64-bit multipliers of the row hash in _distinct_rows (fixed: no rng
+# is drawn, so the particles' random stream is untouched)
+_ROW_HASH = np.random.default_rng(20261213).integers(1, 2**63, size=21, dtype=np.uint64) | 1
+
+
+def _distinct_rows(mean: FloatArray, cov: FloatArray, tag: IntArray | None = None
+                   ) -> tuple[IntArray, IntArray] | None:
+    """The distinct Gaussians among ``K`` stacked ones, bit for bit.
+
+    Parameters
+    ----------
+    mean : (K, 4) ndarray
+    cov : (K, 4, 4) ndarray
+    tag : (K,) int ndarray, optional
+        Further key (e.g. which measurement a row is updated with).
+
+    Returns
+    -------
+    (first, inverse) or None
+        ``first`` (U,) indices of one row of each distinct (mean, cov, tag),
+        ``inverse`` (K,) the distinct row of each; ``None`` when more than
+        half of the rows are distinct (not worth it).
+
+    Notes
+    -----
+    A group's particles descend from few hypotheses (resampling copies
+    them), so most particle × target Gaussians are exact copies of a few:
+    on ``hall`` 2 % were distinct.  Kalman predictions and updates are
+    computed row by row, so computing them once per distinct row and
+    copying is exact.  Rows are hashed (their bits against fixed random
+    multipliers) and every row is then checked bit for bit against its
+    representative, so a hash collision only costs the shortcut.
+    """
+    k = mean.shape[0]
+    if k < 8:
+        return None
+    bits = np.empty((k, 21), dtype=np.uint64)
+    bits[:, 0:4] = mean.reshape(k, 4).view(np.uint64)
+    bits[:, 4:20] = cov.reshape(k, 16).view(np.uint64)
+    bits[:, 20] = 0 if tag is None else tag
+    h = bits @ _ROW_HASH                       # wraps modulo 2⁶⁴: a hash
+    order = np.argsort(h, kind="stable")
+    hs = h[order]
+    new = np.empty(k, dtype=bool)
+    new[0] = True
+    np.not_equal(hs[1:], hs[:-1], out=new[1:])
+    first = order[new]
+    if 2 * first.size > k:
+        return None
+    inverse = np.empty(k, dtype=np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    if not (bits[first[inverse]] == bits).all():
+        return None
+    return first, inverse
+
+
+def _predict_rows(mean: FloatArray, cov: FloatArray, dt: float, q: float
+                  ) -> tuple[FloatArray, FloatArray]:
+    """:func:`kalman.predict` of stacked ``(..., 4)`` Gaussians, once per distinct one."""
+    shape = mean.shape[:-1]
+    m = mean.reshape(-1, 4)
+    P = cov.reshape(-1, 4, 4)
+    sel = _distinct_rows(m, P)
+    if sel is None:
+        return kalman.predict(mean, cov, dt, q)
+    first, inverse = sel
+    um, uP = kalman.predict(m[first], P[first], dt, q)
+    return um[inverse].reshape(*shape, 4), uP[inverse].reshape(*shape, 4, 4)
+
+
 def predict_particles(ps: ParticleSet, stamp_ns: int, q: float) -> ParticleSet:
     """Predict every particle's Gaussians to ``stamp_ns``.
 
     Notes
     -----
     [C] eq. 19–20; the weights do not change.  A time that goes backwards is
-    treated as ``dt = 0`` (the tracker decides what a jump means).
+    treated as ``dt = 0`` (the tracker decides what a jump means).  Each
+    distinct Gaussian is predicted once (:func:`_distinct_rows`; exact).
     """
     dt = max(0.0, (int(stamp_ns) - ps.stamp_ns) / NS_PER_S)
     if dt == 0.0:
         return ParticleSet(ps.mean, ps.cov, ps.log_weight, int(stamp_ns), ps.anchor)
-    m, P = kalman.predict(ps.mean, ps.cov, dt, q)
+    m, P = _predict_rows(ps.mean, ps.cov, dt, q)
     return ParticleSet(m, P, ps.log_weight, int(stamp_ns), ps.anchor)
 
 
@@ -1178,12 +1249,31 @@ class JointAssociation:
             if not cols:
                 continue
             rows = [row_of[key[j]] for j in cols]
-            ps = predict_particles(ps, stamp_ns, q)
-            m, c = kalman.predict(ps.mean[:, cols], ps.cov[:, cols], -lead, 0.0)
-            m, c = kalman.update(m, c, zz[rows], RR[rows])
-            m, c = kalman.predict(m, c, lead, 0.0)
-            mean, cov = ps.mean.copy(), ps.cov.copy()
-            mean[:, cols], cov[:, cols] = m, c
+            n_p, n_t = ps.n_particles, ps.n_targets
+            dt = max(0.0, (int(stamp_ns) - ps.stamp_ns) / NS_PER_S)
+            pm = ps.mean.reshape(-1, 4)
+            pc = ps.cov.reshape(-1, 4, 4)
+            col = np.tile(np.arange(n_t), n_p)             # row → its target column
+            # every distinct (Gaussian, target) once — exact, see _distinct_rows: the
+            # same prediction (predict_particles), then for the observed targets the
+            # body-centre update at −lead
+            sel = _distinct_rows(pm, pc, col)
+            first, inverse = (sel if sel is not None
+                              else (np.arange(pm.shape[0]), np.arange(pm.shape[0])))
+            um, uc = pm[first], pc[first]
+            if dt != 0.0:
+                um, uc = kalman.predict(um, uc, dt, q)
+            ucol = col[first]
+            meas = np.full(n_t, -1, dtype=np.int64)
+            meas[cols] = rows
+            urow = meas[ucol]
+            obs = np.flatnonzero(urow >= 0)
+            if obs.size:
+                mo, co = kalman.predict(um[obs], uc[obs], -lead, 0.0)
+                mo, co = kalman.update(mo, co, zz[urow[obs]], RR[urow[obs]])
+                um[obs], uc[obs] = kalman.predict(mo, co, lead, 0.0)
+            mean = um[inverse].reshape(n_p, n_t, 4)
+            cov = uc[inverse].reshape(n_p, n_t, 4, 4)
             self.sets[key] = ParticleSet(mean, cov, ps.log_weight, int(stamp_ns), ps.anchor)
             before = self._returned.get(key)
             if before is not None:
