@@ -1112,7 +1112,6 @@ class JointAssociation:
         labels = components(m, P, self.graph, gated)
         out_assoc = np.full(T, -2, dtype=np.int64)
         out_m, out_P = m.copy(), P.copy()
-        joint = np.zeros(T, dtype=bool)
         taken = np.zeros(M, dtype=bool)
         members = groups(labels, min_size=2)
         reserved = np.zeros(M, dtype=bool)
@@ -1120,14 +1119,26 @@ class JointAssociation:
             c = np.asarray(claims, dtype=np.int64).reshape(T)
             alone = np.bincount(labels)[labels] == 1
             reserved[c[alone & (c >= 0)]] = True
-        members.sort(key=lambda g: -g.size)
+        sizes = np.bincount(labels, minlength=1)
+        joint = sizes[labels] >= 2
+        out_assoc[joint] = -1
+        # a group none of whose members gates a measurement or has particles (or
+        # could inherit them) only gets "none" (set just above): most groups of a
+        # frame; skipping them saves the loop's per-group work
+        busy_t = gated.any(axis=1) if M else np.zeros(T, dtype=bool)
+        if self.sets:
+            held = np.fromiter((i for key in self.sets for i in key), dtype=np.int64)
+            busy_t = busy_t | np.isin(id_arr, held)
+        busy = (np.bincount(labels, weights=busy_t, minlength=sizes.size)
+                > 0)[sizes >= 2].tolist()
+        # largest first (a stable sort, as before)
+        order = sorted(range(len(members)), key=lambda k: -members[k].size)
         live: dict[tuple[int, ...], ParticleSet] = {}
         returned: dict[tuple[int, ...], FloatArray] = {}
-        for g in members:
+        for g in (members[k] for k in order if busy[k]):
             # sorted ids make the key independent of the caller's track order
             g = g[np.argsort(id_arr[g], kind="stable")]
             key = tuple(id_arr[g].tolist())
-            joint[g] = True
             cols = gated[g].any(axis=0) & ~taken & ~reserved
             ps = self.sets.get(key)
             if ps is not None and prior_mean is not None:
