@@ -411,6 +411,19 @@ def predict_particles(ps: ParticleSet, stamp_ns: int, q: float) -> ParticleSet:
     return ParticleSet(m, P, ps.log_weight, int(stamp_ns), ps.anchor)
 
 
+_PERMS: dict[int, IntArray] = {}
+
+
+def _permutations(n: int) -> IntArray:
+    """All permutations of ``range(n)`` as a read-only (n!, n) array, memoised."""
+    out = _PERMS.get(n)
+    if out is None:
+        out = np.array(list(itertools.permutations(range(n))), dtype=np.int64)
+        out.setflags(write=False)
+        _PERMS[n] = out
+    return out
+
+
 def align_to(ps: ParticleSet, reference: FloatArray, horizon: float = 1.0) -> IntArray:
     """Per particle, the relabelling of its targets closest to ``reference``.
 
@@ -434,7 +447,7 @@ def align_to(ps: ParticleSet, reference: FloatArray, horizon: float = 1.0) -> In
     ident = np.broadcast_to(np.arange(T), (Pn, T))
     if T < 2 or T > 4:
         return ident.copy()
-    perms = np.array(list(itertools.permutations(range(T))), dtype=np.int64)   # (K, T)
+    perms = _permutations(T)                                                  # (K, T)
     # compare where each would be `horizon` from now, so that two people at
     # one spot (a crossing) are told apart by their velocities
     ahead = ps.mean[:, :, 0:2] + horizon * ps.mean[:, :, 2:4]
@@ -1127,8 +1140,9 @@ class JointAssociation:
         # frame; skipping them saves the loop's per-group work
         busy_t = gated.any(axis=1) if M else np.zeros(T, dtype=bool)
         if self.sets:
-            held = np.fromiter((i for key in self.sets for i in key), dtype=np.int64)
-            busy_t = busy_t | np.isin(id_arr, held)
+            held = np.sort(np.fromiter((i for key in self.sets for i in key), dtype=np.int64))
+            at = np.minimum(np.searchsorted(held, id_arr), held.size - 1)
+            busy_t = busy_t | (held[at] == id_arr)
         busy = (np.bincount(labels, weights=busy_t, minlength=sizes.size)
                 > 0)[sizes >= 2].tolist()
         # largest first (a stable sort, as before)

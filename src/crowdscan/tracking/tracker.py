@@ -99,7 +99,7 @@ otherwise ``P_D = p_detect``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -644,8 +644,10 @@ class Tracker:
         cov.setflags(write=False)
         # Python ints and floats in one call each, rows by iteration (the same
         # read-only views as mean[k]): per-track scalar indexing was most of this
-        return tuple(_estimate(i, mk, ck, e) for i, mk, ck, e in
-                     zip(self.ids[conf].tolist(), mean, cov, ex.tolist(), strict=True))
+        new, put = object.__new__, object.__setattr__
+        # one __dict__ per estimate in one call (see _estimate)
+        return tuple([_with_dict(new(TrackEstimate), put, i, mk, ck, e) for i, mk, ck, e in
+                      zip(self.ids[conf].tolist(), mean, cov, ex.tolist(), strict=True)])
 
     # -------------------------------------------------------------- stages
     def _expire(self, now: int) -> None:
@@ -774,10 +776,18 @@ class Tracker:
         if n < 2 or p.merge_distance <= 0:
             return
         tree = cKDTree(self.mean[:, 0:2])
-        pairs = self._comoving(tree.query_pairs(p.merge_distance, output_type="ndarray"))
+        found: dict[float, IntArray] = {}
+
+        def close_pairs(radius: float) -> IntArray:
+            # one tree and one query per distinct radius (the positions do not
+            # change within this method; inline_distance = duplicate_radius by default)
+            if radius not in found:
+                found[radius] = tree.query_pairs(radius, output_type="ndarray")
+            return found[radius]
+
+        pairs = self._comoving(close_pairs(p.merge_distance))
         if self._foot and p.inline_distance > p.merge_distance:
-            pairs = np.concatenate([pairs, self._inline(
-                tree.query_pairs(p.inline_distance, output_type="ndarray"), now)])
+            pairs = np.concatenate([pairs, self._inline(close_pairs(p.inline_distance), now)])
         close = np.zeros(n, bool)
         victim = np.zeros(0, np.int64)
         if pairs.size:
@@ -800,8 +810,7 @@ class Tracker:
         if p.duplicate_radius > 0:
             # one person, two tracks (one per foot stream): the one the feet stopped
             # going to is the duplicate
-            near = self._comoving(cKDTree(self.mean[:, 0:2]).query_pairs(
-                p.duplicate_radius, output_type="ndarray"))
+            near = self._comoving(close_pairs(p.duplicate_radius))
             if near.size:
                 i, j = near[:, 0], near[:, 1]
                 starved = now - self.last_hit_ns > p.duplicate_after * NS_PER_S
@@ -902,6 +911,13 @@ def _estimate(track_id: int, state: FloatArray, cov: FloatArray, existence: floa
     object.__setattr__(est, "state", state)
     object.__setattr__(est, "cov", cov)
     object.__setattr__(est, "existence", existence)
+    return est
+
+
+def _with_dict(est: TrackEstimate, put: Callable[[object, str, object], None], track_id: int,
+               state: FloatArray, cov: FloatArray, existence: float) -> TrackEstimate:
+    """:func:`_estimate` with the four fields set as one ``__dict__`` (a third faster)."""
+    put(est, "__dict__", {"id": track_id, "state": state, "cov": cov, "existence": existence})
     return est
 
 
