@@ -159,11 +159,14 @@ def gate(problem: AssociationProblem) -> GatedPairs:
     if rows.size == 0:
         return GatedPairs(empty_i, empty_i, empty_f, empty_f, empty_f)
     R = problem.pair_noise(rows, cols)
-    mean, cov = problem.mean[rows], problem.cov[rows]
-    d2 = kalman.mahalanobis2(mean, cov, problem.z[cols], R)
+    # the Mahalanobis distance and the log-likelihood share ν, S⁻¹ and det S: one
+    # evaluation, the same numbers as kalman.mahalanobis2 and kalman.log_likelihood
+    nu, S = kalman.innovation(problem.mean[rows], problem.cov[rows], problem.z[cols], R)
+    Si, det = kalman.inv2(S)
+    d2 = np.einsum("...i,...ij,...j->...", nu, Si, nu)
     keep = d2 <= problem.gate_d2
-    rows, cols, R = rows[keep], cols[keep], R[keep]
-    lp = kalman.log_likelihood(mean[keep], cov[keep], problem.z[cols], R)
+    rows, cols = rows[keep], cols[keep]
+    lp = -0.5 * (d2[keep] + np.log(det[keep])) - kalman.LOG_2PI
     lc = log_coherency(problem.coherency, problem.anchor[rows], problem.z[cols],
                        problem.coherency_floor)
     pd = np.clip(problem.p_detect[rows], 1e-9, 1.0 - 1e-9)

@@ -175,8 +175,18 @@ def _predict_scalar(m: FloatArray, P: FloatArray, d: float, q: float
     return out_m, out_P
 
 
-def _inv2(S: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Closed-form inverse and determinant of stacked 2 × 2 matrices."""
+def inv2(S: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Closed-form inverse and determinant of stacked 2 × 2 matrices.
+
+    Parameters
+    ----------
+    S : (..., 2, 2) ndarray
+
+    Returns
+    -------
+    inv : (..., 2, 2) ndarray
+    det : (...,) ndarray
+    """
     a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
     det = a * d - b * c
     inv = np.empty_like(S)
@@ -220,7 +230,7 @@ def mahalanobis2(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike) ->
     Used for gating (a χ² with 2 degrees of freedom under the model).
     """
     nu, S = innovation(mean, cov, z, R)
-    Si, _ = _inv2(S)
+    Si, _ = inv2(S)
     return np.einsum("...i,...ij,...j->...", nu, Si, nu)  # type: ignore[no-any-return]
 
 
@@ -235,7 +245,7 @@ def log_likelihood(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike) 
     Rao-Blackwellised predictive likelihood of [C] eq. 23.
     """
     nu, S = innovation(mean, cov, z, R)
-    Si, det = _inv2(S)
+    Si, det = inv2(S)
     d2 = np.einsum("...i,...ij,...j->...", nu, Si, nu)
     return -0.5 * (d2 + np.log(det)) - LOG_2PI  # type: ignore[no-any-return]
 
@@ -276,7 +286,7 @@ def update(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
     P = np.asarray(cov, dtype=np.float64)
     Rm = np.asarray(R, dtype=np.float64)
     nu, S = innovation(m, P, z, Rm)
-    Si, _ = _inv2(S)
+    Si, _ = inv2(S)
     PHt = P[..., :, 0:2]                                   # (..., 4, 2)
     K = PHt @ Si                                           # (..., 4, 2)
     new_m = m + np.einsum("...ij,...j->...i", K, nu)
