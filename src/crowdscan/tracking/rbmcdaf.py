@@ -290,6 +290,15 @@ class ParticleSet:
         return w
 
 
+def _as_shape(a: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
+    """``a`` as float64 broadcast to ``shape`` (itself when it already has it: no view)."""
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.shape == shape:
+        return arr
+    out: FloatArray = np.broadcast_to(arr, shape)
+    return out
+
+
 def init_particles(mean: ArrayLike, cov: ArrayLike, n_particles: int, stamp_ns: int,
                    anchor: ArrayLike | None = None) -> ParticleSet:
     """All particles equal to the members' Gaussians, equal weights.
@@ -615,11 +624,11 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
     prob[:, :, 0] = 1.0
     if T == 0:
         return SampledAssociation(assoc, log_inc, prob)
-    pd = np.broadcast_to(np.asarray(p_detect, dtype=np.float64), (T,))
+    pd = _as_shape(p_detect, (T,))
     log_miss = np.log1p(-pd)
     if M == 0:
         return SampledAssociation(assoc, np.full(Pn, float(log_miss.sum())), prob)
-    Rb = np.broadcast_to(np.asarray(R, dtype=np.float64), (T, M, 2, 2))
+    Rb = _as_shape(R, (T, M, 2, 2))
     loglik, gate = _loglik_and_gate(mean, cov, z, Rb, gate_chi2)
     score = loglik + (np.log(pd) - np.log(clutter_density))[None, :, None]
     if log_extra is not None:
@@ -684,7 +693,7 @@ def update_particles(ps: ParticleSet, assoc: IntArray, z: FloatArray, R: FloatAr
     M = z.shape[0]
     if M == 0 or not (assoc >= 0).any():
         return ps
-    Rb = np.broadcast_to(np.asarray(R, dtype=np.float64), (T, M, 2, 2))
+    Rb = _as_shape(R, (T, M, 2, 2))
     pi, ti = np.nonzero(assoc >= 0)
     mi = assoc[pi, ti]
     Pm = ps.cov[pi, ti]                                 # (K, 4, 4) only the updated pairs
@@ -1110,9 +1119,8 @@ class JointAssociation:
         P = np.asarray(cov, dtype=np.float64).reshape(-1, 4, 4)
         zz = np.asarray(z, dtype=np.float64).reshape(-1, 2)
         T, M = m.shape[0], zz.shape[0]
-        Rb = np.broadcast_to(np.asarray(R, dtype=np.float64), (T, M, 2, 2))
-        pd_all = np.broadcast_to(np.asarray(
-            self.params.p_detect if p_detect is None else p_detect, dtype=np.float64), (T,))
+        Rb = _as_shape(R, (T, M, 2, 2))
+        pd_all = _as_shape(self.params.p_detect if p_detect is None else p_detect, (T,))
         if gated is not None:
             gated = np.asarray(gated, dtype=bool).reshape(T, M)
         elif M:

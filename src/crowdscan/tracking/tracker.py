@@ -99,7 +99,7 @@ otherwise ``P_D = p_detect``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -645,8 +645,10 @@ class Tracker:
         # Python ints and floats in one call each, rows by iteration (the same
         # read-only views as mean[k]): per-track scalar indexing was most of this
         new, put = object.__new__, object.__setattr__
-        # one __dict__ per estimate in one call (see _estimate)
-        return tuple([_with_dict(new(TrackEstimate), put, i, mk, ck, e) for i, mk, ck, e in
+        # as _estimate, with the four fields set as one __dict__ in one call, inline
+        return tuple([put(est := new(TrackEstimate), "__dict__",
+                          {"id": i, "state": mk, "cov": ck, "existence": e}) or est
+                      for i, mk, ck, e in
                       zip(self.ids[conf].tolist(), mean, cov, ex.tolist(), strict=True)])
 
     # -------------------------------------------------------------- stages
@@ -700,7 +702,8 @@ class Tracker:
             cy = np.bincount(owner, weights=pts[:, 1], minlength=n)
             rows = np.flatnonzero(standing)
             centre = np.stack((cx[rows], cy[rows]), axis=1) / cnt[rows, None]
-            R = np.broadcast_to(np.eye(2) * p.stand_sigma**2, (rows.size, 2, 2))
+            R = np.empty((rows.size, 2, 2))
+            R[...] = np.eye(2) * p.stand_sigma**2
             self.mean[rows], self.cov[rows] = kalman.update(self.mean[rows], self.cov[rows],
                                                             centre, R)
         return supported, count
@@ -736,7 +739,8 @@ class Tracker:
         centre = np.stack((np.bincount(owner, weights=pts[:, 0], minlength=n)[rows],
                            np.bincount(owner, weights=pts[:, 1], minlength=n)[rows]),
                           axis=1) / cnt[rows, None]
-        R = np.broadcast_to(np.eye(2) * p.body_sigma**2, (rows.size, 2, 2))
+        R = np.empty((rows.size, 2, 2))
+        R[...] = np.eye(2) * p.body_sigma**2
         m, c = kalman.predict(self.mean[rows], self.cov[rows], -lead, 0.0)
         m, c = kalman.update(m, c, centre, R)
         self.mean[rows], self.cov[rows] = kalman.predict(m, c, lead, 0.0)
@@ -911,13 +915,6 @@ def _estimate(track_id: int, state: FloatArray, cov: FloatArray, existence: floa
     object.__setattr__(est, "state", state)
     object.__setattr__(est, "cov", cov)
     object.__setattr__(est, "existence", existence)
-    return est
-
-
-def _with_dict(est: TrackEstimate, put: Callable[[object, str, object], None], track_id: int,
-               state: FloatArray, cov: FloatArray, existence: float) -> TrackEstimate:
-    """:func:`_estimate` with the four fields set as one ``__dict__`` (a third faster)."""
-    put(est, "__dict__", {"id": track_id, "state": state, "cov": cov, "existence": existence})
     return est
 
 
