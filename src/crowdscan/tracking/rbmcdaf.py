@@ -646,11 +646,27 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
         order = np.argsort(-claim, axis=1, kind="stable")
     taken = np.zeros((Pn, M), dtype=bool)
     rows = np.arange(Pn)
-    if order is None:
-        seq = np.broadcast_to(np.arange(T), (Pn, T))
-    else:
-        o = np.asarray(order, dtype=np.int64)
-        seq = np.broadcast_to(o, (Pn, T)) if o.ndim == 1 else o
+    o = np.arange(T) if order is None else np.asarray(order, dtype=np.int64)
+    if o.ndim == 1:
+        # one order for every particle: the target whose turn it is is one index,
+        # so its rows are basic slices (the same numbers as the general loop below)
+        for t in o.tolist():  # one iteration per target, vectorised over particles
+            logits = np.empty((Pn, M + 1))
+            logits[:, 0] = log_miss[t]
+            logits[:, 1:] = np.where(taken, -np.inf, score[:, t, :])
+            top = logits.max(axis=1)
+            p = np.exp(logits - top[:, None])
+            tot = p.sum(axis=1)
+            log_inc += top + np.log(tot)
+            prob[:, t, :] = p / tot[:, None]
+            cdf = np.cumsum(p, axis=1)
+            u = rng.random(Pn) * tot
+            choice = np.minimum((cdf <= u[:, None]).sum(axis=1), M) - 1
+            assoc[:, t] = choice
+            hit = choice >= 0
+            taken[rows[hit], choice[hit]] = True
+        return SampledAssociation(assoc, log_inc, prob)
+    seq = o
     for k in range(T):  # one iteration per target, vectorised over particles × measurements
         t = seq[:, k]                                  # (P,) whose turn it is, per particle
         logits = np.empty((Pn, M + 1))
@@ -851,9 +867,10 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         # mean) flips or coalesces with them
         relab = align_to(pred, reference)
         rows = np.arange(pred.n_particles)[:, None]
-        pred = ParticleSet(pred.mean[rows, relab], pred.cov[rows, relab], pred.log_weight,
-                           pred.stamp_ns,
-                           None if pred.anchor is None else pred.anchor[rows, relab])
+        if not (relab == np.arange(pred.n_targets)).all():
+            pred = ParticleSet(pred.mean[rows, relab], pred.cov[rows, relab], pred.log_weight,
+                               pred.stamp_ns,
+                               None if pred.anchor is None else pred.anchor[rows, relab])
     order = (rng.permutation(pred.n_targets)
              if params.randomise_order and params.order == "random" else None)
     if log_coherency is not None and pred.anchor is not None and zz.shape[0]:
