@@ -353,7 +353,6 @@ class Accumulator:
         self._anchor_done = np.zeros(0, bool)
         self._tree: cKDTree | None = None
         self._cells: FloatArray = np.zeros((0, 2))
-        self._near: IntArray | None = None
         # raw window density of cells already evaluated since the last update
         # (sorted keys, values): maxima() evaluates every recent cell and the
         # coherency lines of one frame cross mostly those cells again
@@ -403,7 +402,6 @@ class Accumulator:
         keep = counts > 0
         self._keys, self._counts = keys[keep], counts[keep]
         self._tree = None
-        self._near = None
         self._raw_keys, self._raw_vals = np.zeros(0, np.int64), np.zeros(0)
 
     def _cell_tree(self) -> cKDTree:
@@ -522,27 +520,24 @@ class Accumulator:
 
         Notes
         -----
-        The pixels of [C] eq. 16.  Cells whose 3 × 3 block neighbourhood
-        holds no point (most of the floor) are ``floor`` at once; the rest are
-        evaluated exactly by :func:`key_pairs`, once per distinct cell.
+        The pixels of [C] eq. 16, evaluated exactly by :func:`key_pairs`, once
+        per distinct cell (and cached until the next update): a cell with no
+        occupied cell within the kernel's support sums no pair and is
+        ``floor``.  (A pre-test against the occupied blocks' neighbourhood
+        cost more, rebuilt every frame, than the few empty cells it spared:
+        the lines of [C] eq. 16 run between feet, over occupied floor.)
         """
         p = self.params
         q = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         out = np.full(q.shape[0], p.floor)
         if q.shape[0] == 0 or self._keys.size == 0 or self._n_frames == 0:
             return out
-        r = p.radius_cells
-        ij = _cell_ij(q, p.cell)
-        keys = _pack(ij)
-        near_blocks = self._near_blocks()
-        blocks = _pack(np.floor_divide(ij, r + 1))
-        pos = np.minimum(np.searchsorted(near_blocks, blocks), near_blocks.size - 1)
-        near = near_blocks[pos] == blocks
-        if not near.any():
-            return out
-        ukeys, inverse = np.unique(keys[near], return_inverse=True)
+        keys = cell_keys(q, p.cell)
+        # every distinct cell exactly (a cell with no occupied cell within the
+        # kernel's support sums no pair: raw 0, intensity floor, as it should)
+        ukeys, inverse = np.unique(keys, return_inverse=True)
         raw = self._raw_density(ukeys)
-        out[near] = np.clip(raw[inverse] / self._n_frames / p.saturation, p.floor, 1.0)
+        out = np.clip(raw[inverse] / self._n_frames / p.saturation, p.floor, 1.0)
         return out
 
     def _raw_density(self, ukeys: IntArray) -> FloatArray:
@@ -572,16 +567,6 @@ class Accumulator:
             order = np.argsort(allk, kind="stable")
             self._raw_keys, self._raw_vals = allk[order], np.concatenate((cv, mv))[order]
         return raw
-
-    def _near_blocks(self) -> IntArray:
-        """Sorted keys of the blocks (``r + 1`` cells) within one block of an occupied cell."""
-        if self._near is None:
-            s = self.params.radius_cells + 1
-            blocks = _unique_sorted(_pack(np.floor_divide(decode_keys(self._keys), s)))
-            offs = np.array([(dx << _SHIFT) + dy for dx in (-1, 0, 1) for dy in (-1, 0, 1)],
-                            np.int64)
-            self._near = _unique_sorted((blocks[:, None] + offs[None, :]).ravel())
-        return self._near
 
     # ---------------------------------------------------------------- maxima
     def _recent_keys(self) -> IntArray:
