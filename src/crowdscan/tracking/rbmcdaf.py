@@ -887,9 +887,12 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     # weighted frequencies of the sampled choices: a target's proposal
     # probabilities ignore the targets after it in the sequence, so only the
     # reweighted samples estimate the posterior marginals
-    marginal = np.zeros((pred.n_targets, zz.shape[0] + 1))
-    np.add.at(marginal, (np.arange(pred.n_targets)[None, :], sa.assoc + 1),
-              np.broadcast_to(np.exp(logw)[:, None], sa.assoc.shape))
+    # (a bincount sums each bin in the same order as np.add.at: particle by particle)
+    n_t, width = pred.n_targets, zz.shape[0] + 1
+    marginal: FloatArray = np.bincount(
+        (np.arange(n_t)[None, :] * width + sa.assoc + 1).reshape(-1),
+        weights=np.repeat(np.exp(logw), n_t),
+        minlength=n_t * width).astype(np.float64, copy=False).reshape(n_t, width)
     upd = update_particles(ParticleSet(pred.mean, pred.cov, logw, pred.stamp_ns, pred.anchor),
                            sa.assoc, zz, np.asarray(R, dtype=np.float64))
     ess = effective_sample_size(logw)
@@ -1303,7 +1306,7 @@ class JointAssociation:
             dt = max(0.0, (int(stamp_ns) - ps.stamp_ns) / NS_PER_S)
             pm = ps.mean.reshape(-1, 4)
             pc = ps.cov.reshape(-1, 4, 4)
-            col = np.tile(np.arange(n_t), n_p)             # row → its target column
+            col = np.arange(n_p * n_t) % n_t                # row → its target column
             # every distinct (Gaussian, target) once — exact, see _distinct_rows: the
             # same prediction (predict_particles), then for the observed targets the
             # body-centre update at −lead
