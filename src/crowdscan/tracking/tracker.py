@@ -697,7 +697,7 @@ class Tracker:
         count = np.bincount(owner, minlength=n).astype(np.int64)
         standing = supported & ~hit & (now - self.last_hit_ns > p.stand_after * NS_PER_S)
         if standing.any():
-            cnt = np.bincount(owner, minlength=n).astype(np.float64)
+            cnt = count.astype(np.float64)
             cx = np.bincount(owner, weights=pts[:, 0], minlength=n)
             cy = np.bincount(owner, weights=pts[:, 1], minlength=n)
             rows = np.flatnonzero(standing)
@@ -887,9 +887,10 @@ class Tracker:
         free &= existence >= p.min_birth_existence
         if len(self) and free.any() and p.birth_exclusion > 0:
             # near a track's position or its last foot: the other foot, not a person
-            for ref in (self.mean[:, 0:2], self.anchor):
-                dist, _ = cKDTree(ref).query(z, distance_upper_bound=p.birth_exclusion)
-                free &= ~np.isfinite(dist)
+            # (one tree over both: near either is near the nearest of the union)
+            dist, _ = cKDTree(np.concatenate([self.mean[:, 0:2], self.anchor])).query(
+                z, distance_upper_bound=p.birth_exclusion)
+            free &= ~np.isfinite(dist)
         idx = np.flatnonzero(free)
         if idx.size == 0:
             return
