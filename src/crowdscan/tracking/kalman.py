@@ -147,15 +147,44 @@ def _noise_of(d: float, q: float) -> FloatArray:
     return Q
 
 
+_PP = np.array([0, 1, 4, 5])          # flat (row-major) indices of the 2 × 2 blocks
+_PV, _VP, _VV = _PP + 2, _PP + 8, _PP + 10
+
+
 def _predict_scalar(m: FloatArray, P: FloatArray, d: float, q: float
                     ) -> tuple[FloatArray, FloatArray]:
     """:func:`predict` with one ``dt`` and ``q`` for the whole batch.
 
     The same floating-point operations element by element as the general
-    path (so bit-identical results), written into the output blocks in
-    place with a cached ``Q``: a batch of a few dozen targets cost
-    ~45 µs, almost all of it per-operation overhead.
+    path (so bit-identical results), on each block's four entries gathered
+    into contiguous ``(K, 4)`` columns, with a cached ``Q``: on strided
+    2 × 2 views every operation cost several times more, and a batch of a
+    few dozen targets cost ~45 µs, almost all of it per-operation overhead.
     """
+    if P.size < 16 * 16:
+        return _predict_blocks(m, P, d, q)
+    out_m = m.copy()
+    out_m[..., 0:2] += d * m[..., 2:4]
+    P16 = np.ascontiguousarray(P).reshape(-1, 16)
+    Ppp, Ppv, Pvp, Pvv = P16[:, _PP], P16[:, _PV], P16[:, _VP], P16[:, _VV]
+    out = np.empty_like(P16)
+    # Ppp + d (Ppv + Pvp) + (d d) Pvv, left to right as in the general path
+    pp = Ppv + Pvp
+    pp *= d
+    pp += Ppp
+    pp += (d * d) * Pvv
+    dPvv = d * Pvv
+    out[:, _PP] = pp
+    out[:, _PV] = Ppv + dPvv
+    out[:, _VP] = Pvp + dPvv
+    out[:, _VV] = Pvv
+    out += _noise_of(d, q).reshape(16)
+    return out_m, out.reshape(P.shape)
+
+
+def _predict_blocks(m: FloatArray, P: FloatArray, d: float, q: float
+                    ) -> tuple[FloatArray, FloatArray]:
+    """:func:`_predict_scalar` for a handful of rows: in place on the 2 × 2 block views."""
     out_m = m.copy()
     out_m[..., 0:2] += d * m[..., 2:4]
     Ppp, Ppv = P[..., 0:2, 0:2], P[..., 0:2, 2:4]
