@@ -74,10 +74,14 @@ class PipelineParams:
         Seed of the random generator of stochastic stages (RBMC-DAF).
     range_margin : float
         Foreground returns farther than ``range_max − range_margin`` of their
-        scanner are not given to the detectors, metres (default 0: none
+        scanner are not given to the detectors, metres (default 0.3; 0 = none
         dropped).  Near its range limit a scanner returns a surface only now
         and then, so the background cannot learn it and it flickers as
-        foreground.
+        foreground: on the real demo bag (URG-04LX class, 5.6 m) a surface at
+        5.3 m held a false track in 75 % of the frames without the margin and
+        in 9 % with 0.3 m; the simulated 5.6 m room, whose returns stay
+        reliable up to the limit, loses 0.01 MOTA.  A 30 m scanner loses 1 %
+        of its range.
     """
 
     mode: Mode = "legs"
@@ -87,7 +91,7 @@ class PipelineParams:
     body_detections: Literal["objects", "segments"] = "objects"
     min_existence: float = 0.05
     seed: int = 0
-    range_margin: float = 0.0
+    range_margin: float = 0.3
 
     def __post_init__(self) -> None:
         check(self.mode in ("legs", "bodies"), f"mode = {self.mode!r}: expected legs or bodies")

@@ -154,3 +154,19 @@ def test_body_params_are_validated() -> None:
         TrackerParams(body_min_points=0)
     with pytest.raises(ConfigError, match="inline_across"):
         TrackerParams(inline_across=-1.0)
+
+
+def test_a_walker_whose_feet_do_not_confirm_is_confirmed_on_support() -> None:
+    # one sparse scanner: a walker's feet may never count as two coherent steps;
+    # the keep-alive support of a track that has moved walk_distance from where it
+    # was born confirms it after start_confirm, a static thing needs confirm_stationary
+    people = [Person((-4.0, 0.0), (1.2, 0.0), t0=3.0)]
+    first = {}
+    for walk in (0.5, 1e6):
+        tr = Tracker(TrackerParams(min_confirm_hits=1000, walk_distance=walk), area=400.0)
+        for det, _ in detections(people, 12.0, rate=15.0):
+            if tr.step(det) and walk not in first:
+                first[walk] = det.stamp_ns / NS_PER_S
+    p = TrackerParams()
+    assert first[0.5] - 3.0 <= p.start_confirm + 0.5
+    assert first[1e6] - 3.0 >= p.confirm_stationary - 0.1

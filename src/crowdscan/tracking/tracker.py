@@ -226,6 +226,13 @@ class TrackerParams:
         without walking in, still needs the full ``confirm_stationary`` (on
         the real demo bag one such leftover otherwise showed as a 4th track
         in 5 % of the frames).  ``start_confirm`` 0 disables.
+    walk_distance : float
+        A tentative track now farther than this from where it was born is
+        walking and gets the same fast confirmation on keep-alive support,
+        metres (default 0.5).  With one sparse scanner a walker's feet often
+        do not make two coherent steps; support that moves along with the
+        track is a person, a leftover stays put (robustness set-ups, one
+        361-beam scanner at 15 / 30 / 40 Hz: MOTA +0.04 / +0.02 / +0.02).
     max_coast : float
         A confirmed track without any support for this long ends, seconds
         (default 1.5: longer than the slowest step).
@@ -260,9 +267,13 @@ class TrackerParams:
         …after being that close for this long, seconds (default 0.3).
     duplicate_radius, duplicate_after : float
         A track without a hit for ``duplicate_after`` seconds (default 1.0)
-        within ``duplicate_radius`` metres (default 0.5) of a track that had a
+        within ``duplicate_radius`` metres (default 0.35) of a track that had a
         hit since is a duplicate of the same person and ends (one person's
         left and right feet must not feed two tracks); radius 0 disables.
+        With the body-centre measurements a person's second track no longer
+        drifts far; 0.5 also ended people standing 0.45 m from a neighbour
+        who had just stepped (``hall``: 14 → 10 ID switches at 0.35,
+        ``corridor`` 62 → 33).
     duplicate_speed : float
         Legs mode: two confirmed tracks are duplicates (``duplicate_radius``) or merge
         (``merge_distance``) only if their velocities differ by less than
@@ -332,6 +343,7 @@ class TrackerParams:
     confirm_stationary: float = 3.0
     start_window: float = 0.5
     start_confirm: float = 1.5
+    walk_distance: float = 0.5
     max_coast: float = 1.5
     tentative_coast: float = 1.0
     report_coast: float = 0.3
@@ -345,7 +357,7 @@ class TrackerParams:
     inline_distance: float = 0.5
     inline_across: float = 0.3
     inline_age: float = 2.0
-    duplicate_radius: float = 0.5
+    duplicate_radius: float = 0.35
     duplicate_after: float = 1.0
     duplicate_speed: float = 0.5
     stand_feet: int = 1
@@ -444,9 +456,11 @@ class Tracker:
         self.last_support_ns: IntArray = np.zeros(0, np.int64)
         self.support_since_ns: IntArray = np.zeros(0, np.int64)
         self.close_since_ns: IntArray = np.zeros(0, np.int64)
+        self.origin: FloatArray = np.zeros((0, 2))
 
     _FIELDS = ("ids", "mean", "cov", "anchor", "anchor2", "score", "status", "hits", "steps",
-               "born_ns", "last_hit_ns", "last_support_ns", "support_since_ns", "close_since_ns")
+               "born_ns", "last_hit_ns", "last_support_ns", "support_since_ns", "close_since_ns",
+               "origin")
 
     def _keep(self, keep: BoolArray) -> None:
         for name in self._FIELDS:
@@ -474,6 +488,7 @@ class Tracker:
             "last_support_ns": np.full(k, now, np.int64),
             "support_since_ns": np.full(k, now, np.int64),
             "close_since_ns": np.full(k, -1, np.int64),
+            "origin": xy.copy(),
         }
         self._next_id += k
         for name in self._FIELDS:
@@ -765,6 +780,9 @@ class Tracker:
         """Tracks born within ``start_window`` of the first frame (there when it began)."""
         p = self.params
         out: BoolArray = self.born_ns - self._first_ns <= p.start_window * NS_PER_S
+        # or walking: it has moved from where it was born (a leftover of the
+        # background stays put)
+        out |= np.hypot(*(self.mean[:, 0:2] - self.origin).T) >= p.walk_distance
         if p.start_confirm <= 0:
             out[:] = False
         return out
