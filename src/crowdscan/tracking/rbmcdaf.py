@@ -453,9 +453,10 @@ def align_to(ps: ParticleSet, reference: FloatArray, horizon: float = 1.0) -> In
         for larger groups).
     """
     Pn, T = ps.n_particles, ps.n_targets
-    ident = np.broadcast_to(np.arange(T), (Pn, T))
     if T < 2 or T > 4:
-        return ident.copy()
+        ident: IntArray = np.empty((Pn, T), dtype=np.int64)
+        ident[...] = np.arange(T)
+        return ident
     perms = _permutations(T)                                                  # (K, T)
     # compare where each would be `horizon` from now, so that two people at
     # one spot (a crossing) are told apart by their velocities
