@@ -818,7 +818,8 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                  allowed: BoolArray | None = None,
                  log_coherency: LogCoherency | None = None,
                  reference: FloatArray | None = None,
-                 fallback: IntArray | None = None) -> GroupStep:
+                 fallback: IntArray | None = None,
+                 moments: bool = True) -> GroupStep:
     """One full RBMC-DAF step for one group: predict, sample, weight, update, resample.
 
     Parameters
@@ -849,6 +850,12 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         ``-1`` none), reported instead of the mode when the mode holds less
         than ``override_mass`` (used here only with ``prune``; otherwise the
         caller applies the override).
+    moments : bool
+        Compute ``GroupStep.mean``/``cov`` (the particles' moments) and, with
+        ``report = "mode"``, ``marginal``; default True.  A caller that reports
+        the Kalman filter of the chosen association (``estimate =
+        "map_kalman"``) does not use them: False leaves them NaN (the
+        particles and the random stream are the same either way).
 
     Returns
     -------
@@ -890,14 +897,17 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     # reweighted samples estimate the posterior marginals
     # (a bincount sums each bin in the same order as np.add.at: particle by particle)
     n_t, width = pred.n_targets, zz.shape[0] + 1
-    marginal: FloatArray = np.bincount(
-        (np.arange(n_t)[None, :] * width + sa.assoc + 1).reshape(-1),
-        weights=np.repeat(np.exp(logw), n_t),
-        minlength=n_t * width).astype(np.float64, copy=False).reshape(n_t, width)
+    if moments or params.report != "mode":
+        marginal: FloatArray = np.bincount(
+            (np.arange(n_t)[None, :] * width + sa.assoc + 1).reshape(-1),
+            weights=np.repeat(np.exp(logw), n_t),
+            minlength=n_t * width).astype(np.float64, copy=False).reshape(n_t, width)
+    else:
+        marginal = np.full((n_t, width), np.nan)
     upd = update_particles(ParticleSet(pred.mean, pred.cov, logw, pred.stamp_ns, pred.anchor),
                            sa.assoc, zz, np.asarray(R, dtype=np.float64))
     ess = effective_sample_size(logw)
-    if reference is None or params.align_reference == "best":
+    if moments and (reference is None or params.align_reference == "best"):
         reference = upd.mean[int(np.argmax(logw))].copy()
     prune_to: IntArray | None = None
     if params.report == "mode":
@@ -945,10 +955,14 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                           None if upd.anchor is None else upd.anchor[idx])
     if consistent is not None:
         mean, cov = consistent
+    elif not moments:
+        mean, cov = np.full((n_t, 4), np.nan), np.full((n_t, 4, 4), np.nan)
     else:
         # the moments of the set that is kept, so that the tracker's Gaussian and
         # the particles stay one belief between steps
-        perm = align_to(upd, reference) if params.align_estimate else None
+        # (reference is set: moments is True here)
+        perm = (align_to(upd, reference) if params.align_estimate and reference is not None
+                else None)
         mean, cov = collapse(upd, perm)
     return GroupStep(upd, best, mean, cov, ess, bool(resampled), marginal, mode_mass)
 
@@ -1178,6 +1192,8 @@ class JointAssociation:
         order = sorted(range(len(members)), key=lambda k: -members[k].size)
         live: dict[tuple[int, ...], ParticleSet] = {}
         returned: dict[tuple[int, ...], FloatArray] = {}
+        # the particles' moments are reported only with estimate = "mean"
+        moments = self.params.estimate == "mean"
         for g in (members[k] for k in order if busy[k]):
             # sorted ids make the key independent of the caller's track order
             g = g[np.argsort(id_arr[g], kind="stable")]
@@ -1236,12 +1252,12 @@ class JointAssociation:
                                    rng=self.rng, params=self.params, log_extra=extra,
                                    p_detect=pd_all[g], clutter_density=clutter_density,
                                    log_coherency=log_coherency, reference=m[g],
-                                   fallback=fb_local)
+                                   fallback=fb_local, moments=moments)
             else:
                 res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[np.ix_(g, sel)], q=q,
                                    rng=self.rng, params=self.params, log_extra=extra,
                                    p_detect=pd_all[g], clutter_density=clutter_density,
-                                   reference=m[g], fallback=fb_local)
+                                   reference=m[g], fallback=fb_local, moments=moments)
             live[key] = res.particles
             a = np.where(res.assoc >= 0, sel[np.maximum(res.assoc, 0)], -1)
             fallback = False
