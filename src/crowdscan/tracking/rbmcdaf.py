@@ -1519,7 +1519,7 @@ class RBMCDAF:
         assigned = claims.copy()
         assigned[jr.joint] = jr.assoc[jr.joint]
         res = result_from_assignment(problem, pairs, assigned)
-        mean, cov = res.mean.copy(), res.cov.copy()
+        mean, cov = res.mean, res.cov       # fresh arrays of this call (result_from_assignment)
         mean[jr.joint], cov[jr.joint] = jr.mean[jr.joint], jr.cov[jr.joint]
         return AssociationResult(assigned, mean, cov, res.log_ratio, res.log_coherency,
                                  res.log_position)
