@@ -80,7 +80,7 @@ class PipelineParams:
         foreground: on the real demo bag (URG-04LX class, 5.6 m) a surface at
         5.3 m held a false track in 75 % of the frames without the margin and
         in 9 % with 0.3 m; the simulated 5.6 m room, whose returns stay
-        reliable up to the limit, loses 0.01 MOTA.  A 30 m scanner loses 1 %
+        reliable up to the limit, loses 0.01–0.02 MOTA.  A 30 m scanner loses 1 %
         of its range.
     """
 
