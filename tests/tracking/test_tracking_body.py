@@ -132,9 +132,15 @@ def test_observe_conditions_particles_and_keeps_the_group() -> None:
     post = kalman.update(r.mean[:1], r.cov[:1], body, Rb)[0]
     ja.observe([4], body, Rb, lead=0.0, q=0.5, stamp_ns=NS_PER_S // 10, posterior=post)
     after = ja.sets[key]
-    want_m, want_c = kalman.update(before.mean[:, 0], before.cov[:, 0], body, Rb)
-    np.testing.assert_allclose(after.mean[:, 0], want_m, atol=1e-12)
-    np.testing.assert_allclose(after.cov[:, 0], want_c, atol=1e-12)
+    # a particle gives the body centre to target 4 only if 4 is its target
+    # nearest to it (the other particles hold the swapped labelling)
+    near = (np.hypot(*(before.mean[:, 0, 0:2] - body[0]).T)
+            < np.hypot(*(before.mean[:, 1, 0:2] - body[0]).T))
+    assert near.any() and (~near).any()
+    want_m, want_c = kalman.update(before.mean[near, 0], before.cov[near, 0], body, Rb)
+    np.testing.assert_allclose(after.mean[near, 0], want_m, atol=1e-12)
+    np.testing.assert_allclose(after.cov[near, 0], want_c, atol=1e-12)
+    np.testing.assert_array_equal(after.mean[~near, 0], before.mean[~near, 0])
     np.testing.assert_array_equal(after.mean[:, 1], before.mean[:, 1])
     np.testing.assert_array_equal(after.log_weight, before.log_weight)
     # the caller's posterior now matches what the group returned: the next step

@@ -43,8 +43,8 @@ A step (:meth:`Tracker.step`)
    the state moved back by ``foot_lead`` (a linear map: exact).  The split by
    nearest track keeps people who walk side by side apart, and the frame-rate
    measurements keep the velocity right between the feet.  Measured on
-   ``hall`` (60 s, seed 1): MOTP 0.136 → 0.065 m, ID switches 58 → 16,
-   [C] success ratio 60 → 87 %.  The stateful association conditions its own
+   ``hall`` (60 s, seed 1, RBMC-DAF), with the rules below: MOTP 0.140 →
+   0.064 m, ID switches 54 → 10, [C] success ratio 61 → 89 %.  The stateful association conditions its own
    beliefs on the same measurements (:meth:`AssociationStrategy.observe`).
    Two tracks on one walker's two legs — a newborn one on a tracked person's
    other leg — would each keep their leg's points; they lie one behind the
