@@ -44,8 +44,9 @@ A step (:meth:`Tracker.step`)
    nearest track keeps people who walk side by side apart, and the frame-rate
    measurements keep the velocity right between the feet.  Measured on
    ``hall`` (60 s, seed 1, RBMC-DAF), with the rules below: MOTP 0.140 →
-   0.064 m, ID switches 54 → 10, [C] success ratio 61 → 89 %.  The stateful association conditions its own
-   beliefs on the same measurements (:meth:`AssociationStrategy.observe`).
+   0.064 m, ID switches 54 → 10, [C] success ratio 61 → 89 %.  The stateful
+   association conditions its own beliefs on the same measurements
+   (:meth:`AssociationStrategy.observe`).
    Two tracks on one walker's two legs — a newborn one on a tracked person's
    other leg — would each keep their leg's points; they lie one behind the
    other on the common heading and merge (``inline_*``).
@@ -125,6 +126,8 @@ from crowdscan.types import (
 )
 
 _TENTATIVE, _CONFIRMED = 0, 1
+# below this many point pairs a brute-force distance matrix beats a k-d tree
+_BRUTE_PAIRS = 20_000
 
 
 @dataclass(frozen=True)
@@ -698,12 +701,21 @@ class Tracker:
         r = p.keepalive_radius
         # near the track's position or its last foot: a person who stops has
         # their feet behind the coasting prediction
-        # one tree over positions and last feet: index k < n is track k's position,
-        # k >= n its last foot
-        dist, owner = cKDTree(np.concatenate([self.mean[:, 0:2], self.anchor])).query(
-            pts, distance_upper_bound=r)
+        # one search over positions and last feet: index k < n is track k's position,
+        # k >= n its last foot (an exact tie goes to the lowest index)
+        ref = np.concatenate([self.mean[:, 0:2], self.anchor])
+        if ref.shape[0] * pts.shape[0] <= _BRUTE_PAIRS:
+            # a few dozen tracks: the squared distances to all, as the tree sums
+            # them (dx² + dy² against r², the same floats); a tree build cost more
+            dx = pts[:, None, 0] - ref[None, :, 0]
+            dy = pts[:, None, 1] - ref[None, :, 1]
+            d2 = dx * dx + dy * dy
+            owner = np.argmin(d2, axis=1)
+            ok = d2[np.arange(pts.shape[0]), owner] < r * r
+        else:
+            dist, owner = cKDTree(ref).query(pts, distance_upper_bound=r)
+            ok = np.isfinite(dist)
         owner = np.where(owner >= n, owner - n, owner)
-        ok = np.isfinite(dist)
         if not ok.any():
             return supported, count
         owner = owner[ok]
