@@ -258,6 +258,12 @@ def assign_max_ratio(pairs: GatedPairs, n: int, m: int) -> IntArray:
     if not good.any():
         return out
     rows, cols, lr = pairs.rows[good], pairs.cols[good], pairs.log_ratio[good]
+    if np.bincount(rows).max() == 1 and np.bincount(cols).max() == 1:
+        # no target and no measurement in two positive pairs (most frames): the
+        # assignment takes every pair, as linear_sum_assignment would (each row
+        # and column of its matrix holds one negative cost, all strictly < 0)
+        out[rows] = cols
+        return out
     ur, ri = np.unique(rows, return_inverse=True)
     uc, ci = np.unique(cols, return_inverse=True)
     cost = np.zeros((ur.size, uc.size))
