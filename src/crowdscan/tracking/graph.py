@@ -102,6 +102,23 @@ def region_radii(cov: FloatArray, params: GraphParams) -> FloatArray:
     return radii
 
 
+# up to this many targets the close pairs come from all T(T−1)/2 pairs, not a tree
+_BRUTE_TARGETS = 120
+_UPPER: dict[int, tuple[IntArray, IntArray]] = {}
+
+
+def _upper_pairs(n: int) -> tuple[IntArray, IntArray]:
+    """``np.triu_indices(n, 1)`` (row-major: sorted by i, then j), memoised read-only."""
+    out = _UPPER.get(n)
+    if out is None:
+        iu, ju = np.triu_indices(n, 1)
+        iu, ju = iu.astype(np.int64), ju.astype(np.int64)
+        iu.setflags(write=False)
+        ju.setflags(write=False)
+        out = _UPPER[n] = (iu, ju)
+    return out
+
+
 def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
                       gated: BoolArray | None = None) -> tuple[IntArray, IntArray, FloatArray]:
     """The links of the correlation graph.
@@ -140,12 +157,21 @@ def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
         # every region has the same radius: a k-d tree finds the close pairs
         # in O(T log T) instead of the T × T distance matrix
         reach = 2.0 * params.region_radius + params.link_distance
-        pairs = cKDTree(m[:, 0:2]).query_pairs(np.nextafter(reach, 0.0),
-                                               output_type="ndarray")
+        r = float(np.nextafter(reach, 0.0))
+        if T <= _BRUTE_TARGETS:
+            # a few dozen targets: every pair's squared distance (dx² + dy² against
+            # r², the same floats as the tree's query_pairs), in (i, j) order
+            iu, ju = _upper_pairs(T)
+            dx = m[iu, 0] - m[ju, 0]
+            dy = m[iu, 1] - m[ju, 1]
+            k = np.flatnonzero(dx * dx + dy * dy <= r * r)
+            pairs = np.stack([iu[k], ju[k]], axis=1)
+        else:
+            pairs = cKDTree(m[:, 0:2]).query_pairs(r, output_type="ndarray")
+            pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
         if pairs.size == 0:
             empty = np.zeros(0, np.int64)
             return empty, empty.copy(), np.zeros(0)
-        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
         d = m[pairs[:, 0], 0:2] - m[pairs[:, 1], 0:2]
         gap = np.sqrt(np.einsum("ij,ij->i", d, d)) - 2.0 * params.region_radius
         keep = gap < params.link_distance
