@@ -1194,6 +1194,9 @@ class JointAssociation:
         returned: dict[tuple[int, ...], FloatArray] = {}
         # the particles' moments are reported only with estimate = "mean"
         moments = self.params.estimate == "mean"
+        upd_rows: list[IntArray] = []
+        upd_cols: list[IntArray] = []
+        pending: list[tuple[tuple[int, ...], IntArray]] = []
         for g in (members[k] for k in order if busy[k]):
             # sorted ids make the key independent of the caller's track order
             g = g[np.argsort(id_arr[g], kind="stable")]
@@ -1228,9 +1231,8 @@ class JointAssociation:
                     out_assoc[g] = a
                     taken[a[hit]] = True
                     if hit.any():
-                        rows = g[hit]
-                        out_m[rows], out_P[rows] = kalman.update(m[rows], P[rows], zz[a[hit]],
-                                                                 Rb[rows, a[hit]])
+                        upd_rows.append(g[hit])
+                        upd_cols.append(a[hit])
                     continue
             per_particle = (anchor is not None and coherency_term is not None
                             and log_coherency is not None and extra is not None)
@@ -1274,17 +1276,22 @@ class JointAssociation:
             if fallback or self.params.estimate == "map_kalman":
                 # the particles settle who took which foot; the reported Gaussian
                 # is the Kalman filter of that decision (no mixture spread)
-                gm, gP = m[g].copy(), P[g].copy()
+                # (all groups' Kalman updates are one batch after the loop: row by
+                # row the same numbers; later groups read only the inputs)
                 hit = a >= 0
                 if hit.any():
-                    ai = a[hit]
-                    gm[hit], gP[hit] = kalman.update(m[g][hit], P[g][hit], zz[ai],
-                                                     Rb[g[hit], ai])
-                out_m[g], out_P[g] = gm, gP
-                returned[key] = gm
+                    upd_rows.append(g[hit])
+                    upd_cols.append(a[hit])
+                pending.append((key, g))
             else:
                 out_m[g], out_P[g] = res.mean, res.cov
                 returned[key] = res.mean
+        if upd_rows:
+            rows, cols_ = np.concatenate(upd_rows), np.concatenate(upd_cols)
+            out_m[rows], out_P[rows] = kalman.update(m[rows], P[rows], zz[cols_],
+                                                     Rb[rows, cols_])
+        for key, g in pending:
+            returned[key] = out_m[g]
         # sets of groups that dissolved are dropped: their members already hold
         # the moment-matched Gaussians the last step returned
         self.sets = live
