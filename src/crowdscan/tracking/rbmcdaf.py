@@ -1349,26 +1349,31 @@ class JointAssociation:
             meas[cols] = rows
             urow = meas[ucol]
             obs = np.flatnonzero(urow >= 0)
-            mean = um[inverse].reshape(n_p, n_t, 4)
-            cov = uc[inverse].reshape(n_p, n_t, 4, 4)
             if obs.size:
                 mo, co = kalman.predict(um[obs], uc[obs], -lead, 0.0)
                 mo, co = kalman.update(mo, co, zz[urow[obs]], RR[urow[obs]])
-                vm, vc = um.copy(), uc.copy()
-                vm[obs], vc[obs] = kalman.predict(mo, co, lead, 0.0)
+                # rows U + u of the table are distinct row u updated (the others
+                # copies), so each particle's Gaussian is one row picked by index
+                tm = np.concatenate([um, um[obs]])
+                tc = np.concatenate([uc, uc[obs]])
+                up = np.full(um.shape[0], -1, dtype=np.int64)
+                up[obs] = um.shape[0] + np.arange(obs.size)
+                tm[um.shape[0]:], tc[um.shape[0]:] = kalman.predict(mo, co, lead, 0.0)
                 # each particle splits the body points by its own nearest target,
                 # as the caller did with its estimates: a particle whose labelling
                 # puts another of its targets nearer to the body centre does not
                 # give it to this one
-                body = mean[:, :, 0:2] - lead * mean[:, :, 2:4]           # (P, T, 2)
+                body = (um[:, 0:2] - lead * um[:, 2:4])[inverse].reshape(n_p, n_t, 2)
                 zt = zz[meas[cols]]                                       # (K, 2)
                 d2 = np.sum((body[:, None, :, :] - zt[None, :, None, :]) ** 2, axis=-1)
                 take = np.zeros((n_p, n_t), dtype=bool)
                 take[:, cols] = np.argmin(d2, axis=2) == np.asarray(cols)[None, :]
-                upd_m = vm[inverse].reshape(n_p, n_t, 4)
-                upd_c = vc[inverse].reshape(n_p, n_t, 4, 4)
-                mean = np.where(take[:, :, None], upd_m, mean)
-                cov = np.where(take[:, :, None, None], upd_c, cov)
+                pick = np.where(take.reshape(-1), up[inverse], inverse)
+                mean = tm[pick].reshape(n_p, n_t, 4)
+                cov = tc[pick].reshape(n_p, n_t, 4, 4)
+            else:
+                mean = um[inverse].reshape(n_p, n_t, 4)
+                cov = uc[inverse].reshape(n_p, n_t, 4, 4)
             self.sets[key] = ParticleSet(mean, cov, ps.log_weight, int(stamp_ns), ps.anchor)
             before = self._returned.get(key)
             if before is not None:
