@@ -68,13 +68,22 @@ def simulate_frames(preset: str, seconds: float, seed: int) -> tuple[Any, list[A
 
 def run_pipeline(sim: Any, frames: list[Any], association: str, seed: int = 0,
                  mode: str = "legs") -> dict[str, Any]:
-    """Every frame through the pipeline: ms per frame by stage, metrics, detections."""
+    """Every frame through the pipeline: ms per frame by stage, metrics, detections.
+
+    The background is learned from the simulator's empty scene first (as
+    ``crowdscan track --learn background.mcap``), so that every frame is
+    tracked: learning in-recording would leave the first ``learn_time``
+    seconds without foreground, and their nearly free frames would dilute
+    the cost per frame (and the metrics).
+    """
     from crowdscan.config import Config
     from crowdscan.evaluation.tracking import Hypotheses, evaluate_tracking
     from crowdscan.pipeline import Pipeline
+    from crowdscan.simulation.writer import background_scans
 
     cfg = Config().with_pipeline(association=association, mode=mode, seed=seed)
     pipe = Pipeline(cfg, sim.scanners)
+    pipe.background.learn(background_scans(sim))
     t_, i_, x_, y_, ft = [], [], [], [], []
     stages: dict[str, float] = {}
     detections = []

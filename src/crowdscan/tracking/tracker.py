@@ -627,7 +627,7 @@ class Tracker:
             # optionally, a track that never walked is a person standing still
             # only if both feet are seen: a static leftover maximum is one spot
             gains = kept & ~hit & ((feet >= p.stand_feet) | (self.steps >= p.min_confirm_hits))
-            rate = np.where(self._from_start(), p.support_rate * self._start_speedup(),
+            rate = np.where(self._fast_confirm(), p.support_rate * self._start_speedup(),
                             p.support_rate)
             self.score[gains] += rate[gains] * dt
         self.last_support_ns[supported] = now
@@ -782,14 +782,15 @@ class Tracker:
         if p.confirm_stationary > 0:
             # a person standing from the start lands no second foot: a track that has
             # lived long enough on keep-alive support with a confirming score
-            wait = np.where(self._from_start(), p.confirm_stationary / self._start_speedup(),
+            wait = np.where(self._fast_confirm(), p.confirm_stationary / self._start_speedup(),
                             p.confirm_stationary)
             by_standing = ((now - self.born_ns >= wait * NS_PER_S)
                            & (self.score >= p.confirm_score))
         self.status[tent & (by_score | by_standing)] = _CONFIRMED
 
-    def _from_start(self) -> BoolArray:
-        """Tracks born within ``start_window`` of the first frame (there when it began)."""
+    def _fast_confirm(self) -> BoolArray:
+        """Tracks confirmed on support after ``start_confirm``: there when the recording
+        began (born within ``start_window`` of the first frame) or walking."""
         p = self.params
         out: BoolArray = self.born_ns - self._first_ns <= p.start_window * NS_PER_S
         # or walking: it has moved from where it was born (a leftover of the
