@@ -19,7 +19,7 @@ CROWDSCAN = str(Path(sys.executable).with_name("crowdscan"))
 def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("robust_kill")
     world = World([hokuyo("/scan", "laser", (0.3, 0.3, math.pi / 4))], standard_people(3),
-                  duration=30.0, start_s=1.7e9)
+                  duration=120.0, start_s=1.7e9)
     return generate(world, root / "rec", fmt="ros1", tf="flat").path
 
 
@@ -41,7 +41,9 @@ def test_interrupted_track_leaves_no_partial_output(recording: Path, tmp_path: P
     out = tmp_path / "out"
     proc = subprocess.Popen([CROWDSCAN, "track", str(recording), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    time.sleep(2.0)  # somewhere in the run (or after it: then everything is complete)
+    # well inside the run (~6 s for the 120 s recording on this machine; a faster one
+    # that finishes first leaves everything complete, which is checked too)
+    time.sleep(2.0)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     names = ("tracks.csv", "counts.csv", "config.toml")
