@@ -111,12 +111,12 @@ def test_tracking_lowrate_room_10hz(room: Path, tmp_path: Path, association: str
     m = json.loads(r.output)
     tracks = read_tracks_csv(tmp_path / "tracks.csv")
     per_person = np.unique(tracks.track_id).size / m["trajectories"]
-    # measured (independent / rbmcdaf): MOTA 0.780 / 0.764, IDF1 0.725 / 0.714,
-    # 8 / 8 ids for 4 people; before the low-rate fixes 0.690 / 0.703,
-    # 0.639 / 0.641, 11 / 10 ids
-    assert m["mota"] > 0.72
-    assert m["idf1"] > 0.66
-    assert per_person <= 2.25
+    # measured (independent / rbmcdaf): MOTA 0.842 / 0.853, IDF1 0.755 / 0.754,
+    # 7 / 6 ids for 4 people; before the body-centre measurements 0.780 / 0.764,
+    # 0.725 / 0.714, 8 / 8 ids; before the low-rate fixes 0.690 / 0.703
+    assert m["mota"] > 0.80
+    assert m["idf1"] > 0.70
+    assert per_person <= 2.0
 
 
 @pytest.mark.skipif(not REAL.exists(), reason="real demo bag not available")
@@ -134,14 +134,17 @@ def test_tracking_lowrate_real_bag_bounded_ids(tmp_path: Path) -> None:
     life = last - first
     # 2–3 people walk back and forth for ~115 s after the 10 s of learning; they
     # leave the 5.6 m range and hide each other from the one scanner, so some
-    # breaks are unavoidable.  Measured: 32 ids (was 62), median life 5.9 s (was
-    # 3.3 s), 6 ids of static tracks (was 12)
-    assert ids.size <= 40
-    assert np.median(life) >= 5.0
-    # frames after learning: measured 1 / 2 / 3 / 4 / 5 tracks in 0.4 / 12.6 / 58.5 /
-    # 28.1 / 0.3 % (was 7 / 30 / 44 / 19 / 0 %)
+    # breaks are unavoidable.  Measured: 7 ids, median life 49.5 s, 1 static id
+    # (before the body-centre measurements and the 0.3 m range margin: 32 ids,
+    # median 5.9 s, 6 static; before the low-rate fixes 62 ids, 3.3 s, 12)
+    assert ids.size <= 12
+    assert np.median(life) >= 30.0
+    # frames after learning: measured 2 / 3 / 4 tracks in 1.1 / 89.5 / 9.3 % (the
+    # 4th: a leftover 5.28 m out, inside the margin; before: 1 / 2 / 3 / 4 / 5 in
+    # 0.4 / 12.6 / 58.5 / 28.1 / 0.3 %)
     n = np.asarray(counts.count)[108:]
     assert np.mean((n >= 1) & (n <= 4)) >= 0.95
+    assert np.mean(n >= 4) < 0.15
     # static tracks: confirmed tracks that never move more than half a metre
     ext = np.zeros(ids.size)
     for axis in (tracks.x, tracks.y):
@@ -150,23 +153,23 @@ def test_tracking_lowrate_real_bag_bounded_ids(tmp_path: Path) -> None:
         np.minimum.at(lo, inverse, axis)
         np.maximum.at(hi, inverse, axis)
         ext = np.hypot(ext, hi - lo)
-    assert int(np.sum(ext < 0.5)) <= 8
+    assert int(np.sum(ext < 0.5)) <= 2
 
 
 @pytest.mark.skipif(not REAL.exists(), reason="real demo bag not available")
 def test_tracking_lowrate_real_bag_range_margin(tmp_path: Path) -> None:
     # the flickering surface at 5.3 m of the 5.6 m range gives the frames with a
     # 4th track; [pipeline] range_margin = 0.5 drops it (measured: frames with
-    # 4+ tracks 28 % → 1.5 %, 27 ids)
+    # 4+ tracks 9.3 % at the default 0.3 → 0 %, 3 tracks in 97.9 %, 6 ids)
     (tmp_path / "c.toml").write_text("[pipeline]\nrange_margin = 0.5\n")
     r = CliRunner().invoke(main, ["track", str(REAL), "--out", str(tmp_path / "t"),
                                   "--association", "independent",
                                   "--config", str(tmp_path / "c.toml")])
     assert r.exit_code == 0, r.output
     n = np.asarray(read_counts_csv(tmp_path / "t" / "counts.csv").count)[108:]
-    assert np.mean(n >= 4) < 0.05
+    assert np.mean(n >= 4) < 0.02
     assert np.mean((n >= 1) & (n <= 3)) >= 0.95
-    assert np.unique(read_tracks_csv(tmp_path / "t" / "tracks.csv").track_id).size <= 35
+    assert np.unique(read_tracks_csv(tmp_path / "t" / "tracks.csv").track_id).size <= 10
 
 
 def test_tracking_lowrate_range_margin_is_validated() -> None:
