@@ -49,9 +49,11 @@ def test_hall_legs_mode_mota_floor(hall) -> None:
     assert np.unique(hall.gt.time, return_counts=True)[1].max() >= 40
     hyp, times = _track(hall, _config("legs"))
     m = evaluate_tracking(hyp, _after(hall.gt, LEARN + 2.0), frame_times=times)
-    assert m.mota > 0.5, m
-    assert m.motp < 0.25
-    assert m.idf1 > 0.5
+    # measured: MOTA 0.813, MOTP 0.080 m, IDF1 0.892, 2 ID switches (the first
+    # seconds after the short learning window hold most of the misses)
+    assert m.mota > 0.75, m
+    assert m.motp < 0.12
+    assert m.idf1 > 0.8
 
 
 def test_seeded_pipeline_runs_are_identical(hall) -> None:
