@@ -31,7 +31,6 @@ the recording to the nanosecond — otherwise :class:`~crowdscan.errors.InputErr
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -112,7 +111,13 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
     """
     from rosbags.typesys import Stores, get_typestore
 
-    from crowdscan.io.rosbag import mcap_writer, open_recording
+    from crowdscan.io.rosbag import (
+        laserscan_message,
+        mcap_writer,
+        open_recording,
+        ros_time,
+        tf_static_message,
+    )
 
     tracks = load_tracks(results_dir)
     target = Path(out)
@@ -120,7 +125,7 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
         raise InputError(f"{target}: is a folder, expected an .mcap file path")
     store = get_typestore(Stores.ROS2_HUMBLE)
     T = store.types
-    Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
+    Header = T["std_msgs/msg/Header"]
     Marker, MarkerArray = T["visualization_msgs/msg/Marker"], T[MARKER_ARRAY]
     # marker types and actions (constants of visualization_msgs/Marker)
     ARROW, CUBE, CYLINDER, TEXT = 0, 1, 3, 9
@@ -128,17 +133,12 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
     Pose, Point = T["geometry_msgs/msg/Pose"], T["geometry_msgs/msg/Point"]
     Quaternion, Vector3 = T["geometry_msgs/msg/Quaternion"], T["geometry_msgs/msg/Vector3"]
     ColorRGBA, Duration = T["std_msgs/msg/ColorRGBA"], T["builtin_interfaces/msg/Duration"]
-    LaserScan = T[LASERSCAN]
-    TFMessage, TransformStamped, Transform = (T[TFMESSAGE],
-                                              T["geometry_msgs/msg/TransformStamped"],
-                                              T["geometry_msgs/msg/Transform"])
 
     def stamp(ns: int) -> Any:
-        return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+        return ros_time(store, ns)
 
     ident = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
     forever = Duration(sec=0, nanosec=0)
-    empty_f32 = np.zeros(0, np.float32)
 
     def marker(header: Any, ns: str, mid: int, mtype: int, pose: Any, scale: Any,
                color: Any, *, points: list[Any] | None = None, text: str = "",
@@ -231,26 +231,14 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
                     t0 = scan.stamp_ns
                     tf = [s for s in rec.scanners if s.frame_id != rec.fixed_frame]
                     if tf:
-                        msg = TFMessage(transforms=[TransformStamped(
-                            header=Header(stamp=stamp(t0), frame_id=rec.fixed_frame),
-                            child_frame_id=s.frame_id,
-                            transform=Transform(
-                                translation=Vector3(x=s.pose.x, y=s.pose.y, z=0.0),
-                                rotation=Quaternion(x=0.0, y=0.0, z=math.sin(s.pose.yaw / 2),
-                                                    w=math.cos(s.pose.yaw / 2))))
-                            for s in tf])
+                        msg = tf_static_message(store, tf, rec.fixed_frame, t0)
                         conn = writer.add_connection("/tf_static", TFMESSAGE, typestore=store)
                         writer.write(conn, t0, store.serialize_cdr(msg, TFMESSAGE))
                         counts["/tf_static"] += 1
                     tf_written = True
                 sc = scan.scanner
-                msg = LaserScan(
-                    header=Header(stamp=stamp(scan.stamp_ns), frame_id=sc.frame_id),
-                    angle_min=sc.angle_min, angle_max=sc.angle_max,
-                    angle_increment=sc.angle_increment, time_increment=sc.time_increment,
-                    scan_time=sc.scan_time, range_min=sc.range_min, range_max=sc.range_max,
-                    ranges=np.asarray(scan.ranges, dtype=np.float32), intensities=empty_f32)
-                writer.write(conns[sc.name], scan.stamp_ns, store.serialize_cdr(msg, LASERSCAN))
+                writer.write(conns[sc.name], scan.stamp_ns,
+                             store.serialize_cdr(laserscan_message(store, sc, scan), LASERSCAN))
                 counts[sc.name] += 1
                 for fr in assembler.push(scan):
                     write_frame(fr)

@@ -720,18 +720,7 @@ def write_recording(
     if len(set(names)) != len(names):
         raise InputError(f"{target}: scanner names are not unique: {names}")
     store = get_typestore(Stores.ROS2_HUMBLE)
-    T = store.types
-    LaserScan, Header, Time = (T[LASERSCAN], T["std_msgs/msg/Header"],
-                               T["builtin_interfaces/msg/Time"])
-    TFMessage, TransformStamped, Transform = (T[TFMESSAGE], T["geometry_msgs/msg/TransformStamped"],
-                                              T["geometry_msgs/msg/Transform"])
-    Vector3, Quaternion = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
     by_name = {s.name: s for s in scanners}
-    empty = np.zeros(0, np.float32)
-
-    def stamp(ns: int) -> Any:
-        return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
-
     iterator = iter(scans)
     first = next(iterator, None)
     with mcap_writer(target) as writer:
@@ -741,17 +730,9 @@ def write_recording(
         if tf:
             t0 = first.stamp_ns if first is not None else 0
             t0 = t0 if 0 <= t0 < _MAX_STAMP_NS else 0  # the scan loop reports it
-            msg = TFMessage(transforms=[
-                TransformStamped(
-                    header=Header(stamp=stamp(t0), frame_id=fixed_frame),
-                    child_frame_id=s.frame_id,
-                    transform=Transform(
-                        translation=Vector3(x=s.pose.x, y=s.pose.y, z=0.0),
-                        rotation=Quaternion(x=0.0, y=0.0, z=math.sin(s.pose.yaw / 2),
-                                            w=math.cos(s.pose.yaw / 2))))
-                for s in tf])
             tfconn = writer.add_connection(TF_STATIC, TFMESSAGE, typestore=store)
-            writer.write(tfconn, t0, store.serialize_cdr(msg, TFMESSAGE))
+            writer.write(tfconn, t0, store.serialize_cdr(
+                tf_static_message(store, tf, fixed_frame, t0), TFMESSAGE))
         if first is not None:
             for scan in _chain(first, iterator):
                 s = by_name.get(scan.scanner.name)
@@ -762,14 +743,43 @@ def write_recording(
                     raise InputError(f"{where(target, s.name, scan.index)}stamp "
                                      f"{scan.stamp_ns} ns does not fit a ROS2 time "
                                      f"(0 <= sec < 2**31)")
-                msg = LaserScan(
-                    header=Header(stamp=stamp(scan.stamp_ns), frame_id=s.frame_id),
-                    angle_min=s.angle_min, angle_max=s.angle_max,
-                    angle_increment=s.angle_increment, time_increment=s.time_increment,
-                    scan_time=s.scan_time, range_min=s.range_min, range_max=s.range_max,
-                    ranges=np.asarray(scan.ranges, dtype=np.float32), intensities=empty)
                 writer.write(conns[s.name], scan.stamp_ns,
-                             store.serialize_cdr(msg, LASERSCAN))
+                             store.serialize_cdr(laserscan_message(store, s, scan), LASERSCAN))
+
+
+def ros_time(store: Any, ns: int) -> Any:
+    """``builtin_interfaces/msg/Time`` of a stamp in ns (``store``: a rosbags typestore)."""
+    return store.types["builtin_interfaces/msg/Time"](sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+
+
+def laserscan_message(store: Any, scanner: Scanner, scan: Scan) -> Any:
+    """``sensor_msgs/msg/LaserScan`` of ``scan`` with ``scanner``'s geometry (float32 ranges)."""
+    T = store.types
+    s = scanner
+    return T[LASERSCAN](
+        header=T["std_msgs/msg/Header"](stamp=ros_time(store, scan.stamp_ns),
+                                        frame_id=s.frame_id),
+        angle_min=s.angle_min, angle_max=s.angle_max,
+        angle_increment=s.angle_increment, time_increment=s.time_increment,
+        scan_time=s.scan_time, range_min=s.range_min, range_max=s.range_max,
+        ranges=np.asarray(scan.ranges, dtype=np.float32), intensities=np.zeros(0, np.float32))
+
+
+def tf_static_message(store: Any, scanners: Sequence[Scanner], fixed_frame: str,
+                      stamp_ns: int) -> Any:
+    """``tf2_msgs/msg/TFMessage``: each scanner's 2-D pose under ``fixed_frame`` at ``stamp_ns``."""
+    T = store.types
+    header = T["std_msgs/msg/Header"]
+    Vector3, Quaternion = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
+    return T[TFMESSAGE](transforms=[
+        T["geometry_msgs/msg/TransformStamped"](
+            header=header(stamp=ros_time(store, stamp_ns), frame_id=fixed_frame),
+            child_frame_id=s.frame_id,
+            transform=T["geometry_msgs/msg/Transform"](
+                translation=Vector3(x=s.pose.x, y=s.pose.y, z=0.0),
+                rotation=Quaternion(x=0.0, y=0.0, z=math.sin(s.pose.yaw / 2),
+                                    w=math.cos(s.pose.yaw / 2))))
+        for s in scanners])
 
 
 def _chain(first: Scan, rest: Iterator[Scan]) -> Iterator[Scan]:
