@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -128,6 +128,31 @@ def pipeline_hall(seconds: float = 30.0, seed: int = 1) -> dict[str, Any]:
     return out
 
 
+def _track_two(strategy: Any, pos: np.ndarray, vel: np.ndarray, sigma: float, seed: int,
+               dt: float = 0.1) -> Iterator[np.ndarray]:
+    """Two tracks started on the truth ``pos[0]``, ``vel``; yields their means after each
+    step 1.. of ``pos`` (90 % detection, ``sigma`` noise, shuffled detections)."""
+    from crowdscan.tracking import kalman
+    from crowdscan.tracking.association import AssociationProblem
+
+    rng = np.random.default_rng(seed)
+    mean = np.concatenate([pos[0], vel], axis=1)
+    cov = np.broadcast_to(np.diag([sigma**2, sigma**2, 0.1, 0.1]), (2, 4, 4)).copy()
+    for k in range(1, pos.shape[0]):
+        seen = rng.random(2) < 0.9
+        z = pos[k][seen] + rng.normal(0, sigma, (int(seen.sum()), 2))
+        z = z[rng.permutation(len(z))]
+        pm, pc = kalman.predict(mean, cov, dt, 0.5)
+        m = len(z)
+        prob = AssociationProblem(
+            np.array([1, 2]), mean, cov, np.full(2, dt), 0.5, pm, pc, mean[:, :2], z,
+            np.broadcast_to(np.eye(2) * sigma**2, (m, 2, 2)).copy(), np.zeros((2, 2, 2)),
+            np.ones(m), None, np.full(2, 0.9), 0.05, 11.8, 1.5)
+        res = strategy.associate(prob)
+        mean, cov = res.mean, res.cov
+        yield mean
+
+
 def crossings(n: int = 40, angle: float = 0.35, sigma: float = 0.12) -> dict[str, Any]:
     """Two people crossing at a shallow angle, ``n`` seeds: ID swaps of each association.
 
@@ -136,30 +161,15 @@ def crossings(n: int = 40, angle: float = 0.35, sigma: float = 0.12) -> dict[str
     detections; two tracks started on the truth.  A run counts as swapped
     when at the end each track is nearer the other person.
     """
-    from crowdscan.tracking import kalman
-    from crowdscan.tracking.association import AssociationProblem, IndependentMAP
+    from crowdscan.tracking.association import IndependentMAP
     from crowdscan.tracking.rbmcdaf import RBMCDAF
 
     def swapped(strategy: Any, seed: int) -> bool:
-        rng = np.random.default_rng(seed)
         dt, steps = 0.1, 80
         t = np.arange(steps) * dt - steps * dt / 2
         vel = 1.2 * np.array([[np.cos(angle), np.sin(angle)], [np.cos(angle), -np.sin(angle)]])
         pos = t[:, None, None] * vel[None]
-        mean = np.concatenate([pos[0], vel], axis=1)
-        cov = np.broadcast_to(np.diag([sigma**2, sigma**2, 0.1, 0.1]), (2, 4, 4)).copy()
-        for k in range(1, steps):
-            seen = rng.random(2) < 0.9
-            z = pos[k][seen] + rng.normal(0, sigma, (int(seen.sum()), 2))
-            z = z[rng.permutation(len(z))]
-            pm, pc = kalman.predict(mean, cov, dt, 0.5)
-            m = len(z)
-            prob = AssociationProblem(
-                np.array([1, 2]), mean, cov, np.full(2, dt), 0.5, pm, pc, mean[:, :2], z,
-                np.broadcast_to(np.eye(2) * sigma**2, (m, 2, 2)).copy(), np.zeros((2, 2, 2)),
-                np.ones(m), None, np.full(2, 0.9), 0.05, 11.8, 1.5)
-            res = strategy.associate(prob)
-            mean, cov = res.mean, res.cov
+        *_, mean = _track_two(strategy, pos, vel, sigma, seed, dt)
         same = np.linalg.norm(mean[:, :2] - pos[-1], axis=1).sum()
         return bool(np.linalg.norm(mean[:, :2] - pos[-1][::-1], axis=1).sum() < same)
 
@@ -178,33 +188,18 @@ def side_by_side(n: int = 20, gap: float = 0.4, sigma: float = 0.12) -> dict[str
     of the two tracks changes.  Also the pre-fix RBMC-DAF settings
     (``report = "marginal"``, ``estimate = "mean"``, no override, no relabel).
     """
-    from crowdscan.tracking import kalman
-    from crowdscan.tracking.association import AssociationProblem, IndependentMAP
+    from crowdscan.tracking.association import IndependentMAP
     from crowdscan.tracking.rbmcdaf import RBMCDAF
 
     def flips(strategy: Any, seed: int) -> int:
-        rng = np.random.default_rng(seed)
         dt, steps = 0.1, 100
         t = np.arange(steps) * dt
         sway = [0.1 * np.sin(2 * np.pi * t / 3 + k * np.pi) for k in range(2)]
         pos = np.stack([np.stack([1.2 * t, s * gap / 2 + sway[k]], axis=1)
                         for k, s in enumerate((1.0, -1.0))], axis=1)
         vel = np.array([[1.2, 0.0], [1.2, 0.0]])
-        mean = np.concatenate([pos[0], vel], axis=1)
-        cov = np.broadcast_to(np.diag([sigma**2, sigma**2, 0.1, 0.1]), (2, 4, 4)).copy()
         count, prev = 0, False
-        for k in range(1, steps):
-            seen = rng.random(2) < 0.9
-            z = pos[k][seen] + rng.normal(0, sigma, (int(seen.sum()), 2))
-            z = z[rng.permutation(len(z))]
-            pm, pc = kalman.predict(mean, cov, dt, 0.5)
-            m = len(z)
-            prob = AssociationProblem(
-                np.array([1, 2]), mean, cov, np.full(2, dt), 0.5, pm, pc, mean[:, :2], z,
-                np.broadcast_to(np.eye(2) * sigma**2, (m, 2, 2)).copy(), np.zeros((2, 2, 2)),
-                np.ones(m), None, np.full(2, 0.9), 0.05, 11.8, 1.5)
-            res = strategy.associate(prob)
-            mean, cov = res.mean, res.cov
+        for k, mean in enumerate(_track_two(strategy, pos, vel, sigma, seed, dt), start=1):
             same = np.linalg.norm(mean[:, :2] - pos[k], axis=1).sum()
             cur = bool(np.linalg.norm(mean[:, :2] - pos[k][::-1], axis=1).sum() < same)
             count += cur != prev
