@@ -663,7 +663,9 @@ class Tracker:
         # Python ints and floats in one call each, rows by iteration (the same
         # read-only views as mean[k]): per-track scalar indexing was most of this
         new, put = object.__new__, object.__setattr__
-        # as _estimate, with the four fields set as one __dict__ in one call, inline
+        # TrackEstimates on read-only rows of arrays made for this frame alone: the
+        # defensive copy of __post_init__ is skipped (it was a quarter of the
+        # tracker's time with 50 people), the four fields set as one __dict__
         return tuple([put(est := new(TrackEstimate), "__dict__",
                           {"id": i, "state": mk, "cov": ck, "existence": e}) or est
                       for i, mk, ck, e in
@@ -724,15 +726,10 @@ class Tracker:
         count = np.bincount(owner, minlength=n).astype(np.int64)
         standing = supported & ~hit & (now - self.last_hit_ns > p.stand_after * NS_PER_S)
         if standing.any():
-            cnt = count.astype(np.float64)
-            cx = np.bincount(owner, weights=pts[:, 0], minlength=n)
-            cy = np.bincount(owner, weights=pts[:, 1], minlength=n)
             rows = np.flatnonzero(standing)
-            centre = np.stack((cx[rows], cy[rows]), axis=1) / cnt[rows, None]
-            R = np.empty((rows.size, 2, 2))
-            R[...] = np.eye(2) * p.stand_sigma**2
-            self.mean[rows], self.cov[rows] = kalman.update(self.mean[rows], self.cov[rows],
-                                                            centre, R)
+            self.mean[rows], self.cov[rows] = kalman.update(
+                self.mean[rows], self.cov[rows], _centroids(owner, pts, count, rows),
+                _isotropic(rows.size, p.stand_sigma))
         return supported, count
 
     def _body_update(self, xy: FloatArray) -> None:
@@ -763,11 +760,8 @@ class Tracker:
         rows = np.flatnonzero(cnt >= p.body_min_points)
         if rows.size == 0:
             return
-        centre = np.stack((np.bincount(owner, weights=pts[:, 0], minlength=n)[rows],
-                           np.bincount(owner, weights=pts[:, 1], minlength=n)[rows]),
-                          axis=1) / cnt[rows, None]
-        R = np.empty((rows.size, 2, 2))
-        R[...] = np.eye(2) * p.body_sigma**2
+        centre = _centroids(owner, pts, cnt, rows)
+        R = _isotropic(rows.size, p.body_sigma)
         m, c = kalman.predict(self.mean[rows], self.cov[rows], -lead, 0.0)
         m, c = kalman.update(m, c, centre, R)
         self.mean[rows], self.cov[rows] = kalman.predict(m, c, lead, 0.0)
@@ -934,20 +928,21 @@ class Tracker:
         self._append(xy, cov, anchor, score, now)
 
 
-def _estimate(track_id: int, state: FloatArray, cov: FloatArray, existence: float
-              ) -> TrackEstimate:
-    """A TrackEstimate on read-only rows of the tracker's own fresh output arrays.
+def _centroids(owner: IntArray, pts: FloatArray, count: IntArray, rows: IntArray
+               ) -> FloatArray:
+    """(K, 2) mean of the points ``pts`` owned by each track of ``rows`` (``count`` per track)."""
+    n = count.size
+    xy = np.stack((np.bincount(owner, weights=pts[:, 0], minlength=n)[rows],
+                   np.bincount(owner, weights=pts[:, 1], minlength=n)[rows]), axis=1)
+    out: FloatArray = xy / count[rows, None]
+    return out
 
-    The arrays already have the right shapes and are read-only views of arrays
-    made for this frame alone, so the defensive copy in ``__post_init__`` is
-    skipped (it was a quarter of the tracker's time with 50 people).
-    """
-    est = object.__new__(TrackEstimate)
-    object.__setattr__(est, "id", track_id)
-    object.__setattr__(est, "state", state)
-    object.__setattr__(est, "cov", cov)
-    object.__setattr__(est, "existence", existence)
-    return est
+
+def _isotropic(k: int, sigma: float) -> FloatArray:
+    """(k, 2, 2) covariances ``σ² I`` (contiguous)."""
+    R = np.empty((k, 2, 2))
+    R[...] = np.eye(2) * sigma**2
+    return R
 
 
 def _cluster_seeds(xy: FloatArray, weight: FloatArray, radius: float
