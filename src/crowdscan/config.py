@@ -59,7 +59,7 @@ class PipelineParams:
         Static/dynamic separation (default ``reference``, [C] §3).
     association : {"independent", "rbmcdaf"}
         Independent MAP association ([C] §6.2) or RBMC-DAF for close groups
-        (§6.3) (default ``independent``).
+        (§6.3) (default ``rbmcdaf``).
     coverage_range : float
         Range cap (m) of the covered area used for the clutter density
         (default 15).
@@ -86,7 +86,7 @@ class PipelineParams:
 
     mode: Mode = "legs"
     background: Literal["reference", "occupancy"] = "reference"
-    association: Literal["independent", "rbmcdaf"] = "independent"
+    association: Literal["independent", "rbmcdaf"] = "rbmcdaf"
     coverage_range: float = 15.0
     body_detections: Literal["objects", "segments"] = "objects"
     min_existence: float = 0.05

@@ -57,13 +57,6 @@ def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | No
         changes["mode"] = mode
     if background is not None:
         changes["background"] = background
-    if association is None:
-        from crowdscan.tomlio import load_toml
-
-        table = load_toml(config) if config is not None else {}
-        pipeline_table = table.get("pipeline", {})
-        if not (isinstance(pipeline_table, dict) and "association" in pipeline_table):
-            association = "rbmcdaf"
     if association is not None:
         changes["association"] = association
     if changes:
