@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 from crowdscan.errors import ConfigError, InputError
+from crowdscan.legs import accumulation
 from crowdscan.legs.accumulation import (
     AccumulationParams,
     Accumulator,
+    _row_pairs,
     cell_keys,
     decode_keys,
     dense_density,
@@ -94,10 +96,12 @@ def test_two_feet_15cm_apart_are_separated() -> None:
     assert sum(int(d.new.sum()) for d in dets) == 2
 
 
-@pytest.mark.parametrize("recent", [0, 1, 3])
-def test_sparse_density_and_maxima_equal_dense_oracle(recent: int) -> None:
+@pytest.mark.parametrize(("recent", "peak_radius"), [(0, 0.12), (1, 0.12), (3, 0.12), (1, 0.17)])
+def test_sparse_density_and_maxima_equal_dense_oracle(recent: int, peak_radius: float) -> None:
+    # peak_radius 0.17 m (8 cells) reaches beyond the kernel's 6 cells: the
+    # suppression then searches its own pairs instead of the density's
     rng = np.random.default_rng(5)
-    params = AccumulationParams(window=0.2, recent=recent)
+    params = AccumulationParams(window=0.2, recent=recent, peak_radius=peak_radius)
     acc = Accumulator(params)
     frames = [np.vstack([foot(rng, c, n=4, noise=0.02) for c in
                          ([0.1, 0.1], [0.35, 0.2], [0.5, 0.6])] + [rng.uniform(0, 0.7, (5, 2))])
@@ -256,3 +260,30 @@ def test_key_pairs_equal_brute_force() -> None:
     want = {(i, j, int((diff[i, j] ** 2).sum()))
             for i, j in zip(*np.nonzero(np.abs(diff).max(axis=2) <= 3), strict=True)}
     assert got == want
+
+
+@pytest.mark.parametrize(("nx", "ny", "n", "by_rows"), [(40, 80, 100, False), (4, 600, 400, True)])
+def test_key_pairs_band_and_row_searches_agree(nx: int, ny: int, n: int, by_rows: bool,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """Band search (sparse cells) and row search (cells lined up along y) agree.
+
+    Both give the same pairs, and each query's pairs in ascending ``cj``: what
+    makes the per-query sums add their terms in one order.
+    """
+    rng = np.random.default_rng(10)
+    ij = np.stack((rng.integers(0, nx, n), rng.integers(0, ny, n)), axis=1)
+    keys = np.unique(cell_keys((ij + 0.5) * 0.02, 0.02))
+    q = np.concatenate((keys[rng.choice(keys.size, 30, replace=False)],
+                        cell_keys(np.array([[0.5, 0.5], [-3.0, 1.0]]), 0.02)))
+    calls = []
+    monkeypatch.setattr(accumulation, "_row_pairs",
+                        lambda *a: calls.append(1) or _row_pairs(*a))
+    for r in (0, 2, 6):
+        got = key_pairs(q, keys, r)
+        want = _row_pairs(q, keys, r)
+        for qi, cj, d2 in (got, want):
+            order = np.lexsort((cj, qi))
+            assert np.array_equal(order, np.argsort(qi, kind="stable"))  # cj ascending per query
+            assert set(zip(qi.tolist(), cj.tolist(), d2.tolist(), strict=True)) == set(
+                zip(want[0].tolist(), want[1].tolist(), want[2].tolist(), strict=True))
+    assert len(calls) == (3 if by_rows else 0)  # the path meant was taken

@@ -59,6 +59,11 @@ from crowdscan.types import NS_PER_S, BoolArray, Detections, FloatArray, IntArra
 #: cell indices are offset by this before packing two of them into one int64 key
 _OFFSET = 1 << 30
 _SHIFT = 31
+_MASK = (1 << _SHIFT) - 1
+#: key_pairs searches row by row when its bands hold more cells than this
+#: many times the square neighbourhood (a band costs ~10 cheap operations
+#: per cell, a row two binary searches)
+_BAND_LIMIT = 4
 #: frame intervals whose median is the frame period when it is not configured
 _PERIOD_FRAMES = 4
 
@@ -210,9 +215,13 @@ def _unique_sorted(a: IntArray) -> IntArray:
 def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArray, IntArray]:
     """All pairs (query cell, occupied cell) within Chebyshev distance ``r`` cells.
 
-    Keys sort like ``(ix, iy)``, so the occupied cells of one row ``ix`` with
-    ``|iy − iy_q| ≤ r`` are one contiguous run of ``keys``: two binary
-    searches per query and row find it, with no tree to build.
+    Keys sort like ``(ix, iy)``, so the occupied cells of rows ``ix − r … ix + r``
+    are one contiguous run of ``keys`` (the query's *band*): two binary
+    searches per query find it, and the band's cells with ``|iy − iy_q| ≤ r``
+    are the pairs — no tree to build.  When the bands hold many more cells
+    than the square (cells lined up along ``y``: a wall left in the
+    foreground), each of the ``2r + 1`` rows is searched on its own instead
+    (:func:`_row_pairs`); both give the same pairs in the same order per query.
 
     Parameters
     ----------
@@ -226,9 +235,40 @@ def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArr
     Returns
     -------
     qi, cj : (P,) ndarray of int64
-        Index into ``qkeys`` and into ``keys`` of every pair.
+        Index into ``qkeys`` and into ``keys`` of every pair.  Each query's
+        pairs appear in ascending ``cj`` (key order), so sums over a query's
+        pairs (``np.bincount(qi, weights=…)``) add their terms in one fixed
+        order whichever way the pairs were found.
     d2 : (P,) ndarray of int64
         Squared distance between the two cells, in cells².
+    """
+    q = qkeys.shape[0]
+    qx = qkeys >> _SHIFT
+    # the band of rows ix − r … ix + r: from the first key of row ix − r to
+    # the first key of row ix + r + 1 (one search call for both ends)
+    ends = np.searchsorted(keys, np.concatenate((qx - r, qx + r + 1)) << _SHIFT)
+    lo = ends[:q]
+    n = ends[q:] - lo
+    total = int(n.sum())
+    if total > _BAND_LIMIT * (2 * r + 1) * q:
+        return _row_pairs(qkeys, keys, r)
+    qi = np.repeat(np.arange(q, dtype=np.int64), n)
+    cj = np.repeat(lo - (np.cumsum(n) - n), n) + np.arange(total, dtype=np.int64)
+    kc = keys[cj]
+    dy = (kc & _MASK) - (qkeys & _MASK)[qi]
+    keep = np.abs(dy) <= r
+    qi, cj, dy = qi[keep], cj[keep], dy[keep]
+    dx = (kc[keep] >> _SHIFT) - qx[qi]
+    d2: IntArray = dx * dx + dy * dy
+    return qi, cj, d2
+
+
+def _row_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArray, IntArray]:
+    """:func:`key_pairs` by two binary searches per query and row (any layout).
+
+    Within one row the cells with ``|iy − iy_q| ≤ r`` are a contiguous run.
+    Pairs come row by row, and within a row by query; per query that is
+    ascending ``cj``, as :func:`key_pairs` promises.
     """
     rows = np.arange(-r, r + 1, dtype=np.int64)
     base = ((rows << _SHIFT)[:, None] + qkeys[None, :]).ravel()
@@ -277,7 +317,7 @@ def _cell_ij(xy: FloatArray, cell: float) -> IntArray:
 def decode_keys(keys: IntArray) -> IntArray:
     """(M,) keys → (M, 2) integer cell indices (inverse of :func:`cell_keys`)."""
     out: IntArray = np.stack(((keys >> _SHIFT) - _OFFSET,
-                              (keys & ((1 << _SHIFT) - 1)) - _OFFSET), axis=1)
+                              (keys & _MASK) - _OFFSET), axis=1)
     return out
 
 
@@ -624,29 +664,40 @@ class Accumulator:
         if not self._raw_keys.size:
             self._raw_keys = qkeys
             self._raw_vals = raw.astype(np.float64, copy=False)
-        above = np.flatnonzero(raw >= threshold_raw)
-        if above.size == 0:
+        above = raw >= threshold_raw
+        if not above.any():
             return empty
-        value = raw[above]
-        # suppression within peak_radius; candidates are in key order, so on a
-        # tie the lower key wins and exactly one cell of a plateau survives
+        # suppression within peak_radius: a candidate loses to a higher one, on a
+        # tie to the lower key (candidates are in key order), so that exactly one
+        # cell of a plateau survives
         rp = p.peak_radius / p.cell
-        ai, aj, ad2 = key_pairs(qkeys[above], qkeys[above], int(rp))
-        near = (ad2 <= rp * rp) & (ai != aj)
-        ai, aj = ai[near], aj[near]
-        beaten = (value[aj] > value[ai]) | ((value[aj] == value[ai]) & (aj < ai))
-        lose = np.zeros(above.size, bool)
-        lose[ai[beaten]] = True
-        win = above[~lose]
+        if int(rp) <= r:
+            # every pair within peak_radius is among the density's pairs: no second
+            # search.  Cells of the window that are no candidate never win (−inf);
+            # one that beats a candidate above the threshold is above it too.
+            pos = np.searchsorted(self._keys, qkeys)
+            value = np.full(self._keys.size, -np.inf)
+            value[pos] = raw
+            other, own = value[cj], raw[qi]
+            beaten = (d2 <= rp * rp) & ((other > own) | ((other == own) & (cj < pos[qi])))
+            loser = qi[beaten]
+        else:
+            cand = np.flatnonzero(above)
+            v = raw[cand]
+            ai, aj, ad2 = key_pairs(qkeys[cand], qkeys[cand], int(rp))
+            beaten = (ad2 <= rp * rp) & ((v[aj] > v[ai]) | ((v[aj] == v[ai]) & (aj < ai)))
+            loser = cand[ai[beaten]]
+        above[loser] = False
+        win = np.flatnonzero(above)
         # one mean-shift step: kernel-weighted mean of the cells around each maximum
         slot = np.full(qkeys.size, -1, np.int64)
         slot[win] = np.arange(win.size)
-        on = slot[qi] >= 0
-        sq, wq = slot[qi[on]], w[on]
-        cells = decode_keys(self._keys[cj[on]]).astype(np.float64)
+        sq = slot[qi]
+        on = sq >= 0
+        sq, wq, kc = sq[on], w[on], self._keys[cj[on]]
         wsum = np.bincount(sq, weights=wq, minlength=win.size)
-        mx = np.bincount(sq, weights=wq * cells[:, 0], minlength=win.size)
-        my = np.bincount(sq, weights=wq * cells[:, 1], minlength=win.size)
+        mx = np.bincount(sq, weights=wq * ((kc >> _SHIFT) - _OFFSET), minlength=win.size)
+        my = np.bincount(sq, weights=wq * ((kc & _MASK) - _OFFSET), minlength=win.size)
         xy = (np.stack((mx, my), axis=1) / wsum[:, None] + 0.5) * p.cell
         density: FloatArray = raw[win] / self._n_frames
         return xy, density
