@@ -190,26 +190,38 @@ def _check_window(window: float, period: float) -> None:
 
 def _pack(ij: IntArray) -> IntArray:
     """(N, 2) integer indices → sortable int64 keys (no range check)."""
-    k = ij.astype(np.int64) + _OFFSET
+    k = ij.astype(np.int64, copy=False) + _OFFSET
     out: IntArray = (k[:, 0] << _SHIFT) + k[:, 1]
     return out
 
 
-def _unique_sorted(a: IntArray) -> IntArray:
-    """``np.unique`` of a 1-D integer array, by sorting.
+def _sum_by_key(keys: IntArray, counts: IntArray | None = None) -> tuple[IntArray, IntArray]:
+    """Distinct ``keys``, sorted, and per key the sum of its ``counts`` (of ones when None).
 
-    Same result as ``np.unique(a)``; numpy ≥ 2.3 answers that call with a
-    hash table and a sort of the result, about ten times slower on the
-    few thousand keys of one frame.
+    What ``np.unique(keys, return_counts=True)`` — or ``return_inverse`` and
+    ``np.bincount`` — give, by one sort: numpy ≥ 2.3 answers ``np.unique``
+    with a hash table and a sort of the result, several times slower on the
+    few hundred keys of one frame.  Integer sums, so exact in any order; the
+    window's update sorts a few sorted runs, which a stable sort merges.
     """
-    s = np.sort(a.ravel())
-    if s.size == 0:
-        return s
-    keep = np.empty(s.size, dtype=bool)
-    keep[0] = True
-    np.not_equal(s[1:], s[:-1], out=keep[1:])
-    out: IntArray = s[keep]
-    return out
+    if counts is None:
+        s = np.sort(keys)
+    else:
+        order = np.argsort(keys, kind="stable")
+        s, counts = keys[order], counts[order]
+    first = np.empty(s.size, dtype=bool)
+    first[:1] = True
+    np.not_equal(s[1:], s[:-1], out=first[1:])
+    starts = np.flatnonzero(first)
+    if counts is None:
+        # run lengths (np.diff with append= costs more than the whole sort)
+        ends = np.empty_like(starts)
+        ends[:-1] = starts[1:]
+        ends[-1:] = s.size
+        total: IntArray = ends - starts
+    else:
+        total = np.add.reduceat(counts, starts) if s.size else counts
+    return s[starts], total
 
 
 def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArray, IntArray]:
@@ -385,11 +397,10 @@ class Accumulator:
         self._counts: IntArray = np.zeros(0, np.int64)
         self._last_stamp: int | None = None
         self._stamps: list[int] = []
-        # maxima followed for the dwell test: first position, first and last
+        # maxima followed for the dwell test: first position, (first, last)
         # time seen, reported yet (see step)
         self._anchor_xy: FloatArray = np.zeros((0, 2))
-        self._anchor_t0: IntArray = np.zeros(0, np.int64)
-        self._anchor_t1: IntArray = np.zeros(0, np.int64)
+        self._anchor_t: IntArray = np.zeros((0, 2), np.int64)
         self._anchor_done = np.zeros(0, bool)
         self._tree: cKDTree | None = None
         self._cells: FloatArray = np.zeros((0, 2))
@@ -427,18 +438,17 @@ class Accumulator:
                 period = self._period_ns / NS_PER_S
                 _check_window(self.params.window, period)
                 self._n_frames = max(1, round(self.params.window / period))
-        fkeys, fcounts = np.unique(cell_keys(points.xy, self.params.cell), return_counts=True)
-        self._frames.append((fkeys, fcounts.astype(np.int64)))
+        fkeys, fcounts = _sum_by_key(cell_keys(points.xy, self.params.cell))
+        self._frames.append((fkeys, fcounts))
+        # the window's counts: add the new frame, subtract the frames leaving
         parts_k = [self._keys, fkeys]
-        parts_c = [self._counts, fcounts.astype(np.int64)]
+        parts_c = [self._counts, fcounts]
         limit = self._n_frames or _PERIOD_FRAMES + 1
         while len(self._frames) > limit:
             old_k, old_c = self._frames.popleft()
             parts_k.append(old_k)
             parts_c.append(-old_c)
-        keys, inverse = np.unique(np.concatenate(parts_k), return_inverse=True)
-        counts = np.bincount(inverse, weights=np.concatenate(parts_c),
-                             minlength=keys.size).astype(np.int64)
+        keys, counts = _sum_by_key(np.concatenate(parts_k), np.concatenate(parts_c))
         keep = counts > 0
         self._keys, self._counts = keys[keep], counts[keep]
         self._tree = None
@@ -615,7 +625,7 @@ class Accumulator:
         if k <= 0 or k >= len(self._frames):
             return self._keys
         parts = [keys for keys, _ in list(self._frames)[-k:]]
-        out: IntArray = _unique_sorted(np.concatenate(parts)) if len(parts) > 1 else parts[0]
+        out: IntArray = _sum_by_key(np.concatenate(parts))[0] if len(parts) > 1 else parts[0]
         return out
 
     def maxima(self) -> tuple[FloatArray, FloatArray]:
@@ -770,29 +780,36 @@ class Accumulator:
         period = self._period_ns or round(p.memory * NS_PER_S) or 1
         memory_ns = max(round(p.memory * NS_PER_S), period)
         # forget anchors not seen for memory seconds
-        alive = now - self._anchor_t1 <= memory_ns + period // 4
-        a_xy, t0 = self._anchor_xy[alive], self._anchor_t0[alive]
-        t1, done = self._anchor_t1[alive], self._anchor_done[alive]
-        m = xy.shape[0]
+        alive = now - self._anchor_t[:, 1] <= memory_ns + period // 4
+        a_xy, a_t, done = self._anchor_xy[alive], self._anchor_t[alive], self._anchor_done[alive]
+        m, a = xy.shape[0], a_xy.shape[0]
+        # squared distance of every maximum to every anchor: a few dozen of each,
+        # so one (M, A) array is cheaper than a KD-tree built every frame; summed
+        # over the axes in order, as the KD-tree does
+        dx = xy[:, 0:1] - a_xy[:, 0]
+        dy = xy[:, 1:2] - a_xy[:, 1]
+        d2 = dx * dx + dy * dy
         owner = np.full(m, -1, np.int64)
-        if m and a_xy.shape[0]:
-            dist, idx = cKDTree(a_xy).query(xy, distance_upper_bound=p.still_radius)
-            owner = np.where(np.isfinite(dist), idx, -1)
+        if a:
+            # the nearest anchor closer than still_radius (on a tie the first)
+            still = np.where(d2 < p.still_radius * p.still_radius, d2, np.inf)
+            nearest = still.argmin(axis=1)
+            owner = np.where(np.isfinite(still.min(axis=1)), nearest, -1)
         fresh = np.flatnonzero(owner < 0)
-        owner[fresh] = a_xy.shape[0] + np.arange(fresh.size)
+        owner[fresh] = a + np.arange(fresh.size)
         a_xy = np.concatenate((a_xy, xy[fresh]))
-        t0 = np.concatenate((t0, np.full(fresh.size, now, np.int64)))
-        t1 = np.concatenate((t1, np.full(fresh.size, now, np.int64)))
+        a_t = np.concatenate((a_t, np.full((fresh.size, 2), now, np.int64)))
         done = np.concatenate((done, np.zeros(fresh.size, bool)))
-        t1[owner] = now
-        ripe = ~done[owner] & (now - t0[owner] + period >= round(p.dwell * NS_PER_S) - period // 4)
-        new = ripe.copy()
+        a_t[owner, 1] = now
+        ripe = ~done[owner] & (now - a_t[owner, 0] + period
+                               >= round(p.dwell * NS_PER_S) - period // 4)
+        new: BoolArray = ripe.copy()
         if ripe.any() and done.any():
-            # a reported anchor near, seen within memory: the same foot
-            rep = np.flatnonzero(done)
-            dist, _ = cKDTree(a_xy[rep]).query(xy[ripe], distance_upper_bound=p.new_radius)
-            new[ripe] = ~np.isfinite(dist)
+            # a reported anchor closer than new_radius, seen within memory: the
+            # same foot (only old anchors can be reported: d2's columns)
+            near = d2[ripe][:, done[:a]] < p.new_radius * p.new_radius
+            new[ripe] = ~near.any(axis=1)
         done[owner[ripe]] = True
-        self._anchor_xy, self._anchor_t0, self._anchor_t1 = a_xy, t0, t1
+        self._anchor_xy, self._anchor_t = a_xy, a_t
         self._anchor_done = done
         return new
