@@ -265,12 +265,13 @@ def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArr
     if total > _BAND_LIMIT * (2 * r + 1) * q:
         return _row_pairs(qkeys, keys, r)
     qi = np.repeat(np.arange(q, dtype=np.int64), n)
-    cj = np.repeat(lo - (np.cumsum(n) - n), n) + np.arange(total, dtype=np.int64)
+    cj = (lo - (np.cumsum(n) - n))[qi] + np.arange(total, dtype=np.int64)
     kc = keys[cj]
     dy = (kc & _MASK) - (qkeys & _MASK)[qi]
-    keep = np.abs(dy) <= r
-    qi, cj, dy = qi[keep], cj[keep], dy[keep]
-    dx = (kc[keep] >> _SHIFT) - qx[qi]
+    # indices, not a boolean mask: four arrays are cut by the same selection
+    sel = np.flatnonzero(np.abs(dy) <= r)
+    qi, cj, dy = qi[sel], cj[sel], dy[sel]
+    dx = (kc[sel] >> _SHIFT) - qx[qi]
     d2: IntArray = dx * dx + dy * dy
     return qi, cj, d2
 
@@ -404,11 +405,6 @@ class Accumulator:
         self._anchor_done = np.zeros(0, bool)
         self._tree: cKDTree | None = None
         self._cells: FloatArray = np.zeros((0, 2))
-        # raw window density of cells already evaluated since the last update
-        # (sorted keys, values): maxima() evaluates every recent cell and the
-        # coherency lines of one frame cross mostly those cells again
-        self._raw_keys: IntArray = np.zeros(0, np.int64)
-        self._raw_vals: FloatArray = np.zeros(0)
         r = p.radius_cells
         # squared cell distance → kernel weight, over the truncated square kernel
         self._w_table = np.exp(-0.5 * np.arange(2 * r * r + 1) * (p.cell / p.h) ** 2)
@@ -452,7 +448,6 @@ class Accumulator:
         keep = counts > 0
         self._keys, self._counts = keys[keep], counts[keep]
         self._tree = None
-        self._raw_keys, self._raw_vals = np.zeros(0, np.int64), np.zeros(0)
 
     def _cell_tree(self) -> cKDTree:
         if self._tree is None:
@@ -571,52 +566,24 @@ class Accumulator:
         Notes
         -----
         The pixels of [C] eq. 16, evaluated exactly by :func:`key_pairs`, once
-        per distinct cell (and cached until the next update): a cell with no
-        occupied cell within the kernel's support sums no pair and is
-        ``floor``.  (A pre-test against the occupied blocks' neighbourhood
-        cost more, rebuilt every frame, than the few empty cells it spared:
-        the lines of [C] eq. 16 run between feet, over occupied floor.)
+        per point: a cell hit twice sums the same pairs in the same order,
+        bit for bit, and finding the distinct cells (or looking them up among
+        the cells :meth:`maxima` evaluated) cost more than the ~7 % (~13 %)
+        of the queries it spared.  A cell with no occupied cell within the
+        kernel's support sums no pair and is ``floor``.  (A pre-test against
+        the occupied blocks' neighbourhood cost more, rebuilt every frame, than
+        the few empty cells it spared: the lines of [C] eq. 16 run between
+        feet, over occupied floor.)
         """
         p = self.params
         q = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        out = np.full(q.shape[0], p.floor)
         if q.shape[0] == 0 or self._keys.size == 0 or self._n_frames == 0:
-            return out
+            return np.full(q.shape[0], p.floor)
         keys = cell_keys(q, p.cell)
-        # every distinct cell exactly (a cell with no occupied cell within the
-        # kernel's support sums no pair: raw 0, intensity floor, as it should)
-        ukeys, inverse = np.unique(keys, return_inverse=True)
-        raw = self._raw_density(ukeys)
-        out = np.clip(raw[inverse] / self._n_frames / p.saturation, p.floor, 1.0)
+        qi, cj, d2 = key_pairs(keys, self._keys, p.radius_cells)
+        raw = np.bincount(qi, weights=self._w_table[d2] * self._counts[cj], minlength=keys.size)
+        out: FloatArray = np.clip(raw / self._n_frames / p.saturation, p.floor, 1.0)
         return out
-
-    def _raw_density(self, ukeys: IntArray) -> FloatArray:
-        """Raw window density (kernel-weighted counts) of the sorted distinct cells ``ukeys``.
-
-        Cells evaluated before since the last update are looked up; the rest
-        are evaluated by :func:`key_pairs` and remembered.  A cell's value
-        does not depend on which other cells are asked with it (its pairs
-        are summed in the same order), so the cache changes no bit.
-        """
-        ck, cv = self._raw_keys, self._raw_vals
-        raw = np.empty(ukeys.size)
-        if ck.size:
-            pos = np.minimum(np.searchsorted(ck, ukeys), ck.size - 1)
-            hit = ck[pos] == ukeys
-            raw[hit] = cv[pos[hit]]
-            miss = np.flatnonzero(~hit)
-        else:
-            miss = np.arange(ukeys.size)
-        if miss.size:
-            mk = ukeys[miss]
-            qi, cj, d2 = key_pairs(mk, self._keys, self.params.radius_cells)
-            mv: FloatArray = np.bincount(qi, weights=self._w_table[d2] * self._counts[cj],
-                                         minlength=mk.size).astype(np.float64, copy=False)
-            raw[miss] = mv
-            allk = np.concatenate((ck, mk))
-            order = np.argsort(allk, kind="stable")
-            self._raw_keys, self._raw_vals = allk[order], np.concatenate((cv, mv))[order]
-        return raw
 
     # ---------------------------------------------------------------- maxima
     def _recent_keys(self) -> IntArray:
@@ -671,9 +638,6 @@ class Accumulator:
         qi, cj, d2 = key_pairs(qkeys, self._keys, r)
         w = self._w_table[d2] * self._counts[cj]
         raw = np.bincount(qi, weights=w, minlength=qkeys.size)
-        if not self._raw_keys.size:
-            self._raw_keys = qkeys
-            self._raw_vals = raw.astype(np.float64, copy=False)
         above = raw >= threshold_raw
         if not above.any():
             return empty
