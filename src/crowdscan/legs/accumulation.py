@@ -755,10 +755,10 @@ class Accumulator:
         d2 = dx * dx + dy * dy
         owner = np.full(m, -1, np.int64)
         if a:
-            # the nearest anchor closer than still_radius (on a tie the first)
-            still = np.where(d2 < p.still_radius * p.still_radius, d2, np.inf)
-            nearest = still.argmin(axis=1)
-            owner = np.where(np.isfinite(still.min(axis=1)), nearest, -1)
+            # the nearest anchor (on a tie the first), if closer than still_radius
+            nearest = d2.argmin(axis=1)
+            close = d2[np.arange(m), nearest] < p.still_radius * p.still_radius
+            owner = np.where(close, nearest, -1)
         fresh = np.flatnonzero(owner < 0)
         owner[fresh] = a + np.arange(fresh.size)
         a_xy = np.concatenate((a_xy, xy[fresh]))
