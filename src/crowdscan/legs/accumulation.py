@@ -537,13 +537,15 @@ class Accumulator:
         k = a.shape[0]
         if k == 0:
             return np.zeros(0)
-        length = np.hypot(*(b - a).T)
+        d = b - a
+        length = np.hypot(d[:, 0], d[:, 1])
         n = np.ceil(length / self.params.cell).astype(np.int64) + 1
         m = int(n.max())
         steps = np.arange(m)
-        valid = steps[None, :] < n[:, None]
-        t = np.where(valid, steps[None, :] / np.maximum(n - 1, 1)[:, None], 0.0)
-        samples = a[:, None, :] + t[:, :, None] * (b - a)[:, None, :]
+        valid = steps < n[:, None]
+        # steps past a segment's end are sampled too, and dropped by valid
+        t = steps / np.maximum(n - 1, 1)[:, None]
+        samples = a[:, None, :] + t[:, :, None] * d[:, None, :]
         logi = np.zeros((k, m))
         logi[valid] = np.log(self.pixel_intensity(samples[valid]))
         out: FloatArray = np.exp(logi.sum(axis=1) / n)
@@ -582,7 +584,8 @@ class Accumulator:
         keys = cell_keys(q, p.cell)
         qi, cj, d2 = key_pairs(keys, self._keys, p.radius_cells)
         raw = np.bincount(qi, weights=self._w_table[d2] * self._counts[cj], minlength=keys.size)
-        out: FloatArray = np.clip(raw / self._n_frames / p.saturation, p.floor, 1.0)
+        # min(max(·)): np.clip's checks cost more than the two calls
+        out: FloatArray = np.minimum(np.maximum(raw / self._n_frames / p.saturation, p.floor), 1.0)
         return out
 
     # ---------------------------------------------------------------- maxima
@@ -667,12 +670,13 @@ class Accumulator:
         slot = np.full(qkeys.size, -1, np.int64)
         slot[win] = np.arange(win.size)
         sq = slot[qi]
-        on = sq >= 0
+        on = np.flatnonzero(sq >= 0)
         sq, wq, kc = sq[on], w[on], self._keys[cj[on]]
         wsum = np.bincount(sq, weights=wq, minlength=win.size)
-        mx = np.bincount(sq, weights=wq * ((kc >> _SHIFT) - _OFFSET), minlength=win.size)
-        my = np.bincount(sq, weights=wq * ((kc & _MASK) - _OFFSET), minlength=win.size)
-        xy = (np.stack((mx, my), axis=1) / wsum[:, None] + 0.5) * p.cell
+        xy = np.empty((win.size, 2))
+        xy[:, 0] = np.bincount(sq, weights=wq * ((kc >> _SHIFT) - _OFFSET), minlength=win.size)
+        xy[:, 1] = np.bincount(sq, weights=wq * ((kc & _MASK) - _OFFSET), minlength=win.size)
+        xy = (xy / wsum[:, None] + 0.5) * p.cell
         density: FloatArray = raw[win] / self._n_frames
         return xy, density
 
@@ -734,7 +738,7 @@ class Accumulator:
         self._update(points, now)
         xy, density = self.maxima()
         new = self._novelty(xy, now)
-        intensity = np.clip(density / p.saturation, p.floor, 1.0)
+        intensity = np.minimum(np.maximum(density / p.saturation, p.floor), 1.0)
         return Detections.build(now, xy, p.sigma, new=new, intensity=intensity,
                                 kind="foot")
 
