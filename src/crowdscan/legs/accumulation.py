@@ -207,12 +207,12 @@ def _sum_by_key(keys: IntArray, counts: IntArray | None = None) -> tuple[IntArra
     if counts is None:
         s = np.sort(keys)
     else:
-        order = np.argsort(keys, kind="stable")
+        order = keys.argsort(kind="stable")
         s, counts = keys[order], counts[order]
     first = np.empty(s.size, dtype=bool)
     first[:1] = True
     np.not_equal(s[1:], s[:-1], out=first[1:])
-    starts = np.flatnonzero(first)
+    starts = first.nonzero()[0]
     if counts is None:
         # run lengths (np.diff with append= costs more than the whole sort)
         ends = np.empty_like(starts)
@@ -254,22 +254,24 @@ def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArr
     d2 : (P,) ndarray of int64
         Squared distance between the two cells, in cells².
     """
+    # array methods, not the np.* wrappers around them: this runs a few times
+    # a frame on a few hundred cells, where a wrapper's microsecond counts
     q = qkeys.shape[0]
     qx = qkeys >> _SHIFT
     # the band of rows ix − r … ix + r: from the first key of row ix − r to
     # the first key of row ix + r + 1 (one search call for both ends)
-    ends = np.searchsorted(keys, np.concatenate((qx - r, qx + r + 1)) << _SHIFT)
+    ends = keys.searchsorted(np.concatenate((qx - r, qx + r + 1)) << _SHIFT)
     lo = ends[:q]
     n = ends[q:] - lo
     total = int(n.sum())
     if total > _BAND_LIMIT * (2 * r + 1) * q:
         return _row_pairs(qkeys, keys, r)
-    qi = np.repeat(np.arange(q, dtype=np.int64), n)
-    cj = (lo - (np.cumsum(n) - n))[qi] + np.arange(total, dtype=np.int64)
+    qi = np.arange(q, dtype=np.int64).repeat(n)
+    cj = (lo - (n.cumsum() - n))[qi] + np.arange(total, dtype=np.int64)
     kc = keys[cj]
     dy = (kc & _MASK) - (qkeys & _MASK)[qi]
     # indices, not a boolean mask: four arrays are cut by the same selection
-    sel = np.flatnonzero(np.abs(dy) <= r)
+    sel = (np.abs(dy) <= r).nonzero()[0]
     qi, cj, dy = qi[sel], cj[sel], dy[sel]
     dx = (kc[sel] >> _SHIFT) - qx[qi]
     d2: IntArray = dx * dx + dy * dy
@@ -652,7 +654,7 @@ class Accumulator:
             # every pair within peak_radius is among the density's pairs: no second
             # search.  Cells of the window that are no candidate never win (−inf);
             # one that beats a candidate above the threshold is above it too.
-            pos = np.searchsorted(self._keys, qkeys)
+            pos = self._keys.searchsorted(qkeys)
             value = np.full(self._keys.size, -np.inf)
             value[pos] = raw
             other, own = value[cj], raw[qi]
@@ -665,12 +667,12 @@ class Accumulator:
             beaten = (ad2 <= rp * rp) & ((v[aj] > v[ai]) | ((v[aj] == v[ai]) & (aj < ai)))
             loser = cand[ai[beaten]]
         above[loser] = False
-        win = np.flatnonzero(above)
+        win = above.nonzero()[0]
         # one mean-shift step: kernel-weighted mean of the cells around each maximum
         slot = np.full(qkeys.size, -1, np.int64)
         slot[win] = np.arange(win.size)
         sq = slot[qi]
-        on = np.flatnonzero(sq >= 0)
+        on = (sq >= 0).nonzero()[0]
         sq, wq, kc = sq[on], w[on], self._keys[cj[on]]
         wsum = np.bincount(sq, weights=wq, minlength=win.size)
         xy = np.empty((win.size, 2))
@@ -763,7 +765,7 @@ class Accumulator:
             nearest = d2.argmin(axis=1)
             close = d2[np.arange(m), nearest] < p.still_radius * p.still_radius
             owner = np.where(close, nearest, -1)
-        fresh = np.flatnonzero(owner < 0)
+        fresh = (owner < 0).nonzero()[0]
         owner[fresh] = a + np.arange(fresh.size)
         a_xy = np.concatenate((a_xy, xy[fresh]))
         a_t = np.concatenate((a_t, np.full((fresh.size, 2), now, np.int64)))
