@@ -571,13 +571,13 @@ class Accumulator:
         -----
         The pixels of [C] eq. 16, evaluated exactly by :func:`key_pairs`, once
         per point: a cell hit twice sums the same pairs in the same order,
-        bit for bit, and finding the distinct cells (or looking them up among
-        the cells :meth:`maxima` evaluated) cost more than the ~7 % (~13 %)
-        of the queries it spared.  A cell with no occupied cell within the
-        kernel's support sums no pair and is ``floor``.  (A pre-test against
-        the occupied blocks' neighbourhood cost more, rebuilt every frame, than
-        the few empty cells it spared: the lines of [C] eq. 16 run between
-        feet, over occupied floor.)
+        bit for bit.  Finding the distinct cells first cost more than the ~7 %
+        of repeated cells it spared on hall, and looking cells up among those
+        :meth:`maxima` evaluated more than the ~13 % found there.  A cell with
+        no occupied cell within the kernel's support sums no pair and is
+        ``floor``.  (A pre-test against the occupied blocks' neighbourhood
+        cost more, rebuilt every frame, than the few empty cells it spared:
+        the lines of [C] eq. 16 run between feet, over occupied floor.)
         """
         p = self.params
         q = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
@@ -596,8 +596,10 @@ class Accumulator:
         k = self.params.recent
         if k <= 0 or k >= len(self._frames):
             return self._keys
+        if k == 1:
+            return self._frames[-1][0]
         parts = [keys for keys, _ in list(self._frames)[-k:]]
-        out: IntArray = _sum_by_key(np.concatenate(parts))[0] if len(parts) > 1 else parts[0]
+        out: IntArray = _sum_by_key(np.concatenate(parts))[0]
         return out
 
     def maxima(self) -> tuple[FloatArray, FloatArray]:
@@ -654,7 +656,7 @@ class Accumulator:
             # every pair within peak_radius is among the density's pairs: no second
             # search.  Cells of the window that are no candidate never win (−inf);
             # one that beats a candidate above the threshold is above it too.
-            pos = self._keys.searchsorted(qkeys)
+            pos = self._keys.searchsorted(qkeys)  # the candidates' cells in the window
             value = np.full(self._keys.size, -np.inf)
             value[pos] = raw
             other, own = value[cj], raw[qi]
