@@ -61,8 +61,10 @@ _OFFSET = 1 << 30
 _SHIFT = 31
 _MASK = (1 << _SHIFT) - 1
 #: key_pairs searches row by row when its bands hold more cells than this
-#: many times the square neighbourhood (a band costs ~10 cheap operations
-#: per cell, a row two binary searches)
+#: many times the square neighbourhoods: a band costs ~10 ns per cell, the
+#: row search ~0.5 µs per query and row whatever the layout (measured: the
+#: band search is 3–6× cheaper up to ~4.5×, and slows down past that as its
+#: arrays outgrow malloc's small-block threshold)
 _BAND_LIMIT = 4
 #: frame intervals whose median is the frame period when it is not configured
 _PERIOD_FRAMES = 4
