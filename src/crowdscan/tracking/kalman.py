@@ -204,6 +204,11 @@ def _predict_blocks(m: FloatArray, P: FloatArray, d: float, q: float
     return out_m, out_P
 
 
+# the adjugate of [[a, b], [c, d]] is [[d, -b], [-c, a]]: its entries' flat indices and signs
+_ADJ = np.array([3, 1, 2, 0])
+_ADJ_SIGN = np.array([1.0, -1.0, -1.0, 1.0])
+
+
 def inv2(S: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Closed-form inverse and determinant of stacked 2 × 2 matrices.
 
@@ -218,12 +223,14 @@ def inv2(S: FloatArray) -> tuple[FloatArray, FloatArray]:
     """
     a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
     det = a * d - b * c
-    inv = np.empty_like(S)
-    inv[..., 0, 0] = d / det
-    inv[..., 0, 1] = -b / det
-    inv[..., 1, 0] = -c / det
-    inv[..., 1, 1] = a / det
-    return inv, det
+    # the adjugate gathered in one take (negation by × −1 is exact) and divided
+    # in one operation: the same quotients d/det, −b/det, −c/det, a/det as four
+    # divisions into an empty array, at a third of the calls
+    flat = S.reshape(*S.shape[:-2], 4)
+    inv = np.take(flat, _ADJ, axis=-1)
+    inv *= _ADJ_SIGN
+    inv /= det[..., None]
+    return inv.reshape(S.shape), det
 
 
 def innovation(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
@@ -314,16 +321,19 @@ def update(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
     m = np.asarray(mean, dtype=np.float64)
     P = np.asarray(cov, dtype=np.float64)
     Rm = np.asarray(R, dtype=np.float64)
-    nu, S = innovation(m, P, z, Rm)
-    Si, _ = inv2(S)
-    PHt = P[..., :, 0:2]                                   # (..., 4, 2)
-    K = PHt @ Si                                           # (..., 4, 2)
+    # innovation() written out: the update is called for a few rows at a time,
+    # where every call's overhead counts
+    nu = np.asarray(z, dtype=np.float64) - m[..., 0:2]
+    Si, _ = inv2(P[..., 0:2, 0:2] + Rm)
+    K = P[..., :, 0:2] @ Si                                # P Hᵀ S⁻¹, (..., 4, 2)
     new_m = m + np.einsum("...ij,...j->...i", K, nu)
     IKH = np.empty((*K.shape[:-2], 4, 4))
     IKH[...] = _EYE4
     IKH[..., :, 0:2] -= K
     new_P = IKH @ P @ np.swapaxes(IKH, -1, -2) + K @ Rm @ np.swapaxes(K, -1, -2)
-    new_P = 0.5 * (new_P + np.swapaxes(new_P, -1, -2))
+    # symmetrised in place (a_ij + a_ji commutes: the same sums as new_P + new_Pᵀ)
+    new_P += np.swapaxes(new_P, -1, -2)
+    new_P *= 0.5
     return new_m, new_P
 
 

@@ -706,17 +706,7 @@ class Tracker:
         # one search over positions and last feet: index k < n is track k's position,
         # k >= n its last foot (an exact tie goes to the lowest index)
         ref = np.concatenate([self.mean[:, 0:2], self.anchor])
-        if ref.shape[0] * pts.shape[0] <= _BRUTE_PAIRS:
-            # a few dozen tracks: the squared distances to all, as the tree sums
-            # them (dx² + dy² against r², the same floats); a tree build cost more
-            dx = pts[:, None, 0] - ref[None, :, 0]
-            dy = pts[:, None, 1] - ref[None, :, 1]
-            d2 = dx * dx + dy * dy
-            owner = np.argmin(d2, axis=1)
-            ok = d2[np.arange(pts.shape[0]), owner] < r * r
-        else:
-            dist, owner = cKDTree(ref).query(pts, distance_upper_bound=r)
-            ok = np.isfinite(dist)
+        owner, ok = _nearest_within(pts, ref, r)
         owner = np.where(owner >= n, owner - n, owner)
         if not ok.any():
             return supported, count
@@ -752,8 +742,7 @@ class Tracker:
             return
         lead = self._lead
         body = self.mean[:, 0:2] - lead * self.mean[:, 2:4]
-        dist, owner = cKDTree(body).query(xy, distance_upper_bound=p.body_radius)
-        ok = np.isfinite(dist)
+        owner, ok = _nearest_within(xy, body, p.body_radius)
         owner = owner[ok]
         pts = xy[ok]
         cnt = np.bincount(owner, minlength=n)
@@ -926,6 +915,39 @@ class Tracker:
         cov = R[idx[seeds]] + (np.eye(2) * p.sigma_along**2 if foot else 0.0)
         score = p.birth_score + np.log(np.clip(existence[idx[seeds]], 1e-9, 1.0))
         self._append(xy, cov, anchor, score, now)
+
+
+def _nearest_within(pts: FloatArray, ref: FloatArray, r: float) -> tuple[IntArray, BoolArray]:
+    """Index of each point's nearest reference point and whether it is closer than ``r``.
+
+    Parameters
+    ----------
+    pts : (P, 2) ndarray
+    ref : (N, 2) ndarray, N ≥ 1
+    r : float
+
+    Returns
+    -------
+    owner : (P,) ndarray of int
+        Nearest row of ``ref`` (meaningful where ``ok``).
+    ok : (P,) ndarray of bool
+        ``‖pts − ref[owner]‖ < r``.
+    """
+    if ref.shape[0] * pts.shape[0] <= _BRUTE_PAIRS:
+        # a few dozen tracks: the squared distances to all, as the tree sums them
+        # (dx² + dy² against r², the same floats; an exact tie goes to the lowest
+        # index), on contiguous coordinate columns — a tree build and query cost more
+        rx, ry = ref.T.copy()
+        d2 = np.subtract.outer(pts[:, 0], rx)
+        dy = np.subtract.outer(pts[:, 1], ry)
+        d2 *= d2
+        dy *= dy
+        d2 += dy
+        owner: IntArray = np.argmin(d2, axis=1)
+        ok: BoolArray = d2[np.arange(pts.shape[0]), owner] < r * r
+        return owner, ok
+    dist, owner = cKDTree(ref).query(pts, distance_upper_bound=r)
+    return owner, np.isfinite(dist)
 
 
 def _centroids(owner: IntArray, pts: FloatArray, count: IntArray, rows: IntArray
