@@ -158,24 +158,27 @@ def gate(problem: AssociationProblem) -> GatedPairs:
     rows, cols = np.nonzero(near)
     if rows.size == 0:
         return GatedPairs(empty_i, empty_i, empty_f, empty_f, empty_f)
-    R = problem.pair_noise(rows, cols)
     # the Mahalanobis distance and the log-likelihood share ν, S⁻¹ and det S: one
     # evaluation, the same numbers as kalman.mahalanobis2 and kalman.log_likelihood
-    nu, S = kalman.innovation(problem.mean[rows], problem.cov[rows], problem.z[cols], R)
-    Si, det = kalman.inv2(S)
+    # (kalman.innovation written out on the gathered rows)
+    nu = problem.z[cols] - problem.mean[rows, 0:2]
+    Si, det = kalman.inv2(problem.cov[rows, 0:2, 0:2] + problem.pair_noise(rows, cols))
     d2 = np.einsum("...i,...ij,...j->...", nu, Si, nu)
     keep = d2 <= problem.gate_d2
-    rows, cols = rows[keep], cols[keep]
-    lp = -0.5 * (d2[keep] + np.log(det[keep])) - kalman.LOG_2PI
+    if np.count_nonzero(keep) < keep.size:
+        rows, cols, d2, det = rows[keep], cols[keep], d2[keep], det[keep]
+    lp = -0.5 * (d2 + np.log(det)) - kalman.LOG_2PI
     lc = log_coherency(problem.coherency, problem.anchor[rows], problem.z[cols],
                        problem.coherency_floor)
-    pd = np.clip(problem.p_detect[rows], 1e-9, 1.0 - 1e-9)
-    ex = np.clip(problem.existence[cols], 1e-9, 1.0)
+    # np.clip as its two ufuncs: the same values, a third of the overhead
+    pd = np.minimum(np.maximum(problem.p_detect[rows], 1e-9), 1.0 - 1e-9)
+    ex = np.minimum(np.maximum(problem.existence[cols], 1e-9), 1.0)
     lr = (np.log(pd) + np.log(ex) + lp + lc - math.log(max(problem.clutter, 1e-300))
           - np.log1p(-pd))
     if problem.coherency is not None:
         lr -= math.log(problem.clutter_coherency)
-    return GatedPairs(rows.astype(np.int64), cols.astype(np.int64), lp, lc, lr)
+    return GatedPairs(rows.astype(np.int64, copy=False), cols.astype(np.int64, copy=False),
+                      lp, lc, lr)
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,9 +256,10 @@ def assign_max_ratio(pairs: GatedPairs, n: int, m: int) -> IntArray:
     than the dummy, so only pairs with a positive ratio enter the (reduced)
     matrix given to ``linear_sum_assignment``.
     """
-    out = np.full(n, -1, dtype=np.int64)
+    out = np.empty(n, dtype=np.int64)
+    out.fill(-1)
     good = pairs.log_ratio > 0.0
-    if not good.any():
+    if not np.count_nonzero(good):
         return out
     rows, cols, lr = pairs.rows[good], pairs.cols[good], pairs.log_ratio[good]
     if np.bincount(rows).max() == 1 and np.bincount(cols).max() == 1:

@@ -67,7 +67,12 @@ def log_coherency(coherency: Coherency | None, start: ArrayLike, end: ArrayLike,
     if c.shape[0] != s.shape[0]:
         raise ValueError(f"coherency returned {c.shape[0]} values for {s.shape[0]} pairs")
     c = np.where(np.isfinite(c), c, floor)
-    return np.log(np.clip(c, floor, 1.0))
+    # np.clip as its two ufuncs (the same values, less overhead)
+    return np.log(np.minimum(np.maximum(c, floor), 1.0))
+
+
+_HEADING0 = np.array([1.0, 0.0])
+_HEADING0.setflags(write=False)
 
 
 def foot_noise(velocity: ArrayLike, sigma_along: float, sigma_across: float,
@@ -99,16 +104,26 @@ def foot_noise(velocity: ArrayLike, sigma_along: float, sigma_across: float,
     speed = np.hypot(v[:, 0], v[:, 1])
     # weight 0 → isotropic, 1 → fully anisotropic; smooth so that the filter
     # does not jump when a person starts walking
-    w = np.clip(speed / max(min_speed, 1e-9), 0.0, 1.0)
+    w = np.minimum(np.maximum(speed / max(min_speed, 1e-9), 0.0), 1.0)
     across = np.sqrt(w * sigma_across**2 + (1.0 - w) * sigma_along**2)
-    safe = np.where(speed > 1e-12, speed, 1.0)
-    c = np.where(speed > 1e-12, v[:, 0] / safe, 1.0)
-    s = np.where(speed > 1e-12, v[:, 1] / safe, 0.0)
+    moving = speed > 1e-12
+    safe = np.where(moving, speed, 1.0)
+    # the heading (cos, sin) as one (N, 2) array, (1, 0) when standing; every
+    # product below is the scalar formula's, evaluated left to right on both
+    # columns at once (a few dozen tracks: the number of operations is the cost)
+    cs = np.where(moving[:, None], v / safe[:, None], _HEADING0)
     a2, b2 = sigma_along**2, across**2
+    a = a2 * cs
+    a *= cs                                     # a2·c·c, a2·s·s
+    b = b2[:, None] * cs
+    b *= cs                                     # b2·c·c, b2·s·s
     R = np.empty((v.shape[0], 2, 2))
-    R[:, 0, 0] = a2 * c * c + b2 * s * s
-    R[:, 1, 1] = a2 * s * s + b2 * c * c
-    R[:, 0, 1] = R[:, 1, 0] = (a2 - b2) * c * s
+    flat = R.reshape(-1, 4)
+    np.add(a, b[:, ::-1], out=flat[:, 0::3])    # R₀₀ = a2cc + b2ss, R₁₁ = a2ss + b2cc
+    off = (a2 - b2) * cs[:, 0]
+    off *= cs[:, 1]                             # (a2 − b2)·c·s
+    flat[:, 1] = off
+    flat[:, 2] = off
     return R
 
 

@@ -128,6 +128,8 @@ from crowdscan.types import (
 _TENTATIVE, _CONFIRMED = 0, 1
 # below this many point pairs a brute-force distance matrix beats a k-d tree
 _BRUTE_PAIRS = 20_000
+_EYE2 = np.eye(2)
+_EYE2.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -563,14 +565,15 @@ class Tracker:
         foot = detections.kind == "foot"
         self._lead = p.foot_lead if foot else 0.0
         self._foot = foot
-        new_idx = np.flatnonzero(detections.new)
+        new_idx = detections.new.nonzero()[0]
         z = detections.xy[new_idx]
         R_meas = detections.cov[new_idx]
         existence = detections.existence[new_idx]
         n = len(self)
         if foot:
             # frames may be irregular; a long gap gives the person time to land a foot
-            pd = np.full(n, 1.0 - math.exp(-p.step_rate * max(dt, 1e-3)))
+            pd = np.empty(n)
+            pd.fill(1.0 - math.exp(-p.step_rate * max(dt, 1e-3)))
             # nobody lands two feet within a fraction of a second: right after a
             # hit a new measurement near the track is almost surely someone else's
             # (less half a frame: the interval must not swallow the next frame of a
@@ -580,15 +583,18 @@ class Tracker:
             R_target = foot_noise(self.mean[:, 2:4], p.sigma_along, p.sigma_across,
                                   p.heading_speed)
         else:
-            pd = np.full(n, p.p_detect)
+            pd = np.empty(n)
+            pd.fill(p.p_detect)
             R_target = np.zeros((n, 2, 2))
-        pd = np.clip(pd, 1e-6, 1.0 - 1e-6)
+        # np.clip as its two ufuncs (the same values; its wrapper cost more than both)
+        pd = np.minimum(np.maximum(pd, 1e-6), 1.0 - 1e-6)
 
-        assigned = np.full(n, -1, np.int64)
         if n:
+            dts = np.empty(n)
+            dts.fill(dt)
             problem = AssociationProblem(
                 ids=self.ids, prior_mean=prior_mean, prior_cov=prior_cov,
-                dt=np.full(n, dt), q=p.q, mean=self.mean, cov=self.cov, anchor=self.anchor,
+                dt=dts, q=p.q, mean=self.mean, cov=self.cov, anchor=self.anchor,
                 z=z, R_meas=R_meas, R_target=R_target, existence=existence,
                 coherency=coherency, p_detect=pd, clutter=self.clutter,
                 gate_d2=p.gate_d2, gate_dist=p.gate_distance,
@@ -597,28 +603,13 @@ class Tracker:
             assigned = result.assigned
             self.mean, self.cov = result.mean, result.cov
             hit = assigned >= 0
-            self.hits[hit] += 1
-            self.last_hit_ns[hit] = now
-            zh = z[assigned[hit]]
-            step = np.hypot(*(zh - self.anchor[hit]).T)
-            # a stride (this foot against the one before last) must move too:
-            # static clutter that flickers between two spots alternates A, B, A
-            stride = np.hypot(*(zh - self.anchor2[hit]).T)
-            self.anchor2[hit] = self.anchor[hit]
-            self.anchor[hit] = zh
-            # the cap bounds the kinematic evidence of one hit; the measurement's
-            # own existence ([R] probabilities in bodies mode) always counts
-            log_e = np.log(np.clip(existence[assigned[hit]], 1e-9, 1.0))
-            gain = np.minimum(result.log_ratio[hit] - log_e, p.hit_score_cap)
-            moved = np.ones(step.shape, bool)
-            if foot and p.min_step_length > 0:
-                # a foot that lands where the last one was is not a step: flickering
-                # static clutter re-appears in place, a walking person moves on
-                moved = (step >= p.min_step_length) & (stride >= p.min_step_length)
-                gain = np.where(moved, gain, np.minimum(gain, 0.0))
-            self.steps[np.flatnonzero(hit)[moved]] += 1
-            self.score[hit] += gain + log_e
+            # the few hit rows by index: one nonzero instead of a mask per array
+            hr = hit.nonzero()[0]
+            if hr.size:
+                self._score_hits(hr, z, existence, assigned[hr], result.log_ratio[hr], now,
+                                 foot)
         else:
+            assigned = np.zeros(0, np.int64)
             hit = np.zeros(0, bool)
 
         kept, feet = self._keepalive(detections, now, hit)
@@ -626,13 +617,16 @@ class Tracker:
         if p.support_rate > 0:
             # optionally, a track that never walked is a person standing still
             # only if both feet are seen: a static leftover maximum is one spot
-            gains = kept & ~hit & ((feet >= p.stand_feet) | (self.steps >= p.min_confirm_hits))
-            rate = np.where(self._fast_confirm(), p.support_rate * self._start_speedup(),
-                            p.support_rate)
-            self.score[gains] += rate[gains] * dt
+            gains = (kept & ~hit & ((feet >= p.stand_feet) | (self.steps >= p.min_confirm_hits))
+                     ).nonzero()[0]
+            if gains.size:
+                rate = np.where(self._fast_confirm()[gains],
+                                p.support_rate * self._start_speedup(), p.support_rate)
+                self.score[gains] += rate * dt
         self.last_support_ns[supported] = now
-        self.support_since_ns[~supported] = now
-        self.score[~supported] += np.log1p(-pd[~supported])
+        unsupported = (~supported).nonzero()[0]
+        self.support_since_ns[unsupported] = now
+        self.score[unsupported] += np.log1p(-pd[unsupported])
         np.minimum(self.score, p.score_max, out=self.score)
         if foot and points is not None and p.body_radius > 0:
             self._body_update(points)
@@ -643,6 +637,35 @@ class Tracker:
         self._birth(z, R_meas, existence, assigned, now, foot)
         return self.estimates()
 
+    def _score_hits(self, rows: IntArray, z: FloatArray, existence: FloatArray, cols: IntArray,
+                    log_ratio: FloatArray, now: int, foot: bool) -> None:
+        """Hit bookkeeping: tracks ``rows`` took measurements ``cols`` (module docstring, 6)."""
+        p = self.params
+        self.hits[rows] += 1
+        self.last_hit_ns[rows] = now
+        zh = z[cols]
+        d = zh - self.anchor[rows]
+        step = np.hypot(d[:, 0], d[:, 1])
+        # a stride (this foot against the one before last) must move too:
+        # static clutter that flickers between two spots alternates A, B, A
+        d = zh - self.anchor2[rows]
+        stride = np.hypot(d[:, 0], d[:, 1])
+        self.anchor2[rows] = self.anchor[rows]
+        self.anchor[rows] = zh
+        # the cap bounds the kinematic evidence of one hit; the measurement's
+        # own existence ([R] probabilities in bodies mode) always counts
+        log_e = np.log(np.minimum(np.maximum(existence[cols], 1e-9), 1.0))
+        gain = np.minimum(log_ratio - log_e, p.hit_score_cap)
+        if foot and p.min_step_length > 0:
+            # a foot that lands where the last one was is not a step: flickering
+            # static clutter re-appears in place, a walking person moves on
+            moved = (step >= p.min_step_length) & (stride >= p.min_step_length)
+            gain = np.where(moved, gain, np.minimum(gain, 0.0))
+            self.steps[rows[moved]] += 1
+        else:
+            self.steps[rows] += 1
+        self.score[rows] += gain + log_e
+
     def estimates(self) -> tuple[TrackEstimate, ...]:
         """The confirmed tracks now (supported within ``report_coast``), as TrackEstimates."""
         shown = self.status == _CONFIRMED
@@ -650,7 +673,7 @@ class Tracker:
             # a track coasting without any support is kept for re-acquisition but not
             # shown: almost every track that is on a person had support just now
             shown &= self.time_ns - self.last_support_ns <= self.params.report_coast * NS_PER_S
-        conf = np.flatnonzero(shown)
+        conf = shown.nonzero()[0]
         ex = _sigmoid(self.score[conf])
         mean, cov = self.mean[conf], self.cov[conf]
         if self._lead > 0 and conf.size:
@@ -683,7 +706,7 @@ class Tracker:
         last = np.maximum(self.last_hit_ns, self.last_support_ns)
         stale = np.where(conf, now - self.last_support_ns > p.max_coast * NS_PER_S,
                          now - last > p.tentative_coast * NS_PER_S)
-        if stale.any():
+        if np.count_nonzero(stale):
             self._keep(~stale)
 
     def _keepalive(self, det: Detections, now: int, hit: BoolArray
@@ -696,8 +719,8 @@ class Tracker:
         n = len(self)
         supported = np.zeros(n, bool)
         count = np.zeros(n, np.int64)
-        persist = np.flatnonzero(~det.new)
-        if n == 0 or persist.size == 0 or p.keepalive_radius <= 0:
+        persist = ~det.new
+        if n == 0 or not np.count_nonzero(persist) or p.keepalive_radius <= 0:
             return supported, count
         pts = det.xy[persist]
         r = p.keepalive_radius
@@ -707,16 +730,16 @@ class Tracker:
         # k >= n its last foot (an exact tie goes to the lowest index)
         ref = np.concatenate([self.mean[:, 0:2], self.anchor])
         owner, ok = _nearest_within(pts, ref, r)
-        owner = np.where(owner >= n, owner - n, owner)
-        if not ok.any():
+        if not np.count_nonzero(ok):
             return supported, count
         owner = owner[ok]
+        owner[owner >= n] -= n
         pts = pts[ok]
         supported[owner] = True
-        count = np.bincount(owner, minlength=n).astype(np.int64)
-        standing = supported & ~hit & (now - self.last_hit_ns > p.stand_after * NS_PER_S)
-        if standing.any():
-            rows = np.flatnonzero(standing)
+        count = np.bincount(owner, minlength=n)
+        rows = (supported & ~hit & (now - self.last_hit_ns > p.stand_after * NS_PER_S)
+                ).nonzero()[0]
+        if rows.size:
             self.mean[rows], self.cov[rows] = kalman.update(
                 self.mean[rows], self.cov[rows], _centroids(owner, pts, count, rows),
                 _isotropic(rows.size, p.stand_sigma))
@@ -746,7 +769,7 @@ class Tracker:
         owner = owner[ok]
         pts = xy[ok]
         cnt = np.bincount(owner, minlength=n)
-        rows = np.flatnonzero(cnt >= p.body_min_points)
+        rows = (cnt >= p.body_min_points).nonzero()[0]
         if rows.size == 0:
             return
         centre = _centroids(owner, pts, cnt, rows)
@@ -760,6 +783,8 @@ class Tracker:
     def _confirm(self, now: int) -> None:
         p = self.params
         tent = self.status == _TENTATIVE
+        if not np.count_nonzero(tent):
+            return
         by_score = (self.score >= p.confirm_score) & (self.steps >= p.min_confirm_hits)
         by_standing = np.zeros_like(tent)
         if p.confirm_stationary > 0:
@@ -778,7 +803,8 @@ class Tracker:
         out: BoolArray = self.born_ns - self._first_ns <= p.start_window * NS_PER_S
         # or walking: it has moved from where it was born (a leftover of the
         # background stays put)
-        out |= np.hypot(*(self.mean[:, 0:2] - self.origin).T) >= p.walk_distance
+        d = self.mean[:, 0:2] - self.origin
+        out |= np.hypot(d[:, 0], d[:, 1]) >= p.walk_distance
         if p.start_confirm <= 0:
             out[:] = False
         return out
@@ -811,8 +837,7 @@ class Tracker:
         if pairs.size:
             i, j = pairs[:, 0], pairs[:, 1]
             # the older (confirmed first, then earlier birth, then lower id) survives
-            key = np.stack([self.status, -self.born_ns, -self.ids], axis=1)
-            i_older = np.lexsort(np.stack([key[:, 2], key[:, 1], key[:, 0]]))
+            i_older = np.lexsort((-self.ids, -self.born_ns, self.status))
             rank = np.empty(n, np.int64)
             rank[i_older] = np.arange(n)
             victim = np.where(rank[i] < rank[j], i, j)
@@ -835,7 +860,7 @@ class Tracker:
                 hi, hj = self.last_hit_ns[i], self.last_hit_ns[j]
                 due[i[starved[i] & (hj > hi)]] = True
                 due[j[starved[j] & (hi > hj)]] = True
-        if due.any():
+        if np.count_nonzero(due):
             self._keep(~due)
 
     def _inline(self, pairs: IntArray, now: int) -> IntArray:
@@ -887,7 +912,7 @@ class Tracker:
 
     def _delete_tentative(self) -> None:
         bad = (self.status == _TENTATIVE) & (self.score < self.params.tentative_delete_score)
-        if bad.any():
+        if np.count_nonzero(bad):
             self._keep(~bad)
 
     def _birth(self, z: FloatArray, R: FloatArray, existence: FloatArray,
@@ -899,13 +924,12 @@ class Tracker:
         free = np.ones(m, bool)
         free[assigned[assigned >= 0]] = False
         free &= existence >= p.min_birth_existence
-        if len(self) and free.any() and p.birth_exclusion > 0:
+        if len(self) and np.count_nonzero(free) and p.birth_exclusion > 0:
             # near a track's position or its last foot: the other foot, not a person
             # (one tree over both: near either is near the nearest of the union)
-            dist, _ = cKDTree(np.concatenate([self.mean[:, 0:2], self.anchor])).query(
-                z, distance_upper_bound=p.birth_exclusion)
-            free &= ~np.isfinite(dist)
-        idx = np.flatnonzero(free)
+            free &= ~_nearest_within(z, np.concatenate([self.mean[:, 0:2], self.anchor]),
+                                     p.birth_exclusion)[1]
+        idx = free.nonzero()[0]
         if idx.size == 0:
             return
         seeds, members = _cluster_seeds(z[idx], existence[idx], p.birth_exclusion)
@@ -913,7 +937,7 @@ class Tracker:
         anchor = z[idx[seeds]]
         # a foot is up to half a step from the person: widen the birth position
         cov = R[idx[seeds]] + (np.eye(2) * p.sigma_along**2 if foot else 0.0)
-        score = p.birth_score + np.log(np.clip(existence[idx[seeds]], 1e-9, 1.0))
+        score = p.birth_score + np.log(np.minimum(np.maximum(existence[idx[seeds]], 1e-9), 1.0))
         self._append(xy, cov, anchor, score, now)
 
 
@@ -954,16 +978,18 @@ def _centroids(owner: IntArray, pts: FloatArray, count: IntArray, rows: IntArray
                ) -> FloatArray:
     """(K, 2) mean of the points ``pts`` owned by each track of ``rows`` (``count`` per track)."""
     n = count.size
-    xy = np.stack((np.bincount(owner, weights=pts[:, 0], minlength=n)[rows],
-                   np.bincount(owner, weights=pts[:, 1], minlength=n)[rows]), axis=1)
-    out: FloatArray = xy / count[rows, None]
+    c = count[rows]
+    out: FloatArray = np.empty((rows.size, 2))
+    # each column's sums divided straight into the output (np.stack's wrapper cost more)
+    np.divide(np.bincount(owner, weights=pts[:, 0], minlength=n)[rows], c, out=out[:, 0])
+    np.divide(np.bincount(owner, weights=pts[:, 1], minlength=n)[rows], c, out=out[:, 1])
     return out
 
 
 def _isotropic(k: int, sigma: float) -> FloatArray:
     """(k, 2, 2) covariances ``σ² I`` (contiguous)."""
     R = np.empty((k, 2, 2))
-    R[...] = np.eye(2) * sigma**2
+    R[...] = _EYE2 * sigma**2
     return R
 
 
