@@ -161,6 +161,8 @@ def _predict_scalar(m: FloatArray, P: FloatArray, d: float, q: float
     2 × 2 views every operation cost several times more, and a batch of a
     few dozen targets cost ~45 µs, almost all of it per-operation overhead.
     """
+    if P.size <= 16 * _SMALL_ROWS:
+        return _predict_small(m, P, d, q)
     if P.size < 16 * 16:
         return _predict_blocks(m, P, d, q)
     out_m = m.copy()
@@ -180,6 +182,38 @@ def _predict_scalar(m: FloatArray, P: FloatArray, d: float, q: float
     out[:, _VV] = Pvv
     out += _noise_of(d, q).reshape(16)
     return out_m, out.reshape(P.shape)
+
+
+# up to this many Gaussians a prediction in Python floats beats ~20 numpy calls
+_SMALL_ROWS = 6
+
+
+def _predict_small(m: FloatArray, P: FloatArray, d: float, q: float
+                   ) -> tuple[FloatArray, FloatArray]:
+    """:func:`_predict_scalar` for a few rows, in Python floats.
+
+    Python float arithmetic is IEEE double arithmetic, one rounding per
+    operation, so each entry is the same expression in the same order as the
+    array path — ``((Ppv + Pvp) d + Ppp) + (d d) Pvv + Q`` and so on — and
+    the results are bit-identical (signs of zero included), at a third of
+    the cost of the numpy calls for one or two Gaussians (RBMC-DAF predicts
+    many small groups).
+    """
+    (q00, q01, q02, q03, q10, q11, q12, q13,
+     q20, q21, q22, q23, q30, q31, q32, q33) = _noise_of(d, q).reshape(16).tolist()
+    dd = d * d
+    out_m = [[x + d * vx, y + d * vy, vx, vy] for x, y, vx, vy in m.reshape(-1, 4).tolist()]
+    # row-major 4 × 4: a = Ppp, b = Ppv, c = Pvp, e = Pvv (2 × 2 blocks)
+    out_P = [[((b00 + c00) * d + a00) + dd * e00 + q00, ((b01 + c01) * d + a01) + dd * e01 + q01,
+              (b00 + d * e00) + q02, (b01 + d * e01) + q03,
+              ((b10 + c10) * d + a10) + dd * e10 + q10, ((b11 + c11) * d + a11) + dd * e11 + q11,
+              (b10 + d * e10) + q12, (b11 + d * e11) + q13,
+              (c00 + d * e00) + q20, (c01 + d * e01) + q21, e00 + q22, e01 + q23,
+              (c10 + d * e10) + q30, (c11 + d * e11) + q31, e10 + q32, e11 + q33]
+             for (a00, a01, b00, b01, a10, a11, b10, b11, c00, c01, e00, e01, c10, c11, e10, e11)
+             in P.reshape(-1, 16).tolist()]
+    return (np.array(out_m, dtype=np.float64).reshape(m.shape),
+            np.array(out_P, dtype=np.float64).reshape(P.shape))
 
 
 def _predict_blocks(m: FloatArray, P: FloatArray, d: float, q: float

@@ -1,0 +1,68 @@
+"""The fast paths of the tracking hot loop give bit-identical results to the plain formulas."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from crowdscan.tracking import kalman
+from crowdscan.tracking.likelihood import foot_noise
+from crowdscan.tracking.tracker import _nearest_within
+
+
+def _gaussians(rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray]:
+    A = rng.standard_normal((k, 4, 4))
+    P = A @ np.swapaxes(A, 1, 2)
+    P[: k // 2, 0:2, 2:4] = 0.0          # birth-like blocks: signed zeros must survive
+    P[: k // 2, 2:4, 0:2] = -0.0
+    return rng.standard_normal((k, 4)), P
+
+
+@pytest.mark.parametrize("k", [1, 2, 5, 6, 7, 15, 16, 40])
+@pytest.mark.parametrize(("dt", "q"), [(0.033, 0.1), (-0.1, 0.0), (0.1, 0.0)])
+def test_predict_paths_bit_identical(k: int, dt: float, q: float) -> None:
+    rng = np.random.default_rng(k)
+    m, P = _gaussians(rng, k)
+    # an array dt takes the general, un-specialised path
+    ref_m, ref_P = kalman.predict(m, P, np.full(k, dt), q)
+    got_m, got_P = kalman.predict(m, P, dt, q)
+    assert got_m.tobytes() == ref_m.tobytes()
+    assert got_P.tobytes() == ref_P.tobytes()
+    assert got_P.shape == P.shape and got_m.shape == m.shape
+
+
+def test_inv2_matches_explicit_formula() -> None:
+    rng = np.random.default_rng(3)
+    S = rng.standard_normal((50, 2, 2))
+    inv, det = kalman.inv2(S)
+    a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
+    dd = a * d - b * c
+    ref = np.stack([d / dd, -b / dd, -c / dd, a / dd], axis=1).reshape(50, 2, 2)
+    assert inv.tobytes() == ref.tobytes() and det.tobytes() == dd.tobytes()
+
+
+def test_foot_noise_matches_scalar_formula() -> None:
+    rng = np.random.default_rng(4)
+    v = rng.standard_normal((30, 2)) * 0.5
+    v[0] = 0.0
+    R = foot_noise(v, 0.2, 0.1, 0.3)
+    for k, (vx, vy) in enumerate(v.tolist()):
+        speed = float(np.hypot(vx, vy))
+        w = min(max(speed / 0.3, 0.0), 1.0)
+        across2 = float(np.sqrt(w * 0.1**2 + (1.0 - w) * 0.2**2)) ** 2
+        c, s = (vx / speed, vy / speed) if speed > 1e-12 else (1.0, 0.0)
+        a2 = 0.2**2
+        ref = [[a2 * c * c + across2 * s * s, (a2 - across2) * c * s],
+               [(a2 - across2) * c * s, a2 * s * s + across2 * c * c]]
+        assert R[k].tolist() == ref
+
+
+def test_nearest_within_matches_tree() -> None:
+    rng = np.random.default_rng(5)
+    ref = rng.uniform(0, 10, (40, 2))
+    pts = rng.uniform(0, 10, (300, 2))
+    owner, ok = _nearest_within(pts, ref, 0.6)
+    dist, tree_owner = cKDTree(ref).query(pts, distance_upper_bound=0.6)
+    assert np.array_equal(ok, np.isfinite(dist))
+    assert np.array_equal(owner[ok], tree_owner[ok])
