@@ -32,13 +32,15 @@ def test_predict_paths_bit_identical(k: int, dt: float, q: float) -> None:
     assert got_P.shape == P.shape and got_m.shape == m.shape
 
 
-def test_inv2_matches_explicit_formula() -> None:
+@pytest.mark.parametrize("k", [1, 4, 5, 50])
+def test_inv2_matches_explicit_formula(k: int) -> None:
     rng = np.random.default_rng(3)
-    S = rng.standard_normal((50, 2, 2))
+    S = rng.standard_normal((k, 2, 2))
+    S[0, 0, 1] = 0.0                      # -b must be -0.0, as in the formula
     inv, det = kalman.inv2(S)
     a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
     dd = a * d - b * c
-    ref = np.stack([d / dd, -b / dd, -c / dd, a / dd], axis=1).reshape(50, 2, 2)
+    ref = np.stack([d / dd, -b / dd, -c / dd, a / dd], axis=1).reshape(k, 2, 2)
     assert inv.tobytes() == ref.tobytes() and det.tobytes() == dd.tobytes()
 
 

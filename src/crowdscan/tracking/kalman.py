@@ -238,6 +238,8 @@ def _predict_blocks(m: FloatArray, P: FloatArray, d: float, q: float
     return out_m, out_P
 
 
+# up to this many 2 × 2 matrices inv2 works in Python floats
+_SMALL_INV = 4
 # the adjugate of [[a, b], [c, d]] is [[d, -b], [-c, a]]: its entries' flat indices and signs
 _ADJ = np.array([3, 1, 2, 0])
 _ADJ_SIGN = np.array([1.0, -1.0, -1.0, 1.0])
@@ -255,6 +257,14 @@ def inv2(S: FloatArray) -> tuple[FloatArray, FloatArray]:
     inv : (..., 2, 2) ndarray
     det : (...,) ndarray
     """
+    if S.size <= 4 * _SMALL_INV:
+        # a few matrices: the same IEEE expressions in Python floats (bit-identical)
+        # cost half the ~10 numpy calls below
+        rows = S.reshape(-1, 4).tolist()
+        dets = [a * d - b * c for a, b, c, d in rows]
+        adj = [[d / t, -b / t, -c / t, a / t] for (a, b, c, d), t in zip(rows, dets, strict=True)]
+        return (np.array(adj, dtype=np.float64).reshape(S.shape),
+                np.array(dets, dtype=np.float64).reshape(S.shape[:-2]))
     a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
     det = a * d - b * c
     # the adjugate gathered in one take (negation by × −1 is exact) and divided
