@@ -160,22 +160,25 @@ def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
         r = float(np.nextafter(reach, 0.0))
         if T <= _BRUTE_TARGETS:
             # a few dozen targets: every pair's squared distance (dx² + dy² against
-            # r², the same floats as the tree's query_pairs), in (i, j) order
+            # r², the same floats as the tree's query_pairs), in (i, j) order;
+            # gathers from the 1-D coordinate columns, the pairs kept as two arrays
             iu, ju = _upper_pairs(T)
-            dx = m[iu, 0] - m[ju, 0]
-            dy = m[iu, 1] - m[ju, 1]
-            k = np.flatnonzero(dx * dx + dy * dy <= r * r)
-            pairs = np.stack([iu[k], ju[k]], axis=1)
+            x, y = m[:, 0], m[:, 1]
+            dx = x[iu] - x[ju]
+            dy = y[iu] - y[ju]
+            k = (dx * dx + dy * dy <= r * r).nonzero()[0]
+            pi, pj = iu[k], ju[k]
         else:
             pairs = cKDTree(m[:, 0:2]).query_pairs(r, output_type="ndarray")
-            pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
-        if pairs.size == 0:
+            pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))].astype(np.int64, copy=False)
+            pi, pj = pairs[:, 0], pairs[:, 1]
+        if pi.size == 0:
             empty = np.zeros(0, np.int64)
             return empty, empty.copy(), np.zeros(0)
-        d = m[pairs[:, 0], 0:2] - m[pairs[:, 1], 0:2]
+        d = m[pi, 0:2] - m[pj, 0:2]
         gap = np.sqrt(np.einsum("ij,ij->i", d, d)) - 2.0 * params.region_radius
         keep = gap < params.link_distance
-        return (pairs[keep, 0].astype(np.int64), pairs[keep, 1].astype(np.int64), gap[keep])
+        return pi[keep], pj[keep], gap[keep]
     rho = region_radii(cov, params)
     diff = m[:, None, 0:2] - m[None, :, 0:2]
     dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
@@ -249,7 +252,7 @@ def connected_labels(n: int, i: IntArray, j: IntArray) -> IntArray:
     # converged: lab[lab] == lab, so the labels in use are exactly the roots
     # (lab[k] == k); numbering the roots in order is np.unique's inverse
     rank = np.cumsum(lab == np.arange(n, dtype=np.int64)) - 1
-    labels: IntArray = rank[lab].astype(np.int64).reshape(n)
+    labels: IntArray = rank[lab].reshape(n)
     return labels
 
 
@@ -291,6 +294,6 @@ def groups(labels: IntArray, min_size: int = 1) -> list[NDArray[np.int64]]:
     counts = np.bincount(labels)
     ends = np.cumsum(counts)
     starts = ends - counts
-    big = np.flatnonzero(counts >= min_size)
+    big = (counts >= min_size).nonzero()[0]
     # plain slices: np.split's overhead dominated when there are many singletons
     return [order[starts[k]:ends[k]] for k in big.tolist()]
