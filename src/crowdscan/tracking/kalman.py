@@ -106,6 +106,9 @@ def predict(mean: ArrayLike, cov: ArrayLike, dt: ArrayLike, q: ArrayLike
     """
     m = np.asarray(mean, dtype=np.float64)
     P = np.asarray(cov, dtype=np.float64)
+    if isinstance(dt, float) and isinstance(q, float):
+        # the common call (one time step for the batch) without the array checks
+        return _predict_scalar(m, P, float(dt), float(q))
     d = np.asarray(dt, dtype=np.float64)
     if d.ndim == 0 and np.ndim(q) == 0:
         return _predict_scalar(m, P, float(d), float(q))  # type: ignore[arg-type]
@@ -125,26 +128,32 @@ def predict(mean: ArrayLike, cov: ArrayLike, dt: ArrayLike, q: ArrayLike
     return out_m, out_P
 
 
-_Q_CACHE: dict[tuple[float, float, float, float], FloatArray] = {}
+_Q_CACHE: dict[tuple[float, ...], tuple[FloatArray, list[float]]] = {}
 
 
-def _noise_of(d: float, q: float) -> FloatArray:
-    """``process_noise(d, q)`` as a read-only (4, 4) matrix, memoised.
+def _noise_entry(d: float, q: float) -> tuple[FloatArray, list[float]]:
+    """``process_noise(d, q)`` as a read-only (4, 4) matrix and its 16 entries, memoised.
 
     Most predictions of a run use a handful of ``(dt, q)`` pairs (the frame
     period's few jittered values, ``±foot_lead`` with ``q = 0``); building
-    ``Q`` took a fifth of a small batch's prediction.
+    ``Q`` took a fifth of a small batch's prediction.  The list (row-major)
+    is for :func:`_predict_small`; do not modify it.
     """
-    # the signs too: -0.0 == 0.0 as a key, but Q(-0.0) holds -0.0
-    key = (d, q, math.copysign(1.0, d), math.copysign(1.0, q))
-    Q = _Q_CACHE.get(key)
-    if Q is None:
+    # the signs too where they matter: -0.0 == 0.0 as a key, but Q(-0.0) holds -0.0
+    key = (d, q) if d and q else (d, q, math.copysign(1.0, d), math.copysign(1.0, q))
+    entry = _Q_CACHE.get(key)
+    if entry is None:
         if len(_Q_CACHE) > 4096:
             _Q_CACHE.clear()
         Q = process_noise(d, q)
         Q.setflags(write=False)
-        _Q_CACHE[key] = Q
-    return Q
+        entry = _Q_CACHE[key] = (Q, Q.reshape(16).tolist())
+    return entry
+
+
+def _noise_of(d: float, q: float) -> FloatArray:
+    """``process_noise(d, q)`` as a read-only (4, 4) matrix, memoised (:func:`_noise_entry`)."""
+    return _noise_entry(d, q)[0]
 
 
 _PP = np.array([0, 1, 4, 5])          # flat (row-major) indices of the 2 × 2 blocks
@@ -200,7 +209,7 @@ def _predict_small(m: FloatArray, P: FloatArray, d: float, q: float
     many small groups).
     """
     (q00, q01, q02, q03, q10, q11, q12, q13,
-     q20, q21, q22, q23, q30, q31, q32, q33) = _noise_of(d, q).reshape(16).tolist()
+     q20, q21, q22, q23, q30, q31, q32, q33) = _noise_entry(d, q)[1]
     dd = d * d
     out_m = [[x + d * vx, y + d * vy, vx, vy] for x, y, vx, vy in m.reshape(-1, 4).tolist()]
     # row-major 4 × 4: a = Ppp, b = Ppv, c = Pvp, e = Pvv (2 × 2 blocks)

@@ -832,24 +832,24 @@ class Tracker:
         pairs = self._comoving(close_pairs(p.merge_distance))
         if self._foot and p.inline_distance > p.merge_distance:
             pairs = np.concatenate([pairs, self._inline(close_pairs(p.inline_distance), now)])
-        close = np.zeros(n, bool)
-        victim = np.zeros(0, np.int64)
+        due = np.zeros(n, bool)
         if pairs.size:
             i, j = pairs[:, 0], pairs[:, 1]
             # the older (confirmed first, then earlier birth, then lower id) survives
             i_older = np.lexsort((-self.ids, -self.born_ns, self.status))
             rank = np.empty(n, np.int64)
             rank[i_older] = np.arange(n)
-            victim = np.where(rank[i] < rank[j], i, j)
-            close[victim] = True
-        fresh = close & (self.close_since_ns < 0)
-        self.close_since_ns[fresh] = now
-        self.close_since_ns[~close] = -1
-        due = np.zeros(n, bool)
-        if victim.size:
+            close = np.zeros(n, bool)
+            close[np.where(rank[i] < rank[j], i, j)] = True
+            fresh = close & (self.close_since_ns < 0)
+            self.close_since_ns[fresh] = now
+            self.close_since_ns[~close] = -1
             # a tentative track on top of another one is a second foot: end it at once
             due = close & ((now - self.close_since_ns >= p.merge_time * NS_PER_S)
                            | (self.status == _TENTATIVE))
+        else:
+            # nobody close (most frames): every closeness clock stops
+            self.close_since_ns.fill(-1)
         if p.duplicate_radius > 0:
             # one person, two tracks (one per foot stream): the one the feet stopped
             # going to is the duplicate
