@@ -155,7 +155,7 @@ def gate(problem: AssociationProblem) -> GatedPairs:
         return GatedPairs(empty_i, empty_i, empty_f, empty_f, empty_f)
     diff = problem.z[None, :, :] - problem.mean[:, None, 0:2]
     near = np.einsum("nmi,nmi->nm", diff, diff) <= problem.gate_dist**2
-    rows, cols = np.nonzero(near)
+    rows, cols = near.nonzero()
     if rows.size == 0:
         return GatedPairs(empty_i, empty_i, empty_f, empty_f, empty_f)
     # the Mahalanobis distance and the log-likelihood share ν, S⁻¹ and det S: one
@@ -306,7 +306,7 @@ def result_from_assignment(problem: AssociationProblem, pairs: GatedPairs,
     lr = np.zeros(n)
     lc = np.zeros(n)
     lp = np.zeros(n)
-    rows = np.nonzero(assigned >= 0)[0]
+    rows = (assigned >= 0).nonzero()[0]
     if rows.size:
         cols = assigned[rows]
         R = problem.pair_noise(rows, cols)
@@ -314,9 +314,9 @@ def result_from_assignment(problem: AssociationProblem, pairs: GatedPairs,
                                               problem.z[cols], R)
         # look up the chosen pairs' scores
         key = pairs.rows * max(problem.n_measurements, 1) + pairs.cols
-        order = np.argsort(key)
+        order = key.argsort()
         want = rows * max(problem.n_measurements, 1) + cols
-        pos = order[np.searchsorted(key[order], want)]
+        pos = order[key[order].searchsorted(want)]
         lr[rows] = pairs.log_ratio[pos]
         lc[rows] = pairs.log_coherency[pos]
         lp[rows] = pairs.log_position[pos]

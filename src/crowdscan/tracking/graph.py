@@ -251,7 +251,7 @@ def connected_labels(n: int, i: IntArray, j: IntArray) -> IntArray:
                 break
     # converged: lab[lab] == lab, so the labels in use are exactly the roots
     # (lab[k] == k); numbering the roots in order is np.unique's inverse
-    rank = np.cumsum(lab == np.arange(n, dtype=np.int64)) - 1
+    rank = (lab == np.arange(n, dtype=np.int64)).cumsum() - 1
     labels: IntArray = rank[lab].reshape(n)
     return labels
 
@@ -290,9 +290,9 @@ def groups(labels: IntArray, min_size: int = 1) -> list[NDArray[np.int64]]:
     """Member indices of each component of at least ``min_size``, in label order (sorted)."""
     if not labels.size:
         return []
-    order = np.argsort(labels, kind="stable").astype(np.int64)
+    order = labels.argsort(kind="stable").astype(np.int64, copy=False)
     counts = np.bincount(labels)
-    ends = np.cumsum(counts)
+    ends = counts.cumsum()
     starts = ends - counts
     big = (counts >= min_size).nonzero()[0]
     # plain slices: np.split's overhead dominated when there are many singletons

@@ -280,7 +280,7 @@ def inv2(S: FloatArray) -> tuple[FloatArray, FloatArray]:
     # in one operation: the same quotients d/det, −b/det, −c/det, a/det as four
     # divisions into an empty array, at a third of the calls
     flat = S.reshape(*S.shape[:-2], 4)
-    inv = np.take(flat, _ADJ, axis=-1)
+    inv = flat.take(_ADJ, axis=-1)
     inv *= _ADJ_SIGN
     inv /= det[..., None]
     return inv.reshape(S.shape), det

@@ -967,7 +967,7 @@ def _nearest_within(pts: FloatArray, ref: FloatArray, r: float) -> tuple[IntArra
         d2 *= d2
         dy *= dy
         d2 += dy
-        owner: IntArray = np.argmin(d2, axis=1)
+        owner: IntArray = d2.argmin(axis=1)
         ok: BoolArray = d2[np.arange(pts.shape[0]), owner] < r * r
         return owner, ok
     dist, owner = cKDTree(ref).query(pts, distance_upper_bound=r)
