@@ -111,7 +111,8 @@ class AssociationProblem:
 
     def pair_noise(self, rows: IntArray, cols: IntArray) -> FloatArray:
         """``R`` of target ``rows[k]`` with measurement ``cols[k]``: (K, 2, 2)."""
-        out: FloatArray = self.R_meas[cols] + self.R_target[rows]
+        # take along axis 0: fancy indexing of 3-D arrays costs more per call
+        out: FloatArray = self.R_meas.take(cols, axis=0) + self.R_target.take(rows, axis=0)
         return out
 
 
@@ -161,14 +162,17 @@ def gate(problem: AssociationProblem) -> GatedPairs:
     # the Mahalanobis distance and the log-likelihood share ν, S⁻¹ and det S: one
     # evaluation, the same numbers as kalman.mahalanobis2 and kalman.log_likelihood
     # (kalman.innovation written out on the gathered rows)
-    nu = problem.z[cols] - problem.mean[rows, 0:2]
-    Si, det = kalman.inv2(problem.cov[rows, 0:2, 0:2] + problem.pair_noise(rows, cols))
+    # (whole rows gathered with take, then sliced: cheaper than mixed fancy indexing)
+    nu = problem.z.take(cols, axis=0) - problem.mean.take(rows, axis=0)[:, 0:2]
+    Si, det = kalman.inv2(problem.cov.take(rows, axis=0)[:, 0:2, 0:2]
+                          + problem.pair_noise(rows, cols))
     d2 = np.einsum("...i,...ij,...j->...", nu, Si, nu)
     keep = d2 <= problem.gate_d2
     if np.count_nonzero(keep) < keep.size:
         rows, cols, d2, det = rows[keep], cols[keep], d2[keep], det[keep]
     lp = -0.5 * (d2 + np.log(det)) - kalman.LOG_2PI
-    lc = log_coherency(problem.coherency, problem.anchor[rows], problem.z[cols],
+    lc = log_coherency(problem.coherency, problem.anchor.take(rows, axis=0),
+                       problem.z.take(cols, axis=0),
                        problem.coherency_floor)
     # np.clip as its two ufuncs: the same values, a third of the overhead
     pd = np.minimum(np.maximum(problem.p_detect[rows], 1e-9), 1.0 - 1e-9)
@@ -310,8 +314,9 @@ def result_from_assignment(problem: AssociationProblem, pairs: GatedPairs,
     if rows.size:
         cols = assigned[rows]
         R = problem.pair_noise(rows, cols)
-        mean[rows], cov[rows] = kalman.update(problem.mean[rows], problem.cov[rows],
-                                              problem.z[cols], R)
+        mean[rows], cov[rows] = kalman.update(problem.mean.take(rows, axis=0),
+                                              problem.cov.take(rows, axis=0),
+                                              problem.z.take(cols, axis=0), R)
         # look up the chosen pairs' scores
         key = pairs.rows * max(problem.n_measurements, 1) + pairs.cols
         order = key.argsort()

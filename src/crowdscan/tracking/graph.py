@@ -175,7 +175,7 @@ def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
         if pi.size == 0:
             empty = np.zeros(0, np.int64)
             return empty, empty.copy(), np.zeros(0)
-        d = m[pi, 0:2] - m[pj, 0:2]
+        d = m.take(pi, axis=0)[:, 0:2] - m.take(pj, axis=0)[:, 0:2]
         gap = np.sqrt(np.einsum("ij,ij->i", d, d)) - 2.0 * params.region_radius
         keep = gap < params.link_distance
         return pi[keep], pj[keep], gap[keep]

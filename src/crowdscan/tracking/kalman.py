@@ -128,16 +128,17 @@ def predict(mean: ArrayLike, cov: ArrayLike, dt: ArrayLike, q: ArrayLike
     return out_m, out_P
 
 
-_Q_CACHE: dict[tuple[float, ...], tuple[FloatArray, list[float]]] = {}
+_Q_CACHE: dict[tuple[float, ...], tuple[FloatArray, list[float], FloatArray]] = {}
 
 
-def _noise_entry(d: float, q: float) -> tuple[FloatArray, list[float]]:
-    """``process_noise(d, q)`` as a read-only (4, 4) matrix and its 16 entries, memoised.
+def _noise_entry(d: float, q: float) -> tuple[FloatArray, list[float], FloatArray]:
+    """``process_noise(d, q)`` as a read-only (4, 4) matrix, its 16 entries and in block order.
 
     Most predictions of a run use a handful of ``(dt, q)`` pairs (the frame
     period's few jittered values, ``±foot_lead`` with ``q = 0``); building
     ``Q`` took a fifth of a small batch's prediction.  The list (row-major)
-    is for :func:`_predict_small`; do not modify it.
+    is for :func:`_predict_small` (do not modify it), the (16,) block-ordered
+    copy (``pp, pv, vp, vv``) for :func:`_predict_scalar`.
     """
     # the signs too where they matter: -0.0 == 0.0 as a key, but Q(-0.0) holds -0.0
     key = (d, q) if d and q else (d, q, math.copysign(1.0, d), math.copysign(1.0, q))
@@ -147,7 +148,9 @@ def _noise_entry(d: float, q: float) -> tuple[FloatArray, list[float]]:
             _Q_CACHE.clear()
         Q = process_noise(d, q)
         Q.setflags(write=False)
-        entry = _Q_CACHE[key] = (Q, Q.reshape(16).tolist())
+        blocks = Q.reshape(16).take(_BLOCKS)
+        blocks.setflags(write=False)
+        entry = _Q_CACHE[key] = (Q, Q.reshape(16).tolist(), blocks)
     return entry
 
 
@@ -158,6 +161,8 @@ def _noise_of(d: float, q: float) -> FloatArray:
 
 _PP = np.array([0, 1, 4, 5])          # flat (row-major) indices of the 2 × 2 blocks
 _PV, _VP, _VV = _PP + 2, _PP + 8, _PP + 10
+_BLOCKS = np.concatenate((_PP, _PV, _VP, _VV))   # row-major index of each block-order entry
+_UNBLOCK = np.argsort(_BLOCKS)                  # block-order index of each row-major entry
 
 
 def _predict_scalar(m: FloatArray, P: FloatArray, d: float, q: float
@@ -177,20 +182,20 @@ def _predict_scalar(m: FloatArray, P: FloatArray, d: float, q: float
     out_m = m.copy()
     out_m[..., 0:2] += d * m[..., 2:4]
     P16 = np.ascontiguousarray(P).reshape(-1, 16)
-    Ppp, Ppv, Pvp, Pvv = P16[:, _PP], P16[:, _PV], P16[:, _VP], P16[:, _VV]
-    out = np.empty_like(P16)
+    # take along axis 1, not fancy indexing: a third of the cost per call
+    Ppp, Ppv, Pvp, Pvv = (P16.take(_PP, axis=1), P16.take(_PV, axis=1),
+                          P16.take(_VP, axis=1), P16.take(_VV, axis=1))
     # Ppp + d (Ppv + Pvp) + (d d) Pvv, left to right as in the general path
     pp = Ppv + Pvp
     pp *= d
     pp += Ppp
     pp += (d * d) * Pvv
     dPvv = d * Pvv
-    out[:, _PP] = pp
-    out[:, _PV] = Ppv + dPvv
-    out[:, _VP] = Pvp + dPvv
-    out[:, _VV] = Pvv
-    out += _noise_of(d, q).reshape(16)
-    return out_m, out.reshape(P.shape)
+    # the four blocks side by side plus Q in the same block order, then one take
+    # back to row-major (four scattering assignments cost three times more)
+    out = np.concatenate((pp, Ppv + dPvv, Pvp + dPvv, Pvv), axis=1)
+    out += _noise_entry(d, q)[2]
+    return out_m, out.take(_UNBLOCK, axis=1).reshape(P.shape)
 
 
 # up to this many Gaussians a prediction in Python floats beats ~20 numpy calls

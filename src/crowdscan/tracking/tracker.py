@@ -469,7 +469,7 @@ class Tracker:
 
     def _keep(self, keep: BoolArray) -> None:
         for name in self._FIELDS:
-            setattr(self, name, getattr(self, name)[keep])
+            setattr(self, name, getattr(self, name).compress(keep, axis=0))
 
     def _append(self, xy: FloatArray, R: FloatArray, anchor: FloatArray, score: FloatArray,
                 now: int) -> None:
@@ -566,8 +566,10 @@ class Tracker:
         self._lead = p.foot_lead if foot else 0.0
         self._foot = foot
         new_idx = detections.new.nonzero()[0]
-        z = detections.xy[new_idx]
-        R_meas = detections.cov[new_idx]
+        # take / compress along axis 0: numpy's fancy indexing of 2-D and 3-D arrays
+        # costs several times more per call (the same copies)
+        z = detections.xy.take(new_idx, axis=0)
+        R_meas = detections.cov.take(new_idx, axis=0)
         existence = detections.existence[new_idx]
         n = len(self)
         if foot:
@@ -643,14 +645,14 @@ class Tracker:
         p = self.params
         self.hits[rows] += 1
         self.last_hit_ns[rows] = now
-        zh = z[cols]
-        d = zh - self.anchor[rows]
+        zh = z.take(cols, axis=0)
+        d = zh - self.anchor.take(rows, axis=0)
         step = np.hypot(d[:, 0], d[:, 1])
         # a stride (this foot against the one before last) must move too:
         # static clutter that flickers between two spots alternates A, B, A
-        d = zh - self.anchor2[rows]
+        d = zh - self.anchor2.take(rows, axis=0)
         stride = np.hypot(d[:, 0], d[:, 1])
-        self.anchor2[rows] = self.anchor[rows]
+        self.anchor2[rows] = self.anchor.take(rows, axis=0)
         self.anchor[rows] = zh
         # the cap bounds the kinematic evidence of one hit; the measurement's
         # own existence ([R] probabilities in bodies mode) always counts
@@ -675,12 +677,10 @@ class Tracker:
             shown &= self.time_ns - self.last_support_ns <= self.params.report_coast * NS_PER_S
         conf = shown.nonzero()[0]
         ex = _sigmoid(self.score[conf])
-        mean, cov = self.mean[conf], self.cov[conf]
+        mean, cov = self.mean.take(conf, axis=0), self.cov.take(conf, axis=0)
         if self._lead > 0 and conf.size:
             # the state leads the body by foot_lead: move it back (no process noise)
             mean, cov = kalman.predict(mean, cov, -self._lead, 0.0)
-        else:
-            mean, cov = mean.copy(), cov.copy()
         mean.setflags(write=False)
         cov.setflags(write=False)
         # Python ints and floats in one call each, rows by iteration (the same
@@ -722,7 +722,7 @@ class Tracker:
         persist = ~det.new
         if n == 0 or not np.count_nonzero(persist) or p.keepalive_radius <= 0:
             return supported, count
-        pts = det.xy[persist]
+        pts = det.xy.compress(persist, axis=0)
         r = p.keepalive_radius
         # near the track's position or its last foot: a person who stops has
         # their feet behind the coasting prediction
@@ -734,14 +734,15 @@ class Tracker:
             return supported, count
         owner = owner[ok]
         owner[owner >= n] -= n
-        pts = pts[ok]
+        pts = pts.compress(ok, axis=0)
         supported[owner] = True
         count = np.bincount(owner, minlength=n)
         rows = (supported & ~hit & (now - self.last_hit_ns > p.stand_after * NS_PER_S)
                 ).nonzero()[0]
         if rows.size:
             self.mean[rows], self.cov[rows] = kalman.update(
-                self.mean[rows], self.cov[rows], _centroids(owner, pts, count, rows),
+                self.mean.take(rows, axis=0), self.cov.take(rows, axis=0),
+                _centroids(owner, pts, count, rows),
                 _isotropic(rows.size, p.stand_sigma))
         return supported, count
 
@@ -767,18 +768,19 @@ class Tracker:
         body = self.mean[:, 0:2] - lead * self.mean[:, 2:4]
         owner, ok = _nearest_within(xy, body, p.body_radius)
         owner = owner[ok]
-        pts = xy[ok]
+        pts = xy.compress(ok, axis=0)
         cnt = np.bincount(owner, minlength=n)
         rows = (cnt >= p.body_min_points).nonzero()[0]
         if rows.size == 0:
             return
         centre = _centroids(owner, pts, cnt, rows)
         R = _isotropic(rows.size, p.body_sigma)
-        m, c = kalman.predict(self.mean[rows], self.cov[rows], -lead, 0.0)
+        m, c = kalman.predict(self.mean.take(rows, axis=0), self.cov.take(rows, axis=0),
+                              -lead, 0.0)
         m, c = kalman.update(m, c, centre, R)
         self.mean[rows], self.cov[rows] = kalman.predict(m, c, lead, 0.0)
         self.association.observe(self.ids[rows], centre, R, lead=lead, q=p.q,
-                                 posterior=self.mean[rows])
+                                 posterior=self.mean.take(rows, axis=0))
 
     def _confirm(self, now: int) -> None:
         p = self.params
