@@ -388,9 +388,9 @@ def update(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
     IKH = np.empty((*K.shape[:-2], 4, 4))
     IKH[...] = _EYE4
     IKH[..., :, 0:2] -= K
-    new_P = IKH @ P @ np.swapaxes(IKH, -1, -2) + K @ Rm @ np.swapaxes(K, -1, -2)
+    new_P = IKH @ P @ IKH.swapaxes(-1, -2) + K @ Rm @ K.swapaxes(-1, -2)
     # symmetrised in place (a_ij + a_ji commutes: the same sums as new_P + new_Pᵀ)
-    new_P += np.swapaxes(new_P, -1, -2)
+    new_P += new_P.swapaxes(-1, -2)
     new_P *= 0.5
     return new_m, new_P
 
