@@ -928,7 +928,7 @@ class Tracker:
         free &= existence >= p.min_birth_existence
         if len(self) and np.count_nonzero(free) and p.birth_exclusion > 0:
             # near a track's position or its last foot: the other foot, not a person
-            # (one tree over both: near either is near the nearest of the union)
+            # (one search over both: near either is near the nearest of the union)
             free &= ~_nearest_within(z, np.concatenate([self.mean[:, 0:2], self.anchor]),
                                      p.birth_exclusion)[1]
         idx = free.nonzero()[0]
