@@ -385,9 +385,10 @@ def update(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
     Si, _ = inv2(P[..., 0:2, 0:2] + Rm)
     K = P[..., :, 0:2] @ Si                                # P Hᵀ S⁻¹, (..., 4, 2)
     new_m = m + np.einsum("...ij,...j->...i", K, nu)
+    # I − K H: the identity's first two columns minus K written straight into place
     IKH = np.empty((*K.shape[:-2], 4, 4))
-    IKH[...] = _EYE4
-    IKH[..., :, 0:2] -= K
+    np.subtract(_EYE4[:, 0:2], K, out=IKH[..., :, 0:2])
+    IKH[..., :, 2:4] = _EYE4[:, 2:4]
     new_P = IKH @ P @ IKH.swapaxes(-1, -2) + K @ Rm @ K.swapaxes(-1, -2)
     # symmetrised in place (a_ij + a_ji commutes: the same sums as new_P + new_Pᵀ)
     new_P += new_P.swapaxes(-1, -2)
