@@ -19,7 +19,7 @@ def _gaussians(rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray
     return rng.standard_normal((k, 4)), P
 
 
-@pytest.mark.parametrize("k", [1, 2, 5, 6, 7, 15, 16, 40])
+@pytest.mark.parametrize("k", [1, 2, 4, 5, 7, 16, 40])
 @pytest.mark.parametrize(("dt", "q"), [(0.033, 0.1), (-0.1, 0.0), (0.1, 0.0)])
 def test_predict_paths_bit_identical(k: int, dt: float, q: float) -> None:
     rng = np.random.default_rng(k)

@@ -128,17 +128,17 @@ def predict(mean: ArrayLike, cov: ArrayLike, dt: ArrayLike, q: ArrayLike
     return out_m, out_P
 
 
-_Q_CACHE: dict[tuple[float, ...], tuple[FloatArray, list[float], FloatArray]] = {}
+_Q_CACHE: dict[tuple[float, ...], tuple[list[float], FloatArray]] = {}
 
 
-def _noise_entry(d: float, q: float) -> tuple[FloatArray, list[float], FloatArray]:
-    """``process_noise(d, q)`` as a read-only (4, 4) matrix, its 16 entries and in block order.
+def _noise_entry(d: float, q: float) -> tuple[list[float], FloatArray]:
+    """``process_noise(d, q)``'s 16 entries, row-major and in block order, memoised.
 
     Most predictions of a run use a handful of ``(dt, q)`` pairs (the frame
     period's few jittered values, ``±foot_lead`` with ``q = 0``); building
-    ``Q`` took a fifth of a small batch's prediction.  The list (row-major)
-    is for :func:`_predict_small` (do not modify it), the (16,) block-ordered
-    copy (``pp, pv, vp, vv``) for :func:`_predict_scalar`.
+    ``Q`` took a fifth of a small batch's prediction.  The row-major list is
+    for :func:`_predict_small` (do not modify it), the read-only (16,)
+    block-ordered array (``pp, pv, vp, vv``) for :func:`_predict_scalar`.
     """
     # the signs too where they matter: -0.0 == 0.0 as a key, but Q(-0.0) holds -0.0
     key = (d, q) if d and q else (d, q, math.copysign(1.0, d), math.copysign(1.0, q))
@@ -146,17 +146,11 @@ def _noise_entry(d: float, q: float) -> tuple[FloatArray, list[float], FloatArra
     if entry is None:
         if len(_Q_CACHE) > 4096:
             _Q_CACHE.clear()
-        Q = process_noise(d, q)
-        Q.setflags(write=False)
-        blocks = Q.reshape(16).take(_BLOCKS)
+        Q = process_noise(d, q).reshape(16)
+        blocks = Q.take(_BLOCKS)
         blocks.setflags(write=False)
-        entry = _Q_CACHE[key] = (Q, Q.reshape(16).tolist(), blocks)
+        entry = _Q_CACHE[key] = (Q.tolist(), blocks)
     return entry
-
-
-def _noise_of(d: float, q: float) -> FloatArray:
-    """``process_noise(d, q)`` as a read-only (4, 4) matrix, memoised (:func:`_noise_entry`)."""
-    return _noise_entry(d, q)[0]
 
 
 _PP = np.array([0, 1, 4, 5])          # flat (row-major) indices of the 2 × 2 blocks
@@ -174,11 +168,11 @@ def _predict_scalar(m: FloatArray, P: FloatArray, d: float, q: float
     into contiguous ``(K, 4)`` columns, with a cached ``Q``: on strided
     2 × 2 views every operation cost several times more, and a batch of a
     few dozen targets cost ~45 µs, almost all of it per-operation overhead.
+    The cost (~10 µs) hardly depends on the batch size; up to
+    ``_SMALL_ROWS`` Gaussians :func:`_predict_small` is cheaper.
     """
     if P.size <= 16 * _SMALL_ROWS:
         return _predict_small(m, P, d, q)
-    if P.size < 16 * 16:
-        return _predict_blocks(m, P, d, q)
     out_m = m.copy()
     out_m[..., 0:2] += d * m[..., 2:4]
     P16 = np.ascontiguousarray(P).reshape(-1, 16)
@@ -194,12 +188,12 @@ def _predict_scalar(m: FloatArray, P: FloatArray, d: float, q: float
     # the four blocks side by side plus Q in the same block order, then one take
     # back to row-major (four scattering assignments cost three times more)
     out = np.concatenate((pp, Ppv + dPvv, Pvp + dPvv, Pvv), axis=1)
-    out += _noise_entry(d, q)[2]
+    out += _noise_entry(d, q)[1]
     return out_m, out.take(_UNBLOCK, axis=1).reshape(P.shape)
 
 
-# up to this many Gaussians a prediction in Python floats beats ~20 numpy calls
-_SMALL_ROWS = 6
+# up to this many Gaussians a prediction in Python floats beats the ~15 numpy calls
+_SMALL_ROWS = 4
 
 
 def _predict_small(m: FloatArray, P: FloatArray, d: float, q: float
@@ -214,7 +208,7 @@ def _predict_small(m: FloatArray, P: FloatArray, d: float, q: float
     many small groups).
     """
     (q00, q01, q02, q03, q10, q11, q12, q13,
-     q20, q21, q22, q23, q30, q31, q32, q33) = _noise_entry(d, q)[1]
+     q20, q21, q22, q23, q30, q31, q32, q33) = _noise_entry(d, q)[0]
     dd = d * d
     out_m = [[x + d * vx, y + d * vy, vx, vy] for x, y, vx, vy in m.reshape(-1, 4).tolist()]
     # row-major 4 × 4: a = Ppp, b = Ppv, c = Pvp, e = Pvv (2 × 2 blocks)
@@ -228,28 +222,6 @@ def _predict_small(m: FloatArray, P: FloatArray, d: float, q: float
              in P.reshape(-1, 16).tolist()]
     return (np.array(out_m, dtype=np.float64).reshape(m.shape),
             np.array(out_P, dtype=np.float64).reshape(P.shape))
-
-
-def _predict_blocks(m: FloatArray, P: FloatArray, d: float, q: float
-                    ) -> tuple[FloatArray, FloatArray]:
-    """:func:`_predict_scalar` for a handful of rows: in place on the 2 × 2 block views."""
-    out_m = m.copy()
-    out_m[..., 0:2] += d * m[..., 2:4]
-    Ppp, Ppv = P[..., 0:2, 0:2], P[..., 0:2, 2:4]
-    Pvp, Pvv = P[..., 2:4, 0:2], P[..., 2:4, 2:4]
-    out_P = np.empty(P.shape)
-    pp = out_P[..., 0:2, 0:2]
-    # Ppp + d (Ppv + Pvp) + (d d) Pvv, left to right as in the general path
-    np.add(Ppv, Pvp, out=pp)
-    pp *= d
-    np.add(Ppp, pp, out=pp)
-    pp += (d * d) * Pvv
-    dPvv = d * Pvv
-    np.add(Ppv, dPvv, out=out_P[..., 0:2, 2:4])
-    np.add(Pvp, dPvv, out=out_P[..., 2:4, 0:2])
-    out_P[..., 2:4, 2:4] = Pvv
-    out_P += _noise_of(d, q)
-    return out_m, out_P
 
 
 # up to this many 2 × 2 matrices inv2 works in Python floats
