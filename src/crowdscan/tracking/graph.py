@@ -247,7 +247,8 @@ def connected_labels(n: int, i: IntArray, j: IntArray) -> IntArray:
             np.minimum.at(lab, i, lab[j])
             np.minimum.at(lab, j, lab[i])
             lab = lab[lab]
-            if np.array_equal(lab, old):
+            # (np.array_equal's wrapper cost more than the comparison)
+            if not np.count_nonzero(lab != old):
                 break
     # converged: lab[lab] == lab, so the labels in use are exactly the roots
     # (lab[k] == k); numbering the roots in order is np.unique's inverse
