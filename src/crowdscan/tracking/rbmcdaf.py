@@ -265,6 +265,10 @@ class ParticleSet:
         Per particle, per target, the last foot that particle gave the target:
         the start of its coherency line ([C] eq. 16), which differs between
         hypotheses.
+    distinct : (first (U,), inverse (P,)) int ndarrays, optional
+        Particles that are copies: particle ``p``'s ``mean`` and ``cov`` are
+        bit for bit those of particle ``first[inverse[p]]`` (anchors aside).
+        ``None`` when not known (:func:`_distinct_particles` finds it).
     """
 
     mean: FloatArray
@@ -272,6 +276,7 @@ class ParticleSet:
     log_weight: FloatArray
     stamp_ns: int
     anchor: FloatArray | None = None
+    distinct: tuple[IntArray, IntArray] | None = None
 
     @property
     def n_particles(self) -> int:
@@ -331,77 +336,74 @@ def init_particles(mean: ArrayLike, cov: ArrayLike, n_particles: int, stamp_ns: 
         a = np.broadcast_to(an, (n_particles, *an.shape)).copy()
     return ParticleSet(np.broadcast_to(m, (n_particles, *m.shape)).copy(),
                        np.broadcast_to(P, (n_particles, *P.shape)).copy(),
-                       np.full(n_particles, -np.log(n_particles)), int(stamp_ns), a)
+                       np.full(n_particles, -np.log(n_particles)), int(stamp_ns), a,
+                       (np.zeros(1, dtype=np.int64), np.zeros(n_particles, dtype=np.int64)))
 
 
-# random odd 64-bit multipliers of the row hash in _distinct_rows (fixed: no rng
-# is drawn, so the particles' random stream is untouched)
-_ROW_HASH = np.random.default_rng(20261213).integers(1, 2**63, size=21, dtype=np.uint64) | 1
+_HASH: dict[int, np.ndarray] = {}
 
 
-def _distinct_rows(mean: FloatArray, cov: FloatArray, tag: IntArray | None = None
-                   ) -> tuple[IntArray, IntArray] | None:
-    """The distinct Gaussians among ``K`` stacked ones, bit for bit.
+def _hash_multipliers(width: int) -> np.ndarray:
+    """(width,) random odd uint64 multipliers of the particle hash, memoised.
+
+    From a fixed seed: no rng of the caller's is drawn, so the particles'
+    random stream is untouched.
+    """
+    out = _HASH.get(width)
+    if out is None:
+        out = np.random.default_rng(20261213).integers(1, 2**63, size=width,
+                                                       dtype=np.uint64) | np.uint64(1)
+        out.setflags(write=False)
+        _HASH[width] = out
+    return out
+
+
+def _distinct_particles(mean: FloatArray, cov: FloatArray) -> tuple[IntArray, IntArray]:
+    """The distinct particles of a set, bit for bit.
 
     Parameters
     ----------
-    mean : (K, 4) ndarray
-    cov : (K, 4, 4) ndarray
-    tag : (K,) int ndarray, optional
-        Further key (e.g. which measurement a row is updated with).
+    mean : (P, T, 4) ndarray
+    cov : (P, T, 4, 4) ndarray
 
     Returns
     -------
-    (first, inverse) or None
-        ``first`` (U,) indices of one row of each distinct (mean, cov, tag),
-        ``inverse`` (K,) the distinct row of each; ``None`` when more than
-        half of the rows are distinct (not worth it).
+    first : (U,) int ndarray
+        One particle of each distinct ``(mean, cov)``.
+    inverse : (P,) int ndarray
+        The distinct particle of each (``first[inverse[p]]`` is a copy of ``p``).
 
     Notes
     -----
     A group's particles descend from few hypotheses (resampling copies
-    them), so most particle × target Gaussians are exact copies of a few:
-    on ``hall`` 2 % were distinct.  Kalman predictions and updates are
-    computed row by row, so computing them once per distinct row and
-    copying is exact.  Rows are hashed (their bits against fixed random
-    multipliers) and every row is then checked bit for bit against its
-    representative, so a hash collision only costs the shortcut.
+    them): on ``hall`` a set of 100 particles held 2.5 distinct ones on
+    average.  Kalman predictions and updates are computed row by row, so
+    computing them once per distinct particle and copying is exact.
+    Particles are hashed (their bits against fixed random multipliers) and
+    every particle is then checked bit for bit against its representative;
+    on a hash collision every particle counts as distinct (only the
+    shortcut is lost).
     """
-    k = mean.shape[0]
-    if k < 8:
-        return None
-    bits = np.empty((k, 21), dtype=np.uint64)
-    bits[:, 0:4] = mean.reshape(k, 4).view(np.uint64)
-    bits[:, 4:20] = cov.reshape(k, 16).view(np.uint64)
-    bits[:, 20] = 0 if tag is None else tag
-    h = bits @ _ROW_HASH                       # wraps modulo 2⁶⁴: a hash
+    n = mean.shape[0]
+    bits = np.concatenate([mean.reshape(n, -1), cov.reshape(n, -1)], axis=1).view(np.uint64)
+    h = bits @ _hash_multipliers(bits.shape[1])       # wraps modulo 2⁶⁴: a hash
     order = np.argsort(h, kind="stable")
     hs = h[order]
-    new = np.empty(k, dtype=bool)
-    new[0] = True
+    new = np.empty(n, dtype=bool)
+    new[:1] = True
     np.not_equal(hs[1:], hs[:-1], out=new[1:])
-    first = order[new]
-    if 2 * first.size > k:
-        return None
-    inverse = np.empty(k, dtype=np.int64)
+    first: IntArray = order[new]
+    inverse: IntArray = np.empty(n, dtype=np.int64)
     inverse[order] = np.cumsum(new) - 1
     if not (bits[first[inverse]] == bits).all():
-        return None
+        every: IntArray = np.arange(n)
+        return every, every
     return first, inverse
 
 
-def _predict_rows(mean: FloatArray, cov: FloatArray, dt: float, q: float
-                  ) -> tuple[FloatArray, FloatArray]:
-    """:func:`kalman.predict` of stacked ``(..., 4)`` Gaussians, once per distinct one."""
-    shape = mean.shape[:-1]
-    m = mean.reshape(-1, 4)
-    P = cov.reshape(-1, 4, 4)
-    sel = _distinct_rows(m, P)
-    if sel is None:
-        return kalman.predict(mean, cov, dt, q)
-    first, inverse = sel
-    um, uP = kalman.predict(m[first], P[first], dt, q)
-    return um[inverse].reshape(*shape, 4), uP[inverse].reshape(*shape, 4, 4)
+def _distinct_of(ps: ParticleSet) -> tuple[IntArray, IntArray]:
+    """``ps.distinct``, found when the set does not carry it."""
+    return ps.distinct if ps.distinct is not None else _distinct_particles(ps.mean, ps.cov)
 
 
 def predict_particles(ps: ParticleSet, stamp_ns: int, q: float) -> ParticleSet:
@@ -411,13 +413,17 @@ def predict_particles(ps: ParticleSet, stamp_ns: int, q: float) -> ParticleSet:
     -----
     [C] eq. 19–20; the weights do not change.  A time that goes backwards is
     treated as ``dt = 0`` (the tracker decides what a jump means).  Each
-    distinct Gaussian is predicted once (:func:`_distinct_rows`; exact).
+    distinct particle is predicted once (:func:`_distinct_particles`; exact),
+    and the predicted set carries the same structure.
     """
     dt = max(0.0, (int(stamp_ns) - ps.stamp_ns) / NS_PER_S)
     if dt == 0.0:
-        return ParticleSet(ps.mean, ps.cov, ps.log_weight, int(stamp_ns), ps.anchor)
-    m, P = _predict_rows(ps.mean, ps.cov, dt, q)
-    return ParticleSet(m, P, ps.log_weight, int(stamp_ns), ps.anchor)
+        return ParticleSet(ps.mean, ps.cov, ps.log_weight, int(stamp_ns), ps.anchor,
+                           ps.distinct)
+    first, inverse = _distinct_of(ps)
+    m, P = kalman.predict(ps.mean[first], ps.cov[first], dt, q)
+    return ParticleSet(m[inverse], P[inverse], ps.log_weight, int(stamp_ns), ps.anchor,
+                       (first, inverse))
 
 
 _PERMS: dict[int, IntArray] = {}
@@ -1325,56 +1331,76 @@ class JointAssociation:
         zz = np.asarray(z, dtype=np.float64).reshape(-1, 2)
         RR = np.asarray(R, dtype=np.float64).reshape(-1, 2, 2)
         post = np.asarray(posterior, dtype=np.float64).reshape(-1, 4)
-        for key, ps in list(self.sets.items()):  # a loop over groups
+        # One batch over all observed sets: the distinct particles of every set
+        # (exact, see _distinct_particles) stacked as one table of Gaussian rows,
+        # sets with equal dt adjacent; the per-set calls were the cost (2.5 sets a
+        # frame on hall, a dozen small numpy calls each).  Row by row the same
+        # numbers as set by set.
+        todo: list[tuple[float, tuple[int, ...], ParticleSet, IntArray, IntArray, list[int],
+                         list[int]]] = []
+        for key, ps in self.sets.items():  # a loop over groups: bookkeeping only
             cols = [j for j, i in enumerate(key) if i in row_of]
-            if not cols:
-                continue
-            rows = [row_of[key[j]] for j in cols]
-            n_p, n_t = ps.n_particles, ps.n_targets
-            dt = max(0.0, (int(stamp_ns) - ps.stamp_ns) / NS_PER_S)
-            pm = ps.mean.reshape(-1, 4)
-            pc = ps.cov.reshape(-1, 4, 4)
-            col = np.arange(n_p * n_t) % n_t                # row → its target column
-            # every distinct (Gaussian, target) once — exact, see _distinct_rows: the
-            # same prediction (predict_particles), then for the observed targets the
-            # body-centre update at −lead
-            sel = _distinct_rows(pm, pc, col)
-            first, inverse = (sel if sel is not None
-                              else (np.arange(pm.shape[0]), np.arange(pm.shape[0])))
-            um, uc = pm[first], pc[first]
+            if cols:
+                dt = max(0.0, (int(stamp_ns) - ps.stamp_ns) / NS_PER_S)
+                first, inverse = _distinct_of(ps)
+                todo.append((dt, key, ps, first, inverse, cols, [row_of[key[j]] for j in cols]))
+        if not todo:
+            return
+        todo.sort(key=lambda item: item[0])            # stable: equal dt stay in set order
+        tm = np.concatenate([ps.mean[first].reshape(-1, 4)
+                             for _, _, ps, first, _, _, _ in todo])
+        tc = np.concatenate([ps.cov[first].reshape(-1, 4, 4)
+                             for _, _, ps, first, _, _, _ in todo])
+        n_rows = [first.size * ps.n_targets for _, _, ps, first, _, _, _ in todo]
+        ends = np.cumsum(n_rows).tolist()
+        # the same prediction as predict_particles, one call per distinct dt
+        start, k = 0, 0
+        while k < len(todo):
+            dt, j = todo[k][0], k
+            while j < len(todo) and todo[j][0] == dt:
+                j += 1
             if dt != 0.0:
-                um, uc = kalman.predict(um, uc, dt, q)
-            ucol = col[first]
-            meas = np.full(n_t, -1, dtype=np.int64)
-            meas[cols] = rows
-            urow = meas[ucol]
-            obs = np.flatnonzero(urow >= 0)
-            if obs.size:
-                mo, co = kalman.predict(um[obs], uc[obs], -lead, 0.0)
-                mo, co = kalman.update(mo, co, zz[urow[obs]], RR[urow[obs]])
-                # rows U + u of the table are distinct row u updated (the others
-                # copies), so each particle's Gaussian is one row picked by index
-                tm = np.concatenate([um, um[obs]])
-                tc = np.concatenate([uc, uc[obs]])
-                up = np.full(um.shape[0], -1, dtype=np.int64)
-                up[obs] = um.shape[0] + np.arange(obs.size)
-                tm[um.shape[0]:], tc[um.shape[0]:] = kalman.predict(mo, co, lead, 0.0)
-                # each particle splits the body points by its own nearest target,
-                # as the caller did with its estimates: a particle whose labelling
-                # puts another of its targets nearer to the body centre does not
-                # give it to this one
-                body = (um[:, 0:2] - lead * um[:, 2:4])[inverse].reshape(n_p, n_t, 2)
-                zt = zz[meas[cols]]                                       # (K, 2)
-                d2 = np.sum((body[:, None, :, :] - zt[None, :, None, :]) ** 2, axis=-1)
-                take = np.zeros((n_p, n_t), dtype=bool)
-                take[:, cols] = np.argmin(d2, axis=2) == np.asarray(cols)[None, :]
-                pick = np.where(take.reshape(-1), up[inverse], inverse)
-                mean = tm[pick].reshape(n_p, n_t, 4)
-                cov = tc[pick].reshape(n_p, n_t, 4, 4)
-            else:
-                mean = um[inverse].reshape(n_p, n_t, 4)
-                cov = uc[inverse].reshape(n_p, n_t, 4, 4)
-            self.sets[key] = ParticleSet(mean, cov, ps.log_weight, int(stamp_ns), ps.anchor)
+                tm[start:ends[j - 1]], tc[start:ends[j - 1]] = kalman.predict(
+                    tm[start:ends[j - 1]], tc[start:ends[j - 1]], dt, q)
+            start, k = ends[j - 1], j
+        # the observed rows: (distinct particle, observed target) of each set, each
+        # with the rows of its particle's targets (padded to the widest set with a
+        # row of infinite distance) for the nearest-target test
+        width = max(ps.n_targets for _, _, ps, _, _, _, _ in todo)
+        obs: list[int] = []
+        meas: list[int] = []
+        col: list[int] = []
+        cand: list[list[int]] = []
+        for (_, _, ps, _, _, cols, rows), end, n in zip(todo, ends, n_rows, strict=True):
+            n_t = ps.n_targets
+            pad = [ends[-1]] * (width - n_t)
+            for base in range(end - n, end, n_t):
+                targets = list(range(base, base + n_t)) + pad
+                for j, r in zip(cols, rows, strict=True):
+                    obs.append(base + j)
+                    meas.append(r)
+                    col.append(j)
+                    cand.append(targets)
+        # each particle splits the body points by its own nearest target, as the
+        # caller did with its estimates: a particle whose labelling puts another
+        # of its targets nearer to the body centre does not give it to this one
+        body = np.concatenate([tm[:, 0:2] - lead * tm[:, 2:4], np.full((1, 2), np.inf)])
+        zt = zz[meas]                                                  # (K, 2)
+        d2 = np.sum((body[cand] - zt[:, None, :]) ** 2, axis=-1)      # (K, width)
+        take = np.argmin(d2, axis=1) == np.array(col)
+        if take.any():
+            # the body-centre update at −lead of the rows that take it
+            hit = np.array(obs)[take]
+            mo, co = kalman.predict(tm[hit], tc[hit], -lead, 0.0)
+            mo, co = kalman.update(mo, co, zt[take], RR[meas][take])
+            tm[hit], tc[hit] = kalman.predict(mo, co, lead, 0.0)
+        for (_, key, ps, first, inverse, cols, rows), end, n in zip(todo, ends, n_rows,
+                                                                      strict=True):
+            shape = (first.size, ps.n_targets)
+            self.sets[key] = ParticleSet(tm[end - n:end].reshape(*shape, 4)[inverse],
+                                         tc[end - n:end].reshape(*shape, 4, 4)[inverse],
+                                         ps.log_weight, int(stamp_ns), ps.anchor,
+                                         (first, inverse))
             before = self._returned.get(key)
             if before is not None:
                 before = before.copy()
