@@ -1029,6 +1029,13 @@ def _consistent_moments(ps: ParticleSet, assoc: IntArray, best: IntArray
     return mbar, 0.5 * (cov + np.swapaxes(cov, -1, -2))
 
 
+def _open_rows(gated: BoolArray, free: BoolArray) -> list[bool]:
+    """Per row of ``gated (T, M)``: does it gate a measurement where ``free (M,)`` holds?"""
+    rows: BoolArray = np.any(gated & free[None, :], axis=1)
+    out: list[bool] = rows.tolist()
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class JointResult:
     """What :meth:`JointAssociation.step` decided for the targets it handled.
@@ -1176,22 +1183,22 @@ class JointAssociation:
         out_m, out_P = m.copy(), P.copy()
         taken = np.zeros(M, dtype=bool)
         members = groups(labels, min_size=2)
+        sizes = np.bincount(labels, minlength=1)
         reserved = np.zeros(M, dtype=bool)
         if claims is not None and M:
             c = np.asarray(claims, dtype=np.int64).reshape(T)
-            alone = np.bincount(labels)[labels] == 1
+            alone = sizes[labels] == 1
             reserved[c[alone & (c >= 0)]] = True
-        sizes = np.bincount(labels, minlength=1)
         joint = sizes[labels] >= 2
         out_assoc[joint] = -1
         # a group none of whose members gates a measurement or has particles (or
         # could inherit them) only gets "none" (set just above): most groups of a
         # frame; skipping them saves the loop's per-group work
-        busy_t = gated.any(axis=1) if M else np.zeros(T, dtype=bool)
+        id_list = id_arr.tolist()
+        busy_t: BoolArray = np.any(gated, axis=1)
         if self.sets:
-            held = np.sort(np.fromiter((i for key in self.sets for i in key), dtype=np.int64))
-            at = np.minimum(np.searchsorted(held, id_arr), held.size - 1)
-            busy_t = busy_t | (held[at] == id_arr)
+            row_of = dict(zip(id_list, range(T), strict=True))
+            busy_t[[row_of[i] for key in self.sets for i in key if i in row_of]] = True
         busy = (np.bincount(labels, weights=busy_t, minlength=sizes.size)
                 > 0)[sizes >= 2].tolist()
         # largest first (a stable sort, as before)
@@ -1203,42 +1210,52 @@ class JointAssociation:
         upd_rows: list[IntArray] = []
         upd_cols: list[IntArray] = []
         pending: list[tuple[tuple[int, ...], IntArray]] = []
-        for g in (members[k] for k in order if busy[k]):
+        # per target: has it a gated measurement still free (not reserved, not taken
+        # by an earlier group)?  Python bools, recomputed only when a group takes
+        # measurements: a group whose members have none needs no numpy call
+        free = ~reserved
+        open_t = _open_rows(gated, free)
+        for gl in (members[k].tolist() for k in order if busy[k]):
             # sorted ids make the key independent of the caller's track order
-            g = g[np.argsort(id_arr[g], kind="stable")]
-            key = tuple(id_arr[g].tolist())
-            cols = gated[g].any(axis=0) & ~taken & ~reserved
+            gl.sort(key=id_list.__getitem__)
+            key = tuple(id_list[i] for i in gl)
             ps = self.sets.get(key)
             if ps is not None and prior_mean is not None:
                 before = self._returned.get(key)
-                if before is None or float(np.max(np.abs(prior_mean[g] - before))) > 1e-9:
+                if before is None or float(np.max(np.abs(prior_mean[gl] - before))) > 1e-9:
                     ps = None
             if ps is None and self.params.inherit:
-                ps = self._inherit(key, m[g], P[g], stamp_ns, q,
-                                   None if prior_mean is None else prior_mean[g],
-                                   None if anchor is None else np.asarray(anchor)[g])
-            if not cols.any():
-                out_assoc[g] = -1
+                ps = self._inherit(key, m[gl], P[gl], stamp_ns, q,
+                                   None if prior_mean is None else prior_mean[gl],
+                                   None if anchor is None else np.asarray(anchor)[gl])
+            if not any(open_t[i] for i in gl):
                 # a group without particles yet gets them when a measurement
                 # comes: until then they would all equal the tracker's Gaussians
                 if ps is not None:
                     live[key] = ps
-                    returned[key] = m[g]
+                    returned[key] = m[gl]
                 continue
-            sel = np.flatnonzero(cols)
-            extra = None if log_extra is None else np.asarray(log_extra)[np.ix_(g, sel)]
+            g = np.array(gl, dtype=np.int64)
+            gg = gated[g]
+            sel = np.flatnonzero(gg.any(axis=0) & free)
+            extra = None if log_extra is None else np.asarray(log_extra)[g][:, sel]
             if ps is None and self.params.skip_unambiguous:
-                sub = gated[np.ix_(g, sel)]
+                sub = gg[:, sel]
                 if sub.sum(axis=0).max() <= 1 and sub.sum(axis=1).max() <= 1:
-                    a = self._one_to_one(m[g], P[g], zz[sel], Rb[np.ix_(g, sel)], sub, extra,
-                                         pd_all[g], clutter_density)
-                    hit = a >= 0
-                    a = np.where(hit, sel[np.maximum(a, 0)], -1)
-                    out_assoc[g] = a
-                    taken[a[hit]] = True
-                    if hit.any():
-                        upd_rows.append(g[hit])
-                        upd_cols.append(a[hit])
+                    t, j = np.nonzero(sub)
+                    t, j = g[t], sel[j]
+                    ok = self._one_to_one(m, P, zz, Rb, t, j,
+                                          None if log_extra is None
+                                          else np.asarray(log_extra)[t, j],
+                                          pd_all, clutter_density)
+                    if ok.any():
+                        t, j = t[ok], j[ok]
+                        out_assoc[t] = j
+                        taken[j] = True
+                        free = ~taken & ~reserved
+                        open_t = _open_rows(gated, free)
+                        upd_rows.append(t)
+                        upd_cols.append(j)
                     continue
             per_particle = (anchor is not None and coherency_term is not None
                             and log_coherency is not None and extra is not None)
@@ -1253,16 +1270,17 @@ class JointAssociation:
                 loc = np.where(ca >= 0, pos[np.maximum(ca, 0)], -1)
                 if not ((ca >= 0) & (loc < 0)).any():
                     fb_local = loc
+            Rg = Rb[g][:, sel]
             if per_particle and ps.anchor is not None and extra is not None:
                 assert coherency_term is not None
-                extra = extra - np.asarray(coherency_term)[np.ix_(g, sel)]
-                res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[np.ix_(g, sel)], q=q,
+                extra = extra - np.asarray(coherency_term)[g][:, sel]
+                res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rg, q=q,
                                    rng=self.rng, params=self.params, log_extra=extra,
                                    p_detect=pd_all[g], clutter_density=clutter_density,
                                    log_coherency=log_coherency, reference=m[g],
                                    fallback=fb_local, moments=moments)
             else:
-                res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[np.ix_(g, sel)], q=q,
+                res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rg, q=q,
                                    rng=self.rng, params=self.params, log_extra=extra,
                                    p_detect=pd_all[g], clutter_density=clutter_density,
                                    reference=m[g], fallback=fb_local, moments=moments)
@@ -1278,13 +1296,16 @@ class JointAssociation:
                 if not taken[ca[ca >= 0]].any():
                     a, fallback = ca, True
             out_assoc[g] = a
-            taken[a[a >= 0]] = True
+            hit = a >= 0
+            if hit.any():
+                taken[a[hit]] = True
+                free = ~taken & ~reserved
+                open_t = _open_rows(gated, free)
             if fallback or self.params.estimate == "map_kalman":
                 # the particles settle who took which foot; the reported Gaussian
                 # is the Kalman filter of that decision (no mixture spread)
                 # (all groups' Kalman updates are one batch after the loop: row by
                 # row the same numbers; later groups read only the inputs)
-                hit = a >= 0
                 if hit.any():
                     upd_rows.append(g[hit])
                     upd_cols.append(a[hit])
@@ -1457,20 +1478,21 @@ class JointAssociation:
 
     @staticmethod
     def _one_to_one(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray,
-                    gated: BoolArray, extra: FloatArray | None, pd: FloatArray,
-                    clutter_density: float) -> IntArray:
-        """Each target's only candidate if its posterior odds beat "none" (no conflicts)."""
-        t, j = np.nonzero(gated)
-        out = np.full(mean.shape[0], -1, dtype=np.int64)
+                    t: IntArray, j: IntArray, extra: FloatArray | None, pd: FloatArray,
+                    clutter_density: float) -> BoolArray:
+        """Which of the pairs ``(t[k], j[k])`` (no conflicts) have posterior odds beating "none".
+
+        ``mean (T, 4)``, ``cov (T, 4, 4)``, ``z (M, 2)``, ``R (T, M, 2, 2)``, ``pd (T,)``
+        are the whole problem's; ``extra (K,)`` the pairs' further log-likelihood terms.
+        """
         if t.size == 0:
-            return out
+            return np.zeros(0, dtype=bool)
         ll = kalman.log_likelihood(mean[t], cov[t], z[j], R[t, j])
         odds = ll + np.log(pd[t]) - np.log1p(-pd[t]) - np.log(clutter_density)
         if extra is not None:
-            odds = odds + extra[t, j]
-        ok = odds > 0.0
-        out[t[ok]] = j[ok]
-        return out
+            odds = odds + extra
+        ok: BoolArray = odds > 0.0
+        return ok
 
 
 class RBMCDAF:
