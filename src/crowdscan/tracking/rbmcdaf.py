@@ -458,7 +458,12 @@ def align_to(ps: ParticleSet, reference: FloatArray, horizon: float = 1.0) -> In
         ``horizon`` ahead over all ``T!`` permutations (``T ≤ 4``; identity
         for larger groups).
     """
-    Pn, T = ps.n_particles, ps.n_targets
+    return _align_means(ps.mean, reference, horizon)
+
+
+def _align_means(mean: FloatArray, reference: FloatArray, horizon: float = 1.0) -> IntArray:
+    """:func:`align_to` of the particles' means ``(P, T, 4)``; particle by particle."""
+    Pn, T = mean.shape[0], mean.shape[1]
     if T < 2 or T > 4:
         ident: IntArray = np.empty((Pn, T), dtype=np.int64)
         ident[...] = np.arange(T)
@@ -466,9 +471,9 @@ def align_to(ps: ParticleSet, reference: FloatArray, horizon: float = 1.0) -> In
     perms = _permutations(T)                                                  # (K, T)
     # compare where each would be `horizon` from now, so that two people at
     # one spot (a crossing) are told apart by their velocities
-    ahead = ps.mean[:, :, 0:2] + horizon * ps.mean[:, :, 2:4]
+    ahead = mean[:, :, 0:2] + horizon * mean[:, :, 2:4]
     ref = reference[:, 0:2] + horizon * reference[:, 2:4]
-    pos = np.concatenate([ps.mean[:, :, 0:2], ahead], axis=2)[:, perms]        # (P, K, T, 4)
+    pos = np.concatenate([mean[:, :, 0:2], ahead], axis=2)[:, perms]          # (P, K, T, 4)
     cost = ((pos - np.concatenate([reference[:, 0:2], ref], axis=1)[None, None]) ** 2
             ).sum(axis=(2, 3))                                                  # (P, K)
     best: IntArray = perms[np.argmin(cost, axis=1)]
@@ -879,12 +884,17 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         # are exchangeable; left alone the particles drift to a 50/50 mix of
         # the two labellings, and every reported quantity (mode, marginals,
         # mean) flips or coalesces with them
-        relab = align_to(pred, reference)
-        rows = np.arange(pred.n_particles)[:, None]
+        # (aligned once per distinct particle: copies get the same relabelling,
+        # and stay copies)
+        first, inverse = _distinct_of(pred)
+        relab = _align_means(pred.mean[first], reference)
         if not (relab == np.arange(pred.n_targets)).all():
+            relab = relab[inverse]
+            rows = np.arange(pred.n_particles)[:, None]
             pred = ParticleSet(pred.mean[rows, relab], pred.cov[rows, relab], pred.log_weight,
                                pred.stamp_ns,
-                               None if pred.anchor is None else pred.anchor[rows, relab])
+                               None if pred.anchor is None else pred.anchor[rows, relab],
+                               (first, inverse))
     order = (rng.permutation(pred.n_targets)
              if params.randomise_order and params.order == "random" else None)
     if log_coherency is not None and pred.anchor is not None and zz.shape[0]:
