@@ -1248,7 +1248,6 @@ class JointAssociation:
             g = np.array(gl, dtype=np.int64)
             gg = gated[g]
             sel = np.flatnonzero(gg.any(axis=0) & free)
-            extra = None if log_extra is None else np.asarray(log_extra)[g][:, sel]
             if ps is None and self.params.skip_unambiguous:
                 sub = gg[:, sel]
                 if sub.sum(axis=0).max() <= 1 and sub.sum(axis=1).max() <= 1:
@@ -1267,6 +1266,7 @@ class JointAssociation:
                         upd_rows.append(t)
                         upd_cols.append(j)
                     continue
+            extra = None if log_extra is None else np.asarray(log_extra)[g][:, sel]
             per_particle = (anchor is not None and coherency_term is not None
                             and log_coherency is not None and extra is not None)
             if ps is None:
