@@ -1385,15 +1385,12 @@ class JointAssociation:
         n_rows = [first.size * ps.n_targets for _, _, ps, first, _, _, _ in todo]
         ends = np.cumsum(n_rows).tolist()
         # the same prediction as predict_particles, one call per distinct dt
-        start, k = 0, 0
-        while k < len(todo):
-            dt, j = todo[k][0], k
-            while j < len(todo) and todo[j][0] == dt:
-                j += 1
+        start = 0
+        for dt, run in itertools.groupby(zip(todo, ends, strict=True), key=lambda x: x[0][0]):
+            end = list(run)[-1][1]
             if dt != 0.0:
-                tm[start:ends[j - 1]], tc[start:ends[j - 1]] = kalman.predict(
-                    tm[start:ends[j - 1]], tc[start:ends[j - 1]], dt, q)
-            start, k = ends[j - 1], j
+                tm[start:end], tc[start:end] = kalman.predict(tm[start:end], tc[start:end], dt, q)
+            start = end
         # the observed rows: (distinct particle, observed target) of each set, each
         # with the rows of its particle's targets (padded to the widest set with a
         # row of infinite distance) for the nearest-target test
