@@ -989,26 +989,31 @@ def _particle_coherency(anchor: FloatArray, z: FloatArray, base: FloatArray | No
 
     The anchors of one target take few distinct values over the particles
     (the feet it was given), so the line integrals are evaluated once per
-    distinct (anchor, measurement) pair.
+    distinct (anchor, measurement) pair.  The distinct anchors are those of
+    a per-target ``np.unique`` of ``x + iy`` (sorted by target, ``x``, ``y``),
+    found for all targets with one sort.
     """
     Pn, T = anchor.shape[0], anchor.shape[1]
     M = z.shape[0]
-    starts, invs, offset = [], [], 0
-    for t in range(T):  # one iteration per target; a 1-D unique over particles each
-        key = anchor[:, t, 0] + 1j * anchor[:, t, 1]
-        u, inv_t = np.unique(key, return_inverse=True)
-        starts.append(np.stack([u.real, u.imag], axis=1))
-        invs.append(inv_t.reshape(Pn) + offset)
-        offset += u.size
-    uniq = np.concatenate(starts)                                    # (U, 2)
-    inv = np.stack(invs, axis=1)                                     # (P, T) into uniq
+    key = (anchor[:, :, 0] + 1j * anchor[:, :, 1]).T.reshape(-1)     # (T·P,) target-major
+    owner_all = np.repeat(np.arange(T), Pn)
+    order = np.lexsort((key.imag, key.real, owner_all))
+    ks, os_ = key[order], owner_all[order]
+    new = np.empty(T * Pn, dtype=bool)
+    new[0] = True
+    np.not_equal(ks[1:], ks[:-1], out=new[1:])
+    new[1:] |= os_[1:] != os_[:-1]
+    uniq = np.stack([ks.real[new], ks.imag[new]], axis=1)            # (U, 2)
+    slot = np.empty(T * Pn, dtype=np.int64)
+    slot[order] = np.cumsum(new) - 1
+    inv = slot.reshape(T, Pn).T                                      # (P, T) into uniq
     U = uniq.shape[0]
     start, end = np.repeat(uniq, M, axis=0), np.tile(z, (U, 1))      # (U·M, 2)
     need = None
     if base is not None:
         # a pair outside the gate has base −inf and stays −inf whatever its
         # coherency: only the gated pairs need the line integral
-        owner = np.repeat(np.arange(T), [s.shape[0] for s in starts])   # (U,) target
+        owner = os_[new]                                                 # (U,) target
         need = np.isfinite(np.asarray(base, dtype=np.float64)[owner]).reshape(-1)
     if need is None or need.all():
         lc = np.asarray(log_coherency(start, end), dtype=np.float64).reshape(U, M)
