@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -33,10 +35,25 @@ def rotation(yaw: float) -> FloatArray:
     return np.array([[c, -s], [s, c]])
 
 
+@functools.lru_cache(maxsize=256)
+def _pose_arrays(pose: ScannerPose) -> tuple[FloatArray, FloatArray]:
+    """``Rᵀ`` (the transposed view, as ``p @ Rᵀ`` has always used it) and ``t`` of ``pose``.
+
+    Cached per pose (poses are frozen and hash by value): :func:`transform_points`
+    runs for every scan, and building the two arrays was most of its cost.
+    """
+    rot_t = rotation(pose.yaw).T
+    t = np.array([pose.x, pose.y])
+    rot_t.setflags(write=False)
+    t.setflags(write=False)
+    return rot_t, t
+
+
 def transform_points(pose: ScannerPose, xy: ArrayLike) -> FloatArray:
     """Map ``(N, 2)`` points from a scanner's frame to the world: ``R p + t``."""
     p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-    out: FloatArray = p @ rotation(pose.yaw).T + np.array([pose.x, pose.y])
+    rot_t, t = _pose_arrays(pose)
+    out: FloatArray = p @ rot_t + t
     return out
 
 

@@ -131,6 +131,18 @@ class Scanner:
         angles.setflags(write=False)
         return angles
 
+    @cached_property
+    def directions(self) -> FloatArray:
+        """(n_beams, 2) unit vectors ``(cos, sin)`` of :attr:`angles`, read-only.
+
+        Computed once per scanner: the world points of every scan need them,
+        and ``np.cos(angles)[beams]`` is bit-identical to ``np.cos(angles[beams])``.
+        """
+        a = self.angles
+        directions = np.stack((np.cos(a), np.sin(a)), axis=-1)
+        directions.setflags(write=False)
+        return directions
+
     @property
     def resolution(self) -> float:
         """Absolute angular step between beams, radians."""
@@ -243,6 +255,21 @@ class Points:
 
     def __len__(self) -> int:
         return int(self.xy.shape[0])
+
+    @classmethod
+    def _owned(cls, xy: FloatArray, scanner_index: IntArray, beam: IntArray) -> Points:
+        """Points from fresh arrays nobody else holds, already of the right dtypes and shapes.
+
+        No copies and no checks (the caller guarantees them): for the per-frame
+        path of :func:`~crowdscan.worldpoints.world_points`, where the three
+        copies of the validating constructor were a measurable part of the
+        frame.  The arrays are made read-only.
+        """
+        for array in (xy, scanner_index, beam):
+            array.setflags(write=False)
+        points = object.__new__(cls)
+        points.__dict__.update(xy=xy, scanner_index=scanner_index, beam=beam)
+        return points
 
     @staticmethod
     def empty() -> Points:

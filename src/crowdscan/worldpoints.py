@@ -53,25 +53,34 @@ def world_points(
     """
     if len(masks) != len(frame.scans):
         raise InputError(f"frame {frame.index}: {len(masks)} masks for {len(frame.scans)} scans")
-    xys, sidx, beams = [], [], []
+    # per scan only what depends on the scan: the beam directions (Scanner.directions) and the
+    # pose's Rᵀ, t (transform_points) are cached, the scanner indices are one repeat per frame
+    xys, beams, index, counts = [], [], [], []
     for scan, mask in zip(frame.scans, masks, strict=True):
         name = scan.scanner.name
         m = np.asarray(mask, dtype=np.bool_)
-        if m.shape != scan.ranges.shape:
+        r = scan.ranges
+        if m.shape != r.shape:
             raise InputError(f"{where(topic=name, index=scan.index)}mask of shape {m.shape}, "
-                             f"expected {scan.ranges.shape}")
-        if name not in scanner_index:
+                             f"expected {r.shape}")
+        k = scanner_index.get(name)
+        if k is None:
             raise InputError(f"{where(topic=name, index=scan.index)}scanner not in the index")
-        beam = np.flatnonzero(m & np.isfinite(scan.ranges))
-        r = scan.ranges[beam]
-        a = scan.scanner.angles[beam]
-        local = np.stack((r * np.cos(a), r * np.sin(a)), axis=-1)
+        beam = (m & np.isfinite(r)).nonzero()[0]
+        # (r cos a, r sin a); take() is the cheaper fancy index on these short arrays
+        local = scan.scanner.directions.take(beam, 0) * r.take(beam)[:, None]
         xys.append(transform_points(scan.scanner.pose, local))
-        sidx.append(np.full(beam.shape[0], scanner_index[name], dtype=np.int64))
-        beams.append(beam.astype(np.int64))
+        beams.append(beam)
+        index.append(k)
+        counts.append(beam.shape[0])
     if not xys:
         return Points.empty()
-    return Points(np.concatenate(xys), np.concatenate(sidx), np.concatenate(beams))
+    xy = np.concatenate(xys)
+    if not np.isfinite(xy).all():   # finite ranges can still overflow
+        raise InputError("points.xy: contains non-finite coordinates")
+    # fresh arrays of the right dtypes (nonzero gives int64 beams): no copies for Points
+    return Points._owned(xy, np.repeat(np.array(index, dtype=np.int64), counts),
+                         np.concatenate(beams))
 
 
 # -- the foreground points file -------------------------------------------------------------

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from crowdscan.background._states import scanner_state
 from crowdscan.errors import InputError, where
 from crowdscan.params import check
-from crowdscan.types import NS_PER_S, BoolArray, FloatArray, Scan, Scanner
+from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray, Scan, Scanner
 
 
 @dataclass(frozen=True)
@@ -177,6 +177,8 @@ class _State:
     beyond: FloatArray | None = None
     candidate: FloatArray | None = None
     count: NDArray[np.int32] | None = None
+    # the beams with count > 0, ascending: the few that the cancel test of each scan needs
+    counting: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
     n_recede: int = 0
     n_recede_inf: int = 0
     near_limit: BoolArray | None = None
@@ -240,6 +242,7 @@ class ReferenceBackground:
         state.n_recede_inf = max(state.n_recede, round(self.params.recede_inf_time / period))
         state.candidate = np.full(n, _NO_CANDIDATE)
         state.count = np.zeros(n, dtype=np.int32)
+        state.counting = np.zeros(0, np.int64)
         state.buffer, state.stamps = [], []
 
     def learn(self, scans: Iterable[Scan]) -> None:
@@ -297,7 +300,9 @@ class ReferenceBackground:
         InputError
             When the learning window holds only invalid returns.
         """
-        state = self._state(scan)
+        state = self._states.get(scan.scanner.name)
+        if state is None or scan.ranges.shape[0] != state.scanner.n_beams:
+            state = self._state(scan)   # raises the InputError
         if state.threshold is None:
             if state.first_ns is None:
                 state.first_ns = scan.stamp_ns
@@ -317,36 +322,42 @@ class ReferenceBackground:
     def _recede(self, state: _State, r: FloatArray) -> None:
         """Count returns beyond the background; adopt a farther surface seen long enough.
 
-        Works on the few beams involved (index arrays), not on whole scans.
+        Works on the few beams involved (index arrays, ``take``), not on whole
+        scans: a scan usually has a beam or two counting and fewer beyond.
         """
         assert state.beyond is not None and state.candidate is not None
         assert state.count is not None and state.background is not None
         assert state.threshold is not None and state.near_limit is not None
-        counting = np.flatnonzero(state.count)
+        counting = state.counting
+        changed = False
         if counting.size:
             # the background itself showing again cancels the count (range-limit flicker)
-            rc = r[counting]
-            back = (rc >= state.threshold[counting]) & (rc <= state.beyond[counting])
-            state.count[counting[back]] = 0
-        far = np.flatnonzero(r > state.beyond)      # NaN compares False; +inf counts
-        if not far.size:
-            return
-        rf = np.minimum(r[far], _NO_RETURN)          # +inf as a finite sentinel
-        cf = state.candidate[far]
-        same = np.abs(rf - cf) <= self.params.margin / 2
-        cnt = np.where(same, state.count[far] + 1, 1)
-        state.count[far] = cnt
-        state.candidate[far] = np.where(same, cf, rf)
-        slow = (rf == _NO_RETURN) & state.near_limit[far]
-        done = cnt >= np.where(slow, state.n_recede_inf, state.n_recede)
-        if done.any():
-            beams = far[done]
-            bg = state.background.copy()
-            c = state.candidate[beams]
-            bg[beams] = np.where(c == _NO_RETURN, np.inf, c)
-            state.count[beams] = 0
-            state.candidate[beams] = _NO_CANDIDATE
-            self._set_background(state, bg)
+            rc = r.take(counting)
+            back = (rc >= state.threshold.take(counting)) & (rc <= state.beyond.take(counting))
+            if back.any():
+                state.count[counting[back]] = 0
+                changed = True
+        far = (r > state.beyond).nonzero()[0]      # NaN compares False; +inf counts
+        if far.size:
+            changed = True
+            rf = np.minimum(r.take(far), _NO_RETURN)     # +inf as a finite sentinel
+            cf = state.candidate.take(far)
+            same = np.abs(rf - cf) <= self.params.margin / 2
+            cnt = np.where(same, state.count.take(far) + 1, 1)
+            state.count[far] = cnt
+            state.candidate[far] = np.where(same, cf, rf)
+            slow = (rf == _NO_RETURN) & state.near_limit.take(far)
+            done = cnt >= np.where(slow, state.n_recede_inf, state.n_recede)
+            if done.any():
+                beams = far[done]
+                bg = state.background.copy()
+                c = state.candidate[beams]
+                bg[beams] = np.where(c == _NO_RETURN, np.inf, c)
+                state.count[beams] = 0
+                state.candidate[beams] = _NO_CANDIDATE
+                self._set_background(state, bg)
+        if changed:
+            state.counting = state.count.nonzero()[0]
 
     def static(self, scan: Scan) -> BoolArray:
         """(n_beams,) True for finite returns that are not foreground (all False while learning)."""
