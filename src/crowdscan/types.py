@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Any, Literal
 
 import numpy as np
@@ -32,12 +32,33 @@ def _frozen_array(
     ``None`` in ``shape`` accepts any length along that axis.
     """
     array: NDArray[Any] = np.array(value, dtype=dtype, copy=True)
-    if array.ndim != len(shape) or any(
-        want is not None and got != want for got, want in zip(array.shape, shape, strict=True)
-    ):
-        raise InputError(f"{name}: expected shape {shape}, got {array.shape}")
+    got = array.shape
+    if len(got) != len(shape):
+        raise InputError(f"{name}: expected shape {shape}, got {got}")
+    # a plain loop: this runs for every array of every noun, any(generator) cost more
+    for n, want in zip(got, shape, strict=True):
+        if want is not None and n != want:
+            raise InputError(f"{name}: expected shape {shape}, got {got}")
     array.setflags(write=False)
     return array
+
+
+@lru_cache(maxsize=64)
+def _isotropic(sigma: float) -> FloatArray:
+    """The read-only 2 × 2 ``sigma² I``, cached: detectors build it every frame with one sigma."""
+    block: FloatArray = np.eye(2) * sigma**2
+    block.setflags(write=False)
+    return block
+
+
+def _given_or_ones(value: object | None, dtype: type, name: str, n: int) -> NDArray[Any]:
+    """``value`` as by :func:`_frozen_array` with shape ``(n,)``, or fresh read-only ones."""
+    if value is not None:
+        return _frozen_array(value, dtype, name, (n,))
+    ones: NDArray[Any] = np.empty(n, dtype)
+    ones.fill(1)   # np.ones is a Python-level empty + copyto: twice the cost on short arrays
+    ones.setflags(write=False)
+    return ones
 
 
 def _set(obj: object, name: str, value: object) -> None:
@@ -404,15 +425,28 @@ class Detections:
     def build(stamp_ns: int, xy: FloatArray, sigma: float, *, existence: FloatArray | None = None,
               new: BoolArray | None = None, intensity: FloatArray | None = None,
               kind: DetectionKind = "foot") -> Detections:
-        """Detections with isotropic covariance ``sigma² I`` and defaults for the rest."""
-        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        """Detections with isotropic covariance ``sigma² I`` and defaults for the rest.
+
+        The same checks and copies of the caller's arrays as the constructor,
+        but the arrays made here (covariances, defaults) are not copied again:
+        detectors call this every frame.
+        """
+        xy = _frozen_array(np.asarray(xy, dtype=np.float64).reshape(-1, 2), np.float64,
+                           "detections.xy", (None, 2))
         m = xy.shape[0]
-        cov = np.broadcast_to(np.eye(2) * sigma**2, (m, 2, 2))
-        ones = np.ones(m)
-        return Detections(stamp_ns, xy, cov,
-                          ones if existence is None else existence,
-                          np.ones(m, bool) if new is None else new,
-                          ones if intensity is None else intensity, kind)
+        if not np.isfinite(xy).all():
+            raise InputError(f"detections at t={stamp_ns / NS_PER_S:.6f}: non-finite xy")
+        cov = np.empty((m, 2, 2))
+        cov[...] = _isotropic(sigma)
+        cov.setflags(write=False)
+        fields = {"stamp_ns": int(stamp_ns), "xy": xy, "cov": cov,
+                  "existence": _given_or_ones(existence, np.float64, "detections.existence", m),
+                  "new": _given_or_ones(new, np.bool_, "detections.new", m),
+                  "intensity": _given_or_ones(intensity, np.float64, "detections.intensity", m),
+                  "kind": kind}
+        detections = object.__new__(Detections)
+        detections.__dict__.update(fields)
+        return detections
 
     @staticmethod
     def empty(stamp_ns: int, kind: DetectionKind = "foot") -> Detections:
