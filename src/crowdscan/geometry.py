@@ -36,11 +36,13 @@ def rotation(yaw: float) -> FloatArray:
 
 
 @functools.lru_cache(maxsize=256)
-def _pose_arrays(pose: ScannerPose) -> tuple[FloatArray, FloatArray]:
-    """``Rᵀ`` (the transposed view, as ``p @ Rᵀ`` has always used it) and ``t`` of ``pose``.
+def pose_arrays(pose: ScannerPose) -> tuple[FloatArray, FloatArray]:
+    """``(Rᵀ, t)`` of ``pose``, read-only: world points are ``p @ Rᵀ + t``.
 
-    Cached per pose (poses are frozen and hash by value): :func:`transform_points`
-    runs for every scan, and building the two arrays was most of its cost.
+    ``Rᵀ`` is the transposed view of :func:`rotation` (the layout BLAS is
+    called with decides its rounding, so every caller must use this one).
+    Cached per pose (poses are frozen and hash by value): world points are
+    made for every scan, and building the two arrays was most of the cost.
     """
     rot_t = rotation(pose.yaw).T
     t = np.array([pose.x, pose.y])
@@ -52,7 +54,7 @@ def _pose_arrays(pose: ScannerPose) -> tuple[FloatArray, FloatArray]:
 def transform_points(pose: ScannerPose, xy: ArrayLike) -> FloatArray:
     """Map ``(N, 2)`` points from a scanner's frame to the world: ``R p + t``."""
     p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-    rot_t, t = _pose_arrays(pose)
+    rot_t, t = pose_arrays(pose)
     out: FloatArray = p @ rot_t + t
     return out
 

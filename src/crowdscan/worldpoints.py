@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdscan.errors import InputError, where
-from crowdscan.geometry import transform_points
+from crowdscan.geometry import pose_arrays
 from crowdscan.io.atomic import atomic_write
 from crowdscan.types import BoolArray, Frame, IntArray, Points
 
@@ -53,9 +53,11 @@ def world_points(
     """
     if len(masks) != len(frame.scans):
         raise InputError(f"frame {frame.index}: {len(masks)} masks for {len(frame.scans)} scans")
-    # per scan only what depends on the scan: the beam directions (Scanner.directions) and the
-    # pose's Rᵀ, t (transform_points) are cached, the scanner indices are one repeat per frame
-    xys, beams, index, counts = [], [], [], []
+    # per scan only what depends on the scan: selecting the beams and the rotation (one
+    # matmul per scan: BLAS fuses its multiply-adds, an elementwise rotation would round
+    # differently); the products r·(cos a, sin a), the translations and the scanner indices
+    # are one call each per frame, the beam directions and Rᵀ, t are cached
+    ranges, directions, poses, beams, index, counts = [], [], [], [], [], []
     for scan, mask in zip(frame.scans, masks, strict=True):
         name = scan.scanner.name
         m = np.asarray(mask, dtype=np.bool_)
@@ -67,15 +69,25 @@ def world_points(
         if k is None:
             raise InputError(f"{where(topic=name, index=scan.index)}scanner not in the index")
         beam = (m & np.isfinite(r)).nonzero()[0]
-        # (r cos a, r sin a); take() is the cheaper fancy index on these short arrays
-        local = scan.scanner.directions.take(beam, 0) * r.take(beam)[:, None]
-        xys.append(transform_points(scan.scanner.pose, local))
+        # take() is the cheaper fancy index on these short arrays
+        ranges.append(r.take(beam))
+        directions.append(scan.scanner.directions.take(beam, 0))
+        poses.append(scan.scanner.pose)
         beams.append(beam)
         index.append(k)
         counts.append(beam.shape[0])
-    if not xys:
+    if not beams:
         return Points.empty()
-    xy = np.concatenate(xys)
+    local = np.concatenate(directions) * np.concatenate(ranges)[:, None]   # (r cos a, r sin a)
+    xy = np.empty_like(local)
+    translations = []
+    start = 0
+    for pose, n in zip(poses, counts, strict=True):
+        rot_t, t = pose_arrays(pose)
+        np.matmul(local[start:start + n], rot_t, out=xy[start:start + n])
+        translations.append(t)
+        start += n
+    xy += np.repeat(np.array(translations), counts, axis=0)
     if not np.isfinite(xy).all():   # finite ranges can still overflow
         raise InputError("points.xy: contains non-finite coordinates")
     # fresh arrays of the right dtypes (nonzero gives int64 beams): no copies for Points

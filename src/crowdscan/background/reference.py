@@ -177,8 +177,11 @@ class _State:
     beyond: FloatArray | None = None
     candidate: FloatArray | None = None
     count: NDArray[np.int32] | None = None
-    # the beams with count > 0, ascending: the few that the cancel test of each scan needs
+    # the beams with count > 0, ascending, and their threshold and beyond: the few that the
+    # cancel test of each scan needs (updated only when a beam starts or stops counting)
     counting: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
+    counting_threshold: FloatArray = field(default_factory=lambda: np.zeros(0))
+    counting_beyond: FloatArray = field(default_factory=lambda: np.zeros(0))
     n_recede: int = 0
     n_recede_inf: int = 0
     near_limit: BoolArray | None = None
@@ -242,7 +245,7 @@ class ReferenceBackground:
         state.n_recede_inf = max(state.n_recede, round(self.params.recede_inf_time / period))
         state.candidate = np.full(n, _NO_CANDIDATE)
         state.count = np.zeros(n, dtype=np.int32)
-        state.counting = np.zeros(0, np.int64)
+        self._regroup(state)
         state.buffer, state.stamps = [], []
 
     def learn(self, scans: Iterable[Scan]) -> None:
@@ -323,41 +326,56 @@ class ReferenceBackground:
         """Count returns beyond the background; adopt a farther surface seen long enough.
 
         Works on the few beams involved (index arrays, ``take``), not on whole
-        scans: a scan usually has a beam or two counting and fewer beyond.
+        scans, and skips what cannot change: a scan usually has a beam or two
+        counting, fewer beyond, and those keep their candidate and stay far
+        below the count that recedes.
         """
         assert state.beyond is not None and state.candidate is not None
         assert state.count is not None and state.background is not None
-        assert state.threshold is not None and state.near_limit is not None
+        assert state.near_limit is not None
+        regroup = False
         counting = state.counting
-        changed = False
         if counting.size:
             # the background itself showing again cancels the count (range-limit flicker)
             rc = r.take(counting)
-            back = (rc >= state.threshold.take(counting)) & (rc <= state.beyond.take(counting))
+            back = (rc >= state.counting_threshold) & (rc <= state.counting_beyond)
             if back.any():
                 state.count[counting[back]] = 0
-                changed = True
+                regroup = True
         far = (r > state.beyond).nonzero()[0]      # NaN compares False; +inf counts
         if far.size:
-            changed = True
             rf = np.minimum(r.take(far), _NO_RETURN)     # +inf as a finite sentinel
             cf = state.candidate.take(far)
             same = np.abs(rf - cf) <= self.params.margin / 2
-            cnt = np.where(same, state.count.take(far) + 1, 1)
+            before = state.count.take(far)
+            regroup |= not before.all()                 # a beam starts counting
+            cnt = np.where(same, before + 1, 1)
             state.count[far] = cnt
-            state.candidate[far] = np.where(same, cf, rf)
-            slow = (rf == _NO_RETURN) & state.near_limit.take(far)
-            done = cnt >= np.where(slow, state.n_recede_inf, state.n_recede)
-            if done.any():
-                beams = far[done]
-                bg = state.background.copy()
-                c = state.candidate[beams]
-                bg[beams] = np.where(c == _NO_RETURN, np.inf, c)
-                state.count[beams] = 0
-                state.candidate[beams] = _NO_CANDIDATE
-                self._set_background(state, bg)
-        if changed:
-            state.counting = state.count.nonzero()[0]
+            if not same.all():
+                state.candidate[far] = np.where(same, cf, rf)
+            if cnt.max() >= state.n_recede:              # n_recede <= n_recede_inf
+                slow = (rf == _NO_RETURN) & state.near_limit.take(far)
+                done = cnt >= np.where(slow, state.n_recede_inf, state.n_recede)
+                if done.any():
+                    beams = far[done]
+                    bg = state.background.copy()
+                    c = state.candidate[beams]
+                    bg[beams] = np.where(c == _NO_RETURN, np.inf, c)
+                    state.count[beams] = 0
+                    state.candidate[beams] = _NO_CANDIDATE
+                    self._set_background(state, bg)
+                    regroup = True
+        if regroup:
+            self._regroup(state)
+
+    @staticmethod
+    def _regroup(state: _State) -> None:
+        """Recollect the counting beams and their threshold and beyond after a change."""
+        assert state.count is not None
+        assert state.threshold is not None and state.beyond is not None
+        state.counting = state.count.nonzero()[0]
+        state.counting_threshold = state.threshold.take(state.counting)
+        state.counting_beyond = state.beyond.take(state.counting)
 
     def static(self, scan: Scan) -> BoolArray:
         """(n_beams,) True for finite returns that are not foreground (all False while learning)."""
