@@ -38,3 +38,48 @@ def test_world_points_empty_and_errors() -> None:
         world_points(frame, [np.ones(2, bool)], {"/a": 0})
     with pytest.raises(InputError, match="topic /a: scan 0: scanner not in the index"):
         world_points(frame, [np.ones(3, bool)], {})
+
+
+def test_world_points_bit_identical_to_per_scan_formula() -> None:
+    # the cached directions / pose arrays and the per-frame batching must not change one
+    # bit against transforming each scan's (r cos a, r sin a) on its own
+    from crowdscan.geometry import transform_points
+
+    rng = np.random.default_rng(3)
+    scanners = [make_scanner(f"/s{i}", n_beams=n, pose=ScannerPose(*rng.normal(0, 5, 3)))
+                for i, n in enumerate((361, 100, 541))]
+    index = {s.name: 2 - i for i, s in enumerate(scanners)}
+    for _ in range(20):
+        scans = []
+        for s in scanners:
+            r = rng.uniform(0.1, 8.0, s.n_beams)
+            r[rng.random(s.n_beams) < 0.1] = np.inf
+            r[rng.random(s.n_beams) < 0.1] = np.nan
+            scans.append(Scan(s, 0, r))
+        masks = [rng.random(s.n_beams) < rng.random() for s in scanners]
+        pts = world_points(Frame(0, tuple(scans)), masks, index)
+        want = []
+        for scan, m in zip(scans, masks, strict=True):
+            beam = np.flatnonzero(m & np.isfinite(scan.ranges))
+            r, a = scan.ranges[beam], scan.scanner.angles[beam]
+            want.append(transform_points(scan.scanner.pose,
+                                         np.stack((r * np.cos(a), r * np.sin(a)), axis=-1)))
+            assert pts.beam[pts.scanner_index == index[scan.scanner.name]].tolist() == \
+                beam.tolist()
+        assert pts.xy.tobytes() == np.concatenate(want).tobytes()
+        assert pts.xy.dtype == np.float64 and pts.beam.dtype == pts.scanner_index.dtype \
+            == np.int64
+        assert not (pts.xy.flags.writeable or pts.beam.flags.writeable
+                    or pts.scanner_index.flags.writeable)
+
+
+def test_world_points_no_selection_and_overflow() -> None:
+    a = make_scanner("/a", n_beams=3)
+    scan = Scan(a, 0, np.array([1.0, 2.0, 1e308]))
+    pts = world_points(Frame(0, (scan,)), [np.zeros(3, bool)], {"/a": 0})
+    assert pts.xy.shape == (0, 2) and pts.beam.shape == pts.scanner_index.shape == (0,)
+    # beam 1 points along +x: 1e308 m from a scanner at x = 1e308 overflows
+    far = Scan(make_scanner("/a", n_beams=3, pose=ScannerPose(1e308, 0.0, 0.0)), 0,
+               np.array([1.0, 1e308, 2.0]))
+    with np.errstate(over="ignore"), pytest.raises(InputError, match="non-finite coordinates"):
+        world_points(Frame(0, (far,)), [np.ones(3, bool)], {"/a": 0})
