@@ -43,7 +43,7 @@ from typing import Protocol
 
 import numpy as np
 
-from crowdscan.background import make_background
+from crowdscan.background import ReferenceBackground, make_background
 from crowdscan.config import Config
 from crowdscan.errors import InputError
 from crowdscan.fusion import fuse, objects_to_detections, segments_to_detections
@@ -54,6 +54,7 @@ from crowdscan.tracking.likelihood import covered_area
 from crowdscan.tracking.tracker import Tracker
 from crowdscan.types import (
     NS_PER_S,
+    BoolArray,
     DetectionKind,
     Detections,
     Frame,
@@ -118,6 +119,9 @@ class Pipeline:
         self.fused_count: float | None = None
         self.restarts = 0
         self._last_ns: int | None = None
+        # per beam range_max − range_margin of the scanners of the frames (see _foreground)
+        self._limit_scanners: tuple[Scanner, ...] = ()
+        self._limits = np.zeros(0)
 
     @classmethod
     def from_config(cls, config: Config, scanners: Sequence[Scanner]) -> Pipeline:
@@ -129,12 +133,7 @@ class Pipeline:
         """Process one frame: the detections and the confirmed tracks at its time."""
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        masks = [self.background.foreground(scan) for scan in frame.scans]
-        margin = self.config.pipeline.range_margin
-        if margin > 0:
-            # returns at the edge of the range flicker in and out: not people
-            masks = [m & (scan.ranges < scan.scanner.range_max - margin)
-                     for m, scan in zip(masks, frame.scans, strict=True)]
+        masks = self._foreground(frame.scans)
         t1 = time.perf_counter()
         timings["background"] = t1 - t0
         points = world_points(frame, masks, self.scanner_index)
@@ -171,6 +170,29 @@ class Pipeline:
             yield self.step(frame)
 
     # --------------------------------------------------------------- helpers
+    def _foreground(self, scans: Sequence[Scan]) -> list[BoolArray]:
+        """The foreground of each scan, less the returns within ``range_margin`` of the limit."""
+        margin = self.config.pipeline.range_margin
+        bg = self.background
+        whole = bg.foreground_frame(scans) if isinstance(bg, ReferenceBackground) else None
+        if whole is None:
+            masks = [bg.foreground(scan) for scan in scans]
+            if margin > 0:
+                # returns at the edge of the range flicker in and out: not people
+                masks = [m & (scan.ranges < scan.scanner.range_max - margin)
+                         for m, scan in zip(masks, scans, strict=True)]
+            return masks
+        # all scans at once (the same tests beam by beam): one call each, not one per scan
+        ranges, fg, parts = whole
+        if margin > 0:
+            scanners = tuple(scan.scanner for scan in scans)
+            if scanners != self._limit_scanners:
+                self._limit_scanners = scanners
+                self._limits = np.concatenate([np.full(s.n_beams, s.range_max - margin)
+                                               for s in scanners])
+            fg &= ranges < self._limits
+        return [fg[part] for part in parts]
+
     def _kind(self) -> DetectionKind:
         return "foot" if self.mode == "legs" else "object"
 

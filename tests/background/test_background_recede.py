@@ -71,3 +71,49 @@ def test_recede_matches_per_beam_oracle() -> None:
         np.testing.assert_array_equal(model.background("/scan"), oracle.bg)
     assert adopted >= 3                                      # the stream did recede
     assert np.all(model.background("/scan")[20:25] > 4.9)    # the stander's beams repaired
+
+
+def test_frame_pass_matches_per_scan_oracles() -> None:
+    # two scanners at different rates (other recede counts), one pass over both, now and
+    # then a scan on its own: the shared counts must stay those of the per-beam oracle
+    rng = np.random.default_rng(11)
+    a = make_scanner("/a", n_beams=30, range_max=10.0, rate=10.0)     # 3 / 6 scans
+    b = make_scanner("/b", n_beams=20, range_max=10.0, rate=20.0)     # 6 / 12 scans
+    params = ReferenceParams(recede_time=0.3, recede_inf_time=0.6)
+    model = ReferenceBackground([a, b], params)
+    walls = {"/a": np.where(np.arange(30) < 8, 9.5, 5.0), "/b": np.full(20, 6.0)}
+    learn = {"/a": np.tile(walls["/a"], (20, 1)), "/b": np.tile(walls["/b"], (20, 1))}
+    learn["/a"][:, 15:20] = 2.0
+    learn["/b"][:, 5:10] = 3.0
+    for sc in (a, b):
+        model.learn(scan_at(sc, k, row) for k, row in enumerate(learn[sc.name]))
+    learned = [model.background(sc.name) for sc in (a, b)]
+    oracles = {sc.name: Oracle(model.background(sc.name), params, 10.0, n, 2 * n)
+               for sc, n in ((a, 3), (b, 6))}
+    assert model.foreground_frame([scan_at(b, 0, walls["/b"])]) is None
+    assert model.foreground_frame([scan_at(b, 0, walls["/b"]),
+                                   scan_at(a, 0, walls["/a"])]) is None
+    for k in range(300):
+        scans = []
+        for sc in (a, b):
+            n = sc.n_beams
+            r = walls[sc.name] + rng.normal(0.0, 0.005, n)
+            r = np.where(rng.random(n) < 0.3, np.inf, r)
+            r = np.where(rng.random(n) < 0.2, 7.5 + 0.01 * rng.random(n), r)
+            r[rng.random(n) < 0.1] = np.nan
+            r[rng.random(n) < 0.1] = 1.0
+            scans.append(scan_at(sc, 20 + k, r))
+        want = [oracles[s.scanner.name].step(s.ranges) for s in scans]
+        if k % 7 == 3:
+            got = [model.foreground(s).tolist() for s in scans]
+        else:
+            whole = model.foreground_frame(scans)
+            assert whole is not None
+            ranges, fg, parts = whole
+            assert ranges.tobytes() == np.concatenate([s.ranges for s in scans]).tobytes()
+            got = [fg[p].tolist() for p in parts]
+        assert got == want, k
+        for sc in (a, b):
+            np.testing.assert_array_equal(model.background(sc.name), oracles[sc.name].bg)
+    for sc, first in zip((a, b), learned, strict=True):
+        assert np.count_nonzero(model.background(sc.name) != first) >= 3   # both receded

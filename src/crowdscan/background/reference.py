@@ -175,16 +175,40 @@ class _State:
     threshold: FloatArray | None = None
     # receding: returns beyond `beyond` are counted towards candidate far surfaces
     beyond: FloatArray | None = None
-    candidate: FloatArray | None = None
-    count: NDArray[np.int32] | None = None
-    # the beams with count > 0, ascending, and their threshold and beyond: the few that the
-    # cancel test of each scan needs (updated only when a beam starts or stops counting)
-    counting: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
-    counting_threshold: FloatArray = field(default_factory=lambda: np.zeros(0))
-    counting_beyond: FloatArray = field(default_factory=lambda: np.zeros(0))
     n_recede: int = 0
     n_recede_inf: int = 0
     near_limit: BoolArray | None = None
+
+
+@dataclass
+class _Block:
+    """The receding state of a run of scanners' beams, concatenated in the model's order.
+
+    One block per scanner (:meth:`ReferenceBackground.foreground`) and one of
+    all scanners (:meth:`ReferenceBackground.foreground_frame`).  ``count`` and
+    ``candidate`` are views of the model's arrays, so both kinds share them;
+    the rest is gathered from the scanners' states, again when a background
+    or the set of counting beams changed.
+    """
+
+    key: str | None                          # the scanner, or None for all
+    names: tuple[str, ...]
+    parts: tuple[slice, ...]                 # each scanner's beams within the block
+    count: NDArray[np.int32]
+    candidate: FloatArray
+    threshold: FloatArray = field(default_factory=lambda: np.zeros(0))
+    beyond: FloatArray = field(default_factory=lambda: np.zeros(0))
+    near_limit: BoolArray = field(default_factory=lambda: np.zeros(0, np.bool_))
+    n_recede: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
+    n_recede_inf: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
+    n_min: int = 0                           # the smallest n_recede: no count below recedes
+    backgrounds: int = -1                    # the model's change counters it was built at
+    memberships: int = -1
+    # the beams with count > 0, ascending, and their threshold and beyond: the few that the
+    # cancel test of each scan needs
+    counting: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
+    counting_threshold: FloatArray = field(default_factory=lambda: np.zeros(0))
+    counting_beyond: FloatArray = field(default_factory=lambda: np.zeros(0))
 
 
 class ReferenceBackground:
@@ -208,6 +232,20 @@ class ReferenceBackground:
             if scanner.name in self._states:
                 raise InputError(f"{where(topic=scanner.name)}duplicate scanner name")
             self._states[scanner.name] = _State(scanner)
+        # receding counts of all beams of all scanners, in one array each: the blocks view them
+        self._order = tuple(self._states)
+        stops = np.cumsum([s.scanner.n_beams for s in self._states.values()]).tolist()
+        self._parts = {name: slice(stop - s.scanner.n_beams, stop)
+                       for (name, s), stop in zip(self._states.items(), stops, strict=True)}
+        self._count = np.zeros(stops[-1] if stops else 0, dtype=np.int32)
+        self._candidate = np.full(self._count.shape[0], _NO_CANDIDATE)
+        self._blocks: dict[str | None, _Block] = {}
+        self._n_ready = 0
+        self._frame_scanners: tuple[Scanner, ...] = ()
+        # bumped when a background changes / a beam starts or stops counting: blocks built
+        # before are stale
+        self._backgrounds = 0
+        self._memberships = 0
 
     # -- learning ---------------------------------------------------------
     def _state(self, scan: Scan) -> _State:
@@ -223,6 +261,7 @@ class ReferenceBackground:
         state.threshold = np.where(finite, safe - margin, np.inf)
         state.beyond = np.where(finite, safe + margin, np.inf)
         state.near_limit = bg > self.params.limit_fraction * state.scanner.range_max
+        self._backgrounds += 1
 
     def _fit(self, state: _State, stack: FloatArray, index: int | None,
              stamps: Sequence[int] = ()) -> None:
@@ -233,19 +272,21 @@ class ReferenceBackground:
         if np.isnan(stack).all():
             raise InputError(f"{where(topic=name, index=index)}all {stack.size} returns "
                              f"of the learning window are invalid (NaN)")
+        if state.threshold is None:
+            self._n_ready += 1
         self._set_background(state, background_ranges(stack, self.params))
         period = state.scanner.scan_time
         if period <= 0.0:
             diffs = np.diff(np.sort(np.asarray(stamps, dtype=np.int64)))
             diffs = diffs[diffs > 0]
             period = float(np.median(diffs)) / NS_PER_S if diffs.size else 0.1
-        n = state.scanner.n_beams
         state.n_recede = (max(1, round(self.params.recede_time / period))
                           if self.params.recede_time > 0 else 0)
         state.n_recede_inf = max(state.n_recede, round(self.params.recede_inf_time / period))
-        state.candidate = np.full(n, _NO_CANDIDATE)
-        state.count = np.zeros(n, dtype=np.int32)
-        self._regroup(state)
+        part = self._parts[name]
+        self._count[part] = 0
+        self._candidate[part] = _NO_CANDIDATE
+        self._memberships += 1
         state.buffer, state.stamps = [], []
 
     def learn(self, scans: Iterable[Scan]) -> None:
@@ -318,11 +359,85 @@ class ReferenceBackground:
         assert state.threshold is not None
         r = scan.ranges
         if state.n_recede:
-            self._recede(state, r)
+            self._recede(self._block(state.scanner.name), r)
         out: BoolArray = r < state.threshold
         return out
 
-    def _recede(self, state: _State, r: FloatArray) -> None:
+    def foreground_frame(self, scans: Sequence[Scan]) -> tuple[FloatArray, BoolArray,
+                                                               tuple[slice, ...]] | None:
+        """:meth:`foreground` of one scan of every scanner at once, or None.
+
+        Parameters
+        ----------
+        scans : sequence of Scan
+            One scan per scanner of the model, in the model's scanner order.
+
+        Returns
+        -------
+        (ranges, foreground, parts) or None
+            The scans' ranges concatenated (N,), their foreground (N,) — what
+            :meth:`foreground` of each scan returns, in one fresh array — and
+            the slice of each scan; ``None`` (and nothing done) unless every
+            scanner has learned and ``scans`` is one scan of each, in order:
+            then call :meth:`foreground` per scan.
+
+        Notes
+        -----
+        Beam by beam the same operations as :meth:`foreground` per scan (every
+        beam's test involves only that beam), on the concatenated beams: one
+        pass instead of one per scanner, whose numpy calls were the cost.
+        """
+        if self._n_ready < len(self._order):
+            return None
+        scanners = tuple(scan.scanner for scan in scans)
+        if scanners != self._frame_scanners:
+            if tuple(s.name for s in scanners) != self._order or any(
+                    s.n_beams != self._states[s.name].scanner.n_beams for s in scanners):
+                return None
+            self._frame_scanners = scanners
+        r = np.concatenate([scan.ranges for scan in scans])
+        block = self._block(None)
+        if block.n_min:
+            self._recede(block, r)
+            block = self._block(None)   # rebuilt if a background receded
+        return r, r < block.threshold, block.parts
+
+    def _block(self, name: str | None) -> _Block:
+        """The up-to-date block of scanner ``name`` (learned), or of all scanners (None)."""
+        block = self._blocks.get(name)
+        if block is None:
+            part = self._parts[name] if name is not None else slice(0, self._count.shape[0])
+            names = (name,) if name is not None else self._order
+            parts = tuple(slice(self._parts[n].start - part.start,
+                                self._parts[n].stop - part.start) for n in names)
+            block = self._blocks[name] = _Block(name, names, parts, self._count[part],
+                                                self._candidate[part])
+        if block.backgrounds != self._backgrounds:
+            states = [self._states[n] for n in block.names]
+            if len(states) == 1:
+                st = states[0]
+                assert st.threshold is not None and st.beyond is not None
+                assert st.near_limit is not None
+                block.threshold, block.beyond, block.near_limit = (st.threshold, st.beyond,
+                                                                   st.near_limit)
+            else:
+                block.threshold = np.concatenate([st.threshold for st in states])
+                block.beyond = np.concatenate([st.beyond for st in states])
+                block.near_limit = np.concatenate([st.near_limit for st in states])
+            n = [st.scanner.n_beams for st in states]
+            block.n_recede = np.repeat([st.n_recede for st in states], n)
+            block.n_recede_inf = np.repeat([st.n_recede_inf for st in states], n)
+            block.n_min = min(st.n_recede for st in states)
+            block.backgrounds = self._backgrounds
+            block.memberships = -1
+        if block.memberships != self._memberships:
+            block.counting = block.count.nonzero()[0]
+            block.counting_threshold = block.threshold.take(block.counting)
+            block.counting_beyond = block.beyond.take(block.counting)
+            block.memberships = self._memberships
+        return block
+
+    def _recede(self, block: _Block, r: FloatArray) -> None:
         """Count returns beyond the background; adopt a farther surface seen long enough.
 
         Works on the few beams involved (index arrays, ``take``), not on whole
@@ -330,52 +445,52 @@ class ReferenceBackground:
         counting, fewer beyond, and those keep their candidate and stay far
         below the count that recedes.
         """
-        assert state.beyond is not None and state.candidate is not None
-        assert state.count is not None and state.background is not None
-        assert state.near_limit is not None
         regroup = False
-        counting = state.counting
+        counting = block.counting
         if counting.size:
             # the background itself showing again cancels the count (range-limit flicker)
             rc = r.take(counting)
-            back = (rc >= state.counting_threshold) & (rc <= state.counting_beyond)
+            back = (rc >= block.counting_threshold) & (rc <= block.counting_beyond)
             if back.any():
-                state.count[counting[back]] = 0
+                block.count[counting[back]] = 0
                 regroup = True
-        far = (r > state.beyond).nonzero()[0]      # NaN compares False; +inf counts
+        far = (r > block.beyond).nonzero()[0]      # NaN compares False; +inf counts
         if far.size:
             rf = np.minimum(r.take(far), _NO_RETURN)     # +inf as a finite sentinel
-            cf = state.candidate.take(far)
+            cf = block.candidate.take(far)
             same = np.abs(rf - cf) <= self.params.margin / 2
-            before = state.count.take(far)
+            before = block.count.take(far)
             regroup |= not before.all()                 # a beam starts counting
             cnt = np.where(same, before + 1, 1)
-            state.count[far] = cnt
+            block.count[far] = cnt
             if not same.all():
-                state.candidate[far] = np.where(same, cf, rf)
-            if cnt.max() >= state.n_recede:              # n_recede <= n_recede_inf
-                slow = (rf == _NO_RETURN) & state.near_limit.take(far)
-                done = cnt >= np.where(slow, state.n_recede_inf, state.n_recede)
+                block.candidate[far] = np.where(same, cf, rf)
+            if cnt.max() >= block.n_min:                 # n_recede <= n_recede_inf
+                slow = (rf == _NO_RETURN) & block.near_limit.take(far)
+                done = cnt >= np.where(slow, block.n_recede_inf.take(far),
+                                       block.n_recede.take(far))
                 if done.any():
-                    beams = far[done]
-                    bg = state.background.copy()
-                    c = state.candidate[beams]
-                    bg[beams] = np.where(c == _NO_RETURN, np.inf, c)
-                    state.count[beams] = 0
-                    state.candidate[beams] = _NO_CANDIDATE
-                    self._set_background(state, bg)
+                    self._adopt(block, far[done])
                     regroup = True
         if regroup:
-            self._regroup(state)
+            self._memberships += 1
+            # this block's own counting beams, at once (the others' are stale now)
+            self._block(block.key)
 
-    @staticmethod
-    def _regroup(state: _State) -> None:
-        """Recollect the counting beams and their threshold and beyond after a change."""
-        assert state.count is not None
-        assert state.threshold is not None and state.beyond is not None
-        state.counting = state.count.nonzero()[0]
-        state.counting_threshold = state.threshold.take(state.counting)
-        state.counting_beyond = state.beyond.take(state.counting)
+    def _adopt(self, block: _Block, beams: IntArray) -> None:
+        """Take the candidates of ``beams`` (ascending, block indices) as their background."""
+        c = block.candidate[beams]
+        new = np.where(c == _NO_RETURN, np.inf, c)
+        block.count[beams] = 0
+        block.candidate[beams] = _NO_CANDIDATE
+        for name, part in zip(block.names, block.parts, strict=True):   # per scanner
+            mine = (beams >= part.start) & (beams < part.stop)
+            if mine.any():
+                state = self._states[name]
+                assert state.background is not None
+                bg = state.background.copy()
+                bg[beams[mine] - part.start] = new[mine]
+                self._set_background(state, bg)
 
     def static(self, scan: Scan) -> BoolArray:
         """(n_beams,) True for finite returns that are not foreground (all False while learning)."""
