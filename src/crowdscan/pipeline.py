@@ -57,12 +57,13 @@ from crowdscan.types import (
     BoolArray,
     DetectionKind,
     Detections,
+    FloatArray,
     Frame,
     Scan,
     Scanner,
     StepResult,
 )
-from crowdscan.worldpoints import world_points
+from crowdscan.worldpoints import FrameLayout, world_points
 
 
 class _HasFrames(Protocol):
@@ -119,8 +120,9 @@ class Pipeline:
         self.fused_count: float | None = None
         self.restarts = 0
         self._last_ns: int | None = None
-        # per beam range_max − range_margin of the scanners of the frames (see _foreground)
-        self._limit_scanners: tuple[Scanner, ...] = ()
+        # the scanners of the latest frame taken in one pass, and per beam their
+        # range_max − range_margin (see _foreground)
+        self._layout = FrameLayout((), self.scanner_index)
         self._limits = np.zeros(0)
 
     @classmethod
@@ -133,10 +135,11 @@ class Pipeline:
         """Process one frame: the detections and the confirmed tracks at its time."""
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        masks = self._foreground(frame.scans)
+        masks, whole = self._foreground(frame.scans)
         t1 = time.perf_counter()
         timings["background"] = t1 - t0
-        points = world_points(frame, masks, self.scanner_index)
+        points = (world_points(frame, masks, self.scanner_index) if whole is None
+                  else self._layout.points(*whole))
         t2 = time.perf_counter()
         timings["points"] = t2 - t1
 
@@ -170,8 +173,15 @@ class Pipeline:
             yield self.step(frame)
 
     # --------------------------------------------------------------- helpers
-    def _foreground(self, scans: Sequence[Scan]) -> list[BoolArray]:
-        """The foreground of each scan, less the returns within ``range_margin`` of the limit."""
+    def _foreground(self, scans: Sequence[Scan]) -> tuple[list[BoolArray],
+                                                          tuple[FloatArray, BoolArray] | None]:
+        """The foreground of each scan, less the returns within ``range_margin`` of the limit.
+
+        Also the concatenated ranges and foreground when the background took
+        all scans in one pass (see :meth:`ReferenceBackground.foreground_frame`);
+        the masks are then views of that foreground, and ``self._layout`` is
+        the layout of these scans' scanners.
+        """
         margin = self.config.pipeline.range_margin
         bg = self.background
         whole = bg.foreground_frame(scans) if isinstance(bg, ReferenceBackground) else None
@@ -181,17 +191,17 @@ class Pipeline:
                 # returns at the edge of the range flicker in and out: not people
                 masks = [m & (scan.ranges < scan.scanner.range_max - margin)
                          for m, scan in zip(masks, scans, strict=True)]
-            return masks
+            return masks, None
         # all scans at once (the same tests beam by beam): one call each, not one per scan
         ranges, fg, parts = whole
+        scanners = tuple(scan.scanner for scan in scans)
+        if scanners != self._layout.scanners:
+            self._layout = FrameLayout(scanners, self.scanner_index)
+            self._limits = np.concatenate([np.full(s.n_beams, s.range_max - margin)
+                                           for s in scanners])
         if margin > 0:
-            scanners = tuple(scan.scanner for scan in scans)
-            if scanners != self._limit_scanners:
-                self._limit_scanners = scanners
-                self._limits = np.concatenate([np.full(s.n_beams, s.range_max - margin)
-                                               for s in scanners])
             fg &= ranges < self._limits
-        return [fg[part] for part in parts]
+        return [fg[part] for part in parts], (ranges, fg)
 
     def _kind(self) -> DetectionKind:
         return "foot" if self.mode == "legs" else "object"

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from crowdscan.errors import InputError, where
 from crowdscan.geometry import pose_arrays
 from crowdscan.io.atomic import atomic_write
-from crowdscan.types import BoolArray, Frame, IntArray, Points
+from crowdscan.types import BoolArray, FloatArray, Frame, IntArray, Points, Scanner
 
 
 def world_points(
@@ -93,6 +93,74 @@ def world_points(
     # fresh arrays of the right dtypes (nonzero gives int64 beams): no copies for Points
     return Points._owned(xy, np.repeat(np.array(index, dtype=np.int64), counts),
                          np.concatenate(beams))
+
+
+class FrameLayout:
+    """World points of frames whose scans come from the same scanners, beams concatenated.
+
+    Everything that depends only on the scanners is made once: their beam
+    directions concatenated, where each scanner's beams start, and the pose
+    arrays; :meth:`points` then costs a fixed dozen numpy calls per frame
+    instead of several per scan.
+
+    Parameters
+    ----------
+    scanners : sequence of Scanner
+        The scanners of the scans, in frame order.
+    scanner_index : mapping of str to int
+        As for :func:`world_points`.
+
+    Raises
+    ------
+    InputError
+        A scanner missing from ``scanner_index``.
+    """
+
+    def __init__(self, scanners: Sequence[Scanner], scanner_index: Mapping[str, int]) -> None:
+        for s in scanners:
+            if s.name not in scanner_index:
+                raise InputError(f"{where(topic=s.name)}scanner not in the index")
+        self.scanners = tuple(scanners)
+        n = [s.n_beams for s in self.scanners]
+        self.starts: IntArray = np.cumsum([0, *n[:-1]], dtype=np.int64)
+        self.stops: IntArray = self.starts + np.array(n, dtype=np.int64)
+        self.directions: FloatArray = (np.concatenate([s.directions for s in self.scanners])
+                                       if self.scanners else np.zeros((0, 2)))
+        self.maps = [pose_arrays(s.pose) for s in self.scanners]
+        self.translations: FloatArray = np.array([t for _, t in self.maps]).reshape(-1, 2)
+        self.index: IntArray = np.array([scanner_index[s.name] for s in self.scanners],
+                                        dtype=np.int64)
+
+    def points(self, ranges: FloatArray, mask: BoolArray) -> Points:
+        """:func:`world_points` of scans given by their concatenated ranges and masks.
+
+        Parameters
+        ----------
+        ranges, mask : (N,) ndarray
+            The ranges and masks of one scan per scanner, concatenated in the
+            layout's order (N = the scanners' beams in all).
+
+        Returns
+        -------
+        Points
+            Bit-identical to :func:`world_points` of those scans and masks:
+            the same products and one matmul per scanner on the same values.
+        """
+        beam = (mask & np.isfinite(ranges)).nonzero()[0]
+        local = self.directions.take(beam, 0) * ranges.take(beam)[:, None]
+        ends = np.searchsorted(beam, self.stops).tolist()
+        xy = np.empty_like(local)
+        counts = []
+        start = 0
+        for (rot_t, _), end in zip(self.maps, ends, strict=True):
+            np.matmul(local[start:end], rot_t, out=xy[start:end])
+            counts.append(end - start)
+            start = end
+        xy += np.repeat(self.translations, counts, axis=0)
+        if not np.isfinite(xy).all():   # finite ranges can still overflow
+            raise InputError("points.xy: contains non-finite coordinates")
+        return Points._owned(xy, np.repeat(self.index, counts),
+                             beam - np.repeat(self.starts, counts))
 
 
 # -- the foreground points file -------------------------------------------------------------

@@ -10,7 +10,7 @@ from bgsynth import make_scanner
 
 from crowdscan.errors import InputError
 from crowdscan.types import Frame, Scan, ScannerPose
-from crowdscan.worldpoints import world_points
+from crowdscan.worldpoints import FrameLayout, world_points
 
 
 def test_world_points_exact_transform() -> None:
@@ -38,6 +38,10 @@ def test_world_points_empty_and_errors() -> None:
         world_points(frame, [np.ones(2, bool)], {"/a": 0})
     with pytest.raises(InputError, match="topic /a: scan 0: scanner not in the index"):
         world_points(frame, [np.ones(3, bool)], {})
+    with pytest.raises(InputError, match="topic /a: scanner not in the index"):
+        FrameLayout([a], {})
+    empty = FrameLayout([a], {"/a": 0}).points(np.ones(3), np.zeros(3, bool))
+    assert empty.xy.shape == (0, 2) and empty.beam.dtype == np.int64
 
 
 def test_world_points_bit_identical_to_per_scan_formula() -> None:
@@ -49,6 +53,7 @@ def test_world_points_bit_identical_to_per_scan_formula() -> None:
     scanners = [make_scanner(f"/s{i}", n_beams=n, pose=ScannerPose(*rng.normal(0, 5, 3)))
                 for i, n in enumerate((361, 100, 541))]
     index = {s.name: 2 - i for i, s in enumerate(scanners)}
+    layout = FrameLayout(scanners, index)
     for _ in range(20):
         scans = []
         for s in scanners:
@@ -67,6 +72,10 @@ def test_world_points_bit_identical_to_per_scan_formula() -> None:
             assert pts.beam[pts.scanner_index == index[scan.scanner.name]].tolist() == \
                 beam.tolist()
         assert pts.xy.tobytes() == np.concatenate(want).tobytes()
+        whole = layout.points(np.concatenate([s.ranges for s in scans]), np.concatenate(masks))
+        for name in ("xy", "scanner_index", "beam"):
+            got, ref = getattr(whole, name), getattr(pts, name)
+            assert got.dtype == ref.dtype and got.tobytes() == ref.tobytes(), name
         assert pts.xy.dtype == np.float64 and pts.beam.dtype == pts.scanner_index.dtype \
             == np.int64
         assert not (pts.xy.flags.writeable or pts.beam.flags.writeable
