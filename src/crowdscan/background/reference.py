@@ -218,6 +218,8 @@ class ReferenceBackground:
     stream, or at once from separate (ideally empty) scans with :meth:`learn`.
     While a scanner is learning, :meth:`foreground` returns all False: the
     scans of the learning window cannot be judged retroactively in a stream.
+    :meth:`foreground_frame` judges one scan of every scanner in one pass
+    (the pipeline's path once all have learned).
 
     Parameters
     ----------
@@ -387,7 +389,7 @@ class ReferenceBackground:
         beam's test involves only that beam), on the concatenated beams: one
         pass instead of one per scanner, whose numpy calls were the cost.
         """
-        if self._n_ready < len(self._order):
+        if not scans or self._n_ready < len(self._order):
             return None
         scanners = tuple(scan.scanner for scan in scans)
         if scanners != self._frame_scanners:
