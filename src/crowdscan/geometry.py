@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -35,19 +33,30 @@ def rotation(yaw: float) -> FloatArray:
     return np.array([[c, -s], [s, c]])
 
 
-@functools.lru_cache(maxsize=256)
+# pose_arrays' cache, by pose object: poses that compare equal may still differ in the sign
+# of a zero, which the rounding of p @ Rᵀ + t can show; each entry keeps its pose alive, so
+# its id is not reused while cached
+_POSE_ARRAYS: dict[int, tuple[ScannerPose, FloatArray, FloatArray]] = {}
+
+
 def pose_arrays(pose: ScannerPose) -> tuple[FloatArray, FloatArray]:
     """``(Rᵀ, t)`` of ``pose``, read-only: world points are ``p @ Rᵀ + t``.
 
     ``Rᵀ`` is the transposed view of :func:`rotation` (the layout BLAS is
     called with decides its rounding, so every caller must use this one).
-    Cached per pose (poses are frozen and hash by value): world points are
-    made for every scan, and building the two arrays was most of the cost.
+    Cached per pose object: world points are made for every scan, and
+    building the two arrays was most of the cost.
     """
+    hit = _POSE_ARRAYS.get(id(pose))
+    if hit is not None and hit[0] is pose:
+        return hit[1], hit[2]
     rot_t = rotation(pose.yaw).T
     t = np.array([pose.x, pose.y])
     rot_t.setflags(write=False)
     t.setflags(write=False)
+    if len(_POSE_ARRAYS) >= 256:
+        _POSE_ARRAYS.clear()
+    _POSE_ARRAYS[id(pose)] = (pose, rot_t, t)
     return rot_t, t
 
 
