@@ -1211,9 +1211,40 @@ class JointAssociation:
         # frame; skipping them saves the loop's per-group work
         id_list = id_arr.tolist()
         busy_t: BoolArray = np.any(gated, axis=1)
+        in_set = np.zeros(T, dtype=bool)
         if self.sets:
             row_of = dict(zip(id_list, range(T), strict=True))
-            busy_t[[row_of[i] for key in self.sets for i in key if i in row_of]] = True
+            in_set[[row_of[i] for key in self.sets for i in key if i in row_of]] = True
+            busy_t |= in_set
+        free = ~reserved
+        upd_rows: list[IntArray] = []
+        upd_cols: list[IntArray] = []
+        # one batch for every group that is no joint problem (most groups of a
+        # frame): no member has particles, each member gates at most one free
+        # measurement and each of those is gated by no other joint target.  The
+        # loop below would only have taken each such pair when its posterior odds
+        # beat "none" (the one-to-one case of skip_unambiguous); its measurements
+        # are no other group's, so the order of the groups cannot matter and no
+        # random number is drawn.  The loop then visits only the other groups.
+        if M and self.params.skip_unambiguous and not self.params.inherit:
+            gf = gated & free[None, :] & joint[:, None]
+            per_row = gf.sum(axis=1)
+            shared = gf.sum(axis=0) > 1
+            hard_t = in_set | (per_row > 1) | (gf & shared[None, :]).any(axis=1)
+            hard = np.bincount(labels, weights=hard_t, minlength=sizes.size) > 0
+            easy_t = ~hard[labels] & (per_row == 1)
+            t, j = np.nonzero(gf & easy_t[:, None])
+            ok = self._one_to_one(m, P, zz, Rb, t, j,
+                                  None if log_extra is None else np.asarray(log_extra)[t, j],
+                                  pd_all, clutter_density)
+            if ok.any():
+                t, j = t[ok], j[ok]
+                out_assoc[t] = j
+                taken[j] = True
+                free = ~taken & ~reserved
+                upd_rows.append(t)
+                upd_cols.append(j)
+            busy_t &= hard[labels]
         busy = (np.bincount(labels, weights=busy_t, minlength=sizes.size)
                 > 0)[sizes >= 2].tolist()
         # largest first (a stable sort, as before)
@@ -1222,13 +1253,10 @@ class JointAssociation:
         returned: dict[tuple[int, ...], FloatArray] = {}
         # the particles' moments are reported only with estimate = "mean"
         moments = self.params.estimate == "mean"
-        upd_rows: list[IntArray] = []
-        upd_cols: list[IntArray] = []
         pending: list[tuple[tuple[int, ...], IntArray]] = []
         # per target: has it a gated measurement still free (not reserved, not taken
         # by an earlier group)?  Python bools, recomputed only when a group takes
         # measurements: a group whose members have none needs no numpy call
-        free = ~reserved
         open_t = _open_rows(gated, free)
         for gl in (members[k].tolist() for k in order if busy[k]):
             # sorted ids make the key independent of the caller's track order
