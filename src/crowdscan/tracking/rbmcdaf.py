@@ -1066,12 +1066,17 @@ class JointResult:
         For joint targets the measurement they took (``-1`` none); ``-2`` for
         targets left to the independent path.
     mean : (T, 4) ndarray
-        Posterior means of joint targets; the input prediction elsewhere.
+        Posterior means of joint targets; the input prediction elsewhere
+        (and, after a step with ``defer_update``, on the ``kalman`` rows).
     cov : (T, 4, 4) ndarray
     taken : (M,) bool ndarray
         Measurements taken by joint targets (not available to the others).
     n_groups : int
         Components of size ≥ 2 this step.
+    kalman : (T,) bool ndarray, optional
+        Joint targets whose posterior is the Kalman update of their prediction
+        with ``assoc`` (their prediction for ``-1``); the other joint targets
+        hold their particles' moments.
     """
 
     labels: IntArray
@@ -1081,6 +1086,7 @@ class JointResult:
     cov: FloatArray
     taken: BoolArray
     n_groups: int
+    kalman: BoolArray | None = None
 
 
 @dataclass(eq=False)
@@ -1104,6 +1110,7 @@ class JointAssociation:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     sets: dict[tuple[int, ...], ParticleSet] = field(default_factory=dict)
     _returned: dict[tuple[int, ...], FloatArray] = field(default_factory=dict, repr=False)
+    _pending: list[tuple[tuple[int, ...], IntArray]] = field(default_factory=list, repr=False)
 
     def step(self, ids: ArrayLike, mean: ArrayLike, cov: ArrayLike, stamp_ns: int,
              z: ArrayLike, R: ArrayLike, *, q: float,
@@ -1115,7 +1122,8 @@ class JointAssociation:
              claims: IntArray | None = None,
              anchor: FloatArray | None = None,
              coherency_term: FloatArray | None = None,
-             log_coherency: LogCoherency | None = None) -> JointResult:
+             log_coherency: LogCoherency | None = None,
+             defer_update: bool = False) -> JointResult:
         """Build the correlation graph and run RBMC-DAF on every group of ≥ 2.
 
         Parameters
@@ -1162,6 +1170,11 @@ class JointAssociation:
             ``log_coherency(start (K, 2), end (K, 2)) -> (K,)``.  With all three,
             particles carry their own anchors and each particle's coherency
             replaces ``coherency_term`` ([C] eq. 16 per hypothesis).
+        defer_update : bool
+            Leave the Kalman updates of the ``JointResult.kalman`` rows to the
+            caller, who updates them (with the same numbers) together with its
+            other targets and then hands the posterior means to :meth:`settle`
+            (default False: done here).
 
         Returns
         -------
@@ -1206,6 +1219,7 @@ class JointAssociation:
             reserved[c[alone & (c >= 0)]] = True
         joint = sizes[labels] >= 2
         out_assoc[joint] = -1
+        kalman_t = joint.copy()
         # a group none of whose members gates a measurement or has particles (or
         # could inherit them) only gets "none" (set just above): most groups of a
         # frame; skipping them saves the loop's per-group work
@@ -1356,17 +1370,35 @@ class JointAssociation:
             else:
                 out_m[g], out_P[g] = res.mean, res.cov
                 returned[key] = res.mean
-        if upd_rows:
-            rows, cols_ = np.concatenate(upd_rows), np.concatenate(upd_cols)
-            out_m[rows], out_P[rows] = kalman.update(m[rows], P[rows], zz[cols_],
-                                                     Rb[rows, cols_])
-        for key, g in pending:
-            returned[key] = out_m[g]
+                kalman_t[g] = False
         # sets of groups that dissolved are dropped: their members already hold
         # the moment-matched Gaussians the last step returned
         self.sets = live
         self._returned = returned
-        return JointResult(labels, joint, out_assoc, out_m, out_P, taken, len(members))
+        self._pending = pending
+        result = JointResult(labels, joint, out_assoc, out_m, out_P, taken, len(members),
+                             kalman_t)
+        if defer_update:
+            return result
+        if upd_rows:
+            rows, cols_ = np.concatenate(upd_rows), np.concatenate(upd_cols)
+            out_m[rows], out_P[rows] = kalman.update(m[rows], P[rows], zz[cols_],
+                                                     Rb[rows, cols_])
+        self.settle(out_m)
+        return result
+
+    def settle(self, mean: ArrayLike) -> None:
+        """Remember the posterior means of the last :meth:`step`'s Kalman-updated groups.
+
+        ``mean (T, 4)``: every target of that step, in its order.  The next
+        step compares its ``prior_mean`` with them to tell whether the caller
+        changed a group's Gaussians.  :meth:`step` calls it itself unless
+        ``defer_update``.
+        """
+        mm = np.asarray(mean, dtype=np.float64).reshape(-1, 4)
+        for key, g in self._pending:
+            self._returned[key] = mm[g]
+        self._pending = []
 
     def observe(self, ids: ArrayLike, z: ArrayLike, R: ArrayLike, *, lead: float, q: float,
                 stamp_ns: int, posterior: ArrayLike) -> None:
@@ -1579,6 +1611,7 @@ class RBMCDAF:
         """Forget every group's particles (the rng stream continues)."""
         self.joint.sets = {}
         self.joint._returned = {}
+        self.joint._pending = []
         self._clock_ns = 0
         self.last = None
 
@@ -1630,14 +1663,22 @@ class RBMCDAF:
                              clutter_density=clutter, gated=gated,
                              prior_mean=problem.prior_mean, claims=claims,
                              anchor=problem.anchor, coherency_term=coh_term,
-                             log_coherency=log_coh)
-        self.last = jr
+                             log_coherency=log_coh, defer_update=True)
         # singletons keep their part of the independent MAP assignment: groups
         # were not offered the measurements it gives them
         assigned = claims.copy()
         assigned[jr.joint] = jr.assoc[jr.joint]
+        # one Kalman update for every assigned target, the groups' included (the
+        # step deferred its own: the same rows and numbers, one call fewer)
         res = result_from_assignment(problem, pairs, assigned)
         mean, cov = res.mean, res.cov       # fresh arrays of this call (result_from_assignment)
-        mean[jr.joint], cov[jr.joint] = jr.mean[jr.joint], jr.cov[jr.joint]
+        assert jr.kalman is not None
+        own = jr.joint & ~jr.kalman
+        if own.any():
+            mean[own], cov[own] = jr.mean[own], jr.cov[own]
+        self.joint.settle(mean)
+        joint = jr.joint[:, None]
+        self.last = dataclasses.replace(jr, mean=np.where(joint, mean, jr.mean),
+                                        cov=np.where(joint[:, :, None], cov, jr.cov))
         return AssociationResult(assigned, mean, cov, res.log_ratio, res.log_coherency,
                                  res.log_position)
