@@ -1605,7 +1605,21 @@ class RBMCDAF:
         self._seed_rng = rng if rng is not None else np.random.default_rng(0)
         self.joint = JointAssociation(self.params, self.graph, self._seed_rng)
         self._clock_ns = 0
-        self.last: JointResult | None = None
+        self._last: tuple[JointResult, FloatArray, FloatArray] | None = None
+
+    @property
+    def last(self) -> JointResult | None:
+        """The last :meth:`associate`'s :class:`JointResult` (posteriors of the joint targets).
+
+        Built when asked: the step deferred its Kalman updates to
+        :meth:`associate`, whose posteriors are kept with it.
+        """
+        if self._last is None:
+            return None
+        jr, mean, cov = self._last
+        joint = jr.joint[:, None]
+        return dataclasses.replace(jr, mean=np.where(joint, mean, jr.mean),
+                                   cov=np.where(joint[:, :, None], cov, jr.cov))
 
     def reset(self) -> None:
         """Forget every group's particles (the rng stream continues)."""
@@ -1613,7 +1627,7 @@ class RBMCDAF:
         self.joint._returned = {}
         self.joint._pending = []
         self._clock_ns = 0
-        self.last = None
+        self._last = None
 
     def observe(self, ids: IntArray, z: FloatArray, R: FloatArray, *, lead: float, q: float,
                 posterior: FloatArray) -> None:
@@ -1636,7 +1650,8 @@ class RBMCDAF:
         # the P_D / clutter terms the sampler adds itself (coherency, existence,
         # any normalisation the scorer applies): with fresh particles the joint
         # path then weighs each pair exactly as the independent one does.
-        pd = np.clip(problem.p_detect, 1e-9, 1.0 - 1e-9)
+        # np.clip as its two ufuncs: the same values, a third of the overhead
+        pd = np.minimum(np.maximum(problem.p_detect, 1e-9), 1.0 - 1e-9)
         clutter = max(problem.clutter, 1e-300)
         extra = np.full((n, m), -np.inf)
         pr = pd[pairs.rows]
@@ -1677,8 +1692,7 @@ class RBMCDAF:
         if own.any():
             mean[own], cov[own] = jr.mean[own], jr.cov[own]
         self.joint.settle(mean)
-        joint = jr.joint[:, None]
-        self.last = dataclasses.replace(jr, mean=np.where(joint, mean, jr.mean),
-                                        cov=np.where(joint[:, :, None], cov, jr.cov))
+        # copies: the caller owns (and may later change) the arrays it is given
+        self._last = (jr, mean.copy(), cov.copy())
         return AssociationResult(assigned, mean, cov, res.log_ratio, res.log_coherency,
                                  res.log_position)
