@@ -81,9 +81,11 @@ def test_empty_and_bad_params() -> None:
         GraphParams(link_distance=-1.0)
 
 
-def test_kdtree_path_equals_distance_matrix() -> None:
+@pytest.mark.parametrize("n", [120, 150])
+def test_kdtree_path_equals_distance_matrix(n: int) -> None:
+    # 120 targets take the T × T broadcast, 150 the k-d tree
     rng = np.random.default_rng(11)
-    mean, cov = _targets([tuple(v) for v in rng.uniform(0, 6, (120, 2))], sigma=0.1)
+    mean, cov = _targets([tuple(v) for v in rng.uniform(0, 6, (n, 2))], sigma=0.1)
     fast = correlation_edges(mean, cov, GraphParams(gate_sigma=0.0))
     # a vanishing σ term takes the all-pairs path with the same radii
     slow = correlation_edges(mean, cov, GraphParams(gate_sigma=1e-300))
@@ -98,7 +100,8 @@ def test_connected_labels_equal_scipy() -> None:
     from scipy.sparse.csgraph import connected_components
 
     rng = np.random.default_rng(2)
-    for n, e in ((1, 0), (10, 4), (60, 50), (200, 180)):
+    # both paths: union-find (few edges) and label propagation (many)
+    for n, e in ((1, 0), (10, 4), (60, 50), (200, 180), (400, 300), (1000, 1200)):
         i = rng.integers(0, n, e)
         j = rng.integers(0, n, e)
         ours = connected_labels(n, i.astype(np.int64), j.astype(np.int64))

@@ -102,20 +102,18 @@ def region_radii(cov: FloatArray, params: GraphParams) -> FloatArray:
     return radii
 
 
-# up to this many targets the close pairs come from all T(T−1)/2 pairs, not a tree
+# up to this many targets the close pairs come from the T × T distances, not a tree
 _BRUTE_TARGETS = 120
-_UPPER: dict[int, tuple[IntArray, IntArray]] = {}
+_UPPER: dict[int, BoolArray] = {}
 
 
-def _upper_pairs(n: int) -> tuple[IntArray, IntArray]:
-    """``np.triu_indices(n, 1)`` (row-major: sorted by i, then j), memoised read-only."""
+def _upper_mask(n: int) -> BoolArray:
+    """``(n, n)`` bool, True strictly above the diagonal (``i < j``), memoised read-only."""
     out = _UPPER.get(n)
     if out is None:
-        iu, ju = np.triu_indices(n, 1)
-        iu, ju = iu.astype(np.int64), ju.astype(np.int64)
-        iu.setflags(write=False)
-        ju.setflags(write=False)
-        out = _UPPER[n] = (iu, ju)
+        out = np.triu(np.ones((n, n), dtype=bool), 1)
+        out.setflags(write=False)
+        _UPPER[n] = out
     return out
 
 
@@ -160,18 +158,25 @@ def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
         r = float(np.nextafter(reach, 0.0))
         if T <= _BRUTE_TARGETS:
             # a few dozen targets: every pair's squared distance (dx² + dy² against
-            # r², the same floats as the tree's query_pairs), in (i, j) order;
-            # gathers from the 1-D coordinate columns, the pairs kept as two arrays
-            iu, ju = _upper_pairs(T)
+            # r², the same floats as the tree's query_pairs), in (i, j) order, as
+            # T × T broadcasts (fewer calls than gathering the pairs); the gap is
+            # the square root of the same dx² + dy² (bit for bit the einsum below)
             x, y = m[:, 0], m[:, 1]
-            dx = x[iu] - x[ju]
-            dy = y[iu] - y[ju]
-            k = (dx * dx + dy * dy <= r * r).nonzero()[0]
-            pi, pj = iu[k], ju[k]
-        else:
-            pairs = cKDTree(m[:, 0:2]).query_pairs(r, output_type="ndarray")
-            pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))].astype(np.int64, copy=False)
-            pi, pj = pairs[:, 0], pairs[:, 1]
+            dx = x[:, None] - x[None, :]
+            dy = y[:, None] - y[None, :]
+            d2 = dx * dx + dy * dy
+            pi, pj = ((d2 <= r * r) & _upper_mask(T)).nonzero()
+            if pi.size == 0:
+                empty = np.zeros(0, np.int64)
+                return empty, empty.copy(), np.zeros(0)
+            gap = np.sqrt(d2[pi, pj]) - 2.0 * params.region_radius
+            keep = gap < params.link_distance
+            if np.count_nonzero(keep) == keep.size:
+                return pi, pj, gap
+            return pi[keep], pj[keep], gap[keep]
+        pairs = cKDTree(m[:, 0:2]).query_pairs(r, output_type="ndarray")
+        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))].astype(np.int64, copy=False)
+        pi, pj = pairs[:, 0], pairs[:, 1]
         if pi.size == 0:
             empty = np.zeros(0, np.int64)
             return empty, empty.copy(), np.zeros(0)
@@ -218,6 +223,10 @@ def _capped_components(T: int, i: IntArray, j: IntArray, gap: FloatArray,
     return out
 
 
+# up to this many edges connected_labels runs union-find in Python
+_UNION_EDGES = 256
+
+
 def connected_labels(n: int, i: IntArray, j: IntArray) -> IntArray:
     """Connected components of an undirected graph given by its edge list.
 
@@ -235,21 +244,47 @@ def connected_labels(n: int, i: IntArray, j: IntArray) -> IntArray:
 
     Notes
     -----
-    Minimum-label propagation along the edges with pointer jumping, all in
-    array operations; converges in ``O(log diameter)`` rounds.  Equal to
+    Up to ``_UNION_EDGES`` edges (the few dozen links of a frame): union-find
+    in Python ints, each union keeping the smaller root, so that every node's
+    parent is below it and one ascending pass leaves each node at its
+    component's smallest node — a handful of numpy calls were the cost.  More
+    edges: minimum-label propagation along them with pointer jumping, all in
+    array operations, converging in ``O(log diameter)`` rounds.  Both equal
     ``scipy.sparse.csgraph.connected_components`` (tested) without the
-    sparse-matrix overhead, which dominated for the few dozen links per frame.
+    sparse-matrix overhead.
     """
+    if i.size <= _UNION_EDGES:
+        parent = list(range(n))
+        for a, b in zip(i.tolist(), j.tolist(), strict=True):  # one iteration per link
+            while parent[a] != a:
+                a = parent[a]
+            while parent[b] != b:
+                b = parent[b]
+            if a < b:
+                parent[b] = a
+            elif b < a:
+                parent[a] = b
+        # ascending: parent[k] <= k is already at its root, the smallest node of
+        # k's component, and roots are numbered in order
+        out = [0] * n
+        count = 0
+        for k in range(n):
+            root = parent[k] = parent[parent[k]]
+            if root == k:
+                out[k] = count
+                count += 1
+            else:
+                out[k] = out[root]
+        return np.array(out, dtype=np.int64)
     lab = np.arange(n, dtype=np.int64)
-    if i.size:
-        while True:
-            old = lab.copy()
-            np.minimum.at(lab, i, lab[j])
-            np.minimum.at(lab, j, lab[i])
-            lab = lab[lab]
-            # (np.array_equal's wrapper cost more than the comparison)
-            if not np.count_nonzero(lab != old):
-                break
+    while True:
+        old = lab.copy()
+        np.minimum.at(lab, i, lab[j])
+        np.minimum.at(lab, j, lab[i])
+        lab = lab[lab]
+        # (np.array_equal's wrapper cost more than the comparison)
+        if not np.count_nonzero(lab != old):
+            break
     # converged: lab[lab] == lab, so the labels in use are exactly the roots
     # (lab[k] == k); numbering the roots in order is np.unique's inverse
     rank = (lab == np.arange(n, dtype=np.int64)).cumsum() - 1
