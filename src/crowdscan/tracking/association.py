@@ -123,7 +123,8 @@ class GatedPairs:
     Parameters
     ----------
     rows, cols : (K,) ndarray of int64
-        Target and measurement index of each gated pair.
+        Target and measurement index of each gated pair, sorted by target,
+        then measurement (as :func:`gate` makes them; no pair twice).
     log_position : (K,) ndarray
         ``ln Z_position`` ([C] eq. 15).
     log_coherency : (K,) ndarray
@@ -317,11 +318,11 @@ def result_from_assignment(problem: AssociationProblem, pairs: GatedPairs,
         mean[rows], cov[rows] = kalman.update(problem.mean.take(rows, axis=0),
                                               problem.cov.take(rows, axis=0),
                                               problem.z.take(cols, axis=0), R)
-        # look up the chosen pairs' scores
+        # look up the chosen pairs' scores (the pairs are sorted by (row, col), so
+        # their keys are increasing: no argsort)
         key = pairs.rows * max(problem.n_measurements, 1) + pairs.cols
-        order = key.argsort()
         want = rows * max(problem.n_measurements, 1) + cols
-        pos = order[key[order].searchsorted(want)]
+        pos = key.searchsorted(want)
         lr[rows] = pairs.log_ratio[pos]
         lc[rows] = pairs.log_coherency[pos]
         lp[rows] = pairs.log_position[pos]

@@ -586,7 +586,9 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
                         p_detect: FloatArray | float = 0.9, clutter_density: float = 1e-2,
                         gate_chi2: float = 11.8, order: IntArray | None = None,
                         allowed: BoolArray | None = None,
-                        strongest_first: bool = False) -> SampledAssociation:
+                        strongest_first: bool = False,
+                        distinct: tuple[IntArray, IntArray] | None = None
+                        ) -> SampledAssociation:
     """Sample one valid association hypothesis per particle, target by target.
 
     Parameters
@@ -614,6 +616,13 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
         The sequence in which targets choose (default ``0 … T−1``).
     allowed : (M,) bool ndarray, optional
         Measurements available to this group (default all).
+    strongest_first : bool
+        Per particle, the target with the strongest claim chooses first
+        (``order`` is then ignored).
+    distinct : (first (U,), inverse (P,)) int ndarrays, optional
+        Which particles are copies (:attr:`ParticleSet.distinct`): the
+        Gaussian terms are evaluated once per distinct particle (element by
+        element the same numbers).
 
     Returns
     -------
@@ -641,7 +650,14 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
     if M == 0:
         return SampledAssociation(assoc, np.full(Pn, float(log_miss.sum())), prob)
     Rb = _as_shape(R, (T, M, 2, 2))
-    loglik, gate = _loglik_and_gate(mean, cov, z, Rb, gate_chi2)
+    if distinct is not None and distinct[0].size < Pn:
+        # a set holds a few distinct particles (resampling copies them): the
+        # (P, T, M) Gaussian terms are their copies
+        first, inverse = distinct
+        loglik, gate = _loglik_and_gate(mean[first], cov[first], z, Rb, gate_chi2)
+        loglik, gate = loglik[inverse], gate[inverse]
+    else:
+        loglik, gate = _loglik_and_gate(mean, cov, z, Rb, gate_chi2)
     score = loglik + (np.log(pd) - np.log(clutter_density))[None, :, None]
     if log_extra is not None:
         le = np.asarray(log_extra, dtype=np.float64)
@@ -904,7 +920,8 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                              p_detect=params.p_detect if p_detect is None else p_detect,
                              clutter_density=clutter_density, gate_chi2=params.gate_chi2,
                              order=order, allowed=allowed,
-                             strongest_first=params.order == "strongest")
+                             strongest_first=params.order == "strongest",
+                             distinct=pred.distinct)
     logw = pred.log_weight + sa.log_increment
     top = np.max(logw)
     logw = logw - (top + np.log(np.sum(np.exp(logw - top))))
