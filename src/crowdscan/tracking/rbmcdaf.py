@@ -1140,7 +1140,8 @@ class JointAssociation:
              anchor: FloatArray | None = None,
              coherency_term: FloatArray | None = None,
              log_coherency: LogCoherency | None = None,
-             defer_update: bool = False) -> JointResult:
+             defer_update: bool = False,
+             log_gauss: FloatArray | None = None) -> JointResult:
         """Build the correlation graph and run RBMC-DAF on every group of ≥ 2.
 
         Parameters
@@ -1192,6 +1193,11 @@ class JointAssociation:
             caller, who updates them (with the same numbers) together with its
             other targets and then hands the posterior means to :meth:`settle`
             (default False: done here).
+        log_gauss : (T, M) ndarray, optional
+            ``ln N(z_m; H x_t, H P Hᵀ + R_tm)`` of the gated pairs (any value
+            elsewhere), when the caller's gate computed it with the same
+            numbers (:func:`crowdscan.tracking.association.gate`): the
+            one-to-one shortcut reads it instead of evaluating it again.
 
         Returns
         -------
@@ -1267,7 +1273,8 @@ class JointAssociation:
             t, j = np.nonzero(gf & easy_t[:, None])
             ok = self._one_to_one(m, P, zz, Rb, t, j,
                                   None if log_extra is None else np.asarray(log_extra)[t, j],
-                                  pd_all, clutter_density)
+                                  pd_all, clutter_density,
+                                  None if log_gauss is None else log_gauss[t, j])
             if ok.any():
                 t, j = t[ok], j[ok]
                 out_assoc[t] = j
@@ -1320,7 +1327,8 @@ class JointAssociation:
                     ok = self._one_to_one(m, P, zz, Rb, t, j,
                                           None if log_extra is None
                                           else np.asarray(log_extra)[t, j],
-                                          pd_all, clutter_density)
+                                          pd_all, clutter_density,
+                                          None if log_gauss is None else log_gauss[t, j])
                     if ok.any():
                         t, j = t[ok], j[ok]
                         out_assoc[t] = j
@@ -1568,15 +1576,17 @@ class JointAssociation:
     @staticmethod
     def _one_to_one(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray,
                     t: IntArray, j: IntArray, extra: FloatArray | None, pd: FloatArray,
-                    clutter_density: float) -> BoolArray:
+                    clutter_density: float, ll: FloatArray | None = None) -> BoolArray:
         """Which of the pairs ``(t[k], j[k])`` (no conflicts) have posterior odds beating "none".
 
         ``mean (T, 4)``, ``cov (T, 4, 4)``, ``z (M, 2)``, ``R (T, M, 2, 2)``, ``pd (T,)``
-        are the whole problem's; ``extra (K,)`` the pairs' further log-likelihood terms.
+        are the whole problem's; ``extra (K,)`` the pairs' further log-likelihood terms;
+        ``ll (K,)`` their Gaussian log-likelihoods when known.
         """
         if t.size == 0:
             return np.zeros(0, dtype=bool)
-        ll = kalman.log_likelihood(mean[t], cov[t], z[j], R[t, j])
+        if ll is None:
+            ll = kalman.log_likelihood(mean[t], cov[t], z[j], R[t, j])
         odds = ll + np.log(pd[t]) - np.log1p(-pd[t]) - np.log(clutter_density)
         if extra is not None:
             odds = odds + extra
@@ -1680,6 +1690,8 @@ class RBMCDAF:
             params = dataclasses.replace(params, gate_chi2=float(problem.gate_d2))
             self.joint.params = params
         claims = assign_max_ratio(pairs, n, m)
+        log_gauss = np.zeros((n, m))
+        log_gauss[pairs.rows, pairs.cols] = pairs.log_position
         coh_term = None
         log_coh: LogCoherency | None = None
         if problem.coherency is not None and self.params.particle_coherency:
@@ -1695,7 +1707,7 @@ class RBMCDAF:
                              clutter_density=clutter, gated=gated,
                              prior_mean=problem.prior_mean, claims=claims,
                              anchor=problem.anchor, coherency_term=coh_term,
-                             log_coherency=log_coh, defer_update=True)
+                             log_coherency=log_coh, defer_update=True, log_gauss=log_gauss)
         # singletons keep their part of the independent MAP assignment: groups
         # were not offered the measurements it gives them
         assigned = claims.copy()
