@@ -1502,7 +1502,9 @@ class JointAssociation:
         # each particle splits the body points by its own nearest target, as the
         # caller did with its estimates: a particle whose labelling puts another
         # of its targets nearer to the body centre does not give it to this one
-        body = np.concatenate([tm[:, 0:2] - lead * tm[:, 2:4], np.full((1, 2), np.inf)])
+        body = tm[:, 0:2] - lead * tm[:, 2:4]
+        if any(ps.n_targets < width for _, _, ps, _, _, _, _ in todo):
+            body = np.concatenate([body, np.full((1, 2), np.inf)])    # the padding row
         zt = zz[meas]                                                  # (K, 2)
         d2 = np.sum((body[cand] - zt[:, None, :]) ** 2, axis=-1)      # (K, width)
         take = np.argmin(d2, axis=1) == np.array(col)
