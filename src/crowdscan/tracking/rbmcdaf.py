@@ -1473,7 +1473,7 @@ class JointAssociation:
         tc = np.concatenate([ps.cov[first].reshape(-1, 4, 4)
                              for _, _, ps, first, _, _, _ in todo])
         n_rows = [first.size * ps.n_targets for _, _, ps, first, _, _, _ in todo]
-        ends = np.cumsum(n_rows).tolist()
+        ends = list(itertools.accumulate(n_rows))
         # the same prediction as predict_particles, one call per distinct dt
         start = 0
         for dt, run in itertools.groupby(zip(todo, ends, strict=True), key=lambda x: x[0][0]):
