@@ -572,10 +572,13 @@ class Tracker:
         R_meas = detections.cov.take(new_idx, axis=0)
         existence = detections.existence[new_idx]
         n = len(self)
+        # P_D is one value for every track (clipped to [1e-6, 1 − 1e-6] as a Python
+        # float: the same comparisons as np.clip on the filled array) except 1e-6 on
+        # the tracks inside their step interval
+        pd = np.empty(n)
         if foot:
             # frames may be irregular; a long gap gives the person time to land a foot
-            pd = np.empty(n)
-            pd.fill(1.0 - math.exp(-p.step_rate * max(dt, 1e-3)))
+            pd.fill(min(max(1.0 - math.exp(-p.step_rate * max(dt, 1e-3)), 1e-6), 1.0 - 1e-6))
             # nobody lands two feet within a fraction of a second: right after a
             # hit a new measurement near the track is almost surely someone else's
             # (less half a frame: the interval must not swallow the next frame of a
@@ -585,11 +588,8 @@ class Tracker:
             R_target = foot_noise(self.mean[:, 2:4], p.sigma_along, p.sigma_across,
                                   p.heading_speed)
         else:
-            pd = np.empty(n)
-            pd.fill(p.p_detect)
+            pd.fill(min(max(p.p_detect, 1e-6), 1.0 - 1e-6))
             R_target = np.zeros((n, 2, 2))
-        # np.clip as its two ufuncs (the same values; its wrapper cost more than both)
-        pd = np.minimum(np.maximum(pd, 1e-6), 1.0 - 1e-6)
 
         if n:
             dts = np.empty(n)
@@ -622,7 +622,7 @@ class Tracker:
             gains = (kept & ~hit & ((feet >= p.stand_feet) | (self.steps >= p.min_confirm_hits))
                      ).nonzero()[0]
             if gains.size:
-                rate = np.where(self._fast_confirm()[gains],
+                rate = np.where(self._fast_confirm(gains),
                                 p.support_rate * self._start_speedup(), p.support_rate)
                 self.score[gains] += rate * dt
         self.last_support_ns[supported] = now
@@ -784,31 +784,32 @@ class Tracker:
 
     def _confirm(self, now: int) -> None:
         p = self.params
-        tent = self.status == _TENTATIVE
-        if not np.count_nonzero(tent):
+        # the few tentative rows only (every test below is per track)
+        tent = (self.status == _TENTATIVE).nonzero()[0]
+        if not tent.size:
             return
-        by_score = (self.score >= p.confirm_score) & (self.steps >= p.min_confirm_hits)
-        by_standing = np.zeros_like(tent)
+        score = self.score.take(tent)
+        by_score = (score >= p.confirm_score) & (self.steps.take(tent) >= p.min_confirm_hits)
         if p.confirm_stationary > 0:
             # a person standing from the start lands no second foot: a track that has
             # lived long enough on keep-alive support with a confirming score
-            wait = np.where(self._fast_confirm(), p.confirm_stationary / self._start_speedup(),
-                            p.confirm_stationary)
-            by_standing = ((now - self.born_ns >= wait * NS_PER_S)
-                           & (self.score >= p.confirm_score))
-        self.status[tent & (by_score | by_standing)] = _CONFIRMED
+            wait = np.where(self._fast_confirm(tent),
+                            p.confirm_stationary / self._start_speedup(), p.confirm_stationary)
+            by_score |= (now - self.born_ns.take(tent) >= wait * NS_PER_S) & (
+                score >= p.confirm_score)
+        self.status[tent.compress(by_score)] = _CONFIRMED
 
-    def _fast_confirm(self) -> BoolArray:
-        """Tracks confirmed on support after ``start_confirm``: there when the recording
-        began (born within ``start_window`` of the first frame) or walking."""
+    def _fast_confirm(self, rows: IntArray) -> BoolArray:
+        """Which tracks of ``rows`` are confirmed on support after ``start_confirm``: there
+        when the recording began (born within ``start_window`` of the first frame) or walking."""
         p = self.params
-        out: BoolArray = self.born_ns - self._first_ns <= p.start_window * NS_PER_S
+        if p.start_confirm <= 0:
+            return np.zeros(rows.size, bool)
+        out: BoolArray = self.born_ns.take(rows) - self._first_ns <= p.start_window * NS_PER_S
         # or walking: it has moved from where it was born (a leftover of the
         # background stays put)
-        d = self.mean[:, 0:2] - self.origin
+        d = self.mean.take(rows, axis=0)[:, 0:2] - self.origin.take(rows, axis=0)
         out |= np.hypot(d[:, 0], d[:, 1]) >= p.walk_distance
-        if p.start_confirm <= 0:
-            out[:] = False
         return out
 
     def _start_speedup(self) -> float:
