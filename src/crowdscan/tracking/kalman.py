@@ -322,6 +322,10 @@ def predictive_likelihood(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: Arra
     return np.exp(log_likelihood(mean, cov, z, R))
 
 
+# from this many Gaussians update copies its transposed operands first
+_COPY_ROWS = 8
+
+
 def update(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
            ) -> tuple[FloatArray, FloatArray]:
     """Kalman update with a position measurement.
@@ -361,7 +365,13 @@ def update(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
     IKH = np.empty((*K.shape[:-2], 4, 4))
     np.subtract(_EYE4[:, 0:2], K, out=IKH[..., :, 0:2])
     IKH[..., :, 2:4] = _EYE4[:, 2:4]
-    new_P = IKH @ P @ IKH.swapaxes(-1, -2) + K @ Rm @ K.swapaxes(-1, -2)
+    IKHt, Kt = IKH.swapaxes(-1, -2), K.swapaxes(-1, -2)
+    if K.size >= 8 * _COPY_ROWS:
+        # matmul on a transposed (strided) operand costs more than a copy plus a
+        # matmul on contiguous rows for a few dozen Gaussians; the products are the
+        # same (the kernel's sums run in the same order whatever the layout)
+        IKHt, Kt = IKHt.copy(), Kt.copy()
+    new_P = IKH @ P @ IKHt + K @ Rm @ Kt
     # symmetrised in place (a_ij + a_ji commutes: the same sums as new_P + new_Pᵀ)
     new_P += new_P.swapaxes(-1, -2)
     new_P *= 0.5
