@@ -971,7 +971,8 @@ def _nearest_within(pts: FloatArray, ref: FloatArray, r: float) -> tuple[IntArra
         dy *= dy
         d2 += dy
         owner: IntArray = d2.argmin(axis=1)
-        ok: BoolArray = d2[np.arange(pts.shape[0]), owner] < r * r
+        # each row's minimum by flat index (a take costs half the 2-D fancy index)
+        ok: BoolArray = d2.take(np.arange(0, d2.size, d2.shape[1]) + owner) < r * r
         return owner, ok
     dist, owner = cKDTree(ref).query(pts, distance_upper_bound=r)
     return owner, np.isfinite(dist)
