@@ -371,9 +371,11 @@ def update(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
         # matmul on contiguous rows for a few dozen Gaussians; the products are the
         # same (the kernel's sums run in the same order whatever the layout)
         IKHt, Kt = IKHt.copy(), Kt.copy()
-    new_P = IKH @ P @ IKHt + K @ Rm @ Kt
-    # symmetrised in place (a_ij + a_ji commutes: the same sums as new_P + new_Pᵀ)
-    new_P += new_P.swapaxes(-1, -2)
+    joseph = IKH @ P @ IKHt
+    joseph += K @ Rm @ Kt
+    # symmetrised into a new array (adding a transposed view of itself in place
+    # makes numpy copy the operand first)
+    new_P = joseph + joseph.swapaxes(-1, -2)
     new_P *= 0.5
     return new_m, new_P
 
