@@ -210,16 +210,22 @@ def _predict_small(m: FloatArray, P: FloatArray, d: float, q: float
     (q00, q01, q02, q03, q10, q11, q12, q13,
      q20, q21, q22, q23, q30, q31, q32, q33) = _noise_entry(d, q)[0]
     dd = d * d
-    out_m = [[x + d * vx, y + d * vy, vx, vy] for x, y, vx, vy in m.reshape(-1, 4).tolist()]
+    # flat lists: numpy converts them faster than nested ones (no shape discovery)
+    out_m: list[float] = []
+    for x, y, vx, vy in m.reshape(-1, 4).tolist():
+        out_m += (x + d * vx, y + d * vy, vx, vy)
+    out_P: list[float] = []
     # row-major 4 × 4: a = Ppp, b = Ppv, c = Pvp, e = Pvv (2 × 2 blocks)
-    out_P = [[((b00 + c00) * d + a00) + dd * e00 + q00, ((b01 + c01) * d + a01) + dd * e01 + q01,
-              (b00 + d * e00) + q02, (b01 + d * e01) + q03,
-              ((b10 + c10) * d + a10) + dd * e10 + q10, ((b11 + c11) * d + a11) + dd * e11 + q11,
-              (b10 + d * e10) + q12, (b11 + d * e11) + q13,
-              (c00 + d * e00) + q20, (c01 + d * e01) + q21, e00 + q22, e01 + q23,
-              (c10 + d * e10) + q30, (c11 + d * e11) + q31, e10 + q32, e11 + q33]
-             for (a00, a01, b00, b01, a10, a11, b10, b11, c00, c01, e00, e01, c10, c11, e10, e11)
-             in P.reshape(-1, 16).tolist()]
+    for (a00, a01, b00, b01, a10, a11, b10, b11,
+         c00, c01, e00, e01, c10, c11, e10, e11) in P.reshape(-1, 16).tolist():
+        out_P += (((b00 + c00) * d + a00) + dd * e00 + q00,
+                  ((b01 + c01) * d + a01) + dd * e01 + q01,
+                  (b00 + d * e00) + q02, (b01 + d * e01) + q03,
+                  ((b10 + c10) * d + a10) + dd * e10 + q10,
+                  ((b11 + c11) * d + a11) + dd * e11 + q11,
+                  (b10 + d * e10) + q12, (b11 + d * e11) + q13,
+                  (c00 + d * e00) + q20, (c01 + d * e01) + q21, e00 + q22, e01 + q23,
+                  (c10 + d * e10) + q30, (c11 + d * e11) + q31, e10 + q32, e11 + q33)
     return (np.array(out_m, dtype=np.float64).reshape(m.shape),
             np.array(out_P, dtype=np.float64).reshape(P.shape))
 
@@ -246,9 +252,12 @@ def inv2(S: FloatArray) -> tuple[FloatArray, FloatArray]:
     if S.size <= 4 * _SMALL_INV:
         # a few matrices: the same IEEE expressions in Python floats (bit-identical)
         # cost half the ~10 numpy calls below
-        rows = S.reshape(-1, 4).tolist()
-        dets = [a * d - b * c for a, b, c, d in rows]
-        adj = [[d / t, -b / t, -c / t, a / t] for (a, b, c, d), t in zip(rows, dets, strict=True)]
+        dets: list[float] = []
+        adj: list[float] = []
+        for s00, s01, s10, s11 in S.reshape(-1, 4).tolist():
+            t = s00 * s11 - s01 * s10
+            dets.append(t)
+            adj += (s11 / t, -s01 / t, -s10 / t, s00 / t)
         return (np.array(adj, dtype=np.float64).reshape(S.shape),
                 np.array(dets, dtype=np.float64).reshape(S.shape[:-2]))
     a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
