@@ -68,3 +68,20 @@ def test_nearest_within_matches_tree() -> None:
     dist, tree_owner = cKDTree(ref).query(pts, distance_upper_bound=0.6)
     assert np.array_equal(ok, np.isfinite(dist))
     assert np.array_equal(owner[ok], tree_owner[ok])
+
+
+@pytest.mark.parametrize("k", [3, 8, 20, 45])
+def test_update_batch_equals_row_by_row(k: int) -> None:
+    # a batch takes the contiguous-copy matmuls and the array inv2, one row the
+    # strided matmuls and the Python-float inv2: the same bits either way
+    rng = np.random.default_rng(6 + k)
+    m, P = _gaussians(rng, k)
+    P += 4.0 * np.eye(4)
+    z = rng.standard_normal((k, 2))
+    B = rng.standard_normal((k, 2, 2)) * 0.1
+    R = B @ np.swapaxes(B, 1, 2) + 0.01 * np.eye(2)
+    got_m, got_P = kalman.update(m, P, z, R)
+    for j in range(k):
+        one_m, one_P = kalman.update(m[j:j + 1], P[j:j + 1], z[j:j + 1], R[j:j + 1])
+        assert one_m.tobytes() == got_m[j:j + 1].tobytes()
+        assert one_P.tobytes() == got_P[j:j + 1].tobytes()
