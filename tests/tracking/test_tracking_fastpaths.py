@@ -20,7 +20,8 @@ def _gaussians(rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray
 
 
 @pytest.mark.parametrize("k", [1, 2, 4, 5, 7, 16, 40])
-@pytest.mark.parametrize(("dt", "q"), [(0.033, 0.1), (-0.1, 0.0), (0.1, 0.0)])
+@pytest.mark.parametrize(("dt", "q"),
+                         [(0.033, 0.1), (-0.1, 0.0), (0.1, 0.0), (0.0, 0.1), (-0.0, 0.0)])
 def test_predict_paths_bit_identical(k: int, dt: float, q: float) -> None:
     rng = np.random.default_rng(k)
     m, P = _gaussians(rng, k)

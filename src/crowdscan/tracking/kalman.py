@@ -18,6 +18,7 @@ of spectral density ``q`` (m² s⁻³):
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -128,17 +129,24 @@ def predict(mean: ArrayLike, cov: ArrayLike, dt: ArrayLike, q: ArrayLike
     return out_m, out_P
 
 
-_Q_CACHE: dict[tuple[float, ...], tuple[list[float], FloatArray]] = {}
+class _Noise(NamedTuple):
+    """One ``(dt, q)``'s cached constants (read-only; see :func:`_noise_entry`)."""
+
+    entries: list[float]    # Q's 16 entries, row-major, for _predict_small
+    Q: FloatArray           # the same as a (16,) array
+    factor: FloatArray      # (16,) the second product's factor: d d on Ppp, d elsewhere
+    zero: float             # the zero z with z · d = −0.0 (sign of d's opposite)
 
 
-def _noise_entry(d: float, q: float) -> tuple[list[float], FloatArray]:
-    """``process_noise(d, q)``'s 16 entries, row-major and in block order, memoised.
+_Q_CACHE: dict[tuple[float, ...], _Noise] = {}
+
+
+def _noise_entry(d: float, q: float) -> _Noise:
+    """``process_noise(d, q)`` and :func:`_predict_scalar`'s factors, memoised.
 
     Most predictions of a run use a handful of ``(dt, q)`` pairs (the frame
     period's few jittered values, ``±foot_lead`` with ``q = 0``); building
-    ``Q`` took a fifth of a small batch's prediction.  The row-major list is
-    for :func:`_predict_small` (do not modify it), the read-only (16,)
-    block-ordered array (``pp, pv, vp, vv``) for :func:`_predict_scalar`.
+    ``Q`` took a fifth of a small batch's prediction.
     """
     # the signs too where they matter: -0.0 == 0.0 as a key, but Q(-0.0) holds -0.0
     key = (d, q) if d and q else (d, q, math.copysign(1.0, d), math.copysign(1.0, q))
@@ -147,16 +155,24 @@ def _noise_entry(d: float, q: float) -> tuple[list[float], FloatArray]:
         if len(_Q_CACHE) > 4096:
             _Q_CACHE.clear()
         Q = process_noise(d, q).reshape(16)
-        blocks = Q.take(_BLOCKS)
-        blocks.setflags(write=False)
-        entry = _Q_CACHE[key] = (Q.tolist(), blocks)
+        factor = np.full(16, d)
+        factor[_PP] = d * d
+        for a in (Q, factor):
+            a.setflags(write=False)
+        entry = _Q_CACHE[key] = _Noise(Q.tolist(), Q, factor,
+                                       -0.0 if math.copysign(1.0, d) > 0 else 0.0)
     return entry
 
 
 _PP = np.array([0, 1, 4, 5])          # flat (row-major) indices of the 2 × 2 blocks
 _PV, _VP, _VV = _PP + 2, _PP + 8, _PP + 10
-_BLOCKS = np.concatenate((_PP, _PV, _VP, _VV))   # row-major index of each block-order entry
-_UNBLOCK = np.argsort(_BLOCKS)                  # block-order index of each row-major entry
+# column 16 of the zero-padded (K, 17) covariance is the zero z (z · d = −0.0)
+_FIRST = np.full(16, 16)       # Ppv on the Ppp entries, z elsewhere
+_FIRST[_PP] = _PV
+_SECOND = np.full(16, 16)      # Pvp on the Ppp entries, z elsewhere
+_SECOND[_PP] = _VP
+_VEL = np.full(16, 16)         # Pvv on the Ppp, Ppv and Pvp entries, z on Pvv's
+_VEL[np.concatenate((_PP, _PV, _VP))] = np.tile(_VV, 3)
 
 
 def _predict_scalar(m: FloatArray, P: FloatArray, d: float, q: float
@@ -164,32 +180,36 @@ def _predict_scalar(m: FloatArray, P: FloatArray, d: float, q: float
     """:func:`predict` with one ``dt`` and ``q`` for the whole batch.
 
     The same floating-point operations element by element as the general
-    path (so bit-identical results), on each block's four entries gathered
-    into contiguous ``(K, 4)`` columns, with a cached ``Q``: on strided
-    2 × 2 views every operation cost several times more, and a batch of a
-    few dozen targets cost ~45 µs, almost all of it per-operation overhead.
-    The cost (~10 µs) hardly depends on the batch size; up to
-    ``_SMALL_ROWS`` Gaussians :func:`_predict_small` is cheaper.
+    path (so bit-identical results), all 16 entries at once in one
+    expression ``((A + B) d + P) + E f + Q`` on ``(K, 16)`` rows: on the
+    ``Ppp`` entries ``A, B, E = Ppv, Pvp, Pvv`` and ``f = d d``; on the
+    others ``f = d`` and ``E = Pvv`` (``Ppv`` and ``Pvp``) or ``E = z``
+    (``Pvv``), and ``A = B = z``, a zero signed so that ``z · d = −0.0``,
+    which added to any float leaves it unchanged (also ``±0.0``).  Each
+    entry is thus the general path's ``Ppv + d Pvv``, ``Pvv`` and so on,
+    at a dozen numpy calls; on strided 2 × 2 views every operation cost
+    several times more.  The cost (~8 µs) hardly depends on the batch
+    size; up to ``_SMALL_ROWS`` Gaussians :func:`_predict_small` is cheaper.
     """
     if P.size <= 16 * _SMALL_ROWS:
         return _predict_small(m, P, d, q)
     out_m = m.copy()
     out_m[..., 0:2] += d * m[..., 2:4]
+    noise = _noise_entry(d, q)
     P16 = np.ascontiguousarray(P).reshape(-1, 16)
+    padded = np.empty((P16.shape[0], 17))
+    padded[:, :16] = P16
+    padded[:, 16] = noise.zero
     # take along axis 1, not fancy indexing: a third of the cost per call
-    Ppp, Ppv, Pvp, Pvv = (P16.take(_PP, axis=1), P16.take(_PV, axis=1),
-                          P16.take(_VP, axis=1), P16.take(_VV, axis=1))
-    # Ppp + d (Ppv + Pvp) + (d d) Pvv, left to right as in the general path
-    pp = Ppv + Pvp
-    pp *= d
-    pp += Ppp
-    pp += (d * d) * Pvv
-    dPvv = d * Pvv
-    # the four blocks side by side plus Q in the same block order, then one take
-    # back to row-major (four scattering assignments cost three times more)
-    out = np.concatenate((pp, Ppv + dPvv, Pvp + dPvv, Pvv), axis=1)
-    out += _noise_entry(d, q)[1]
-    return out_m, out.take(_UNBLOCK, axis=1).reshape(P.shape)
+    out = padded.take(_FIRST, axis=1)
+    out += padded.take(_SECOND, axis=1)
+    out *= d
+    out += P16
+    second = padded.take(_VEL, axis=1)
+    second *= noise.factor
+    out += second
+    out += noise.Q
+    return out_m, out.reshape(P.shape)
 
 
 # up to this many Gaussians a prediction in Python floats beats the ~15 numpy calls
@@ -208,7 +228,7 @@ def _predict_small(m: FloatArray, P: FloatArray, d: float, q: float
     many small groups).
     """
     (q00, q01, q02, q03, q10, q11, q12, q13,
-     q20, q21, q22, q23, q30, q31, q32, q33) = _noise_entry(d, q)[0]
+     q20, q21, q22, q23, q30, q31, q32, q33) = _noise_entry(d, q).entries
     dd = d * d
     # flat lists: numpy converts them faster than nested ones (no shape discovery)
     out_m: list[float] = []
