@@ -103,8 +103,9 @@ def foot_noise(velocity: ArrayLike, sigma_along: float, sigma_across: float,
     v = np.asarray(velocity, dtype=np.float64).reshape(-1, 2)
     speed = np.hypot(v[:, 0], v[:, 1])
     # weight 0 → isotropic, 1 → fully anisotropic; smooth so that the filter
-    # does not jump when a person starts walking
-    w = np.minimum(np.maximum(speed / max(min_speed, 1e-9), 0.0), 1.0)
+    # does not jump when a person starts walking (a speed is ≥ +0, so only the
+    # upper clip is needed)
+    w = np.minimum(speed / max(min_speed, 1e-9), 1.0)
     across = np.sqrt(w * sigma_across**2 + (1.0 - w) * sigma_along**2)
     moving = speed > 1e-12
     safe = np.where(moving, speed, 1.0)
