@@ -778,9 +778,10 @@ class Tracker:
         m, c = kalman.predict(self.mean.take(rows, axis=0), self.cov.take(rows, axis=0),
                               -lead, 0.0)
         m, c = kalman.update(m, c, centre, R)
-        self.mean[rows], self.cov[rows] = kalman.predict(m, c, lead, 0.0)
-        self.association.observe(self.ids[rows], centre, R, lead=lead, q=p.q,
-                                 posterior=self.mean.take(rows, axis=0))
+        m, self.cov[rows] = kalman.predict(m, c, lead, 0.0)
+        self.mean[rows] = m
+        # the posterior means are the new rows themselves (a fresh array, no gather)
+        self.association.observe(self.ids.take(rows), centre, R, lead=lead, q=p.q, posterior=m)
 
     def _confirm(self, now: int) -> None:
         p = self.params
