@@ -74,7 +74,9 @@ def run_pipeline(sim: Any, frames: list[Any], association: str, seed: int = 0,
     ``crowdscan track --learn background.mcap``), so that every frame is
     tracked: learning in-recording would leave the first ``learn_time``
     seconds without foreground, and their nearly free frames would dilute
-    the cost per frame (and the metrics).
+    the cost per frame (and the metrics).  ``ms_per_frame`` is the wall time
+    inside :meth:`Pipeline.step` (not this loop's own bookkeeping of the
+    tracks for the evaluation).
     """
     from crowdscan.config import Config
     from crowdscan.evaluation.tracking import Hypotheses, evaluate_tracking
@@ -87,9 +89,11 @@ def run_pipeline(sim: Any, frames: list[Any], association: str, seed: int = 0,
     t_, i_, x_, y_, ft = [], [], [], [], []
     stages: dict[str, float] = {}
     detections = []
-    start = time.perf_counter()
+    wall = 0.0
     for fr in frames:
+        t0 = time.perf_counter()
         res = pipe.step(fr)
+        wall += time.perf_counter() - t0
         for k, v in res.timings.items():
             stages[k] = stages.get(k, 0.0) + v
         ft.append(fr.stamp_ns / NS)
@@ -99,7 +103,6 @@ def run_pipeline(sim: Any, frames: list[Any], association: str, seed: int = 0,
             i_.append(e.id)
             x_.append(float(e.state[0]))
             y_.append(float(e.state[1]))
-    wall = time.perf_counter() - start
     metrics = evaluate_tracking(Hypotheses(np.array(t_), np.array(i_, dtype=np.int64),
                                            np.array(x_), np.array(y_)), sim.gt,
                                 frame_times=np.array(ft))
