@@ -1271,12 +1271,9 @@ class JointAssociation:
             hard = np.bincount(labels, weights=hard_t, minlength=sizes.size) > 0
             easy_t = ~hard[labels] & (per_row == 1)
             t, j = np.nonzero(gf & easy_t[:, None])
-            ok = self._one_to_one(m, P, zz, Rb, t, j,
-                                  None if log_extra is None else np.asarray(log_extra)[t, j],
-                                  pd_all, clutter_density,
-                                  None if log_gauss is None else log_gauss[t, j])
-            if ok.any():
-                t, j = t[ok], j[ok]
+            t, j = self._one_to_one(m, P, zz, Rb, t, j, log_extra, pd_all, clutter_density,
+                                    log_gauss)
+            if t.size:
                 out_assoc[t] = j
                 taken[j] = True
                 free = ~taken & ~reserved
@@ -1324,13 +1321,9 @@ class JointAssociation:
                 if sub.sum(axis=0).max() <= 1 and sub.sum(axis=1).max() <= 1:
                     t, j = np.nonzero(sub)
                     t, j = g[t], sel[j]
-                    ok = self._one_to_one(m, P, zz, Rb, t, j,
-                                          None if log_extra is None
-                                          else np.asarray(log_extra)[t, j],
-                                          pd_all, clutter_density,
-                                          None if log_gauss is None else log_gauss[t, j])
-                    if ok.any():
-                        t, j = t[ok], j[ok]
+                    t, j = self._one_to_one(m, P, zz, Rb, t, j, log_extra, pd_all,
+                                            clutter_density, log_gauss)
+                    if t.size:
                         out_assoc[t] = j
                         taken[j] = True
                         free = ~taken & ~reserved
@@ -1577,23 +1570,27 @@ class JointAssociation:
 
     @staticmethod
     def _one_to_one(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray,
-                    t: IntArray, j: IntArray, extra: FloatArray | None, pd: FloatArray,
-                    clutter_density: float, ll: FloatArray | None = None) -> BoolArray:
-        """Which of the pairs ``(t[k], j[k])`` (no conflicts) have posterior odds beating "none".
+                    t: IntArray, j: IntArray, log_extra: ArrayLike | None, pd: FloatArray,
+                    clutter_density: float, log_gauss: FloatArray | None = None
+                    ) -> tuple[IntArray, IntArray]:
+        """The pairs ``(t[k], j[k])`` (no conflicts) whose posterior odds beat "none".
 
         ``mean (T, 4)``, ``cov (T, 4, 4)``, ``z (M, 2)``, ``R (T, M, 2, 2)``, ``pd (T,)``
-        are the whole problem's; ``extra (K,)`` the pairs' further log-likelihood terms;
-        ``ll (K,)`` their Gaussian log-likelihoods when known.
+        are the whole problem's; ``log_extra (T, M)`` the further log-likelihood terms;
+        ``log_gauss (T, M)`` the Gaussian log-likelihoods when known.  Returns the
+        accepted ``t, j``.
         """
         if t.size == 0:
-            return np.zeros(0, dtype=bool)
-        if ll is None:
+            return t, j
+        if log_gauss is None:
             ll = kalman.log_likelihood(mean[t], cov[t], z[j], R[t, j])
+        else:
+            ll = log_gauss[t, j]
         odds = ll + np.log(pd[t]) - np.log1p(-pd[t]) - np.log(clutter_density)
-        if extra is not None:
-            odds = odds + extra
-        ok: BoolArray = odds > 0.0
-        return ok
+        if log_extra is not None:
+            odds = odds + np.asarray(log_extra)[t, j]
+        ok = odds > 0.0
+        return t[ok], j[ok]
 
 
 class RBMCDAF:
