@@ -448,6 +448,28 @@ class Detections:
         detections.__dict__.update(fields)
         return detections
 
+    @classmethod
+    def _owned(cls, stamp_ns: int, xy: FloatArray, sigma: float, new: BoolArray,
+               intensity: FloatArray, kind: DetectionKind) -> Detections:
+        """:meth:`build` from fresh arrays nobody else holds, of the right dtypes and shapes.
+
+        No copies and no checks (the caller guarantees finite ``xy`` of shape
+        ``(M, 2)`` and ``(M,)`` ``new`` and ``intensity``): for a detector's
+        per-frame path (:meth:`~crowdscan.legs.Accumulator.step`), where
+        :meth:`build`'s copies and checks were a measurable part of the stage.
+        The arrays are made read-only.
+        """
+        m = xy.shape[0]
+        cov = np.empty((m, 2, 2))
+        cov[...] = _isotropic(sigma)
+        for array in (xy, cov, new, intensity):
+            array.setflags(write=False)
+        detections = object.__new__(cls)
+        detections.__dict__.update(stamp_ns=int(stamp_ns), xy=xy, cov=cov,
+                                   existence=_given_or_ones(None, np.float64, "", m),
+                                   new=new, intensity=intensity, kind=kind)
+        return detections
+
     @staticmethod
     def empty(stamp_ns: int, kind: DetectionKind = "foot") -> Detections:
         """No measurements."""

@@ -66,6 +66,8 @@ _MASK = (1 << _SHIFT) - 1
 #: band search is 3–6× cheaper up to ~4.5×, and slows down past that as its
 #: arrays outgrow malloc's small-block threshold)
 _BAND_LIMIT = 4
+#: an anchor's first time once it has been reported: never ripe for the dwell test
+_REPORTED = np.iinfo(np.int64).max
 #: frame intervals whose median is the frame period when it is not configured
 _PERIOD_FRAMES = 4
 
@@ -402,11 +404,12 @@ class Accumulator:
         self._counts: IntArray = np.zeros(0, np.int64)
         self._last_stamp: int | None = None
         self._stamps: list[int] = []
-        # maxima followed for the dwell test: first position, (first, last)
-        # time seen, reported yet (see step)
-        self._anchor_xy: FloatArray = np.zeros((0, 2))
-        self._anchor_t: IntArray = np.zeros((0, 2), np.int64)
-        self._anchor_done = np.zeros(0, bool)
+        # maxima followed for the dwell test: first position, first time seen
+        # (_REPORTED once reported) and last time seen (see step)
+        self._anchor_x: FloatArray = np.zeros(0)
+        self._anchor_y: FloatArray = np.zeros(0)
+        self._anchor_first: IntArray = np.zeros(0, np.int64)
+        self._anchor_last: IntArray = np.zeros(0, np.int64)
         self._tree: cKDTree | None = None
         self._cells: FloatArray = np.zeros((0, 2))
         r = p.radius_cells
@@ -745,8 +748,8 @@ class Accumulator:
         xy, density = self.maxima()
         new = self._novelty(xy, now)
         intensity = np.minimum(np.maximum(density / p.saturation, p.floor), 1.0)
-        return Detections.build(now, xy, p.sigma, new=new, intensity=intensity,
-                                kind="foot")
+        # the arrays are fresh and of the right dtypes: no copies, no checks
+        return Detections._owned(now, xy, p.sigma, new, intensity, "foot")
 
     def _novelty(self, xy: FloatArray, now: int) -> BoolArray:
         """Dwell test of :meth:`step`: which of the (M, 2) maxima are reported now."""
@@ -754,36 +757,47 @@ class Accumulator:
         period = self._period_ns or round(p.memory * NS_PER_S) or 1
         memory_ns = max(round(p.memory * NS_PER_S), period)
         # forget anchors not seen for memory seconds
-        alive = now - self._anchor_t[:, 1] <= memory_ns + period // 4
-        a_xy, a_t, done = self._anchor_xy[alive], self._anchor_t[alive], self._anchor_done[alive]
-        m, a = xy.shape[0], a_xy.shape[0]
+        keep = (self._anchor_last >= now - memory_ns - period // 4).nonzero()[0]
+        ax, ay = self._anchor_x[keep], self._anchor_y[keep]
+        first, last = self._anchor_first[keep], self._anchor_last[keep]
+        m, a = xy.shape[0], ax.size
         # squared distance of every maximum to every anchor: a few dozen of each,
         # so one (M, A) array is cheaper than a KD-tree built every frame; summed
-        # over the axes in order, as the KD-tree does
-        dx = xy[:, 0:1] - a_xy[:, 0]
-        dy = xy[:, 1:2] - a_xy[:, 1]
-        d2 = dx * dx + dy * dy
-        owner = np.full(m, -1, np.int64)
+        # over the axes in order, as the KD-tree does.  The anchors' coordinates
+        # are kept as contiguous arrays and the products taken in place: the
+        # (M, A) arrays' element loops are this test's cost
+        d2 = xy[:, 0:1] - ax
+        dy = xy[:, 1:2] - ay
+        d2 *= d2
+        dy *= dy
+        d2 += dy
         if a:
             # the nearest anchor (on a tie the first), if closer than still_radius
             nearest = d2.argmin(axis=1)
             close = d2[np.arange(m), nearest] < p.still_radius * p.still_radius
             owner = np.where(close, nearest, -1)
+        else:
+            owner = np.full(m, -1, np.int64)
         fresh = (owner < 0).nonzero()[0]
         owner[fresh] = a + np.arange(fresh.size)
-        a_xy = np.concatenate((a_xy, xy[fresh]))
-        a_t = np.concatenate((a_t, np.full((fresh.size, 2), now, np.int64)))
-        done = np.concatenate((done, np.zeros(fresh.size, bool)))
-        a_t[owner, 1] = now
-        ripe = ~done[owner] & (now - a_t[owner, 0] + period
-                               >= round(p.dwell * NS_PER_S) - period // 4)
-        new: BoolArray = ripe.copy()
-        if ripe.any() and done.any():
-            # a reported anchor closer than new_radius, seen within memory: the
-            # same foot (only old anchors can be reported: d2's columns)
-            near = d2[ripe][:, done[:a]] < p.new_radius * p.new_radius
-            new[ripe] = ~near.any(axis=1)
-        done[owner[ripe]] = True
-        self._anchor_xy, self._anchor_t = a_xy, a_t
-        self._anchor_done = done
+        stamp = np.full(fresh.size, now, np.int64)
+        ax = np.concatenate((ax, xy[fresh, 0]))
+        ay = np.concatenate((ay, xy[fresh, 1]))
+        first = np.concatenate((first, stamp))
+        last = np.concatenate((last, stamp))
+        last[owner] = now
+        # now − first + T ≥ dwell − T/4, in integers; a reported anchor's first
+        # time is _REPORTED, which is never ripe
+        new: BoolArray = first[owner] <= now + period - round(p.dwell * NS_PER_S) + period // 4
+        rows = new.nonzero()[0]
+        if rows.size:
+            reported = first[:a] == _REPORTED
+            if reported.any():
+                # a reported anchor closer than new_radius, seen within memory: the
+                # same foot (only old anchors can be reported: d2's columns)
+                near = (d2[rows] < p.new_radius * p.new_radius) & reported
+                new[rows] = ~near.any(axis=1)
+            first[owner[rows]] = _REPORTED
+        self._anchor_x, self._anchor_y = ax, ay
+        self._anchor_first, self._anchor_last = first, last
         return new
