@@ -199,33 +199,35 @@ def _pack(ij: IntArray) -> IntArray:
     return out
 
 
-def _sum_by_key(keys: IntArray, counts: IntArray | None = None) -> tuple[IntArray, IntArray]:
-    """Distinct ``keys``, sorted, and per key the sum of its ``counts`` (of ones when None).
+def _distinct(s: IntArray) -> IntArray:
+    """Distinct values of the sorted ``s`` (``np.unique`` of sorted keys, by one comparison).
 
-    What ``np.unique(keys, return_counts=True)`` — or ``return_inverse`` and
-    ``np.bincount`` — give, by one sort: numpy ≥ 2.3 answers ``np.unique``
-    with a hash table and a sort of the result, several times slower on the
-    few hundred keys of one frame.  Integer sums, so exact in any order; the
-    window's update sorts a few sorted runs, which a stable sort merges.
+    numpy ≥ 2.3 answers ``np.unique`` with a hash table and a sort of the
+    result, several times slower on the few hundred keys of one frame.
     """
-    if counts is None:
-        s = np.sort(keys)
-    else:
-        order = keys.argsort(kind="stable")
-        s, counts = keys[order], counts[order]
     first = np.empty(s.size, dtype=bool)
     first[:1] = True
     np.not_equal(s[1:], s[:-1], out=first[1:])
-    starts = first.nonzero()[0]
-    if counts is None:
-        # run lengths (np.diff with append= costs more than the whole sort)
-        ends = np.empty_like(starts)
-        ends[:-1] = starts[1:]
-        ends[-1:] = s.size
-        total: IntArray = ends - starts
-    else:
-        total = np.add.reduceat(counts, starts) if s.size else counts
-    return s[starts], total
+    out: IntArray = s[first]
+    return out
+
+
+def _runs(s: IntArray) -> tuple[IntArray, IntArray]:
+    """Distinct values of the sorted ``s`` and how many times each occurs.
+
+    The runs' boundaries are one ``nonzero`` of the comparison of neighbours
+    padded with a boundary at both ends: the run lengths are its differences
+    (``np.diff`` and ``np.unique`` cost more than the whole sort here).
+    """
+    n = s.size
+    edge = np.empty(n + 1, dtype=bool)
+    edge[:1] = True
+    edge[n:] = True
+    np.not_equal(s[1:], s[:-1], out=edge[1:n])
+    bounds = edge.nonzero()[0]
+    starts = bounds[:-1]
+    counts: IntArray = bounds[1:] - starts
+    return s[starts], counts
 
 
 def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArray, IntArray]:
@@ -258,28 +260,44 @@ def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArr
     d2 : (P,) ndarray of int64
         Squared distance between the two cells, in cells².
     """
+    pairs = _band_pairs(qkeys, keys >> _SHIFT, keys & _MASK, r)
+    if pairs is None:
+        return _row_pairs(qkeys, keys, r)
+    qi, cj, dx, dyr = pairs
+    dy = dyr - r
+    d2: IntArray = dx * dx + dy * dy
+    return qi, cj, d2
+
+
+def _band_pairs(qkeys: IntArray, rows: IntArray, cols: IntArray, r: int,
+                ) -> tuple[IntArray, IntArray, IntArray, IntArray] | None:
+    """The band search of :func:`key_pairs`; None when the bands are crowded.
+
+    ``rows`` and ``cols`` are the occupied cells' ``ix`` and ``iy`` (offset, as
+    packed; the accumulator keeps them per window).  Returns ``qi, cj`` and
+    each pair's ``dx`` and ``dy + r`` (in ``[0, 2r]``).
+    """
     # array methods, not the np.* wrappers around them: this runs a few times
     # a frame on a few hundred cells, where a wrapper's microsecond counts
     q = qkeys.shape[0]
     qx = qkeys >> _SHIFT
-    # the band of rows ix − r … ix + r: from the first key of row ix − r to
-    # the first key of row ix + r + 1 (one search call for both ends)
-    ends = keys.searchsorted(np.concatenate((qx - r, qx + r + 1)) << _SHIFT)
-    lo = ends[:q]
-    n = ends[q:] - lo
+    # the band of rows ix − r … ix + r: from the first cell of row ix − r to
+    # the first of row ix + r + 1 (one search call for both ends)
+    ends = rows.searchsorted(np.concatenate((qx - r, qx + r + 1)))
+    hi = ends[q:]
+    n = hi - ends[:q]
     total = int(n.sum())
     if total > _BAND_LIMIT * (2 * r + 1) * q:
-        return _row_pairs(qkeys, keys, r)
+        return None
     qi = np.arange(q, dtype=np.int64).repeat(n)
-    cj = (lo - (n.cumsum() - n))[qi] + np.arange(total, dtype=np.int64)
-    kc = keys[cj]
-    dy = (kc & _MASK) - (qkeys & _MASK)[qi]
-    # indices, not a boolean mask: four arrays are cut by the same selection
-    sel = (np.abs(dy) <= r).nonzero()[0]
-    qi, cj, dy = qi[sel], cj[sel], dy[sel]
-    dx = (kc[sel] >> _SHIFT) - qx[qi]
-    d2: IntArray = dx * dx + dy * dy
-    return qi, cj, d2
+    # query i's band starts at ends[i] = hi[i] − n[i], its pairs at cumsum(n)[i] − n[i]
+    cj = (hi - n.cumsum())[qi] + np.arange(total, dtype=np.int64)
+    # dy + r: as unsigned, one comparison tests −r ≤ dy ≤ r
+    dyr = cols[cj] - ((qkeys & _MASK) - r)[qi]
+    # indices, not a boolean mask: three arrays are cut by the same selection
+    sel = (dyr.view(np.uint64) <= 2 * r).nonzero()[0]
+    qi, cj = qi[sel], cj[sel]
+    return qi, cj, rows[cj] - qx[qi], dyr[sel]
 
 
 def _row_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArray, IntArray]:
@@ -399,9 +417,11 @@ class Accumulator:
         self._period_ns = round(p.frame_period * NS_PER_S) if p.frame_period > 0 else 0
         self._n_frames = (max(1, round(p.window / p.frame_period))
                           if p.frame_period > 0 else 0)
+        # per frame in the window: its distinct cells and all its points' cells, sorted
         self._frames: deque[tuple[IntArray, IntArray]] = deque()
         self._keys: IntArray = np.zeros(0, np.int64)
         self._counts: IntArray = np.zeros(0, np.int64)
+        self._window_arrays()
         self._last_stamp: int | None = None
         self._stamps: list[int] = []
         # maxima followed for the dwell test: first position, first time seen
@@ -415,6 +435,18 @@ class Accumulator:
         r = p.radius_cells
         # squared cell distance → kernel weight, over the truncated square kernel
         self._w_table = np.exp(-0.5 * np.arange(2 * r * r + 1) * (p.cell / p.h) ** 2)
+        # the same weights (and whether within peak_radius) by a pair's offset index
+        # dx · (2r + 1) + (dy + r) of _pairs: one gather per pair, no d2 to compute.
+        # The index lies in [−r(2r + 1), (r + 1)(2r + 1)); negative ones wrap
+        # around, onto the table's end, which the non-negative ones do not reach
+        dx, dyr = np.divmod(np.arange((2 * r + 1) ** 2) - r * (2 * r + 1), 2 * r + 1)
+        d2 = dx * dx + (dyr - r) ** 2
+        slot = dx * (2 * r + 1) + dyr
+        self._w_offset = np.empty(slot.size)
+        self._w_offset[slot] = self._w_table[d2]
+        rp = p.peak_radius / p.cell
+        self._near_offset = np.empty(slot.size, bool)
+        self._near_offset[slot] = d2 <= rp * rp
 
     # ------------------------------------------------------------------ state
     @property
@@ -441,20 +473,52 @@ class Accumulator:
                 period = self._period_ns / NS_PER_S
                 _check_window(self.params.window, period)
                 self._n_frames = max(1, round(self.params.window / period))
-        fkeys, fcounts = _sum_by_key(cell_keys(points.xy, self.params.cell))
-        self._frames.append((fkeys, fcounts))
-        # the window's counts: add the new frame, subtract the frames leaving
-        parts_k = [self._keys, fkeys]
-        parts_c = [self._counts, fcounts]
+        cells = cell_keys(points.xy, self.params.cell)
+        cells.sort()  # a fresh array
+        self._frames.append((_distinct(cells), cells))
         limit = self._n_frames or _PERIOD_FRAMES + 1
         while len(self._frames) > limit:
-            old_k, old_c = self._frames.popleft()
-            parts_k.append(old_k)
-            parts_c.append(-old_c)
-        keys, counts = _sum_by_key(np.concatenate(parts_k), np.concatenate(parts_c))
-        keep = counts > 0
-        self._keys, self._counts = keys[keep], counts[keep]
+            self._frames.popleft()
+        # the window's counts from its frames' points by one sort (integer counts:
+        # exact whichever way); numpy's SIMD sort of ~1500 keys cost less than
+        # merging the new frame and subtracting the old one
+        cells = np.concatenate([cells for _, cells in self._frames])
+        cells.sort()
+        self._keys, self._counts = _runs(cells)
+        self._window_arrays()
         self._tree = None
+
+    def _window_arrays(self) -> None:
+        """Per-window arrays that every density evaluation of the frame reads.
+
+        The occupied cells' rows and columns (offset, as packed: the band search
+        of :func:`_band_pairs`), their counts as floats and their cell
+        coordinates as floats (the mean-shift step of :meth:`maxima`): made once
+        per window, not converted per pair.
+        """
+        self._rows = self._keys >> _SHIFT
+        self._cols = self._keys & _MASK
+        self._fcounts = self._counts.astype(np.float64)
+        self._fx = (self._rows - _OFFSET).astype(np.float64)
+        self._fy = (self._cols - _OFFSET).astype(np.float64)
+
+    def _pairs(self, qkeys: IntArray) -> tuple[IntArray, IntArray, IntArray]:
+        """:func:`key_pairs` of ``qkeys`` and the window, with offset indices, not d2.
+
+        Returns ``qi, cj`` and each pair's ``dx · (2r + 1) + dy + r``, the index
+        of the ``_w_offset`` and ``_near_offset`` tables (``r`` for a cell's
+        pair with itself, ``< r`` when the occupied cell's key is the lower).
+        """
+        r = self.params.radius_cells
+        pairs = _band_pairs(qkeys, self._rows, self._cols, r)
+        if pairs is None:
+            qi, cj, _ = _row_pairs(qkeys, self._keys, r)
+            dx = self._rows[cj] - (qkeys >> _SHIFT)[qi]
+            dyr = self._cols[cj] - ((qkeys & _MASK) - r)[qi]
+        else:
+            qi, cj, dx, dyr = pairs
+        offset: IntArray = dx * (2 * r + 1) + dyr
+        return qi, cj, offset
 
     def _cell_tree(self) -> cKDTree:
         if self._tree is None:
@@ -589,8 +653,9 @@ class Accumulator:
         if q.shape[0] == 0 or self._keys.size == 0 or self._n_frames == 0:
             return np.full(q.shape[0], p.floor)
         keys = cell_keys(q, p.cell)
-        qi, cj, d2 = key_pairs(keys, self._keys, p.radius_cells)
-        raw = np.bincount(qi, weights=self._w_table[d2] * self._counts[cj], minlength=keys.size)
+        qi, cj, offset = self._pairs(keys)
+        raw = np.bincount(qi, weights=self._w_offset[offset] * self._fcounts[cj],
+                          minlength=keys.size)
         # min(max(·)): np.clip's checks cost more than the two calls
         out: FloatArray = np.minimum(np.maximum(raw / self._n_frames / p.saturation, p.floor), 1.0)
         return out
@@ -603,9 +668,9 @@ class Accumulator:
             return self._keys
         if k == 1:
             return self._frames[-1][0]
-        parts = [keys for keys, _ in list(self._frames)[-k:]]
-        out: IntArray = _sum_by_key(np.concatenate(parts))[0]
-        return out
+        parts = np.concatenate([keys for keys, _ in list(self._frames)[-k:]])
+        parts.sort()
+        return _distinct(parts)
 
     def maxima(self) -> tuple[FloatArray, FloatArray]:
         """Every local maximum of the current density above ``min_density``.
@@ -647,8 +712,8 @@ class Accumulator:
         qkeys = self._recent_keys()
         if qkeys.size == 0:
             return empty
-        qi, cj, d2 = key_pairs(qkeys, self._keys, r)
-        w = self._w_table[d2] * self._counts[cj]
+        qi, cj, offset = self._pairs(qkeys)
+        w = self._w_offset[offset] * self._fcounts[cj]
         raw = np.bincount(qi, weights=w, minlength=qkeys.size)
         above = raw >= threshold_raw
         if not above.any():
@@ -665,7 +730,8 @@ class Accumulator:
             value = np.full(self._keys.size, -np.inf)
             value[pos] = raw
             other, own = value[cj], raw[qi]
-            beaten = (d2 <= rp * rp) & ((other > own) | ((other == own) & (cj < pos[qi])))
+            # offset < r: the other cell's key is the lower one, which wins a tie
+            beaten = self._near_offset[offset] & np.where(offset < r, other >= own, other > own)
             loser = qi[beaten]
         else:
             cand = np.flatnonzero(above)
@@ -675,18 +741,17 @@ class Accumulator:
             loser = cand[ai[beaten]]
         above[loser] = False
         win = above.nonzero()[0]
-        # one mean-shift step: kernel-weighted mean of the cells around each maximum
-        slot = np.full(qkeys.size, -1, np.int64)
-        slot[win] = np.arange(win.size)
-        sq = slot[qi]
-        on = (sq >= 0).nonzero()[0]
-        sq, wq, kc = sq[on], w[on], self._keys[cj[on]]
-        wsum = np.bincount(sq, weights=wq, minlength=win.size)
+        # one mean-shift step: kernel-weighted mean of the cells around each
+        # maximum.  Summed over every candidate's pairs (the winners' sums are
+        # the same additions in the same order: bincount adds a bin's terms in
+        # array order), which costs less than cutting out the winners' pairs;
+        # the weights' sum is the density's raw sum
+        wsum = raw[win]
         xy = np.empty((win.size, 2))
-        xy[:, 0] = np.bincount(sq, weights=wq * ((kc >> _SHIFT) - _OFFSET), minlength=win.size)
-        xy[:, 1] = np.bincount(sq, weights=wq * ((kc & _MASK) - _OFFSET), minlength=win.size)
+        xy[:, 0] = np.bincount(qi, weights=w * self._fx[cj], minlength=qkeys.size)[win]
+        xy[:, 1] = np.bincount(qi, weights=w * self._fy[cj], minlength=qkeys.size)[win]
         xy = (xy / wsum[:, None] + 0.5) * p.cell
-        density: FloatArray = raw[win] / self._n_frames
+        density: FloatArray = wsum / self._n_frames
         return xy, density
 
     # ------------------------------------------------------------------ step
