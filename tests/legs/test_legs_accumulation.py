@@ -287,3 +287,26 @@ def test_key_pairs_band_and_row_searches_agree(nx: int, ny: int, n: int, by_rows
             assert set(zip(qi.tolist(), cj.tolist(), d2.tolist(), strict=True)) == set(
                 zip(want[0].tolist(), want[1].tolist(), want[2].tolist(), strict=True))
     assert len(calls) == (3 if by_rows else 0)  # the path meant was taken
+
+
+def test_accumulator_band_and_row_searches_agree(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The accumulator's own pairs (offset indices) are the same by either search.
+
+    A wall along ``y`` (crowded bands: the row search) next to a few feet;
+    every frame's detections and the coherency of a few lines are bit for bit
+    the same when the band search is forced and when the row search is.
+    """
+    rng = np.random.default_rng(11)
+    wall = np.stack((np.full(300, 1.0), np.linspace(-3.0, 3.0, 300)), axis=1)
+    feet = [np.array([0.5, 0.2]), np.array([0.7, -0.4]), np.array([1.08, 1.0])]
+    frames = [np.concatenate([wall + rng.normal(0.0, 0.003, wall.shape)]
+                             + [foot(rng, c) for c in feet]) for _ in range(12)]
+    start, end = np.array([[0.5, 0.2], [0.7, -0.4]]), np.array([[1.08, 1.0], [0.5, 0.25]])
+    got = []
+    for limit in (10**9, 0):  # band search always, row search always
+        monkeypatch.setattr(accumulation, "_BAND_LIMIT", limit)
+        acc = Accumulator()
+        got.append([(d.xy.tobytes(), d.new.tobytes(), d.intensity.tobytes(),
+                     acc.coherency(start, end).tobytes()) for d in run(acc, frames)])
+    assert got[0] == got[1]
+    assert any(len(xy) > 0 for xy, *_ in got[0])
