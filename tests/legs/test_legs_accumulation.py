@@ -290,23 +290,26 @@ def test_key_pairs_band_and_row_searches_agree(nx: int, ny: int, n: int, by_rows
 
 
 def test_accumulator_band_and_row_searches_agree(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The accumulator's own pairs (offset indices) are the same by either search.
+    """The accumulator's own pairs (offset indices) are the same by any search.
 
     A wall along ``y`` (crowded bands: the row search) next to a few feet;
-    every frame's detections and the coherency of a few lines are bit for bit
-    the same when the band search is forced and when the row search is.
+    every frame's detections and the coherency of a few lines (one ending
+    outside the occupied rows) are bit for bit the same when the band search
+    is forced, with and without the row table, and when the row search is.
     """
     rng = np.random.default_rng(11)
     wall = np.stack((np.full(300, 1.0), np.linspace(-3.0, 3.0, 300)), axis=1)
     feet = [np.array([0.5, 0.2]), np.array([0.7, -0.4]), np.array([1.08, 1.0])]
     frames = [np.concatenate([wall + rng.normal(0.0, 0.003, wall.shape)]
                              + [foot(rng, c) for c in feet]) for _ in range(12)]
-    start, end = np.array([[0.5, 0.2], [0.7, -0.4]]), np.array([[1.08, 1.0], [0.5, 0.25]])
+    start, end = np.array([[0.5, 0.2], [0.7, -0.4]]), np.array([[1.08, 1.0], [-0.5, 0.25]])
     got = []
-    for limit in (10**9, 0):  # band search always, row search always
+    # band search with and without the row table, row search
+    for limit, table in ((10**9, 8), (10**9, -10**9), (0, 8)):
         monkeypatch.setattr(accumulation, "_BAND_LIMIT", limit)
+        monkeypatch.setattr(accumulation, "_ROW_TABLE_LIMIT", table)
         acc = Accumulator()
         got.append([(d.xy.tobytes(), d.new.tobytes(), d.intensity.tobytes(),
                      acc.coherency(start, end).tobytes()) for d in run(acc, frames)])
-    assert got[0] == got[1]
+    assert got[0] == got[1] == got[2]
     assert any(len(xy) > 0 for xy, *_ in got[0])

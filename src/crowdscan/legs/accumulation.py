@@ -68,6 +68,10 @@ _MASK = (1 << _SHIFT) - 1
 _BAND_LIMIT = 4
 #: an anchor's first time once it has been reported: never ripe for the dwell test
 _REPORTED = np.iinfo(np.int64).max
+#: the accumulator finds bands by a table of each row's first cell (one gather
+#: per band end, no binary search) while the window's rows span at most this
+#: many times its cells (plus a few thousand): the table costs O(span) a frame
+_ROW_TABLE_LIMIT = 8
 #: frame intervals whose median is the frame period when it is not configured
 _PERIOD_FRAMES = 4
 
@@ -270,12 +274,17 @@ def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArr
 
 
 def _band_pairs(qkeys: IntArray, rows: IntArray, cols: IntArray, r: int,
+                row_start: tuple[IntArray, int] | None = None,
                 ) -> tuple[IntArray, IntArray, IntArray, IntArray] | None:
     """The band search of :func:`key_pairs`; None when the bands are crowded.
 
     ``rows`` and ``cols`` are the occupied cells' ``ix`` and ``iy`` (offset, as
-    packed; the accumulator keeps them per window).  Returns ``qi, cj`` and
-    each pair's ``dx`` and ``dy + r`` (in ``[0, 2r]``).
+    packed; the accumulator keeps them per window).  ``row_start``, when
+    given, is ``(start, base)``: ``start[t]`` the number of cells in rows
+    below ``base + t`` for ``t`` in ``0 … rows[-1] − base + 1``, which gives
+    the bands' ends by one gather (indices clipped: rows beyond the table's
+    ends start at 0 or at the end); else they are binary searches.  Returns
+    ``qi, cj`` and each pair's ``dx`` and ``dy + r`` (in ``[0, 2r]``).
     """
     # array methods, not the np.* wrappers around them: this runs a few times
     # a frame on a few hundred cells, where a wrapper's microsecond counts
@@ -283,7 +292,11 @@ def _band_pairs(qkeys: IntArray, rows: IntArray, cols: IntArray, r: int,
     qx = qkeys >> _SHIFT
     # the band of rows ix − r … ix + r: from the first cell of row ix − r to
     # the first of row ix + r + 1 (one search call for both ends)
-    ends = rows.searchsorted(np.concatenate((qx - r, qx + r + 1)))
+    if row_start is None:
+        ends = rows.searchsorted(np.concatenate((qx - r, qx + r + 1)))
+    else:
+        start, base = row_start
+        ends = start.take(np.concatenate((qx - (r + base), qx + (r + 1 - base))), mode="clip")
     hi = ends[q:]
     n = hi - ends[:q]
     total = int(n.sum())
@@ -491,16 +504,25 @@ class Accumulator:
     def _window_arrays(self) -> None:
         """Per-window arrays that every density evaluation of the frame reads.
 
-        The occupied cells' rows and columns (offset, as packed: the band search
-        of :func:`_band_pairs`), their counts as floats and their cell
-        coordinates as floats (the mean-shift step of :meth:`maxima`): made once
-        per window, not converted per pair.
+        The occupied cells' rows and columns (offset, as packed) and the table
+        of each row's first cell (the band search of :func:`_band_pairs`), their
+        counts as floats and their cell coordinates as floats (the mean-shift
+        step of :meth:`maxima`): made once per window, not converted per pair.
         """
         self._rows = self._keys >> _SHIFT
         self._cols = self._keys & _MASK
         self._fcounts = self._counts.astype(np.float64)
         self._fx = (self._rows - _OFFSET).astype(np.float64)
         self._fy = (self._cols - _OFFSET).astype(np.float64)
+        self._row_start: tuple[IntArray, int] | None = None
+        rows = self._rows
+        if rows.size:
+            base = int(rows[0])
+            span = int(rows[-1]) - base + 1
+            if span <= _ROW_TABLE_LIMIT * rows.size + 4096:
+                start = np.zeros(span + 1, np.int64)
+                np.bincount(rows - base, minlength=span).cumsum(out=start[1:])
+                self._row_start = start, base
 
     def _pairs(self, qkeys: IntArray) -> tuple[IntArray, IntArray, IntArray]:
         """:func:`key_pairs` of ``qkeys`` and the window, with offset indices, not d2.
@@ -510,7 +532,7 @@ class Accumulator:
         pair with itself, ``< r`` when the occupied cell's key is the lower).
         """
         r = self.params.radius_cells
-        pairs = _band_pairs(qkeys, self._rows, self._cols, r)
+        pairs = _band_pairs(qkeys, self._rows, self._cols, r, self._row_start)
         if pairs is None:
             qi, cj, _ = _row_pairs(qkeys, self._keys, r)
             dx = self._rows[cj] - (qkeys >> _SHIFT)[qi]
@@ -726,7 +748,10 @@ class Accumulator:
             # every pair within peak_radius is among the density's pairs: no second
             # search.  Cells of the window that are no candidate never win (−inf);
             # one that beats a candidate above the threshold is above it too.
-            pos = self._keys.searchsorted(qkeys)  # the candidates' cells in the window
+            # the candidates' cells in the window: each candidate is an occupied
+            # cell, whose pair with itself (offset r) is its one pair in row dx = 0
+            # ordered by query, whichever search found the pairs
+            pos = cj[(offset == r).nonzero()[0]]
             value = np.full(self._keys.size, -np.inf)
             value[pos] = raw
             other, own = value[cj], raw[qi]
