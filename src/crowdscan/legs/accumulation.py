@@ -13,14 +13,15 @@ Sparse by construction
 ----------------------
 The image is never allocated.  Each frame's points are turned into integer
 cell keys; the window's counts are a sorted array of occupied cells and their
-counts, updated incrementally (the newest frame is added, the frame leaving
-the window subtracted).  The density is evaluated exactly, but only at the
-candidate cells of the maximum search (those hit in the latest frame, see
-:meth:`Accumulator.maxima`), from the occupied cells within the kernel's
-support — found as contiguous runs of the sorted keys (:func:`key_pairs`), no
-tree and no image — so the cost grows with the number of points, not with the
-floor area.  There is no floor to configure: points anywhere within 2³⁰
-cells of the origin (10⁷ m at 1 cm) are accepted, beyond that →
+counts, recounted every frame from the window's points by one sort.  The
+density is evaluated exactly, but only at the candidate cells of the maximum
+search (those hit in the latest frame, see :meth:`Accumulator.maxima`), from
+the occupied cells within the kernel's support — found as contiguous runs of
+the sorted keys (:func:`key_pairs`), no tree and no image — so the cost grows
+with the number of points, not with the floor area (a table of each row's
+first cell is used only while the rows span a few times the cells).  There
+is no floor to configure: points anywhere within 2³⁰ cells of the origin
+(10⁷ m at 1 cm) are accepted, beyond that →
 :class:`~crowdscan.errors.InputError`.
 
 Units of the density
