@@ -300,12 +300,13 @@ def _band_pairs(qkeys: IntArray, rows: IntArray, cols: IntArray, r: int,
         ends = start.take(np.concatenate((qx - (r + base), qx + (r + 1 - base))), mode="clip")
     hi = ends[q:]
     n = hi - ends[:q]
-    total = int(n.sum())
+    cs = n.cumsum()
+    total = int(cs[-1]) if q else 0  # the cumsum's last, not one more reduction
     if total > _BAND_LIMIT * (2 * r + 1) * q:
         return None
     qi = np.arange(q, dtype=np.int64).repeat(n)
-    # query i's band starts at ends[i] = hi[i] − n[i], its pairs at cumsum(n)[i] − n[i]
-    cj = (hi - n.cumsum())[qi] + np.arange(total, dtype=np.int64)
+    # query i's band starts at ends[i] = hi[i] − n[i], its pairs at cs[i] − n[i]
+    cj = (hi - cs)[qi] + np.arange(total, dtype=np.int64)
     # dy + r: as unsigned, one comparison tests −r ≤ dy ≤ r
     dyr = cols[cj] - ((qkeys & _MASK) - r)[qi]
     # indices, not a boolean mask: three arrays are cut by the same selection
@@ -446,7 +447,8 @@ class Accumulator:
         self._anchor_last: IntArray = np.zeros(0, np.int64)
         self._tree: cKDTree | None = None
         self._cells: FloatArray = np.zeros((0, 2))
-        r = p.radius_cells
+        # the kernel's half-width, once (a property computed on every access)
+        self._r = r = p.radius_cells
         # squared cell distance → kernel weight, over the truncated square kernel
         self._w_table = np.exp(-0.5 * np.arange(2 * r * r + 1) * (p.cell / p.h) ** 2)
         # the same weights (and whether within peak_radius) by a pair's offset index
@@ -532,7 +534,7 @@ class Accumulator:
         of the ``_w_offset`` and ``_near_offset`` tables (``r`` for a cell's
         pair with itself, ``< r`` when the occupied cell's key is the lower).
         """
-        r = self.params.radius_cells
+        r = self._r
         pairs = _band_pairs(qkeys, self._rows, self._cols, r, self._row_start)
         if pairs is None:
             qi, cj, _ = _row_pairs(qkeys, self._keys, r)
@@ -727,20 +729,19 @@ class Accumulator:
         keeps a stance foot's maximum alive.
         """
         p = self.params
-        empty = np.zeros((0, 2)), np.zeros(0)
         if self._keys.size == 0 or self._n_frames == 0:
-            return empty
-        r = p.radius_cells
+            return np.zeros((0, 2)), np.zeros(0)
+        r = self._r
         threshold_raw = p.min_density * self._n_frames
         qkeys = self._recent_keys()
         if qkeys.size == 0:
-            return empty
+            return np.zeros((0, 2)), np.zeros(0)
         qi, cj, offset = self._pairs(qkeys)
         w = self._w_offset[offset] * self._fcounts[cj]
         raw = np.bincount(qi, weights=w, minlength=qkeys.size)
         above = raw >= threshold_raw
         if not above.any():
-            return empty
+            return np.zeros((0, 2)), np.zeros(0)
         # suppression within peak_radius: a candidate loses to a higher one, on a
         # tie to the lower key (candidates are in key order), so that exactly one
         # cell of a plateau survives
