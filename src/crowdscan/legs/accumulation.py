@@ -641,7 +641,9 @@ class Accumulator:
         valid = steps < n[:, None]
         # steps past a segment's end are sampled too, and dropped by valid
         t = steps / np.maximum(n - 1, 1)[:, None]
-        samples = a[:, None, :] + t[:, :, None] * d[:, None, :]
+        # samples laid out (K, 2, m), viewed as (K, m, 2): the long axis innermost
+        # (a (K, m, 2) broadcast loops over two elements at a time)
+        samples = (a[:, :, None] + t[:, None, :] * d[:, :, None]).transpose(0, 2, 1)
         logi = np.zeros((k, m))
         logi[valid] = np.log(self.pixel_intensity(samples[valid]))
         out: FloatArray = np.exp(logi.sum(axis=1) / n)
@@ -775,9 +777,14 @@ class Accumulator:
         # the weights' sum is the density's raw sum
         wsum = raw[win]
         xy = np.empty((win.size, 2))
-        xy[:, 0] = np.bincount(qi, weights=w * self._fx[cj], minlength=qkeys.size)[win]
-        xy[:, 1] = np.bincount(qi, weights=w * self._fy[cj], minlength=qkeys.size)[win]
-        xy = (xy / wsum[:, None] + 0.5) * p.cell
+        # divided column by column: dividing (M, 2) by wsum[:, None] is a
+        # broadcast loop of two elements per maximum
+        np.divide(np.bincount(qi, weights=w * self._fx[cj], minlength=qkeys.size)[win], wsum,
+                  out=xy[:, 0])
+        np.divide(np.bincount(qi, weights=w * self._fy[cj], minlength=qkeys.size)[win], wsum,
+                  out=xy[:, 1])
+        xy += 0.5
+        xy *= p.cell
         density: FloatArray = wsum / self._n_frames
         return xy, density
 
