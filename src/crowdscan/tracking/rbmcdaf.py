@@ -1253,6 +1253,11 @@ class JointAssociation:
             row_of = dict(zip(id_list, range(T), strict=True))
             in_set[[row_of[i] for key in self.sets for i in key if i in row_of]] = True
             busy_t |= in_set
+        # the sets whose members' posteriors are the ones returned last time, for
+        # every set at once (one comparison per group was most of the loop's work
+        # on the groups that only keep their particles)
+        unchanged = (self._unchanged(row_of, prior_mean)
+                     if self.sets and prior_mean is not None else None)
         free = ~reserved
         upd_rows: list[IntArray] = []
         upd_cols: list[IntArray] = []
@@ -1293,15 +1298,16 @@ class JointAssociation:
         # by an earlier group)?  Python bools, recomputed only when a group takes
         # measurements: a group whose members have none needs no numpy call
         open_t = _open_rows(gated, free)
+        # groups that keep their particles untouched: their means are gathered
+        # after the loop in one call
+        kept: list[tuple[tuple[int, ...], list[int]]] = []
         for gl in (members[k].tolist() for k in order if busy[k]):
             # sorted ids make the key independent of the caller's track order
             gl.sort(key=id_list.__getitem__)
             key = tuple(id_list[i] for i in gl)
             ps = self.sets.get(key)
-            if ps is not None and prior_mean is not None:
-                before = self._returned.get(key)
-                if before is None or float(np.max(np.abs(prior_mean[gl] - before))) > 1e-9:
-                    ps = None
+            if ps is not None and unchanged is not None and key not in unchanged:
+                ps = None
             if ps is None and self.params.inherit:
                 ps = self._inherit(key, m[gl], P[gl], stamp_ns, q,
                                    None if prior_mean is None else prior_mean[gl],
@@ -1311,7 +1317,7 @@ class JointAssociation:
                 # comes: until then they would all equal the tracker's Gaussians
                 if ps is not None:
                     live[key] = ps
-                    returned[key] = m[gl]
+                    kept.append((key, gl))
                 continue
             g = np.array(gl, dtype=np.int64)
             gg = gated[g]
@@ -1389,6 +1395,12 @@ class JointAssociation:
                 out_m[g], out_P[g] = res.mean, res.cov
                 returned[key] = res.mean
                 kalman_t[g] = False
+        if kept:
+            rows_kept = m.take([i for _, gl in kept for i in gl], axis=0)
+            end = 0
+            for key, gl in kept:
+                returned[key] = rows_kept[end:end + len(gl)]
+                end += len(gl)
         # sets of groups that dissolved are dropped: their members already hold
         # the moment-matched Gaussians the last step returned
         self.sets = live
@@ -1404,6 +1416,29 @@ class JointAssociation:
                                                      Rb[rows, cols_])
         self.settle(out_m)
         return result
+
+    def _unchanged(self, row_of: dict[int, int], prior_mean: FloatArray
+                   ) -> set[tuple[int, ...]]:
+        """The keys of :attr:`sets` whose members are all present (rows ``row_of``)
+        with ``prior_mean (T, 4)`` within 1e-9 of what the last step returned."""
+        keys: list[tuple[int, ...]] = []
+        rows: list[int] = []
+        starts: list[int] = []
+        before: list[FloatArray] = []
+        for key in self.sets:
+            b = self._returned.get(key)
+            rk = [row_of.get(i, -1) for i in key]
+            if b is not None and -1 not in rk:
+                keys.append(key)
+                starts.append(len(rows))
+                rows += rk
+                before.append(b)
+        if not keys:
+            return set()
+        dev = np.abs(prior_mean.take(rows, axis=0) - np.concatenate(before)).max(axis=1)
+        # a NaN deviation counts as unchanged, as ``max > 1e-9`` is False for it
+        worst: list[float] = np.maximum.reduceat(dev, starts).tolist()
+        return {k for k, w in zip(keys, worst, strict=True) if not w > 1e-9}
 
     def settle(self, mean: ArrayLike) -> None:
         """Remember the posterior means of the last :meth:`step`'s Kalman-updated groups.
