@@ -742,11 +742,8 @@ def update_particles(ps: ParticleSet, assoc: IntArray, z: FloatArray, R: FloatAr
     mi = assoc[pi, ti]
     Pm = ps.cov[pi, ti]                                 # (K, 4, 4) only the updated pairs
     nu = z[mi] - ps.mean[pi, ti, 0:2]
-    S = Pm[:, 0:2, 0:2] + Rb[ti, mi]
-    det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
-    Si = np.empty_like(S)
-    Si[:, 0, 0], Si[:, 1, 1] = S[:, 1, 1] / det, S[:, 0, 0] / det
-    Si[:, 0, 1], Si[:, 1, 0] = -S[:, 0, 1] / det, -S[:, 1, 0] / det
+    # kalman.inv2: the same quotients d/det, −b/det, −c/det, a/det in fewer calls
+    Si, _ = kalman.inv2(Pm[:, 0:2, 0:2] + Rb[ti, mi])
     PHt = Pm[:, :, 0:2]                                 # P Hᵀ, (K, 4, 2)
     K = PHt @ Si
     mean = ps.mean.copy()
@@ -835,6 +832,11 @@ class GroupStep:
     resampled: bool
     marginal: FloatArray
     mode_mass: float = 1.0
+
+
+# up to this many joint hypotheses (``(M + 1)^T``) the mode is found by a bincount
+# over the hypothesis codes themselves
+_DIRECT_CODES = 4096
 
 
 def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, q: float,
@@ -947,7 +949,16 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         # the joint hypothesis with the most weight among the particles' draws:
         # per-target marginals can combine into an assignment no particle holds
         T_, base = sa.assoc.shape[1], zz.shape[0] + 1
-        if T_ * np.log2(max(base, 2)) < 62:
+        if base**T_ <= _DIRECT_CODES:
+            # few possible hypotheses: the weights summed per code directly (a
+            # bincount adds them particle by particle, as on unique's inverse),
+            # the first code of the largest mass decoded (argmax: the lowest, as
+            # among unique's sorted codes)
+            code = (sa.assoc + 1) @ (base ** np.arange(T_, dtype=np.int64))
+            mass = np.bincount(code, weights=np.exp(logw))
+            c = int(np.argmax(mass))
+            best = np.array([(c // base**t) % base - 1 for t in range(T_)], dtype=np.int64)
+        elif T_ * np.log2(max(base, 2)) < 62:
             # each hypothesis as one integer: a 1-D unique is far cheaper than axis=0
             code = (sa.assoc + 1) @ (base ** np.arange(T_, dtype=np.int64))
             ucode, first, inv = np.unique(code, return_index=True, return_inverse=True)
