@@ -672,28 +672,39 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
         # the hypothesis that the strong claimant owns it may get no sample
         claim = score.max(axis=2) - log_miss[None, :]
         order = np.argsort(-claim, axis=1, kind="stable")
-    taken = np.zeros((Pn, M), dtype=bool)
     rows = np.arange(Pn)
     o = np.arange(T) if order is None else np.asarray(order, dtype=np.int64)
     if o.ndim == 1:
         # one order for every particle: the target whose turn it is is one index,
-        # so its rows are basic slices (the same numbers as the general loop below)
-        for t in o.tolist():  # one iteration per target, vectorised over particles
-            logits = np.empty((Pn, M + 1))
-            logits[:, 0] = log_miss[t]
-            logits[:, 1:] = np.where(taken, -np.inf, score[:, t, :])
+        # so its rows are basic slices (the same numbers as the general loop below).
+        # Every target's logits (column 0: none) are laid out once; a target's
+        # are its slice with the measurements earlier targets took masked
+        # (column 0 is never taken), and the first target's are the slice itself
+        all_logits = np.empty((Pn, T, M + 1))
+        all_logits[:, :, 0] = log_miss
+        all_logits[:, :, 1:] = score
+        taken1 = np.zeros((Pn, M + 1), dtype=bool)
+        # one draw for all targets: the same stream as Pn numbers per target in turn
+        draws = rng.random((T, Pn))
+        o_list = o.tolist()
+        for k, t in enumerate(o_list):  # one iteration per target, vectorised over particles
+            logits = (all_logits[:, t, :] if k == 0
+                      else np.where(taken1, -np.inf, all_logits[:, t, :]))
             top = logits.max(axis=1)
             p = np.exp(logits - top[:, None])
             tot = p.sum(axis=1)
             log_inc += top + np.log(tot)
             prob[:, t, :] = p / tot[:, None]
             cdf = np.cumsum(p, axis=1)
-            u = rng.random(Pn) * tot
+            u = draws[k] * tot
             choice = np.minimum((cdf <= u[:, None]).sum(axis=1), M) - 1
             assoc[:, t] = choice
-            hit = choice >= 0
-            taken[rows[hit], choice[hit]] = True
+            if k + 1 < len(o_list):
+                # a miss marks column 0, which is cleared again
+                taken1[rows, choice + 1] = True
+                taken1[:, 0] = False
         return SampledAssociation(assoc, log_inc, prob)
+    taken = np.zeros((Pn, M), dtype=bool)
     seq = o
     for k in range(T):  # one iteration per target, vectorised over particles × measurements
         t = seq[:, k]                                  # (P,) whose turn it is, per particle
