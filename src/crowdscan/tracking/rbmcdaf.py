@@ -1083,6 +1083,9 @@ def _consistent_moments(ps: ParticleSet, assoc: IntArray, best: IntArray
     return mbar, 0.5 * (cov + np.swapaxes(cov, -1, -2))
 
 
+_NONE = np.full(1, -1, dtype=np.int64)
+
+
 def _open_rows(gated: BoolArray, free: BoolArray) -> list[bool]:
     """Per row of ``gated (T, M)``: does it gate a measurement where ``free (M,)`` holds?"""
     rows: BoolArray = np.any(gated & free[None, :], axis=1)
@@ -1359,11 +1362,14 @@ class JointAssociation:
                         upd_rows.append(t)
                         upd_cols.append(j)
                     continue
-            extra = None if log_extra is None else np.asarray(log_extra)[g][:, sel]
+            # (rows g, columns sel): one gather each
+            gsel = (g[:, None], sel)
+            extra = None if log_extra is None else np.asarray(log_extra)[gsel]
+            mg = m[g]
             per_particle = (anchor is not None and coherency_term is not None
                             and log_coherency is not None and extra is not None)
             if ps is None:
-                ps = init_particles(m[g], P[g], self.params.particles_for(g.size), stamp_ns,
+                ps = init_particles(mg, P[g], self.params.particles_for(g.size), stamp_ns,
                                     np.asarray(anchor)[g] if per_particle else None)
             fb_local = None
             if claims is not None and self.params.prune < 1.0:
@@ -1373,22 +1379,23 @@ class JointAssociation:
                 loc = np.where(ca >= 0, pos[np.maximum(ca, 0)], -1)
                 if not ((ca >= 0) & (loc < 0)).any():
                     fb_local = loc
-            Rg = Rb[g][:, sel]
+            Rg = Rb[gsel]
             if per_particle and ps.anchor is not None and extra is not None:
                 assert coherency_term is not None
-                extra = extra - np.asarray(coherency_term)[g][:, sel]
+                extra = extra - np.asarray(coherency_term)[gsel]
                 res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rg, q=q,
                                    rng=self.rng, params=self.params, log_extra=extra,
                                    p_detect=pd_all[g], clutter_density=clutter_density,
-                                   log_coherency=log_coherency, reference=m[g],
+                                   log_coherency=log_coherency, reference=mg,
                                    fallback=fb_local, moments=moments)
             else:
                 res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rg, q=q,
                                    rng=self.rng, params=self.params, log_extra=extra,
                                    p_detect=pd_all[g], clutter_density=clutter_density,
-                                   reference=m[g], fallback=fb_local, moments=moments)
+                                   reference=mg, fallback=fb_local, moments=moments)
             live[key] = res.particles
-            a = np.where(res.assoc >= 0, sel[np.maximum(res.assoc, 0)], -1)
+            # local → global measurement indices; -1 (none) picks the appended -1
+            a = np.concatenate((sel, _NONE))[res.assoc]
             fallback = False
             if res.mode_mass < self.params.override_mass and claims is not None:
                 # the particles are not sure: keep the independent path's decision
@@ -1400,7 +1407,8 @@ class JointAssociation:
                     a, fallback = ca, True
             out_assoc[g] = a
             hit = a >= 0
-            if hit.any():
+            any_hit = bool(hit.any())
+            if any_hit:
                 taken[a[hit]] = True
                 free = ~taken & ~reserved
                 open_t = _open_rows(gated, free)
@@ -1409,7 +1417,7 @@ class JointAssociation:
                 # is the Kalman filter of that decision (no mixture spread)
                 # (all groups' Kalman updates are one batch after the loop: row by
                 # row the same numbers; later groups read only the inputs)
-                if hit.any():
+                if any_hit:
                     upd_rows.append(g[hit])
                     upd_cols.append(a[hit])
                 pending.append((key, g))
