@@ -401,6 +401,22 @@ def _distinct_particles(mean: FloatArray, cov: FloatArray) -> tuple[IntArray, In
     return first, inverse
 
 
+def _classes(label: IntArray, n_labels: int) -> tuple[IntArray, IntArray]:
+    """``(first, inverse)`` of particles labelled ``label (P,)`` in ``[0, n_labels)``.
+
+    Particles with one label are copies (the caller knows why); ``first``
+    holds one particle per label present, ``inverse`` each particle's entry.
+    Labels from a small range: a table instead of a sort.
+    """
+    present = np.zeros(n_labels, dtype=bool)
+    present[label] = True
+    inverse: IntArray = (np.cumsum(present) - 1)[label]
+    # any particle of a label represents it (they are copies)
+    first: IntArray = np.empty(int(inverse.max()) + 1, dtype=np.int64)
+    first[inverse] = np.arange(label.size)
+    return first, inverse
+
+
 def _distinct_of(ps: ParticleSet) -> tuple[IntArray, IntArray]:
     """``ps.distinct``, found when the set does not carry it."""
     return ps.distinct if ps.distinct is not None else _distinct_particles(ps.mean, ps.cov)
@@ -956,6 +972,7 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     if moments and (reference is None or params.align_reference == "best"):
         reference = upd.mean[int(np.argmax(logw))].copy()
     prune_to: IntArray | None = None
+    distinct: tuple[IntArray, IntArray] | None = None
     if params.report == "mode":
         # the joint hypothesis with the most weight among the particles' draws:
         # per-target marginals can combine into an assignment no particle holds
@@ -969,6 +986,11 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
             mass = np.bincount(code, weights=np.exp(logw))
             c = int(np.argmax(mass))
             best = np.array([(c // base**t) % base - 1 for t in range(T_)], dtype=np.int64)
+            if pred.distinct is not None:
+                # copies that drew the same hypothesis got the same updates: the
+                # updated set's copies, known without hashing it next step
+                first_d, inverse_d = pred.distinct
+                distinct = _classes(inverse_d * base**T_ + code, first_d.size * base**T_)
         elif T_ * np.log2(max(base, 2)) < 62:
             # each hypothesis as one integer: a 1-D unique is far cheaper than axis=0
             code = (sa.assoc + 1) @ (base ** np.arange(T_, dtype=np.int64))
@@ -1007,7 +1029,12 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         idx = systematic_resample(upd.weights, rng)
         upd = ParticleSet(upd.mean[idx], upd.cov[idx],
                           np.full(upd.n_particles, -np.log(upd.n_particles)), upd.stamp_ns,
-                          None if upd.anchor is None else upd.anchor[idx])
+                          None if upd.anchor is None else upd.anchor[idx],
+                          None if distinct is None
+                          else _classes(distinct[1][idx], distinct[0].size))
+    elif distinct is not None:
+        upd = ParticleSet(upd.mean, upd.cov, upd.log_weight, upd.stamp_ns, upd.anchor,
+                          distinct)
     if consistent is not None:
         mean, cov = consistent
     elif not moments:
