@@ -966,31 +966,49 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
             minlength=n_t * width).astype(np.float64, copy=False).reshape(n_t, width)
     else:
         marginal = np.full((n_t, width), np.nan)
-    upd = update_particles(ParticleSet(pred.mean, pred.cov, logw, pred.stamp_ns, pred.anchor),
-                           sa.assoc, zz, np.asarray(R, dtype=np.float64))
+    # each hypothesis as one integer when there are few (the mode below)
+    direct = params.report == "mode" and width**n_t <= _DIRECT_CODES
+    distinct: tuple[IntArray, IntArray] | None = None
+    if direct:
+        code = (sa.assoc + 1) @ (width ** np.arange(n_t, dtype=np.int64))
+        if pred.distinct is not None:
+            # copies that drew the same hypothesis get the same updates: the
+            # updated set's copies, known without hashing it next step
+            first_d, inverse_d = pred.distinct
+            distinct = _classes(inverse_d * width**n_t + code, first_d.size * width**n_t)
+    if distinct is not None and distinct[0].size < pred.n_particles:
+        # each distinct update computed once (row by row the same numbers) and
+        # copied; the anchors, which copies need not share, set on every particle
+        f, inv = distinct
+        once = update_particles(ParticleSet(pred.mean[f], pred.cov[f], logw[f],
+                                            pred.stamp_ns),
+                                sa.assoc[f], zz, np.asarray(R, dtype=np.float64))
+        anchor = pred.anchor
+        if anchor is not None and zz.shape[0]:
+            pi, ti = np.nonzero(sa.assoc >= 0)
+            anchor = anchor.copy()
+            anchor[pi, ti] = zz[sa.assoc[pi, ti]]
+        upd = ParticleSet(once.mean[inv], once.cov[inv], logw, pred.stamp_ns, anchor)
+    else:
+        upd = update_particles(ParticleSet(pred.mean, pred.cov, logw, pred.stamp_ns,
+                                           pred.anchor),
+                               sa.assoc, zz, np.asarray(R, dtype=np.float64))
     ess = effective_sample_size(logw)
     if moments and (reference is None or params.align_reference == "best"):
         reference = upd.mean[int(np.argmax(logw))].copy()
     prune_to: IntArray | None = None
-    distinct: tuple[IntArray, IntArray] | None = None
     if params.report == "mode":
         # the joint hypothesis with the most weight among the particles' draws:
         # per-target marginals can combine into an assignment no particle holds
         T_, base = sa.assoc.shape[1], zz.shape[0] + 1
-        if base**T_ <= _DIRECT_CODES:
+        if direct:
             # few possible hypotheses: the weights summed per code directly (a
             # bincount adds them particle by particle, as on unique's inverse),
             # the first code of the largest mass decoded (argmax: the lowest, as
             # among unique's sorted codes)
-            code = (sa.assoc + 1) @ (base ** np.arange(T_, dtype=np.int64))
             mass = np.bincount(code, weights=np.exp(logw))
             c = int(np.argmax(mass))
             best = np.array([(c // base**t) % base - 1 for t in range(T_)], dtype=np.int64)
-            if pred.distinct is not None:
-                # copies that drew the same hypothesis got the same updates: the
-                # updated set's copies, known without hashing it next step
-                first_d, inverse_d = pred.distinct
-                distinct = _classes(inverse_d * base**T_ + code, first_d.size * base**T_)
         elif T_ * np.log2(max(base, 2)) < 62:
             # each hypothesis as one integer: a 1-D unique is far cheaper than axis=0
             code = (sa.assoc + 1) @ (base ** np.arange(T_, dtype=np.int64))
