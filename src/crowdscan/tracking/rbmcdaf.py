@@ -530,9 +530,10 @@ def collapse(ps: ParticleSet, perm: IntArray | None = None) -> tuple[FloatArray,
 
 def effective_sample_size(log_weight: FloatArray) -> float:
     """ESS ``1 / Σ w²`` of normalised log weights."""
-    w = np.exp(log_weight - np.max(log_weight))
+    # (array methods: the same reductions without the np.max / np.sum wrappers)
+    w = np.exp(log_weight - log_weight.max())
     w /= w.sum()
-    return float(1.0 / np.sum(w * w))
+    return float(1.0 / (w * w).sum())
 
 
 def systematic_resample(weights: FloatArray, rng: np.random.Generator) -> IntArray:
@@ -952,8 +953,8 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                              strongest_first=params.order == "strongest",
                              distinct=pred.distinct)
     logw = pred.log_weight + sa.log_increment
-    top = np.max(logw)
-    logw = logw - (top + np.log(np.sum(np.exp(logw - top))))
+    top = logw.max()
+    logw = logw - (top + np.log(np.exp(logw - top).sum()))
     # weighted frequencies of the sampled choices: a target's proposal
     # probabilities ignore the targets after it in the sequence, so only the
     # reweighted samples estimate the posterior marginals
@@ -1007,7 +1008,7 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
             # the first code of the largest mass decoded (argmax: the lowest, as
             # among unique's sorted codes)
             mass = np.bincount(code, weights=np.exp(logw))
-            c = int(np.argmax(mass))
+            c = int(mass.argmax())
             best = np.array([(c // base**t) % base - 1 for t in range(T_)], dtype=np.int64)
         elif T_ * np.log2(max(base, 2)) < 62:
             # each hypothesis as one integer: a 1-D unique is far cheaper than axis=0
