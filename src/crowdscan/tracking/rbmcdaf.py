@@ -590,7 +590,8 @@ class SampledAssociation:
         Each particle's conditional probability of each choice when its
         target's turn came (column 0: none, column ``1 + m``: measurement
         ``m``) — averaged with the weights it is the Rao-Blackwellised
-        estimate of the marginal association probabilities.
+        estimate of the marginal association probabilities.  Empty
+        ``(P, T, 0)`` when :func:`sample_associations` was not asked for it.
     """
 
     assoc: IntArray
@@ -604,8 +605,8 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
                         gate_chi2: float = 11.8, order: IntArray | None = None,
                         allowed: BoolArray | None = None,
                         strongest_first: bool = False,
-                        distinct: tuple[IntArray, IntArray] | None = None
-                        ) -> SampledAssociation:
+                        distinct: tuple[IntArray, IntArray] | None = None,
+                        probabilities: bool = True) -> SampledAssociation:
     """Sample one valid association hypothesis per particle, target by target.
 
     Parameters
@@ -640,6 +641,9 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
         Which particles are copies (:attr:`ParticleSet.distinct`): the
         Gaussian terms are evaluated once per distinct particle (element by
         element the same numbers).
+    probabilities : bool
+        Fill ``SampledAssociation.prob`` (default True; False leaves it empty,
+        for a caller that does not read it — the draws are the same).
 
     Returns
     -------
@@ -658,8 +662,9 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
     M = z.shape[0]
     assoc = np.full((Pn, T), -1, dtype=np.int64)
     log_inc = np.zeros(Pn)
-    prob = np.zeros((Pn, T, M + 1))
-    prob[:, :, 0] = 1.0
+    prob = np.zeros((Pn, T, M + 1 if probabilities else 0))
+    if probabilities:
+        prob[:, :, 0] = 1.0
     if T == 0:
         return SampledAssociation(assoc, log_inc, prob)
     pd = _as_shape(p_detect, (T,))
@@ -711,7 +716,8 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
             p = np.exp(logits - top[:, None])
             tot = p.sum(axis=1)
             log_inc += top + np.log(tot)
-            prob[:, t, :] = p / tot[:, None]
+            if probabilities:
+                prob[:, t, :] = p / tot[:, None]
             cdf = np.cumsum(p, axis=1)
             u = draws[k] * tot
             choice = np.minimum((cdf <= u[:, None]).sum(axis=1), M) - 1
@@ -732,7 +738,8 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
         p = np.exp(logits - top[:, None])
         tot = p.sum(axis=1)
         log_inc += top + np.log(tot)
-        prob[rows, t, :] = p / tot[:, None]
+        if probabilities:
+            prob[rows, t, :] = p / tot[:, None]
         cdf = np.cumsum(p, axis=1)
         u = rng.random(Pn) * tot
         choice = np.minimum((cdf <= u[:, None]).sum(axis=1), M) - 1
@@ -951,7 +958,7 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                              clutter_density=clutter_density, gate_chi2=params.gate_chi2,
                              order=order, allowed=allowed,
                              strongest_first=params.order == "strongest",
-                             distinct=pred.distinct)
+                             distinct=pred.distinct, probabilities=False)
     logw = pred.log_weight + sa.log_increment
     top = logw.max()
     logw = logw - (top + np.log(np.exp(logw - top).sum()))

@@ -1,0 +1,70 @@
+"""RBMC-DAF's fast paths give bit-identical results to the general ones."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from crowdscan.tracking.rbmcdaf import (
+    RBMCDAFParams,
+    _classes,
+    init_particles,
+    rbmcdaf_step,
+    sample_associations,
+)
+
+
+def _problem(seed: int, n_p: int, n_t: int, n_m: int
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    mean = np.concatenate([rng.uniform(0, 1, (n_p, n_t, 2)), rng.normal(0, 1, (n_p, n_t, 2))],
+                          axis=2)
+    cov = np.broadcast_to(np.diag([0.05, 0.05, 0.1, 0.1]), (n_p, n_t, 4, 4)).copy()
+    z = rng.uniform(0, 1, (n_m, 2))
+    R = np.broadcast_to(np.eye(2) * 0.01, (n_m, 2, 2)).copy()
+    return mean, cov, z, R
+
+
+@pytest.mark.parametrize(("n_t", "n_m"), [(1, 1), (2, 1), (3, 2), (4, 5)])
+def test_one_order_path_matches_per_particle_orders(n_t: int, n_m: int) -> None:
+    mean, cov, z, R = _problem(n_t * 10 + n_m, 30, n_t, n_m)
+    order = np.random.default_rng(1).permutation(n_t)
+    fast = sample_associations(mean, cov, z, R, np.random.default_rng(7), gate_chi2=20.0,
+                               order=order)
+    # every particle with the same order: the general loop, one draw per target
+    slow = sample_associations(mean, cov, z, R, np.random.default_rng(7), gate_chi2=20.0,
+                               order=np.broadcast_to(order, (30, n_t)).copy())
+    assert fast.assoc.tobytes() == slow.assoc.tobytes()
+    assert fast.log_increment.tobytes() == slow.log_increment.tobytes()
+    assert fast.prob.tobytes() == slow.prob.tobytes()
+    lean = sample_associations(mean, cov, z, R, np.random.default_rng(7), gate_chi2=20.0,
+                               order=order, probabilities=False)
+    assert lean.assoc.tobytes() == fast.assoc.tobytes()
+    assert lean.log_increment.tobytes() == fast.log_increment.tobytes()
+    assert lean.prob.shape == (30, n_t, 0)
+
+
+def test_classes_groups_equal_labels() -> None:
+    label = np.array([5, 2, 5, 9, 2, 2])
+    first, inverse = _classes(label, 10)
+    assert inverse.tolist() == [1, 0, 1, 2, 0, 0]
+    assert (label[first[inverse]] == label).all()
+
+
+def test_step_carries_true_copies() -> None:
+    rng = np.random.default_rng(3)
+    mean = np.array([[0.0, 0.0, 1.0, 0.0], [0.3, 0.0, -1.0, 0.0]])
+    cov = np.broadcast_to(np.diag([0.02, 0.02, 0.2, 0.2]), (2, 4, 4)).copy()
+    ps = init_particles(mean, cov, 64, 0)
+    params = RBMCDAFParams()
+    for k in range(1, 8):
+        z = np.array([[0.033 * k, 0.01], [0.3 - 0.033 * k, -0.01]])[: 1 + k % 2]
+        R = np.broadcast_to(np.eye(2) * 0.01, (z.shape[0], 2, 2))
+        res = rbmcdaf_step(ps, k * 33_000_000, z, R, q=0.5, rng=rng, params=params,
+                           reference=mean, moments=False)
+        ps = res.particles
+        assert ps.distinct is not None
+        first, inverse = ps.distinct
+        rep = first[inverse]
+        assert ps.mean[rep].tobytes() == ps.mean.tobytes()
+        assert ps.cov[rep].tobytes() == ps.cov.tobytes()
