@@ -406,8 +406,15 @@ def _classes(label: IntArray, n_labels: int) -> tuple[IntArray, IntArray]:
 
     Particles with one label are copies (the caller knows why); ``first``
     holds one particle per label present, ``inverse`` each particle's entry.
-    Labels from a small range: a table instead of a sort.
+    Labels from a small range: a table instead of a sort; from a range much
+    larger than the particles (the (parent, hypothesis) codes of a group of
+    4 with 5 measurements span 6⁴ per parent), the sort — the table's cumsum
+    over the range was the cost.  Either way the labels present in
+    ascending order.
     """
+    if n_labels > 16 * label.size:
+        _, first_u, inverse_u = np.unique(label, return_index=True, return_inverse=True)
+        return first_u, inverse_u.reshape(-1)
     present = np.zeros(n_labels, dtype=bool)
     present[label] = True
     inverse: IntArray = (np.cumsum(present) - 1)[label]
