@@ -8,7 +8,7 @@ from scipy.spatial import cKDTree
 
 from crowdscan.tracking import kalman
 from crowdscan.tracking.likelihood import foot_noise
-from crowdscan.tracking.tracker import _nearest_within
+from crowdscan.tracking.tracker import _BRUTE_PAIRS, _nearest_within, _pair_finder
 
 
 def _gaussians(rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -86,3 +86,19 @@ def test_update_batch_equals_row_by_row(k: int) -> None:
         one_m, one_P = kalman.update(m[j:j + 1], P[j:j + 1], z[j:j + 1], R[j:j + 1])
         assert one_m.tobytes() == got_m[j:j + 1].tobytes()
         assert one_P.tobytes() == got_P[j:j + 1].tobytes()
+
+
+@pytest.mark.parametrize("n", [2, 40, 160])
+def test_pair_finder_matches_tree(n: int) -> None:
+    # 40 points: brute force; 160: the tree itself (n² > _BRUTE_PAIRS)
+    assert 40 * 40 <= _BRUTE_PAIRS < 160 * 160
+    rng = np.random.default_rng(n)
+    xy = rng.uniform(0.0, 4.0, (n, 2))
+    xy[1] = xy[0] + [0.3, 0.4]          # a pair at distance 0.5 (up to rounding)
+    query = _pair_finder(xy)
+    tree = cKDTree(xy)
+    for r in (0.0, 0.35, 0.5, float(np.hypot(0.3, 0.4)), 0.8):
+        got = query(r)
+        assert got.shape[1] == 2 and np.all(got[:, 0] < got[:, 1])
+        want = tree.query_pairs(r, output_type="ndarray")
+        assert sorted(map(tuple, got.tolist())) == sorted(map(tuple, want.tolist()))

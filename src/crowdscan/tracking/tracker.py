@@ -100,7 +100,7 @@ otherwise ``P_D = p_detect``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -823,14 +823,16 @@ class Tracker:
         n = len(self)
         if n < 2 or p.merge_distance <= 0:
             return
-        tree = cKDTree(self.mean[:, 0:2])
         found: dict[float, IntArray] = {}
+        # every use of the pairs below is symmetric in a pair's two tracks and
+        # independent of the pairs' order (the brute-force finder's differs)
+        query = _pair_finder(self.mean[:, 0:2])
 
         def close_pairs(radius: float) -> IntArray:
-            # one tree and one query per distinct radius (the positions do not
-            # change within this method; inline_distance = duplicate_radius by default)
+            # one query per distinct radius (the positions do not change within
+            # this method; inline_distance = duplicate_radius by default)
             if radius not in found:
-                found[radius] = tree.query_pairs(radius, output_type="ndarray")
+                found[radius] = query(radius)
             return found[radius]
 
         pairs = self._comoving(close_pairs(p.merge_distance))
@@ -977,6 +979,38 @@ def _nearest_within(pts: FloatArray, ref: FloatArray, r: float) -> tuple[IntArra
         return owner, ok
     dist, owner = cKDTree(ref).query(pts, distance_upper_bound=r)
     return owner, np.isfinite(dist)
+
+
+def _pair_finder(xy: FloatArray) -> Callable[[float], IntArray]:
+    """``query(r)``: the ``(K, 2)`` index pairs ``i < j`` of ``xy`` (``(N, 2)``) within ``r``.
+
+    The pairs are those of ``cKDTree(xy).query_pairs(r)`` (distance ≤ ``r``),
+    in no particular order.
+    """
+    n = xy.shape[0]
+    if n * n > _BRUTE_PAIRS:
+        tree = cKDTree(xy)
+
+        def query_tree(radius: float) -> IntArray:
+            out: IntArray = tree.query_pairs(radius, output_type="ndarray")
+            return out
+
+        return query_tree
+    # a few dozen tracks: every pair's squared distance once, as the tree sums it
+    # (dx² + dy² ≤ r², the same floats) — building the tree cost more
+    px, py = xy[:, 0].copy(), xy[:, 1].copy()
+    d2 = np.subtract.outer(px, px)
+    dy = np.subtract.outer(py, py)
+    d2 *= d2
+    dy *= dy
+    d2 += dy
+
+    def query_brute(radius: float) -> IntArray:
+        i, j = (d2 <= radius * radius).nonzero()
+        upper = i < j
+        return np.stack((i.compress(upper), j.compress(upper)), axis=1)
+
+    return query_brute
 
 
 def _centroids(owner: IntArray, pts: FloatArray, count: IntArray, rows: IntArray
