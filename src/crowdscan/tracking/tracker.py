@@ -887,15 +887,17 @@ class Tracker:
         # walked as a close couple for long each have a history of their own
         age = now - np.maximum(self.born_ns[i], self.born_ns[j])
         young = age < self.params.inline_age * NS_PER_S
-        pairs, i, j = pairs[young], i[young], j[young]
-        vi, vj = self.mean[i, 2:4], self.mean[j, 2:4]
+        pairs, i, j = pairs.compress(young, axis=0), i.compress(young), j.compress(young)
+        # each track's row by one take along axis 0 (2-D fancy indexing costs more)
+        mi, mj = self.mean.take(i, axis=0), self.mean.take(j, axis=0)
+        vi, vj = mi[:, 2:4], mj[:, 2:4]
         v = 0.5 * (vi + vj)
         speed = np.hypot(v[:, 0], v[:, 1])
         agree = np.einsum("ki,ki->k", vi, vj) > math.sqrt(0.5) * np.hypot(*vi.T) * np.hypot(*vj.T)
-        d = self.mean[i, 0:2] - self.mean[j, 0:2]
+        d = mi[:, 0:2] - mj[:, 0:2]
         across = np.abs(d[:, 0] * v[:, 1] - d[:, 1] * v[:, 0]) / np.maximum(speed, 1e-9)
-        out: IntArray = pairs[agree & (speed >= self.params.heading_speed)
-                              & (across < self.params.inline_across)]
+        out: IntArray = pairs.compress(agree & (speed >= self.params.heading_speed)
+                                       & (across < self.params.inline_across), axis=0)
         return out
 
     def _comoving(self, pairs: IntArray) -> IntArray:
@@ -911,9 +913,10 @@ class Tracker:
             # the hit-starved-duplicate rule cannot hit them
             return pairs
         i, j = pairs[:, 0], pairs[:, 1]
-        dv = self.mean[i, 2:4] - self.mean[j, 2:4]
+        dv = self.mean.take(i, axis=0)[:, 2:4] - self.mean.take(j, axis=0)[:, 2:4]
         both = (self.status[i] == _CONFIRMED) & (self.status[j] == _CONFIRMED)
-        out: IntArray = pairs[~both | (np.einsum("ki,ki->k", dv, dv) < limit * limit)]
+        out: IntArray = pairs.compress(~both | (np.einsum("ki,ki->k", dv, dv) < limit * limit),
+                                       axis=0)
         return out
 
     def _delete_tentative(self) -> None:
