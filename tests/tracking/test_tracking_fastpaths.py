@@ -95,7 +95,7 @@ def test_pair_finder_matches_tree(n: int) -> None:
     rng = np.random.default_rng(n)
     xy = rng.uniform(0.0, 4.0, (n, 2))
     xy[1] = xy[0] + [0.3, 0.4]          # a pair at distance 0.5 (up to rounding)
-    query = _pair_finder(xy)
+    query = _pair_finder(xy, 0.8)
     tree = cKDTree(xy)
     for r in (0.0, 0.35, 0.5, float(np.hypot(0.3, 0.4)), 0.8):
         got = query(r)

@@ -826,11 +826,12 @@ class Tracker:
         found: dict[float, IntArray] = {}
         # every use of the pairs below is symmetric in a pair's two tracks and
         # independent of the pairs' order (the brute-force finder's differs)
-        query = _pair_finder(self.mean[:, 0:2])
+        query = _pair_finder(self.mean[:, 0:2],
+                             max(p.merge_distance, p.inline_distance, p.duplicate_radius))
 
         def close_pairs(radius: float) -> IntArray:
             # one query per distinct radius (the positions do not change within
-            # this method; inline_distance = duplicate_radius by default)
+            # this method)
             if radius not in found:
                 found[radius] = query(radius)
             return found[radius]
@@ -984,11 +985,11 @@ def _nearest_within(pts: FloatArray, ref: FloatArray, r: float) -> tuple[IntArra
     return owner, np.isfinite(dist)
 
 
-def _pair_finder(xy: FloatArray) -> Callable[[float], IntArray]:
+def _pair_finder(xy: FloatArray, max_radius: float) -> Callable[[float], IntArray]:
     """``query(r)``: the ``(K, 2)`` index pairs ``i < j`` of ``xy`` (``(N, 2)``) within ``r``.
 
     The pairs are those of ``cKDTree(xy).query_pairs(r)`` (distance ≤ ``r``),
-    in no particular order.
+    in no particular order, for any ``r ≤ max_radius``.
     """
     n = xy.shape[0]
     if n * n > _BRUTE_PAIRS:
@@ -1007,11 +1008,17 @@ def _pair_finder(xy: FloatArray) -> Callable[[float], IntArray]:
     d2 *= d2
     dy *= dy
     d2 += dy
+    # the pairs within the largest radius once; a query then only filters them
+    # (the scan of the whole matrix was each query's cost)
+    i, j = (d2 <= max_radius * max_radius).nonzero()
+    upper = i < j
+    i, j = i.compress(upper), j.compress(upper)
+    within = np.stack((i, j), axis=1)
+    pair_d2 = d2.reshape(-1).take(i * n + j)
 
     def query_brute(radius: float) -> IntArray:
-        i, j = (d2 <= radius * radius).nonzero()
-        upper = i < j
-        return np.stack((i.compress(upper), j.compress(upper)), axis=1)
+        out: IntArray = within.compress(pair_d2 <= radius * radius, axis=0)
+        return out
 
     return query_brute
 
