@@ -79,20 +79,30 @@ def world_points(
     if not beams:
         return Points.empty()
     local = np.concatenate(directions) * np.concatenate(ranges)[:, None]   # (r cos a, r sin a)
+    maps = [pose_arrays(pose) for pose in poses]
+    return _to_world(local, [rot_t for rot_t, _ in maps], counts,
+                     np.array([t for _, t in maps]), np.array(index, dtype=np.int64),
+                     np.concatenate(beams))
+
+
+def _to_world(local: FloatArray, rotations: Sequence[FloatArray], counts: Sequence[int],
+              translations: FloatArray, index: IntArray, beam: IntArray) -> Points:
+    """Points of scanner-frame ``local`` (N, 2) made of runs of ``counts`` rows, one per scanner.
+
+    Run ``k`` is mapped by ``p @ rotations[k] + translations[k]`` (the Rᵀ, t of
+    :func:`~crowdscan.geometry.pose_arrays`) and gets scanner index ``index[k]``;
+    ``beam`` (N,) is each row's beam.  The arrays are fresh and of the right
+    dtypes (``nonzero`` gives int64 beams), so Points takes them without copies.
+    """
     xy = np.empty_like(local)
-    translations = []
     start = 0
-    for pose, n in zip(poses, counts, strict=True):
-        rot_t, t = pose_arrays(pose)
+    for rot_t, n in zip(rotations, counts, strict=True):
         np.matmul(local[start:start + n], rot_t, out=xy[start:start + n])
-        translations.append(t)
         start += n
-    xy += np.repeat(np.array(translations), counts, axis=0)
+    xy += np.repeat(translations, counts, axis=0)
     if not np.isfinite(xy).all():   # finite ranges can still overflow
         raise InputError("points.xy: contains non-finite coordinates")
-    # fresh arrays of the right dtypes (nonzero gives int64 beams): no copies for Points
-    return Points._owned(xy, np.repeat(np.array(index, dtype=np.int64), counts),
-                         np.concatenate(beams))
+    return Points._owned(xy, np.repeat(index, counts), beam)
 
 
 class FrameLayout:
@@ -126,8 +136,9 @@ class FrameLayout:
         self.stops: IntArray = self.starts + np.array(n, dtype=np.int64)
         self.directions: FloatArray = (np.concatenate([s.directions for s in self.scanners])
                                        if self.scanners else np.zeros((0, 2)))
-        self.maps = [pose_arrays(s.pose) for s in self.scanners]
-        self.translations: FloatArray = np.array([t for _, t in self.maps]).reshape(-1, 2)
+        maps = [pose_arrays(s.pose) for s in self.scanners]
+        self.rotations = [rot_t for rot_t, _ in maps]
+        self.translations: FloatArray = np.array([t for _, t in maps]).reshape(-1, 2)
         self.index: IntArray = np.array([scanner_index[s.name] for s in self.scanners],
                                         dtype=np.int64)
 
@@ -149,18 +160,9 @@ class FrameLayout:
         beam = (mask & np.isfinite(ranges)).nonzero()[0]
         local = self.directions.take(beam, 0) * ranges.take(beam)[:, None]
         ends = np.searchsorted(beam, self.stops).tolist()
-        xy = np.empty_like(local)
-        counts = []
-        start = 0
-        for (rot_t, _), end in zip(self.maps, ends, strict=True):
-            np.matmul(local[start:end], rot_t, out=xy[start:end])
-            counts.append(end - start)
-            start = end
-        xy += np.repeat(self.translations, counts, axis=0)
-        if not np.isfinite(xy).all():   # finite ranges can still overflow
-            raise InputError("points.xy: contains non-finite coordinates")
-        return Points._owned(xy, np.repeat(self.index, counts),
-                             beam - np.repeat(self.starts, counts))
+        counts = [end - start for start, end in zip([0, *ends[:-1]], ends, strict=True)]
+        return _to_world(local, self.rotations, counts, self.translations, self.index,
+                         beam - np.repeat(self.starts, counts))
 
 
 # -- the foreground points file -------------------------------------------------------------
