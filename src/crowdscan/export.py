@@ -47,8 +47,6 @@ __all__ = ["ExportSummary", "export_mcap", "load_tracks"]
 
 TRACKS_TOPIC = "/crowdscan/tracks"
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
-LASERSCAN = "sensor_msgs/msg/LaserScan"
-TFMESSAGE = "tf2_msgs/msg/TFMessage"
 
 
 @dataclass(frozen=True)
@@ -112,6 +110,9 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
     from rosbags.typesys import Stores, get_typestore
 
     from crowdscan.io.rosbag import (
+        LASERSCAN,
+        TF_STATIC,
+        TFMESSAGE,
         laserscan_message,
         mcap_writer,
         open_recording,
@@ -191,7 +192,7 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
         t_stamps, t_starts = np.unique(tracks.stamp_ns, return_index=True)
         t_stops = np.r_[t_starts[1:], len(tracks)]
         counts: dict[str, int] = {s.name: 0 for s in rec.scanners}
-        counts["/tf_static"] = 0
+        counts[TF_STATIC] = 0
         counts[TRACKS_TOPIC] = 0
         first_ns: int | None = None
         last_ns: int | None = None
@@ -232,9 +233,9 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
                     tf = [s for s in rec.scanners if s.frame_id != rec.fixed_frame]
                     if tf:
                         msg = tf_static_message(store, tf, rec.fixed_frame, t0)
-                        conn = writer.add_connection("/tf_static", TFMESSAGE, typestore=store)
+                        conn = writer.add_connection(TF_STATIC, TFMESSAGE, typestore=store)
                         writer.write(conn, t0, store.serialize_cdr(msg, TFMESSAGE))
-                        counts["/tf_static"] += 1
+                        counts[TF_STATIC] += 1
                     tf_written = True
                 sc = scan.scanner
                 writer.write(conns[sc.name], scan.stamp_ns,
