@@ -1015,7 +1015,6 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     if params.report == "mode":
         # the joint hypothesis with the most weight among the particles' draws:
         # per-target marginals can combine into an assignment no particle holds
-        T_, base = sa.assoc.shape[1], zz.shape[0] + 1
         if direct:
             # few possible hypotheses: the weights summed per code directly (a
             # bincount adds them particle by particle, as on unique's inverse),
@@ -1023,10 +1022,10 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
             # among unique's sorted codes)
             mass = np.bincount(code, weights=np.exp(logw))
             c = int(mass.argmax())
-            best = np.array([(c // base**t) % base - 1 for t in range(T_)], dtype=np.int64)
-        elif T_ * np.log2(max(base, 2)) < 62:
+            best = np.array([(c // width**t) % width - 1 for t in range(n_t)], dtype=np.int64)
+        elif n_t * np.log2(max(width, 2)) < 62:
             # each hypothesis as one integer: a 1-D unique is far cheaper than axis=0
-            code = (sa.assoc + 1) @ (base ** np.arange(T_, dtype=np.int64))
+            code = (sa.assoc + 1) @ (width ** np.arange(n_t, dtype=np.int64))
             ucode, first, inv = np.unique(code, return_index=True, return_inverse=True)
             mass = np.bincount(inv.reshape(-1), weights=np.exp(logw), minlength=ucode.size)
             best = sa.assoc[first[int(np.argmax(mass))]].astype(np.int64)
