@@ -450,7 +450,7 @@ class Accumulator:
         # the kernel's half-width, once (a property computed on every access)
         self._r = r = p.radius_cells
         # squared cell distance → kernel weight, over the truncated square kernel
-        self._w_table = np.exp(-0.5 * np.arange(2 * r * r + 1) * (p.cell / p.h) ** 2)
+        w_table = np.exp(-0.5 * np.arange(2 * r * r + 1) * (p.cell / p.h) ** 2)
         # the same weights (and whether within peak_radius) by a pair's offset index
         # dx · (2r + 1) + (dy + r) of _pairs: one gather per pair, no d2 to compute.
         # The index lies in [−r(2r + 1), (r + 1)(2r + 1)); negative ones wrap
@@ -459,7 +459,7 @@ class Accumulator:
         d2 = dx * dx + (dyr - r) ** 2
         slot = dx * (2 * r + 1) + dyr
         self._w_offset = np.empty(slot.size)
-        self._w_offset[slot] = self._w_table[d2]
+        self._w_offset[slot] = w_table[d2]
         rp = p.peak_radius / p.cell
         self._near_offset = np.empty(slot.size, bool)
         self._near_offset[slot] = d2 <= rp * rp
@@ -725,8 +725,8 @@ class Accumulator:
         ``window`` seconds, and that stale maximum — behind the walker by a
         step — is dropped as soon as no recent return supports it.  And the
         cost is ``O(Q · k)`` for ``Q`` candidates with ``k`` occupied cells
-        within the kernel's support each (found by :func:`key_pairs` on the
-        sorted keys): it follows the number of points, whatever the floor's
+        within the kernel's support each (found by binary searches on the
+        sorted keys, as in :func:`key_pairs`): it follows the number of points, whatever the floor's
         area.  An occlusion shorter than ``recent``
         keeps a stance foot's maximum alive.
         """
@@ -750,11 +750,12 @@ class Accumulator:
         rp = p.peak_radius / p.cell
         if int(rp) <= r:
             # every pair within peak_radius is among the density's pairs: no second
-            # search.  Cells of the window that are no candidate never win (−inf);
-            # one that beats a candidate above the threshold is above it too.
-            # the candidates' cells in the window: each candidate is an occupied
-            # cell, whose pair with itself (offset r) is its one pair in row dx = 0
-            # ordered by query, whichever search found the pairs
+            # search.  Each candidate is an occupied cell, whose pair with itself
+            # (offset r) is its one pair in row dx = 0, ordered by query whichever
+            # search found the pairs: so its cell in the window.  Window cells that
+            # are no query get −inf and never win; a query below the threshold keeps
+            # its raw value, and one that beats a candidate above the threshold is
+            # above it too.
             pos = cj[(offset == r).nonzero()[0]]
             value = np.full(self._keys.size, -np.inf)
             value[pos] = raw
