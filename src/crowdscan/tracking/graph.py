@@ -152,8 +152,8 @@ def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
         return empty, empty.copy(), np.zeros(0)
     share = params.link_shared_measurements and gated is not None and gated.size > 0
     if params.gate_sigma == 0.0 and not share:
-        # every region has the same radius: a k-d tree finds the close pairs
-        # in O(T log T) instead of the T × T distance matrix
+        # every region has the same radius: the close pairs by one distance test
+        # (a T × T matrix for a few dozen targets, a k-d tree in O(T log T) above)
         reach = 2.0 * params.region_radius + params.link_distance
         r = float(np.nextafter(reach, 0.0))
         if T <= _BRUTE_TARGETS:

@@ -790,14 +790,14 @@ class Tracker:
         if not tent.size:
             return
         score = self.score.take(tent)
-        by_score = (score >= p.confirm_score) & (self.steps.take(tent) >= p.min_confirm_hits)
+        scored = score >= p.confirm_score
+        by_score = scored & (self.steps.take(tent) >= p.min_confirm_hits)
         if p.confirm_stationary > 0:
             # a person standing from the start lands no second foot: a track that has
             # lived long enough on keep-alive support with a confirming score
             wait = np.where(self._fast_confirm(tent),
                             p.confirm_stationary / self._start_speedup(), p.confirm_stationary)
-            by_score |= (now - self.born_ns.take(tent) >= wait * NS_PER_S) & (
-                score >= p.confirm_score)
+            by_score |= (now - self.born_ns.take(tent) >= wait * NS_PER_S) & scored
         self.status[tent.compress(by_score)] = _CONFIRMED
 
     def _fast_confirm(self, rows: IntArray) -> BoolArray:
@@ -823,19 +823,10 @@ class Tracker:
         n = len(self)
         if n < 2 or p.merge_distance <= 0:
             return
-        found: dict[float, IntArray] = {}
         # every use of the pairs below is symmetric in a pair's two tracks and
         # independent of the pairs' order (the brute-force finder's differs)
-        query = _pair_finder(self.mean[:, 0:2],
-                             max(p.merge_distance, p.inline_distance, p.duplicate_radius))
-
-        def close_pairs(radius: float) -> IntArray:
-            # one query per distinct radius (the positions do not change within
-            # this method)
-            if radius not in found:
-                found[radius] = query(radius)
-            return found[radius]
-
+        close_pairs = _pair_finder(self.mean[:, 0:2],
+                                   max(p.merge_distance, p.inline_distance, p.duplicate_radius))
         pairs = self._comoving(close_pairs(p.merge_distance))
         if self._foot and p.inline_distance > p.merge_distance:
             pairs = np.concatenate([pairs, self._inline(close_pairs(p.inline_distance), now)])
