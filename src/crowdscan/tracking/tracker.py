@@ -68,8 +68,9 @@ A step (:meth:`Tracker.step`)
    (``Z_coherency`` ≈ floor) subtracts; a frame without any support adds
    ``ln(1 − P_D)``.  A tentative track is confirmed when its score reaches
    ``confirm_score`` with at least ``min_confirm_hits`` measurements — i.e.
-   on coherent support, not on a count (SPEC.md §5.6a) — or, for a person
-   standing from the start, when it is ``confirm_stationary`` seconds old and
+   on coherent support, not on a count (SPEC.md §5.6a) — or when it is
+   ``confirm_stationary`` seconds old (``start_confirm`` for a person there
+   from the start or a track that has walked ``walk_distance``) and
    keep-alive support (``support_rate`` per second, optionally only in frames
    that show both feet, ``stand_feet``) has brought the score to
    ``confirm_score``.  The
