@@ -80,11 +80,18 @@ def test_observe_batch_equals_particle_by_particle() -> None:
         ps, t = sets[key], key.index(i)
         z[k] = ps.mean[k % ps.n_particles, t, 0:2] + 0.05 * rng.normal(size=2)
     R = np.broadcast_to(0.02 * np.eye(2), (ids.size, 2, 2)).copy()
-    post = rng.normal(size=(ids.size, 4))
+    track_m = rng.normal(size=(ids.size, 4))
+    track_c = np.broadcast_to(np.diag([0.05, 0.05, 0.3, 0.3]), (ids.size, 4, 4)).copy()
     ja = JointAssociation(rng=np.random.default_rng(0))
     ja.sets = dict(sets)
     ja._returned = {key: np.zeros((len(key), 4)) for key in sets}
-    ja.observe(ids, z, R, lead=LEAD, q=Q, stamp_ns=now, posterior=post)
+    post, post_cov = ja.observe(ids, z, R, lead=LEAD, q=Q, stamp_ns=now, mean=track_m,
+                                cov=track_c)
+    # the caller's rows, updated in the particles' batch, are bit for bit their own
+    # update
+    want_m, want_c = kalman.update_lagged(track_m, track_c, z, R, LEAD)
+    assert post.tobytes() == want_m.tobytes()
+    assert post_cov.tobytes() == want_c.tobytes()
     took = 0
     for key, ps in sets.items():
         obs = {key.index(i): (z[k], R[k]) for k, i in enumerate(ids.tolist()) if i in key}
@@ -118,14 +125,15 @@ def test_observe_one_set_at_a_time_equals_the_batch() -> None:
     ids = np.array([1, 3, 5, 4])
     z = rng.normal(size=(4, 2))
     R = np.broadcast_to(0.05 * np.eye(2), (4, 2, 2)).copy()
-    post = np.zeros((4, 4))
+    track_m = np.zeros((4, 4))
+    track_c = np.broadcast_to(np.eye(4), (4, 4, 4)).copy()
     batch = JointAssociation(rng=np.random.default_rng(0))
     batch.sets = dict(sets)
-    batch.observe(ids, z, R, lead=LEAD, q=Q, stamp_ns=now, posterior=post)
+    batch.observe(ids, z, R, lead=LEAD, q=Q, stamp_ns=now, mean=track_m, cov=track_c)
     for key, ps in sets.items():
         alone = JointAssociation(rng=np.random.default_rng(0))
         alone.sets = {key: ps}
-        alone.observe(ids, z, R, lead=LEAD, q=Q, stamp_ns=now, posterior=post)
+        alone.observe(ids, z, R, lead=LEAD, q=Q, stamp_ns=now, mean=track_m, cov=track_c)
         assert alone.sets[key].mean.tobytes() == batch.sets[key].mean.tobytes()
         assert alone.sets[key].cov.tobytes() == batch.sets[key].cov.tobytes()
 

@@ -129,8 +129,12 @@ def test_observe_conditions_particles_and_keeps_the_group() -> None:
     assert key == (4, 5)
     body = np.array([[0.13, 0.0]])
     Rb = np.eye(2)[None] * 0.0225
-    post = kalman.update(r.mean[:1], r.cov[:1], body, Rb)[0]
-    ja.observe([4], body, Rb, lead=0.0, q=0.5, stamp_ns=NS_PER_S // 10, posterior=post)
+    post, post_cov = ja.observe([4], body, Rb, lead=0.0, q=0.5, stamp_ns=NS_PER_S // 10,
+                                mean=r.mean[:1], cov=r.cov[:1])
+    # the caller's rows get the plain Kalman update
+    want_post = kalman.update_lagged(r.mean[:1], r.cov[:1], body, Rb, 0.0)
+    assert post.tobytes() == want_post[0].tobytes()
+    assert post_cov.tobytes() == want_post[1].tobytes()
     after = ja.sets[key]
     # a particle gives the body centre to target 4 only if 4 is its target
     # nearest to it (the other particles hold the swapped labelling)

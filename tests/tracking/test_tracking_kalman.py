@@ -76,6 +76,25 @@ def test_batched_matches_textbook_per_target() -> None:
     np.testing.assert_allclose(kalman.predictive_likelihood(pm, pP, z, R), np.exp(ll))
 
 
+def test_lagged_update_is_the_update_with_h_of_the_past_position() -> None:
+    # z measures x_pos - lag * x_vel: the textbook update with H = [I, -lag I]
+    rng = np.random.default_rng(4)
+    n, lag = 5, 0.12
+    means = rng.normal(size=(n, 4))
+    L = rng.normal(size=(n, 4, 4))
+    covs = L @ np.swapaxes(L, -1, -2) + 0.1 * np.eye(4)
+    z = rng.normal(size=(n, 2))
+    R = np.broadcast_to(0.03 * np.eye(2), (n, 2, 2))
+    um, uP = kalman.update_lagged(means, covs, z, R, lag)
+    H = np.hstack([np.eye(2), -lag * np.eye(2)])
+    for i in range(n):
+        S = H @ covs[i] @ H.T + R[i]
+        K = covs[i] @ H.T @ np.linalg.inv(S)
+        np.testing.assert_allclose(um[i], means[i] + K @ (z[i] - H @ means[i]),
+                                   rtol=1e-9, atol=1e-11)
+        np.testing.assert_allclose(uP[i], (np.eye(4) - K @ H) @ covs[i], rtol=1e-8, atol=1e-10)
+
+
 def test_two_batch_axes_pairs_and_no_mutation() -> None:
     rng = np.random.default_rng(2)
     means = rng.normal(size=(3, 5, 4))  # particles × targets

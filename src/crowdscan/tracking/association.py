@@ -229,13 +229,15 @@ class AssociationStrategy(Protocol):
         ...
 
     def observe(self, ids: IntArray, z: FloatArray, R: FloatArray, *, lead: float, q: float,
-                posterior: FloatArray) -> None:
+                mean: FloatArray, cov: FloatArray) -> tuple[FloatArray, FloatArray]:
         """A further measurement of known origin after :meth:`associate`.
 
         ``z[k]`` (noise ``R[k]``) measures the body centre of track ``ids[k]``,
-        which is the state moved back by ``lead`` seconds; ``posterior[k]`` is
-        the tracker's mean after it.  A stateful strategy conditions its
-        internal beliefs on it too.
+        which is the state moved back by ``lead`` seconds; ``mean[k], cov[k]``
+        are that track's Gaussian now.  Returns the tracks' posteriors (the
+        Kalman update of :func:`kalman.update_lagged`), as :meth:`associate`
+        returns its own; a stateful strategy conditions its internal beliefs
+        on the measurements too.
         """
         ...
 
@@ -298,8 +300,9 @@ class IndependentMAP:
         """Stateless: nothing to forget."""
 
     def observe(self, ids: IntArray, z: FloatArray, R: FloatArray, *, lead: float, q: float,
-                posterior: FloatArray) -> None:
-        """Stateless: the tracker's own update is all there is."""
+                mean: FloatArray, cov: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The tracks' Kalman update; stateless, so that is all there is."""
+        return kalman.update_lagged(mean, cov, z, R, lead)
 
 
 def result_from_assignment(problem: AssociationProblem, pairs: GatedPairs,

@@ -409,6 +409,33 @@ def update(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
     return new_m, new_P
 
 
+def update_lagged(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike, lag: float
+                  ) -> tuple[FloatArray, FloatArray]:
+    """Kalman update with a measurement of where the position was ``lag`` seconds ago.
+
+    Parameters
+    ----------
+    mean, cov, z, R
+        As in :func:`update`; ``z`` measures ``H F(−lag) x``.
+    lag : float
+        Seconds (e.g. the tracker's ``foot_lead``: its state leads the body).
+
+    Returns
+    -------
+    mean : (..., 4) ndarray
+    cov : (..., 4, 4) ndarray
+
+    Notes
+    -----
+    The update is done on ``F(−lag) x, F(−lag) P F(−lag)ᵀ`` with ``H = [I 0]``
+    and mapped back by ``F(lag)``: a linear map without process noise, so
+    exact (``F(lag) F(−lag) = I``).
+    """
+    m, P = predict(mean, cov, -lag, 0.0)
+    m, P = update(m, P, z, R)
+    return predict(m, P, lag, 0.0)
+
+
 def initial_covariance(pos_var: ArrayLike, vel_var: float) -> FloatArray:
     """A birth covariance: position block from the measurement, velocity ``vel_var I``.
 

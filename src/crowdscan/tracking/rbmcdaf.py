@@ -1543,8 +1543,10 @@ class JointAssociation:
         self._pending = []
 
     def observe(self, ids: ArrayLike, z: ArrayLike, R: ArrayLike, *, lead: float, q: float,
-                stamp_ns: int, posterior: ArrayLike) -> None:
-        """Condition every group's particles on measurements of known origin.
+                stamp_ns: int, mean: ArrayLike, cov: ArrayLike
+                ) -> tuple[FloatArray, FloatArray]:
+        """Condition the caller's Gaussians and every group's particles on measurements
+        of known origin.
 
         ``z[k]`` measures the body centre of target ``ids[k]`` — the state
         moved back by ``lead`` seconds (exact: a linear map without process
@@ -1559,16 +1561,20 @@ class JointAssociation:
         lost people (one scanner at 10 Hz: MOTA 0.87 → 0.68).  The
         nearest-target rule, against updating every particle: two scanners at
         40 Hz MOTA 0.86 → 0.92, ``hall`` seed 2 13 → 11 ID switches.
-        ``posterior[k]`` is the caller's mean after the same update, which is
-        what the next :meth:`step` compares with.
+        ``mean[k], cov[k]`` are the caller's Gaussian of ``ids[k]``; their
+        update (:func:`kalman.update_lagged`) is returned — ``(K, 4)`` means and
+        ``(K, 4, 4)`` covariances — and its means are what the next
+        :meth:`step` compares with.  The caller's rows and the particles' take
+        their Kalman updates in one batch (row by row the same numbers).
         """
-        if not self.sets:
-            return
-        id_list = np.asarray(ids, dtype=np.int64).reshape(-1).tolist()
-        row_of = {i: k for k, i in enumerate(id_list)}
+        mm = np.asarray(mean, dtype=np.float64).reshape(-1, 4)
+        cc = np.asarray(cov, dtype=np.float64).reshape(-1, 4, 4)
         zz = np.asarray(z, dtype=np.float64).reshape(-1, 2)
         RR = np.asarray(R, dtype=np.float64).reshape(-1, 2, 2)
-        post = np.asarray(posterior, dtype=np.float64).reshape(-1, 4)
+        if not self.sets:
+            return kalman.update_lagged(mm, cc, zz, RR, lead)
+        id_list = np.asarray(ids, dtype=np.int64).reshape(-1).tolist()
+        row_of = {i: k for k, i in enumerate(id_list)}
         # One batch over all observed sets: the distinct particles of every set
         # (exact, see _distinct_particles) stacked as one table of Gaussian rows,
         # sets with equal dt adjacent; the per-set calls were the cost (2.5 sets a
@@ -1583,7 +1589,7 @@ class JointAssociation:
                 first, inverse = _distinct_of(ps)
                 todo.append((dt, key, ps, first, inverse, cols, [row_of[key[j]] for j in cols]))
         if not todo:
-            return
+            return kalman.update_lagged(mm, cc, zz, RR, lead)
         todo.sort(key=lambda item: item[0])            # stable: equal dt stay in set order
         tm = np.concatenate([ps.mean[first].reshape(-1, 4)
                              for _, _, ps, first, _, _, _ in todo])
@@ -1626,11 +1632,18 @@ class JointAssociation:
         d2 = np.sum((body[cand] - zt[:, None, :]) ** 2, axis=-1)      # (K, width)
         take = np.argmin(d2, axis=1) == np.array(col)
         if take.any():
-            # the body-centre update at −lead of the rows that take it
+            # the body-centre update of the caller's rows and of the particle rows
+            # that take it, one batch (three Kalman calls fewer than two batches)
             hit = np.array(obs)[take]
-            mo, co = kalman.predict(tm[hit], tc[hit], -lead, 0.0)
-            mo, co = kalman.update(mo, co, zt[take], RR[meas][take])
-            tm[hit], tc[hit] = kalman.predict(mo, co, lead, 0.0)
+            k = mm.shape[0]
+            um, uc = kalman.update_lagged(np.concatenate((mm, tm[hit])),
+                                          np.concatenate((cc, tc[hit])),
+                                          np.concatenate((zz, zt[take])),
+                                          np.concatenate((RR, RR[meas][take])), lead)
+            tm[hit], tc[hit] = um[k:], uc[k:]
+            post, post_cov = um[:k], uc[:k]
+        else:
+            post, post_cov = kalman.update_lagged(mm, cc, zz, RR, lead)
         for (_, key, ps, first, inverse, cols, rows), end, n in zip(todo, ends, n_rows,
                                                                       strict=True):
             shape = (first.size, ps.n_targets)
@@ -1643,6 +1656,7 @@ class JointAssociation:
                 before = before.copy()
                 before[cols] = post[rows]
                 self._returned[key] = before
+        return post, post_cov
 
     def _inherit(self, key: tuple[int, ...], mean: FloatArray, cov: FloatArray, stamp_ns: int,
                  q: float, prior: FloatArray | None, anchor: FloatArray | None
@@ -1780,11 +1794,11 @@ class RBMCDAF:
         self._last = None
 
     def observe(self, ids: IntArray, z: FloatArray, R: FloatArray, *, lead: float, q: float,
-                posterior: FloatArray) -> None:
-        """Condition the groups' particles on body-centre measurements (see
+                mean: FloatArray, cov: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The tracks' and the groups' particles' body-centre updates (see
         :meth:`JointAssociation.observe`)."""
-        self.joint.observe(ids, z, R, lead=lead, q=q, stamp_ns=self._clock_ns,
-                           posterior=posterior)
+        return self.joint.observe(ids, z, R, lead=lead, q=q, stamp_ns=self._clock_ns,
+                                  mean=mean, cov=cov)
 
     def associate(self, problem: AssociationProblem) -> AssociationResult:
         """Joint association for groups, independent MAP for singletons."""

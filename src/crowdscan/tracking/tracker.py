@@ -776,13 +776,11 @@ class Tracker:
             return
         centre = _centroids(owner, pts, cnt, rows)
         R = _isotropic(rows.size, p.body_sigma)
-        m, c = kalman.predict(self.mean.take(rows, axis=0), self.cov.take(rows, axis=0),
-                              -lead, 0.0)
-        m, c = kalman.update(m, c, centre, R)
-        m, self.cov[rows] = kalman.predict(m, c, lead, 0.0)
-        self.mean[rows] = m
-        # the posterior means are the new rows themselves (a fresh array, no gather)
-        self.association.observe(self.ids.take(rows), centre, R, lead=lead, q=p.q, posterior=m)
+        # the strategy updates the tracks (RBMC-DAF its groups' particles too, in
+        # the same batch of Kalman updates)
+        self.mean[rows], self.cov[rows] = self.association.observe(
+            self.ids.take(rows), centre, R, lead=lead, q=p.q,
+            mean=self.mean.take(rows, axis=0), cov=self.cov.take(rows, axis=0))
 
     def _confirm(self, now: int) -> None:
         p = self.params
