@@ -30,6 +30,14 @@ Scores: motmetrics CLEAR-MOT on every frame, a match within 0.5 m of the
 person's centre: MOTA, IDF1, ID switches; and ms per frame of the tracking
 step alone (detections given), as process CPU time (``time.process_time``:
 the machine is shared, and CPU time is what load does not inflate).
+
+Each tracker runs in a fresh worker process of its own (as ``pyperf`` does),
+given the sequence through a temporary pickle: none is timed in a heap shaped
+by the simulation, the pipeline run and the evaluation that made the
+sequence, or by the trackers before it.  Measured in one process after
+``--source pipeline`` had run, ours was ≈ 20 % slower (1.33–1.47 against
+1.06–1.25 ms per frame, interleaved runs); ``--in-process`` keeps that
+behaviour.
 """
 
 from __future__ import annotations
@@ -38,9 +46,13 @@ import argparse
 import datetime
 import json
 import math
+import pickle
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -280,6 +292,26 @@ def run_stonesoup(seq: Sequence, kind: str) -> dict[str, Any]:
     return out
 
 
+def run_tracker(seq: Sequence, name: str, seed: int) -> dict[str, Any]:
+    """One tracker on ``seq`` in this process: ``rbmcdaf``/``independent`` (ours) or
+    ``gnn``/``jpda`` (Stone Soup)."""
+    if name in ("rbmcdaf", "independent"):
+        return run_ours(seq, name, seed)
+    return run_stonesoup(seq, name)
+
+
+def run_isolated(seq_file: Path, name: str, seed: int) -> dict[str, Any]:
+    """:func:`run_tracker` in a fresh worker process (this script with ``--worker``)."""
+    cmd = [sys.executable, __file__, "--worker", name, "--sequence", str(seq_file),
+           "--seed", str(seed)]
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"peer_stonesoup worker {name!r} failed "
+                           f"(exit {done.returncode}): {done.stderr.strip()}")
+    out: dict[str, Any] = json.loads(done.stdout)
+    return out
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--source", choices=["pipeline", "synthetic"], default=None)
@@ -288,7 +320,15 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--trackers", default="rbmcdaf,independent,gnn,jpda")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--in-process", action="store_true",
+                    help="time every tracker in this process instead of a fresh worker each")
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--sequence", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.worker:
+        with open(args.sequence, "rb") as fh:
+            print(json.dumps(run_tracker(pickle.load(fh), args.worker, args.seed)))
+        return 0
     try:
         import stonesoup  # noqa: F401
     except ImportError:
@@ -307,12 +347,15 @@ def main(argv: list[str]) -> int:
            else synthetic(args.seconds, args.people, args.seed))
     n_new = int(sum(int(n.sum()) for n in seq.new))
     results = []
-    for name in args.trackers.split(","):
-        if name in ("rbmcdaf", "independent"):
-            results.append(run_ours(seq, name, args.seed))
-        else:
-            results.append(run_stonesoup(seq, name))
-        print(f"  {results[-1]}", file=sys.stderr, flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        seq_file = Path(tmp) / "sequence.pkl"
+        if not args.in_process:
+            with open(seq_file, "wb") as fh:
+                pickle.dump(seq, fh)
+        for name in args.trackers.split(","):
+            results.append(run_tracker(seq, name, args.seed) if args.in_process
+                           else run_isolated(seq_file, name, args.seed))
+            print(f"  {results[-1]}", file=sys.stderr, flush=True)
     ours = next((r for r in results if r["tracker"] == "crowdscan rbmcdaf"), None)
     if ours is not None:
         for r in results:
