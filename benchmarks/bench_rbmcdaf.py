@@ -116,8 +116,15 @@ def run_pipeline(sim: Any, frames: list[Any], association: str, seed: int = 0,
             "detections": detections}
 
 
-def pipeline_hall(seconds: float = 30.0, seed: int = 1) -> dict[str, Any]:
-    """The full legs pipeline on ``hall``, RBMC-DAF and independent: ms per frame by stage."""
+def pipeline_hall(seconds: float = 30.0, seed: int = 1, repeats: int = 3) -> dict[str, Any]:
+    """The full legs pipeline on ``hall``, RBMC-DAF and independent: ms per frame by stage.
+
+    Each association runs ``repeats`` times on a fresh pipeline (the outputs
+    are the same every time: seeded); ``ms_per_frame`` and the stages are
+    those of the fastest run, as ``timeit`` reports its best: the slower
+    runs were slowed by the other processes of the machine, and
+    ``ms_per_frame_runs`` lists them all.
+    """
     try:
         sim, frames = simulate_frames("hall", seconds, seed)
     except ImportError as err:  # pragma: no cover - the pipeline is part of the package
@@ -125,9 +132,11 @@ def pipeline_hall(seconds: float = 30.0, seed: int = 1) -> dict[str, Any]:
     people = int(np.bincount(np.unique(sim.gt.time, return_inverse=True)[1]).max())
     out: dict[str, Any] = {"seconds": seconds, "seed": seed, "people_at_once_max": people}
     for assoc in ("rbmcdaf", "independent"):
-        r = run_pipeline(sim, frames, assoc, seed)
-        r.pop("detections")
-        out[assoc] = r
+        runs = [run_pipeline(sim, frames, assoc, seed) for _ in range(repeats)]
+        best = min(runs, key=lambda r: r["ms_per_frame"])
+        best.pop("detections")
+        best["ms_per_frame_runs"] = [r["ms_per_frame"] for r in runs]
+        out[assoc] = best
     return out
 
 
