@@ -109,3 +109,21 @@ def test_connected_labels_equal_scipy() -> None:
                                       directed=False)
         # same partition (scipy also numbers by the smallest node)
         np.testing.assert_array_equal(ours, ref)
+
+
+def test_partition_lists_equal_components_and_groups() -> None:
+    # partition's Python lists (the step's fast path) against the array
+    # functions: the same labels and the members groups() makes of them, with
+    # few and many links (both union paths) and with the size cap splitting
+    from crowdscan.tracking.graph import partition
+
+    rng = np.random.default_rng(5)
+    for n, side, cap in ((1, 1.0, 8), (30, 6.0, 8), (50, 20.0, 8), (60, 3.0, 4),
+                         (400, 12.0, 8)):
+        mean, cov = _targets([tuple(p) for p in rng.uniform(0.0, side, (n, 2))])
+        p = GraphParams(max_group=cap)
+        labels, members = partition(mean, cov, p)
+        arr = components(mean, cov, p)
+        assert labels == arr.tolist()
+        assert members == [g.tolist() for g in groups(arr)]
+    assert partition(np.zeros((0, 4)), np.zeros((0, 4, 4)), GraphParams()) == ([], [])

@@ -227,6 +227,34 @@ def _capped_components(T: int, i: IntArray, j: IntArray, gap: FloatArray,
 _UNION_EDGES = 256
 
 
+def _union_find(n: int, i: IntArray, j: IntArray) -> tuple[list[int], list[list[int]]]:
+    """:func:`connected_labels` of a few edges as Python ints (see its notes), and the
+    nodes of each component, ascending, in label order."""
+    parent = list(range(n))
+    for a, b in zip(i.tolist(), j.tolist(), strict=True):  # one iteration per link
+        while parent[a] != a:
+            a = parent[a]
+        while parent[b] != b:
+            b = parent[b]
+        if a < b:
+            parent[b] = a
+        elif b < a:
+            parent[a] = b
+    # ascending: parent[k] <= k is already at its root, the smallest node of
+    # k's component, and roots are numbered in order
+    out = [0] * n
+    members: list[list[int]] = []
+    for k in range(n):
+        root = parent[k] = parent[parent[k]]
+        if root == k:
+            out[k] = len(members)
+            members.append([k])
+        else:
+            out[k] = lab = out[root]
+            members[lab].append(k)
+    return out, members
+
+
 def connected_labels(n: int, i: IntArray, j: IntArray) -> IntArray:
     """Connected components of an undirected graph given by its edge list.
 
@@ -254,28 +282,7 @@ def connected_labels(n: int, i: IntArray, j: IntArray) -> IntArray:
     sparse-matrix overhead.
     """
     if i.size <= _UNION_EDGES:
-        parent = list(range(n))
-        for a, b in zip(i.tolist(), j.tolist(), strict=True):  # one iteration per link
-            while parent[a] != a:
-                a = parent[a]
-            while parent[b] != b:
-                b = parent[b]
-            if a < b:
-                parent[b] = a
-            elif b < a:
-                parent[a] = b
-        # ascending: parent[k] <= k is already at its root, the smallest node of
-        # k's component, and roots are numbered in order
-        out = [0] * n
-        count = 0
-        for k in range(n):
-            root = parent[k] = parent[parent[k]]
-            if root == k:
-                out[k] = count
-                count += 1
-            else:
-                out[k] = out[root]
-        return np.array(out, dtype=np.int64)
+        return np.array(_union_find(n, i, j)[0], dtype=np.int64)
     lab = np.arange(n, dtype=np.int64)
     while True:
         old = lab.copy()
@@ -290,6 +297,55 @@ def connected_labels(n: int, i: IntArray, j: IntArray) -> IntArray:
     rank = (lab == np.arange(n, dtype=np.int64)).cumsum() - 1
     labels: IntArray = rank[lab].reshape(n)
     return labels
+
+
+def partition(mean: FloatArray, cov: FloatArray, params: GraphParams,
+              gated: BoolArray | None = None) -> tuple[list[int], list[list[int]]]:
+    """The (size-capped) connected components, as Python lists.
+
+    Parameters
+    ----------
+    mean : (T, 4) ndarray
+    cov : (T, 4, 4) ndarray
+    params : GraphParams
+    gated : (T, M) bool ndarray, optional
+        See :func:`correlation_edges`.
+
+    Returns
+    -------
+    labels : list of int
+        Component label ``0 … C−1`` of each target; every component has at
+        most ``params.max_group`` members and is connected in the graph.
+    members : list of list of int
+        The targets of each component, ascending, in label order (what
+        :func:`groups` makes of ``labels``).
+
+    Notes
+    -----
+    Lists, not arrays: the caller walks the few dozen targets and handful of
+    groups of a frame in Python, where each numpy call on them cost more than
+    the walk.
+    """
+    m = np.asarray(mean, dtype=np.float64)
+    T = m.shape[0]
+    if T == 0:
+        return [], []
+    i, j, gap = correlation_edges(m, cov, params, gated)
+    if i.size <= _UNION_EDGES:
+        labels, members = _union_find(T, i, j)
+    else:
+        labels, members = _members(connected_labels(T, i, j).tolist())
+    if max(map(len, members)) <= params.max_group:
+        return labels, members
+    return _members(_capped_components(T, i, j, gap, params.max_group).tolist())
+
+
+def _members(labels: list[int]) -> tuple[list[int], list[list[int]]]:
+    """``labels`` (``0 … C−1``) and the indices of each label, ascending."""
+    out: list[list[int]] = [[] for _ in range(max(labels) + 1)]
+    for k, lab in enumerate(labels):
+        out[lab].append(k)
+    return labels, out
 
 
 def components(mean: FloatArray, cov: FloatArray, params: GraphParams,
@@ -308,18 +364,10 @@ def components(mean: FloatArray, cov: FloatArray, params: GraphParams,
     -------
     (T,) int ndarray
         Component label ``0 … C−1`` of each target; every component has at
-        most ``params.max_group`` members and is connected in the graph.
+        most ``params.max_group`` members and is connected in the graph
+        (the labels of :func:`partition`).
     """
-    m = np.asarray(mean, dtype=np.float64)
-    T = m.shape[0]
-    if T == 0:
-        return np.zeros(0, np.int64)
-    i, j, gap = correlation_edges(m, cov, params, gated)
-    labels = connected_labels(T, i, j)
-    sizes = np.bincount(labels)
-    if sizes.max() <= params.max_group:
-        return labels
-    return _capped_components(T, i, j, gap, params.max_group)
+    return np.array(partition(mean, cov, params, gated)[0], dtype=np.int64)
 
 
 def groups(labels: IntArray, min_size: int = 1) -> list[NDArray[np.int64]]:

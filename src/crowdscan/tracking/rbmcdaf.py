@@ -75,6 +75,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
@@ -92,7 +93,7 @@ from crowdscan.tracking.association import (
     gate,
     result_from_assignment,
 )
-from crowdscan.tracking.graph import GraphParams, components, groups
+from crowdscan.tracking.graph import GraphParams, partition
 from crowdscan.tracking.likelihood import log_coherency as lc_of
 from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray
 
@@ -1145,13 +1146,6 @@ def _consistent_moments(ps: ParticleSet, assoc: IntArray, best: IntArray
 _NONE = np.full(1, -1, dtype=np.int64)
 
 
-def _open_rows(gated: BoolArray, free: BoolArray) -> list[bool]:
-    """Per row of ``gated (T, M)``: does it gate a measurement where ``free (M,)`` holds?"""
-    rows: BoolArray = np.any(gated & free[None, :], axis=1)
-    out: list[bool] = rows.tolist()
-    return out
-
-
 @dataclass(frozen=True, eq=False)
 class JointResult:
     """What :meth:`JointAssociation.step` decided for the targets it handled.
@@ -1313,79 +1307,79 @@ class JointAssociation:
                 gated &= np.isfinite(np.asarray(log_extra))
         else:
             gated = np.zeros((T, 0), dtype=bool)
-        labels = components(m, P, self.graph, gated)
+        # the bookkeeping below walks Python lists and sets: a frame has a few
+        # gated pairs, a handful of groups and a few dozen targets, and each numpy
+        # call on its (T, M) masks cost more than the walk
+        label_list, comps = partition(m, P, self.graph, gated)
+        labels = np.array(label_list, dtype=np.int64)
+        members = [c for c in comps if len(c) >= 2]
+        joint_l = [len(comps[lab]) >= 2 for lab in label_list]
+        joint = np.array(joint_l, dtype=bool)
         out_assoc = np.full(T, -2, dtype=np.int64)
-        out_m, out_P = m.copy(), P.copy()
-        taken = np.zeros(M, dtype=bool)
-        members = groups(labels, min_size=2)
-        sizes = np.bincount(labels, minlength=1)
-        reserved = np.zeros(M, dtype=bool)
-        if claims is not None and M:
-            c = np.asarray(claims, dtype=np.int64).reshape(T)
-            alone = sizes[labels] == 1
-            reserved[c[alone & (c >= 0)]] = True
-        joint = sizes[labels] >= 2
         out_assoc[joint] = -1
         kalman_t = joint.copy()
+        out_m, out_P = m.copy(), P.copy()
+        # the gated measurements of each target, ascending (row-major pairs)
+        row_js: dict[int, list[int]] = {}
+        pt, pj = gated.nonzero()
+        for t, j in zip(pt.tolist(), pj.tolist(), strict=True):
+            row_js.setdefault(t, []).append(j)
+        c = None if claims is None else np.asarray(claims, dtype=np.int64).reshape(T)
+        reserved: set[int] = set()
+        if c is not None and M:
+            reserved = {x for x, jt in zip(c.tolist(), joint_l, strict=True) if x >= 0 and not jt}
+        taken: set[int] = set()
+        id_list = id_arr.tolist()
         # a group none of whose members gates a measurement or has particles (or
         # could inherit them) only gets "none" (set just above): most groups of a
         # frame; skipping them saves the loop's per-group work
-        id_list = id_arr.tolist()
-        busy_t: BoolArray = np.any(gated, axis=1)
-        in_set = np.zeros(T, dtype=bool)
+        in_set: set[int] = set()
+        unchanged = None
         if self.sets:
             row_of = dict(zip(id_list, range(T), strict=True))
-            in_set[[row_of[i] for key in self.sets for i in key if i in row_of]] = True
-            busy_t |= in_set
-        # the sets whose members' posteriors are the ones returned last time, for
-        # every set at once (one comparison per group was most of the loop's work
-        # on the groups that only keep their particles)
-        unchanged = (self._unchanged(row_of, prior_mean)
-                     if self.sets and prior_mean is not None else None)
-        free = ~reserved
-        upd_rows: list[IntArray] = []
-        upd_cols: list[IntArray] = []
+            in_set = {row_of[i] for key in self.sets for i in key if i in row_of}
+            # the sets whose members' posteriors are the ones returned last time,
+            # for every set at once (one comparison per group was most of the
+            # loop's work on the groups that only keep their particles)
+            if prior_mean is not None:
+                unchanged = self._unchanged(row_of, prior_mean)
+        upd_rows: list[int] = []
+        upd_cols: list[int] = []
         # one batch for every group that is no joint problem (most groups of a
         # frame): no member has particles, each member gates at most one free
         # measurement and each of those is gated by no other joint target.  The
         # loop below would only have taken each such pair when its posterior odds
         # beat "none" (the one-to-one case of skip_unambiguous); its measurements
         # are no other group's, so the order of the groups cannot matter and no
-        # random number is drawn.  The loop then visits only the other groups.
+        # random number is drawn.  The loop then visits only the other groups
+        # (the labels in ``hard``).
+        hard: set[int] | None = None
         if M and self.params.skip_unambiguous and not self.params.inherit:
-            gf = gated & free[None, :] & joint[:, None]
-            per_row = gf.sum(axis=1)
-            shared = gf.sum(axis=0) > 1
-            hard_t = in_set | (per_row > 1) | (gf & shared[None, :]).any(axis=1)
-            hard = np.bincount(labels, weights=hard_t, minlength=sizes.size) > 0
-            easy_t = ~hard[labels] & (per_row == 1)
-            t, j = np.nonzero(gf & easy_t[:, None])
-            t, j = self._one_to_one(m, P, zz, Rb, t, j, log_extra, pd_all, clutter_density,
-                                    log_gauss)
-            if t.size:
-                out_assoc[t] = j
-                taken[j] = True
-                free = ~taken & ~reserved
-                upd_rows.append(t)
-                upd_cols.append(j)
-            busy_t &= hard[labels]
-        busy = (np.bincount(labels, weights=busy_t, minlength=sizes.size)
-                > 0)[sizes >= 2].tolist()
+            gf = [(t, j) for t, js in row_js.items() if joint_l[t]
+                  for j in js if j not in reserved]
+            per_row = Counter(t for t, _ in gf)
+            per_col = Counter(j for _, j in gf)
+            hard = {label_list[t] for t in in_set}
+            hard.update(label_list[t] for t, j in gf if per_row[t] > 1 or per_col[j] > 1)
+            easy = [(t, j) for t, j in gf if label_list[t] not in hard]
+            if easy:
+                self._one_to_one(easy, m, P, zz, Rb, log_extra, pd_all, clutter_density,
+                                 log_gauss, out_assoc, taken, upd_rows, upd_cols)
         # largest first (a stable sort, as before)
-        order = sorted(range(len(members)), key=lambda k: -members[k].size)
+        order = sorted(range(len(members)), key=lambda k: -len(members[k]))
         live: dict[tuple[int, ...], ParticleSet] = {}
         returned: dict[tuple[int, ...], FloatArray] = {}
         # the particles' moments are reported only with estimate = "mean"
         moments = self.params.estimate == "mean"
         pending: list[tuple[tuple[int, ...], IntArray]] = []
-        # per target: has it a gated measurement still free (not reserved, not taken
-        # by an earlier group)?  Python bools, recomputed only when a group takes
-        # measurements: a group whose members have none needs no numpy call
-        open_t = _open_rows(gated, free)
         # groups that keep their particles untouched: their means are gathered
         # after the loop in one call
         kept: list[tuple[tuple[int, ...], list[int]]] = []
-        for gl in (members[k].tolist() for k in order if busy[k]):
+        for gl in (members[k] for k in order):
+            if hard is not None and label_list[gl[0]] not in hard:
+                continue
+            if not any(t in row_js or t in in_set for t in gl):
+                continue
             # sorted ids make the key independent of the caller's track order
             gl.sort(key=id_list.__getitem__)
             key = tuple(id_list[i] for i in gl)
@@ -1396,31 +1390,26 @@ class JointAssociation:
                 ps = self._inherit(key, m[gl], P[gl], stamp_ns, q,
                                    None if prior_mean is None else prior_mean[gl],
                                    None if anchor is None else np.asarray(anchor)[gl])
-            if not any(open_t[i] for i in gl):
+            # the members' gated measurements still free (not reserved, not taken
+            # by an earlier group), row by row in the group's order
+            sub = [(t, j) for t in gl for j in row_js.get(t, ())
+                   if j not in reserved and j not in taken]
+            if not sub:
                 # a group without particles yet gets them when a measurement
                 # comes: until then they would all equal the tracker's Gaussians
                 if ps is not None:
                     live[key] = ps
                     kept.append((key, gl))
                 continue
+            sel_l = sorted({j for _, j in sub})
+            # one-to-one (no measurement twice, no member twice): no joint problem
+            if (ps is None and self.params.skip_unambiguous and len(sel_l) == len(sub)
+                    and len({t for t, _ in sub}) == len(sub)):
+                self._one_to_one(sub, m, P, zz, Rb, log_extra, pd_all, clutter_density,
+                                 log_gauss, out_assoc, taken, upd_rows, upd_cols)
+                continue
             g = np.array(gl, dtype=np.int64)
-            gg = gated[g]
-            sel = np.flatnonzero(gg.any(axis=0) & free)
-            if ps is None and self.params.skip_unambiguous:
-                sub = gg[:, sel]
-                if sub.sum(axis=0).max() <= 1 and sub.sum(axis=1).max() <= 1:
-                    t, j = np.nonzero(sub)
-                    t, j = g[t], sel[j]
-                    t, j = self._one_to_one(m, P, zz, Rb, t, j, log_extra, pd_all,
-                                            clutter_density, log_gauss)
-                    if t.size:
-                        out_assoc[t] = j
-                        taken[j] = True
-                        free = ~taken & ~reserved
-                        open_t = _open_rows(gated, free)
-                        upd_rows.append(t)
-                        upd_cols.append(j)
-                    continue
+            sel = np.array(sel_l, dtype=np.int64)
             # (rows g, columns sel): one gather each
             gsel = (g[:, None], sel)
             extra = None if log_extra is None else np.asarray(log_extra)[gsel]
@@ -1431,8 +1420,8 @@ class JointAssociation:
                 ps = init_particles(mg, P[g], self.params.particles_for(g.size), stamp_ns,
                                     np.asarray(anchor)[g] if per_particle else None)
             fb_local = None
-            if claims is not None and self.params.prune < 1.0:
-                ca = np.asarray(claims, dtype=np.int64).reshape(T)[g]
+            if c is not None and self.params.prune < 1.0:
+                ca = c[g]
                 pos = np.full(M, -1, dtype=np.int64)
                 pos[sel] = np.arange(sel.size)
                 loc = np.where(ca >= 0, pos[np.maximum(ca, 0)], -1)
@@ -1456,29 +1445,24 @@ class JointAssociation:
             # local → global measurement indices; -1 (none) picks the appended -1
             a = np.concatenate((sel, _NONE))[res.assoc]
             fallback = False
-            if res.mode_mass < self.params.override_mass and claims is not None:
+            if res.mode_mass < self.params.override_mass and c is not None:
                 # the particles are not sure: keep the independent path's decision
                 # (its Kalman update exactly); they overrule it only with
                 # evidence gathered over steps (a crossing's velocities, a
                 # coherent stride), not on one step's coin toss
-                ca = np.asarray(claims, dtype=np.int64).reshape(T)[g]
-                if not taken[ca[ca >= 0]].any():
+                ca = c[g]
+                if not any(x in taken for x in ca.tolist() if x >= 0):
                     a, fallback = ca, True
             out_assoc[g] = a
-            hit = a >= 0
-            any_hit = bool(hit.any())
-            if any_hit:
-                taken[a[hit]] = True
-                free = ~taken & ~reserved
-                open_t = _open_rows(gated, free)
+            hits = [(t, x) for t, x in zip(gl, a.tolist(), strict=True) if x >= 0]
+            taken.update(x for _, x in hits)
             if fallback or self.params.estimate == "map_kalman":
                 # the particles settle who took which foot; the reported Gaussian
                 # is the Kalman filter of that decision (no mixture spread)
                 # (all groups' Kalman updates are one batch after the loop: row by
                 # row the same numbers; later groups read only the inputs)
-                if any_hit:
-                    upd_rows.append(g[hit])
-                    upd_cols.append(a[hit])
+                upd_rows += [t for t, _ in hits]
+                upd_cols += [x for _, x in hits]
                 pending.append((key, g))
             else:
                 out_m[g], out_P[g] = res.mean, res.cov
@@ -1495,12 +1479,14 @@ class JointAssociation:
         self.sets = live
         self._returned = returned
         self._pending = pending
-        result = JointResult(labels, joint, out_assoc, out_m, out_P, taken, len(members),
+        taken_arr = np.zeros(M, dtype=bool)
+        taken_arr[list(taken)] = True
+        result = JointResult(labels, joint, out_assoc, out_m, out_P, taken_arr, len(members),
                              kalman_t)
         if defer_update:
             return result
         if upd_rows:
-            rows, cols_ = np.concatenate(upd_rows), np.concatenate(upd_cols)
+            rows, cols_ = np.array(upd_rows, dtype=np.int64), np.array(upd_cols, dtype=np.int64)
             out_m[rows], out_P[rows] = kalman.update(m[rows], P[rows], zz[cols_],
                                                      Rb[rows, cols_])
         self.settle(out_m)
@@ -1707,19 +1693,21 @@ class JointAssociation:
         return ParticleSet(out_m, out_P, np.full(n, -np.log(n)), int(stamp_ns), out_a)
 
     @staticmethod
-    def _one_to_one(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray,
-                    t: IntArray, j: IntArray, log_extra: ArrayLike | None, pd: FloatArray,
-                    clutter_density: float, log_gauss: FloatArray | None = None
-                    ) -> tuple[IntArray, IntArray]:
-        """The pairs ``(t[k], j[k])`` (no conflicts) whose posterior odds beat "none".
+    def _one_to_one(pairs: list[tuple[int, int]], mean: FloatArray, cov: FloatArray,
+                    z: FloatArray, R: FloatArray, log_extra: ArrayLike | None, pd: FloatArray,
+                    clutter_density: float, log_gauss: FloatArray | None,
+                    assoc: IntArray, taken: set[int], rows: list[int], cols: list[int]
+                    ) -> None:
+        """Take the ``pairs`` ``(t, j)`` (no conflicts) whose posterior odds beat "none".
 
         ``mean (T, 4)``, ``cov (T, 4, 4)``, ``z (M, 2)``, ``R (T, M, 2, 2)``, ``pd (T,)``
         are the whole problem's; ``log_extra (T, M)`` the further log-likelihood terms;
-        ``log_gauss (T, M)`` the Gaussian log-likelihoods when known.  Returns the
-        accepted ``t, j``.
+        ``log_gauss (T, M)`` the Gaussian log-likelihoods when known.  Each accepted
+        pair is written to ``assoc[t] = j``, added to ``taken`` and appended to
+        ``rows`` / ``cols`` (the Kalman updates to make).
         """
-        if t.size == 0:
-            return t, j
+        t = np.array([p[0] for p in pairs], dtype=np.int64)
+        j = np.array([p[1] for p in pairs], dtype=np.int64)
         if log_gauss is None:
             ll = kalman.log_likelihood(mean[t], cov[t], z[j], R[t, j])
         else:
@@ -1728,7 +1716,13 @@ class JointAssociation:
         if log_extra is not None:
             odds = odds + np.asarray(log_extra)[t, j]
         ok = odds > 0.0
-        return t[ok], j[ok]
+        if ok.any():
+            t, j = t[ok], j[ok]
+            assoc[t] = j
+            tl, jl = t.tolist(), j.tolist()
+            taken.update(jl)
+            rows += tl
+            cols += jl
 
 
 class RBMCDAF:
