@@ -165,7 +165,9 @@ def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
             dx = x[:, None] - x[None, :]
             dy = y[:, None] - y[None, :]
             d2 = dx * dx + dy * dy
-            pi, pj = ((d2 <= r * r) & _upper_mask(T)).nonzero()
+            # flat indices divided by T: the same pairs in the same order as the 2-D
+            # nonzero, which cost several times the 1-D one
+            pi, pj = np.divmod(((d2 <= r * r) & _upper_mask(T)).ravel().nonzero()[0], T)
             if pi.size == 0:
                 empty = np.zeros(0, np.int64)
                 return empty, empty.copy(), np.zeros(0)

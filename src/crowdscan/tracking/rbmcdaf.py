@@ -75,7 +75,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-from collections import Counter
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
@@ -1357,10 +1357,16 @@ class JointAssociation:
         if M and self.params.skip_unambiguous and not self.params.inherit:
             gf = [(t, j) for t, js in row_js.items() if joint_l[t]
                   for j in js if j not in reserved]
-            per_row = Counter(t for t, _ in gf)
-            per_col = Counter(j for _, j in gf)
             hard = {label_list[t] for t in in_set}
-            hard.update(label_list[t] for t, j in gf if per_row[t] > 1 or per_col[j] > 1)
+            # the rows with two free measurements, the measurements of two rows
+            seen_t: set[int] = set()
+            seen_j: set[int] = set()
+            multi: set[int] = set()
+            shared: set[int] = set()
+            for t, j in gf:
+                (multi if t in seen_t else seen_t).add(t)
+                (shared if j in seen_j else seen_j).add(j)
+            hard.update(label_list[t] for t, j in gf if t in multi or j in shared)
             easy = [(t, j) for t, j in gf if label_list[t] not in hard]
             if easy:
                 self._one_to_one(easy, m, P, zz, Rb, log_extra, pd_all, clutter_density,
@@ -1510,9 +1516,10 @@ class JointAssociation:
                 before.append(b)
         if not keys:
             return set()
-        dev = np.abs(prior_mean.take(rows, axis=0) - np.concatenate(before)).max(axis=1)
-        # a NaN deviation counts as unchanged, as ``max > 1e-9`` is False for it
-        worst: list[float] = np.maximum.reduceat(dev, starts).tolist()
+        dev = np.abs(prior_mean.take(rows, axis=0) - np.concatenate(before)).ravel()
+        # each set's largest deviation over its rows' four components; a NaN
+        # deviation counts as unchanged, as ``max > 1e-9`` is False for it
+        worst: list[float] = np.maximum.reduceat(dev, [4 * s for s in starts]).tolist()
         return {k for k, w in zip(keys, worst, strict=True) if not w > 1e-9}
 
     def settle(self, mean: ArrayLike) -> None:
@@ -1798,8 +1805,8 @@ class RBMCDAF:
         """Joint association for groups, independent MAP for singletons."""
         n, m = problem.n_targets, problem.n_measurements
         if n:
-            dt = float(np.max(problem.dt))
-            if np.isfinite(dt) and dt > 0.0:
+            dt = float(problem.dt.max())
+            if math.isfinite(dt) and dt > 0.0:
                 self._clock_ns += round(dt * NS_PER_S)
         pairs = gate(problem)
         gated = np.zeros((n, m), dtype=bool)
