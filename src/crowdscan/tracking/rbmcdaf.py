@@ -1719,7 +1719,8 @@ class JointAssociation:
             ll = kalman.log_likelihood(mean[t], cov[t], z[j], R[t, j])
         else:
             ll = log_gauss[t, j]
-        odds = ll + np.log(pd[t]) - np.log1p(-pd[t]) - np.log(clutter_density)
+        pt = pd[t]
+        odds = ll + np.log(pt) - np.log1p(-pt) - np.log(clutter_density)
         if log_extra is not None:
             odds = odds + np.asarray(log_extra)[t, j]
         ok = odds > 0.0
@@ -1848,8 +1849,7 @@ class RBMCDAF:
                              log_coherency=log_coh, defer_update=True, log_gauss=log_gauss)
         # singletons keep their part of the independent MAP assignment: groups
         # were not offered the measurements it gives them
-        assigned = claims.copy()
-        assigned[jr.joint] = jr.assoc[jr.joint]
+        assigned = np.where(jr.joint, jr.assoc, claims)
         # one Kalman update for every assigned target, the groups' included (the
         # step deferred its own: the same rows and numbers, one call fewer)
         res = result_from_assignment(problem, pairs, assigned)
