@@ -27,6 +27,7 @@ go.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -155,7 +156,7 @@ def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
         # every region has the same radius: the close pairs by one distance test
         # (a T × T matrix for a few dozen targets, a k-d tree in O(T log T) above)
         reach = 2.0 * params.region_radius + params.link_distance
-        r = float(np.nextafter(reach, 0.0))
+        r = math.nextafter(reach, 0.0)
         if T <= _BRUTE_TARGETS:
             # a few dozen targets: every pair's squared distance (dx² + dy² against
             # r², the same floats as the tree's query_pairs), in (i, j) order, as
