@@ -78,7 +78,7 @@ import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -1146,6 +1146,18 @@ def _consistent_moments(ps: ParticleSet, assoc: IntArray, best: IntArray
 _NONE = np.full(1, -1, dtype=np.int64)
 
 
+class _Observed(NamedTuple):
+    """A particle set that :meth:`JointAssociation.observe` updates."""
+
+    dt: float                   # from the set's stamp to the measurements'
+    key: tuple[int, ...]
+    ps: ParticleSet
+    first: IntArray             # its distinct particles (``ParticleSet.distinct``)
+    inverse: IntArray
+    cols: list[int]             # the observed targets' columns in the set
+    rows: list[int]             # their rows in the measurements
+
+
 @dataclass(frozen=True, eq=False)
 class JointResult:
     """What :meth:`JointAssociation.step` decided for the targets it handled.
@@ -1573,26 +1585,24 @@ class JointAssociation:
         # sets with equal dt adjacent; the per-set calls were the cost (2.5 sets a
         # frame on hall, a dozen small numpy calls each).  Row by row the same
         # numbers as set by set.
-        todo: list[tuple[float, tuple[int, ...], ParticleSet, IntArray, IntArray, list[int],
-                         list[int]]] = []
+        todo: list[_Observed] = []
         for key, ps in self.sets.items():  # a loop over groups: bookkeeping only
             cols = [j for j, i in enumerate(key) if i in row_of]
             if cols:
                 dt = max(0.0, (int(stamp_ns) - ps.stamp_ns) / NS_PER_S)
                 first, inverse = _distinct_of(ps)
-                todo.append((dt, key, ps, first, inverse, cols, [row_of[key[j]] for j in cols]))
+                todo.append(_Observed(dt, key, ps, first, inverse, cols,
+                                      [row_of[key[j]] for j in cols]))
         if not todo:
             return kalman.update_lagged(mm, cc, zz, RR, lead)
-        todo.sort(key=lambda item: item[0])            # stable: equal dt stay in set order
-        tm = np.concatenate([ps.mean[first].reshape(-1, 4)
-                             for _, _, ps, first, _, _, _ in todo])
-        tc = np.concatenate([ps.cov[first].reshape(-1, 4, 4)
-                             for _, _, ps, first, _, _, _ in todo])
-        n_rows = [first.size * ps.n_targets for _, _, ps, first, _, _, _ in todo]
+        todo.sort(key=lambda o: o.dt)            # stable: equal dt stay in set order
+        tm = np.concatenate([o.ps.mean[o.first].reshape(-1, 4) for o in todo])
+        tc = np.concatenate([o.ps.cov[o.first].reshape(-1, 4, 4) for o in todo])
+        n_rows = [o.first.size * o.ps.n_targets for o in todo]
         ends = list(itertools.accumulate(n_rows))
         # the same prediction as predict_particles, one call per distinct dt
         start = 0
-        for dt, run in itertools.groupby(zip(todo, ends, strict=True), key=lambda x: x[0][0]):
+        for dt, run in itertools.groupby(zip(todo, ends, strict=True), key=lambda x: x[0].dt):
             end = list(run)[-1][1]
             if dt != 0.0:
                 tm[start:end], tc[start:end] = kalman.predict(tm[start:end], tc[start:end], dt, q)
@@ -1600,17 +1610,17 @@ class JointAssociation:
         # the observed rows: (distinct particle, observed target) of each set, each
         # with the rows of its particle's targets (padded to the widest set with a
         # row of infinite distance) for the nearest-target test
-        width = max(ps.n_targets for _, _, ps, _, _, _, _ in todo)
+        width = max(o.ps.n_targets for o in todo)
         obs: list[int] = []
         meas: list[int] = []
         col: list[int] = []
         cand: list[list[int]] = []
-        for (_, _, ps, _, _, cols, rows), end, n in zip(todo, ends, n_rows, strict=True):
-            n_t = ps.n_targets
+        for o, end, n in zip(todo, ends, n_rows, strict=True):
+            n_t = o.ps.n_targets
             pad = [ends[-1]] * (width - n_t)
             for base in range(end - n, end, n_t):
                 targets = list(range(base, base + n_t)) + pad
-                for j, r in zip(cols, rows, strict=True):
+                for j, r in zip(o.cols, o.rows, strict=True):
                     obs.append(base + j)
                     meas.append(r)
                     col.append(j)
@@ -1619,7 +1629,7 @@ class JointAssociation:
         # caller did with its estimates: a particle whose labelling puts another
         # of its targets nearer to the body centre does not give it to this one
         body = tm[:, 0:2] - lead * tm[:, 2:4]
-        if any(ps.n_targets < width for _, _, ps, _, _, _, _ in todo):
+        if any(o.ps.n_targets < width for o in todo):
             body = np.concatenate([body, np.full((1, 2), np.inf)])    # the padding row
         zt = zz[meas]                                                  # (K, 2)
         d2 = np.sum((body[cand] - zt[:, None, :]) ** 2, axis=-1)      # (K, width)
@@ -1637,18 +1647,17 @@ class JointAssociation:
             post, post_cov = um[:k], uc[:k]
         else:
             post, post_cov = kalman.update_lagged(mm, cc, zz, RR, lead)
-        for (_, key, ps, first, inverse, cols, rows), end, n in zip(todo, ends, n_rows,
-                                                                      strict=True):
-            shape = (first.size, ps.n_targets)
-            self.sets[key] = ParticleSet(tm[end - n:end].reshape(*shape, 4)[inverse],
-                                         tc[end - n:end].reshape(*shape, 4, 4)[inverse],
-                                         ps.log_weight, int(stamp_ns), ps.anchor,
-                                         (first, inverse))
-            before = self._returned.get(key)
+        for o, end, n in zip(todo, ends, n_rows, strict=True):
+            shape = (o.first.size, o.ps.n_targets)
+            self.sets[o.key] = ParticleSet(tm[end - n:end].reshape(*shape, 4)[o.inverse],
+                                           tc[end - n:end].reshape(*shape, 4, 4)[o.inverse],
+                                           o.ps.log_weight, int(stamp_ns), o.ps.anchor,
+                                           (o.first, o.inverse))
+            before = self._returned.get(o.key)
             if before is not None:
                 before = before.copy()
-                before[cols] = post[rows]
-                self._returned[key] = before
+                before[o.cols] = post[o.rows]
+                self._returned[o.key] = before
         return post, post_cov
 
     def _inherit(self, key: tuple[int, ...], mean: FloatArray, cov: FloatArray, stamp_ns: int,
