@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from crowdscan.tracking import rbmcdaf
 from crowdscan.tracking.rbmcdaf import (
     RBMCDAFParams,
     _classes,
@@ -42,6 +43,36 @@ def test_one_order_path_matches_per_particle_orders(n_t: int, n_m: int) -> None:
     assert lean.assoc.tobytes() == fast.assoc.tobytes()
     assert lean.log_increment.tobytes() == fast.log_increment.tobytes()
     assert lean.prob.shape == (30, n_t, 0)
+
+
+@pytest.mark.parametrize(("n_t", "n_m", "n_u"), [(2, 1, 1), (2, 1, 3), (3, 2, 4), (4, 3, 2),
+                                                 (2, 2, 30)])
+@pytest.mark.parametrize("extra", ["none", "target", "particle"])
+def test_table_of_proposals_matches_the_loop(n_t: int, n_m: int, n_u: int, extra: str,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    """The tabulated one-order draws are bit for bit the per-target loop's."""
+    mean, cov, z, R = _problem(n_t * 100 + n_m * 10 + n_u, n_u, n_t, n_m)
+    pick = np.random.default_rng(2).integers(0, n_u, 30)
+    pick[:n_u] = np.arange(n_u)
+    _, first, inverse = np.unique(pick, return_index=True, return_inverse=True)
+    distinct = (first, inverse.reshape(-1))
+    rng = np.random.default_rng(5)
+    log_extra = {"none": None, "target": rng.normal(0, 1, (n_t, n_m)),
+                 "particle": rng.normal(0, 1, (30, n_t, n_m))}[extra]
+    order = np.random.default_rng(1).permutation(n_t)
+    outs = []
+    for share in (1e9, 0.0):                         # the table, then the loop
+        monkeypatch.setattr(rbmcdaf, "_TABLE_SHARE", share)
+        for d in (distinct, None):
+            outs.append(sample_associations(mean[pick], cov[pick], z, R,
+                                            np.random.default_rng(7), gate_chi2=20.0,
+                                            order=order, distinct=d, log_extra=log_extra,
+                                            clutter_density=0.5))
+    for o in outs[1:]:
+        assert o.assoc.tobytes() == outs[0].assoc.tobytes()
+        assert o.log_increment.tobytes() == outs[0].log_increment.tobytes()
+        assert o.prob.tobytes() == outs[0].prob.tobytes()
+    assert (outs[0].assoc >= 0).any() and (outs[0].assoc < 0).any()
 
 
 def test_classes_groups_equal_labels() -> None:

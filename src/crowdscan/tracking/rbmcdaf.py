@@ -607,6 +607,79 @@ class SampledAssociation:
     prob: FloatArray
 
 
+# the one-order sampling tabulates every (row, target, taken set) when there are
+# at most this many per particle (rows · 2^M / P): measured, the table beats the
+# per-target loop up to about as many table rows per target as particles
+_TABLE_SHARE = 1.0
+_MASKS: dict[int, tuple[BoolArray, IntArray]] = {}
+
+
+def _taken_masks(M: int) -> tuple[BoolArray, IntArray]:
+    """Every set of taken measurements as a row, and each choice's bit; memoised.
+
+    Returns ``(2^M, M + 1)`` bool (row ``s``: column ``1 + m`` where bit ``m``
+    of ``s`` is set; column 0, none, never) and ``(M + 1,)`` int, choice
+    ``c``'s bit (``c = 1 + m``: ``2^m``; none: 0).
+    """
+    out = _MASKS.get(M)
+    if out is None:
+        bit = np.left_shift(1, np.arange(M, dtype=np.int64))
+        cols = np.zeros((1 << M, M + 1), dtype=bool)
+        cols[:, 1:] = (np.arange(1 << M, dtype=np.int64)[:, None] & bit) != 0
+        bits = np.concatenate([np.zeros(1, dtype=np.int64), bit])
+        cols.setflags(write=False)
+        bits.setflags(write=False)
+        out = _MASKS[M] = (cols, bits)
+    return out
+
+
+def _sample_by_table(score: FloatArray, inverse: IntArray | None, log_miss: FloatArray,
+                     order: list[int], draws: FloatArray, assoc: IntArray,
+                     log_inc: FloatArray, prob: FloatArray) -> None:
+    """The sequential draws of one order for all particles, from a table of proposals.
+
+    ``score (U, T, M)`` holds the gated pair scores of ``U`` rows (particle
+    ``p``'s row ``inverse[p]``, or ``p``); ``draws (T, P)`` the uniforms of the
+    targets in turn.  Fills ``assoc``, ``log_inc`` and (when it has columns)
+    ``prob`` in place.
+
+    A target's proposal depends only on its row and on which measurements the
+    targets before it took, so every (row, target, taken set) proposal is laid
+    out once — its logits (column 0: none) with the taken columns masked, their
+    maximum, exponentials, sum and cumulative sum, row by row the numbers the
+    per-target loop computes for each particle — and each particle only looks
+    its proposal up and compares its draw: the per-target reductions over the
+    particles were the cost, and a set holds a few distinct particles.
+    """
+    U, T, M = score.shape
+    cols, bits = _taken_masks(M)
+    n_mask = cols.shape[0]
+    logits = np.empty((U, T, 1, M + 1))
+    logits[..., 0] = log_miss[:, None]
+    logits[..., 1:] = score[:, :, None, :]
+    table = np.where(cols, -np.inf, logits)                       # (U, T, 2^M, M + 1)
+    top = table.max(axis=3)                                       # finite: none always is
+    p = np.exp(table - top[..., None])
+    tot = p.sum(axis=3)
+    inc = (top + np.log(tot)).reshape(-1)
+    cdf = np.cumsum(p, axis=3).reshape(-1, M + 1)
+    pr = (p / tot[..., None]).reshape(-1, M + 1) if prob.shape[2] else None
+    tot = tot.reshape(-1)
+    row = (np.arange(draws.shape[1]) if inverse is None else inverse) * (T * n_mask)
+    mask = row
+    for k, t in enumerate(order):  # one iteration per target, vectorised over particles
+        # this target's proposal: its row's, given the set the targets before took
+        s = row + t * n_mask if k == 0 else (row + t * n_mask) + mask
+        u = draws[k] * tot[s]
+        pick = np.minimum((cdf[s] <= u[:, None]).sum(axis=1), M)   # 1 + measurement, 0 none
+        log_inc += inc[s]
+        assoc[:, t] = pick - 1
+        if pr is not None:
+            prob[:, t, :] = pr[s]
+        if k + 1 < len(order):
+            mask = bits[pick] if k == 0 else mask | bits[pick]
+
+
 def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray,
                         rng: np.random.Generator, *, log_extra: FloatArray | None = None,
                         p_detect: FloatArray | float = 0.9, clutter_density: float = 1e-2,
@@ -680,65 +753,46 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
     if M == 0:
         return SampledAssociation(assoc, np.full(Pn, float(log_miss.sum())), prob)
     Rb = _as_shape(R, (T, M, 2, 2))
+    # the rows the Gaussian terms are evaluated on: the distinct particles when
+    # the set holds few (resampling copies them), each particle's the row
+    # `inverse` names; without `inverse` a row per particle
+    inverse: IntArray | None = None
     if distinct is not None and distinct[0].size < Pn:
-        # a set holds a few distinct particles (resampling copies them): the
-        # (P, T, M) Gaussian terms are their copies
         first, inverse = distinct
         loglik, gate = _loglik_and_gate(mean[first], cov[first], z, Rb, gate_chi2)
-        loglik, gate = loglik[inverse], gate[inverse]
     else:
         loglik, gate = _loglik_and_gate(mean, cov, z, Rb, gate_chi2)
     score = loglik + (np.log(pd) - np.log(clutter_density))[None, :, None]
     if log_extra is not None:
         le = np.asarray(log_extra, dtype=np.float64)
+        if le.ndim == 3 and inverse is not None:
+            # per-particle terms: the rows become the particles
+            score, gate, inverse = score[inverse], gate[inverse], None
         score = score + (le if le.ndim == 3 else le[None])
     if allowed is not None:
         gate = gate & np.asarray(allowed, dtype=bool)[None, None, :]
     score = np.where(gate, score, -np.inf)
+    o = None if order is None or strongest_first else np.asarray(order, dtype=np.int64)
+    if not strongest_first and (o is None or o.ndim == 1):
+        if score.shape[0] << M <= _TABLE_SHARE * Pn:
+            _sample_by_table(score, inverse, log_miss, list(range(T)) if o is None else o.tolist(),
+                             rng.random((T, Pn)), assoc, log_inc, prob)
+            return SampledAssociation(assoc, log_inc, prob)
+        o = np.broadcast_to(np.arange(T) if o is None else o, (Pn, T))
+    if inverse is not None:
+        score = score[inverse]
     if strongest_first:
         # per particle, the target with the strongest claim (its best pair's
         # score against missing) chooses first: with a fixed order a weak
         # early claimant takes the measurement in almost every particle and
         # the hypothesis that the strong claimant owns it may get no sample
         claim = score.max(axis=2) - log_miss[None, :]
-        order = np.argsort(-claim, axis=1, kind="stable")
+        o = np.argsort(-claim, axis=1, kind="stable")
+    assert o is not None
     rows = np.arange(Pn)
-    o = np.arange(T) if order is None else np.asarray(order, dtype=np.int64)
-    if o.ndim == 1:
-        # one order for every particle: the target whose turn it is is one index,
-        # so its rows are basic slices (the same numbers as the general loop below).
-        # Every target's logits (column 0: none) are laid out once; a target's
-        # are its slice with the measurements earlier targets took masked
-        # (column 0 is never taken), and the first target's are the slice itself
-        all_logits = np.empty((Pn, T, M + 1))
-        all_logits[:, :, 0] = log_miss
-        all_logits[:, :, 1:] = score
-        taken1 = np.zeros((Pn, M + 1), dtype=bool)
-        # one draw for all targets: the same stream as Pn numbers per target in turn
-        draws = rng.random((T, Pn))
-        o_list = o.tolist()
-        for k, t in enumerate(o_list):  # one iteration per target, vectorised over particles
-            logits = (all_logits[:, t, :] if k == 0
-                      else np.where(taken1, -np.inf, all_logits[:, t, :]))
-            top = logits.max(axis=1)
-            p = np.exp(logits - top[:, None])
-            tot = p.sum(axis=1)
-            log_inc += top + np.log(tot)
-            if probabilities:
-                prob[:, t, :] = p / tot[:, None]
-            cdf = np.cumsum(p, axis=1)
-            u = draws[k] * tot
-            choice = np.minimum((cdf <= u[:, None]).sum(axis=1), M) - 1
-            assoc[:, t] = choice
-            if k + 1 < len(o_list):
-                # a miss marks column 0, which is cleared again
-                taken1[rows, choice + 1] = True
-                taken1[:, 0] = False
-        return SampledAssociation(assoc, log_inc, prob)
     taken = np.zeros((Pn, M), dtype=bool)
-    seq = o
     for k in range(T):  # one iteration per target, vectorised over particles × measurements
-        t = seq[:, k]                                  # (P,) whose turn it is, per particle
+        t = o[:, k]                                    # (P,) whose turn it is, per particle
         logits = np.empty((Pn, M + 1))
         logits[:, 0] = log_miss[t]
         logits[:, 1:] = np.where(taken, -np.inf, score[rows, t, :])
