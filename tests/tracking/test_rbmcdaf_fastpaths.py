@@ -7,11 +7,14 @@ import pytest
 
 from crowdscan.tracking import rbmcdaf
 from crowdscan.tracking.rbmcdaf import (
+    ParticleSet,
     RBMCDAFParams,
     _classes,
+    _update_table,
     init_particles,
     rbmcdaf_step,
     sample_associations,
+    update_particles,
 )
 
 
@@ -73,6 +76,23 @@ def test_table_of_proposals_matches_the_loop(n_t: int, n_m: int, n_u: int, extra
         assert o.log_increment.tobytes() == outs[0].log_increment.tobytes()
         assert o.prob.tobytes() == outs[0].prob.tobytes()
     assert (outs[0].assoc >= 0).any() and (outs[0].assoc < 0).any()
+
+
+@pytest.mark.parametrize(("n_t", "n_m", "n_u"), [(2, 1, 1), (3, 2, 4), (4, 5, 3)])
+def test_update_table_is_update_particles(n_t: int, n_m: int, n_u: int) -> None:
+    """Each particle's slot of the (row, target, choice) table is its Kalman update bit for bit."""
+    mean, cov, z, _ = _problem(n_t + n_m + n_u, n_u, n_t, n_m)
+    rng = np.random.default_rng(4)
+    cov = cov * rng.uniform(0.5, 2.0, (n_u, n_t, 1, 1))
+    R = np.broadcast_to(np.eye(2) * 0.01, (n_t, n_m, 2, 2)) * rng.uniform(0.5, 2, (n_t, n_m, 1, 1))
+    inverse = rng.integers(0, n_u, 40)
+    assoc = rng.integers(-1, n_m, (40, n_t))
+    ps = ParticleSet(mean[inverse], cov[inverse], np.zeros(40), 0)
+    plain = update_particles(ps, assoc, z, R)
+    tab_m, tab_P = _update_table(mean, cov, z, R)
+    slot = (inverse * (n_t * (n_m + 1)))[:, None] + (np.arange(n_t) * (n_m + 1) + 1) + assoc
+    assert tab_m[slot].tobytes() == plain.mean.tobytes()
+    assert tab_P[slot].tobytes() == plain.cov.tobytes()
 
 
 def test_classes_groups_equal_labels() -> None:

@@ -416,11 +416,15 @@ def _classes(label: IntArray, n_labels: int) -> tuple[IntArray, IntArray]:
     if n_labels > 16 * label.size:
         _, first_u, inverse_u = np.unique(label, return_index=True, return_inverse=True)
         return first_u, inverse_u.reshape(-1)
-    present = np.zeros(n_labels, dtype=bool)
-    present[label] = True
-    inverse: IntArray = (np.cumsum(present) - 1)[label]
+    # (int flags and the method's cumsum: the bool array's cumsum and the max
+    # were half the cost)
+    rank = np.zeros(n_labels, dtype=np.int64)
+    rank[label] = 1
+    rank = rank.cumsum()
+    rank -= 1
+    inverse: IntArray = rank[label]
     # any particle of a label represents it (they are copies)
-    first: IntArray = np.empty(int(inverse.max()) + 1, dtype=np.int64)
+    first: IntArray = np.empty(int(rank[-1]) + 1, dtype=np.int64)
     first[inverse] = np.arange(label.size)
     return first, inverse
 
@@ -440,14 +444,28 @@ def predict_particles(ps: ParticleSet, stamp_ns: int, q: float) -> ParticleSet:
     distinct particle is predicted once (:func:`_distinct_particles`; exact),
     and the predicted set carries the same structure.
     """
-    dt = max(0.0, (int(stamp_ns) - ps.stamp_ns) / NS_PER_S)
-    if dt == 0.0:
+    if int(stamp_ns) <= ps.stamp_ns:
         return ParticleSet(ps.mean, ps.cov, ps.log_weight, int(stamp_ns), ps.anchor,
                            ps.distinct)
-    first, inverse = _distinct_of(ps)
-    m, P = kalman.predict(ps.mean[first], ps.cov[first], dt, q)
+    first, inverse, m, P = _predicted_rows(ps, stamp_ns, q)
     return ParticleSet(m[inverse], P[inverse], ps.log_weight, int(stamp_ns), ps.anchor,
                        (first, inverse))
+
+
+def _predicted_rows(ps: ParticleSet, stamp_ns: int, q: float
+                    ) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
+    """The distinct particles of ``ps`` predicted to ``stamp_ns``, as rows.
+
+    Returns ``first``, ``inverse`` (:func:`_distinct_of`) and the rows' means
+    ``(U, T, 4)`` and covariances ``(U, T, 4, 4)``: particle ``p``'s prediction
+    is row ``inverse[p]``.
+    """
+    first, inverse = _distinct_of(ps)
+    m, P = ps.mean[first], ps.cov[first]
+    dt = max(0.0, (int(stamp_ns) - ps.stamp_ns) / NS_PER_S)
+    if dt != 0.0:
+        m, P = kalman.predict(m, P, dt, q)
+    return first, inverse, m, P
 
 
 _PERMS: dict[int, IntArray] = {}
@@ -662,7 +680,11 @@ def _sample_by_table(score: FloatArray, inverse: IntArray | None, log_miss: Floa
     p = np.exp(table - top[..., None])
     tot = p.sum(axis=3)
     inc = (top + np.log(tot)).reshape(-1)
-    cdf = np.cumsum(p, axis=3).reshape(-1, M + 1)
+    # a draw picks the first column whose cumulative sum exceeds it; the sums
+    # never decrease, so counting the first M columns at or below it is the
+    # count over all M + 1 clipped to M (a draw at the rounding edge picks the
+    # last).  Columns first: one row of comparisons per column
+    cdf = np.cumsum(p, axis=3).reshape(-1, M + 1)[:, :M].T.copy()  # (M, U · T · 2^M)
     pr = (p / tot[..., None]).reshape(-1, M + 1) if prob.shape[2] else None
     tot = tot.reshape(-1)
     row = (np.arange(draws.shape[1]) if inverse is None else inverse) * (T * n_mask)
@@ -671,7 +693,7 @@ def _sample_by_table(score: FloatArray, inverse: IntArray | None, log_miss: Floa
         # this target's proposal: its row's, given the set the targets before took
         s = row + t * n_mask if k == 0 else (row + t * n_mask) + mask
         u = draws[k] * tot[s]
-        pick = np.minimum((cdf[s] <= u[:, None]).sum(axis=1), M)   # 1 + measurement, 0 none
+        pick = (cdf[:, s] <= u).sum(axis=0)            # 1 + measurement, 0 none
         log_inc += inc[s]
         assoc[:, t] = pick - 1
         if pr is not None:
@@ -739,7 +761,32 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
     proposal), so the weight increment is the product of the normalisers.
     Vectorised over particles; one Python iteration per *target*.
     """
-    Pn, T = mean.shape[0], mean.shape[1]
+    if distinct is not None and distinct[0].size < mean.shape[0]:
+        # a set holds a few distinct particles (resampling copies them): the
+        # Gaussian terms are their copies
+        first, inverse = distinct
+        return _sample_rows(mean[first], cov[first], inverse, z, R, rng, log_extra=log_extra,
+                            p_detect=p_detect, clutter_density=clutter_density,
+                            gate_chi2=gate_chi2, order=order, allowed=allowed,
+                            strongest_first=strongest_first, probabilities=probabilities)
+    return _sample_rows(mean, cov, None, z, R, rng, log_extra=log_extra, p_detect=p_detect,
+                        clutter_density=clutter_density, gate_chi2=gate_chi2, order=order,
+                        allowed=allowed, strongest_first=strongest_first,
+                        probabilities=probabilities)
+
+
+def _sample_rows(mean: FloatArray, cov: FloatArray, inverse: IntArray | None, z: FloatArray,
+                 R: FloatArray, rng: np.random.Generator, *, log_extra: FloatArray | None,
+                 p_detect: FloatArray | float, clutter_density: float, gate_chi2: float,
+                 order: IntArray | None, allowed: BoolArray | None, strongest_first: bool,
+                 probabilities: bool) -> SampledAssociation:
+    """:func:`sample_associations` of particles given by rows.
+
+    ``mean (U, T, 4)``, ``cov (U, T, 4, 4)``: one row per distinct particle,
+    particle ``p``'s the row ``inverse[p]`` (``None``: a row per particle).
+    """
+    Pn = mean.shape[0] if inverse is None else inverse.size
+    T = mean.shape[1]
     M = z.shape[0]
     assoc = np.full((Pn, T), -1, dtype=np.int64)
     log_inc = np.zeros(Pn)
@@ -753,15 +800,7 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
     if M == 0:
         return SampledAssociation(assoc, np.full(Pn, float(log_miss.sum())), prob)
     Rb = _as_shape(R, (T, M, 2, 2))
-    # the rows the Gaussian terms are evaluated on: the distinct particles when
-    # the set holds few (resampling copies them), each particle's the row
-    # `inverse` names; without `inverse` a row per particle
-    inverse: IntArray | None = None
-    if distinct is not None and distinct[0].size < Pn:
-        first, inverse = distinct
-        loglik, gate = _loglik_and_gate(mean[first], cov[first], z, Rb, gate_chi2)
-    else:
-        loglik, gate = _loglik_and_gate(mean, cov, z, Rb, gate_chi2)
+    loglik, gate = _loglik_and_gate(mean, cov, z, Rb, gate_chi2)
     score = loglik + (np.log(pd) - np.log(clutter_density))[None, :, None]
     if log_extra is not None:
         le = np.asarray(log_extra, dtype=np.float64)
@@ -812,6 +851,51 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
     return SampledAssociation(assoc, log_inc, prob)
 
 
+def _kalman_pairs(cov: FloatArray, nu: FloatArray, R: FloatArray
+                  ) -> tuple[FloatArray, FloatArray]:
+    """Kalman update of ``K`` (target, measurement) pairs: ``(K, 4)`` mean steps and covariances.
+
+    ``cov (K, 4, 4)`` the predicted covariances, ``nu (K, 2)`` the innovations,
+    ``R (K, 2, 2)`` the measurement noise; the updated mean is the predicted
+    one plus the step.  Pair by pair the same numbers whatever ``K``.
+    """
+    # kalman.inv2: the same quotients d/det, −b/det, −c/det, a/det in fewer calls
+    Si, _ = kalman.inv2(cov[:, 0:2, 0:2] + R)
+    PHt = cov[:, :, 0:2]                                # P Hᵀ, (K, 4, 2)
+    K = PHt @ Si
+    # standard form P − K S Kᵀ = P − K (P Hᵀ)ᵀ, symmetrised; same posterior as
+    # kalman.update's Joseph form to rounding, at a third of the cost
+    Pu = cov - K @ np.swapaxes(PHt, 1, 2)
+    return np.einsum("kij,kj->ki", K, nu), 0.5 * (Pu + np.swapaxes(Pu, 1, 2))
+
+
+def _update_table(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray
+                  ) -> tuple[FloatArray, FloatArray]:
+    """Every row's targets predicted and updated with every measurement, as one table.
+
+    ``mean (U, T, 4)``, ``cov (U, T, 4, 4)``, ``z (M, 2)``, ``R (T, M, 2, 2)``
+    → ``(U · T · (M + 1), 4)`` and ``(U · T · (M + 1), 4, 4)``: row
+    ``(u · T + t) · (M + 1) + 1 + a`` is row ``u``'s target ``t`` after taking
+    measurement ``a`` (``a = -1``: the prediction), pair by pair the numbers
+    :func:`update_particles` computes.
+    """
+    U, T, M = mean.shape[0], mean.shape[1], z.shape[0]
+    tab_m = np.empty((U, T, M + 1, 4))
+    tab_P = np.empty((U, T, M + 1, 4, 4))
+    tab_m[:, :, 0] = mean
+    tab_P[:, :, 0] = cov
+    if M:
+        K = U * T * M
+        # (repeat, not broadcast_to: the same pairs in fewer calls)
+        step, cov_pairs = _kalman_pairs(
+            cov.repeat(M, axis=1).reshape(K, 4, 4),
+            (z[None, None] - mean[:, :, None, 0:2]).reshape(K, 2),
+            R.reshape(1, T * M * 4).repeat(U, axis=0).reshape(K, 2, 2))
+        tab_m[:, :, 1:] = mean[:, :, None] + step.reshape(U, T, M, 4)
+        tab_P[:, :, 1:] = cov_pairs.reshape(U, T, M, 4, 4)
+    return tab_m.reshape(-1, 4), tab_P.reshape(-1, 4, 4)
+
+
 def update_particles(ps: ParticleSet, assoc: IntArray, z: FloatArray, R: FloatArray
                      ) -> ParticleSet:
     """Kalman-update each particle's targets with their sampled measurements.
@@ -837,19 +921,11 @@ def update_particles(ps: ParticleSet, assoc: IntArray, z: FloatArray, R: FloatAr
     Rb = _as_shape(R, (T, M, 2, 2))
     pi, ti = np.nonzero(assoc >= 0)
     mi = assoc[pi, ti]
-    Pm = ps.cov[pi, ti]                                 # (K, 4, 4) only the updated pairs
-    nu = z[mi] - ps.mean[pi, ti, 0:2]
-    # kalman.inv2: the same quotients d/det, −b/det, −c/det, a/det in fewer calls
-    Si, _ = kalman.inv2(Pm[:, 0:2, 0:2] + Rb[ti, mi])
-    PHt = Pm[:, :, 0:2]                                 # P Hᵀ, (K, 4, 2)
-    K = PHt @ Si
+    step, cov_pairs = _kalman_pairs(ps.cov[pi, ti], z[mi] - ps.mean[pi, ti, 0:2], Rb[ti, mi])
     mean = ps.mean.copy()
     cov = ps.cov.copy()
-    mean[pi, ti] += np.einsum("kij,kj->ki", K, nu)
-    # standard form P − K S Kᵀ = P − K (P Hᵀ)ᵀ, symmetrised; same posterior as
-    # kalman.update's Joseph form to rounding, at a third of the cost
-    Pu = Pm - K @ np.swapaxes(PHt, 1, 2)
-    cov[pi, ti] = 0.5 * (Pu + np.swapaxes(Pu, 1, 2))
+    mean[pi, ti] += step
+    cov[pi, ti] = cov_pairs
     anchor = ps.anchor
     if anchor is not None:
         anchor = anchor.copy()
@@ -931,6 +1007,19 @@ class GroupStep:
     mode_mass: float = 1.0
 
 
+_NAN: dict[tuple[int, ...], FloatArray] = {}
+
+
+def _nan(shape: tuple[int, ...]) -> FloatArray:
+    """A read-only all-NaN array of ``shape``, memoised (the moments not computed)."""
+    out = _NAN.get(shape)
+    if out is None:
+        out = np.full(shape, np.nan)
+        out.setflags(write=False)
+        _NAN[shape] = out
+    return out
+
+
 # up to this many joint hypotheses (``(M + 1)^T``) the mode is found by a bincount
 # over the hypothesis codes themselves
 _DIRECT_CODES = 4096
@@ -980,8 +1069,9 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         Compute ``GroupStep.mean``/``cov`` (the particles' moments) and, with
         ``report = "mode"``, ``marginal``; default True.  A caller that reports
         the Kalman filter of the chosen association (``estimate =
-        "map_kalman"``) does not use them: False leaves them NaN (the
-        particles and the random stream are the same either way).
+        "map_kalman"``) does not use them: False leaves them NaN (shared
+        read-only arrays; the particles and the random stream are the same
+        either way).
 
     Returns
     -------
@@ -992,80 +1082,70 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     [C] eq. 19–24 (SPEC.md §5.4).
     """
     zz = np.asarray(z, dtype=np.float64).reshape(-1, 2)
-    pred = predict_particles(ps, stamp_ns, q)
-    if params.relabel and reference is not None and pred.n_targets > 1:
+    RR = np.asarray(R, dtype=np.float64)
+    n_p, n_t = ps.n_particles, ps.n_targets
+    # everything is computed on the set's distinct particles, the rows (row by
+    # row the same numbers as particle by particle); particle p's is inverse[p].
+    # Only the kept set is laid out over the particles
+    first_r, inverse_r, mean_r, cov_r = _predicted_rows(ps, stamp_ns, q)
+    anchor = ps.anchor
+    if params.relabel and reference is not None and n_t > 1:
         # identity continuity: relabel each particle's targets to match the
         # tracker's prediction before sampling.  Two people walking side by side
         # are exchangeable; left alone the particles drift to a 50/50 mix of
         # the two labellings, and every reported quantity (mode, marginals,
         # mean) flips or coalesces with them
-        # (aligned once per distinct particle: copies get the same relabelling,
-        # and stay copies)
-        first, inverse = _distinct_of(pred)
-        relab = _align_means(pred.mean[first], reference)
-        if not (relab == np.arange(pred.n_targets)).all():
-            relab = relab[inverse]
-            rows = np.arange(pred.n_particles)[:, None]
-            pred = ParticleSet(pred.mean[rows, relab], pred.cov[rows, relab], pred.log_weight,
-                               pred.stamp_ns,
-                               None if pred.anchor is None else pred.anchor[rows, relab],
-                               (first, inverse))
-    order = (rng.permutation(pred.n_targets)
+        # (aligned once per row: copies get the same relabelling, and stay copies)
+        relab = _align_means(mean_r, reference)
+        if not (relab == np.arange(n_t)).all():
+            rows_r = np.arange(first_r.size)[:, None]
+            mean_r, cov_r = mean_r[rows_r, relab], cov_r[rows_r, relab]
+            if anchor is not None:
+                anchor = anchor[np.arange(n_p)[:, None], relab[inverse_r]]
+    order = (rng.permutation(n_t)
              if params.randomise_order and params.order == "random" else None)
-    if log_coherency is not None and pred.anchor is not None and zz.shape[0]:
-        log_extra = _particle_coherency(pred.anchor, zz, log_extra, log_coherency)
-    sa = sample_associations(pred.mean, pred.cov, zz, np.asarray(R, dtype=np.float64), rng,
-                             log_extra=log_extra,
-                             p_detect=params.p_detect if p_detect is None else p_detect,
-                             clutter_density=clutter_density, gate_chi2=params.gate_chi2,
-                             order=order, allowed=allowed,
-                             strongest_first=params.order == "strongest",
-                             distinct=pred.distinct, probabilities=False)
-    logw = pred.log_weight + sa.log_increment
+    if log_coherency is not None and anchor is not None and zz.shape[0]:
+        log_extra = _particle_coherency(anchor, zz, log_extra, log_coherency)
+    sa = _sample_rows(mean_r, cov_r, inverse_r, zz, RR, rng, log_extra=log_extra,
+                      p_detect=params.p_detect if p_detect is None else p_detect,
+                      clutter_density=clutter_density, gate_chi2=params.gate_chi2,
+                      order=order, allowed=allowed,
+                      strongest_first=params.order == "strongest", probabilities=False)
+    logw = ps.log_weight + sa.log_increment
     top = logw.max()
     logw = logw - (top + np.log(np.exp(logw - top).sum()))
     # weighted frequencies of the sampled choices: a target's proposal
     # probabilities ignore the targets after it in the sequence, so only the
     # reweighted samples estimate the posterior marginals
     # (a bincount sums each bin in the same order as np.add.at: particle by particle)
-    n_t, width = pred.n_targets, zz.shape[0] + 1
+    width = zz.shape[0] + 1
     if moments or params.report != "mode":
         marginal: FloatArray = np.bincount(
             (np.arange(n_t)[None, :] * width + sa.assoc + 1).reshape(-1),
             weights=np.repeat(np.exp(logw), n_t),
             minlength=n_t * width).astype(np.float64, copy=False).reshape(n_t, width)
     else:
-        marginal = np.full((n_t, width), np.nan)
+        marginal = _nan((n_t, width))
     # each hypothesis as one integer when there are few (the mode below)
     direct = params.report == "mode" and width**n_t <= _DIRECT_CODES
     distinct: tuple[IntArray, IntArray] | None = None
     if direct:
         code = (sa.assoc + 1) @ (width ** np.arange(n_t, dtype=np.int64))
-        if pred.distinct is not None:
-            # copies that drew the same hypothesis get the same updates: the
-            # updated set's copies, known without hashing it next step
-            first_d, inverse_d = pred.distinct
-            distinct = _classes(inverse_d * width**n_t + code, first_d.size * width**n_t)
-    if distinct is not None and distinct[0].size < pred.n_particles:
-        # each distinct update computed once (row by row the same numbers) and
-        # copied; the anchors, which copies need not share, set on every particle
-        f, inv = distinct
-        once = update_particles(ParticleSet(pred.mean[f], pred.cov[f], logw[f],
-                                            pred.stamp_ns),
-                                sa.assoc[f], zz, np.asarray(R, dtype=np.float64))
-        anchor = pred.anchor
-        if anchor is not None and zz.shape[0]:
-            pi, ti = np.nonzero(sa.assoc >= 0)
-            anchor = anchor.copy()
-            anchor[pi, ti] = zz[sa.assoc[pi, ti]]
-        upd = ParticleSet(once.mean[inv], once.cov[inv], logw, pred.stamp_ns, anchor)
-    else:
-        upd = update_particles(ParticleSet(pred.mean, pred.cov, logw, pred.stamp_ns,
-                                           pred.anchor),
-                               sa.assoc, zz, np.asarray(R, dtype=np.float64))
+        # copies that drew the same hypothesis get the same updates: the
+        # updated set's copies, known without hashing it next step
+        distinct = _classes(inverse_r * width**n_t + code, first_r.size * width**n_t)
+    # every (row, target, measurement) update computed once; particle p's target
+    # t is the table's row `slot[p, t]` (its row's, after its sampled choice)
+    tab_m, tab_P = _update_table(mean_r, cov_r, zz, _as_shape(RR, (n_t, zz.shape[0], 2, 2)))
+    slot = (inverse_r * (n_t * width))[:, None] + (np.arange(n_t) * width + 1) + sa.assoc
+    if anchor is not None and zz.shape[0]:
+        # the anchors, which copies need not share, set on every particle
+        pi, ti = np.nonzero(sa.assoc >= 0)
+        anchor = anchor.copy()
+        anchor[pi, ti] = zz[sa.assoc[pi, ti]]
     ess = effective_sample_size(logw)
     if moments and (reference is None or params.align_reference == "best"):
-        reference = upd.mean[int(np.argmax(logw))].copy()
+        reference = tab_m[slot[int(np.argmax(logw))]]
     prune_to: IntArray | None = None
     if params.report == "mode":
         # the joint hypothesis with the most weight among the particles' draws:
@@ -1100,32 +1180,29 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     consistent = None
     if params.estimate == "map_consistent":
         # per target, only the particles whose hypothesis agrees with the MAP
-        consistent = _consistent_moments(upd, sa.assoc, best)
+        consistent = _consistent_moments(
+            ParticleSet(tab_m[slot], tab_P[slot], logw, int(stamp_ns), anchor), sa.assoc, best)
     if prune_to is not None and params.prune < 1.0:
         # condition the particles on what the tracker is told: hypotheses that
         # disagree with the reported association keep a fraction of their
         # weight, so the particles cannot drift away from the reported tracks
         agree = (sa.assoc == prune_to[None, :]).all(axis=1)
         if agree.any():
-            lw = upd.log_weight + np.where(agree, 0.0, np.log(max(params.prune, 1e-300)))
-            lw = lw - (np.max(lw) + np.log(np.sum(np.exp(lw - np.max(lw)))))
-            upd = ParticleSet(upd.mean, upd.cov, lw, upd.stamp_ns, upd.anchor)
-            ess = effective_sample_size(lw)
-    resampled = ess < params.resample_threshold * upd.n_particles
+            logw = logw + np.where(agree, 0.0, np.log(max(params.prune, 1e-300)))
+            logw = logw - (np.max(logw) + np.log(np.sum(np.exp(logw - np.max(logw)))))
+            ess = effective_sample_size(logw)
+    resampled = ess < params.resample_threshold * n_p
     if resampled:
-        idx = systematic_resample(upd.weights, rng)
-        upd = ParticleSet(upd.mean[idx], upd.cov[idx],
-                          np.full(upd.n_particles, -np.log(upd.n_particles)), upd.stamp_ns,
-                          None if upd.anchor is None else upd.anchor[idx],
-                          None if distinct is None
-                          else _classes(distinct[1][idx], distinct[0].size))
-    elif distinct is not None:
-        upd = ParticleSet(upd.mean, upd.cov, upd.log_weight, upd.stamp_ns, upd.anchor,
-                          distinct)
+        # the draws' slots: the kept set is laid out once
+        idx = systematic_resample(np.exp(logw), rng)
+        slot, logw = slot[idx], np.full(n_p, -np.log(n_p))
+        anchor = None if anchor is None else anchor[idx]
+        distinct = None if distinct is None else _classes(distinct[1][idx], distinct[0].size)
+    upd = ParticleSet(tab_m[slot], tab_P[slot], logw, int(stamp_ns), anchor, distinct)
     if consistent is not None:
         mean, cov = consistent
     elif not moments:
-        mean, cov = np.full((n_t, 4), np.nan), np.full((n_t, 4, 4), np.nan)
+        mean, cov = _nan((n_t, 4)), _nan((n_t, 4, 4))
     else:
         # the moments of the set that is kept, so that the tracker's Gaussian and
         # the particles stay one belief between steps
