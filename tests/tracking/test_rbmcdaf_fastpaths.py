@@ -10,6 +10,8 @@ from crowdscan.tracking.rbmcdaf import (
     ParticleSet,
     RBMCDAFParams,
     _classes,
+    _coherency_rows,
+    _particle_coherency,
     _update_table,
     init_particles,
     rbmcdaf_step,
@@ -157,3 +159,24 @@ def test_one_to_one_batch_equals_the_plain_odds() -> None:
     um, uc = kalman.update(mean[upd], cov[upd], z[expect[upd]], R[expect[upd]])
     assert res.mean[upd].tobytes() == um.tobytes() and res.cov[upd].tobytes() == uc.tobytes()
     assert res.mean[~upd].tobytes() == mean[~upd].tobytes()
+
+
+def test_coherency_rows_are_the_particles_terms() -> None:
+    """Per (Gaussian row, anchors) class, the particles' coherency terms bit for bit."""
+    rng = np.random.default_rng(8)
+    feet = rng.uniform(0, 2, (4, 2))
+    anchor = feet[rng.integers(0, 3, (40, 3))]
+    rows = rng.integers(0, 3, 40)
+    z = rng.uniform(0, 2, (5, 2))
+    base = rng.normal(size=(3, 5))
+    base[1, 2] = -np.inf
+
+    def lc(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        return -np.hypot(*(end - start).T)
+
+    plain = _particle_coherency(anchor, z, base, lc)
+    first, inverse, out = _coherency_rows(anchor, z, base, lc, rows)
+    assert out[inverse].tobytes() == plain.tobytes()
+    assert (rows[first][inverse] == rows).all()
+    assert (anchor[first][inverse] == anchor).all()
+    assert first.size < 40

@@ -743,7 +743,8 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
     distinct : (first (U,), inverse (P,)) int ndarrays, optional
         Which particles are copies (:attr:`ParticleSet.distinct`): the
         Gaussian terms are evaluated once per distinct particle (element by
-        element the same numbers).
+        element the same numbers; with a per-particle ``log_extra``, per
+        particle).
     probabilities : bool
         Fill ``SampledAssociation.prob`` (default True; False leaves it empty,
         for a caller that does not read it — the draws are the same).
@@ -761,7 +762,8 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
     proposal), so the weight increment is the product of the normalisers.
     Vectorised over particles; one Python iteration per *target*.
     """
-    if distinct is not None and distinct[0].size < mean.shape[0]:
+    per_particle = log_extra is not None and np.ndim(log_extra) == 3
+    if distinct is not None and distinct[0].size < mean.shape[0] and not per_particle:
         # a set holds a few distinct particles (resampling copies them): the
         # Gaussian terms are their copies
         first, inverse = distinct
@@ -782,8 +784,9 @@ def _sample_rows(mean: FloatArray, cov: FloatArray, inverse: IntArray | None, z:
                  probabilities: bool) -> SampledAssociation:
     """:func:`sample_associations` of particles given by rows.
 
-    ``mean (U, T, 4)``, ``cov (U, T, 4, 4)``: one row per distinct particle,
-    particle ``p``'s the row ``inverse[p]`` (``None``: a row per particle).
+    ``mean (U, T, 4)``, ``cov (U, T, 4, 4)`` and a 3-D ``log_extra (U, T, M)``:
+    one row per distinct particle, particle ``p``'s the row ``inverse[p]``
+    (``None``: a row per particle).
     """
     Pn = mean.shape[0] if inverse is None else inverse.size
     T = mean.shape[1]
@@ -804,9 +807,6 @@ def _sample_rows(mean: FloatArray, cov: FloatArray, inverse: IntArray | None, z:
     score = loglik + (np.log(pd) - np.log(clutter_density))[None, :, None]
     if log_extra is not None:
         le = np.asarray(log_extra, dtype=np.float64)
-        if le.ndim == 3 and inverse is not None:
-            # per-particle terms: the rows become the particles
-            score, gate, inverse = score[inverse], gate[inverse], None
         score = score + (le if le.ndim == 3 else le[None])
     if allowed is not None:
         gate = gate & np.asarray(allowed, dtype=bool)[None, None, :]
@@ -1104,9 +1104,13 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                 anchor = anchor[np.arange(n_p)[:, None], relab[inverse_r]]
     order = (rng.permutation(n_t)
              if params.randomise_order and params.order == "random" else None)
+    mean_s, cov_s, inverse_s = mean_r, cov_r, inverse_r
     if log_coherency is not None and anchor is not None and zz.shape[0]:
-        log_extra = _particle_coherency(anchor, zz, log_extra, log_coherency)
-    sa = _sample_rows(mean_r, cov_r, inverse_r, zz, RR, rng, log_extra=log_extra,
+        # the sampling rows: particles with one Gaussian row and the same anchors
+        first_s, inverse_s, log_extra = _coherency_rows(anchor, zz, log_extra, log_coherency,
+                                                        inverse_r)
+        mean_s, cov_s = mean_r[inverse_r[first_s]], cov_r[inverse_r[first_s]]
+    sa = _sample_rows(mean_s, cov_s, inverse_s, zz, RR, rng, log_extra=log_extra,
                       p_detect=params.p_detect if p_detect is None else p_detect,
                       clutter_density=clutter_density, gate_chi2=params.gate_chi2,
                       order=order, allowed=allowed,
@@ -1223,6 +1227,23 @@ def _particle_coherency(anchor: FloatArray, z: FloatArray, base: FloatArray | No
     a per-target ``np.unique`` of ``x + iy`` (sorted by target, ``x``, ``y``),
     found for all targets with one sort.
     """
+    lc, inv, _ = _anchor_lines(anchor, z, base, log_coherency)
+    Pn, T = anchor.shape[0], anchor.shape[1]
+    out: FloatArray = lc[inv.reshape(-1)].reshape(Pn, T, z.shape[0])
+    if base is not None:
+        out = out + np.asarray(base, dtype=np.float64)[None]
+    return out
+
+
+def _anchor_lines(anchor: FloatArray, z: FloatArray, base: FloatArray | None,
+                  log_coherency: LogCoherency) -> tuple[FloatArray, IntArray, IntArray]:
+    """The line integrals of :func:`_particle_coherency` per distinct anchor.
+
+    Returns ``lc (U, M)`` (``ln Z_coherency`` from each distinct anchor to each
+    measurement; 0 where ``base`` is ``-inf``), ``inv (P, T)`` (each
+    particle's anchor of each target, into ``lc``'s rows, which are sorted by
+    target) and ``count (T,)`` (the distinct anchors of each target).
+    """
     Pn, T = anchor.shape[0], anchor.shape[1]
     M = z.shape[0]
     key = (anchor[:, :, 0] + 1j * anchor[:, :, 1]).T.reshape(-1)     # (T·P,) target-major
@@ -1256,10 +1277,39 @@ def _particle_coherency(anchor: FloatArray, z: FloatArray, base: FloatArray | No
             need[int(np.argmax(np.hypot(*(end - start).T)))] = True
             flat[need] = np.asarray(log_coherency(start[need], end[need]), dtype=np.float64)
         lc = flat.reshape(U, M)
-    out: FloatArray = lc[inv.reshape(-1)].reshape(Pn, T, M)
+    return lc, inv, np.bincount(os_[new], minlength=T)
+
+
+def _coherency_rows(anchor: FloatArray, z: FloatArray, base: FloatArray | None,
+                    log_coherency: LogCoherency, rows: IntArray
+                    ) -> tuple[IntArray, IntArray, FloatArray]:
+    """:func:`_particle_coherency` once per distinct (Gaussian row, anchors) particle.
+
+    ``rows (P,)``: each particle's distinct Gaussians.  Returns ``first (C,)``
+    (one particle of each class), ``inverse (P,)`` (each particle's class) and
+    the classes' terms ``(C, T, M)`` — particle ``p``'s are class
+    ``inverse[p]``'s, bit for bit: particles with one row and one anchor per
+    target are one sampling problem, and a set holds a few.
+    """
+    lc, inv, count = _anchor_lines(anchor, z, base, log_coherency)
+    Pn, T = inv.shape
+    # a class as mixed-radix digits: the row, then each target's anchor among
+    # its own (the last target's digit the lowest)
+    weight = [1] * T
+    for t in range(T - 2, -1, -1):
+        weight[t] = weight[t + 1] * int(count[t + 1])
+    per_row = weight[0] * int(count[0])
+    span = (int(rows.max()) + 1) * per_row
+    if span < 2**62:
+        label = rows * per_row + (inv - (np.cumsum(count) - count)) @ np.array(weight)
+        first, inverse = _classes(label, span)
+    else:
+        # (too many combinations for one integer: a class per particle)
+        first = inverse = np.arange(Pn)
+    out: FloatArray = lc[inv[first].reshape(-1)].reshape(first.size, T, z.shape[0])
     if base is not None:
         out = out + np.asarray(base, dtype=np.float64)[None]
-    return out
+    return first, inverse, out
 
 
 def _consistent_moments(ps: ParticleSet, assoc: IntArray, best: IntArray
