@@ -422,7 +422,7 @@ def _classes(label: IntArray, n_labels: int) -> tuple[IntArray, IntArray]:
     rank[label] = 1
     rank = rank.cumsum()
     rank -= 1
-    inverse: IntArray = rank[label]
+    inverse: IntArray = rank.take(label)
     # any particle of a label represents it (they are copies)
     first: IntArray = np.empty(int(rank[-1]) + 1, dtype=np.int64)
     first[inverse] = np.arange(label.size)
@@ -448,7 +448,8 @@ def predict_particles(ps: ParticleSet, stamp_ns: int, q: float) -> ParticleSet:
         return ParticleSet(ps.mean, ps.cov, ps.log_weight, int(stamp_ns), ps.anchor,
                            ps.distinct)
     first, inverse, m, P = _predicted_rows(ps, stamp_ns, q)
-    return ParticleSet(m[inverse], P[inverse], ps.log_weight, int(stamp_ns), ps.anchor,
+    return ParticleSet(m.take(inverse, axis=0), P.take(inverse, axis=0), ps.log_weight,
+                       int(stamp_ns), ps.anchor,
                        (first, inverse))
 
 
@@ -461,7 +462,8 @@ def _predicted_rows(ps: ParticleSet, stamp_ns: int, q: float
     is row ``inverse[p]``.
     """
     first, inverse = _distinct_of(ps)
-    m, P = ps.mean[first], ps.cov[first]
+    # (take: the same rows as fancy indexing, at a fraction of its cost)
+    m, P = ps.mean.take(first, axis=0), ps.cov.take(first, axis=0)
     dt = max(0.0, (int(stamp_ns) - ps.stamp_ns) / NS_PER_S)
     if dt != 0.0:
         m, P = kalman.predict(m, P, dt, q)
@@ -515,10 +517,10 @@ def _align_means(mean: FloatArray, reference: FloatArray, horizon: float = 1.0) 
     # one spot (a crossing) are told apart by their velocities
     ahead = mean[:, :, 0:2] + horizon * mean[:, :, 2:4]
     ref = reference[:, 0:2] + horizon * reference[:, 2:4]
-    pos = np.concatenate([mean[:, :, 0:2], ahead], axis=2)[:, perms]          # (P, K, T, 4)
+    pos = np.concatenate([mean[:, :, 0:2], ahead], axis=2).take(perms, axis=1)  # (P, K, T, 4)
     cost = ((pos - np.concatenate([reference[:, 0:2], ref], axis=1)[None, None]) ** 2
             ).sum(axis=(2, 3))                                                  # (P, K)
-    best: IntArray = perms[np.argmin(cost, axis=1)]
+    best: IntArray = perms.take(cost.argmin(axis=1), axis=0)
     return best
 
 
@@ -691,15 +693,16 @@ def _sample_by_table(score: FloatArray, inverse: IntArray | None, log_miss: Floa
     mask = row
     for k, t in enumerate(order):  # one iteration per target, vectorised over particles
         # this target's proposal: its row's, given the set the targets before took
+        # (take, not fancy indexing: the same gathers at half the cost)
         s = row + t * n_mask if k == 0 else (row + t * n_mask) + mask
-        u = draws[k] * tot[s]
-        pick = (cdf[:, s] <= u).sum(axis=0)            # 1 + measurement, 0 none
-        log_inc += inc[s]
+        u = draws[k] * tot.take(s)
+        pick = (cdf.take(s, axis=1) <= u).sum(axis=0)  # 1 + measurement, 0 none
+        log_inc += inc.take(s)
         assoc[:, t] = pick - 1
         if pr is not None:
             prob[:, t, :] = pr[s]
         if k + 1 < len(order):
-            mask = bits[pick] if k == 0 else mask | bits[pick]
+            mask = bits.take(pick) if k == 0 else mask | bits.take(pick)
 
 
 def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray,
@@ -1109,7 +1112,8 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         # the sampling rows: particles with one Gaussian row and the same anchors
         first_s, inverse_s, log_extra = _coherency_rows(anchor, zz, log_extra, log_coherency,
                                                         inverse_r)
-        mean_s, cov_s = mean_r[inverse_r[first_s]], cov_r[inverse_r[first_s]]
+        row_s = inverse_r.take(first_s)
+        mean_s, cov_s = mean_r.take(row_s, axis=0), cov_r.take(row_s, axis=0)
     sa = _sample_rows(mean_s, cov_s, inverse_s, zz, RR, rng, log_extra=log_extra,
                       p_detect=params.p_detect if p_detect is None else p_detect,
                       clutter_density=clutter_density, gate_chi2=params.gate_chi2,
@@ -1185,7 +1189,8 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     if params.estimate == "map_consistent":
         # per target, only the particles whose hypothesis agrees with the MAP
         consistent = _consistent_moments(
-            ParticleSet(tab_m[slot], tab_P[slot], logw, int(stamp_ns), anchor), sa.assoc, best)
+            ParticleSet(tab_m.take(slot, axis=0), tab_P.take(slot, axis=0), logw, int(stamp_ns),
+                        anchor), sa.assoc, best)
     if prune_to is not None and params.prune < 1.0:
         # condition the particles on what the tracker is told: hypotheses that
         # disagree with the reported association keep a fraction of their
@@ -1199,10 +1204,12 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     if resampled:
         # the draws' slots: the kept set is laid out once
         idx = systematic_resample(np.exp(logw), rng)
-        slot, logw = slot[idx], np.full(n_p, -np.log(n_p))
-        anchor = None if anchor is None else anchor[idx]
-        distinct = None if distinct is None else _classes(distinct[1][idx], distinct[0].size)
-    upd = ParticleSet(tab_m[slot], tab_P[slot], logw, int(stamp_ns), anchor, distinct)
+        slot, logw = slot.take(idx, axis=0), np.full(n_p, -np.log(n_p))
+        anchor = None if anchor is None else anchor.take(idx, axis=0)
+        distinct = (None if distinct is None
+                    else _classes(distinct[1].take(idx), distinct[0].size))
+    upd = ParticleSet(tab_m.take(slot, axis=0), tab_P.take(slot, axis=0), logw, int(stamp_ns),
+                      anchor, distinct)
     if consistent is not None:
         mean, cov = consistent
     elif not moments:
@@ -1249,7 +1256,7 @@ def _anchor_lines(anchor: FloatArray, z: FloatArray, base: FloatArray | None,
     key = (anchor[:, :, 0] + 1j * anchor[:, :, 1]).T.reshape(-1)     # (T·P,) target-major
     owner_all = np.repeat(np.arange(T), Pn)
     order = np.lexsort((key.imag, key.real, owner_all))
-    ks, os_ = key[order], owner_all[order]
+    ks, os_ = key.take(order), owner_all.take(order)
     new = np.empty(T * Pn, dtype=bool)
     new[0] = True
     np.not_equal(ks[1:], ks[:-1], out=new[1:])
@@ -1306,7 +1313,8 @@ def _coherency_rows(anchor: FloatArray, z: FloatArray, base: FloatArray | None,
     else:
         # (too many combinations for one integer: a class per particle)
         first = inverse = np.arange(Pn)
-    out: FloatArray = lc[inv[first].reshape(-1)].reshape(first.size, T, z.shape[0])
+    out: FloatArray = lc.take(inv.take(first, axis=0).reshape(-1), axis=0).reshape(
+        first.size, T, z.shape[0])
     if base is not None:
         out = out + np.asarray(base, dtype=np.float64)[None]
     return first, inverse, out
