@@ -512,6 +512,18 @@ def _align_means(mean: FloatArray, reference: FloatArray, horizon: float = 1.0) 
         ident: IntArray = np.empty((Pn, T), dtype=np.int64)
         ident[...] = np.arange(T)
         return ident
+    best: IntArray = _permutations(T).take(_align_index(mean, reference, horizon), axis=0)
+    return best
+
+
+def _align_index(mean: FloatArray, reference: FloatArray, horizon: float = 1.0) -> IntArray:
+    """:func:`_align_means` as each particle's row of ``_permutations(T)`` (0: identity).
+
+    Always 0 for groups of fewer than 2 or more than 4 targets.
+    """
+    Pn, T = mean.shape[0], mean.shape[1]
+    if T < 2 or T > 4:
+        return np.zeros(Pn, dtype=np.int64)
     perms = _permutations(T)                                                  # (K, T)
     # compare where each would be `horizon` from now, so that two people at
     # one spot (a crossing) are told apart by their velocities
@@ -520,7 +532,8 @@ def _align_means(mean: FloatArray, reference: FloatArray, horizon: float = 1.0) 
     pos = np.concatenate([mean[:, :, 0:2], ahead], axis=2).take(perms, axis=1)  # (P, K, T, 4)
     cost = ((pos - np.concatenate([reference[:, 0:2], ref], axis=1)[None, None]) ** 2
             ).sum(axis=(2, 3))                                                  # (P, K)
-    best: IntArray = perms.take(cost.argmin(axis=1), axis=0)
+    # (ties: the first, the identity, as itertools lists it first)
+    best: IntArray = cost.argmin(axis=1)
     return best
 
 
@@ -794,17 +807,19 @@ def _sample_rows(mean: FloatArray, cov: FloatArray, inverse: IntArray | None, z:
     Pn = mean.shape[0] if inverse is None else inverse.size
     T = mean.shape[1]
     M = z.shape[0]
-    assoc = np.full((Pn, T), -1, dtype=np.int64)
     log_inc = np.zeros(Pn)
     prob = np.zeros((Pn, T, M + 1 if probabilities else 0))
     if probabilities:
         prob[:, :, 0] = 1.0
     if T == 0:
-        return SampledAssociation(assoc, log_inc, prob)
+        return SampledAssociation(np.full((Pn, T), -1, dtype=np.int64), log_inc, prob)
     pd = _as_shape(p_detect, (T,))
     log_miss = np.log1p(-pd)
     if M == 0:
-        return SampledAssociation(assoc, np.full(Pn, float(log_miss.sum())), prob)
+        return SampledAssociation(np.full((Pn, T), -1, dtype=np.int64),
+                                  np.full(Pn, float(log_miss.sum())), prob)
+    # every target's column is drawn below, the table's or the loop's
+    assoc = np.empty((Pn, T), dtype=np.int64)
     Rb = _as_shape(R, (T, M, 2, 2))
     loglik, gate = _loglik_and_gate(mean, cov, z, Rb, gate_chi2)
     score = loglik + (np.log(pd) - np.log(clutter_density))[None, :, None]
@@ -1099,8 +1114,9 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         # the two labellings, and every reported quantity (mode, marginals,
         # mean) flips or coalesces with them
         # (aligned once per row: copies get the same relabelling, and stay copies)
-        relab = _align_means(mean_r, reference)
-        if not (relab == np.arange(n_t)).all():
+        which = _align_index(mean_r, reference)
+        if which.any():
+            relab = _permutations(n_t).take(which, axis=0)
             rows_r = np.arange(first_r.size)[:, None]
             mean_r, cov_r = mean_r[rows_r, relab], cov_r[rows_r, relab]
             if anchor is not None:
