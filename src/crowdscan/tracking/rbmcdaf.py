@@ -699,7 +699,7 @@ def _sample_by_table(score: FloatArray, inverse: IntArray | None, log_miss: Floa
     # never decrease, so counting the first M columns at or below it is the
     # count over all M + 1 clipped to M (a draw at the rounding edge picks the
     # last).  Columns first: one row of comparisons per column
-    cdf = np.cumsum(p, axis=3).reshape(-1, M + 1)[:, :M].T.copy()  # (M, U · T · 2^M)
+    cdf = np.add.accumulate(p, axis=3).reshape(-1, M + 1)[:, :M].T.copy()  # (M, U · T · 2^M)
     pr = (p / tot[..., None]).reshape(-1, M + 1) if prob.shape[2] else None
     tot = tot.reshape(-1)
     row = (np.arange(draws.shape[1]) if inverse is None else inverse) * (T * n_mask)
