@@ -11,6 +11,7 @@ from crowdscan.tracking.rbmcdaf import (
     RBMCDAFParams,
     _classes,
     _coherency_rows,
+    _pair_terms,
     _particle_coherency,
     _update_table,
     init_particles,
@@ -91,7 +92,8 @@ def test_update_table_is_update_particles(n_t: int, n_m: int, n_u: int) -> None:
     assoc = rng.integers(-1, n_m, (40, n_t))
     ps = ParticleSet(mean[inverse], cov[inverse], np.zeros(40), 0)
     plain = update_particles(ps, assoc, z, R)
-    tab_m, tab_P = _update_table(mean, cov, z, R)
+    nu, _, Si, _ = _pair_terms(mean, cov, z, R)
+    tab_m, tab_P = _update_table(mean, cov, nu, Si)
     slot = (inverse * (n_t * (n_m + 1)))[:, None] + (np.arange(n_t) * (n_m + 1) + 1) + assoc
     assert tab_m[slot].tobytes() == plain.mean.tobytes()
     assert tab_P[slot].tobytes() == plain.cov.tobytes()

@@ -600,16 +600,25 @@ def systematic_resample(weights: FloatArray, rng: np.random.Generator) -> IntArr
     return idx
 
 
-def _loglik_and_gate(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray,
-                     gate_chi2: float) -> tuple[FloatArray, BoolArray]:
-    """``ln N(z_m; H x_pt, S_ptm)`` and the gate, for all particles × targets × measurements.
+def _pair_terms(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray
+                ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Innovation terms of all particles × targets × measurements.
 
-    mean (P, T, 4), cov (P, T, 4, 4), z (M, 2), R (T, M, 2, 2) → (P, T, M) twice.
+    mean (P, T, 4), cov (P, T, 4, 4), z (M, 2), R (T, M, 2, 2) → ``nu (P, T, M, 2)``,
+    ``S (P, T, M, 2, 2)``, ``S⁻¹`` and ``det S (P, T, M)``: what the
+    likelihoods and the Kalman updates share (computed once for both).
     """
-    nu = z[None, None, :, :] - mean[:, :, None, 0:2]                  # (P, T, M, 2)
-    S = cov[:, :, None, 0:2, 0:2] + R[None]                           # (P, T, M, 2, 2)
+    nu = z[None, None, :, :] - mean[:, :, None, 0:2]
+    S = cov[:, :, None, 0:2, 0:2] + R[None]
+    # kalman.inv2: the same quotients d/det, −b/det, −c/det, a/det in fewer calls
+    Si, det = kalman.inv2(S)
+    return nu, S, Si, det
+
+
+def _loglik_and_gate(nu: FloatArray, S: FloatArray, det: FloatArray, gate_chi2: float
+                     ) -> tuple[FloatArray, BoolArray]:
+    """``ln N(z_m; H x_pt, S_ptm)`` and the gate, from :func:`_pair_terms`: (P, T, M) twice."""
     a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
-    det = a * d - b * c
     x, y = nu[..., 0], nu[..., 1]
     d2 = (d * x * x - (b + c) * x * y + a * y * y) / det
     loglik = -0.5 * (d2 + np.log(det)) - kalman.LOG_2PI
@@ -783,30 +792,30 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
         # a set holds a few distinct particles (resampling copies them): the
         # Gaussian terms are their copies
         first, inverse = distinct
-        return _sample_rows(mean[first], cov[first], inverse, z, R, rng, log_extra=log_extra,
-                            p_detect=p_detect, clutter_density=clutter_density,
-                            gate_chi2=gate_chi2, order=order, allowed=allowed,
-                            strongest_first=strongest_first, probabilities=probabilities)
-    return _sample_rows(mean, cov, None, z, R, rng, log_extra=log_extra, p_detect=p_detect,
-                        clutter_density=clutter_density, gate_chi2=gate_chi2, order=order,
-                        allowed=allowed, strongest_first=strongest_first,
-                        probabilities=probabilities)
+        mean, cov = mean[first], cov[first]
+    else:
+        inverse = None
+    Rb = _as_shape(R, (mean.shape[1], z.shape[0], 2, 2))
+    nu, S, _, det = _pair_terms(mean, cov, z, Rb)
+    loglik, gate = _loglik_and_gate(nu, S, det, gate_chi2)
+    return _sample_rows(loglik, gate, inverse, rng, log_extra=log_extra, p_detect=p_detect,
+                        clutter_density=clutter_density, order=order, allowed=allowed,
+                        strongest_first=strongest_first, probabilities=probabilities)
 
 
-def _sample_rows(mean: FloatArray, cov: FloatArray, inverse: IntArray | None, z: FloatArray,
-                 R: FloatArray, rng: np.random.Generator, *, log_extra: FloatArray | None,
-                 p_detect: FloatArray | float, clutter_density: float, gate_chi2: float,
+def _sample_rows(loglik: FloatArray, gate: BoolArray, inverse: IntArray | None,
+                 rng: np.random.Generator, *, log_extra: FloatArray | None,
+                 p_detect: FloatArray | float, clutter_density: float,
                  order: IntArray | None, allowed: BoolArray | None, strongest_first: bool,
                  probabilities: bool) -> SampledAssociation:
     """:func:`sample_associations` of particles given by rows.
 
-    ``mean (U, T, 4)``, ``cov (U, T, 4, 4)`` and a 3-D ``log_extra (U, T, M)``:
-    one row per distinct particle, particle ``p``'s the row ``inverse[p]``
-    (``None``: a row per particle).
+    ``loglik``, ``gate`` (:func:`_loglik_and_gate`) and a 3-D ``log_extra``,
+    all ``(U, T, M)``: one row per distinct particle, particle ``p``'s the
+    row ``inverse[p]`` (``None``: a row per particle).
     """
-    Pn = mean.shape[0] if inverse is None else inverse.size
-    T = mean.shape[1]
-    M = z.shape[0]
+    Pn = loglik.shape[0] if inverse is None else inverse.size
+    T, M = loglik.shape[1], loglik.shape[2]
     log_inc = np.zeros(Pn)
     prob = np.zeros((Pn, T, M + 1 if probabilities else 0))
     if probabilities:
@@ -820,8 +829,6 @@ def _sample_rows(mean: FloatArray, cov: FloatArray, inverse: IntArray | None, z:
                                   np.full(Pn, float(log_miss.sum())), prob)
     # every target's column is drawn below, the table's or the loop's
     assoc = np.empty((Pn, T), dtype=np.int64)
-    Rb = _as_shape(R, (T, M, 2, 2))
-    loglik, gate = _loglik_and_gate(mean, cov, z, Rb, gate_chi2)
     score = loglik + (np.log(pd) - np.log(clutter_density))[None, :, None]
     if log_extra is not None:
         le = np.asarray(log_extra, dtype=np.float64)
@@ -869,16 +876,14 @@ def _sample_rows(mean: FloatArray, cov: FloatArray, inverse: IntArray | None, z:
     return SampledAssociation(assoc, log_inc, prob)
 
 
-def _kalman_pairs(cov: FloatArray, nu: FloatArray, R: FloatArray
+def _kalman_pairs(cov: FloatArray, nu: FloatArray, Si: FloatArray
                   ) -> tuple[FloatArray, FloatArray]:
     """Kalman update of ``K`` (target, measurement) pairs: ``(K, 4)`` mean steps and covariances.
 
     ``cov (K, 4, 4)`` the predicted covariances, ``nu (K, 2)`` the innovations,
-    ``R (K, 2, 2)`` the measurement noise; the updated mean is the predicted
-    one plus the step.  Pair by pair the same numbers whatever ``K``.
+    ``Si (K, 2, 2)`` the inverses of their covariances; the updated mean is the
+    predicted one plus the step.  Pair by pair the same numbers whatever ``K``.
     """
-    # kalman.inv2: the same quotients d/det, −b/det, −c/det, a/det in fewer calls
-    Si, _ = kalman.inv2(cov[:, 0:2, 0:2] + R)
     PHt = cov[:, :, 0:2]                                # P Hᵀ, (K, 4, 2)
     K = PHt @ Si
     # standard form P − K S Kᵀ = P − K (P Hᵀ)ᵀ, symmetrised; same posterior as
@@ -887,17 +892,18 @@ def _kalman_pairs(cov: FloatArray, nu: FloatArray, R: FloatArray
     return np.einsum("kij,kj->ki", K, nu), 0.5 * (Pu + np.swapaxes(Pu, 1, 2))
 
 
-def _update_table(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArray
+def _update_table(mean: FloatArray, cov: FloatArray, nu: FloatArray, Si: FloatArray
                   ) -> tuple[FloatArray, FloatArray]:
     """Every row's targets predicted and updated with every measurement, as one table.
 
-    ``mean (U, T, 4)``, ``cov (U, T, 4, 4)``, ``z (M, 2)``, ``R (T, M, 2, 2)``
-    → ``(U · T · (M + 1), 4)`` and ``(U · T · (M + 1), 4, 4)``: row
+    ``mean (U, T, 4)``, ``cov (U, T, 4, 4)``, ``nu (U, T, M, 2)`` and ``Si
+    (U, T, M, 2, 2)`` (:func:`_pair_terms`) → ``(U · T · (M + 1), 4)`` and
+    ``(U · T · (M + 1), 4, 4)``: row
     ``(u · T + t) · (M + 1) + 1 + a`` is row ``u``'s target ``t`` after taking
     measurement ``a`` (``a = -1``: the prediction), pair by pair the numbers
     :func:`update_particles` computes.
     """
-    U, T, M = mean.shape[0], mean.shape[1], z.shape[0]
+    U, T, M = nu.shape[0], nu.shape[1], nu.shape[2]
     tab_m = np.empty((U, T, M + 1, 4))
     tab_P = np.empty((U, T, M + 1, 4, 4))
     tab_m[:, :, 0] = mean
@@ -905,10 +911,8 @@ def _update_table(mean: FloatArray, cov: FloatArray, z: FloatArray, R: FloatArra
     if M:
         K = U * T * M
         # (repeat, not broadcast_to: the same pairs in fewer calls)
-        step, cov_pairs = _kalman_pairs(
-            cov.repeat(M, axis=1).reshape(K, 4, 4),
-            (z[None, None] - mean[:, :, None, 0:2]).reshape(K, 2),
-            R.reshape(1, T * M * 4).repeat(U, axis=0).reshape(K, 2, 2))
+        step, cov_pairs = _kalman_pairs(cov.repeat(M, axis=1).reshape(K, 4, 4),
+                                        nu.reshape(K, 2), Si.reshape(K, 2, 2))
         tab_m[:, :, 1:] = mean[:, :, None] + step.reshape(U, T, M, 4)
         tab_P[:, :, 1:] = cov_pairs.reshape(U, T, M, 4, 4)
     return tab_m.reshape(-1, 4), tab_P.reshape(-1, 4, 4)
@@ -939,7 +943,9 @@ def update_particles(ps: ParticleSet, assoc: IntArray, z: FloatArray, R: FloatAr
     Rb = _as_shape(R, (T, M, 2, 2))
     pi, ti = np.nonzero(assoc >= 0)
     mi = assoc[pi, ti]
-    step, cov_pairs = _kalman_pairs(ps.cov[pi, ti], z[mi] - ps.mean[pi, ti, 0:2], Rb[ti, mi])
+    Pm = ps.cov[pi, ti]
+    Si, _ = kalman.inv2(Pm[:, 0:2, 0:2] + Rb[ti, mi])
+    step, cov_pairs = _kalman_pairs(Pm, z[mi] - ps.mean[pi, ti, 0:2], Si)
     mean = ps.mean.copy()
     cov = ps.cov.copy()
     mean[pi, ti] += step
@@ -1123,17 +1129,19 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                 anchor = anchor[np.arange(n_p)[:, None], relab[inverse_r]]
     order = (rng.permutation(n_t)
              if params.randomise_order and params.order == "random" else None)
-    mean_s, cov_s, inverse_s = mean_r, cov_r, inverse_r
+    # the innovations, shared by the likelihoods and the Kalman updates
+    nu, S, Si, det = _pair_terms(mean_r, cov_r, zz, _as_shape(RR, (n_t, zz.shape[0], 2, 2)))
+    loglik, gate = _loglik_and_gate(nu, S, det, params.gate_chi2)
+    inverse_s = inverse_r
     if log_coherency is not None and anchor is not None and zz.shape[0]:
         # the sampling rows: particles with one Gaussian row and the same anchors
         first_s, inverse_s, log_extra = _coherency_rows(anchor, zz, log_extra, log_coherency,
                                                         inverse_r)
         row_s = inverse_r.take(first_s)
-        mean_s, cov_s = mean_r.take(row_s, axis=0), cov_r.take(row_s, axis=0)
-    sa = _sample_rows(mean_s, cov_s, inverse_s, zz, RR, rng, log_extra=log_extra,
+        loglik, gate = loglik.take(row_s, axis=0), gate.take(row_s, axis=0)
+    sa = _sample_rows(loglik, gate, inverse_s, rng, log_extra=log_extra,
                       p_detect=params.p_detect if p_detect is None else p_detect,
-                      clutter_density=clutter_density, gate_chi2=params.gate_chi2,
-                      order=order, allowed=allowed,
+                      clutter_density=clutter_density, order=order, allowed=allowed,
                       strongest_first=params.order == "strongest", probabilities=False)
     logw = ps.log_weight + sa.log_increment
     top = logw.max()
@@ -1160,7 +1168,7 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         distinct = _classes(inverse_r * width**n_t + code, first_r.size * width**n_t)
     # every (row, target, measurement) update computed once; particle p's target
     # t is the table's row `slot[p, t]` (its row's, after its sampled choice)
-    tab_m, tab_P = _update_table(mean_r, cov_r, zz, _as_shape(RR, (n_t, zz.shape[0], 2, 2)))
+    tab_m, tab_P = _update_table(mean_r, cov_r, nu, Si)
     slot = (inverse_r * (n_t * width))[:, None] + (np.arange(n_t) * width + 1) + sa.assoc
     if anchor is not None and zz.shape[0]:
         # the anchors, which copies need not share, set on every particle
