@@ -182,3 +182,38 @@ def test_coherency_rows_are_the_particles_terms() -> None:
     assert (rows[first][inverse] == rows).all()
     assert (anchor[first][inverse] == anchor).all()
     assert first.size < 40
+
+
+@pytest.mark.parametrize("coherency", [False, True])
+def test_step_on_distinct_rows_equals_every_particle_its_own_row(coherency: bool) -> None:
+    """rbmcdaf_step on the distinct particles is bit for bit the step particle by particle."""
+    mean = np.array([[0.0, 0.0, 1.0, 0.0], [0.3, 0.0, -1.0, 0.0], [0.1, 0.4, 0.0, -1.0]])
+    cov = np.broadcast_to(np.diag([0.02, 0.02, 0.2, 0.2]), (3, 4, 4)).copy()
+    params = RBMCDAFParams()
+
+    def lc(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        return -np.hypot(*(end - start).T)
+
+    runs = []
+    for plain in (False, True):
+        rng = np.random.default_rng(11)
+        ps = init_particles(mean, cov, 50, 0, mean[:, 0:2] if coherency else None)
+        out = []
+        for k in range(1, 12):
+            z = np.array([[0.033 * k, 0.01], [0.3 - 0.033 * k, -0.01], [0.1, 0.4 - 0.03 * k]])
+            z = z[: 1 + k % 3]
+            R = np.broadcast_to(np.eye(2) * 0.01, (z.shape[0], 2, 2))
+            if plain:                                  # every particle its own row
+                every = np.arange(ps.n_particles)
+                ps = ParticleSet(ps.mean, ps.cov, ps.log_weight, ps.stamp_ns, ps.anchor,
+                                 (every, every))
+            res = rbmcdaf_step(ps, k * 33_000_000, z, R, q=0.5, rng=rng, params=params,
+                               reference=mean, moments=False,
+                               log_extra=np.zeros((3, z.shape[0])) if coherency else None,
+                               log_coherency=lc if coherency else None)
+            ps = res.particles
+            out.append((res.assoc.tobytes(), ps.mean.tobytes(), ps.cov.tobytes(),
+                        ps.log_weight.tobytes(), res.ess, res.resampled, res.mode_mass,
+                        None if ps.anchor is None else ps.anchor.tobytes()))
+        runs.append(out)
+    assert runs[0] == runs[1]

@@ -4,7 +4,10 @@
 correlation graph, :mod:`crowdscan.tracking.graph`) a set of particles is kept;
 each particle holds a Kalman mean and covariance *per target*, stacked as
 ``mean (P, T, 4)`` and ``cov (P, T, 4, 4)`` so that every operation is one
-array operation over particles × targets.  Per step with measurements:
+array operation over particles × targets.  Resampling copies particles, so a
+step computes on the set's distinct particles (a few of 100) and lays out
+only the kept set over all of them; the Kalman updates are one table of every
+(distinct particle, target, measurement) pair.  Per step with measurements:
 
 1. predict every particle's Gaussians analytically ([C] eq. 19–20);
 2. sample the association *sequentially*, target by target (in a random
