@@ -530,11 +530,14 @@ def _align_index(mean: FloatArray, reference: FloatArray, horizon: float = 1.0) 
     perms = _permutations(T)                                                  # (K, T)
     # compare where each would be `horizon` from now, so that two people at
     # one spot (a crossing) are told apart by their velocities
-    ahead = mean[:, :, 0:2] + horizon * mean[:, :, 2:4]
-    ref = reference[:, 0:2] + horizon * reference[:, 2:4]
+    vel, ref_vel = mean[:, :, 2:4], reference[:, 2:4]
+    if horizon != 1.0:              # (x · 1 is x: the products only for another horizon)
+        vel, ref_vel = horizon * vel, horizon * ref_vel
+    ahead = mean[:, :, 0:2] + vel
+    ref = reference[:, 0:2] + ref_vel
     pos = np.concatenate([mean[:, :, 0:2], ahead], axis=2).take(perms, axis=1)  # (P, K, T, 4)
-    cost = ((pos - np.concatenate([reference[:, 0:2], ref], axis=1)[None, None]) ** 2
-            ).sum(axis=(2, 3))                                                  # (P, K)
+    cost = np.add.reduce((pos - np.concatenate([reference[:, 0:2], ref], axis=1)[None, None])
+                         ** 2, axis=(2, 3))                                     # (P, K)
     # (ties: the first, the identity, as itertools lists it first)
     best: IntArray = cost.argmin(axis=1)
     return best
