@@ -100,6 +100,7 @@ otherwise ``P_D = p_detect``.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -1000,17 +1001,28 @@ def _pair_finder(xy: FloatArray, max_radius: float) -> Callable[[float], IntArra
     d2 += dy
     # the pairs within the largest radius once; a query then only filters them
     # (the scan of the whole matrix was each query's cost)
-    i, j = (d2 <= max_radius * max_radius).nonzero()
-    upper = i < j
-    i, j = i.compress(upper), j.compress(upper)
-    within = np.stack((i, j), axis=1)
-    pair_d2 = d2.reshape(-1).take(i * n + j)
+    close = d2 <= max_radius * max_radius
+    close &= _upper_triangle(n)
+    # by flat index, split into (i, j) straight into the pairs' columns: a 2-D
+    # nonzero and np.stack cost several times the 1-D nonzero and one divmod
+    flat = close.reshape(-1).nonzero()[0]
+    within = np.empty((flat.size, 2), np.int64)
+    np.divmod(flat, n, out=(within[:, 0], within[:, 1]))
+    pair_d2 = d2.reshape(-1).take(flat)
 
     def query_brute(radius: float) -> IntArray:
         out: IntArray = within.compress(pair_d2 <= radius * radius, axis=0)
         return out
 
     return query_brute
+
+
+@functools.lru_cache(maxsize=256)
+def _upper_triangle(n: int) -> BoolArray:
+    """(n, n) read-only mask of ``i < j`` (the track count changes rarely: built once per n)."""
+    out: BoolArray = np.less.outer(np.arange(n), np.arange(n))
+    out.setflags(write=False)
+    return out
 
 
 def _centroids(owner: IntArray, pts: FloatArray, count: IntArray, rows: IntArray
