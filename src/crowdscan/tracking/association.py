@@ -143,6 +143,12 @@ class GatedPairs:
     log_ratio: FloatArray
 
 
+def _no_pairs() -> GatedPairs:
+    empty_i = np.zeros(0, np.int64)
+    empty_f = np.zeros(0)
+    return GatedPairs(empty_i, empty_i, empty_f, empty_f, empty_f)
+
+
 def gate(problem: AssociationProblem) -> GatedPairs:
     """Gate all pairs and score those inside ([C] §6.2 and eq. 14–16).
 
@@ -151,15 +157,13 @@ def gate(problem: AssociationProblem) -> GatedPairs:
     part: a line integral in the accumulated image).
     """
     n, m = problem.n_targets, problem.n_measurements
-    empty_i = np.zeros(0, np.int64)
-    empty_f = np.zeros(0)
     if n == 0 or m == 0:
-        return GatedPairs(empty_i, empty_i, empty_f, empty_f, empty_f)
+        return _no_pairs()
     diff = problem.z[None, :, :] - problem.mean[:, None, 0:2]
     near = np.einsum("nmi,nmi->nm", diff, diff) <= problem.gate_dist**2
     rows, cols = near.nonzero()
     if rows.size == 0:
-        return GatedPairs(empty_i, empty_i, empty_f, empty_f, empty_f)
+        return _no_pairs()
     # the Mahalanobis distance and the log-likelihood share ν, S⁻¹ and det S: one
     # evaluation, the same numbers as kalman.mahalanobis2 and kalman.log_likelihood
     # (kalman.innovation written out on the gathered rows)

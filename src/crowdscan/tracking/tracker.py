@@ -702,12 +702,13 @@ class Tracker:
         if not len(self):
             return
         p = self.params
-        conf = self.status == _CONFIRMED
         # a tentative track lives on hits, or on keep-alive support (a person
-        # standing from the start has only persisting maxima)
-        last = np.maximum(self.last_hit_ns, self.last_support_ns)
-        stale = np.where(conf, now - self.last_support_ns > p.max_coast * NS_PER_S,
-                         now - last > p.tentative_coast * NS_PER_S)
+        # standing from the start has only persisting maxima); a hit is support
+        # too (last_support_ns >= last_hit_ns), so one clock serves both, each
+        # status with its own limit
+        limit = np.where(self.status == _CONFIRMED, p.max_coast * NS_PER_S,
+                         p.tentative_coast * NS_PER_S)
+        stale = now - self.last_support_ns > limit
         if np.count_nonzero(stale):
             self._keep(~stale)
 
