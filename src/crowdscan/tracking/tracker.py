@@ -685,16 +685,21 @@ class Tracker:
             mean, cov = kalman.predict(mean, cov, -self._lead, 0.0)
         mean.setflags(write=False)
         cov.setflags(write=False)
-        # Python ints and floats in one call each, rows by iteration (the same
-        # read-only views as mean[k]): per-track scalar indexing was most of this
-        new, put = object.__new__, object.__setattr__
         # TrackEstimates on read-only rows of arrays made for this frame alone: the
         # defensive copy of __post_init__ is skipped (it was a quarter of the
-        # tracker's time with 50 people), the four fields set as one __dict__
-        return tuple([put(est := new(TrackEstimate), "__dict__",
-                          {"id": i, "state": mk, "cov": ck, "existence": e}) or est
-                      for i, mk, ck, e in
-                      zip(self.ids[conf].tolist(), mean, cov, ex.tolist(), strict=True)])
+        # tracker's time with 50 people), the four fields written into each bare
+        # instance's own __dict__ (cheaper than building a dict and setting it)
+        out = [object.__new__(TrackEstimate) for _ in range(conf.size)]
+        # Python ints and floats in one call each, rows by iteration (the same
+        # read-only views as mean[k]): per-track scalar indexing was most of this
+        for est, i, mk, ck, e in zip(out, self.ids[conf].tolist(), mean, cov, ex.tolist(),
+                                     strict=True):
+            fields = est.__dict__
+            fields["id"] = i
+            fields["state"] = mk
+            fields["cov"] = ck
+            fields["existence"] = e
+        return tuple(out)
 
     # -------------------------------------------------------------- stages
     def _expire(self, now: int) -> None:
