@@ -265,7 +265,7 @@ def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArr
     d2 : (P,) ndarray of int64
         Squared distance between the two cells, in cells².
     """
-    pairs = _band_pairs(qkeys, keys >> _SHIFT, keys & _MASK, r)
+    pairs = _band_pairs(qkeys >> _SHIFT, qkeys & _MASK, keys >> _SHIFT, keys & _MASK, r)
     if pairs is None:
         return _row_pairs(qkeys, keys, r)
     qi, cj, dx, dyr = pairs
@@ -274,13 +274,15 @@ def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArr
     return qi, cj, d2
 
 
-def _band_pairs(qkeys: IntArray, rows: IntArray, cols: IntArray, r: int,
+def _band_pairs(qx: IntArray, qy: IntArray, rows: IntArray, cols: IntArray, r: int,
                 row_start: tuple[IntArray, int] | None = None,
                 ) -> tuple[IntArray, IntArray, IntArray, IntArray] | None:
     """The band search of :func:`key_pairs`; None when the bands are crowded.
 
-    ``rows`` and ``cols`` are the occupied cells' ``ix`` and ``iy`` (offset, as
-    packed; the accumulator keeps them per window).  ``row_start``, when
+    ``qx`` and ``qy`` are the query cells' ``ix`` and ``iy``, ``rows`` and
+    ``cols`` the occupied cells' (all offset, as packed; the accumulator keeps
+    the occupied cells' per window, and :meth:`Accumulator.pixel_intensity`
+    has its queries' unpacked).  ``row_start``, when
     given, is ``(start, base)``: ``start[t]`` the number of cells in rows
     below ``base + t`` for ``t`` in ``0 … rows[-1] − base + 1``, which gives
     the bands' ends by one gather (indices clipped: rows beyond the table's
@@ -289,17 +291,17 @@ def _band_pairs(qkeys: IntArray, rows: IntArray, cols: IntArray, r: int,
     """
     # array methods, not the np.* wrappers around them: this runs a few times
     # a frame on a few hundred cells, where a wrapper's microsecond counts
-    q = qkeys.shape[0]
-    qx = qkeys >> _SHIFT
+    q = qx.shape[0]
     # the band of rows ix − r … ix + r: from the first cell of row ix − r to
-    # the first of row ix + r + 1 (one search call for both ends)
+    # the first of row ix + r + 1 (one search call for both ends, whose rows are
+    # one outer sum: two shifts and a concatenation cost three calls)
     if row_start is None:
-        ends = rows.searchsorted(np.concatenate((qx - r, qx + r + 1)))
+        ends = rows.searchsorted(np.add.outer(np.array((-r, r + 1)), qx))
     else:
         start, base = row_start
-        ends = start.take(np.concatenate((qx - (r + base), qx + (r + 1 - base))), mode="clip")
-    hi = ends[q:]
-    n = hi - ends[:q]
+        ends = start.take(np.add.outer(np.array((-(r + base), r + 1 - base)), qx), mode="clip")
+    hi = ends[1]
+    n = hi - ends[0]
     cs = n.cumsum()
     total = int(cs[-1]) if q else 0  # the cumsum's last, not one more reduction
     if total > _BAND_LIMIT * (2 * r + 1) * q:
@@ -308,7 +310,7 @@ def _band_pairs(qkeys: IntArray, rows: IntArray, cols: IntArray, r: int,
     # query i's band starts at ends[i] = hi[i] − n[i], its pairs at cs[i] − n[i]
     cj = (hi - cs)[qi] + np.arange(total, dtype=np.int64)
     # dy + r: as unsigned, one comparison tests −r ≤ dy ≤ r
-    dyr = cols[cj] - ((qkeys & _MASK) - r)[qi]
+    dyr = cols[cj] - (qy - r)[qi]
     # indices, not a boolean mask: three arrays are cut by the same selection
     sel = (dyr.view(np.uint64) <= 2 * r).nonzero()[0]
     qi, cj = qi[sel], cj[sel]
@@ -527,19 +529,20 @@ class Accumulator:
                 np.bincount(rows - base, minlength=span).cumsum(out=start[1:])
                 self._row_start = start, base
 
-    def _pairs(self, qkeys: IntArray) -> tuple[IntArray, IntArray, IntArray]:
-        """:func:`key_pairs` of ``qkeys`` and the window, with offset indices, not d2.
+    def _pairs(self, qx: IntArray, qy: IntArray) -> tuple[IntArray, IntArray, IntArray]:
+        """:func:`key_pairs` of the query cells ``qx, qy`` (offset, as packed) and the
+        window, with offset indices, not d2.
 
         Returns ``qi, cj`` and each pair's ``dx · (2r + 1) + dy + r``, the index
         of the ``_w_offset`` and ``_near_offset`` tables (``r`` for a cell's
         pair with itself, ``< r`` when the occupied cell's key is the lower).
         """
         r = self._r
-        pairs = _band_pairs(qkeys, self._rows, self._cols, r, self._row_start)
+        pairs = _band_pairs(qx, qy, self._rows, self._cols, r, self._row_start)
         if pairs is None:
-            qi, cj, _ = _row_pairs(qkeys, self._keys, r)
-            dx = self._rows[cj] - (qkeys >> _SHIFT)[qi]
-            dyr = self._cols[cj] - ((qkeys & _MASK) - r)[qi]
+            qi, cj, _ = _row_pairs((qx << _SHIFT) + qy, self._keys, r)
+            dx = self._rows[cj] - qx[qi]
+            dyr = self._cols[cj] - (qy - r)[qi]
         else:
             qi, cj, dx, dyr = pairs
         offset: IntArray = dx * (2 * r + 1) + dyr
@@ -679,10 +682,12 @@ class Accumulator:
         q = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         if q.shape[0] == 0 or self._keys.size == 0 or self._n_frames == 0:
             return np.full(q.shape[0], p.floor)
-        keys = cell_keys(q, p.cell)
-        qi, cj, offset = self._pairs(keys)
+        # the cells' rows and columns offset as packed, never packed: the band
+        # search would only split the keys again
+        ij = _cell_ij(q, p.cell)
+        qi, cj, offset = self._pairs(ij[:, 0] + _OFFSET, ij[:, 1] + _OFFSET)
         raw = np.bincount(qi, weights=self._w_offset[offset] * self._fcounts[cj],
-                          minlength=keys.size)
+                          minlength=q.shape[0])
         # min(max(·)): np.clip's checks cost more than the two calls
         out: FloatArray = np.minimum(np.maximum(raw / self._n_frames / p.saturation, p.floor), 1.0)
         return out
@@ -738,7 +743,7 @@ class Accumulator:
         qkeys = self._recent_keys()
         if qkeys.size == 0:
             return np.zeros((0, 2)), np.zeros(0)
-        qi, cj, offset = self._pairs(qkeys)
+        qi, cj, offset = self._pairs(qkeys >> _SHIFT, qkeys & _MASK)
         w = self._w_offset[offset] * self._fcounts[cj]
         raw = np.bincount(qi, weights=w, minlength=qkeys.size)
         above = raw >= threshold_raw
