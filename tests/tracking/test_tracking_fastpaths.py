@@ -45,10 +45,13 @@ def test_inv2_matches_explicit_formula(k: int) -> None:
     assert inv.tobytes() == ref.tobytes() and det.tobytes() == dd.tobytes()
 
 
-def test_foot_noise_matches_scalar_formula() -> None:
+@pytest.mark.parametrize("standing", [True, False])
+def test_foot_noise_matches_scalar_formula(standing: bool) -> None:
+    # nobody standing takes the path without the selections
     rng = np.random.default_rng(4)
     v = rng.standard_normal((30, 2)) * 0.5
-    v[0] = 0.0
+    if standing:
+        v[0] = 0.0
     R = foot_noise(v, 0.2, 0.1, 0.3)
     for k, (vx, vy) in enumerate(v.tolist()):
         speed = float(np.hypot(vx, vy))

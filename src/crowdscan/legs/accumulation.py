@@ -638,12 +638,13 @@ class Accumulator:
             return np.zeros(0)
         d = b - a
         length = np.hypot(d[:, 0], d[:, 1])
-        n = np.ceil(length / self.params.cell).astype(np.int64) + 1
+        gaps = np.ceil(length / self.params.cell).astype(np.int64)
+        n = gaps + 1
         m = int(n.max())
         steps = np.arange(m)
         valid = steps < n[:, None]
         # steps past a segment's end are sampled too, and dropped by valid
-        t = steps / np.maximum(n - 1, 1)[:, None]
+        t = steps / np.maximum(gaps, 1)[:, None]
         # samples laid out (K, 2, m), viewed as (K, m, 2): the long axis innermost
         # (a (K, m, 2) broadcast loops over two elements at a time)
         samples = (a[:, :, None] + t[:, None, :] * d[:, :, None]).transpose(0, 2, 1)

@@ -108,11 +108,15 @@ def foot_noise(velocity: ArrayLike, sigma_along: float, sigma_across: float,
     w = np.minimum(speed / max(min_speed, 1e-9), 1.0)
     across = np.sqrt(w * sigma_across**2 + (1.0 - w) * sigma_along**2)
     moving = speed > 1e-12
-    safe = np.where(moving, speed, 1.0)
     # the heading (cos, sin) as one (N, 2) array, (1, 0) when standing; every
     # product below is the scalar formula's, evaluated left to right on both
     # columns at once (a few dozen tracks: the number of operations is the cost)
-    cs = np.where(moving[:, None], v / safe[:, None], _HEADING0)
+    if np.count_nonzero(moving) == moving.size:
+        # nobody standing (most frames): the same quotients without the two selections
+        cs = v / speed[:, None]
+    else:
+        safe = np.where(moving, speed, 1.0)
+        cs = np.where(moving[:, None], v / safe[:, None], _HEADING0)
     a2, b2 = sigma_along**2, across**2
     a = a2 * cs
     a *= cs                                     # a2·c·c, a2·s·s

@@ -725,11 +725,9 @@ class Tracker:
         """
         p = self.params
         n = len(self)
-        supported = np.zeros(n, bool)
-        count = np.zeros(n, np.int64)
         persist = ~det.new
         if n == 0 or not np.count_nonzero(persist) or p.keepalive_radius <= 0:
-            return supported, count
+            return np.zeros(n, bool), np.zeros(n, np.int64)
         pts = det.xy.compress(persist, axis=0)
         r = p.keepalive_radius
         # near the track's position or its last foot: a person who stops has
@@ -739,12 +737,13 @@ class Tracker:
         ref = np.concatenate([self.mean[:, 0:2], self.anchor])
         owner, ok = _nearest_within(pts, ref, r)
         if not np.count_nonzero(ok):
-            return supported, count
+            return np.zeros(n, bool), np.zeros(n, np.int64)
         owner = owner[ok]
-        owner[owner >= n] -= n
+        # a last foot's index k + n to its track's k (one remainder, k < 2n)
+        owner %= n
         pts = pts.compress(ok, axis=0)
-        supported[owner] = True
         count = np.bincount(owner, minlength=n)
+        supported = count > 0
         rows = (supported & ~hit & (now - self.last_hit_ns > p.stand_after * NS_PER_S)
                 ).nonzero()[0]
         if rows.size:
@@ -1043,10 +1042,13 @@ def _centroids(owner: IntArray, pts: FloatArray, count: IntArray, rows: IntArray
     return out
 
 
+@functools.lru_cache(maxsize=512)
 def _isotropic(k: int, sigma: float) -> FloatArray:
-    """(k, 2, 2) covariances ``σ² I`` (contiguous)."""
+    """(k, 2, 2) covariances ``σ² I`` (contiguous, read-only: built once per k and σ,
+    the same few every frame)."""
     R = np.empty((k, 2, 2))
     R[...] = _EYE2 * sigma**2
+    R.setflags(write=False)
     return R
 
 
