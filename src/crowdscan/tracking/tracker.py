@@ -884,6 +884,10 @@ class Tracker:
         # walked as a close couple for long each have a history of their own
         age = now - np.maximum(self.born_ns[i], self.born_ns[j])
         young = age < self.params.inline_age * NS_PER_S
+        if not np.count_nonzero(young):
+            # close pairs of old tracks (most frames with any): nothing to test
+            out: IntArray = pairs[:0]
+            return out
         pairs, i, j = pairs.compress(young, axis=0), i.compress(young), j.compress(young)
         # each track's row by one take along axis 0 (2-D fancy indexing costs more)
         mi, mj = self.mean.take(i, axis=0), self.mean.take(j, axis=0)
@@ -893,9 +897,9 @@ class Tracker:
         agree = np.einsum("ki,ki->k", vi, vj) > math.sqrt(0.5) * np.hypot(*vi.T) * np.hypot(*vj.T)
         d = mi[:, 0:2] - mj[:, 0:2]
         across = np.abs(d[:, 0] * v[:, 1] - d[:, 1] * v[:, 0]) / np.maximum(speed, 1e-9)
-        out: IntArray = pairs.compress(agree & (speed >= self.params.heading_speed)
-                                       & (across < self.params.inline_across), axis=0)
-        return out
+        inline: IntArray = pairs.compress(agree & (speed >= self.params.heading_speed)
+                                          & (across < self.params.inline_across), axis=0)
+        return inline
 
     def _comoving(self, pairs: IntArray) -> IntArray:
         """The ``(K, 2)`` track pairs that may be one person.
