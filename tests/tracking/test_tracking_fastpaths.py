@@ -7,6 +7,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from crowdscan.tracking import kalman
+from crowdscan.tracking.association import _unique_inverse
 from crowdscan.tracking.likelihood import foot_noise
 from crowdscan.tracking.tracker import _BRUTE_PAIRS, _nearest_within, _pair_finder
 
@@ -105,3 +106,13 @@ def test_pair_finder_matches_tree(n: int) -> None:
         assert got.shape[1] == 2 and np.all(got[:, 0] < got[:, 1])
         want = tree.query_pairs(r, output_type="ndarray")
         assert sorted(map(tuple, got.tolist())) == sorted(map(tuple, want.tolist()))
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 40])
+def test_unique_inverse_matches_numpy(n: int) -> None:
+    rng = np.random.default_rng(n)
+    x = rng.integers(0, 6, n).astype(np.int64)
+    values, inverse = _unique_inverse(x)
+    want_values, want_inverse = np.unique(x, return_inverse=True)
+    assert values.tobytes() == want_values.tobytes()
+    assert inverse.tobytes() == want_inverse.astype(np.int64).tobytes()

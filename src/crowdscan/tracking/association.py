@@ -279,8 +279,8 @@ def assign_max_ratio(pairs: GatedPairs, n: int, m: int) -> IntArray:
         # and column of its matrix holds one negative cost, all strictly < 0)
         out[rows] = cols
         return out
-    ur, ri = np.unique(rows, return_inverse=True)
-    uc, ci = np.unique(cols, return_inverse=True)
+    ur, ri = _unique_inverse(rows)
+    uc, ci = _unique_inverse(cols)
     cost = np.zeros((ur.size, uc.size))
     # pairs outside the gate cost 0, the same as the dummy, and are dropped below
     cost[ri, ci] = -lr
@@ -288,6 +288,22 @@ def assign_max_ratio(pairs: GatedPairs, n: int, m: int) -> IntArray:
     chosen = cost[r, c] < 0.0
     out[ur[r[chosen]]] = uc[c[chosen]]
     return out
+
+
+def _unique_inverse(x: IntArray) -> tuple[IntArray, IntArray]:
+    """``np.unique(x, return_inverse=True)`` of a few indices, by one sort.
+
+    numpy ≥ 2.3 answers ``np.unique`` with a hash table and a sort of the
+    result, which cost more than the sort and one comparison of neighbours.
+    """
+    order = x.argsort(kind="stable")
+    s = x.take(order)
+    first = np.empty(s.size, dtype=bool)
+    first[:1] = True
+    np.not_equal(s[1:], s[:-1], out=first[1:])
+    inverse = np.empty(s.size, dtype=np.int64)
+    inverse[order] = first.cumsum() - 1
+    return s[first], inverse
 
 
 class IndependentMAP:
