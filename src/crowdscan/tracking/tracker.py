@@ -648,13 +648,14 @@ class Tracker:
         self.hits[rows] += 1
         self.last_hit_ns[rows] = now
         zh = z.take(cols, axis=0)
-        d = zh - self.anchor.take(rows, axis=0)
+        last = self.anchor.take(rows, axis=0)
+        d = zh - last
         step = np.hypot(d[:, 0], d[:, 1])
         # a stride (this foot against the one before last) must move too:
         # static clutter that flickers between two spots alternates A, B, A
         d = zh - self.anchor2.take(rows, axis=0)
         stride = np.hypot(d[:, 0], d[:, 1])
-        self.anchor2[rows] = self.anchor.take(rows, axis=0)
+        self.anchor2[rows] = last
         self.anchor[rows] = zh
         # the cap bounds the kinematic evidence of one hit; the measurement's
         # own existence ([R] probabilities in bodies mode) always counts
