@@ -176,9 +176,13 @@ def gate(problem: AssociationProblem) -> GatedPairs:
     if np.count_nonzero(keep) < keep.size:
         rows, cols, d2, det = rows[keep], cols[keep], d2[keep], det[keep]
     lp = -0.5 * (d2 + np.log(det)) - kalman.LOG_2PI
-    lc = log_coherency(problem.coherency, problem.anchor.take(rows, axis=0),
-                       problem.z.take(cols, axis=0),
-                       problem.coherency_floor)
+    if problem.coherency is None:
+        # no cue (bodies mode, detections only): log_coherency's zeros without
+        # gathering the lines' ends
+        lc = np.zeros(rows.size)
+    else:
+        lc = log_coherency(problem.coherency, problem.anchor.take(rows, axis=0),
+                           problem.z.take(cols, axis=0), problem.coherency_floor)
     # np.clip as its two ufuncs: the same values, a third of the overhead
     pd = np.minimum(np.maximum(problem.p_detect[rows], 1e-9), 1.0 - 1e-9)
     ex = np.minimum(np.maximum(problem.existence[cols], 1e-9), 1.0)
