@@ -127,8 +127,7 @@ def foot_noise(velocity: ArrayLike, sigma_along: float, sigma_across: float,
     np.add(a, b[:, ::-1], out=flat[:, 0::3])    # R₀₀ = a2cc + b2ss, R₁₁ = a2ss + b2cc
     off = (a2 - b2) * cs[:, 0]
     off *= cs[:, 1]                             # (a2 − b2)·c·s
-    flat[:, 1] = off
-    flat[:, 2] = off
+    flat[:, 1:3] = off[:, None]
     return R
 
 

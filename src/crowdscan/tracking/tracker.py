@@ -621,8 +621,11 @@ class Tracker:
         if p.support_rate > 0:
             # optionally, a track that never walked is a person standing still
             # only if both feet are seen: a static leftover maximum is one spot
-            gains = (kept & ~hit & ((feet >= p.stand_feet) | (self.steps >= p.min_confirm_hits))
-                     ).nonzero()[0]
+            # (with stand_feet 1, the default, every kept track has its one foot)
+            gain = kept & ~hit
+            if p.stand_feet > 1:
+                gain &= (feet >= p.stand_feet) | (self.steps >= p.min_confirm_hits)
+            gains = gain.nonzero()[0]
             if gains.size:
                 rate = np.where(self._fast_confirm(gains),
                                 p.support_rate * self._start_speedup(), p.support_rate)
