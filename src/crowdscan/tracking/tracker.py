@@ -834,8 +834,13 @@ class Tracker:
             return
         # every use of the pairs below is symmetric in a pair's two tracks and
         # independent of the pairs' order (the brute-force finder's differs)
-        close_pairs = _pair_finder(self.mean[:, 0:2],
-                                   max(p.merge_distance, p.inline_distance, p.duplicate_radius))
+        reach = max(p.merge_distance, p.inline_distance, p.duplicate_radius)
+        close_pairs = _pair_finder(self.mean[:, 0:2], reach)
+        if not close_pairs(reach).size:
+            # nobody within any of the radii (most frames): every closeness clock
+            # stops and nothing ends
+            self.close_since_ns.fill(-1)
+            return
         pairs = self._comoving(close_pairs(p.merge_distance))
         if self._foot and p.inline_distance > p.merge_distance:
             pairs = np.concatenate([pairs, self._inline(close_pairs(p.inline_distance), now)])
@@ -855,7 +860,7 @@ class Tracker:
             due = close & ((now - self.close_since_ns >= p.merge_time * NS_PER_S)
                            | (self.status == _TENTATIVE))
         else:
-            # nobody close (most frames): every closeness clock stops
+            # nobody close: every closeness clock stops
             self.close_since_ns.fill(-1)
         if p.duplicate_radius > 0:
             # one person, two tracks (one per foot stream): the one the feet stopped
@@ -1024,6 +1029,9 @@ def _pair_finder(xy: FloatArray, max_radius: float) -> Callable[[float], IntArra
     pair_d2 = d2.reshape(-1).take(flat)
 
     def query_brute(radius: float) -> IntArray:
+        if not pair_d2.size:
+            # nobody within the largest radius (most frames): no filtering
+            return within
         out: IntArray = within.compress(pair_d2 <= radius * radius, axis=0)
         return out
 
