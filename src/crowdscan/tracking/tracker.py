@@ -837,7 +837,7 @@ class Tracker:
         reach = max(p.merge_distance, p.inline_distance, p.duplicate_radius)
         close_pairs = _pair_finder(self.mean[:, 0:2], reach)
         if not close_pairs(reach).size:
-            # nobody within any of the radii (most frames): every closeness clock
+            # nobody within any of the radii (often): every closeness clock
             # stops and nothing ends
             self.close_since_ns.fill(-1)
             return
@@ -1030,7 +1030,7 @@ def _pair_finder(xy: FloatArray, max_radius: float) -> Callable[[float], IntArra
 
     def query_brute(radius: float) -> IntArray:
         if not pair_d2.size:
-            # nobody within the largest radius (most frames): no filtering
+            # nobody within the largest radius (often): no filtering
             return within
         out: IntArray = within.compress(pair_d2 <= radius * radius, axis=0)
         return out
