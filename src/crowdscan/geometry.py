@@ -1,11 +1,14 @@
-"""Pure, vectorised 2-D geometry: polar ↔ Cartesian, SE(2) transforms, angles."""
+"""Pure, vectorised 2-D geometry: polar ↔ Cartesian, SE(2) transforms, angles, close pairs."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.spatial import cKDTree
 
-from crowdscan.types import FloatArray, ScannerPose
+from crowdscan.types import BoolArray, FloatArray, IntArray, ScannerPose
 
 
 def wrap_angle(angle: ArrayLike) -> FloatArray:
@@ -90,3 +93,69 @@ def invert(pose: ScannerPose) -> ScannerPose:
 def relative(a: ScannerPose, b: ScannerPose) -> ScannerPose:
     """Pose of ``b`` in the frame of ``a``: ``invert(a) ∘ b``."""
     return compose(invert(a), b)
+
+
+# up to this many point pairs a distance matrix beats building a k-d tree
+BRUTE_PAIRS = 20_000
+
+
+def squared_distances(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``(P, N)`` squared distances ``dx² + dy²`` of the points ``a (P, 2)`` to ``b (N, 2)``.
+
+    The same floats as :class:`scipy.spatial.cKDTree` sums (so a test
+    ``d² ≤ r²`` here agrees with its queries), computed on contiguous
+    coordinate columns of ``b``.
+    """
+    bx, by = b.T.copy()
+    d2: FloatArray = np.subtract.outer(a[:, 0], bx)
+    dy = np.subtract.outer(a[:, 1], by)
+    d2 *= d2
+    dy *= dy
+    d2 += dy
+    return d2
+
+
+@functools.lru_cache(maxsize=256)
+def upper_triangle(n: int) -> BoolArray:
+    """``(n, n)`` read-only mask of ``i < j`` (built once per ``n``)."""
+    out: BoolArray = np.less.outer(np.arange(n), np.arange(n))
+    out.setflags(write=False)
+    return out
+
+
+def close_pairs(xy: FloatArray, r: float) -> tuple[IntArray, FloatArray]:
+    """The pairs of points closer than ``r``, as ``cKDTree(xy).query_pairs(r)`` finds them.
+
+    Parameters
+    ----------
+    xy : (N, 2) ndarray
+    r : float
+
+    Returns
+    -------
+    pairs : (K, 2) int64 ndarray
+        ``(i, j)``, ``i < j``, with ``dx² + dy² ≤ r²``, in lexicographic order.
+    d2 : (K,) ndarray
+        Their squared distances (:func:`squared_distances`' floats).
+
+    Notes
+    -----
+    Up to :data:`BRUTE_PAIRS` point pairs from the whole distance matrix (a
+    few dozen people: building a tree cost more), above from a k-d tree.
+    """
+    n = xy.shape[0]
+    if n * n > BRUTE_PAIRS:
+        found = cKDTree(xy).query_pairs(r, output_type="ndarray").astype(np.int64, copy=False)
+        pairs: IntArray = found[np.lexsort((found[:, 1], found[:, 0]))]
+        d = xy.take(pairs[:, 0], axis=0) - xy.take(pairs[:, 1], axis=0)
+        d2: FloatArray = np.einsum("ij,ij->i", d, d)
+        return pairs, d2
+    every = squared_distances(xy, xy)
+    close = every <= r * r
+    close &= upper_triangle(n)
+    # by flat index, split into (i, j) straight into the pairs' columns: a 2-D
+    # nonzero and np.stack cost several times the 1-D nonzero and one divmod
+    flat = close.reshape(-1).nonzero()[0]
+    pairs = np.empty((flat.size, 2), np.int64)
+    np.divmod(flat, n, out=(pairs[:, 0], pairs[:, 1]))
+    return pairs, every.reshape(-1).take(flat)

@@ -8,14 +8,18 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.spatial import cKDTree
 
 from crowdscan.geometry import (
+    BRUTE_PAIRS,
+    close_pairs,
     compose,
     inverse_transform_points,
     invert,
     polar_to_xy,
     relative,
     rotation,
+    squared_distances,
     transform_points,
     wrap_angle,
     xy_to_polar,
@@ -94,3 +98,19 @@ def test_exact_oracles() -> None:
     inv = invert(p)
     assert (inv.x, inv.y) == pytest.approx((-2.0, 1.0))
     assert inv.yaw == pytest.approx(-math.pi / 2)
+
+
+@pytest.mark.parametrize("n", [2, 60, 150])
+def test_close_pairs_are_the_trees_and_the_matrix_floats(n: int) -> None:
+    # 60 points: the distance matrix; 150: the k-d tree (n² > BRUTE_PAIRS)
+    assert 60 * 60 <= BRUTE_PAIRS < 150 * 150
+    rng = np.random.default_rng(n)
+    xy = rng.uniform(0.0, 5.0, (n, 2))
+    xy[1] = xy[0] + [0.3, 0.4]            # a pair at 0.5 m, up to rounding
+    every = squared_distances(xy, xy)
+    for r in (0.0, 0.5, float(np.hypot(0.3, 0.4)), 0.9):
+        pairs, d2 = close_pairs(xy, r)
+        want = cKDTree(xy).query_pairs(r, output_type="ndarray")
+        assert pairs.tolist() == sorted(map(list, want.tolist()))     # (i, j) order
+        # the squared distances are the matrix's, bit for bit, on either path
+        assert d2.tobytes() == every[pairs[:, 0], pairs[:, 1]].tobytes()

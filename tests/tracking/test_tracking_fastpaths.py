@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from crowdscan.geometry import BRUTE_PAIRS
 from crowdscan.tracking import kalman
 from crowdscan.tracking.association import _unique_inverse
 from crowdscan.tracking.likelihood import foot_noise
-from crowdscan.tracking.tracker import _BRUTE_PAIRS, _nearest_within, _pair_finder
+from crowdscan.tracking.tracker import _nearest_within, _pair_finder
 
 
 def _gaussians(rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -94,8 +95,8 @@ def test_update_batch_equals_row_by_row(k: int) -> None:
 
 @pytest.mark.parametrize("n", [2, 40, 160])
 def test_pair_finder_matches_tree(n: int) -> None:
-    # 40 points: brute force; 160: the tree itself (n² > _BRUTE_PAIRS)
-    assert 40 * 40 <= _BRUTE_PAIRS < 160 * 160
+    # 40 points: brute force; 160: the tree itself (n² > BRUTE_PAIRS)
+    assert 40 * 40 <= BRUTE_PAIRS < 160 * 160
     rng = np.random.default_rng(n)
     xy = rng.uniform(0.0, 4.0, (n, 2))
     xy[1] = xy[0] + [0.3, 0.4]          # a pair at distance 0.5 (up to rounding)

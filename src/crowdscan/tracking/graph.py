@@ -32,8 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
+from crowdscan.geometry import close_pairs
 from crowdscan.params import check
 from crowdscan.types import BoolArray, FloatArray, IntArray
 
@@ -103,21 +103,6 @@ def region_radii(cov: FloatArray, params: GraphParams) -> FloatArray:
     return radii
 
 
-# up to this many targets the close pairs come from the T × T distances, not a tree
-_BRUTE_TARGETS = 120
-_UPPER: dict[int, BoolArray] = {}
-
-
-def _upper_mask(n: int) -> BoolArray:
-    """``(n, n)`` bool, True strictly above the diagonal (``i < j``), memoised read-only."""
-    out = _UPPER.get(n)
-    if out is None:
-        out = np.triu(np.ones((n, n), dtype=bool), 1)
-        out.setflags(write=False)
-        _UPPER[n] = out
-    return out
-
-
 def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
                       gated: BoolArray | None = None) -> tuple[IntArray, IntArray, FloatArray]:
     """The links of the correlation graph.
@@ -156,36 +141,13 @@ def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
         # every region has the same radius: the close pairs by one distance test
         # (a T × T matrix for a few dozen targets, a k-d tree in O(T log T) above)
         reach = 2.0 * params.region_radius + params.link_distance
-        r = math.nextafter(reach, 0.0)
-        if T <= _BRUTE_TARGETS:
-            # a few dozen targets: every pair's squared distance (dx² + dy² against
-            # r², the same floats as the tree's query_pairs), in (i, j) order, as
-            # T × T broadcasts (fewer calls than gathering the pairs); the gap is
-            # the square root of the same dx² + dy² (bit for bit the einsum below)
-            x, y = m[:, 0], m[:, 1]
-            dx = x[:, None] - x[None, :]
-            dy = y[:, None] - y[None, :]
-            d2 = dx * dx + dy * dy
-            # flat indices divided by T: the same pairs in the same order as the 2-D
-            # nonzero, which cost several times the 1-D one
-            pi, pj = np.divmod(((d2 <= r * r) & _upper_mask(T)).ravel().nonzero()[0], T)
-            if pi.size == 0:
-                empty = np.zeros(0, np.int64)
-                return empty, empty.copy(), np.zeros(0)
-            gap = np.sqrt(d2[pi, pj]) - 2.0 * params.region_radius
-            keep = gap < params.link_distance
-            if np.count_nonzero(keep) == keep.size:
-                return pi, pj, gap
-            return pi[keep], pj[keep], gap[keep]
-        pairs = cKDTree(m[:, 0:2]).query_pairs(r, output_type="ndarray")
-        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))].astype(np.int64, copy=False)
-        pi, pj = pairs[:, 0], pairs[:, 1]
-        if pi.size == 0:
-            empty = np.zeros(0, np.int64)
-            return empty, empty.copy(), np.zeros(0)
-        d = m.take(pi, axis=0)[:, 0:2] - m.take(pj, axis=0)[:, 0:2]
-        gap = np.sqrt(np.einsum("ij,ij->i", d, d)) - 2.0 * params.region_radius
+        # the gap is the square root of the pairs' dx² + dy², bit for bit
+        pairs, d2 = close_pairs(m[:, 0:2], math.nextafter(reach, 0.0))
+        gap = np.sqrt(d2) - 2.0 * params.region_radius
         keep = gap < params.link_distance
+        pi, pj = pairs[:, 0], pairs[:, 1]
+        if np.count_nonzero(keep) == keep.size:
+            return pi, pj, gap
         return pi[keep], pj[keep], gap[keep]
     rho = region_radii(cov, params)
     diff = m[:, None, 0:2] - m[None, :, 0:2]

@@ -108,6 +108,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from crowdscan.geometry import BRUTE_PAIRS, close_pairs, squared_distances
 from crowdscan.params import check
 from crowdscan.tracking import kalman
 from crowdscan.tracking.association import (
@@ -128,8 +129,6 @@ from crowdscan.types import (
 )
 
 _TENTATIVE, _CONFIRMED = 0, 1
-# below this many point pairs a brute-force distance matrix beats a k-d tree
-_BRUTE_PAIRS = 20_000
 _EYE2 = np.eye(2)
 _EYE2.setflags(write=False)
 
@@ -976,16 +975,10 @@ def _nearest_within(pts: FloatArray, ref: FloatArray, r: float) -> tuple[IntArra
     ok : (P,) ndarray of bool
         ``‖pts − ref[owner]‖ < r``.
     """
-    if ref.shape[0] * pts.shape[0] <= _BRUTE_PAIRS:
+    if ref.shape[0] * pts.shape[0] <= BRUTE_PAIRS:
         # a few dozen tracks: the squared distances to all, as the tree sums them
-        # (dx² + dy² against r², the same floats; an exact tie goes to the lowest
-        # index), on contiguous coordinate columns — a tree build and query cost more
-        rx, ry = ref.T.copy()
-        d2 = np.subtract.outer(pts[:, 0], rx)
-        dy = np.subtract.outer(pts[:, 1], ry)
-        d2 *= d2
-        dy *= dy
-        d2 += dy
+        # (an exact tie goes to the lowest index) — a tree build and query cost more
+        d2 = squared_distances(pts, ref)
         owner: IntArray = d2.argmin(axis=1)
         # each row's minimum by flat index (a take costs half the 2-D fancy index)
         ok: BoolArray = d2.take(np.arange(0, d2.size, d2.shape[1]) + owner) < r * r
@@ -998,52 +991,19 @@ def _pair_finder(xy: FloatArray, max_radius: float) -> Callable[[float], IntArra
     """``query(r)``: the ``(K, 2)`` index pairs ``i < j`` of ``xy`` (``(N, 2)``) within ``r``.
 
     The pairs are those of ``cKDTree(xy).query_pairs(r)`` (distance ≤ ``r``),
-    in no particular order, for any ``r ≤ max_radius``.
+    for any ``r ≤ max_radius``: the pairs within the largest radius are found
+    once (:func:`~crowdscan.geometry.close_pairs`), a query only filters them.
     """
-    n = xy.shape[0]
-    if n * n > _BRUTE_PAIRS:
-        tree = cKDTree(xy)
+    within, pair_d2 = close_pairs(xy, max_radius)
 
-        def query_tree(radius: float) -> IntArray:
-            out: IntArray = tree.query_pairs(radius, output_type="ndarray")
-            return out
-
-        return query_tree
-    # a few dozen tracks: every pair's squared distance once, as the tree sums it
-    # (dx² + dy² ≤ r², the same floats) — building the tree cost more
-    px, py = xy[:, 0].copy(), xy[:, 1].copy()
-    d2 = np.subtract.outer(px, px)
-    dy = np.subtract.outer(py, py)
-    d2 *= d2
-    dy *= dy
-    d2 += dy
-    # the pairs within the largest radius once; a query then only filters them
-    # (the scan of the whole matrix was each query's cost)
-    close = d2 <= max_radius * max_radius
-    close &= _upper_triangle(n)
-    # by flat index, split into (i, j) straight into the pairs' columns: a 2-D
-    # nonzero and np.stack cost several times the 1-D nonzero and one divmod
-    flat = close.reshape(-1).nonzero()[0]
-    within = np.empty((flat.size, 2), np.int64)
-    np.divmod(flat, n, out=(within[:, 0], within[:, 1]))
-    pair_d2 = d2.reshape(-1).take(flat)
-
-    def query_brute(radius: float) -> IntArray:
+    def query(radius: float) -> IntArray:
         if not pair_d2.size:
             # nobody within the largest radius (often): no filtering
             return within
         out: IntArray = within.compress(pair_d2 <= radius * radius, axis=0)
         return out
 
-    return query_brute
-
-
-@functools.lru_cache(maxsize=256)
-def _upper_triangle(n: int) -> BoolArray:
-    """(n, n) read-only mask of ``i < j`` (the track count changes rarely: built once per n)."""
-    out: BoolArray = np.less.outer(np.arange(n), np.arange(n))
-    out.setflags(write=False)
-    return out
+    return query
 
 
 def _centroids(owner: IntArray, pts: FloatArray, count: IntArray, rows: IntArray
