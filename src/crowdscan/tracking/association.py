@@ -175,7 +175,7 @@ def gate(problem: AssociationProblem) -> GatedPairs:
     keep = d2 <= problem.gate_d2
     if np.count_nonzero(keep) < keep.size:
         rows, cols, d2, det = rows[keep], cols[keep], d2[keep], det[keep]
-    lp = -0.5 * (d2 + np.log(det)) - kalman.LOG_2PI
+    lp = kalman.log_density(d2, det)
     if problem.coherency is None:
         # no cue (bodies mode, detections only): log_coherency's zeros without
         # gathering the lines' ends

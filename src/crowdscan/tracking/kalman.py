@@ -341,8 +341,21 @@ def log_likelihood(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike) 
     """
     nu, S = innovation(mean, cov, z, R)
     Si, det = inv2(S)
-    d2 = np.einsum("...i,...ij,...j->...", nu, Si, nu)
-    return -0.5 * (d2 + np.log(det)) - LOG_2PI  # type: ignore[no-any-return]
+    return log_density(np.einsum("...i,...ij,...j->...", nu, Si, nu), det)
+
+
+def log_density(d2: FloatArray, det: FloatArray) -> FloatArray:
+    """``ln N`` of a 2-D Gaussian, ``−½ (d² + ln det S) − ln 2π``.
+
+    Parameters
+    ----------
+    d2 : (...) ndarray
+        Squared Mahalanobis distances ``νᵀ S⁻¹ ν``.
+    det : (...) ndarray
+        ``det S``.
+    """
+    out: FloatArray = -0.5 * (d2 + np.log(det)) - LOG_2PI
+    return out
 
 
 def predictive_likelihood(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike

@@ -627,8 +627,7 @@ def _loglik_and_gate(nu: FloatArray, S: FloatArray, det: FloatArray, gate_chi2: 
     a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
     x, y = nu[..., 0], nu[..., 1]
     d2 = (d * x * x - (b + c) * x * y + a * y * y) / det
-    loglik = -0.5 * (d2 + np.log(det)) - kalman.LOG_2PI
-    return loglik, d2 < gate_chi2
+    return kalman.log_density(d2, det), d2 < gate_chi2
 
 
 @dataclass(frozen=True, eq=False)
