@@ -96,6 +96,32 @@ def test_two_feet_15cm_apart_are_separated() -> None:
     assert sum(int(d.new.sum()) for d in dets) == 2
 
 
+@pytest.mark.parametrize("step", [(2, 0), (0, 2), (2, 2), (2, -2)])
+@pytest.mark.parametrize("peak_radius", [0.12, 0.17])
+def test_plateau_gives_one_maximum_at_the_lower_key(step: tuple[int, int],
+                                                     peak_radius: float) -> None:
+    """Two equal piles of points within ``peak_radius``: one maximum, the lower key's.
+
+    Both cells sum the same two terms (in key order), so their densities tie
+    exactly; the tie goes to the lower cell key, whichever side of the query
+    the other cell lies (the suppression's ``offset < r`` test, and the second
+    search when ``peak_radius`` exceeds the kernel).  The position is the mean-
+    shift step from the winner, which is not the midpoint.
+    """
+    lo = np.array([10, 10]) if step[1] >= 0 else np.array([10, 12])
+    cells = np.stack((lo, lo + np.array(step)))
+    acc = Accumulator(AccumulationParams(frame_period=0.1, window=0.1, peak_radius=peak_radius))
+    det = acc.step(pts(np.repeat((cells + 0.5) * CELL, 3, axis=0)), PERIOD_NS)
+    assert len(det) == 1
+    # the winner's cell is the first of the two in key order
+    first = cells[np.argmin(cell_keys((cells + 0.5) * CELL, CELL))]
+    d2 = float(step[0] ** 2 + step[1] ** 2)
+    w = np.exp(-0.5 * d2 * (CELL / 0.04) ** 2)
+    other = cells[1] if np.array_equal(first, cells[0]) else cells[0]
+    want = ((first + w * other) / (1 + w) + 0.5) * CELL
+    np.testing.assert_allclose(det.xy[0], want, rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize(("recent", "peak_radius"), [(0, 0.12), (1, 0.12), (3, 0.12), (1, 0.17)])
 def test_sparse_density_and_maxima_equal_dense_oracle(recent: int, peak_radius: float) -> None:
     # peak_radius 0.17 m (8 cells) reaches beyond the kernel's 6 cells: the

@@ -767,7 +767,9 @@ class Accumulator:
             value[pos] = raw
             other, own = value[cj], raw[qi]
             # offset < r: the other cell's key is the lower one, which wins a tie
-            beaten = self._near_offset[offset] & np.where(offset < r, other >= own, other > own)
+            # (as boolean operators: np.where over booleans cost 3x these five)
+            beaten = (other > own) | ((other == own) & (offset < r))
+            beaten &= self._near_offset[offset]
             loser = qi[beaten]
         else:
             cand = np.flatnonzero(above)
