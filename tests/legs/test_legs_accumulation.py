@@ -339,3 +339,25 @@ def test_accumulator_band_and_row_searches_agree(monkeypatch: pytest.MonkeyPatch
                      acc.coherency(start, end).tobytes()) for d in run(acc, frames)])
     assert got[0] == got[1] == got[2]
     assert any(len(xy) > 0 for xy, *_ in got[0])
+
+
+@pytest.mark.parametrize("n", [1, 2, 50, 400])
+def test_row_table_equals_the_counts_cumulative_sum(n: int) -> None:
+    """The window's row table is the cumulative count of its cells per row.
+
+    ``start[t]`` = number of occupied cells in rows below ``base + t``, for
+    every row from the lowest to one past the highest (rows without cells
+    included): the plain ``bincount`` + ``cumsum``, element for element.
+    """
+    rng = np.random.default_rng(12)
+    acc = Accumulator(AccumulationParams(frame_period=1 / 30))
+    for k in range(3):
+        ij = np.stack((rng.integers(-40, 40, n), rng.integers(-5, 5, n)), axis=1)
+        acc.step(pts((ij + 0.5) * CELL), (k + 1) * PERIOD_NS)
+        assert acc._row_start is not None
+        start, base = acc._row_start
+        rows = acc._rows
+        want = np.zeros(int(rows[-1]) - int(rows[0]) + 2, np.int64)
+        np.bincount(rows - int(rows[0])).cumsum(out=want[1:])
+        assert base == int(rows[0])
+        assert start.dtype == np.int64 and np.array_equal(start, want)

@@ -220,19 +220,28 @@ def _distinct(s: IntArray) -> IntArray:
 def _runs(s: IntArray) -> tuple[IntArray, IntArray]:
     """Distinct values of the sorted ``s`` and how many times each occurs.
 
-    The runs' boundaries are one ``nonzero`` of the comparison of neighbours
-    padded with a boundary at both ends: the run lengths are its differences
-    (``np.diff`` and ``np.unique`` cost more than the whole sort here).
+    The run lengths are the differences of :func:`_run_bounds` (``np.diff``
+    and ``np.unique`` cost more than the whole sort here).
+    """
+    bounds = _run_bounds(s)
+    starts = bounds[:-1]
+    counts: IntArray = bounds[1:] - starts
+    return s[starts], counts
+
+
+def _run_bounds(s: IntArray) -> IntArray:
+    """Where each run of equal values of the sorted ``s`` starts, and ``s.size``.
+
+    One ``nonzero`` of the comparison of neighbours padded with a boundary at
+    both ends.
     """
     n = s.size
     edge = np.empty(n + 1, dtype=bool)
     edge[:1] = True
     edge[n:] = True
     np.not_equal(s[1:], s[:-1], out=edge[1:n])
-    bounds = edge.nonzero()[0]
-    starts = bounds[:-1]
-    counts: IntArray = bounds[1:] - starts
-    return s[starts], counts
+    bounds: IntArray = edge.nonzero()[0]
+    return bounds
 
 
 def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArray, IntArray]:
@@ -525,9 +534,17 @@ class Accumulator:
             base = int(rows[0])
             span = int(rows[-1]) - base + 1
             if span <= _ROW_TABLE_LIMIT * rows.size + 4096:
-                start = np.zeros(span + 1, np.int64)
-                np.bincount(rows - base, minlength=span).cumsum(out=start[1:])
-                self._row_start = start, base
+                # start[t] is the first cell of the first row at or above base + t:
+                # each distinct row's first cell, repeated over the rows from the
+                # previous distinct row (exclusive) up to it (a bincount's cumsum
+                # costs ~2.5 ns a row, 4 µs over the ~1700 rows of hall's window)
+                first = _run_bounds(rows)
+                upto = rows.take(first[1:], mode="clip")
+                upto[-1] = base + span  # the row past the last: all cells below it
+                gap = np.empty(first.size, np.int64)
+                gap[0] = 1
+                np.subtract(upto, rows.take(first[:-1]), out=gap[1:])
+                self._row_start = first.repeat(gap), base
 
     def _pairs(self, qx: IntArray, qy: IntArray) -> tuple[IntArray, IntArray, IntArray]:
         """:func:`key_pairs` of the query cells ``qx, qy`` (offset, as packed) and the
