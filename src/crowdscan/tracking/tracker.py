@@ -832,17 +832,17 @@ class Tracker:
         if n < 2 or p.merge_distance <= 0:
             return
         # every use of the pairs below is symmetric in a pair's two tracks and
-        # independent of the pairs' order (the brute-force finder's differs)
+        # independent of the pairs' order
         reach = max(p.merge_distance, p.inline_distance, p.duplicate_radius)
-        close_pairs = _pair_finder(self.mean[:, 0:2], reach)
-        if not close_pairs(reach).size:
+        pairs_within = _pair_finder(self.mean[:, 0:2], reach)
+        if not pairs_within(reach).size:
             # nobody within any of the radii (often): every closeness clock
             # stops and nothing ends
             self.close_since_ns.fill(-1)
             return
-        pairs = self._comoving(close_pairs(p.merge_distance))
+        pairs = self._comoving(pairs_within(p.merge_distance))
         if self._foot and p.inline_distance > p.merge_distance:
-            pairs = np.concatenate([pairs, self._inline(close_pairs(p.inline_distance), now)])
+            pairs = np.concatenate([pairs, self._inline(pairs_within(p.inline_distance), now)])
         due = np.zeros(n, bool)
         if pairs.size:
             i, j = pairs[:, 0], pairs[:, 1]
@@ -864,7 +864,7 @@ class Tracker:
         if p.duplicate_radius > 0:
             # one person, two tracks (one per foot stream): the one the feet stopped
             # going to is the duplicate
-            near = self._comoving(close_pairs(p.duplicate_radius))
+            near = self._comoving(pairs_within(p.duplicate_radius))
             if near.size:
                 i, j = near[:, 0], near[:, 1]
                 starved = now - self.last_hit_ns > p.duplicate_after * NS_PER_S
