@@ -10,6 +10,7 @@ from crowdscan.tracking.rbmcdaf import (
     ParticleSet,
     RBMCDAFParams,
     _coherency_rows,
+    _drawn_updates,
     _pair_terms,
     _particle_coherency,
     _update_table,
@@ -77,6 +78,22 @@ def test_update_table_is_update_particles(n_t: int, n_m: int, n_u: int) -> None:
     slot = (inverse * (n_t * (n_m + 1)))[:, None] + (np.arange(n_t) * (n_m + 1) + 1) + assoc
     assert tab_m[slot].tobytes() == plain.mean.tobytes()
     assert tab_P[slot].tobytes() == plain.cov.tobytes()
+
+
+@pytest.mark.parametrize(("n_t", "n_m", "n_u"), [(2, 1, 3), (4, 5, 30), (8, 9, 60)])
+def test_drawn_updates_are_the_tables_entries(n_t: int, n_m: int, n_u: int) -> None:
+    """Only the drawn slots, renumbered: the same entries as the whole table, bit for bit."""
+    mean, cov, z, R = _problem(n_t * n_m + n_u, n_u, n_t, n_m)
+    rng = np.random.default_rng(5)
+    nu, _, Si, _ = _pair_terms(mean, cov, z, np.broadcast_to(R, (n_t, n_m, 2, 2)))
+    inverse = rng.integers(0, n_u, 100)
+    assoc = rng.integers(-1, n_m, (100, n_t))
+    slot = (inverse * (n_t * (n_m + 1)))[:, None] + (np.arange(n_t) * (n_m + 1) + 1) + assoc
+    tab_m, tab_P = _update_table(mean, cov, nu, Si)
+    got_m, got_P, got_slot = _drawn_updates(mean, cov, nu, Si, slot)
+    assert got_m.shape[0] == np.unique(slot).size <= tab_m.shape[0]
+    assert got_m[got_slot].tobytes() == tab_m[slot].tobytes()
+    assert got_P[got_slot].tobytes() == tab_P[slot].tobytes()
 
 
 def test_coherency_rows_are_the_particles_terms() -> None:

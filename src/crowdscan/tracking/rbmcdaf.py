@@ -923,6 +923,26 @@ def _update_table(mean: FloatArray, cov: FloatArray, nu: FloatArray, Si: FloatAr
     return tab_m.reshape(-1, 4), tab_P.reshape(-1, 4, 4)
 
 
+def _drawn_updates(mean: FloatArray, cov: FloatArray, nu: FloatArray, Si: FloatArray,
+                   slot: IntArray) -> tuple[FloatArray, FloatArray, IntArray]:
+    """The entries of :func:`_update_table` that ``slot (P, T)`` refers to, and ``slot``
+    renumbered into them: each distinct entry computed once, pair by pair the same
+    numbers as the whole table."""
+    T, M = nu.shape[1], nu.shape[2]
+    used, where = np.unique(slot, return_inverse=True)
+    u, rest = np.divmod(used, T * (M + 1))
+    t, c = np.divmod(rest, M + 1)
+    tab_m = mean[u, t]
+    tab_P = cov[u, t]
+    k = (c > 0).nonzero()[0]
+    if k.size:
+        a = c[k] - 1
+        step, cov_pairs = _kalman_pairs(tab_P[k], nu[u[k], t[k], a], Si[u[k], t[k], a])
+        tab_m[k] += step
+        tab_P[k] = cov_pairs
+    return tab_m, tab_P, where.reshape(slot.shape)
+
+
 def update_particles(ps: ParticleSet, assoc: IntArray, z: FloatArray, R: FloatArray
                      ) -> ParticleSet:
     """Kalman-update each particle's targets with their sampled measurements.
@@ -1173,8 +1193,13 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
         distinct = _classes(inverse_r * width**n_t + code, first_r.size * width**n_t)
     # every (row, target, measurement) update computed once; particle p's target
     # t is the table's row `slot[p, t]` (its row's, after its sampled choice)
-    tab_m, tab_P = _update_table(mean_r, cov_r, nu, Si)
     slot = (inverse_r * (n_t * width))[:, None] + (np.arange(n_t) * width + 1) + sa.assoc
+    if first_r.size * width <= n_p:
+        tab_m, tab_P = _update_table(mean_r, cov_r, nu, Si)
+    else:
+        # many distinct rows (a big group's diverse hypotheses): the whole table
+        # would be rows × targets × measurements updates, most never drawn
+        tab_m, tab_P, slot = _drawn_updates(mean_r, cov_r, nu, Si, slot)
     if anchor is not None and zz.shape[0]:
         # the anchors, which copies need not share, set on every particle
         pi, ti = np.nonzero(sa.assoc >= 0)
