@@ -197,34 +197,42 @@ def side_by_side(n: int = 20, gap: float = 0.4, sigma: float = 0.12) -> dict[str
     Both at 1.2 m/s along x, ``gap`` apart, swaying ±0.1 m in antiphase
     (period 3 s), 10 Hz, 90 % detection, ``sigma`` noise, 10 s; two tracks
     started on the truth.  A flip is a frame where the nearer-person labelling
-    of the two tracks changes.  Also the pre-fix RBMC-DAF settings
-    (``report = "marginal"``, ``estimate = "mean"``, no override, no relabel).
+    of the two tracks changes; also counted are the frames spent swapped (of
+    ``n · 99``) and the runs that end swapped — a swap undone later is two
+    flips but fewer swapped frames than one kept.  Also the pre-fix RBMC-DAF
+    settings (``report = "marginal"``, ``estimate = "mean"``, no override, no
+    relabel).
     """
     from crowdscan.tracking.association import IndependentMAP
     from crowdscan.tracking.rbmcdaf import RBMCDAF
 
-    def flips(strategy: Any, seed: int) -> int:
+    def labelling(strategy: Any, seed: int) -> tuple[int, int, bool]:
+        """Flips, frames swapped, ends swapped."""
         dt, steps = 0.1, 100
         t = np.arange(steps) * dt
         sway = [0.1 * np.sin(2 * np.pi * t / 3 + k * np.pi) for k in range(2)]
         pos = np.stack([np.stack([1.2 * t, s * gap / 2 + sway[k]], axis=1)
                         for k, s in enumerate((1.0, -1.0))], axis=1)
         vel = np.array([[1.2, 0.0], [1.2, 0.0]])
-        count, prev = 0, False
+        count, swapped, prev = 0, 0, False
         for k, mean in enumerate(_track_two(strategy, pos, vel, sigma, seed, dt), start=1):
             same = np.linalg.norm(mean[:, :2] - pos[k], axis=1).sum()
             cur = bool(np.linalg.norm(mean[:, :2] - pos[k][::-1], axis=1).sum() < same)
             count += cur != prev
+            swapped += cur
             prev = cur
-        return count
+        return count, swapped, prev
 
     old = RBMCDAFParams(report="marginal", estimate="mean", override_mass=0.0, relabel=False)
-    return {"runs": n, "gap_m": gap, "sigma_m": sigma,
-            "flips_independent": sum(flips(IndependentMAP(), s) for s in range(n)),
-            "flips_rbmcdaf": sum(flips(RBMCDAF(rng=np.random.default_rng(s)), s)
-                                 for s in range(n)),
-            "flips_rbmcdaf_before": sum(flips(RBMCDAF(old, rng=np.random.default_rng(s)), s)
-                                        for s in range(n))}
+    out: dict[str, Any] = {"runs": n, "gap_m": gap, "sigma_m": sigma}
+    for name, make in (("independent", lambda s: IndependentMAP()),
+                       ("rbmcdaf", lambda s: RBMCDAF(rng=np.random.default_rng(s))),
+                       ("rbmcdaf_before", lambda s: RBMCDAF(old, rng=np.random.default_rng(s)))):
+        runs = [labelling(make(s), s) for s in range(n)]
+        out[f"flips_{name}"] = sum(r[0] for r in runs)
+        out[f"swapped_frames_{name}"] = sum(r[1] for r in runs)
+        out[f"ends_swapped_{name}"] = sum(r[2] for r in runs)
+    return out
 
 
 def close_pairs(seconds: float = 60.0, seed: int = 1) -> dict[str, Any]:
