@@ -70,11 +70,6 @@ def parse_time(text: str) -> int:
     return -ns if neg else ns
 
 
-def _num(value: float) -> str:
-    # repr is the shortest text that reads back to the same float64
-    return repr(float(value))
-
-
 @dataclass(frozen=True, eq=False)
 class TrackTable:
     """Rows of ``tracks.csv`` as columns.
@@ -186,16 +181,27 @@ class CountTable:
                           np.concatenate([t.count for t in ts]) if ts else np.zeros(0))
 
 
+def _times(stamps: list[int]) -> dict[int, str]:
+    """Each distinct stamp's text once (a frame's rows share one)."""
+    return {s: format_time(s) for s in set(stamps)}
+
+
 def _track_lines(t: TrackTable) -> list[str]:
-    return [f"{format_time(s)},{i},{_num(x)},{_num(y)},{_num(vx)},{_num(vy)},{_num(e)}"
-            for s, i, x, y, vx, vy, e in zip(t.stamp_ns.tolist(), t.track_id.tolist(),
+    # tolist() gives Python floats; repr is the shortest text that reads back to the
+    # same float64
+    stamps = t.stamp_ns.tolist()
+    time = _times(stamps)
+    return [f"{time[s]},{i},{x!r},{y!r},{vx!r},{vy!r},{e!r}"
+            for s, i, x, y, vx, vy, e in zip(stamps, t.track_id.tolist(),
                                              t.x.tolist(), t.y.tolist(), t.vx.tolist(),
                                              t.vy.tolist(), t.existence.tolist(), strict=True)]
 
 
 def _count_lines(t: CountTable) -> list[str]:
-    return [f"{format_time(s)},{name},{_num(c)}"
-            for s, name, c in zip(t.stamp_ns.tolist(), t.scanner, t.count.tolist(), strict=True)]
+    stamps = t.stamp_ns.tolist()
+    time = _times(stamps)
+    return [f"{time[s]},{name},{c!r}"
+            for s, name, c in zip(stamps, t.scanner, t.count.tolist(), strict=True)]
 
 
 class _CsvWriter:
