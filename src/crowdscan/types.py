@@ -51,6 +51,14 @@ def _isotropic(sigma: float) -> FloatArray:
     return block
 
 
+def isotropic_covariances(m: int, sigma: float) -> FloatArray:
+    """``(m, 2, 2)`` read-only covariances ``sigma² I`` (contiguous)."""
+    cov = np.empty((m, 2, 2))
+    cov[...] = _isotropic(sigma)
+    cov.setflags(write=False)
+    return cov
+
+
 def _given_or_ones(value: object | None, dtype: type, name: str, n: int) -> NDArray[Any]:
     """``value`` as by :func:`_frozen_array` with shape ``(n,)``, or fresh read-only ones."""
     if value is not None:
@@ -436,10 +444,7 @@ class Detections:
         m = xy.shape[0]
         if not np.isfinite(xy).all():
             raise InputError(f"detections at t={stamp_ns / NS_PER_S:.6f}: non-finite xy")
-        cov = np.empty((m, 2, 2))
-        cov[...] = _isotropic(sigma)
-        cov.setflags(write=False)
-        fields = {"stamp_ns": int(stamp_ns), "xy": xy, "cov": cov,
+        fields = {"stamp_ns": int(stamp_ns), "xy": xy, "cov": isotropic_covariances(m, sigma),
                   "existence": _given_or_ones(existence, np.float64, "detections.existence", m),
                   "new": _given_or_ones(new, np.bool_, "detections.new", m),
                   "intensity": _given_or_ones(intensity, np.float64, "detections.intensity", m),
@@ -460,12 +465,11 @@ class Detections:
         The arrays are made read-only.
         """
         m = xy.shape[0]
-        cov = np.empty((m, 2, 2))
-        cov[...] = _isotropic(sigma)
-        for array in (xy, cov, new, intensity):
+        for array in (xy, new, intensity):
             array.setflags(write=False)
         detections = object.__new__(cls)
-        detections.__dict__.update(stamp_ns=int(stamp_ns), xy=xy, cov=cov,
+        detections.__dict__.update(stamp_ns=int(stamp_ns), xy=xy,
+                                   cov=isotropic_covariances(m, sigma),
                                    existence=_given_or_ones(None, np.float64, "", m),
                                    new=new, intensity=intensity, kind=kind)
         return detections

@@ -126,11 +126,10 @@ from crowdscan.types import (
     Track,
     TrackEstimate,
     TrackStatus,
+    isotropic_covariances,
 )
 
 _TENTATIVE, _CONFIRMED = 0, 1
-_EYE2 = np.eye(2)
-_EYE2.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -1018,14 +1017,8 @@ def _centroids(owner: IntArray, pts: FloatArray, count: IntArray, rows: IntArray
     return out
 
 
-@functools.lru_cache(maxsize=512)
-def _isotropic(k: int, sigma: float) -> FloatArray:
-    """(k, 2, 2) covariances ``σ² I`` (contiguous, read-only: built once per k and σ,
-    the same few every frame)."""
-    R = np.empty((k, 2, 2))
-    R[...] = _EYE2 * sigma**2
-    R.setflags(write=False)
-    return R
+# (k, 2, 2) read-only covariances σ² I, built once per k and σ (the same few every frame)
+_isotropic = functools.lru_cache(maxsize=512)(isotropic_covariances)
 
 
 def _cluster_seeds(xy: FloatArray, weight: FloatArray, radius: float
