@@ -1688,20 +1688,18 @@ class JointAssociation:
                 loc = np.where(ca >= 0, pos[np.maximum(ca, 0)], -1)
                 if not ((ca >= 0) & (loc < 0)).any():
                     fb_local = loc
-            Rg = Rb[gsel]
+            step_coherency = None
             if per_particle and ps.anchor is not None and extra is not None:
+                # each particle's coherency from its own anchors replaces the term
+                # from the tracker's
                 assert coherency_term is not None
                 extra = extra - np.asarray(coherency_term)[gsel]
-                res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rg, q=q,
-                                   rng=self.rng, params=self.params, log_extra=extra,
-                                   p_detect=pd_all[g], clutter_density=clutter_density,
-                                   log_coherency=log_coherency, reference=mg,
-                                   fallback=fb_local, moments=moments)
-            else:
-                res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rg, q=q,
-                                   rng=self.rng, params=self.params, log_extra=extra,
-                                   p_detect=pd_all[g], clutter_density=clutter_density,
-                                   reference=mg, fallback=fb_local, moments=moments)
+                step_coherency = log_coherency
+            res = rbmcdaf_step(ps, stamp_ns, zz[sel], Rb[gsel], q=q,
+                               rng=self.rng, params=self.params, log_extra=extra,
+                               p_detect=pd_all[g], clutter_density=clutter_density,
+                               log_coherency=step_coherency, reference=mg,
+                               fallback=fb_local, moments=moments)
             live[key] = res.particles
             # local → global measurement indices; -1 (none) picks the appended -1
             a = np.concatenate((sel, _NONE))[res.assoc]
