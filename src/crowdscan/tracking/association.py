@@ -20,9 +20,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
 from crowdscan.tracking import kalman
@@ -294,20 +295,30 @@ def assign_max_ratio(pairs: GatedPairs, n: int, m: int) -> IntArray:
     return out
 
 
-def _unique_inverse(x: IntArray) -> tuple[IntArray, IntArray]:
-    """``np.unique(x, return_inverse=True)`` of a few indices, by one sort.
+def sorted_classes(x: NDArray[Any]) -> tuple[IntArray, IntArray]:
+    """The distinct values of ``x (N,)`` by one stable sort: ``(first, inverse)``.
 
-    numpy ≥ 2.3 answers ``np.unique`` with a hash table and a sort of the
-    result, which cost more than the sort and one comparison of neighbours.
+    ``first (U,)``: the index of each distinct value's first occurrence, in
+    ascending value order; ``inverse (N,)``: each element's distinct value,
+    so ``x[first][inverse] == x``.  numpy ≥ 2.3 answers ``np.unique`` with a
+    hash table and a sort of the result, which cost more than the sort and
+    one comparison of neighbours.
     """
     order = x.argsort(kind="stable")
     s = x.take(order)
-    first = np.empty(s.size, dtype=bool)
-    first[:1] = True
-    np.not_equal(s[1:], s[:-1], out=first[1:])
-    inverse = np.empty(s.size, dtype=np.int64)
-    inverse[order] = first.cumsum() - 1
-    return s[first], inverse
+    new = np.empty(s.size, dtype=bool)
+    new[:1] = True
+    np.not_equal(s[1:], s[:-1], out=new[1:])
+    first: IntArray = order[new]
+    inverse: IntArray = np.empty(s.size, dtype=np.int64)
+    inverse[order] = new.cumsum() - 1
+    return first, inverse
+
+
+def _unique_inverse(x: IntArray) -> tuple[IntArray, IntArray]:
+    """``np.unique(x, return_inverse=True)`` of a few indices (:func:`sorted_classes`)."""
+    first, inverse = sorted_classes(x)
+    return x.take(first), inverse
 
 
 class IndependentMAP:

@@ -95,6 +95,7 @@ from crowdscan.tracking.association import (
     assign_max_ratio,
     gate,
     result_from_assignment,
+    sorted_classes,
 )
 from crowdscan.tracking.graph import GraphParams, partition
 from crowdscan.tracking.likelihood import log_coherency as lc_of
@@ -391,14 +392,7 @@ def _distinct_particles(mean: FloatArray, cov: FloatArray) -> tuple[IntArray, In
     n = mean.shape[0]
     bits = np.concatenate([mean.reshape(n, -1), cov.reshape(n, -1)], axis=1).view(np.uint64)
     h = bits @ _hash_multipliers(bits.shape[1])       # wraps modulo 2⁶⁴: a hash
-    order = np.argsort(h, kind="stable")
-    hs = h[order]
-    new = np.empty(n, dtype=bool)
-    new[:1] = True
-    np.not_equal(hs[1:], hs[:-1], out=new[1:])
-    first: IntArray = order[new]
-    inverse: IntArray = np.empty(n, dtype=np.int64)
-    inverse[order] = np.cumsum(new) - 1
+    first, inverse = sorted_classes(h)
     if not (bits[first[inverse]] == bits).all():
         every: IntArray = np.arange(n)
         return every, every
