@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from rbmcdaf_cases import particle_problem
 
 from crowdscan.tracking.rbmcdaf import (
     RBMCDAFParams,
@@ -14,20 +15,9 @@ from crowdscan.tracking.rbmcdaf import (
 )
 
 
-def _problem(seed: int, n_p: int, n_t: int, n_m: int
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    mean = np.concatenate([rng.uniform(0, 1, (n_p, n_t, 2)), rng.normal(0, 1, (n_p, n_t, 2))],
-                          axis=2)
-    cov = np.broadcast_to(np.diag([0.05, 0.05, 0.1, 0.1]), (n_p, n_t, 4, 4)).copy()
-    z = rng.uniform(0, 1, (n_m, 2))
-    R = np.broadcast_to(np.eye(2) * 0.01, (n_m, 2, 2)).copy()
-    return mean, cov, z, R
-
-
 @pytest.mark.parametrize(("n_t", "n_m"), [(1, 1), (2, 1), (3, 2), (4, 5)])
 def test_one_order_path_matches_per_particle_orders(n_t: int, n_m: int) -> None:
-    mean, cov, z, R = _problem(n_t * 10 + n_m, 30, n_t, n_m)
+    mean, cov, z, R = particle_problem(n_t * 10 + n_m, 30, n_t, n_m)
     order = np.random.default_rng(1).permutation(n_t)
     fast = sample_associations(mean, cov, z, R, np.random.default_rng(7), gate_chi2=20.0,
                                order=order)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from rbmcdaf_cases import particle_problem
 
 from crowdscan.tracking import rbmcdaf
 from crowdscan.tracking.rbmcdaf import (
@@ -21,24 +22,13 @@ from crowdscan.tracking.rbmcdaf import (
 )
 
 
-def _problem(seed: int, n_p: int, n_t: int, n_m: int
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    mean = np.concatenate([rng.uniform(0, 1, (n_p, n_t, 2)), rng.normal(0, 1, (n_p, n_t, 2))],
-                          axis=2)
-    cov = np.broadcast_to(np.diag([0.05, 0.05, 0.1, 0.1]), (n_p, n_t, 4, 4)).copy()
-    z = rng.uniform(0, 1, (n_m, 2))
-    R = np.broadcast_to(np.eye(2) * 0.01, (n_m, 2, 2)).copy()
-    return mean, cov, z, R
-
-
 @pytest.mark.parametrize(("n_t", "n_m", "n_u"), [(2, 1, 1), (2, 1, 3), (3, 2, 4), (4, 3, 2),
                                                  (2, 2, 30)])
 @pytest.mark.parametrize("extra", ["none", "target", "particle"])
 def test_table_of_proposals_matches_the_loop(n_t: int, n_m: int, n_u: int, extra: str,
                                              monkeypatch: pytest.MonkeyPatch) -> None:
     """The tabulated one-order draws are bit for bit the per-target loop's."""
-    mean, cov, z, R = _problem(n_t * 100 + n_m * 10 + n_u, n_u, n_t, n_m)
+    mean, cov, z, R = particle_problem(n_t * 100 + n_m * 10 + n_u, n_u, n_t, n_m)
     pick = np.random.default_rng(2).integers(0, n_u, 30)
     pick[:n_u] = np.arange(n_u)
     _, first, inverse = np.unique(pick, return_index=True, return_inverse=True)
@@ -65,7 +55,7 @@ def test_table_of_proposals_matches_the_loop(n_t: int, n_m: int, n_u: int, extra
 @pytest.mark.parametrize(("n_t", "n_m", "n_u"), [(2, 1, 1), (3, 2, 4), (4, 5, 3)])
 def test_update_table_is_update_particles(n_t: int, n_m: int, n_u: int) -> None:
     """Each particle's slot of the (row, target, choice) table is its Kalman update bit for bit."""
-    mean, cov, z, _ = _problem(n_t + n_m + n_u, n_u, n_t, n_m)
+    mean, cov, z, _ = particle_problem(n_t + n_m + n_u, n_u, n_t, n_m)
     rng = np.random.default_rng(4)
     cov = cov * rng.uniform(0.5, 2.0, (n_u, n_t, 1, 1))
     R = np.broadcast_to(np.eye(2) * 0.01, (n_t, n_m, 2, 2)) * rng.uniform(0.5, 2, (n_t, n_m, 1, 1))
@@ -83,7 +73,7 @@ def test_update_table_is_update_particles(n_t: int, n_m: int, n_u: int) -> None:
 @pytest.mark.parametrize(("n_t", "n_m", "n_u"), [(2, 1, 3), (4, 5, 30), (8, 9, 60)])
 def test_drawn_updates_are_the_tables_entries(n_t: int, n_m: int, n_u: int) -> None:
     """Only the drawn slots, renumbered: the same entries as the whole table, bit for bit."""
-    mean, cov, z, R = _problem(n_t * n_m + n_u, n_u, n_t, n_m)
+    mean, cov, z, R = particle_problem(n_t * n_m + n_u, n_u, n_t, n_m)
     rng = np.random.default_rng(5)
     nu, _, Si, _ = _pair_terms(mean, cov, z, np.broadcast_to(R, (n_t, n_m, 2, 2)))
     inverse = rng.integers(0, n_u, 100)
