@@ -1,4 +1,4 @@
-"""RBMC-DAF options: reported mode (default), relabelling, inheritance, strongest-first order."""
+"""RBMC-DAF options: reported mode (default), relabelling, inheritance, sampling orders."""
 
 from __future__ import annotations
 
@@ -100,3 +100,50 @@ def test_side_by_side_pairs_flip_less_than_before_the_fix() -> None:
     spec.loader.exec_module(bench)
     got = bench.side_by_side(n=8)
     assert got["flips_rbmcdaf"] < 0.6 * got["flips_rbmcdaf_before"]
+
+
+def test_per_particle_orders_estimate_who_owns_a_shared_measurement() -> None:
+    # one measurement gated by two targets, target 0 nearer: exactly,
+    # P(0 takes) / P(1 takes) = N_0 / N_1 (the P_D and clutter factors cancel).
+    # With one order for all 100 particles, the first in it takes the measurement
+    # in nearly every particle (its proposal ignores the other's claim) and the
+    # weights have nothing to correct; with an order per particle half the
+    # particles let target 0 choose first and the weighted draws estimate it
+    mean = np.zeros((2, 4))
+    mean[:, 1] = [0.30, -0.25]
+    cov = np.broadcast_to(np.diag([0.013, 0.013, 0.2, 0.2]), (2, 4, 4)).copy()
+    z = np.array([[0.0, 0.08]])
+    R = np.broadcast_to(np.eye(2) * 0.0144, (1, 2, 2))
+    d2 = (z[0, 1] - mean[:, 1]) ** 2 / (0.013 + 0.0144)
+    exact = 1.0 / (1.0 + np.exp(-(d2[1] - d2[0]) / 2))        # P(target 0 takes | 0 or 1 does)
+    P = 100
+    pm, pc = np.broadcast_to(mean, (P, 2, 4)), np.broadcast_to(cov, (P, 2, 4, 4))
+    share: dict[str, list[float]] = {"one": [], "per particle": []}
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        for name, order in (("one", np.array([1, 0])),
+                            ("per particle", rng.random((P, 2)).argsort(axis=1))):
+            sa = sample_associations(pm, pc, z, R, rng, p_detect=0.9, clutter_density=0.05,
+                                     order=order, probabilities=False)
+            w = np.exp(sa.log_increment - sa.log_increment.max())
+            took0, took1 = w[sa.assoc[:, 0] == 0].sum(), w[sa.assoc[:, 1] == 0].sum()
+            share[name].append(took0 / (took0 + took1))
+    assert 0.6 < exact < 0.9
+    assert np.median(share["one"]) < 0.05           # target 1 chose first, and took it
+    assert abs(np.mean(share["per particle"]) - exact) < 0.05
+    assert np.median(np.abs(np.array(share["per particle"]) - exact)) < 0.1
+
+
+def test_per_particle_order_gives_valid_steps() -> None:
+    mean, cov = _group(3)
+    params = RBMCDAFParams(order="particle")
+    ps = init_particles(mean, cov, 50, 0)
+    rng = np.random.default_rng(2)
+    for k in range(1, 8):
+        z = mean[:, :2] + rng.normal(0, 0.1, (3, 2))
+        out = rbmcdaf_step(ps, k * 100_000_000, z, np.broadcast_to(np.eye(2) * 0.01, (3, 2, 2)),
+                           q=0.5, rng=rng, params=params)
+        taken = out.assoc[out.assoc >= 0]
+        assert len(set(taken.tolist())) == taken.size
+        assert np.exp(out.particles.log_weight).sum() == pytest.approx(1.0, abs=1e-12)
+        ps = out.particles

@@ -25,9 +25,12 @@ from crowdscan.tracking.rbmcdaf import (
 @pytest.mark.parametrize(("n_t", "n_m", "n_u"), [(2, 1, 1), (2, 1, 3), (3, 2, 4), (4, 3, 2),
                                                  (2, 2, 30)])
 @pytest.mark.parametrize("extra", ["none", "target", "particle"])
+@pytest.mark.parametrize("orders", ["one", "per particle"])
 def test_table_of_proposals_matches_the_loop(n_t: int, n_m: int, n_u: int, extra: str,
+                                             orders: str,
                                              monkeypatch: pytest.MonkeyPatch) -> None:
-    """The tabulated one-order draws are bit for bit the per-target loop's."""
+    """The tabulated draws are bit for bit the per-target loop's, with one order for
+    all particles or one per particle."""
     mean, cov, z, R = particle_problem(n_t * 100 + n_m * 10 + n_u, n_u, n_t, n_m)
     pick = np.random.default_rng(2).integers(0, n_u, 30)
     pick[:n_u] = np.arange(n_u)
@@ -36,7 +39,8 @@ def test_table_of_proposals_matches_the_loop(n_t: int, n_m: int, n_u: int, extra
     rng = np.random.default_rng(5)
     log_extra = {"none": None, "target": rng.normal(0, 1, (n_t, n_m)),
                  "particle": rng.normal(0, 1, (30, n_t, n_m))}[extra]
-    order = np.random.default_rng(1).permutation(n_t)
+    order = (np.random.default_rng(1).permutation(n_t) if orders == "one"
+             else np.random.default_rng(1).random((30, n_t)).argsort(axis=1))
     outs = []
     for share in (1e9, 0.0):                         # the table, then the loop
         monkeypatch.setattr(rbmcdaf, "_TABLE_SHARE", share)

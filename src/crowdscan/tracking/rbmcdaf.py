@@ -129,7 +129,8 @@ class RBMCDAFParams:
         Resample when ESS < ``resample_threshold · P`` (default 0.5).
     randomise_order : bool
         Draw the order of the sequential sampling afresh each step (default
-        True) so that no target is always first to choose.
+        True) so that no target is always first to choose; False: targets
+        choose in the group's order.
     skip_unambiguous : bool
         A group without particles yet whose gated pairs are one-to-one (no
         measurement in two members' gates, no member with two) is no joint
@@ -173,11 +174,23 @@ class RBMCDAFParams:
         members' old particle sets (resampled, columns taken over) instead of
         from their collapsed Gaussians (default False: no measurable gain on
         ``corridor``, 228 against 231 ID switches).
-    order : {"random", "strongest"}
-        Sequence of the sequential sampling: a random order per step
-        (default, with ``randomise_order``) or, per particle, the target with
-        the strongest claim first (a weak early claimant then cannot take the
-        measurement in nearly every particle; measured: no gain).
+    order : {"random", "particle", "strongest"}
+        Sequence of the sequential sampling (with ``randomise_order``):
+        ``random`` (default), one random order per step for all particles;
+        ``particle``, each particle draws its own random order;
+        ``strongest``, per particle the target with the strongest claim
+        first.  With one order for all, when two targets gate one
+        measurement the first in the order takes it in nearly every particle
+        (its proposal ignores the second's claim): every particle then holds
+        the same hypothesis, the weights cannot correct it, and the mode
+        holds "100 %" for what may be the less likely owner.  ``particle``
+        removes that (synthetic side-by-side pairs 0.6 m apart, 100 seeds:
+        112 overrides, 83 of them against the owner, with ``random``; 22 and
+        13 with ``particle``) but is not the default: it also removes the
+        confident overrides that won ``hall`` its two fewer switches, and on
+        the 10 Hz one-scanner room of ``tests/tracking/test_tracking_lowrate.py``
+        two tracks end on one standing person (MOTA 0.853 → 0.66);
+        docs/results.md has the measurements.
     report : {"marginal", "mode"}
         The association reported to the tracker: the most probable valid
         assignment under the estimated per-target marginals
@@ -220,7 +233,7 @@ class RBMCDAFParams:
     particle_coherency: bool = True
     align_reference: Literal["best", "prior"] = "best"
     inherit: bool = False
-    order: Literal["random", "strongest"] = "random"
+    order: Literal["random", "particle", "strongest"] = "random"
     report: Literal["marginal", "mode"] = "mode"
     relabel: bool = True
     override_mass: float = 0.7
@@ -236,8 +249,8 @@ class RBMCDAFParams:
               f"estimate = {self.estimate!r}: expected mean, map_consistent or map_kalman")
         check(self.align_reference in ("best", "prior"),
               f"align_reference = {self.align_reference!r}: expected best or prior")
-        check(self.order in ("random", "strongest"),
-              f"order = {self.order!r}: expected random or strongest")
+        check(self.order in ("random", "particle", "strongest"),
+              f"order = {self.order!r}: expected random, particle or strongest")
         check(self.report in ("marginal", "mode"),
               f"report = {self.report!r}: expected marginal or mode")
         check(0.0 < self.prune <= 1.0, f"prune = {self.prune} must be in (0, 1]")
@@ -675,14 +688,15 @@ def _taken_masks(M: int) -> tuple[BoolArray, IntArray]:
 
 
 def _sample_by_table(score: FloatArray, inverse: IntArray | None, log_miss: FloatArray,
-                     order: list[int], draws: FloatArray, assoc: IntArray,
+                     order: list[int] | IntArray, draws: FloatArray, assoc: IntArray,
                      log_inc: FloatArray, prob: FloatArray) -> None:
-    """The sequential draws of one order for all particles, from a table of proposals.
+    """The sequential draws of all particles, from a table of proposals.
 
     ``score (U, T, M)`` holds the gated pair scores of ``U`` rows (particle
-    ``p``'s row ``inverse[p]``, or ``p``); ``draws (T, P)`` the uniforms of the
-    targets in turn.  Fills ``assoc``, ``log_inc`` and (when it has columns)
-    ``prob`` in place.
+    ``p``'s row ``inverse[p]``, or ``p``); ``order`` is one sequence of the
+    targets for all particles (a list) or one per particle (``(P, T)``);
+    ``draws (T, P)`` the uniforms of the targets in turn.  Fills ``assoc``,
+    ``log_inc`` and (when it has columns) ``prob`` in place.
 
     A target's proposal depends only on its row and on which measurements the
     targets before it took, so every (row, target, taken set) proposal is laid
@@ -712,17 +726,27 @@ def _sample_by_table(score: FloatArray, inverse: IntArray | None, log_miss: Floa
     tot = tot.reshape(-1)
     row = (np.arange(draws.shape[1]) if inverse is None else inverse) * (T * n_mask)
     mask = row
-    for k, t in enumerate(order):  # one iteration per target, vectorised over particles
+    # a proposal depends on the target and the taken set, not on the order: per
+    # particle orders only make the target of a turn a column of particles
+    per_particle = isinstance(order, np.ndarray) and order.ndim == 2
+    turns = order.T if per_particle else order
+    rows = np.arange(draws.shape[1])
+    for k, t in enumerate(turns):  # one iteration per target, vectorised over particles
         # this target's proposal: its row's, given the set the targets before took
         # (take, not fancy indexing: the same gathers at half the cost)
         s = row + t * n_mask if k == 0 else (row + t * n_mask) + mask
         u = draws[k] * tot.take(s)
         pick = (cdf.take(s, axis=1) <= u).sum(axis=0)  # 1 + measurement, 0 none
         log_inc += inc.take(s)
-        assoc[:, t] = pick - 1
-        if pr is not None:
-            prob[:, t, :] = pr[s]
-        if k + 1 < len(order):
+        if per_particle:
+            assoc[rows, t] = pick - 1
+            if pr is not None:
+                prob[rows, t, :] = pr[s]
+        else:
+            assoc[:, t] = pick - 1
+            if pr is not None:
+                prob[:, t, :] = pr[s]
+        if k + 1 < len(turns):
             mask = bits.take(pick) if k == 0 else mask | bits.take(pick)
 
 
@@ -757,8 +781,9 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
         ``λ`` (m⁻²), density of false measurements.
     gate_chi2 : float
         Gate on the squared Mahalanobis distance.
-    order : (T,) int ndarray, optional
-        The sequence in which targets choose (default ``0 … T−1``).
+    order : (T,) or (P, T) int ndarray, optional
+        The sequence in which targets choose (default ``0 … T−1``), one for
+        all particles or one per particle.
     allowed : (M,) bool ndarray, optional
         Measurements available to this group (default all).
     strongest_first : bool
@@ -836,9 +861,10 @@ def _sample_rows(loglik: FloatArray, gate: BoolArray, inverse: IntArray | None,
         gate = gate & np.asarray(allowed, dtype=bool)[None, None, :]
     score = np.where(gate, score, -np.inf)
     o = None if order is None or strongest_first else np.asarray(order, dtype=np.int64)
-    if not strongest_first and (o is None or o.ndim == 1):
+    if not strongest_first:
         if score.shape[0] << M <= _TABLE_SHARE * Pn:
-            _sample_by_table(score, inverse, log_miss, list(range(T)) if o is None else o.tolist(),
+            _sample_by_table(score, inverse, log_miss,
+                             list(range(T)) if o is None else o if o.ndim == 2 else o.tolist(),
                              rng.random((T, Pn)), assoc, log_inc, prob)
             return SampledAssociation(assoc, log_inc, prob)
         o = np.broadcast_to(np.arange(T) if o is None else o, (Pn, T))
@@ -1146,8 +1172,11 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
             mean_r, cov_r = mean_r[rows_r, relab], cov_r[rows_r, relab]
             if anchor is not None:
                 anchor = anchor[np.arange(n_p)[:, None], relab[inverse_r]]
-    order = (rng.permutation(n_t)
-             if params.randomise_order and params.order == "random" else None)
+    order = None
+    if params.randomise_order and params.order == "particle":
+        order = rng.random((n_p, n_t)).argsort(axis=1)
+    elif params.randomise_order and params.order == "random":
+        order = rng.permutation(n_t)
     # the innovations, shared by the likelihoods and the Kalman updates
     nu, S, Si, det = _pair_terms(mean_r, cov_r, zz, _as_shape(RR, (n_t, zz.shape[0], 2, 2)))
     loglik, gate = _loglik_and_gate(nu, S, det, params.gate_chi2)
