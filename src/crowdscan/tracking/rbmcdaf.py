@@ -729,7 +729,7 @@ def _sample_by_table(score: FloatArray, inverse: IntArray | None, log_miss: Floa
     # a proposal depends on the target and the taken set, not on the order: per
     # particle orders only make the target of a turn a column of particles
     per_particle = isinstance(order, np.ndarray) and order.ndim == 2
-    turns = order.T if per_particle else order
+    turns = order.T if isinstance(order, np.ndarray) and per_particle else order
     rows = np.arange(draws.shape[1])
     for k, t in enumerate(turns):  # one iteration per target, vectorised over particles
         # this target's proposal: its row's, given the set the targets before took
