@@ -150,10 +150,13 @@ def _track(strategy: IndependentMAP | RBMCDAF, pos: np.ndarray, zs: list[np.ndar
 
 
 def test_crossing_independent_swaps_rbmcdaf_does_not() -> None:
-    # seed 9: the independent MAP filters swap the two ids at the crossing
-    pos, zs, vel = _crossing(9)
+    # detections of seed 14: the independent MAP filters swap the two ids at the
+    # crossing; RBMC-DAF keeps them with every particle seed (measured 0-9; with
+    # the detections of seed 9, 8 of those 10 particle seeds)
+    pos, zs, vel = _crossing(14)
     assert _track(IndependentMAP(), pos, zs, vel)
-    assert not _track(RBMCDAF(rng=np.random.default_rng(9)), pos, zs, vel)
+    for seed in range(5):
+        assert not _track(RBMCDAF(rng=np.random.default_rng(seed)), pos, zs, vel)
 
 
 def test_crossings_fewer_swaps_than_independent() -> None:

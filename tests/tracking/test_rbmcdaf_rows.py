@@ -122,6 +122,7 @@ def test_step_on_distinct_rows_equals_every_particle_its_own_row(coherency: bool
         return -np.hypot(*(end - start).T)
 
     runs = []
+    masses: list[float] = []
     for plain in (False, True):
         rng = np.random.default_rng(11)
         ps = init_particles(mean, cov, 50, 0, mean[:, 0:2] if coherency else None)
@@ -140,7 +141,10 @@ def test_step_on_distinct_rows_equals_every_particle_its_own_row(coherency: bool
                                log_coherency=lc if coherency else None)
             ps = res.particles
             out.append((res.assoc.tobytes(), ps.mean.tobytes(), ps.cov.tobytes(),
-                        ps.log_weight.tobytes(), res.ess, res.resampled, res.mode_mass,
+                        ps.log_weight.tobytes(), res.ess, res.resampled,
                         None if ps.anchor is None else ps.anchor.tobytes()))
+            masses.append(res.mode_mass)
         runs.append(out)
     assert runs[0] == runs[1]
+    # the exact report sums the weights per row, not per particle: equal to rounding
+    assert masses[:11] == pytest.approx(masses[11:], rel=1e-12)

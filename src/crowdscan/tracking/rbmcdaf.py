@@ -233,8 +233,8 @@ class RBMCDAFParams:
     particle_coherency: bool = True
     align_reference: Literal["best", "prior"] = "best"
     inherit: bool = False
-    order: Literal["random", "particle", "strongest"] = "random"
-    report: Literal["marginal", "mode"] = "mode"
+    order: Literal["random", "particle", "strongest"] = "particle"
+    report: Literal["marginal", "mode", "exact"] = "exact"
     relabel: bool = True
     override_mass: float = 0.7
     prune: float = 1.0
@@ -251,8 +251,8 @@ class RBMCDAFParams:
               f"align_reference = {self.align_reference!r}: expected best or prior")
         check(self.order in ("random", "particle", "strongest"),
               f"order = {self.order!r}: expected random, particle or strongest")
-        check(self.report in ("marginal", "mode"),
-              f"report = {self.report!r}: expected marginal or mode")
+        check(self.report in ("marginal", "mode", "exact"),
+              f"report = {self.report!r}: expected marginal, mode or exact")
         check(0.0 < self.prune <= 1.0, f"prune = {self.prune} must be in (0, 1]")
         check(0.0 <= self.override_mass <= 1.0,
               f"override_mass = {self.override_mass} must be in [0, 1]")
@@ -1092,6 +1092,69 @@ def _nan(shape: tuple[int, ...]) -> FloatArray:
 # up to this many joint hypotheses (``(M + 1)^T``) the mode is found by a bincount
 # over the hypothesis codes themselves
 _DIRECT_CODES = 4096
+_HYPOTHESES: dict[tuple[int, int], IntArray] = {}
+_EXACT_CAP = 4096
+"""Most candidate joint hypotheses ``(M + 1)^T`` :func:`_hypotheses` enumerates."""
+_EXACT_WORK = 20_000
+"""Most (distinct row, hypothesis) terms :func:`_exact_mode` evaluates."""
+
+
+def _hypotheses(n_t: int, n_m: int) -> IntArray | None:
+    """Every valid joint association of ``n_t`` targets to ``n_m`` measurements.
+
+    ``(H, n_t)`` int, ``-1`` none, no measurement twice; memoised.  ``None``
+    when there are more than :data:`_EXACT_CAP` candidates to enumerate.
+    """
+    key = (n_t, n_m)
+    out = _HYPOTHESES.get(key)
+    if out is None:
+        if (n_m + 1) ** n_t > _EXACT_CAP:
+            return None
+        grid = np.array(list(itertools.product(range(-1, n_m), repeat=n_t)), dtype=np.int64)
+        grid = grid.reshape(-1, n_t)
+        ok = np.ones(grid.shape[0], dtype=bool)
+        for a in range(n_t):
+            for b in range(a + 1, n_t):
+                ok &= (grid[:, a] < 0) | (grid[:, a] != grid[:, b])
+        out = grid[ok]
+        out.setflags(write=False)
+        _HYPOTHESES[key] = out
+    return out
+
+
+def _exact_mode(loglik: FloatArray, gate: BoolArray, inverse: IntArray, log_weight: FloatArray,
+                log_extra: FloatArray | None, p_detect: FloatArray, clutter_density: float,
+                allowed: BoolArray | None) -> tuple[IntArray, float] | None:
+    """The joint hypothesis of most posterior mass under the particles' mixture, exactly.
+
+    Per distinct row ``r`` (weight ``w_r``, the sum of its particles'), each
+    hypothesis ``h`` scores ``Π_t π_rt(h_t)`` with the sampler's unnormalised
+    terms (:func:`_sample_rows`); its mass is ``Σ_r w_r Π_t π_rt(h_t)``
+    normalised over all hypotheses — the quantity the sampled mode estimates,
+    without the sampling noise.  ``None`` when there are too many (rows ×
+    hypotheses above :data:`_EXACT_WORK`).
+    """
+    U, T, M = loglik.shape
+    hyp = _hypotheses(T, M)
+    if hyp is None or U * hyp.shape[0] > _EXACT_WORK:
+        return None
+    log_miss = np.log1p(-p_detect)
+    score = loglik + (np.log(p_detect) - np.log(clutter_density))[None, :, None]
+    if log_extra is not None:
+        le = np.asarray(log_extra, dtype=np.float64)
+        score = score + (le if le.ndim == 3 else le[None])
+    g = gate if allowed is None else gate & np.asarray(allowed, dtype=bool)[None, None, :]
+    ext = np.empty((U, T, M + 1))
+    ext[:, :, 0] = log_miss[None, :]
+    ext[:, :, 1:] = np.where(g, score, -np.inf)
+    logl = ext[:, np.arange(T)[None, :], hyp + 1].sum(axis=2)          # (U, H)
+    wr = np.bincount(inverse, weights=np.exp(log_weight - log_weight.max()), minlength=U)
+    with np.errstate(divide="ignore"):
+        total = np.log(wr)[:, None] + logl
+    top = total.max()
+    mass = np.exp(total - top).sum(axis=0)
+    k = int(mass.argmax())
+    return hyp[k].copy(), float(mass[k] / mass.sum())
 
 
 def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, q: float,
@@ -1199,7 +1262,7 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     # reweighted samples estimate the posterior marginals
     # (a bincount sums each bin in the same order as np.add.at: particle by particle)
     width = zz.shape[0] + 1
-    if moments or params.report != "mode":
+    if moments or params.report == "marginal":
         marginal: FloatArray = np.bincount(
             (np.arange(n_t)[None, :] * width + sa.assoc + 1).reshape(-1),
             weights=np.repeat(np.exp(logw), n_t),
@@ -1207,7 +1270,7 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     else:
         marginal = _nan((n_t, width))
     # each hypothesis as one integer when there are few (the mode below)
-    direct = params.report == "mode" and width**n_t <= _DIRECT_CODES
+    direct = params.report != "marginal" and width**n_t <= _DIRECT_CODES
     distinct: tuple[IntArray, IntArray] | None = None
     if direct:
         code = (sa.assoc + 1) @ (width ** np.arange(n_t, dtype=np.int64))
@@ -1232,7 +1295,13 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     if moments and (reference is None or params.align_reference == "best"):
         reference = tab_m[slot[int(np.argmax(logw))]]
     prune_to: IntArray | None = None
-    if params.report == "mode":
+    exact = (_exact_mode(loglik, gate, inverse_s, ps.log_weight, log_extra,
+                         _as_shape(params.p_detect if p_detect is None else p_detect, (n_t,)),
+                         clutter_density, allowed)
+             if params.report == "exact" else None)
+    if exact is not None:
+        best, mode_mass = exact
+    elif params.report != "marginal":
         # the joint hypothesis with the most weight among the particles' draws:
         # per-target marginals can combine into an assignment no particle holds
         if direct:
