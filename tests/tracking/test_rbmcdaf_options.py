@@ -147,3 +147,51 @@ def test_per_particle_order_gives_valid_steps() -> None:
         assert len(set(taken.tolist())) == taken.size
         assert np.exp(out.particles.log_weight).sum() == pytest.approx(1.0, abs=1e-12)
         ps = out.particles
+
+
+def test_exact_report_is_the_enumerated_mixture_posterior() -> None:
+    # brute force: every valid joint hypothesis of every particle, weighted by the
+    # particle's weight and Π_t (P_D N(z; x_t) / λ or 1 − P_D), summed per hypothesis
+    import itertools
+
+    from crowdscan.tracking import kalman
+    from crowdscan.tracking.rbmcdaf import _exact_mode, _loglik_and_gate, _pair_terms
+
+    rng = np.random.default_rng(8)
+    n_p, n_t, n_m = 12, 3, 2
+    rows = rng.integers(0, 4, n_p)                        # 4 distinct particles, copied
+    base = np.concatenate([rng.uniform(0, 0.6, (4, n_t, 2)), rng.normal(0, 1, (4, n_t, 2))], 2)
+    mean = base[rows]
+    cov = np.broadcast_to(np.diag([0.03, 0.03, 0.2, 0.2]), (n_p, n_t, 4, 4))
+    z = rng.uniform(0, 0.6, (n_m, 2))
+    R = np.broadcast_to(np.eye(2) * 0.01, (n_t, n_m, 2, 2))
+    log_w = np.log(rng.uniform(0.1, 1.0, n_p))
+    pd, lam = np.array([0.9, 0.8, 0.7]), 0.05
+    first, inverse = np.unique(rows, return_index=True, return_inverse=True)[1:]
+    nu, S, _, det = _pair_terms(mean[first], cov[first], z, R)
+    loglik, gate = _loglik_and_gate(nu, S, det, 11.8)
+    best, mass = _exact_mode(loglik, gate, inverse.reshape(-1), log_w, None, pd, lam, None)
+    total: dict[tuple[int, ...], float] = {}
+    for h in itertools.product(range(-1, n_m), repeat=n_t):
+        taken = [j for j in h if j >= 0]
+        if len(set(taken)) < len(taken):
+            continue
+        acc = 0.0
+        for p in range(n_p):
+            f = np.exp(log_w[p])
+            for t, j in enumerate(h):
+                if j < 0:
+                    f *= 1 - pd[t]
+                elif kalman.mahalanobis2(mean[p, t], cov[p, t], z[j], R[t, j]) >= 11.8:
+                    f = 0.0
+                else:
+                    Sm = cov[p, t, :2, :2] + R[t, j]
+                    d = z[j] - mean[p, t, :2]
+                    f *= pd[t] * np.exp(-0.5 * d @ np.linalg.solve(Sm, d)) / (
+                        2 * np.pi * np.sqrt(np.linalg.det(Sm))) / lam
+            acc += f
+        total[h] = acc
+    top = max(total, key=total.__getitem__)
+    assert tuple(best.tolist()) == top
+    assert mass == pytest.approx(total[top] / sum(total.values()), rel=1e-9)
+    assert 0.0 < mass < 1.0

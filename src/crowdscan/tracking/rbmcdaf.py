@@ -11,7 +11,7 @@ only the kept set over all of them; the Kalman updates are one table of every
 
 1. predict every particle's Gaussians analytically ([C] eq. 19–20);
 2. sample the association *sequentially*, target by target (in a random
-   order drawn once per step), each target choosing among its gated
+   order each particle draws afresh each step), each target choosing among its gated
    measurements not yet taken in this particle, or none, with probability ∝
    the Rao-Blackwellised predictive likelihood ([C] eq. 23)::
 
@@ -174,30 +174,30 @@ class RBMCDAFParams:
         members' old particle sets (resampled, columns taken over) instead of
         from their collapsed Gaussians (default False: no measurable gain on
         ``corridor``, 228 against 231 ID switches).
-    order : {"random", "particle", "strongest"}
+    order : {"particle", "random", "strongest"}
         Sequence of the sequential sampling (with ``randomise_order``):
-        ``random`` (default), one random order per step for all particles;
-        ``particle``, each particle draws its own random order;
+        ``particle`` (default), each particle draws its own random order;
+        ``random``, one random order per step for all particles;
         ``strongest``, per particle the target with the strongest claim
         first.  With one order for all, when two targets gate one
         measurement the first in the order takes it in nearly every particle
         (its proposal ignores the second's claim): every particle then holds
         the same hypothesis, the weights cannot correct it, and the mode
         holds "100 %" for what may be the less likely owner.  ``particle``
-        removes that (synthetic side-by-side pairs 0.6 m apart, 100 seeds:
-        112 overrides, 83 of them against the owner, with ``random``; 22 and
-        13 with ``particle``) but is not the default: it also removes the
-        confident overrides that won ``hall`` its two fewer switches, and on
-        the 10 Hz one-scanner room of ``tests/tracking/test_tracking_lowrate.py``
-        two tracks end on one standing person (MOTA 0.853 → 0.66);
-        docs/results.md has the measurements.
-    report : {"marginal", "mode"}
-        The association reported to the tracker: the most probable valid
-        assignment under the estimated per-target marginals
-        (:func:`map_assignment`), or the joint hypothesis with the most
-        particle weight (default ``mode``: per-target marginals can combine
-        into an assignment no particle holds; with fresh particles the mode
-        is the independent path's joint MAP when one hypothesis dominates).
+        removes that (default; synthetic side-by-side pairs 0.6 m apart, 100
+        seeds: 112 overrides, 83 of them against the owner, with ``random``;
+        22 and 13 with ``particle``; docs/results.md has the rest).
+    report : {"exact", "mode", "marginal"}
+        The association reported to the tracker.  ``exact`` (default): the
+        joint hypothesis of most posterior mass under the particles' mixture,
+        summed exactly over every valid hypothesis of each distinct particle
+        (:func:`_exact_mode`; ``mode`` beyond ``_EXACT_WORK`` row ×
+        hypothesis terms).  ``mode``: the joint hypothesis with the most
+        weight among the particles' sampled draws — the estimate of the same
+        mass, with the sampling noise of 100 draws (that noise decided
+        overrides).  ``marginal``: the most probable valid assignment under
+        the estimated per-target marginals (:func:`map_assignment`; they can
+        combine into an assignment no particle holds).
     relabel : bool
         Before sampling, relabel each particle's targets to best match the
         tracker's predicted Gaussians (:func:`align_to`, groups of ≤ 4), so
@@ -212,8 +212,11 @@ class RBMCDAFParams:
         toss is the independent MAP's to make (its choice reinforces itself
         and keeps two parallel walkers apart); evidence gathered over steps
         (a crossing's velocities, per-particle coherency) is the particles'.
-        Synthetic side-by-side pairs: flips 67 → 48 (independent 28);
-        crossings 6 of 40 swapped (independent 11); 0 = always the mode.
+        0 = always the mode.  It trades crossings against parallel walkers
+        (synthetic, exact report, per-particle order; crossings of 200 seeds
+        swapped / side-by-side pairs 0.6 m apart, label flips over 100 seeds):
+        0.6 → 18 / 36, 0.7 → 27 / 27, 0.8 → 39 / 25, 0.9 → 46 / 23;
+        independent 49 / 22.
     prune : float
         After the report, particles whose sampled association disagrees with
         it keep this fraction of their weight (default 1 = off).  Measured:
@@ -1102,20 +1105,21 @@ _EXACT_WORK = 20_000
 def _hypotheses(n_t: int, n_m: int) -> IntArray | None:
     """Every valid joint association of ``n_t`` targets to ``n_m`` measurements.
 
-    ``(H, n_t)`` int, ``-1`` none, no measurement twice; memoised.  ``None``
-    when there are more than :data:`_EXACT_CAP` candidates to enumerate.
+    ``(H, n_t)`` int, the choice column of each target (0 none, ``1 + m``
+    measurement ``m``), no measurement twice; memoised.  ``None`` when there
+    are more than :data:`_EXACT_CAP` candidates to enumerate.
     """
     key = (n_t, n_m)
     out = _HYPOTHESES.get(key)
     if out is None:
         if (n_m + 1) ** n_t > _EXACT_CAP:
             return None
-        grid = np.array(list(itertools.product(range(-1, n_m), repeat=n_t)), dtype=np.int64)
+        grid = np.array(list(itertools.product(range(n_m + 1), repeat=n_t)), dtype=np.int64)
         grid = grid.reshape(-1, n_t)
         ok = np.ones(grid.shape[0], dtype=bool)
         for a in range(n_t):
             for b in range(a + 1, n_t):
-                ok &= (grid[:, a] < 0) | (grid[:, a] != grid[:, b])
+                ok &= (grid[:, a] == 0) | (grid[:, a] != grid[:, b])
         out = grid[ok]
         out.setflags(write=False)
         _HYPOTHESES[key] = out
@@ -1147,14 +1151,14 @@ def _exact_mode(loglik: FloatArray, gate: BoolArray, inverse: IntArray, log_weig
     ext = np.empty((U, T, M + 1))
     ext[:, :, 0] = log_miss[None, :]
     ext[:, :, 1:] = np.where(g, score, -np.inf)
-    logl = ext[:, np.arange(T)[None, :], hyp + 1].sum(axis=2)          # (U, H)
+    logl = ext[:, np.arange(T)[None, :], hyp].sum(axis=2)              # (U, H)
+    # a row's weight is its particles' (relative to the largest; never 0 for a
+    # row that has particles, floored against underflow)
     wr = np.bincount(inverse, weights=np.exp(log_weight - log_weight.max()), minlength=U)
-    with np.errstate(divide="ignore"):
-        total = np.log(wr)[:, None] + logl
-    top = total.max()
-    mass = np.exp(total - top).sum(axis=0)
+    total = np.log(np.maximum(wr, 1e-300))[:, None] + logl
+    mass = np.exp(total - total.max()).sum(axis=0)
     k = int(mass.argmax())
-    return hyp[k].copy(), float(mass[k] / mass.sum())
+    return hyp[k] - 1, float(mass[k] / mass.sum())
 
 
 def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, q: float,
