@@ -19,6 +19,9 @@ import numpy as np
 from crowdscan.tracking.rbmcdaf import RBMCDAFParams, init_particles, rbmcdaf_step
 
 NS = 1_000_000_000
+ONE_ORDER = RBMCDAFParams(order="random", report="mode")
+"""The defaults before per-particle orders and the exact report: one sampling order
+per step for all particles, the mode of the sampled draws."""
 
 
 def _group_case(n_targets: int, n_particles: int, repeats: int) -> dict[str, float]:
@@ -187,8 +190,10 @@ def crossings(n: int = 40, angle: float = 0.35, sigma: float = 0.12) -> dict[str
 
     ind = sum(swapped(IndependentMAP(), s) for s in range(n))
     rb = sum(swapped(RBMCDAF(rng=np.random.default_rng(s)), s) for s in range(n))
+    one = sum(swapped(RBMCDAF(ONE_ORDER, rng=np.random.default_rng(s)), s) for s in range(n))
     return {"runs": n, "angle_rad": angle, "sigma_m": sigma,
-            "swaps_independent": int(ind), "swaps_rbmcdaf": int(rb)}
+            "swaps_independent": int(ind), "swaps_rbmcdaf": int(rb),
+            "swaps_rbmcdaf_one_order": int(one)}
 
 
 def side_by_side(n: int = 20, gap: float = 0.4, sigma: float = 0.12) -> dict[str, Any]:
@@ -199,9 +204,9 @@ def side_by_side(n: int = 20, gap: float = 0.4, sigma: float = 0.12) -> dict[str
     started on the truth.  A flip is a frame where the nearer-person labelling
     of the two tracks changes; also counted are the frames spent swapped (of
     ``n · 99``) and the runs that end swapped — a swap undone later is two
-    flips but fewer swapped frames than one kept.  Also the pre-fix RBMC-DAF
-    settings (``report = "marginal"``, ``estimate = "mean"``, no override, no
-    relabel).
+    flips but fewer swapped frames than one kept.  Also the earlier RBMC-DAF
+    settings: :data:`ONE_ORDER` and, before that, ``report = "marginal"``,
+    ``estimate = "mean"``, no override, no relabel (``_before``).
     """
     from crowdscan.tracking.association import IndependentMAP
     from crowdscan.tracking.rbmcdaf import RBMCDAF
@@ -223,10 +228,13 @@ def side_by_side(n: int = 20, gap: float = 0.4, sigma: float = 0.12) -> dict[str
             prev = cur
         return count, swapped, prev
 
-    old = RBMCDAFParams(report="marginal", estimate="mean", override_mass=0.0, relabel=False)
+    old = RBMCDAFParams(report="marginal", estimate="mean", override_mass=0.0, relabel=False,
+                        order="random")
     out: dict[str, Any] = {"runs": n, "gap_m": gap, "sigma_m": sigma}
     for name, make in (("independent", lambda s: IndependentMAP()),
                        ("rbmcdaf", lambda s: RBMCDAF(rng=np.random.default_rng(s))),
+                       ("rbmcdaf_one_order",
+                        lambda s: RBMCDAF(ONE_ORDER, rng=np.random.default_rng(s))),
                        ("rbmcdaf_before", lambda s: RBMCDAF(old, rng=np.random.default_rng(s)))):
         runs = [labelling(make(s), s) for s in range(n)]
         out[f"flips_{name}"] = sum(r[0] for r in runs)

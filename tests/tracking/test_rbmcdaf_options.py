@@ -89,7 +89,8 @@ def test_bad_option_values() -> None:
 def test_side_by_side_pairs_flip_less_than_before_the_fix() -> None:
     # two exchangeable walkers 0.4 m apart: the old settings (mixture mean, marginal
     # MAP, no override, no relabel) coalesce them; measured 20 seeds: 138 flips
-    # before, 48 now, independent 28 (benchmarks/bench_rbmcdaf.py side_by_side)
+    # before, 48 with one sampling order per step, 38 now, independent 28
+    # (benchmarks/bench_rbmcdaf.py side_by_side)
     import importlib.util
     from pathlib import Path
 
