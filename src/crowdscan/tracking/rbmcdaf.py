@@ -191,8 +191,8 @@ class RBMCDAFParams:
         The association reported to the tracker.  ``exact`` (default): the
         joint hypothesis of most posterior mass under the particles' mixture,
         summed exactly over every valid hypothesis of each distinct particle
-        (:func:`_exact_mode`; ``mode`` beyond ``_EXACT_WORK`` row ×
-        hypothesis terms).  ``mode``: the joint hypothesis with the most
+        (:func:`_exact_mode`; the sampled ``mode`` beyond ``_EXACT_WORK``
+        row × hypothesis terms).  ``mode``: the joint hypothesis with the most
         weight among the particles' sampled draws — the estimate of the same
         mass, with the sampling noise of 100 draws (that noise decided
         overrides).  ``marginal``: the most probable valid assignment under
@@ -1098,8 +1098,10 @@ _DIRECT_CODES = 4096
 _HYPOTHESES: dict[tuple[int, int], IntArray] = {}
 _EXACT_CAP = 4096
 """Most candidate joint hypotheses ``(M + 1)^T`` :func:`_hypotheses` enumerates."""
-_EXACT_WORK = 20_000
-"""Most (distinct row, hypothesis) terms :func:`_exact_mode` evaluates."""
+_EXACT_WORK = 4_000
+"""Most (distinct row, gated hypothesis) terms :func:`_exact_mode` evaluates (≈ 20 µs
+of gathers at 4 targets; the pipeline's groups need at most a few hundred — `hall`,
+`corridor` 60 s — and beyond it the sampled mode is reported)."""
 
 
 def _hypotheses(n_t: int, n_m: int) -> IntArray | None:
@@ -1140,14 +1142,20 @@ def _exact_mode(loglik: FloatArray, gate: BoolArray, inverse: IntArray, log_weig
     """
     U, T, M = loglik.shape
     hyp = _hypotheses(T, M)
-    if hyp is None or U * hyp.shape[0] > _EXACT_WORK:
+    if hyp is None:
+        return None
+    g = gate if allowed is None else gate & np.asarray(allowed, dtype=bool)[None, None, :]
+    # only the hypotheses whose pairs some row gates can have mass
+    some = np.ones((T, M + 1), dtype=bool)
+    some[:, 1:] = g.any(axis=0)
+    hyp = hyp[some[np.arange(T)[None, :], hyp].all(axis=1)]
+    if U * hyp.shape[0] > _EXACT_WORK:
         return None
     log_miss = np.log1p(-p_detect)
     score = loglik + (np.log(p_detect) - np.log(clutter_density))[None, :, None]
     if log_extra is not None:
         le = np.asarray(log_extra, dtype=np.float64)
         score = score + (le if le.ndim == 3 else le[None])
-    g = gate if allowed is None else gate & np.asarray(allowed, dtype=bool)[None, None, :]
     ext = np.empty((U, T, M + 1))
     ext[:, :, 0] = log_miss[None, :]
     ext[:, :, 1:] = np.where(g, score, -np.inf)
