@@ -243,19 +243,27 @@ def side_by_side(n: int = 20, gap: float = 0.4, sigma: float = 0.12) -> dict[str
     return out
 
 
-def close_pairs(seconds: float = 60.0, seed: int = 1) -> dict[str, Any]:
+def close_pairs(seconds: float = 60.0, seeds: tuple[int, ...] = (1, 2, 3, 4, 5)
+                ) -> dict[str, Any]:
     """Pairs side by side and people crossing: the ``corridor`` preset (two-way flow,
-    30 % walking in groups) through the full pipeline with each association, and the
-    synthetic crossings of :func:`crossings`."""
-    sim, frames = simulate_frames("corridor", seconds, seed)
-    out: dict[str, Any] = {"corridor": {"seconds": seconds, "seed": seed}}
-    for assoc in ("rbmcdaf", "independent"):
-        r = run_pipeline(sim, frames, assoc, seed)
-        r.pop("detections")
-        out["corridor"][assoc] = r
-    out["crossings"] = crossings()
-    out["side_by_side"] = side_by_side()
-    return out
+    30 % walking in groups) of each simulation seed through the full pipeline with each
+    association (per seed and summed), and the synthetic :func:`crossings` and
+    :func:`side_by_side`."""
+    runs: dict[str, Any] = {}
+    total = {a: {"id_switches": 0, "false_positives": 0, "misses": 0}
+             for a in ("rbmcdaf", "independent")}
+    for seed in seeds:
+        sim, frames = simulate_frames("corridor", seconds, seed)
+        runs[str(seed)] = {}
+        for assoc in ("rbmcdaf", "independent"):
+            m = run_pipeline(sim, frames, assoc, seed)["metrics"]
+            m.pop("failures", None)
+            runs[str(seed)][assoc] = m
+            for k in total[assoc]:
+                total[assoc][k] += int(m[k])
+    return {"corridor": {"seconds": seconds, "seeds": list(seeds), "per_seed": runs,
+                         "total": total},
+            "crossings": crossings(), "side_by_side": side_by_side()}
 
 
 def run() -> dict[str, object]:
