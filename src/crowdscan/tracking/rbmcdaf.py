@@ -830,6 +830,21 @@ def sample_associations(mean: FloatArray, cov: FloatArray, z: FloatArray, R: Flo
                         strongest_first=strongest_first, probabilities=probabilities)
 
 
+def _gated_scores(loglik: FloatArray, gate: BoolArray, log_extra: FloatArray | None,
+                  p_detect: FloatArray, clutter_density: float,
+                  allowed: BoolArray | None) -> FloatArray:
+    """``ln(P_D N / λ) + log_extra`` of every gated (row, target, measurement), ``-inf``
+    elsewhere: the log of the sequential proposal's unnormalised "take" term
+    ([C] eq. 23); "none" is ``ln(1 − P_D)``."""
+    score = loglik + (np.log(p_detect) - np.log(clutter_density))[None, :, None]
+    if log_extra is not None:
+        le = np.asarray(log_extra, dtype=np.float64)
+        score = score + (le if le.ndim == 3 else le[None])
+    if allowed is not None:
+        gate = gate & np.asarray(allowed, dtype=bool)[None, None, :]
+    return np.where(gate, score, -np.inf)
+
+
 def _sample_rows(loglik: FloatArray, gate: BoolArray, inverse: IntArray | None,
                  rng: np.random.Generator, *, log_extra: FloatArray | None,
                  p_detect: FloatArray | float, clutter_density: float,
@@ -856,13 +871,7 @@ def _sample_rows(loglik: FloatArray, gate: BoolArray, inverse: IntArray | None,
                                   np.full(Pn, float(log_miss.sum())), prob)
     # every target's column is drawn below, the table's or the loop's
     assoc = np.empty((Pn, T), dtype=np.int64)
-    score = loglik + (np.log(pd) - np.log(clutter_density))[None, :, None]
-    if log_extra is not None:
-        le = np.asarray(log_extra, dtype=np.float64)
-        score = score + (le if le.ndim == 3 else le[None])
-    if allowed is not None:
-        gate = gate & np.asarray(allowed, dtype=bool)[None, None, :]
-    score = np.where(gate, score, -np.inf)
+    score = _gated_scores(loglik, gate, log_extra, pd, clutter_density, allowed)
     o = None if order is None or strongest_first else np.asarray(order, dtype=np.int64)
     if not strongest_first:
         if score.shape[0] << M <= _TABLE_SHARE * Pn:
@@ -1065,8 +1074,8 @@ class GroupStep:
     marginal : (T, M + 1) ndarray
         Estimated marginal association probabilities (column 0: none).
     mode_mass : float
-        Particle weight of the reported joint hypothesis (``report = "mode"``;
-        1 otherwise).
+        Posterior mass of the reported joint hypothesis (``report = "exact"``:
+        exact; ``"mode"``: its particles' weight; ``"marginal"``: 1).
     """
 
     particles: ParticleSet
@@ -1135,7 +1144,7 @@ def _exact_mode(loglik: FloatArray, gate: BoolArray, inverse: IntArray, log_weig
 
     Per distinct row ``r`` (weight ``w_r``, the sum of its particles'), each
     hypothesis ``h`` scores ``Π_t π_rt(h_t)`` with the sampler's unnormalised
-    terms (:func:`_sample_rows`); its mass is ``Σ_r w_r Π_t π_rt(h_t)``
+    terms (:func:`_gated_scores`); its mass is ``Σ_r w_r Π_t π_rt(h_t)``
     normalised over all hypotheses — the quantity the sampled mode estimates,
     without the sampling noise.  ``None`` when there are too many (rows ×
     hypotheses above :data:`_EXACT_WORK`).
@@ -1144,21 +1153,14 @@ def _exact_mode(loglik: FloatArray, gate: BoolArray, inverse: IntArray, log_weig
     hyp = _hypotheses(T, M)
     if hyp is None:
         return None
-    g = gate if allowed is None else gate & np.asarray(allowed, dtype=bool)[None, None, :]
-    # only the hypotheses whose pairs some row gates can have mass
-    some = np.ones((T, M + 1), dtype=bool)
-    some[:, 1:] = g.any(axis=0)
+    ext = np.empty((U, T, M + 1))
+    ext[:, :, 0] = np.log1p(-p_detect)[None, :]
+    ext[:, :, 1:] = _gated_scores(loglik, gate, log_extra, p_detect, clutter_density, allowed)
+    # only the hypotheses whose pairs some row allows can have mass
+    some = np.logical_or.reduce(np.isfinite(ext), axis=0)
     hyp = hyp[some[np.arange(T)[None, :], hyp].all(axis=1)]
     if U * hyp.shape[0] > _EXACT_WORK:
         return None
-    log_miss = np.log1p(-p_detect)
-    score = loglik + (np.log(p_detect) - np.log(clutter_density))[None, :, None]
-    if log_extra is not None:
-        le = np.asarray(log_extra, dtype=np.float64)
-        score = score + (le if le.ndim == 3 else le[None])
-    ext = np.empty((U, T, M + 1))
-    ext[:, :, 0] = log_miss[None, :]
-    ext[:, :, 1:] = np.where(g, score, -np.inf)
     logl = ext[:, np.arange(T)[None, :], hyp].sum(axis=2)              # (U, H)
     # a row's weight is its particles' (relative to the largest; never 0 for a
     # row that has particles, floored against underflow)
