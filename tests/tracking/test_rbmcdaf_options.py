@@ -1,4 +1,4 @@
-"""RBMC-DAF options: reported mode (default), relabelling, inheritance, sampling orders."""
+"""RBMC-DAF options: the reported hypothesis (exact), relabelling, inheritance, orders."""
 
 from __future__ import annotations
 
