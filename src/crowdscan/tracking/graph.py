@@ -319,11 +319,8 @@ def components(mean: FloatArray, cov: FloatArray, params: GraphParams,
 
     Parameters
     ----------
-    mean : (T, 4) ndarray
-    cov : (T, 4, 4) ndarray
-    params : GraphParams
-    gated : (T, M) bool ndarray, optional
-        See :func:`correlation_edges`.
+    mean, cov, params, gated
+        As in :func:`partition`.
 
     Returns
     -------

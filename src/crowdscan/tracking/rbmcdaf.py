@@ -1264,8 +1264,8 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
                                                         inverse_r)
         row_s = inverse_r.take(first_s)
         loglik, gate = loglik.take(row_s, axis=0), gate.take(row_s, axis=0)
-    sa = _sample_rows(loglik, gate, inverse_s, rng, log_extra=log_extra,
-                      p_detect=params.p_detect if p_detect is None else p_detect,
+    pd = _as_shape(params.p_detect if p_detect is None else p_detect, (n_t,))
+    sa = _sample_rows(loglik, gate, inverse_s, rng, log_extra=log_extra, p_detect=pd,
                       clutter_density=clutter_density, order=order, allowed=allowed,
                       strongest_first=params.order == "strongest", probabilities=False)
     logw = ps.log_weight + sa.log_increment
@@ -1309,8 +1309,7 @@ def rbmcdaf_step(ps: ParticleSet, stamp_ns: int, z: ArrayLike, R: ArrayLike, *, 
     if moments and (reference is None or params.align_reference == "best"):
         reference = tab_m[slot[int(np.argmax(logw))]]
     prune_to: IntArray | None = None
-    exact = (_exact_mode(loglik, gate, inverse_s, ps.log_weight, log_extra,
-                         _as_shape(params.p_detect if p_detect is None else p_detect, (n_t,)),
+    exact = (_exact_mode(loglik, gate, inverse_s, ps.log_weight, log_extra, pd,
                          clutter_density, allowed)
              if params.report == "exact" else None)
     if exact is not None:
