@@ -4,6 +4,12 @@ Every stage declares a frozen ``…Params`` dataclass next to its code.  This
 module turns a TOML table into such a dataclass (unknown key or wrong type →
 :class:`ConfigError` naming the key) and back into a plain dict for writing the
 effective configuration beside every result.
+
+A field whose type is itself a parameter dataclass is a nested table
+(``[tracker.initiation]`` for ``TrackerParams.initiation``).  A dataclass may
+list keys that have moved to another table in a class attribute ``MOVED``
+(``{"old_key": "new.table"}``): such a key is rejected with a message that
+names its new place.
 """
 
 from __future__ import annotations
@@ -70,11 +76,20 @@ def params_from_dict(cls: type[P], table: Mapping[str, Any], section: str = "") 
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     prefix = f"[{section}] " if section else ""
+    moved: Mapping[str, str] = getattr(cls, "MOVED", {})
     kwargs: dict[str, Any] = {}
     for key, value in table.items():
         if key not in fields:
+            if key in moved:
+                raise ConfigError(f"{prefix}{key} has moved: set it in [{moved[key]}]")
             known = ", ".join(sorted(fields))
             raise ConfigError(f"{prefix}unknown key {key!r} (known: {known})")
+        if _is_params_class(hints[key]):
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{prefix}{key} must be a table [{section}.{key}]")
+            kwargs[key] = params_from_dict(hints[key], value,
+                                           f"{section}.{key}" if section else key)
+            continue
         if not _accepts(hints[key], value):
             raise ConfigError(
                 f"{prefix}{key} = {value!r}: expected {getattr(hints[key], '__name__', hints[key])}"
@@ -90,6 +105,10 @@ def params_from_dict(cls: type[P], table: Mapping[str, Any], section: str = "") 
         raise ConfigError(f"{prefix}{err}") from err
     except (TypeError, ValueError) as err:
         raise ConfigError(f"{prefix}{err}") from err
+
+
+def _is_params_class(annotation: Any) -> bool:
+    return isinstance(annotation, type) and dataclasses.is_dataclass(annotation)
 
 
 def params_to_dict(params: object) -> dict[str, Any]:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import ClassVar, Literal
 
 import pytest
 from hypothesis import given
@@ -118,3 +118,38 @@ def test_ensure_dir_errors(tmp_path: Path) -> None:
     f.write_text("")
     with pytest.raises(InputError, match="cannot create output folder"):
         ensure_dir(f / "sub")
+
+
+@dataclass(frozen=True)
+class _Inner:
+    radius: float = 0.5
+
+    def __post_init__(self) -> None:
+        check(self.radius > 0, f"radius = {self.radius}: must be > 0")
+
+
+@dataclass(frozen=True)
+class _Outer:
+    MOVED: ClassVar[dict[str, str]] = {"radius": "outer.inner"}
+
+    rate: float = 1.0
+    inner: _Inner = field(default_factory=_Inner)
+
+
+def test_nested_params_tables_round_trip() -> None:
+    p = params_from_dict(_Outer, {"rate": 2, "inner": {"radius": 0.25}}, "outer")
+    assert p == _Outer(2.0, _Inner(0.25))
+    assert params_to_dict(p) == {"rate": 2.0, "inner": {"radius": 0.25}}
+    assert params_from_dict(_Outer, params_to_dict(p), "outer") == p
+    assert params_from_dict(_Outer, {}, "outer") == _Outer()
+
+
+@pytest.mark.parametrize(("table", "match"), [
+    ({"radius": 0.2}, r"^\[outer\] radius has moved: set it in \[outer\.inner\]$"),
+    ({"inner": 0.2}, r"^\[outer\] inner must be a table \[outer\.inner\]$"),
+    ({"inner": {"radius": -1.0}}, r"^\[outer\.inner\] radius = -1\.0: must be > 0$"),
+    ({"inner": {"r": 1.0}}, r"^\[outer\.inner\] unknown key 'r' \(known: radius\)$"),
+])
+def test_nested_params_errors(table: dict[str, object], match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        params_from_dict(_Outer, table, "outer")
