@@ -23,8 +23,8 @@ from pathlib import Path
 
 MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 80
-LAZY_OK = ("matplotlib", "PIL", "stonesoup", "dask", "distributed", "pyarrow", "trackeval",
-           "sklearn", "zenoh", "foxglove", "websockets")
+LAZY_OK = ("matplotlib", "PIL", "motmetrics", "pandas", "stonesoup", "dask", "distributed",
+           "pyarrow", "trackeval", "sklearn", "zenoh", "foxglove", "websockets")
 """Top-level packages that may be imported inside a function (optional or heavy)."""
 LAZY_LAYERS = ("crowdscan.cli",)
 """Packages whose modules may import anything inside a function (start-up time)."""

@@ -281,7 +281,7 @@ class ReferenceBackground:
         if period <= 0.0:
             diffs = np.diff(np.sort(np.asarray(stamps, dtype=np.int64)))
             diffs = diffs[diffs > 0]
-            period = float(np.median(diffs)) / NS_PER_S if diffs.size else 0.1
+            period = float(np.median(diffs.astype(np.float64))) / NS_PER_S if diffs.size else 0.1
         state.n_recede = (max(1, round(self.params.recede_time / period))
                           if self.params.recede_time > 0 else 0)
         state.n_recede_inf = max(state.n_recede, round(self.params.recede_inf_time / period))
