@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import WriteFn
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from io_helpers import make_scanner, make_scans
 
+from conftest import WriteFn
 from crowdscan.io.rosbag import LASERSCAN, _Raw, normalize_ranges, open_recording
 from crowdscan.types import ScannerPose
 
