@@ -229,22 +229,22 @@ def run_stonesoup(seq: Sequence, kind: str) -> dict[str, Any]:
 
     tp = TrackerParams()
     # same motion model as ours; the foot offset folded into an isotropic noise
-    sigma2 = seq.sigma**2 + 0.5 * (tp.sigma_along**2 + tp.sigma_across**2)
-    transition = CombinedLinearGaussianTransitionModel([ConstantVelocity(tp.q),
-                                                        ConstantVelocity(tp.q)])
+    sigma2 = seq.sigma**2 + 0.5 * (tp.detection.sigma_along**2 + tp.detection.sigma_across**2)
+    transition = CombinedLinearGaussianTransitionModel([ConstantVelocity(tp.motion.q),
+                                                        ConstantVelocity(tp.motion.q)])
     measurement = LinearGaussian(ndim_state=4, mapping=(0, 2), noise_covar=np.eye(2) * sigma2)
     predictor = KalmanPredictor(transition)
     updater = KalmanUpdater(measurement)
-    gate = math.sqrt(tp.gate_d2)
+    gate = math.sqrt(tp.association.gate_d2)
     gnn = GNNWith2DAssignment(DistanceHypothesiser(predictor, updater, Mahalanobis(),
                                                    missed_distance=gate))
-    deleter = UpdateTimeDeleter(datetime.timedelta(seconds=tp.max_coast))
-    prior = GaussianState(np.zeros((4, 1)), np.diag([0.0, tp.velocity_var, 0.0,
-                                                     tp.velocity_var]))
+    deleter = UpdateTimeDeleter(datetime.timedelta(seconds=tp.deletion.max_coast))
+    prior = GaussianState(np.zeros((4, 1)), np.diag([0.0, tp.initiation.velocity_var, 0.0,
+                                                     tp.initiation.velocity_var]))
     initiator = MultiMeasurementInitiator(
         prior_state=prior, measurement_model=measurement,
-        deleter=UpdateTimeDeleter(datetime.timedelta(seconds=tp.tentative_coast)),
-        data_associator=gnn, updater=updater, min_points=tp.min_confirm_hits)
+        deleter=UpdateTimeDeleter(datetime.timedelta(seconds=tp.deletion.tentative_coast)),
+        data_associator=gnn, updater=updater, min_points=tp.confirmation.min_confirm_hits)
     t0_dt = datetime.datetime(2000, 1, 1)
     frames: list[tuple[datetime.datetime, set[Detection]]] = []
     for stamp, xy, new in zip(seq.stamps_ns, seq.xy, seq.new, strict=True):
@@ -259,8 +259,8 @@ def run_stonesoup(seq: Sequence, kind: str) -> dict[str, Any]:
     else:
         # P_D per frame as ours: a walking person lands a foot step_rate times a second
         dt = (seq.stamps_ns[1] - seq.stamps_ns[0]) / NS if len(seq.stamps_ns) > 1 else 1 / 30
-        pd = 1.0 - math.exp(-tp.step_rate * dt)
-        clutter = tp.expected_clutter / seq.area
+        pd = 1.0 - math.exp(-tp.detection.step_rate * dt)
+        clutter = tp.association.expected_clutter / seq.area
         jpda = JPDAwithEHM(PDAHypothesiser(predictor, updater, clutter_spatial_density=clutter,
                                            prob_detect=pd, prob_gate=0.997))
         tracker = MultiTargetMixtureTracker(initiator=initiator, deleter=deleter,

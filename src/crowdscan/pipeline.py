@@ -146,7 +146,7 @@ class Pipeline:
         stamp = int(frame.stamp_ns)
         if self._last_ns is not None and stamp <= self._last_ns:
             back = self._last_ns - stamp
-            if back <= self.config.tracker.backward_tolerance * NS_PER_S:
+            if back <= self.config.tracker.motion.backward_tolerance * NS_PER_S:
                 # a duplicate or a small step back: skip it, keep everything
                 return StepResult(frame, points, Detections.empty(stamp, self._kind()),
                                   self.tracker.estimates(), float(len(self.tracker.estimates())),

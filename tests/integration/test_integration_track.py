@@ -120,7 +120,12 @@ def test_cli_errors_are_one_line(tmp_path: Path) -> None:
     r = runner.invoke(main, ["track", str(tmp_path / "nope.bag"), "--out", str(tmp_path / "o")])
     assert r.exit_code == 2 and "nope.bag" in r.output
     cfg = tmp_path / "bad.toml"
-    cfg.write_text("[tracker]\nq = -1.0\n")
+    cfg.write_text("[tracker.motion]\nq = -1.0\n")
     r = runner.invoke(main, ["track", str(tmp_path / "nope.bag"), "--out", str(tmp_path / "o"),
                              "--config", str(cfg)])
     assert r.exit_code == 2 and "q = -1.0" in r.output
+    # a key of the old flat [tracker] table names its new table
+    cfg.write_text("[tracker]\nq = 0.1\n")
+    r = runner.invoke(main, ["track", str(tmp_path / "nope.bag"), "--out", str(tmp_path / "o"),
+                             "--config", str(cfg)])
+    assert r.exit_code == 2 and "q has moved: set it in [tracker.motion]" in r.output

@@ -9,7 +9,16 @@ from tracking_synth import Person, detections, leg_points
 from crowdscan.errors import ConfigError
 from crowdscan.tracking import kalman
 from crowdscan.tracking.rbmcdaf import JointAssociation
-from crowdscan.tracking.tracker import Tracker, TrackerParams
+from crowdscan.tracking.tracker import (
+    BodyParams,
+    ConfirmationParams,
+    MergingParams,
+    Tracker,
+    TrackerParams,
+    TrackStore,
+)
+from crowdscan.tracking.tracker.merging import Merger
+from crowdscan.tracking.tracker.store import CONFIRMED
 from crowdscan.types import NS_PER_S
 
 
@@ -62,24 +71,24 @@ def test_body_points_are_split_by_the_nearest_track() -> None:
 
 def test_body_update_disabled_equals_feet_only() -> None:
     people = [Person((-5.0, 0.0), (1.3, 0.3))]
-    off = Tracker(TrackerParams(body_radius=0.0), area=400.0)
+    off = Tracker(TrackerParams(body=BodyParams(body_radius=0.0)), area=400.0)
     a = _run(off, people, 4.0, True)
     b = _run(Tracker(area=400.0), people, 4.0, False)
     for (_, ea, _), (_, eb, _) in zip(a, b, strict=True):
         assert [e.state.tolist() for e in ea] == [e.state.tolist() for e in eb]
 
 
-def _two_tracks(positions: np.ndarray, velocities: np.ndarray, born_s: tuple[float, float],
-                now_s: float) -> Tracker:
-    tr = Tracker(area=400.0)
-    tr._foot = True
+def _two_tracks(positions: np.ndarray, velocities: np.ndarray, born_s: tuple[float, float]
+                ) -> TrackStore:
+    tracks = TrackStore.empty()
     for k in range(2):
-        tr._append(positions[k:k + 1], np.eye(2)[None] * 0.01, positions[k:k + 1],
-                   np.array([5.0]), round(born_s[k] * NS_PER_S))
-    tr.mean[:, 2:4] = velocities
-    tr.status[:] = 1
-    tr.time_ns = round(now_s * NS_PER_S)
-    return tr
+        tracks.append(TrackStore.born(np.array([k + 1]), positions[k:k + 1],
+                                      kalman.initial_covariance(np.eye(2)[None] * 0.01, 1.0),
+                                      positions[k:k + 1], np.array([5.0]),
+                                      round(born_s[k] * NS_PER_S)))
+    tracks.mean[:, 2:4] = velocities
+    tracks.status[:] = CONFIRMED
+    return tracks
 
 
 @pytest.mark.parametrize(("born", "across", "merged"), [
@@ -91,13 +100,14 @@ def test_inline_leg_duplicates_merge(born: tuple[float, float], across: float,
                                      merged: bool) -> None:
     pos = np.array([[0.0, 0.0], [-0.3, across]])
     vel = np.array([[1.2, 0.0], [0.6, 0.1]])      # a standing and a swinging leg
-    tr = _two_tracks(pos, vel, born, 10.0)
-    p = tr.params
-    for k in range(round(p.merge_time * 30) + 2):
-        tr._merge(round((10.0 + k / 30) * NS_PER_S))
-    assert (len(tr) == 1) is merged
+    tracks = _two_tracks(pos, vel, born)
+    p = TrackerParams()
+    merger = Merger(p.merging, heading_speed=p.detection.heading_speed)
+    for k in range(round(p.merging.merge_time * 30) + 2):
+        merger.merge(tracks, round((10.0 + k / 30) * NS_PER_S), foot=True)
+    assert (len(tracks) == 1) is merged
     if merged:
-        assert tr.ids.tolist() == [1]             # the older survives
+        assert tracks.ids.tolist() == [1]         # the older survives
 
 
 def test_standing_from_the_start_is_confirmed_quickly_later_ones_are_not() -> None:
@@ -108,7 +118,7 @@ def test_standing_from_the_start_is_confirmed_quickly_later_ones_are_not() -> No
         for e in tr.step(det):
             pid = 0 if e.state[0] > 0 else 1
             first.setdefault(pid, det.stamp_ns / NS_PER_S)
-    p = tr.params
+    p = tr.params.confirmation
     assert first[0] <= p.start_confirm + 0.2
     # appeared later, out of nothing: the full confirm_stationary
     assert first[1] - 5.0 >= p.confirm_stationary - 0.1
@@ -159,11 +169,11 @@ def test_observe_conditions_particles_and_keeps_the_group() -> None:
 
 def test_body_params_are_validated() -> None:
     with pytest.raises(ConfigError, match="body_sigma"):
-        TrackerParams(body_sigma=0.0)
+        BodyParams(body_sigma=0.0)
     with pytest.raises(ConfigError, match="body_min_points"):
-        TrackerParams(body_min_points=0)
+        BodyParams(body_min_points=0)
     with pytest.raises(ConfigError, match="inline_across"):
-        TrackerParams(inline_across=-1.0)
+        MergingParams(inline_across=-1.0)
 
 
 def test_a_walker_whose_feet_do_not_confirm_is_confirmed_on_support() -> None:
@@ -173,10 +183,11 @@ def test_a_walker_whose_feet_do_not_confirm_is_confirmed_on_support() -> None:
     people = [Person((-4.0, 0.0), (1.2, 0.0), t0=3.0)]
     first = {}
     for walk in (0.5, 1e6):
-        tr = Tracker(TrackerParams(min_confirm_hits=1000, walk_distance=walk), area=400.0)
+        confirmation = ConfirmationParams(min_confirm_hits=1000, walk_distance=walk)
+        tr = Tracker(TrackerParams(confirmation=confirmation), area=400.0)
         for det, _ in detections(people, 12.0, rate=15.0):
             if tr.step(det) and walk not in first:
                 first[walk] = det.stamp_ns / NS_PER_S
-    p = TrackerParams()
+    p = ConfirmationParams()
     assert first[0.5] - 3.0 <= p.start_confirm + 0.5
     assert first[1e6] - 3.0 >= p.confirm_stationary - 0.1

@@ -10,7 +10,7 @@ from crowdscan.geometry import BRUTE_PAIRS
 from crowdscan.tracking import kalman
 from crowdscan.tracking.association import _unique_inverse
 from crowdscan.tracking.likelihood import foot_noise
-from crowdscan.tracking.tracker import _nearest_within, _pair_finder
+from crowdscan.tracking.tracker.neighbours import nearest_within, pair_finder
 
 
 def _gaussians(rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -70,7 +70,7 @@ def test_nearest_within_matches_tree() -> None:
     rng = np.random.default_rng(5)
     ref = rng.uniform(0, 10, (40, 2))
     pts = rng.uniform(0, 10, (300, 2))
-    owner, ok = _nearest_within(pts, ref, 0.6)
+    owner, ok = nearest_within(pts, ref, 0.6)
     dist, tree_owner = cKDTree(ref).query(pts, distance_upper_bound=0.6)
     assert np.array_equal(ok, np.isfinite(dist))
     assert np.array_equal(owner[ok], tree_owner[ok])
@@ -100,7 +100,7 @@ def test_pair_finder_matches_tree(n: int) -> None:
     rng = np.random.default_rng(n)
     xy = rng.uniform(0.0, 4.0, (n, 2))
     xy[1] = xy[0] + [0.3, 0.4]          # a pair at distance 0.5 (up to rounding)
-    query = _pair_finder(xy, 0.8)
+    query = pair_finder(xy, 0.8)
     tree = cKDTree(xy)
     for r in (0.0, 0.35, 0.5, float(np.hypot(0.3, 0.4)), 0.8):
         got = query(r)

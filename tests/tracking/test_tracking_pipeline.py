@@ -72,9 +72,9 @@ def test_time_jumps(lab) -> None:
     res = pipe.step(shifted(last, 0, 10_000))
     assert len(res.detections) == 0 and pipe.restarts == 0
     # a big step back restarts the stateful stages (ids keep counting up)
-    ids_before = pipe.tracker._next_id
+    ids_before = pipe.tracker.initiator.next_id
     pipe.step(shifted(frames[0], 0, 10_001))
-    assert pipe.restarts == 1 and pipe.tracker._next_id >= ids_before
+    assert pipe.restarts == 1 and pipe.tracker.initiator.next_id >= ids_before
     # a jump forward by a minute: tracks coast, then end; no crash
     for k, f in enumerate(frames[:5]):
         pipe.step(shifted(f, 60_000_000_000, 10_002 + k))

@@ -2,16 +2,24 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from tracking_synth import Person, detections
 
+from crowdscan.config import Config
 from crowdscan.errors import ConfigError
 from crowdscan.params import params_from_dict
 from crowdscan.tracking import association as assoc
-from crowdscan.tracking.tracker import Tracker, TrackerParams
+from crowdscan.tracking.tracker import (
+    DeletionParams,
+    InitiationParams,
+    Tracker,
+    TrackerParams,
+)
 from crowdscan.types import NS_PER_S, Detections
 
 
@@ -101,10 +109,10 @@ def test_forward_jump_ends_tracks_and_backward_jump_resets() -> None:
     tr.step(Detections.build(14 * NS_PER_S - 20_000_000, [[1.0, 1.0]], 0.05))
     assert tr.time_ns == 14 * NS_PER_S and tr.resets == 0
     # a big one resets; ids keep counting up
-    before = tr._next_id
+    before = tr.initiator.next_id
     tr.step(Detections.build(2 * NS_PER_S, [[1.0, 1.0]], 0.05))
     assert tr.resets == 1 and tr.time_ns == 2 * NS_PER_S
-    assert int(tr.ids.min()) >= before
+    assert int(tr.store.ids.min()) >= before
 
 
 def test_long_stretch_without_detections_then_people_again() -> None:
@@ -124,11 +132,36 @@ def test_nan_detection_refused_by_detections() -> None:
 
 def test_params_validation_names_parameter() -> None:
     with pytest.raises(ConfigError, match="max_coast"):
-        TrackerParams(max_coast=0.0)
+        DeletionParams(max_coast=0.0)
     with pytest.raises(ConfigError, match="unknown key"):
         params_from_dict(TrackerParams, {"nope": 1}, "tracker")
-    with pytest.raises(ConfigError, match="p_detect"):
-        params_from_dict(TrackerParams, {"p_detect": 1.5}, "tracker")
+    with pytest.raises(ConfigError, match=r"^\[tracker\.detection\] p_detect = 1\.5 must be in"):
+        params_from_dict(TrackerParams, {"detection": {"p_detect": 1.5}}, "tracker")
+    # the sequential test's thresholds, set in three tables, must be in order
+    with pytest.raises(ConfigError, match="birth_score"):
+        TrackerParams(initiation=InitiationParams(birth_score=-5.0))
+    with pytest.raises(ConfigError, match=r"^\[tracker\] need .*got -3\.0, 4\.5, 4\.0$"):
+        params_from_dict(TrackerParams, {"initiation": {"birth_score": 4.5}}, "tracker")
+
+
+def test_every_old_flat_key_names_its_new_table() -> None:
+    moved = TrackerParams.MOVED
+    assert len(moved) == 48
+    # each moved key is a field of the table named, and every field moved there
+    fields = {f"tracker.{f.name}": {g.name for g in dataclasses.fields(getattr(TrackerParams(),
+                                                                               f.name))}
+              for f in dataclasses.fields(TrackerParams)}
+    assert {k for names in fields.values() for k in names} == set(moved)
+    for key, table in moved.items():
+        assert key in fields[table]
+        with pytest.raises(ConfigError, match=rf"^\[tracker\] {key} has moved: "
+                                              rf"set it in \[{table}\]$"):
+            params_from_dict(TrackerParams, {key: 1.0}, "tracker")
+    with pytest.raises(ConfigError, match=r"\[tracker\] q has moved: set it in \[tracker\.motion"):
+        Config.from_dict({"tracker": {"q": 0.1}})
+    p = Config.from_dict({"tracker": {"motion": {"q": 0.2}, "body": {"body_radius": 0.0}}}).tracker
+    assert p.motion.q == 0.2 and p.body.body_radius == 0.0
+    assert p.deletion == DeletionParams()
 
 
 def test_bodies_mode_existence_enters_the_score() -> None:
@@ -138,7 +171,7 @@ def test_bodies_mode_existence_enters_the_score() -> None:
             t = k * NS_PER_S // 12
             tr.step(Detections.build(t, [[0.1 * k / 12, 0.0]], 0.05,
                                      existence=np.array([existence]), kind="object"))
-        return max([tr.score[0]], default=-1.0)
+        return max([tr.store.score[0]], default=-1.0)
 
     assert run(0.95) > run(0.5)
 

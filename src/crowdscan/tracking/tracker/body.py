@@ -1,0 +1,104 @@
+"""Step 5 (legs mode, beyond [C]): the frame's points measure each track's body centre.
+
+A stance foot comes about twice a second; between them the person's legs are
+in every frame.  After the association each foreground point of the frame
+within ``body_radius`` of a track's body position goes to the *nearest*
+track, and the centroid of a track's points is a measurement of its body
+centre (``body_sigma``).  The split by nearest track keeps people who walk
+side by side apart, and the frame-rate measurements keep the velocity right
+between the feet.  The association strategy makes the update
+(:meth:`~crowdscan.tracking.association.AssociationStrategy.observe`: a
+stateful one conditions its own beliefs on the same measurements).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from crowdscan.params import check
+from crowdscan.tracking.association import AssociationStrategy
+from crowdscan.tracking.tracker.checks import non_negative, positive
+from crowdscan.tracking.tracker.neighbours import centroids, isotropic, nearest_within
+from crowdscan.tracking.tracker.store import TrackStore
+from crowdscan.types import FloatArray
+
+
+@dataclass(frozen=True)
+class BodyParams:
+    """Body-centre measurements from the frame's points (``[tracker.body]``).
+
+    Parameters
+    ----------
+    body_radius : float
+        Every foreground point of the frame within this distance of a
+        track's body position goes to the nearest such track, metres
+        (default 0.6: half the spacing of people walking side by side plus a
+        leg; the nearest-track split, not the radius, keeps neighbours apart,
+        and a smaller radius cuts a walker's trailing leg off).  0 disables.
+    body_sigma : float
+        Standard deviation of that measurement, metres (default 0.15: the
+        visible legs' centroid wanders by up to half a step as one leg hides
+        the other; 0.10 over-trusted it).
+    body_min_points : int
+        Fewest points for a body-centre measurement (default 3).
+    """
+
+    body_radius: float = 0.6
+    body_sigma: float = 0.15
+    body_min_points: int = 3
+
+    def __post_init__(self) -> None:
+        positive(self, "body_sigma")
+        non_negative(self, "body_radius")
+        check(self.body_min_points >= 1,
+              f"body_min_points = {self.body_min_points} must be >= 1")
+
+
+class BodyCentre:
+    """Measures each track's body centre by the centroid of the points nearest to it.
+
+    Parameters
+    ----------
+    params : BodyParams
+    q : float
+        The motion model's process noise (for a stateful strategy's beliefs).
+    """
+
+    def __init__(self, params: BodyParams, q: float) -> None:
+        self.params = params
+        self.q = q
+
+    def update(self, tracks: TrackStore, xy: FloatArray, lead: float,
+               association: AssociationStrategy) -> None:
+        """Update ``tracks`` in place with the body centres measured by ``xy (P, 2)``.
+
+        ``xy`` are the frame's foreground points (world frame); ``lead``
+        (``τ``) the seconds by which each state leads the body.
+
+        Notes
+        -----
+        The body is ``F(−τ) x``, so the update is done on ``F(−τ) x,
+        F(−τ) P F(−τ)ᵀ`` with ``H = [I 0]`` and mapped back by ``F(τ)`` —
+        no process noise, exact.
+        """
+        p = self.params
+        n = len(tracks)
+        if n == 0 or xy.shape[0] == 0 or p.body_radius <= 0:
+            return
+        body = tracks.mean[:, 0:2] - lead * tracks.mean[:, 2:4]
+        owner, ok = nearest_within(xy, body, p.body_radius)
+        owner = owner[ok]
+        pts = xy.compress(ok, axis=0)
+        cnt = np.bincount(owner, minlength=n)
+        rows = (cnt >= p.body_min_points).nonzero()[0]
+        if rows.size == 0:
+            return
+        centre = centroids(owner, pts, cnt, rows)
+        R = isotropic(rows.size, p.body_sigma)
+        # the strategy updates the tracks (RBMC-DAF its groups' particles too, in
+        # the same batch of Kalman updates)
+        tracks.mean[rows], tracks.cov[rows] = association.observe(
+            tracks.ids.take(rows), centre, R, lead=lead, q=self.q,
+            mean=tracks.mean.take(rows, axis=0), cov=tracks.cov.take(rows, axis=0))
