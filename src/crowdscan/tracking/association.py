@@ -165,14 +165,11 @@ def gate(problem: AssociationProblem) -> GatedPairs:
     rows, cols = near.nonzero()
     if rows.size == 0:
         return _no_pairs()
-    # the Mahalanobis distance and the log-likelihood share ν, S⁻¹ and det S: one
-    # evaluation, the same numbers as kalman.mahalanobis2 and kalman.log_likelihood
-    # (kalman.innovation written out on the gathered rows)
-    # (whole rows gathered with take, then sliced: cheaper than mixed fancy indexing)
-    nu = problem.z.take(cols, axis=0) - problem.mean.take(rows, axis=0)[:, 0:2]
-    Si, det = kalman.inv2(problem.cov.take(rows, axis=0)[:, 0:2, 0:2]
-                          + problem.pair_noise(rows, cols))
-    d2 = np.einsum("...i,...ij,...j->...", nu, Si, nu)
+    # the gate and the log-likelihood share ν, S⁻¹ and det S: one evaluation
+    # (whole rows gathered with take: cheaper than mixed fancy indexing)
+    d2, det = kalman.mahalanobis2_det(problem.mean.take(rows, axis=0),
+                                      problem.cov.take(rows, axis=0),
+                                      problem.z.take(cols, axis=0), problem.pair_noise(rows, cols))
     keep = d2 <= problem.gate_d2
     if np.count_nonzero(keep) < keep.size:
         rows, cols, d2, det = rows[keep], cols[keep], d2[keep], det[keep]

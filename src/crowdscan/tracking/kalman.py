@@ -318,15 +318,27 @@ def innovation(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
     return nu, S
 
 
+def mahalanobis2_det(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike
+                     ) -> tuple[FloatArray, FloatArray]:
+    """``νᵀ S⁻¹ ν`` and ``det S`` of measurement(s) against prediction(s).
+
+    Shapes as in :func:`innovation`; both are of the broadcast batch shape
+    ``(...)``.  A gate and the likelihood of the pairs inside it share them
+    (:func:`mahalanobis2`, :func:`log_density`).
+    """
+    nu, S = innovation(mean, cov, z, R)
+    Si, det = inv2(S)
+    d2: FloatArray = np.einsum("...i,...ij,...j->...", nu, Si, nu)
+    return d2, det
+
+
 def mahalanobis2(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike) -> FloatArray:
     """Squared Mahalanobis distance ``νᵀ S⁻¹ ν`` of measurement(s) to prediction(s).
 
     Shapes as in :func:`innovation`; returns the broadcast batch shape ``(...)``.
     Used for gating (a χ² with 2 degrees of freedom under the model).
     """
-    nu, S = innovation(mean, cov, z, R)
-    Si, _ = inv2(S)
-    return np.einsum("...i,...ij,...j->...", nu, Si, nu)  # type: ignore[no-any-return]
+    return mahalanobis2_det(mean, cov, z, R)[0]
 
 
 def log_likelihood(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike) -> FloatArray:
@@ -339,9 +351,7 @@ def log_likelihood(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike) 
     ``Z_position`` of [C] eq. 15 (SPEC.md §5.2); the Gaussian factor of the
     Rao-Blackwellised predictive likelihood of [C] eq. 23.
     """
-    nu, S = innovation(mean, cov, z, R)
-    Si, det = inv2(S)
-    return log_density(np.einsum("...i,...ij,...j->...", nu, Si, nu), det)
+    return log_density(*mahalanobis2_det(mean, cov, z, R))
 
 
 def log_density(d2: FloatArray, det: FloatArray) -> FloatArray:
