@@ -4,19 +4,19 @@ One :class:`Tracker` follows every person of a recording; its
 :meth:`Tracker.step` is the seven steps of ``docs/architecture.md``, each one
 call into a small component with its own table of parameters:
 
-=====================  ===========================  =========================
-step                   component                    table
-=====================  ===========================  =========================
-1 time, prediction     :mod:`.motion`               ``[tracker.motion]``
-2 P_D, foot model      :mod:`.detection`            ``[tracker.detection]``
-3 association          :mod:`.problem`              ``[tracker.association]``
-4 keep-alive           :mod:`.keepalive`            ``[tracker.keepalive]``
-5 body centres         :mod:`.body`                 ``[tracker.body]``
-6 score, confirmation  :mod:`.confirmation`         ``[tracker.confirmation]``
-6 duplicates           :mod:`.merging`              ``[tracker.merging]``
-6 births               :mod:`.initiation`           ``[tracker.initiation]``
-1, 6, 7 expiry, report :mod:`.deletion`             ``[tracker.deletion]``
-=====================  ===========================  =========================
+1. time and prediction — :mod:`.motion` (``[tracker.motion]``); stale
+   tracks end first — :mod:`.deletion` (``[tracker.deletion]``);
+2. per-target ``P_D`` and the foot model — :mod:`.detection`
+   (``[tracker.detection]``);
+3. the association problem — :mod:`.problem` (``[tracker.association]``),
+   solved by the strategy; hits score — :mod:`.confirmation`;
+4. keep-alive of standing people — :mod:`.keepalive` (``[tracker.keepalive]``);
+5. body centres from the frame's points — :mod:`.body` (``[tracker.body]``);
+6. confirmation — :mod:`.confirmation` (``[tracker.confirmation]``),
+   duplicates — :mod:`.merging` (``[tracker.merging]``), failed tentative
+   tracks — :mod:`.deletion`, births — :mod:`.initiation`
+   (``[tracker.initiation]``);
+7. the report of confirmed tracks with recent support — :mod:`.deletion`.
 
 The tracks are one :class:`~.store.TrackStore` (structure of arrays);
 :class:`~crowdscan.types.Track` objects are only built on request

@@ -41,11 +41,10 @@ class DetectionParams:
         Legs mode: for this long after a hit a track expects no new foot
         (``P_D`` = 1e-6), seconds (default 0.1: the same landing reported
         twice as the maximum settles is not a step; a fast step takes 0.4 s).
-        A frame counts as inside the interval only when it is earlier than
-        ``min_step_interval − dt/2`` (``dt`` = this frame's interval), so that
-        stamp jitter cannot make the interval swallow the next frame at a low
-        scan rate: at 10 Hz the frame 0.1 s after a hit is open, at 30 Hz the
-        two frames within 0.083 s are closed.
+        A frame is inside only if earlier than ``min_step_interval − dt/2``
+        (``dt``: this frame's interval), so that stamp jitter cannot close the
+        next frame of a slow scanner: at 10 Hz the frame 0.1 s after a hit is
+        open, at 30 Hz the two within 0.083 s are closed.
     p_detect : float
         Per-frame detection probability of a person for non-foot measurements
         (default 0.9).

@@ -44,8 +44,8 @@ class AssociationParams:
         ``Z_coherency`` expected of a line to a clutter measurement (or to
         another person's foot); the cue enters as ``Z_coherency /
         clutter_coherency`` (default 0.01: a line over mostly empty floor;
-        at 10 Hz a true line between one person's feet has ``Z_coherency``
-        ≈ 0.02–0.1, so 0.05 would veto many true pairs).
+        at 10 Hz the image holds the swing foot only at samples ~0.3 m
+        apart, and a true line between one person's feet scores ≈ 0.02–0.1).
     """
 
     gate_d2: float = 11.8
