@@ -16,12 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from crowdscan.tracking.rbmcdaf import RBMCDAFParams, init_particles, rbmcdaf_step
+from crowdscan.tracking.rbmcdaf import GroupProblem, RBMCDAFParams, group_step, init_particles
 
 NS = 1_000_000_000
-ONE_ORDER = RBMCDAFParams(order="random", report="mode")
-"""The defaults before per-particle orders and the exact report: one sampling order
-per step for all particles, the mode of the sampled draws."""
 
 
 def _group_case(n_targets: int, n_particles: int, repeats: int) -> dict[str, float]:
@@ -44,8 +41,8 @@ def _group_case(n_targets: int, n_particles: int, repeats: int) -> dict[str, flo
         z = z[rng.permutation(len(z))]
         R = np.broadcast_to(np.eye(2) * 0.01, (len(z), 2, 2))
         t0 = time.perf_counter()
-        out = rbmcdaf_step(ps, stamp, z, R, q=0.5, rng=rng, params=params,
-                           clutter_density=0.05)
+        out = group_step(ps, GroupProblem(stamp, z, R, 0.5, params.p_detect,
+                                          clutter_density=0.05), params, rng)
         times.append(time.perf_counter() - t0)
         ps = out.particles
     ms = 1e3 * np.asarray(times)
@@ -190,10 +187,8 @@ def crossings(n: int = 40, angle: float = 0.35, sigma: float = 0.12) -> dict[str
 
     ind = sum(swapped(IndependentMAP(), s) for s in range(n))
     rb = sum(swapped(RBMCDAF(rng=np.random.default_rng(s)), s) for s in range(n))
-    one = sum(swapped(RBMCDAF(ONE_ORDER, rng=np.random.default_rng(s)), s) for s in range(n))
     return {"runs": n, "angle_rad": angle, "sigma_m": sigma,
-            "swaps_independent": int(ind), "swaps_rbmcdaf": int(rb),
-            "swaps_rbmcdaf_one_order": int(one)}
+            "swaps_independent": int(ind), "swaps_rbmcdaf": int(rb)}
 
 
 def side_by_side(n: int = 20, gap: float = 0.4, sigma: float = 0.12) -> dict[str, Any]:
@@ -204,9 +199,7 @@ def side_by_side(n: int = 20, gap: float = 0.4, sigma: float = 0.12) -> dict[str
     started on the truth.  A flip is a frame where the nearer-person labelling
     of the two tracks changes; also counted are the frames spent swapped (of
     ``n · 99``) and the runs that end swapped — a swap undone later is two
-    flips but fewer swapped frames than one kept.  Also the earlier RBMC-DAF
-    settings: :data:`ONE_ORDER` and, before that, ``report = "marginal"``,
-    ``estimate = "mean"``, no override, no relabel (``_before``).
+    flips but fewer swapped frames than one kept.
     """
     from crowdscan.tracking.association import IndependentMAP
     from crowdscan.tracking.rbmcdaf import RBMCDAF
@@ -228,14 +221,9 @@ def side_by_side(n: int = 20, gap: float = 0.4, sigma: float = 0.12) -> dict[str
             prev = cur
         return count, swapped, prev
 
-    old = RBMCDAFParams(report="marginal", estimate="mean", override_mass=0.0, relabel=False,
-                        order="random")
     out: dict[str, Any] = {"runs": n, "gap_m": gap, "sigma_m": sigma}
     for name, make in (("independent", lambda s: IndependentMAP()),
-                       ("rbmcdaf", lambda s: RBMCDAF(rng=np.random.default_rng(s))),
-                       ("rbmcdaf_one_order",
-                        lambda s: RBMCDAF(ONE_ORDER, rng=np.random.default_rng(s))),
-                       ("rbmcdaf_before", lambda s: RBMCDAF(old, rng=np.random.default_rng(s)))):
+                       ("rbmcdaf", lambda s: RBMCDAF(rng=np.random.default_rng(s)))):
         runs = [labelling(make(s), s) for s in range(n)]
         out[f"flips_{name}"] = sum(r[0] for r in runs)
         out[f"swapped_frames_{name}"] = sum(r[1] for r in runs)

@@ -9,7 +9,9 @@ A field whose type is itself a parameter dataclass is a nested table
 (``[tracker.initiation]`` for ``TrackerParams.initiation``).  A dataclass may
 list keys that have moved to another table in a class attribute ``MOVED``
 (``{"old_key": "new.table"}``): such a key is rejected with a message that
-names its new place.
+names its new place.  Keys an earlier version had and this one dropped may be
+listed in ``REMOVED`` (``{"old_key": "why it went"}``): rejected with that
+reason.
 """
 
 from __future__ import annotations
@@ -68,8 +70,8 @@ def params_from_dict(cls: type[P], table: Mapping[str, Any], section: str = "") 
     Raises
     ------
     ConfigError
-        For an unknown key, a value of the wrong type, or a value the
-        dataclass's own ``__post_init__`` refuses.
+        For an unknown, moved or removed key, a value of the wrong type, or
+        a value the dataclass's own ``__post_init__`` refuses.
     """
     if not dataclasses.is_dataclass(cls):
         raise TypeError(f"{cls} is not a dataclass")
@@ -77,11 +79,14 @@ def params_from_dict(cls: type[P], table: Mapping[str, Any], section: str = "") 
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     prefix = f"[{section}] " if section else ""
     moved: Mapping[str, str] = getattr(cls, "MOVED", {})
+    removed: Mapping[str, str] = getattr(cls, "REMOVED", {})
     kwargs: dict[str, Any] = {}
     for key, value in table.items():
         if key not in fields:
             if key in moved:
                 raise ConfigError(f"{prefix}{key} has moved: set it in [{moved[key]}]")
+            if key in removed:
+                raise ConfigError(f"{prefix}{key} was removed: {removed[key]}")
             known = ", ".join(sorted(fields))
             raise ConfigError(f"{prefix}unknown key {key!r} (known: {known})")
         if _is_params_class(hints[key]):

@@ -131,6 +131,7 @@ class _Inner:
 @dataclass(frozen=True)
 class _Outer:
     MOVED: ClassVar[dict[str, str]] = {"radius": "outer.inner"}
+    REMOVED: ClassVar[dict[str, str]] = {"speed": "the rate says it all"}
 
     rate: float = 1.0
     inner: _Inner = field(default_factory=_Inner)
@@ -146,6 +147,7 @@ def test_nested_params_tables_round_trip() -> None:
 
 @pytest.mark.parametrize(("table", "match"), [
     ({"radius": 0.2}, r"^\[outer\] radius has moved: set it in \[outer\.inner\]$"),
+    ({"speed": 0.2}, r"^\[outer\] speed was removed: the rate says it all$"),
     ({"inner": 0.2}, r"^\[outer\] inner must be a table \[outer\.inner\]$"),
     ({"inner": {"radius": -1.0}}, r"^\[outer\.inner\] radius = -1\.0: must be > 0$"),
     ({"inner": {"r": 1.0}}, r"^\[outer\.inner\] unknown key 'r' \(known: radius\)$"),

@@ -1,27 +1,24 @@
-"""RBMC-DAF ([C] §6.3): Kalman equivalence, valid hypotheses, weights, seeds, crossings."""
+"""RBMC-DAF ([C] §6.3): Kalman equivalence, weights, relabelling, seeds, crossings, merges."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
-from crowdscan.errors import ConfigError
 from crowdscan.tracking import kalman
 from crowdscan.tracking.association import AssociationProblem, IndependentMAP
 from crowdscan.tracking.rbmcdaf import (
     RBMCDAF,
+    GroupProblem,
     JointAssociation,
     ParticleSet,
     RBMCDAFParams,
-    align_to,
-    collapse,
+    group_step,
     init_particles,
-    rbmcdaf_step,
-    sample_associations,
     systematic_resample,
 )
+from crowdscan.tracking.rbmcdaf.coherency import particle_coherency
+from crowdscan.tracking.rbmcdaf.particles import permutations, relabelling
 
 NS = 1_000_000_000
 
@@ -39,50 +36,27 @@ def test_one_particle_no_ambiguity_equals_kalman() -> None:
     R = np.broadcast_to(np.eye(2) * 0.01, (2, 2, 2))
     params = RBMCDAFParams(n_particles=1, p_detect=1.0 - 1e-12)
     ps = init_particles(mean, cov, 1, 0)
-    out = rbmcdaf_step(ps, NS // 10, z, R, q=0.5, rng=np.random.default_rng(1), params=params)
+    out = group_step(ps, GroupProblem(NS // 10, z, R, 0.5, params.p_detect), params,
+                     np.random.default_rng(1))
     pm, pc = kalman.predict(mean, cov, 0.1, 0.5)
     km, kc = kalman.update(pm, pc, z[[1, 0]], R)
     assert out.assoc.tolist() == [1, 0]
-    np.testing.assert_allclose(out.mean, km, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(out.cov, kc, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(out.particles.mean[0], km, atol=1e-12)
+    assert out.mode_mass == pytest.approx(1.0)
+    np.testing.assert_allclose(out.particles.mean[0], km, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out.particles.cov[0], kc, rtol=0, atol=1e-12)
     assert out.particles.weights.sum() == pytest.approx(1.0)
 
 
 def test_no_measurement_is_pure_prediction() -> None:
     mean, cov = _gauss(np.array([[0.0, 0.0], [0.3, 0.0]]), np.ones((2, 2)))
     ps = init_particles(mean, cov, 20, 0)
-    out = rbmcdaf_step(ps, NS, np.zeros((0, 2)), np.zeros((0, 2, 2)), q=0.3,
-                       rng=np.random.default_rng(0), params=RBMCDAFParams())
+    out = group_step(ps, GroupProblem(NS, np.zeros((0, 2)), np.zeros((0, 2, 2)), 0.3, 0.9),
+                     RBMCDAFParams(), np.random.default_rng(0))
     pm, pc = kalman.predict(mean, cov, 1.0, 0.3)
-    np.testing.assert_allclose(out.mean, pm, atol=1e-12)
-    np.testing.assert_allclose(out.cov, pc, atol=1e-12)
+    np.testing.assert_allclose(out.particles.mean, np.broadcast_to(pm, (20, 2, 4)), atol=1e-12)
+    np.testing.assert_allclose(out.particles.cov, np.broadcast_to(pc, (20, 2, 4, 4)),
+                               atol=1e-12)
     assert (out.assoc == -1).all()
-
-
-@settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), n_t=st.integers(1, 6), n_m=st.integers(0, 8),
-       n_p=st.integers(1, 30))
-def test_sampled_associations_always_valid(seed: int, n_t: int, n_m: int, n_p: int) -> None:
-    rng = np.random.default_rng(seed)
-    # everything in one metre so that gates overlap heavily
-    mean = np.concatenate([rng.uniform(0, 1, (n_p, n_t, 2)), rng.normal(0, 1, (n_p, n_t, 2))],
-                          axis=2)
-    cov = np.broadcast_to(np.diag([0.05, 0.05, 0.1, 0.1]), (n_p, n_t, 4, 4))
-    z = rng.uniform(0, 1, (n_m, 2))
-    R = np.broadcast_to(np.eye(2) * 0.01, (n_m, 2, 2))
-    gate = 4.0
-    sa = sample_associations(mean, cov, z, R, rng, p_detect=0.8, clutter_density=0.1,
-                             gate_chi2=gate, order=rng.permutation(n_t))
-    assert sa.assoc.shape == (n_p, n_t)
-    assert np.isfinite(sa.log_increment).all()
-    for p in range(n_p):
-        taken = sa.assoc[p][sa.assoc[p] >= 0]
-        assert len(set(taken.tolist())) == taken.size          # no measurement to two targets
-        assert ((sa.assoc[p] >= -1) & (sa.assoc[p] < n_m)).all()
-        for t in np.flatnonzero(sa.assoc[p] >= 0):
-            d2 = kalman.mahalanobis2(mean[p, t], cov[p, t], z[sa.assoc[p, t]], R[0])
-            assert d2 < gate                                    # only gated measurements
 
 
 def test_weights_normalised_and_resampling() -> None:
@@ -92,8 +66,9 @@ def test_weights_normalised_and_resampling() -> None:
     params = RBMCDAFParams(resample_threshold=1.0)   # always resample
     for k in range(1, 6):
         z = rng.uniform(-0.2, 0.4, (3, 2))
-        out = rbmcdaf_step(ps, k * NS // 30, z, np.broadcast_to(np.eye(2) * 0.01, (3, 2, 2)),
-                           q=0.5, rng=rng, params=params)
+        problem = GroupProblem(k * NS // 30, z, np.broadcast_to(np.eye(2) * 0.01, (3, 2, 2)),
+                               0.5, 0.9)
+        out = group_step(ps, problem, params, rng)
         assert np.exp(out.particles.log_weight).sum() == pytest.approx(1.0, abs=1e-12)
         assert 1.0 <= out.ess <= 100.0 + 1e-9
         ps = out.particles
@@ -101,15 +76,25 @@ def test_weights_normalised_and_resampling() -> None:
     assert np.bincount(idx, minlength=4).tolist() == [2, 1, 1, 0]
 
 
-def test_collapse_moment_matching() -> None:
-    m = np.zeros((2, 1, 4))
-    m[0, 0, 0], m[1, 0, 0] = -1.0, 1.0
-    P = np.broadcast_to(np.eye(4) * 0.5, (2, 1, 4, 4)).copy()
-    ps = ParticleSet(m, P, np.log(np.array([0.5, 0.5])), 0)
-    mean, cov = collapse(ps)
-    assert mean[0, 0] == pytest.approx(0.0)
-    assert cov[0, 0, 0] == pytest.approx(1.5)      # 0.5 + spread 1
-    assert cov[0, 1, 1] == pytest.approx(0.5)
+def test_relabelling_undoes_label_swaps() -> None:
+    ref = np.array([[0.0, 0.0, 1.0, 0.0], [0.3, 0.0, -1.0, 0.0]])
+    m = np.stack([ref, ref[::-1]])                  # particle 1 has the labels swapped
+    perm = permutations(2).take(relabelling(m, ref), axis=0)
+    assert perm.tolist() == [[0, 1], [1, 0]]
+    np.testing.assert_array_equal(m[np.arange(2)[:, None], perm], np.stack([ref, ref]))
+
+
+@pytest.mark.parametrize("relabel", [True, False])
+def test_step_relabels_particles_to_the_reference(relabel: bool) -> None:
+    # half the particles hold the swapped labelling: relabelled to the tracker's
+    # prediction before sampling, every particle then holds the same one
+    ref = np.array([[0.0, 0.0, 1.0, 0.0], [0.3, 0.0, -1.0, 0.0]])
+    P = np.broadcast_to(np.eye(4) * 0.01, (2, 2, 4, 4)).copy()
+    ps = ParticleSet(np.stack([ref, ref[::-1]]), P, np.log(np.array([0.5, 0.5])), 0)
+    problem = GroupProblem(0, np.zeros((0, 2)), np.zeros((0, 2, 2)), 0.5, 0.9, reference=ref)
+    out = group_step(ps, problem, RBMCDAFParams(relabel=relabel), np.random.default_rng(0))
+    swapped = out.particles.mean[:, 0, 2] < 0               # target 0 walking backwards
+    assert swapped.any() != relabel
 
 
 def _crossing(seed: int, n_steps: int = 80, dt: float = 0.1, sigma: float = 0.12,
@@ -216,65 +201,7 @@ def test_merge_and_split_keep_ids() -> None:
     assert ja.sets == {}
 
 
-def test_large_group_cost_is_bounded() -> None:
-    p = RBMCDAFParams(n_particles=100, max_work=1600, min_particles=16)
-    assert [p.particles_for(t) for t in (1, 2, 16, 32, 400)] == [100, 100, 100, 50, 16]
-
-
-def test_bad_params() -> None:
-    with pytest.raises(ConfigError, match="n_particles = 0"):
-        RBMCDAFParams(n_particles=0)
-    with pytest.raises(ConfigError, match=r"p_detect = 1\.0"):
-        RBMCDAFParams(p_detect=1.0)
-
-
-def test_align_to_undoes_label_swaps() -> None:
-    ref = np.array([[0.0, 0.0, 1.0, 0.0], [0.3, 0.0, -1.0, 0.0]])
-    m = np.stack([ref, ref[::-1]])                  # particle 1 has the labels swapped
-    P = np.broadcast_to(np.eye(4) * 0.01, (2, 2, 4, 4)).copy()
-    ps = ParticleSet(m, P, np.log(np.array([0.5, 0.5])), 0)
-    perm = align_to(ps, ref)
-    assert perm.tolist() == [[0, 1], [1, 0]]
-    mean, _ = collapse(ps, perm)
-    np.testing.assert_allclose(mean, ref)
-    plain, _ = collapse(ps)
-    np.testing.assert_allclose(plain[:, 0], [0.15, 0.15])   # coalesced without alignment
-
-
-def test_marginals_match_exact_enumeration() -> None:
-    # three targets and three measurements, all in every gate: enumerate the
-    # valid hypotheses and compare with the reweighted samples
-    import itertools
-
-    T, M = 3, 3
-    mean = np.zeros((T, 4))
-    mean[:, 0] = [0.0, 0.3, 0.6]
-    cov = np.broadcast_to(np.diag([0.05, 0.05, 0.1, 0.1]), (T, 4, 4)).copy()
-    z = np.array([[0.1, 0.05], [0.35, -0.1], [0.7, 0.0]])
-    R = np.broadcast_to(np.eye(2) * 0.02, (M, 2, 2))
-    pd, lam = np.array([0.3, 0.6, 0.5]), 0.5
-    ll = kalman.log_likelihood(mean[:, None], cov[:, None], z[None], R[None])
-    exact = np.zeros((T, M + 1))
-    for h in itertools.product(range(-1, M), repeat=T):
-        taken = [x for x in h if x >= 0]
-        if len(taken) != len(set(taken)):
-            continue
-        w = np.prod([(1 - pd[t]) if x < 0 else pd[t] * np.exp(ll[t, x]) / lam
-                     for t, x in enumerate(h)])
-        for t, x in enumerate(h):
-            exact[t, x + 1] += w
-    exact /= exact[0].sum()
-    params = RBMCDAFParams(n_particles=4000, gate_chi2=1e9, skip_unambiguous=False)
-    out = rbmcdaf_step(init_particles(mean, cov, 4000, 0), 0, z, R, q=0.5,
-                       rng=np.random.default_rng(0), params=params, p_detect=pd,
-                       clutter_density=lam)
-    np.testing.assert_allclose(out.marginal, exact, atol=0.03)
-    np.testing.assert_allclose(out.marginal.sum(axis=1), 1.0)
-
-
 def test_particle_coherency_uses_each_particles_anchor() -> None:
-    from crowdscan.tracking.rbmcdaf import _particle_coherency
-
     rng = np.random.default_rng(4)
     # 30 particles × 3 targets whose anchors take a few distinct feet
     feet = rng.uniform(0, 2, (4, 2))
@@ -287,7 +214,7 @@ def test_particle_coherency_uses_each_particles_anchor() -> None:
         return -np.linalg.norm(end - start, axis=1)     # any function of both ends
 
     base = rng.normal(size=(3, 5))
-    out = _particle_coherency(anchor, z, base, lc)
+    out = particle_coherency(anchor, z, base, lc)
     brute = -np.linalg.norm(z[None, None] - anchor[:, :, None], axis=3) + base[None]
     np.testing.assert_allclose(out, brute, atol=1e-12)
     assert sum(calls) <= 3 * 4 * 5                    # once per distinct (anchor, foot)

@@ -10,13 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from crowdscan.tracking import kalman
-from crowdscan.tracking.rbmcdaf import (
-    JointAssociation,
-    ParticleSet,
-    _distinct_particles,
-    align_to,
-    predict_particles,
-)
+from crowdscan.tracking.rbmcdaf import JointAssociation, ParticleSet, predict_particles
+from crowdscan.tracking.rbmcdaf.particles import distinct_particles, permutations, relabelling
 from crowdscan.types import NS_PER_S
 
 FRAME = NS_PER_S // 30
@@ -84,7 +79,7 @@ def test_observe_batch_equals_particle_by_particle() -> None:
     track_c = np.broadcast_to(np.diag([0.05, 0.05, 0.3, 0.3]), (ids.size, 4, 4)).copy()
     ja = JointAssociation(rng=np.random.default_rng(0))
     ja.sets = dict(sets)
-    ja._returned = {key: np.zeros((len(key), 4)) for key in sets}
+    ja.returned = {key: np.zeros((len(key), 4)) for key in sets}
     post, post_cov = ja.observe(ids, z, R, lead=LEAD, q=Q, stamp_ns=now, mean=track_m,
                                 cov=track_c)
     # the caller's rows, updated in the particles' batch, are bit for bit their own
@@ -112,7 +107,7 @@ def test_observe_batch_equals_particle_by_particle() -> None:
         # the caller's posteriors are what the next step compares with
         for k, i in enumerate(ids.tolist()):
             if i in key:
-                assert ja._returned[key][key.index(i)].tobytes() == post[k].tobytes()
+                assert ja.returned[key][key.index(i)].tobytes() == post[k].tobytes()
         took += int((out.mean != ps.mean).any(axis=2).sum())
     assert took > 0
 
@@ -141,7 +136,7 @@ def test_observe_one_set_at_a_time_equals_the_batch() -> None:
 def test_distinct_particles_and_predict() -> None:
     rng = np.random.default_rng(3)
     ps = _set(rng, 3, 4, 0, False)
-    first, inverse = _distinct_particles(ps.mean, ps.cov)
+    first, inverse = distinct_particles(ps.mean, ps.cov)
     assert first.size == np.unique(ps.mean.reshape(100, -1), axis=0).shape[0]
     assert ps.mean[first[inverse]].tobytes() == ps.mean.tobytes()
     assert ps.cov[first[inverse]].tobytes() == ps.cov.tobytes()
@@ -152,16 +147,15 @@ def test_distinct_particles_and_predict() -> None:
     # one particle changed by a bit: it is no copy any more
     mean = ps.mean.copy()
     mean[first[0] if first[0] != 0 else 1, 0, 0] = np.nextafter(mean[0, 0, 0], np.inf)
-    f2, _ = _distinct_particles(mean, ps.cov)
+    f2, _ = distinct_particles(mean, ps.cov)
     assert f2.size == first.size + 1
 
 
-def test_align_to_per_particle() -> None:
+def test_relabelling_per_particle() -> None:
     rng = np.random.default_rng(5)
     ps = _set(rng, 3, 5, 0, True)
     ref = ps.mean[0][[2, 0, 1]]
-    perm = align_to(ps, ref)
+    which = relabelling(ps.mean, ref)
     for p in range(ps.n_particles):
-        assert (perm[p] == align_to(ParticleSet(ps.mean[p:p + 1], ps.cov[p:p + 1],
-                                                np.zeros(1), 0), ref)[0]).all()
-    assert (perm[0] == [2, 0, 1]).all()
+        assert which[p] == relabelling(ps.mean[p:p + 1], ref)[0]
+    assert permutations(3)[which[0]].tolist() == [2, 0, 1]

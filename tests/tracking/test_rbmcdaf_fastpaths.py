@@ -3,40 +3,22 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
-from rbmcdaf_cases import particle_problem
 
+from crowdscan.tracking import kalman
 from crowdscan.tracking.rbmcdaf import (
+    GroupProblem,
+    JointAssociation,
+    PairEvidence,
     RBMCDAFParams,
-    _classes,
+    group_step,
     init_particles,
-    rbmcdaf_step,
-    sample_associations,
 )
-
-
-@pytest.mark.parametrize(("n_t", "n_m"), [(1, 1), (2, 1), (3, 2), (4, 5)])
-def test_one_order_path_matches_per_particle_orders(n_t: int, n_m: int) -> None:
-    mean, cov, z, R = particle_problem(n_t * 10 + n_m, 30, n_t, n_m)
-    order = np.random.default_rng(1).permutation(n_t)
-    fast = sample_associations(mean, cov, z, R, np.random.default_rng(7), gate_chi2=20.0,
-                               order=order)
-    # every particle with the same order: the general loop, one draw per target
-    slow = sample_associations(mean, cov, z, R, np.random.default_rng(7), gate_chi2=20.0,
-                               order=np.broadcast_to(order, (30, n_t)).copy())
-    assert fast.assoc.tobytes() == slow.assoc.tobytes()
-    assert fast.log_increment.tobytes() == slow.log_increment.tobytes()
-    assert fast.prob.tobytes() == slow.prob.tobytes()
-    lean = sample_associations(mean, cov, z, R, np.random.default_rng(7), gate_chi2=20.0,
-                               order=order, probabilities=False)
-    assert lean.assoc.tobytes() == fast.assoc.tobytes()
-    assert lean.log_increment.tobytes() == fast.log_increment.tobytes()
-    assert lean.prob.shape == (30, n_t, 0)
+from crowdscan.tracking.rbmcdaf.particles import classes
 
 
 def test_classes_groups_equal_labels() -> None:
     label = np.array([5, 2, 5, 9, 2, 2])
-    first, inverse = _classes(label, 10)
+    first, inverse = classes(label, 10)
     assert inverse.tolist() == [1, 0, 1, 2, 0, 0]
     assert (label[first[inverse]] == label).all()
 
@@ -50,8 +32,8 @@ def test_step_carries_true_copies() -> None:
     for k in range(1, 8):
         z = np.array([[0.033 * k, 0.01], [0.3 - 0.033 * k, -0.01]])[: 1 + k % 2]
         R = np.broadcast_to(np.eye(2) * 0.01, (z.shape[0], 2, 2))
-        res = rbmcdaf_step(ps, k * 33_000_000, z, R, q=0.5, rng=rng, params=params,
-                           reference=mean, moments=False)
+        res = group_step(ps, GroupProblem(k * 33_000_000, z, R, 0.5, 0.9, reference=mean),
+                         params, rng)
         ps = res.particles
         assert ps.distinct is not None
         first, inverse = ps.distinct
@@ -64,9 +46,6 @@ def test_one_to_one_batch_equals_the_plain_odds() -> None:
     # pairs of linked targets (0.8 m apart), each member gating at most its own
     # measurement: the step's one-to-one batch takes a pair exactly when the
     # plain posterior odds against "none" are positive, and draws no number
-    from crowdscan.tracking import kalman
-    from crowdscan.tracking.rbmcdaf import JointAssociation
-
     rng = np.random.default_rng(11)
     n_pairs = 12
     xy = np.array([(3.0 * k + d, 0.0) for k in range(n_pairs) for d in (0.0, 0.8)])
@@ -80,8 +59,8 @@ def test_one_to_one_batch_equals_the_plain_odds() -> None:
     clutter = 0.5
     ja = JointAssociation(rng=np.random.default_rng(3))
     before = ja.rng.bit_generator.state
-    res = ja.step(np.arange(T) + 100, mean, cov, 0, z, R, q=0.5, p_detect=pd,
-                  clutter_density=clutter)
+    res = ja.step(np.arange(T) + 100, mean, cov, 0, z, R, q=0.5,
+                  evidence=PairEvidence(p_detect=pd, clutter_density=clutter))
     assert ja.rng.bit_generator.state == before and not ja.sets
     assert res.joint.all() and res.n_groups == n_pairs
     rows = np.flatnonzero(seen)

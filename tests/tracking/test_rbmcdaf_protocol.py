@@ -14,6 +14,7 @@ from crowdscan.tracking import kalman
 from crowdscan.tracking.association import AssociationProblem, gate, result_from_assignment
 from crowdscan.tracking.rbmcdaf import (
     JointAssociation,
+    PairEvidence,
     init_particles,
     sample_associations,
 )
@@ -59,10 +60,9 @@ def test_deferred_update_and_settle_equal_the_direct_step() -> None:
         r1 = direct.step(ids, pm, pc, k * FRAME, z, R, q=0.5, prior_mean=prior)
         r2 = deferred.step(ids, pm, pc, k * FRAME, z, R, q=0.5, prior_mean=prior,
                            defer_update=True)
-        assert r2.kalman is not None
         np.testing.assert_array_equal(r1.assoc, r2.assoc)
         # the caller's update of the rows the step left to it
-        rows = np.flatnonzero(r2.kalman & (r2.assoc >= 0))
+        rows = np.flatnonzero(r2.joint & (r2.assoc >= 0))
         n_joint_updates += rows.size
         post_m, post_c = r2.mean.copy(), r2.cov.copy()
         cols = r2.assoc[rows]
@@ -71,9 +71,9 @@ def test_deferred_update_and_settle_equal_the_direct_step() -> None:
         joint = r1.joint
         assert post_m[joint].tobytes() == r1.mean[joint].tobytes()
         assert post_c[joint].tobytes() == r1.cov[joint].tobytes()
-        assert sorted(direct._returned) == sorted(deferred._returned)
-        for key, value in direct._returned.items():
-            assert value.tobytes() == deferred._returned[key].tobytes()
+        assert sorted(direct.returned) == sorted(deferred.returned)
+        for key, value in direct.returned.items():
+            assert value.tobytes() == deferred.returned[key].tobytes()
         mean, cov = post_m, post_c
         prior = mean
     assert n_joint_updates > 10
@@ -93,7 +93,7 @@ def test_log_gauss_equals_evaluating_the_gaussian() -> None:
         Rb = np.broadcast_to(R, (ids.size, *R.shape))
         lg = kalman.log_likelihood(pm[:, None], pc[:, None], z[None], Rb)
         r1 = plain.step(ids, pm, pc, k * FRAME, z, R, q=0.5)
-        r2 = given.step(ids, pm, pc, k * FRAME, z, R, q=0.5, log_gauss=lg)
+        r2 = given.step(ids, pm, pc, k * FRAME, z, R, q=0.5, evidence=PairEvidence(log_gauss=lg))
         np.testing.assert_array_equal(r1.assoc, r2.assoc)
         assert r1.mean.tobytes() == r2.mean.tobytes()
         assert not plain.sets                       # no joint problem: no particles
@@ -119,7 +119,6 @@ def test_sample_associations_on_distinct_particles_equal_all() -> None:
     a, b = outs
     np.testing.assert_array_equal(a.assoc, b.assoc)
     assert a.log_increment.tobytes() == b.log_increment.tobytes()
-    assert a.prob.tobytes() == b.prob.tobytes()
     assert uniq.size == 3 and (a.assoc >= 0).any()
 
 

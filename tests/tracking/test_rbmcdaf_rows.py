@@ -6,20 +6,19 @@ import numpy as np
 import pytest
 from rbmcdaf_cases import particle_problem
 
-from crowdscan.tracking import rbmcdaf
 from crowdscan.tracking.rbmcdaf import (
+    GroupProblem,
     ParticleSet,
     RBMCDAFParams,
-    _coherency_rows,
-    _drawn_updates,
-    _pair_terms,
-    _particle_coherency,
-    _update_table,
+    group_step,
     init_particles,
-    rbmcdaf_step,
     sample_associations,
+    sampler,
     update_particles,
 )
+from crowdscan.tracking.rbmcdaf.coherency import coherency_rows, particle_coherency
+from crowdscan.tracking.rbmcdaf.sampler import pair_terms
+from crowdscan.tracking.rbmcdaf.update import drawn_updates, update_table
 
 
 @pytest.mark.parametrize(("n_t", "n_m", "n_u"), [(2, 1, 1), (2, 1, 3), (3, 2, 4), (4, 3, 2),
@@ -29,8 +28,8 @@ from crowdscan.tracking.rbmcdaf import (
 def test_table_of_proposals_matches_the_loop(n_t: int, n_m: int, n_u: int, extra: str,
                                              orders: str,
                                              monkeypatch: pytest.MonkeyPatch) -> None:
-    """The tabulated draws are bit for bit the per-target loop's, with one order for
-    all particles or one per particle."""
+    """The tabulated draws are bit for bit the per-target loop's, with one sequence of
+    the targets for all particles or one per particle."""
     mean, cov, z, R = particle_problem(n_t * 100 + n_m * 10 + n_u, n_u, n_t, n_m)
     pick = np.random.default_rng(2).integers(0, n_u, 30)
     pick[:n_u] = np.arange(n_u)
@@ -43,7 +42,7 @@ def test_table_of_proposals_matches_the_loop(n_t: int, n_m: int, n_u: int, extra
              else np.random.default_rng(1).random((30, n_t)).argsort(axis=1))
     outs = []
     for share in (1e9, 0.0):                         # the table, then the loop
-        monkeypatch.setattr(rbmcdaf, "_TABLE_SHARE", share)
+        monkeypatch.setattr(sampler, "TABLE_SHARE", share)
         for d in (distinct, None):
             outs.append(sample_associations(mean[pick], cov[pick], z, R,
                                             np.random.default_rng(7), gate_chi2=20.0,
@@ -52,7 +51,6 @@ def test_table_of_proposals_matches_the_loop(n_t: int, n_m: int, n_u: int, extra
     for o in outs[1:]:
         assert o.assoc.tobytes() == outs[0].assoc.tobytes()
         assert o.log_increment.tobytes() == outs[0].log_increment.tobytes()
-        assert o.prob.tobytes() == outs[0].prob.tobytes()
     assert (outs[0].assoc >= 0).any() and (outs[0].assoc < 0).any()
 
 
@@ -67,8 +65,8 @@ def test_update_table_is_update_particles(n_t: int, n_m: int, n_u: int) -> None:
     assoc = rng.integers(-1, n_m, (40, n_t))
     ps = ParticleSet(mean[inverse], cov[inverse], np.zeros(40), 0)
     plain = update_particles(ps, assoc, z, R)
-    nu, _, Si, _ = _pair_terms(mean, cov, z, R)
-    tab_m, tab_P = _update_table(mean, cov, nu, Si)
+    nu, _, Si, _ = pair_terms(mean, cov, z, R)
+    tab_m, tab_P = update_table(mean, cov, nu, Si)
     slot = (inverse * (n_t * (n_m + 1)))[:, None] + (np.arange(n_t) * (n_m + 1) + 1) + assoc
     assert tab_m[slot].tobytes() == plain.mean.tobytes()
     assert tab_P[slot].tobytes() == plain.cov.tobytes()
@@ -79,12 +77,12 @@ def test_drawn_updates_are_the_tables_entries(n_t: int, n_m: int, n_u: int) -> N
     """Only the drawn slots, renumbered: the same entries as the whole table, bit for bit."""
     mean, cov, z, R = particle_problem(n_t * n_m + n_u, n_u, n_t, n_m)
     rng = np.random.default_rng(5)
-    nu, _, Si, _ = _pair_terms(mean, cov, z, np.broadcast_to(R, (n_t, n_m, 2, 2)))
+    nu, _, Si, _ = pair_terms(mean, cov, z, np.broadcast_to(R, (n_t, n_m, 2, 2)))
     inverse = rng.integers(0, n_u, 100)
     assoc = rng.integers(-1, n_m, (100, n_t))
     slot = (inverse * (n_t * (n_m + 1)))[:, None] + (np.arange(n_t) * (n_m + 1) + 1) + assoc
-    tab_m, tab_P = _update_table(mean, cov, nu, Si)
-    got_m, got_P, got_slot = _drawn_updates(mean, cov, nu, Si, slot)
+    tab_m, tab_P = update_table(mean, cov, nu, Si)
+    got_m, got_P, got_slot = drawn_updates(mean, cov, nu, Si, slot)
     assert got_m.shape[0] == np.unique(slot).size <= tab_m.shape[0]
     assert got_m[got_slot].tobytes() == tab_m[slot].tobytes()
     assert got_P[got_slot].tobytes() == tab_P[slot].tobytes()
@@ -103,8 +101,8 @@ def test_coherency_rows_are_the_particles_terms() -> None:
     def lc(start: np.ndarray, end: np.ndarray) -> np.ndarray:
         return -np.hypot(*(end - start).T)
 
-    plain = _particle_coherency(anchor, z, base, lc)
-    first, inverse, out = _coherency_rows(anchor, z, base, lc, rows)
+    plain = particle_coherency(anchor, z, base, lc)
+    first, inverse, out = coherency_rows(anchor, z, base, lc, rows)
     assert out[inverse].tobytes() == plain.tobytes()
     assert (rows[first][inverse] == rows).all()
     assert (anchor[first][inverse] == anchor).all()
@@ -113,7 +111,7 @@ def test_coherency_rows_are_the_particles_terms() -> None:
 
 @pytest.mark.parametrize("coherency", [False, True])
 def test_step_on_distinct_rows_equals_every_particle_its_own_row(coherency: bool) -> None:
-    """rbmcdaf_step on the distinct particles is bit for bit the step particle by particle."""
+    """group_step on the distinct particles is bit for bit the step particle by particle."""
     mean = np.array([[0.0, 0.0, 1.0, 0.0], [0.3, 0.0, -1.0, 0.0], [0.1, 0.4, 0.0, -1.0]])
     cov = np.broadcast_to(np.diag([0.02, 0.02, 0.2, 0.2]), (3, 4, 4)).copy()
     params = RBMCDAFParams()
@@ -135,10 +133,10 @@ def test_step_on_distinct_rows_equals_every_particle_its_own_row(coherency: bool
                 every = np.arange(ps.n_particles)
                 ps = ParticleSet(ps.mean, ps.cov, ps.log_weight, ps.stamp_ns, ps.anchor,
                                  (every, every))
-            res = rbmcdaf_step(ps, k * 33_000_000, z, R, q=0.5, rng=rng, params=params,
-                               reference=mean, moments=False,
-                               log_extra=np.zeros((3, z.shape[0])) if coherency else None,
-                               log_coherency=lc if coherency else None)
+            problem = GroupProblem(k * 33_000_000, z, R, 0.5, 0.9, reference=mean,
+                                   log_extra=np.zeros((3, z.shape[0])) if coherency else None,
+                                   log_coherency=lc if coherency else None)
+            res = group_step(ps, problem, params, rng)
             ps = res.particles
             out.append((res.assoc.tobytes(), ps.mean.tobytes(), ps.cov.tobytes(),
                         ps.log_weight.tobytes(), res.ess, res.resampled,
