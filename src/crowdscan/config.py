@@ -4,21 +4,28 @@ Layout (every table optional; a missing key takes the stage's documented
 default; an unknown table or key is a :class:`~crowdscan.errors.ConfigError`
 naming it)::
 
-    [pipeline]                 mode, background method, association, coverage
+    [pipeline]                 PipelineParams: mode, which method each stage uses, coverage
     [background.reference]     crowdscan.background.ReferenceParams
     [background.occupancy]     crowdscan.background.OccupancyParams
     [legs.accumulation]        crowdscan.legs.AccumulationParams
     [legs.clustering]          crowdscan.legs.ClusteringParams
     [segmentation.fuzzy]       crowdscan.segmentation.fuzzy.FuzzyParams
+    [segmentation.threshold]   crowdscan.segmentation.threshold.ThresholdParams
     [fusion]                   crowdscan.fusion.FusionParams
     [tracker]                  crowdscan.tracking.tracker.TrackerParams
     [tracking.rbmcdaf]         crowdscan.tracking.rbmcdaf.RBMCDAFParams
     [tracking.graph]           crowdscan.tracking.graph.GraphParams
+    [registration]             crowdscan.registration.RegistrationParams
     [evaluation]               crowdscan.evaluation.tracking.EvaluationParams
 
+One configuration serves every command: ``track``, ``count``, ``detect``,
+``foreground``, ``register`` and ``evaluate`` each read the tables of the
+stages they run (a ``crowdscan track`` configuration works for ``count``),
+and the choices their options make (``count --method``, ``detect
+--detector``, ``--background``) are ``[pipeline]`` keys.
 :func:`Config.to_dict` gives the *effective* configuration (every value,
-defaults included), which the CLI writes as ``config.toml`` beside every
-result; loading that file back gives the same :class:`Config`.
+defaults included), which every command writes as ``config.toml`` beside its
+results; loading that file back gives the same :class:`Config`.
 """
 
 from __future__ import annotations
@@ -36,7 +43,9 @@ from crowdscan.evaluation.tracking import EvaluationParams
 from crowdscan.fusion import FusionParams
 from crowdscan.legs import AccumulationParams, ClusteringParams
 from crowdscan.params import check, params_from_dict, params_to_dict
+from crowdscan.registration import RegistrationParams
 from crowdscan.segmentation.fuzzy import FuzzyParams
+from crowdscan.segmentation.threshold import ThresholdParams
 from crowdscan.tomlio import load_toml
 from crowdscan.tracking.graph import GraphParams
 from crowdscan.tracking.rbmcdaf import RBMCDAFParams
@@ -56,7 +65,16 @@ class PipelineParams:
         stance-foot detector; ``bodies``: waist height, [R]'s fuzzy segments
         fused over scanners (default ``legs``).
     background : {"reference", "occupancy"}
-        Static/dynamic separation (default ``reference``, [C] §3).
+        Static/dynamic separation (default ``reference``, [C] §3); ``crowdscan
+        count``, ``detect`` and ``foreground`` take it too (``--background``,
+        ``foreground --method``).
+    detector : {"accumulation", "clustering"}
+        Legs mode: [C]'s accumulated distribution (§4.2, default) or the
+        single-frame clustering baseline (§4.1; no region coherency then);
+        ``crowdscan detect --detector``.
+    segmentation : {"fuzzy", "threshold"}
+        Bodies mode: [R]'s fuzzy split tree (§5, default) or the threshold
+        baseline (§4, ``[segmentation.threshold]``); ``crowdscan count --method``.
     association : {"independent", "rbmcdaf"}
         Independent MAP association ([C] §6.2) or RBMC-DAF for close groups
         (§6.3) (default ``rbmcdaf``).
@@ -74,18 +92,19 @@ class PipelineParams:
         Seed of the random generator of stochastic stages (RBMC-DAF).
     range_margin : float
         Foreground returns farther than ``range_max − range_margin`` of their
-        scanner are not given to the detectors, metres (default 0.3; 0 = none
-        dropped).  Near its range limit a scanner returns a surface only now
-        and then, so the background cannot learn it and it flickers as
-        foreground: on the real demo bag (URG-04LX class, 5.6 m) a surface at
-        5.3 m held a false track in 75 % of the frames without the margin and
-        in 9 % with 0.3 m; the simulated 5.6 m room, whose returns stay
-        reliable up to the limit, loses 0.01–0.02 MOTA.  A 30 m scanner loses 1 %
-        of its range.
+        scanner are not given to the detectors of the tracking pipeline,
+        metres (default 0.3; 0 = none dropped): near its range limit a
+        scanner returns a surface only now and then, so the background cannot
+        learn it and it flickers as foreground (0.3: on the real demo bag a
+        wall at 5.3 m of a 5.6 m scanner otherwise held a false track most of
+        the time).  ``crowdscan count``, ``detect`` and ``foreground`` write
+        the background model's foreground as it is and do not apply it.
     """
 
     mode: Mode = "legs"
     background: Literal["reference", "occupancy"] = "reference"
+    detector: Literal["accumulation", "clustering"] = "accumulation"
+    segmentation: Literal["fuzzy", "threshold"] = "fuzzy"
     association: Literal["independent", "rbmcdaf"] = "rbmcdaf"
     coverage_range: float = 15.0
     body_detections: Literal["objects", "segments"] = "objects"
@@ -97,6 +116,10 @@ class PipelineParams:
         check(self.mode in ("legs", "bodies"), f"mode = {self.mode!r}: expected legs or bodies")
         check(self.background in ("reference", "occupancy"),
               f"background = {self.background!r}: expected reference or occupancy")
+        check(self.detector in ("accumulation", "clustering"),
+              f"detector = {self.detector!r}: expected accumulation or clustering")
+        check(self.segmentation in ("fuzzy", "threshold"),
+              f"segmentation = {self.segmentation!r}: expected fuzzy or threshold")
         check(self.association in ("independent", "rbmcdaf"),
               f"association = {self.association!r}: expected independent or rbmcdaf")
         check(self.body_detections in ("objects", "segments"),
@@ -117,10 +140,12 @@ SECTIONS: tuple[tuple[tuple[str, ...], str, type], ...] = (
     (("legs", "accumulation"), "accumulation", AccumulationParams),
     (("legs", "clustering"), "clustering", ClusteringParams),
     (("segmentation", "fuzzy"), "fuzzy", FuzzyParams),
+    (("segmentation", "threshold"), "threshold", ThresholdParams),
     (("fusion",), "fusion", FusionParams),
     (("tracker",), "tracker", TrackerParams),
     (("tracking", "rbmcdaf"), "rbmcdaf", RBMCDAFParams),
     (("tracking", "graph"), "graph", GraphParams),
+    (("registration",), "registration", RegistrationParams),
     (("evaluation",), "evaluation", EvaluationParams),
 )
 
@@ -135,10 +160,12 @@ class Config:
     accumulation: AccumulationParams = field(default_factory=AccumulationParams)
     clustering: ClusteringParams = field(default_factory=ClusteringParams)
     fuzzy: FuzzyParams = field(default_factory=FuzzyParams)
+    threshold: ThresholdParams = field(default_factory=ThresholdParams)
     fusion: FusionParams = field(default_factory=FusionParams)
     tracker: TrackerParams = field(default_factory=TrackerParams)
     rbmcdaf: RBMCDAFParams = field(default_factory=RBMCDAFParams)
     graph: GraphParams = field(default_factory=GraphParams)
+    registration: RegistrationParams = field(default_factory=RegistrationParams)
     evaluation: EvaluationParams = field(default_factory=EvaluationParams)
 
     @staticmethod
@@ -201,9 +228,25 @@ class Config:
         """A copy with some sections replaced (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 
+    def with_section(self, attr: str, **changes: Any) -> Config:
+        """A copy with some values of one section changed (validated).
+
+        ``attr`` is the :class:`Config` attribute, e.g.
+        ``cfg.with_section("threshold", d_max=0.35)``; an unknown section or
+        key, or a value the section refuses, is a :class:`ConfigError` naming
+        the table.
+        """
+        path = next((p for p, a, _ in SECTIONS if a == attr), None)
+        if path is None:
+            raise ConfigError(f"unknown configuration section {attr!r}")
+        table = ".".join(path)
+        try:
+            return self.replace(**{attr: dataclasses.replace(getattr(self, attr), **changes)})
+        except TypeError as err:
+            raise ConfigError(f"[{table}] {err}") from err
+        except ConfigError as err:
+            raise ConfigError(f"[{table}] {err}") from err
+
     def with_pipeline(self, **changes: Any) -> Config:
         """A copy with some ``[pipeline]`` values changed (validated)."""
-        try:
-            return self.replace(pipeline=dataclasses.replace(self.pipeline, **changes))
-        except TypeError as err:
-            raise ConfigError(f"[pipeline] {err}") from err
+        return self.with_section("pipeline", **changes)

@@ -6,16 +6,27 @@ of a recording.  :meth:`Pipeline.step` takes one frame (live scanners or a
 file alike) and returns a :class:`~crowdscan.types.StepResult`;
 :meth:`Pipeline.run` is a loop over it.
 
+The pipeline is wired from three stages that the commands share:
+
+- :class:`ForegroundStage` — the background model and the frame's world
+  points (``crowdscan foreground`` and ``detect`` run it without the range
+  margin);
+- :class:`LegsDetector` — [C]'s accumulated distribution or the clustering
+  baseline (``crowdscan detect``);
+- :class:`BodiesDetector` — segment every scan (fuzzy or threshold), fuse the
+  frame's segmentations (``crowdscan count`` segments every scan as it
+  arrives and fuses every frame with it).
+
 Modes
 -----
 ``legs`` ([C]): foreground returns of every scan → world points →
-:class:`~crowdscan.legs.Accumulator` (stance-foot maxima, ``new`` flags) →
+:class:`LegsDetector` (stance-foot maxima, ``new`` flags) →
 :class:`~crowdscan.tracking.tracker.Tracker` with the accumulator's region
 coherency as ``Z_coherency``.
 
-``bodies`` ([R]): foreground returns of each scan → fuzzy segmentation per
-scanner (per-scanner fuzzy count) → fusion of all scanners into extended
-objects (fused count) → detections with existence ``P(a, b)`` → tracker
+``bodies`` ([R]): foreground returns of each scan → segmentation per scanner
+(per-scanner people count) → fusion of all scanners into extended objects
+(fused count) → detections with existence ``P(a, b)`` → tracker
 (``Z_coherency`` = 1).
 
 Time
@@ -39,18 +50,20 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-from crowdscan.background import ReferenceBackground, make_background
+from crowdscan.background import BackgroundModel, ReferenceBackground, make_background
 from crowdscan.config import Config
 from crowdscan.errors import InputError
-from crowdscan.fusion import fuse, objects_to_detections, segments_to_detections
-from crowdscan.legs import Accumulator
-from crowdscan.segmentation.fuzzy import segment_scan
+from crowdscan.fusion import FusionResult, fuse, objects_to_detections, segments_to_detections
+from crowdscan.legs import Accumulator, cluster_points
+from crowdscan.segmentation import ScanSegmentation, segment_scan, segment_scan_threshold
 from crowdscan.tracking.association import AssociationStrategy, IndependentMAP
-from crowdscan.tracking.likelihood import covered_area
+from crowdscan.tracking.likelihood import Coherency, covered_area
+from crowdscan.tracking.rbmcdaf import RBMCDAF
 from crowdscan.tracking.tracker import Tracker
 from crowdscan.types import (
     NS_PER_S,
@@ -59,6 +72,7 @@ from crowdscan.types import (
     Detections,
     FloatArray,
     Frame,
+    Points,
     Scan,
     Scanner,
     StepResult,
@@ -73,13 +87,186 @@ class _HasFrames(Protocol):
 def make_association(config: Config) -> AssociationStrategy:
     """The association strategy named by ``config.pipeline.association``."""
     if config.pipeline.association == "rbmcdaf":
-        from crowdscan.tracking.rbmcdaf import RBMCDAF
-
         return RBMCDAF(config.rbmcdaf, config.graph,
                        np.random.default_rng(config.pipeline.seed))
     return IndependentMAP()
 
 
+def make_frame_background(config: Config, scanners: Sequence[Scanner]) -> BackgroundModel:
+    """The background model ``config.pipeline.background`` names, with its parameters."""
+    bg = config.pipeline.background
+    return make_background(bg, scanners, config.reference if bg == "reference"
+                           else config.occupancy)
+
+
+# ------------------------------------------------------------------ foreground
+@dataclass(frozen=True, eq=False)
+class FrameForeground:
+    """The foreground of one frame's scans.
+
+    Parameters
+    ----------
+    masks : list of (n_beams,) bool ndarray
+        Per scan of the frame, True for a dynamic return.
+    ranges, mask : (N,) ndarray or None
+        The scans' ranges concatenated and their foreground, when the
+        background judged the whole frame in one pass (``masks`` are then
+        views of ``mask``); ``None`` otherwise.
+    """
+
+    masks: list[BoolArray]
+    ranges: FloatArray | None = None
+    mask: BoolArray | None = None
+
+
+class ForegroundStage:
+    """The background model of a recording's scanners and each frame's world points.
+
+    Parameters
+    ----------
+    config : Config
+        ``[pipeline] background`` and its ``[background.<method>]`` table.
+    scanners : sequence of Scanner
+    range_margin : float
+        Foreground returns farther than ``range_max − range_margin`` are
+        dropped (metres; 0 = none).  The tracking pipeline passes
+        ``config.pipeline.range_margin``; ``crowdscan foreground`` and
+        ``detect`` pass 0 (they write the background model's foreground as
+        it is).
+
+    Attributes
+    ----------
+    model : BackgroundModel
+        The background (for ``learn_from_recording``, ``ready``).
+    """
+
+    def __init__(self, config: Config, scanners: Sequence[Scanner],
+                 range_margin: float = 0.0) -> None:
+        self.scanners = tuple(scanners)
+        self.scanner_index = {s.name: i for i, s in enumerate(self.scanners)}
+        self.model = make_frame_background(config, self.scanners)
+        self.range_margin = range_margin
+        # the scanners of the latest frame judged in one pass, and per beam their
+        # range_max − range_margin
+        self._layout = FrameLayout((), self.scanner_index)
+        self._limits = np.zeros(0)
+
+    def judge(self, scans: Sequence[Scan]) -> FrameForeground:
+        """The foreground of each scan, less the returns within the range margin of the limit."""
+        margin = self.range_margin
+        bg = self.model
+        whole = bg.foreground_frame(scans) if isinstance(bg, ReferenceBackground) else None
+        if whole is None:
+            masks = [bg.foreground(scan) for scan in scans]
+            if margin > 0:
+                # returns at the edge of the range flicker in and out: not people
+                masks = [m & (scan.ranges < scan.scanner.range_max - margin)
+                         for m, scan in zip(masks, scans, strict=True)]
+            return FrameForeground(masks)
+        # all scans at once (the same tests beam by beam): one call each, not one per scan
+        ranges, fg, parts = whole
+        scanners = tuple(scan.scanner for scan in scans)
+        if scanners != self._layout.scanners:
+            self._layout = FrameLayout(scanners, self.scanner_index)
+            self._limits = np.concatenate([np.full(s.n_beams, s.range_max - margin)
+                                           for s in scanners])
+        if margin > 0:
+            fg &= ranges < self._limits
+        return FrameForeground([fg[part] for part in parts], ranges, fg)
+
+    def points(self, frame: Frame, foreground: FrameForeground) -> Points:
+        """The frame's foreground returns in the world frame."""
+        if foreground.ranges is None or foreground.mask is None:
+            return world_points(frame, foreground.masks, self.scanner_index)
+        return self._layout.points(foreground.ranges, foreground.mask)
+
+
+# ------------------------------------------------------------------ detectors
+class LegsDetector:
+    """Legs mode's detector: [C]'s accumulated distribution or the clustering baseline.
+
+    ``config.pipeline.detector`` chooses: ``accumulation`` (:class:`Accumulator`,
+    whose region coherency feeds the tracker) or ``clustering``
+    (:func:`~crowdscan.legs.cluster_points`, one detection per cluster, no
+    coherency).
+    """
+
+    def __init__(self, config: Config) -> None:
+        self.method = config.pipeline.detector
+        self.params = config.accumulation
+        self.clustering = config.clustering
+        self.accumulator = Accumulator(self.params)
+
+    def step(self, points: Points, stamp_ns: int) -> Detections:
+        """The frame's detections."""
+        if self.method == "clustering":
+            return cluster_points(points, stamp_ns, self.clustering)
+        return self.accumulator.step(points, stamp_ns)
+
+    @property
+    def coherency(self) -> Coherency | None:
+        """The accumulator's region coherency ([C] eq. 14), None for clustering."""
+        return self.accumulator.coherency if self.method == "accumulation" else None
+
+    def restart(self) -> None:
+        """Forget the window (after a step back in time)."""
+        self.accumulator = Accumulator(self.params)
+
+
+class BodiesDetector:
+    """Bodies mode's detector: segment every scan, fuse the frame's segmentations ([R] §5–6).
+
+    ``config.pipeline.segmentation`` chooses [R]'s fuzzy split tree or the
+    threshold baseline; :meth:`segment` records each scanner's latest count,
+    :meth:`fuse` is [R] §6 over all scanners, :meth:`detections` what the
+    tracker gets (``[pipeline] body_detections``).
+
+    Attributes
+    ----------
+    scanner_counts : dict of str to (int, float)
+        Per scanner topic, the stamp and people count of its latest scan.
+    fused_count : float or None
+        The fused count of the latest frame given to :meth:`detections`.
+    """
+
+    def __init__(self, config: Config, scanners: Sequence[Scanner]) -> None:
+        self.config = config
+        self.scanners = tuple(scanners)
+        self.scanner_index = {s.name: i for i, s in enumerate(self.scanners)}
+        self.scanner_counts: dict[str, tuple[int, float]] = {}
+        self.fused_count: float | None = None
+
+    def segmentation(self, scan: Scan, mask: BoolArray) -> ScanSegmentation:
+        """The segments of the dynamic returns ``mask`` of one scan (no state changes)."""
+        k = self.scanner_index[scan.scanner.name]
+        if self.config.pipeline.segmentation == "threshold":
+            return segment_scan_threshold(scan, self.config.threshold, mask, k)
+        return segment_scan(scan, self.config.fuzzy, mask, k)
+
+    def segment(self, scan: Scan, mask: BoolArray) -> ScanSegmentation:
+        """:meth:`segmentation`, and the scan's count kept in :attr:`scanner_counts`."""
+        seg = self.segmentation(scan, mask)
+        self.scanner_counts[scan.scanner.name] = (scan.stamp_ns, float(seg.count))
+        return seg
+
+    def fuse(self, segmentations: Sequence[ScanSegmentation]) -> FusionResult:
+        """[R] §6: the extended objects of one frame's segmentations."""
+        return fuse(segmentations, self.scanners, self.config.fusion)
+
+    def detections(self, segmentations: Sequence[ScanSegmentation], stamp_ns: int
+                   ) -> Detections:
+        """The tracker's measurements of one frame: fused objects or single-scanner segments."""
+        p = self.config.pipeline
+        if p.body_detections == "segments":
+            self.fused_count = float(sum(s.count for s in segmentations))
+            return segments_to_detections(segmentations, self.scanners, stamp_ns,
+                                          min_probability=p.min_existence)
+        result = self.fuse(segmentations)
+        self.fused_count = float(result.count)
+        return objects_to_detections(result, stamp_ns, min_probability=p.min_existence)
+
+
+# ------------------------------------------------------------------ pipeline
 class Pipeline:
     """Stream frames of one recording through every stage.
 
@@ -94,8 +281,8 @@ class Pipeline:
     Attributes
     ----------
     scanner_counts : dict of str to (int, float)
-        Bodies mode: per scanner topic, the stamp and fuzzy people count of
-        its latest scan ([R] §5.4); empty in legs mode.
+        Bodies mode: per scanner topic, the stamp and people count of its
+        latest scan ([R] §5.4); empty in legs mode.
     fused_count : float or None
         Bodies mode: [R]'s fused count of the latest frame (sum of object
         probabilities).
@@ -109,37 +296,45 @@ class Pipeline:
         self.scanners = tuple(scanners)
         self.scanner_index = {s.name: i for i, s in enumerate(self.scanners)}
         self.mode = config.pipeline.mode
-        bg = config.pipeline.background
-        self.background = make_background(
-            bg, self.scanners, config.reference if bg == "reference" else config.occupancy)
+        self.foreground = ForegroundStage(config, self.scanners, config.pipeline.range_margin)
+        self.background = self.foreground.model
         self.area = covered_area(self.scanners, config.pipeline.coverage_range)
         self.tracker = Tracker(config.tracker, association or make_association(config),
                                area=self.area)
-        self.accumulator = Accumulator(config.accumulation)
-        self.scanner_counts: dict[str, tuple[int, float]] = {}
-        self.fused_count: float | None = None
+        self.legs = LegsDetector(config)
+        self.bodies = BodiesDetector(config, self.scanners)
         self.restarts = 0
         self._last_ns: int | None = None
-        # the scanners of the latest frame taken in one pass, and per beam their
-        # range_max − range_margin (see _foreground)
-        self._layout = FrameLayout((), self.scanner_index)
-        self._limits = np.zeros(0)
 
     @classmethod
     def from_config(cls, config: Config, scanners: Sequence[Scanner]) -> Pipeline:
         """The pipeline ``config`` describes, for these scanners."""
         return cls(config, scanners)
 
+    @property
+    def accumulator(self) -> Accumulator:
+        """Legs mode's accumulator (its window, density and maxima)."""
+        return self.legs.accumulator
+
+    @property
+    def scanner_counts(self) -> dict[str, tuple[int, float]]:
+        """Bodies mode: per scanner topic, (stamp, people count) of its latest scan."""
+        return self.bodies.scanner_counts
+
+    @property
+    def fused_count(self) -> float | None:
+        """Bodies mode: the fused count of the latest frame."""
+        return self.bodies.fused_count
+
     # ------------------------------------------------------------------ steps
     def step(self, frame: Frame) -> StepResult:
         """Process one frame: the detections and the confirmed tracks at its time."""
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
-        masks, whole = self._foreground(frame.scans)
+        fg = self.foreground.judge(frame.scans)
         t1 = time.perf_counter()
         timings["background"] = t1 - t0
-        points = (world_points(frame, masks, self.scanner_index) if whole is None
-                  else self._layout.points(*whole))
+        points = self.foreground.points(frame, fg)
         t2 = time.perf_counter()
         timings["points"] = t2 - t1
 
@@ -155,12 +350,12 @@ class Pipeline:
         self._last_ns = stamp
 
         if self.mode == "legs":
-            detections = self.accumulator.step(points, stamp)
+            detections = self.legs.step(points, stamp)
             t3 = time.perf_counter()
             timings["detect"] = t3 - t2
-            tracks = self.tracker.step(detections, self.accumulator.coherency, points.xy)
+            tracks = self.tracker.step(detections, self.legs.coherency, points.xy)
         else:
-            detections = self._bodies(frame, masks, timings)
+            detections = self._bodies(frame, fg.masks, timings)
             t3 = time.perf_counter()
             tracks = self.tracker.step(detections)
         timings["track"] = time.perf_counter() - t3
@@ -173,64 +368,24 @@ class Pipeline:
             yield self.step(frame)
 
     # --------------------------------------------------------------- helpers
-    def _foreground(self, scans: Sequence[Scan]) -> tuple[list[BoolArray],
-                                                          tuple[FloatArray, BoolArray] | None]:
-        """The foreground of each scan, less the returns within ``range_margin`` of the limit.
-
-        Also the concatenated ranges and foreground when the background took
-        all scans in one pass (see :meth:`ReferenceBackground.foreground_frame`);
-        the masks are then views of that foreground, and ``self._layout`` is
-        the layout of these scans' scanners.
-        """
-        margin = self.config.pipeline.range_margin
-        bg = self.background
-        whole = bg.foreground_frame(scans) if isinstance(bg, ReferenceBackground) else None
-        if whole is None:
-            masks = [bg.foreground(scan) for scan in scans]
-            if margin > 0:
-                # returns at the edge of the range flicker in and out: not people
-                masks = [m & (scan.ranges < scan.scanner.range_max - margin)
-                         for m, scan in zip(masks, scans, strict=True)]
-            return masks, None
-        # all scans at once (the same tests beam by beam): one call each, not one per scan
-        ranges, fg, parts = whole
-        scanners = tuple(scan.scanner for scan in scans)
-        if scanners != self._layout.scanners:
-            self._layout = FrameLayout(scanners, self.scanner_index)
-            self._limits = np.concatenate([np.full(s.n_beams, s.range_max - margin)
-                                           for s in scanners])
-        if margin > 0:
-            fg &= ranges < self._limits
-        return [fg[part] for part in parts], (ranges, fg)
-
     def _kind(self) -> DetectionKind:
-        return "foot" if self.mode == "legs" else "object"
+        if self.mode == "bodies":
+            return "object"
+        return "foot" if self.legs.method == "accumulation" else "cluster"
 
     def _restart(self) -> None:
-        self.accumulator = Accumulator(self.config.accumulation)
+        self.legs.restart()
         self.tracker.reset()
         self.restarts += 1
 
-    def _bodies(self, frame: Frame, masks: Sequence[np.ndarray],
+    def _bodies(self, frame: Frame, masks: Sequence[BoolArray],
                 timings: dict[str, float]) -> Detections:
-        p = self.config.pipeline
         t0 = time.perf_counter()
-        segs = []
-        for scan, mask in zip(frame.scans, masks, strict=True):  # per scan, not per beam
-            k = self.scanner_index[scan.scanner.name]
-            seg = segment_scan(scan, self.config.fuzzy, mask, k)
-            segs.append(seg)
-            self.scanner_counts[scan.scanner.name] = (scan.stamp_ns, float(seg.count))
+        segs = [self.bodies.segment(scan, mask)
+                for scan, mask in zip(frame.scans, masks, strict=True)]
         t1 = time.perf_counter()
         timings["segment"] = t1 - t0
-        if p.body_detections == "segments":
-            det = segments_to_detections(segs, self.scanners, frame.stamp_ns,
-                                         min_probability=p.min_existence)
-            self.fused_count = float(sum(s.count for s in segs))
-        else:
-            result = fuse(segs, self.scanners, self.config.fusion)
-            self.fused_count = float(result.count)
-            det = objects_to_detections(result, frame.stamp_ns, min_probability=p.min_existence)
+        det = self.bodies.detections(segs, frame.stamp_ns)
         timings["fuse"] = time.perf_counter() - t1
         timings["detect"] = timings["segment"] + timings["fuse"]
         return det

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from crowdscan.demo import DemoParams, DemoResult, run_demo
+from crowdscan.app.demo import DemoParams, DemoResult, run_demo
 from crowdscan.errors import ConfigError, InputError
 
 
@@ -96,6 +96,23 @@ def test_results_feed_plot_and_export(demo: DemoResult, tmp_path: Path) -> None:
     r = runner.invoke(main, ["export", str(res), str(rec), "--mcap", str(tmp_path / "v.mcap")])
     assert r.exit_code == 0, r.output
     assert "/crowdscan/tracks" in r.output and "   210 ×" in r.output
+
+
+def test_results_are_crowdscan_track_s(demo: DemoResult, tmp_path: Path) -> None:
+    """The demo runs `crowdscan track` (the library call): the CLI with its options repeats it."""
+    from crowdscan.cli import main
+
+    for run, extra in (("hall", ["--detections"]), ("lab", [])):
+        res, rec = demo.out_dir / run / "results", demo.out_dir / run / "recording"
+        out = tmp_path / run
+        r = CliRunner().invoke(main, [
+            "track", str(rec / "recording.mcap"), "--scanners", str(rec / "scanners.toml"),
+            "--out", str(out), "--config", str(res / "config.toml"),
+            "--learn", str(rec / "background.mcap"), "--fused-count", "fusion", *extra])
+        assert r.exit_code == 0, r.output
+        for name in ("tracks.csv", "counts.csv", "config.toml", *(
+                ["detections.csv"] if extra else [])):
+            assert (out / name).read_bytes() == (res / name).read_bytes(), (run, name)
 
 
 def test_bad_input(tmp_path: Path) -> None:

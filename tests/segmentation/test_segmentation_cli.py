@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import tomllib
 from pathlib import Path
 
@@ -12,6 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 from crowdscan.cli import main
+from crowdscan.config import Config
 from crowdscan.errors import InputError
 from crowdscan.evaluation.counting import CountEvalParams, count_stats, evaluate_counts
 from crowdscan.io.groundtruth import GroundTruthTable
@@ -35,12 +37,13 @@ def run(*args: str) -> tuple[int, str, str]:
 
 @pytest.fixture(scope="module")
 def counted(lab: Path) -> dict[str, dict]:
-    out = {}
+    out: dict[str, dict] = {"printed": {}}
     for method, extra in (("fuzzy", ()), ("threshold", ("--d-max", "0.35"))):
         code, stdout, stderr = run("count", lab / "sim" / "recording.mcap", "--out",
                                    lab / method, "--method", method, "--config",
                                    lab / "cfg.toml", *extra)
         assert code == 0, stderr
+        out["printed"][method] = stdout
         code, stdout, stderr = run("evaluate-count", lab / method / "counts.csv",
                                    lab / "sim" / "gt.csv", "--start", "4", "--json")
         assert code == 0, stderr
@@ -55,10 +58,18 @@ def test_count_outputs(lab: Path, counted: dict) -> None:
     scans = [r for r in rows if r["scanner"] != "fused"]
     fused = [r for r in rows if r["scanner"] == "fused"]
     cfg = tomllib.loads((d / "config.toml").read_text())
-    assert len(scans) == cfg["scans"] == 625 and len(fused) == cfg["frames"]
+    # the run's facts are printed; config.toml is the effective configuration only
+    facts = re.search(r": (\d+) scans, (\d+) frames by fuzzy;", counted["printed"]["fuzzy"])
+    assert facts is not None, counted["printed"]["fuzzy"]
+    assert len(scans) == int(facts.group(1)) == 625 and len(fused) == int(facts.group(2))
     assert {r["scanner"] for r in scans} == {"/scan_0", "/scan_1"}
     assert cfg["background"]["reference"]["learn_time"] == 3.0
     assert cfg["segmentation"]["fuzzy"]["c"] == 0.3
+    assert cfg["pipeline"]["segmentation"] == "fuzzy"
+    assert Config.load(d / "config.toml") == Config.from_dict(
+        {"background": {"reference": {"learn_time": 3.0}}})
+    thr = Config.load(lab / "threshold" / "config.toml")
+    assert thr.pipeline.segmentation == "threshold" and thr.threshold.d_max == 0.35
     # the learning window gives no foreground: count 0, no error
     assert all(float(r["count"]) == 0.0 for r in scans if float(r["time"]) < 2.9)
     with open(d / "segments.csv") as f:

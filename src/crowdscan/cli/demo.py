@@ -32,25 +32,12 @@ def demo(out_dir: Path, preset: str, duration: float, seed: int, extra_duration:
     Prints a short summary (people, frames, MOTA, IDF1, real-time factor) and
     the path of the self-contained HTML report.
     """
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
-
-    from crowdscan.demo import DemoParams, run_demo
+    from crowdscan.app.demo import DemoParams, run_demo
+    from crowdscan.cli.base import progress_bar
 
     params = DemoParams(preset=preset, duration=duration, seed=seed,
                         extra_duration=extra_duration, learn_from_empty=not learn_in_recording)
-    console = Console(stderr=True)
-    with Progress(TextColumn("{task.description:<16}"), BarColumn(),
-                  TextColumn("{task.percentage:>3.0f} %"), TimeElapsedColumn(), console=console,
-                  transient=True, disable=not console.is_terminal) as bar:
-        tasks: dict[str, TaskID] = {}
-
-        def progress(stage: str, done: int, total: int) -> None:
-            if stage not in tasks:
-                tasks[stage] = bar.add_task(stage, total=total or None)
-            if total:
-                bar.update(tasks[stage], completed=done, total=total)
-
+    with progress_bar() as progress:
         result = run_demo(out_dir, params, progress)
     for line in result.summary_lines():
         click.echo(line)

@@ -25,9 +25,9 @@ def export(results_dir: Path, recording: Path, out: Path, scanners_toml: Path | 
     arrow and an id label.  Open OUT.mcap in Foxglove, or play it with
     `ros2 bag play` and view it in RViz 2 (fixed frame: the recording's).
     """
-    from crowdscan.export import export_mcap
+    from crowdscan.app.recordings import export as run_export
 
-    summary = export_mcap(results_dir, recording, out, scanners_toml=scanners_toml)
+    summary = run_export(results_dir, recording, out, scanners_toml=scanners_toml)
     click.echo(f"wrote {summary.path}")
     for topic, n in summary.messages.items():
         kind = ("visualization_msgs/msg/MarkerArray" if topic == "/crowdscan/tracks"

@@ -55,11 +55,9 @@ def plot(figure: str, results_dir: Path, recording: Path | None, gt: Path | None
     The last five replay the recording through the configured pipeline up to
     --time and draw that stage's state there.
     """
-    from crowdscan.viz.figures import draw_figure
-    from crowdscan.viz.plots import save_png
+    from crowdscan.app.figures import plot as run_plot
 
-    fig = draw_figure(figure, results_dir, recording=recording, gt=gt, time=time_s,
-                      scanners_toml=scanners_toml, every=every, max_dist=max_dist,
-                      learn=learn)
-    save_png(fig, out, dpi=dpi)
-    click.echo(f"wrote {out}")
+    written = run_plot(figure, results_dir, out, recording=recording, gt=gt, time=time_s,
+                       scanners_toml=scanners_toml, every=every, max_dist=max_dist, dpi=dpi,
+                       learn=learn)
+    click.echo(f"wrote {written}")

@@ -21,7 +21,8 @@ from crowdscan.cli.base import handle_errors, main
               show_default=True,
               help="Scans per scanner (from the start) to learn the static background from.")
 @click.option("--config", type=click.Path(path_type=Path), default=None,
-              help="TOML with a [registration] and/or [background.reference] table.")
+              help="Configuration TOML (the layout of config.toml; this command reads "
+                   "[registration] and [background.reference]).")
 def register(recording: Path, initial: Path, out: Path, max_scans: int,
              config: Path | None) -> None:
     """Refine scanner poses by ICP on the static background and a pose-graph adjustment.
@@ -29,37 +30,11 @@ def register(recording: Path, initial: Path, out: Path, max_scans: int,
     The first scanner of the initial file stays where it is; the others move.
     Prints the residual of every pair of scanners.
     """
-    from crowdscan.background import ReferenceParams
-    from crowdscan.io.rosbag import open_recording
-    from crowdscan.io.scanners import load_scanners_toml, write_scanners_toml
-    from crowdscan.params import params_from_dict
-    from crowdscan.registration import RegistrationParams, register_scans
-    from crowdscan.tomlio import load_toml
-    from crowdscan.types import Scan
+    from crowdscan.app.registration import register as run_register
+    from crowdscan.cli.base import load_config
 
-    reg_params, bg_params = RegistrationParams(), ReferenceParams()
-    if config is not None:
-        table = load_toml(config)
-        reg_params = params_from_dict(RegistrationParams, table.get("registration", {}),
-                                      "registration")
-        bg_params = params_from_dict(ReferenceParams,
-                                     table.get("background", {}).get("reference", {}),
-                                     "background.reference")
-    fixed_frame, poses = load_scanners_toml(initial)
-    order = list(poses)
-    with open_recording(recording, scanners_toml=initial) as rec:
-        by_name = {s.name: s for s in rec.scanners}
-        scanners = [by_name[name] for name in order]     # anchor = first of the initial file
-        kept: list[Scan] = []
-        counts = dict.fromkeys(order, 0)
-        for scan in rec.scans():
-            name = scan.scanner.name
-            if counts[name] < max_scans:
-                kept.append(scan)
-                counts[name] += 1
-            if all(c >= max_scans for c in counts.values()):
-                break
-    result = register_scans(scanners, kept, reg_params, bg_params, anchor=0)
+    summary = run_register(load_config(config), recording, initial, out, scans=max_scans)
+    scanners, result = summary.initial, summary.result
     click.echo(f"anchor: {scanners[0].name} (held fixed)")
     click.echo(f"{'pair':<32} {'matched':>7} {'overlap':>8} {'ICP rms':>9} "
                f"{'resid xy':>9} {'resid yaw':>10}  status")
@@ -76,5 +51,4 @@ def register(recording: Path, initial: Path, out: Path, max_scans: int,
         click.echo(f"{s1.name}: x {s1.pose.x:.4f} m, y {s1.pose.y:.4f} m, yaw "
                    f"{math.degrees(s1.pose.yaw):.3f}°  (moved {100 * math.hypot(dx, dy):.1f} cm, "
                    f"{dyaw:+.2f}°)")
-    write_scanners_toml(out, result.scanners, fixed_frame or "world")
-    click.echo(f"wrote {out}")
+    click.echo(f"wrote {summary.out}")

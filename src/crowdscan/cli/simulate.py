@@ -27,32 +27,14 @@ from crowdscan.cli.base import handle_errors, main
 def simulate(preset: str, out_dir: Path, duration: float, seed: int, people: int | None,
              scanners: int | None, scene_file: Path | None, quiet: bool) -> None:
     """Simulate people walking past laser scanners: PRESET is hall, lab, corridor or crowd."""
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
+    from crowdscan.app.recordings import simulate as run_simulate
+    from crowdscan.cli.base import progress_bar
     from crowdscan.errors import ConfigError
-    from crowdscan.simulation import make_scene, run_scene
 
     if not duration > 0:
         raise ConfigError(f"--duration {duration}: must be > 0")
-    scene = make_scene(preset, people=people, scanners=scanners, scene=scene_file)
-    console = Console(stderr=True)
-    with Progress("[progress.description]{task.description}", BarColumn(),
-                  MofNCompleteColumn(), TimeElapsedColumn(), console=console,
-                  disable=quiet, transient=False) as bar:
-        cast = bar.add_task(f"simulating {scene.name}", total=None)
-
-        def on_cast(done: int, total: int) -> None:
-            bar.update(cast, completed=done, total=total)
-
-        sim = run_scene(scene, duration, seed, progress=on_cast)
-        write = bar.add_task(f"writing {out_dir}", total=len(sim.scans))
-
-        def on_write(done: int, total: int) -> None:
-            bar.update(write, completed=done, total=total)
-
-        sim.write(out_dir, progress=on_write)
-    peak = max((s.stop - s.start for _, s in sim.gt.frames()), default=0)
-    console.print(f"{len(sim.scans)} scans of {len(sim.scanners)} scanners, "
-                  f"{len(sim.frames)} frames, up to {peak} people at once → {out_dir}",
-                  soft_wrap=True)
+    with progress_bar(transient=False, disable=quiet) as progress:
+        s = run_simulate(preset, out_dir, duration=duration, seed=seed, people=people,
+                         scanners=scanners, scene=scene_file, progress=progress)
+    click.echo(f"{s.scans} scans of {s.scanners} scanners, {s.frames} frames, up to {s.peak} "
+               f"people at once → {s.out_dir}", err=True)

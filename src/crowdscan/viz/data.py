@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial.distance import cdist
 
 from crowdscan.errors import InputError
 from crowdscan.io.groundtruth import GroundTruthTable
@@ -172,9 +174,6 @@ def count_series(tracks: Trajectories, truth: Trajectories, *, every: int = 50,
     ``tracks`` (as ``crowdscan evaluate`` does); this is a per-frame match
     for [C] Fig. 11/20, not [C]'s whole-life success criterion.
     """
-    from scipy.optimize import linear_sum_assignment
-    from scipy.spatial.distance import cdist
-
     gt_times = truth.times
     frames = np.arange(0, gt_times.size, max(1, every), dtype=np.int64)
     tr_times = tracks.times

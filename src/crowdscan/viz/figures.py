@@ -29,7 +29,7 @@ folder's ``config.toml`` up to ``--time`` and draw the stage's own state
 there (the accumulator's image and density; the background's decisions; a
 polar occupancy model of the first scanner — the pipeline's own when its
 background is ``occupancy``; the frame's segmentation and fusion, see
-:func:`crowdscan.demo.snapshot`).
+:func:`crowdscan.viz.snapshot.snapshot`).
 """
 
 from __future__ import annotations
@@ -37,15 +37,26 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from crowdscan.background import learn_from_recording
+from crowdscan.config import Config
 from crowdscan.errors import InputError
+from crowdscan.evaluation.counting import evaluate_counts
+from crowdscan.evaluation.detection import (
+    DetectionEvalParams,
+    evaluate_detection,
+    read_detections_csv,
+)
+from crowdscan.export import check_frame_stamps
 from crowdscan.io.groundtruth import GroundTruthTable, read_gt_csv
 from crowdscan.io.results import CountTable, read_counts_csv, read_tracks_csv
+from crowdscan.io.rosbag import open_recording
+from crowdscan.pipeline import Pipeline
 from crowdscan.types import NS_PER_S, Scanner
 from crowdscan.viz import plots
 from crowdscan.viz.data import (
@@ -53,6 +64,8 @@ from crowdscan.viz.data import (
     trajectories_from_tracks,
     trajectories_from_truth,
 )
+from crowdscan.viz.snapshot import SideOccupancy, Snapshot, snapshot
+from crowdscan.worldpoints import world_points
 
 FIGURES: dict[str, str] = {
     "scene": "scene with returns, scanners and trajectories by id ([C] Fig. 15)",
@@ -117,10 +130,6 @@ def frame_returns(recording: str | os.PathLike[str], time: float | None,
     ``tracks = (file, stamps_ns)`` the result stamps are checked against the
     frames read (:func:`crowdscan.export.check_frame_stamps`).
     """
-    from crowdscan.export import check_frame_stamps
-    from crowdscan.io.rosbag import open_recording
-    from crowdscan.worldpoints import world_points
-
     with open_recording(recording, scanners_toml=scanners_toml) as rec:
         index = {s.name: i for i, s in enumerate(rec.scanners)}
         start, end = rec.start_ns / NS_PER_S, rec.end_ns / NS_PER_S
@@ -152,7 +161,7 @@ def replay_snapshot(results_dir: Path, recording: str | os.PathLike[str] | None,
                     scanners_toml: str | os.PathLike[str] | None = None,
                     gt: GroundTruthTable | None = None,
                     learn: str | os.PathLike[str] | None = None,
-                    ) -> tuple[Any, tuple[Scanner, ...], float]:
+                    ) -> tuple[Snapshot, tuple[Scanner, ...], float]:
     """Replay ``recording`` through the results' pipeline up to ``time``; the frame's snapshot.
 
     ``learn``: the empty recording the results' reference background was
@@ -160,13 +169,6 @@ def replay_snapshot(results_dir: Path, recording: str | os.PathLike[str] | None,
 
     Returns ``(snapshot, scanners, seconds after the recording's start)``.
     """
-    from crowdscan.background import OccupancyBackground, learn_from_recording
-    from crowdscan.config import Config
-    from crowdscan.demo import snapshot
-    from crowdscan.export import check_frame_stamps
-    from crowdscan.io.rosbag import open_recording
-    from crowdscan.pipeline import Pipeline
-
     config = Config.load(_need(results_dir, "config.toml", figure))
     need = REPLAY_MODE.get(figure)
     if need is not None and config.pipeline.mode != need:
@@ -188,28 +190,38 @@ def replay_snapshot(results_dir: Path, recording: str | os.PathLike[str] | None,
         pipe = Pipeline.from_config(config, rec.scanners)
         if learn is not None:
             learn_from_recording(pipe.background, learn, rec.scanners)
-        occ = None
-        if figure == "occupancy":
-            occ = (pipe.background if isinstance(pipe.background, OccupancyBackground)
-                   else OccupancyBackground(rec.scanners[:1]))
-        first = rec.scanners[0].name
+        side = SideOccupancy.for_pipeline(pipe) if figure == "occupancy" else None
         frame_ns: list[int] = []
-        for frame in rec.frames():
-            res = pipe.step(frame)
+        for res in pipe.run(rec):
+            frame = res.frame
             frame_ns.append(frame.stamp_ns)
-            if occ is not None and occ is not pipe.background:
-                for scan in frame.scans:
-                    if scan.scanner.name == first:
-                        occ.foreground(scan)
+            if side is not None:
+                side.feed(frame)
             if frame.time >= target and (figure != "accumulation"
                                          or bool(res.detections.new.any())):
                 if tracks.is_file():
                     check_frame_stamps(read_tracks_csv(tracks).stamp_ns, np.array(frame_ns),
                                        tracks, recording)
+                occ = side.model if side is not None else None
                 return snapshot(frame, res, pipe, gt, occ), tuple(rec.scanners), \
                     frame.time - start
     raise InputError(f"{recording}: no frame from t = {target - start:.3f} s on "
                      + ("with a newly appeared maximum" if figure == "accumulation" else ""))
+
+
+@dataclass(frozen=True)
+class _Request:
+    """What :func:`draw_figure` was asked for (its options)."""
+
+    figure: str
+    folder: Path
+    recording: str | os.PathLike[str] | None
+    gt: str | os.PathLike[str] | None
+    time: float | None
+    scanners_toml: str | os.PathLike[str] | None
+    every: int
+    max_dist: float
+    learn: str | os.PathLike[str] | None
 
 
 def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
@@ -246,110 +258,131 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
     InputError
         Unknown figure, a needed file missing, a recording that does not match.
     """
-    d = Path(results_dir)
     if figure not in FIGURES:
         raise InputError(f"unknown figure {figure!r} (known: {', '.join(FIGURES)})")
+    req = _Request(figure, Path(results_dir), recording, gt, time, scanners_toml, every,
+                   max_dist, learn)
     if figure in REPLAY_MODE:
-        truth_table = None
-        if figure == "objects":
-            try:
-                truth_table = find_gt(d, gt, recording, figure)
-            except InputError:
-                if gt is not None:
-                    raise
-        snap, scanners_r, t_rel = replay_snapshot(d, recording, time, figure, scanners_toml,
-                                                  truth_table, learn=learn)
-        at = f" at t = {t_rel:.2f} s"
-        if figure == "accumulation":
-            if snap.accumulation is None:
-                raise InputError(f"{recording}: no maximum to centre the view on at "
-                                 f"t = {t_rel:.2f} s")
-            img, den, ext = snap.accumulation
-            return plots.plot_accumulation(image=img, density=den, extent=ext,
-                                           maxima=snap.detections_xy, new=snap.detections_new,
-                                           foreground=snap.foreground,
-                                           title=f"Accumulated distribution{at}")
-        if figure == "static-dynamic":
-            return plots.plot_static_dynamic(xy=snap.returns, static=snap.static,
-                                             scanners=scanners_r,
-                                             title=f"Static and dynamic returns{at}")
-        if figure == "occupancy":
-            if snap.occupancy is None:
-                raise InputError(f"{recording}: the occupancy grid of {scanners_r[0].name} "
-                                 f"is not set up at t = {t_rel:.2f} s (too few scans)")
-            prob, ang, edges, _ = snap.occupancy
-            return plots.plot_occupancy_grid(probability=prob, angles=ang, range_edges=edges,
-                                             title=f"Polar occupancy grid of "
-                                                   f"{scanners_r[0].name}{at}")
-        if figure == "segments":
-            return plots.plot_segments(snap.segments, returns=snap.segment_returns,
-                                       scanners=scanners_r[:1],
-                                       title=f"Fuzzy segments of {scanners_r[0].name}{at}")
-        return plots.plot_objects(snap.objects, points=snap.foreground,
-                                  point_scanner=snap.foreground_scanner, scanners=scanners_r,
-                                  truth=snap.truth_xy, title=f"Fused objects{at}")
-    if figure == "scene":
-        track_table = read_tracks_csv(_need(d, "tracks.csv", figure))
-        tracks = trajectories_from_tracks(track_table)
-        truth = None
-        if gt is not None or (d / "gt.csv").is_file() or recording is not None:
-            try:
-                truth = trajectories_from_truth(find_gt(d, gt, recording, figure))
-            except InputError:
-                if gt is not None:
-                    raise
-        bg = np.zeros((0, 2))
-        fg = np.zeros((0, 2))
-        scanners: tuple[Scanner, ...] = ()
-        title = "Scene"
-        if recording is not None and (d / "config.toml").is_file():
-            # static and moving returns as the configured background model splits them
-            snap, scanners, t_rel = replay_snapshot(d, recording, time, figure, scanners_toml,
-                                                    learn=learn)
-            bg, fg = snap.returns[snap.static], snap.foreground
-            title = f"Scene at t = {t_rel:.2f} s"
-        elif recording is not None:
-            # no configuration to replay: the frame's returns, unsplit
-            bg, scanners, t_frame, start, end = frame_returns(
-                recording, time, scanners_toml, (d / "tracks.csv", track_table.stamp_ns))
-            _check_overlap(d, "tracks.csv", tracks.time, start, end, recording)
-            title = f"Scene at t = {t_frame - start:.2f} s"
-        return plots.plot_scene(background=bg, foreground=fg, scanners=scanners,
-                                tracks=tracks, truth=truth, title=title)
-    if figure == "tracks-count":
-        tracks = trajectories_from_tracks(read_tracks_csv(_need(d, "tracks.csv", figure)))
-        truth = trajectories_from_truth(find_gt(d, gt, recording, figure))
-        _check_times(d, "tracks.csv", tracks.time, truth.time)
-        frames, true, est, cor = count_series(tracks, truth, every=every, max_dist=max_dist)
-        t = truth.times
-        return plots.plot_count_comparison(t[frames] - t[0], true, est, correct=cor,
-                                           what="people", estimated_label="confirmed tracks",
-                                           xlabel="time [s]",
-                                           title="True vs. tracked people ([C] Fig. 20)")
-    if figure == "detections-count":
-        from crowdscan.evaluation.detection import (
-            DetectionEvalParams,
-            evaluate_detection,
-            read_detections_csv,
-        )
+        return _replayed(req)
+    draw = {"scene": _scene, "tracks-count": _tracks_count,
+            "detections-count": _detections_count, "count-error": _count_error,
+            "timings": _timings}[figure]
+    return draw(req)
 
-        dets = read_detections_csv(_need(d, "detections.csv", figure))
-        table = find_gt(d, gt, recording, figure)
-        _check_times(d, "detections.csv", dets.time, table.time)
-        report = evaluate_detection(dets, table, DetectionEvalParams(every=every, start=0.0),
-                                    source=str(d / "detections.csv"))
-        return detection_count_figure(report.per_frame, dets.time,
-                                      float(table.time[0]) if len(table) else 0.0)
-    if figure == "count-error":
-        from crowdscan.evaluation.counting import evaluate_counts
 
-        counts = read_counts_csv(_need(d, "counts.csv", figure))
-        table = find_gt(d, gt, recording, figure)
-        count_report = evaluate_counts(counts, table, source=str(d / "counts.csv"))
-        return count_error_figure(counts, count_report.errors, float(table.time[0]) if len(table)
-                                  else 0.0)
-    # timings
-    f = _need(d, "timings.json", figure)
+def _replayed(req: _Request) -> Figure:
+    """The figures that show a stage's state at one frame (replaying the pipeline)."""
+    figure, recording = req.figure, req.recording
+    truth_table = None
+    if figure == "objects":
+        try:
+            truth_table = find_gt(req.folder, req.gt, recording, figure)
+        except InputError:
+            if req.gt is not None:
+                raise
+    snap, scanners, t_rel = replay_snapshot(req.folder, recording, req.time, figure,
+                                            req.scanners_toml, truth_table, learn=req.learn)
+    at = f" at t = {t_rel:.2f} s"
+    if figure == "accumulation":
+        if snap.accumulation is None:
+            raise InputError(f"{recording}: no maximum to centre the view on at "
+                             f"t = {t_rel:.2f} s")
+        img, den, ext = snap.accumulation
+        return plots.plot_accumulation(image=img, density=den, extent=ext,
+                                       maxima=snap.detections_xy, new=snap.detections_new,
+                                       foreground=snap.foreground,
+                                       title=f"Accumulated distribution{at}")
+    if figure == "static-dynamic":
+        return plots.plot_static_dynamic(xy=snap.returns, static=snap.static, scanners=scanners,
+                                         title=f"Static and dynamic returns{at}")
+    if figure == "occupancy":
+        if snap.occupancy is None:
+            raise InputError(f"{recording}: the occupancy grid of {scanners[0].name} "
+                             f"is not set up at t = {t_rel:.2f} s (too few scans)")
+        prob, ang, edges, _ = snap.occupancy
+        return plots.plot_occupancy_grid(probability=prob, angles=ang, range_edges=edges,
+                                         title=f"Polar occupancy grid of "
+                                               f"{scanners[0].name}{at}")
+    if figure == "segments":
+        return plots.plot_segments(snap.segments, returns=snap.segment_returns,
+                                   scanners=scanners[:1],
+                                   title=f"Fuzzy segments of {scanners[0].name}{at}")
+    return plots.plot_objects(snap.objects, points=snap.foreground,
+                              point_scanner=snap.foreground_scanner, scanners=scanners,
+                              truth=snap.truth_xy, title=f"Fused objects{at}")
+
+
+def _scene(req: _Request) -> Figure:
+    """[C] Fig. 15: returns of one frame, scanners, every trajectory, ground truth."""
+    d, recording = req.folder, req.recording
+    track_table = read_tracks_csv(_need(d, "tracks.csv", req.figure))
+    tracks = trajectories_from_tracks(track_table)
+    truth = None
+    if req.gt is not None or (d / "gt.csv").is_file() or recording is not None:
+        try:
+            truth = trajectories_from_truth(find_gt(d, req.gt, recording, req.figure))
+        except InputError:
+            if req.gt is not None:
+                raise
+    bg = np.zeros((0, 2))
+    fg = np.zeros((0, 2))
+    scanners: tuple[Scanner, ...] = ()
+    title = "Scene"
+    if recording is not None and (d / "config.toml").is_file():
+        # static and moving returns as the configured background model splits them
+        snap, scanners, t_rel = replay_snapshot(d, recording, req.time, req.figure,
+                                                req.scanners_toml, learn=req.learn)
+        bg, fg = snap.returns[snap.static], snap.foreground
+        title = f"Scene at t = {t_rel:.2f} s"
+    elif recording is not None:
+        # no configuration to replay: the frame's returns, unsplit
+        bg, scanners, t_frame, start, end = frame_returns(
+            recording, req.time, req.scanners_toml, (d / "tracks.csv", track_table.stamp_ns))
+        _check_overlap(d, "tracks.csv", tracks.time, start, end, recording)
+        title = f"Scene at t = {t_frame - start:.2f} s"
+    return plots.plot_scene(background=bg, foreground=fg, scanners=scanners,
+                            tracks=tracks, truth=truth, title=title)
+
+
+def _tracks_count(req: _Request) -> Figure:
+    """[C] Fig. 20: true vs. confirmed vs. correctly tracked people."""
+    d = req.folder
+    tracks = trajectories_from_tracks(read_tracks_csv(_need(d, "tracks.csv", req.figure)))
+    truth = trajectories_from_truth(find_gt(d, req.gt, req.recording, req.figure))
+    _check_times(d, "tracks.csv", tracks.time, truth.time)
+    frames, true, est, cor = count_series(tracks, truth, every=req.every, max_dist=req.max_dist)
+    t = truth.times
+    return plots.plot_count_comparison(t[frames] - t[0], true, est, correct=cor,
+                                       what="people", estimated_label="confirmed tracks",
+                                       xlabel="time [s]",
+                                       title="True vs. tracked people ([C] Fig. 20)")
+
+
+def _detections_count(req: _Request) -> Figure:
+    """[C] Fig. 11: true vs. detected people, as ``evaluate-detection`` judges them."""
+    d = req.folder
+    dets = read_detections_csv(_need(d, "detections.csv", req.figure))
+    table = find_gt(d, req.gt, req.recording, req.figure)
+    _check_times(d, "detections.csv", dets.time, table.time)
+    report = evaluate_detection(dets, table, DetectionEvalParams(every=req.every, start=0.0),
+                                source=str(d / "detections.csv"))
+    return detection_count_figure(report.per_frame, dets.time,
+                                  float(table.time[0]) if len(table) else 0.0)
+
+
+def _count_error(req: _Request) -> Figure:
+    """[R] Fig. 5: Δn of every row of ``counts.csv``."""
+    d = req.folder
+    counts = read_counts_csv(_need(d, "counts.csv", req.figure))
+    table = find_gt(d, req.gt, req.recording, req.figure)
+    count_report = evaluate_counts(counts, table, source=str(d / "counts.csv"))
+    return count_error_figure(counts, count_report.errors,
+                              float(table.time[0]) if len(table) else 0.0)
+
+
+def _timings(req: _Request) -> Figure:
+    """Per-stage cost from ``timings.json``."""
+    f = _need(req.folder, "timings.json", req.figure)
     try:
         timings = json.loads(f.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as err:

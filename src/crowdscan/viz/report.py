@@ -144,40 +144,8 @@ def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
     -------
     str
     """
-    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-             f"<title>{html.escape(title)}</title>",
-             '<meta name="viewport" content="width=device-width, initial-scale=1">',
-             f"<style>{_CSS}</style></head><body>",
-             f"<h1>{html.escape(title)}</h1>",
-             f'<p class="summary">{html.escape(summary)}</p>']
-    nav = ['<a href="#sec-metrics">metrics</a>']
-    if figures:
-        nav.append('<a href="#sec-figures">figures</a>')
-    if animation:
-        nav.append('<a href="#sec-animation">animation</a>')
-    if timings:
-        nav.append('<a href="#sec-timings">timings</a>')
-    if config_toml:
-        nav.append('<a href="#sec-config">configuration</a>')
-    parts.append(f"<nav>{''.join(nav)}</nav>")
-    parts.append('<div class="tables"><div>')
-    parts.append('<h2 id="sec-metrics">Metrics</h2>')
-    parts.append(_table(metrics, ("metric", *columns), "metrics"))
-    parts.append("</div>")
-    if details or animation:
-        parts.append("<div>")
-    if details:
-        parts.append('<h2 id="sec-run">Run</h2>')
-        parts.append(_table(details, ("", *columns), "run"))
-    if animation:
-        parts.append('<h2 id="sec-animation">Animation</h2>')
-        parts.append(f'<figure id="fig-animation">{_img(animation, "image/gif", "animation")}'
-                     "<figcaption>Foreground returns (orange) and tracks (coloured by id, "
-                     "with their recent path) over time; grey crosses are the ground truth."
-                     "</figcaption></figure>")
-    if details or animation:
-        parts.append("</div>")
-    parts.append("</div>")
+    parts = [_head(title, summary), _nav(figures, animation, timings, config_toml)]
+    parts += _tables(metrics, details, animation, columns)
     if figures:
         parts.append('<h2 id="sec-figures">Figures</h2><div class="grid">')
         for f in figures:
@@ -196,6 +164,53 @@ def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
                      f'<pre id="config">{html.escape(config_toml)}</pre></details>')
     parts.append("</body></html>")
     return "\n".join(parts)
+
+
+def _head(title: str, summary: str) -> str:
+    """The document's head, the title and the summary line."""
+    return "\n".join(["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+                      f"<title>{html.escape(title)}</title>",
+                      '<meta name="viewport" content="width=device-width, initial-scale=1">',
+                      f"<style>{_CSS}</style></head><body>",
+                      f"<h1>{html.escape(title)}</h1>",
+                      f'<p class="summary">{html.escape(summary)}</p>'])
+
+
+def _nav(figures: Sequence[ReportFigure], animation: bytes | None,
+         timings: Mapping[str, object] | None, config_toml: str) -> str:
+    """Links to the sections the report has."""
+    nav = ['<a href="#sec-metrics">metrics</a>']
+    if figures:
+        nav.append('<a href="#sec-figures">figures</a>')
+    if animation:
+        nav.append('<a href="#sec-animation">animation</a>')
+    if timings:
+        nav.append('<a href="#sec-timings">timings</a>')
+    if config_toml:
+        nav.append('<a href="#sec-config">configuration</a>')
+    return f"<nav>{''.join(nav)}</nav>"
+
+
+def _tables(metrics: Mapping[str, object], details: Mapping[str, object] | None,
+            animation: bytes | None, columns: Sequence[str]) -> list[str]:
+    """The metrics table beside the run facts and the animation."""
+    parts = ['<div class="tables"><div>', '<h2 id="sec-metrics">Metrics</h2>',
+             _table(metrics, ("metric", *columns), "metrics"), "</div>"]
+    if details or animation:
+        parts.append("<div>")
+    if details:
+        parts.append('<h2 id="sec-run">Run</h2>')
+        parts.append(_table(details, ("", *columns), "run"))
+    if animation:
+        parts.append('<h2 id="sec-animation">Animation</h2>')
+        parts.append(f'<figure id="fig-animation">{_img(animation, "image/gif", "animation")}'
+                     "<figcaption>Foreground returns (orange) and tracks (coloured by id, "
+                     "with their recent path) over time; grey crosses are the ground truth."
+                     "</figcaption></figure>")
+    if details or animation:
+        parts.append("</div>")
+    parts.append("</div>")
+    return parts
 
 
 def write_report(path: str | os.PathLike[str], **kwargs: object) -> str:

@@ -1,0 +1,124 @@
+"""``crowdscan foreground`` as a library function: every frame's moving returns.
+
+:func:`foreground` runs the pipeline's
+:class:`~crowdscan.pipeline.ForegroundStage` (without the range margin) over
+every frame and writes ``foreground.npz`` (the points, format in
+``docs/formats.md``), ``foreground.toml`` (what was written: frame and point
+counts) and ``config.toml``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+
+from crowdscan.app.common import Progress, tell
+from crowdscan.background import BackgroundModel, learn_from_recording
+from crowdscan.config import Config
+from crowdscan.errors import InputError, where
+from crowdscan.io.atomic import atomic_write, ensure_dir
+from crowdscan.io.results import write_config_toml
+from crowdscan.io.rosbag import open_recording
+from crowdscan.pipeline import ForegroundStage
+from crowdscan.tomlio import dumps_toml
+from crowdscan.types import Frame, IntArray, Points
+from crowdscan.worldpoints import write_foreground
+
+
+@dataclass(frozen=True)
+class ForegroundSummary:
+    """What :func:`foreground` wrote (also ``foreground.toml``, without ``out_dir``)."""
+
+    out_dir: Path
+    recording: str
+    method: str
+    frames: int
+    ready_frames: int
+    points: int
+    points_per_ready_frame: float
+
+
+class _Collected:
+    """Every frame's points, stamps and readiness, as ``write_foreground`` takes them."""
+
+    def __init__(self, names: list[str]) -> None:
+        self.stamps: list[int] = []
+        self.ready: list[bool] = []
+        self.frames: list[Points] = []
+        self.scan_stamps: list[IntArray] = []
+        self.seen = dict.fromkeys(names, 0)
+
+    def add(self, frame: Frame, masks: list[np.ndarray], points: Points,
+            model: BackgroundModel) -> None:
+        for scan in frame.scans:
+            self.seen[scan.scanner.name] += 1
+        self.frames.append(points)
+        counts = [int(np.count_nonzero(m & np.isfinite(s.ranges)))
+                  for m, s in zip(masks, frame.scans, strict=True)]
+        self.scan_stamps.append(np.repeat(
+            np.array([s.stamp_ns for s in frame.scans], dtype=np.int64),
+            np.array(counts, dtype=np.int64)))
+        self.stamps.append(frame.stamp_ns)
+        self.ready.append(all(model.ready(s.scanner.name) for s in frame.scans)
+                          and bool(frame.scans))
+
+
+def foreground(config: Config, recording: str | PathLike[str], out: str | PathLike[str], *,
+               scanners_toml: str | PathLike[str] | None = None,
+               learn: str | PathLike[str] | None = None,
+               progress: Progress | None = None) -> ForegroundSummary:
+    """Write the moving (foreground) returns of every frame of ``recording``, world frame.
+
+    Parameters
+    ----------
+    config : Config
+        ``[pipeline] background`` and its ``[background.<method>]`` table;
+        written as ``config.toml``.
+    recording : path-like
+    out : path-like
+        Results folder: ``foreground.npz``, ``foreground.toml``, ``config.toml``.
+    scanners_toml : path-like, optional
+    learn : path-like, optional
+        An empty recording to learn the reference background from.
+    progress : callable, optional
+        ``progress("foreground", scans done, scans in the recording)``.
+
+    Raises
+    ------
+    InputError
+        A recording shorter than the learning time, and the errors of
+        :func:`crowdscan.app.track`; nothing is written then.
+    """
+    out_dir = ensure_dir(out)
+    method = config.pipeline.background
+    with open_recording(recording, scanners_toml=scanners_toml) as rec:
+        stage = ForegroundStage(config, rec.scanners)
+        if learn is not None:
+            learn_from_recording(stage.model, learn, rec.scanners)
+        got = _Collected([s.name for s in rec.scanners])
+        total, done = sum(rec.counts.values()), 0
+        for frame in rec.frames():
+            fg = stage.judge(frame.scans)
+            got.add(frame, fg.masks, stage.points(frame, fg), stage.model)
+            done += len(frame.scans)
+            tell(progress, "foreground", done, total)
+        learn_time = (config.reference if method == "reference" else config.occupancy).learn_time
+        for name, n in got.seen.items():
+            if not stage.model.ready(name):
+                raise InputError(f"{where(recording, name)}too few scans to learn a background: "
+                                 f"{n} scans end before the learning time "
+                                 f"({learn_time} s) is over")
+        write_foreground(out_dir / "foreground.npz", [s.name for s in rec.scanners], got.stamps,
+                         got.ready, got.frames, got.scan_stamps)
+    n_points = np.array([len(p) for p in got.frames])
+    r = np.array(got.ready, dtype=bool)
+    summary = ForegroundSummary(out_dir, str(recording), method, len(got.frames), int(r.sum()),
+                                int(n_points.sum()),
+                                float(n_points[r].mean()) if r.any() else 0.0)
+    facts = {k: v for k, v in asdict(summary).items() if k != "out_dir"}
+    atomic_write(out_dir / "foreground.toml", dumps_toml(facts))
+    write_config_toml(out_dir, config.to_dict())
+    return summary

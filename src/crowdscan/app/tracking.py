@@ -1,0 +1,214 @@
+"""``crowdscan track`` as a library function: a recording → a results folder.
+
+:func:`track` streams the recording's frames through one
+:class:`~crowdscan.pipeline.Pipeline` and writes, each file atomically,
+``tracks.csv``, ``counts.csv`` and ``config.toml`` (optionally
+``detections.csv`` and ``timings.json``).  Callers that need more of each
+step — the demo's snapshots, animation frames and baseline counts — pass
+*observers*, called with the pipeline and every :class:`StepResult`: one
+loop, however many consumers.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+from typing import Literal
+
+from crowdscan.app.common import Progress, tell
+from crowdscan.background import learn_from_recording
+from crowdscan.config import Config
+from crowdscan.evaluation.detection import write_detections_csv
+from crowdscan.io.atomic import atomic_write, ensure_dir
+from crowdscan.io.results import FUSED, CountsWriter, TracksWriter, write_config_toml
+from crowdscan.io.rosbag import open_recording
+from crowdscan.pipeline import Pipeline
+from crowdscan.types import Detections, Scanner, StepResult
+
+StepObserver = Callable[[Pipeline, StepResult], None]
+"""``observer(pipeline, result)`` after every step (the pipeline's state is that step's)."""
+
+FusedCount = Literal["tracks", "fusion"]
+"""What the ``fused`` rows of ``counts.csv`` hold in bodies mode (see :func:`track`)."""
+
+
+@dataclass(frozen=True)
+class TrackSummary:
+    """What :func:`track` did.
+
+    Parameters
+    ----------
+    out_dir : Path
+    mode : str
+        ``legs`` or ``bodies``.
+    scanners : tuple of Scanner
+        The recording's scanners (world poses).
+    frames : int
+    track_ids : int
+        Distinct confirmed track ids.
+    pipeline_s : float
+        Wall time inside :meth:`Pipeline.step`, seconds.
+    wall_s : float
+        Wall time of the whole call (reading, writing), seconds.
+    timings_ms : dict of str to float
+        Per-stage wall time per frame, milliseconds (``timings.json``).
+    """
+
+    out_dir: Path
+    mode: str
+    scanners: tuple[Scanner, ...]
+    frames: int
+    track_ids: int
+    pipeline_s: float
+    wall_s: float
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def ms_per_frame(self) -> float:
+        """Wall time per frame, milliseconds (NaN without frames)."""
+        return 1000.0 * self.wall_s / self.frames if self.frames else math.nan
+
+
+class _Results:
+    """The files of one run, written frame by frame; complete or absent."""
+
+    def __init__(self, out_dir: Path, files: contextlib.ExitStack, *, bodies: bool,
+                 detections: bool, fused_count: FusedCount) -> None:
+        self.tracks = files.enter_context(TracksWriter(out_dir / "tracks.csv"))
+        self.counts = files.enter_context(CountsWriter(out_dir / "counts.csv"))
+        self.bodies = bodies
+        self.fused_count = fused_count
+        self.detections: list[Detections] | None = [] if detections else None
+        self.ids: set[int] = set()
+
+    def write(self, pipe: Pipeline, res: StepResult) -> None:
+        stamp = res.frame.stamp_ns
+        self.tracks.write_estimates(stamp, res.tracks)
+        self.ids.update(t.id for t in res.tracks)
+        if self.detections is not None:
+            self.detections.append(res.detections)
+        if not self.bodies:
+            self.counts.write_count(stamp, FUSED, float(len(res.tracks)))
+        elif self.fused_count == "tracks":
+            self.counts.write_count(stamp, FUSED, float(len(res.tracks)))
+            self._scan_counts(pipe, res)
+        else:
+            self._scan_counts(pipe, res)
+            fused = pipe.fused_count
+            self.counts.write_count(stamp, FUSED, math.nan if fused is None else fused)
+
+    def _scan_counts(self, pipe: Pipeline, res: StepResult) -> None:
+        """Each scan's people count ([R] §5.4), stamped with the scan's own time."""
+        for scan in res.frame.scans:
+            got = pipe.scanner_counts.get(scan.scanner.name)
+            if got is not None and got[0] == scan.stamp_ns:
+                self.counts.write_count(scan.stamp_ns, scan.scanner.name, got[1])
+
+
+class _Timings:
+    """Per-stage wall time summed over the frames."""
+
+    def __init__(self) -> None:
+        self.sums: dict[str, float] = {}
+        self.pipeline_s = 0.0
+        self.frames = 0
+
+    def add(self, res: StepResult, step_s: float) -> None:
+        for name, v in res.timings.items():
+            self.sums[name] = self.sums.get(name, 0.0) + v
+        self.pipeline_s += step_s
+        self.frames += 1
+
+    def per_frame_ms(self) -> dict[str, float]:
+        """Mean ms per frame of each stage and ``total`` (bodies: ``detect`` by its parts)."""
+        n = max(self.frames, 1)
+        out = {name: 1000.0 * v / n for name, v in self.sums.items()}
+        if "segment" in out:
+            # bodies mode: "detect" is segment + fuse, shown by its parts
+            out.pop("detect", None)
+        out["total"] = 1000.0 * self.pipeline_s / n
+        return out
+
+
+def track(config: Config, recording: str | PathLike[str], out: str | PathLike[str], *,
+          scanners_toml: str | PathLike[str] | None = None,
+          learn: str | PathLike[str] | None = None, detections: bool = False,
+          fused_count: FusedCount = "tracks", timings: bool = False,
+          observers: Sequence[StepObserver] = (),
+          progress: Progress | None = None) -> TrackSummary:
+    """Track every person in ``recording``; write the results folder ``out``.
+
+    Parameters
+    ----------
+    config : Config
+        The effective configuration (written as ``config.toml``).
+    recording : path-like
+        ROS1 ``.bag``, ROS2 bag folder or ``.mcap``.
+    out : path-like
+        Results folder (created): ``tracks.csv``, ``counts.csv``, ``config.toml``.
+    scanners_toml : path-like, optional
+        Scanner poses (default: the recording's ``/tf_static``, or identity).
+    learn : path-like, optional
+        An empty recording of the same scanners to learn the reference
+        background from (instead of the first ``learn_time`` seconds).
+    detections : bool
+        Also write every frame's detections as ``detections.csv`` (kept in
+        memory until the end).
+    fused_count : {"tracks", "fusion"}
+        Bodies mode: the ``fused`` row of each frame holds the number of
+        confirmed tracks, written before the frame's scan rows (``tracks``,
+        what ``crowdscan track`` writes); or [R]'s fused count ``Σ P(a, b)``,
+        written after them (``fusion``, what the demo evaluates against
+        [R]'s Table 1).  Legs mode: always the number of confirmed tracks.
+    timings : bool
+        Also write ``timings.json`` (``TrackSummary.timings_ms``).
+    observers : sequence of callables
+        ``observer(pipeline, result)`` after every step, in order.
+    progress : callable, optional
+        ``progress("track", scans done, scans in the recording)``.
+
+    Returns
+    -------
+    TrackSummary
+
+    Raises
+    ------
+    InputError, ConfigError
+        A bad recording, poses file or empty recording to learn from; an
+        unwritable output folder.  Nothing is left in ``out`` then.
+    """
+    t_start = time.perf_counter()
+    out_dir = ensure_dir(out)
+    clock = _Timings()
+    with open_recording(recording, scanners_toml=scanners_toml) as rec, \
+            contextlib.ExitStack() as files:
+        pipe = Pipeline.from_config(config, rec.scanners)
+        if learn is not None:
+            learn_from_recording(pipe.background, learn, rec.scanners)
+        results = _Results(out_dir, files, bodies=config.pipeline.mode == "bodies",
+                           detections=detections, fused_count=fused_count)
+        total, done = sum(rec.counts.values()), 0
+        for frame in rec.frames():
+            t0 = time.perf_counter()
+            res = pipe.step(frame)
+            clock.add(res, time.perf_counter() - t0)
+            results.write(pipe, res)
+            for observe in observers:
+                observe(pipe, res)
+            done += len(frame.scans)
+            tell(progress, "track", done, total)
+        if results.detections is not None:
+            write_detections_csv(out_dir / "detections.csv", results.detections)
+        if timings:
+            atomic_write(out_dir / "timings.json",
+                         json.dumps(clock.per_frame_ms(), indent=2) + "\n")
+        write_config_toml(out_dir, config.to_dict())
+    return TrackSummary(out_dir, config.pipeline.mode, tuple(pipe.scanners), clock.frames,
+                        len(results.ids), clock.pipeline_s, time.perf_counter() - t_start,
+                        clock.per_frame_ms())
