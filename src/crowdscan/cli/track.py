@@ -37,13 +37,15 @@ from crowdscan.cli.base import handle_errors, main
                    "scanners instead of the first learn_time seconds.")
 @click.option("--detections", "detections", is_flag=True,
               help="Also write every frame's detections as detections.csv.")
+@click.option("--timings", "timings", is_flag=True,
+              help="Also write timings.json: each stage's wall time per frame (ms).")
 @click.option("--fused-count", "fused_count", type=click.Choice(["tracks", "fusion"]),
               default="tracks", show_default=True,
               help="Bodies mode: the 'fused' rows of counts.csv hold the number of confirmed "
                    "tracks, or [R]'s fused count (as the demo writes them).")
 def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | None,
           config: Path | None, background: str | None, association: str | None,
-          learn: Path | None, detections: bool, fused_count: str) -> None:
+          learn: Path | None, detections: bool, timings: bool, fused_count: str) -> None:
     """Track every person in RECORDING; write tracks.csv, counts.csv and config.toml."""
     from crowdscan.app.tracking import track as run_track
     from crowdscan.cli.base import load_config, progress_bar
@@ -51,7 +53,8 @@ def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | No
     cfg = load_config(config, mode=mode, background=background, association=association)
     with progress_bar() as progress:
         s = run_track(cfg, recording, out, scanners_toml=scanners_toml, learn=learn,
-                      detections=detections, fused_count=fused_count,  # type: ignore[arg-type]
+                      detections=detections, timings=timings,
+                      fused_count=fused_count,  # type: ignore[arg-type]
                       progress=progress)
     rate = f", {s.ms_per_frame:.1f} ms/frame" if s.frames else ""
     click.echo(f"{s.frames} frames, {s.track_ids} tracks ({s.mode} mode){rate} → {s.out_dir}",
