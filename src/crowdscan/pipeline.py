@@ -92,7 +92,7 @@ def make_association(config: Config) -> AssociationStrategy:
     return IndependentMAP()
 
 
-def make_frame_background(config: Config, scanners: Sequence[Scanner]) -> BackgroundModel:
+def configured_background(config: Config, scanners: Sequence[Scanner]) -> BackgroundModel:
     """The background model ``config.pipeline.background`` names, with its parameters."""
     bg = config.pipeline.background
     return make_background(bg, scanners, config.reference if bg == "reference"
@@ -144,7 +144,7 @@ class ForegroundStage:
                  range_margin: float = 0.0) -> None:
         self.scanners = tuple(scanners)
         self.scanner_index = {s.name: i for i, s in enumerate(self.scanners)}
-        self.model = make_frame_background(config, self.scanners)
+        self.model = configured_background(config, self.scanners)
         self.range_margin = range_margin
         # the scanners of the latest frame judged in one pass, and per beam their
         # range_max − range_margin

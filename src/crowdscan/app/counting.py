@@ -25,7 +25,7 @@ from crowdscan.io.atomic import atomic_open, ensure_dir
 from crowdscan.io.frames import FrameAssembler
 from crowdscan.io.results import FUSED, CountsWriter, format_time, write_config_toml
 from crowdscan.io.rosbag import open_recording
-from crowdscan.pipeline import BodiesDetector, make_frame_background
+from crowdscan.pipeline import BodiesDetector, configured_background
 from crowdscan.segmentation import ScanSegmentation
 from crowdscan.types import NS_PER_S, Frame, Scan, Scanner
 
@@ -146,7 +146,7 @@ def count(config: Config, recording: str | PathLike[str], out: str | PathLike[st
             atomic_open(out_dir / "objects.csv") as obj_file:
         seg_file.write(SEGMENTS_HEADER + "\n")
         obj_file.write(OBJECTS_HEADER + "\n")
-        model = make_frame_background(config, rec.scanners)
+        model = configured_background(config, rec.scanners)
         if learn is not None:
             learn_from_recording(model, learn, rec.scanners)
         counter = _Counter(BodiesDetector(config, rec.scanners), counts, seg_file, obj_file)

@@ -93,15 +93,14 @@ class _Results:
         self.ids.update(t.id for t in res.tracks)
         if self.detections is not None:
             self.detections.append(res.detections)
-        if not self.bodies:
-            self.counts.write_count(stamp, FUSED, float(len(res.tracks)))
-        elif self.fused_count == "tracks":
-            self.counts.write_count(stamp, FUSED, float(len(res.tracks)))
-            self._scan_counts(pipe, res)
-        else:
+        if self.bodies and self.fused_count == "fusion":
             self._scan_counts(pipe, res)
             fused = pipe.fused_count
             self.counts.write_count(stamp, FUSED, math.nan if fused is None else fused)
+            return
+        self.counts.write_count(stamp, FUSED, float(len(res.tracks)))
+        if self.bodies:
+            self._scan_counts(pipe, res)
 
     def _scan_counts(self, pipe: Pipeline, res: StepResult) -> None:
         """Each scan's people count ([R] §5.4), stamped with the scan's own time."""
