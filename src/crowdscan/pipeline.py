@@ -33,7 +33,7 @@ Time
 ----
 Frame stamps should increase.  A frame whose stamp is not after the previous
 frame's (duplicate or backward) is handled so that nothing is corrupted: a
-step back by at most ``tracker.backward_tolerance`` (or a duplicate) is
+step back by at most ``tracker.motion.backward_tolerance`` (or a duplicate) is
 **skipped** — the result holds no detections and the current tracks; a
 bigger step back **restarts** the stateful stages (a new accumulator, the
 tracker reset, ids keep counting up; the background models are kept: the
