@@ -15,7 +15,7 @@ from typing import Any
 
 
 def run() -> dict[str, object]:
-    from crowdscan.demo import DemoParams, run_demo
+    from crowdscan.app.demo import DemoParams, run_demo
     from crowdscan.export import export_mcap
     from crowdscan.viz import plots
     from crowdscan.viz.animate import AnimationParams, ScanAnimation
