@@ -251,7 +251,7 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     from crowdscan.io.rosbag import open_recording
     from crowdscan.pipeline import Pipeline
     from crowdscan.segmentation.threshold import ThresholdParams, segment_scan_threshold
-    from crowdscan.simulation import simulate
+    from crowdscan.simulation import simulate, write_simulation
     from crowdscan.tomlio import dumps_toml
     from crowdscan.viz.animate import pick_frames
     from crowdscan.viz.data import trajectories_from_tracks, trajectories_from_truth
@@ -271,7 +271,7 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     sim = simulate(preset, duration=duration, seed=seed,
                    progress=lambda d, t: tell(f"simulate {preset}", d, t))
     rec_dir = ensure_dir(folder / "recording")
-    sim.write(rec_dir)
+    write_simulation(sim, rec_dir)
     simulate_s = time.perf_counter() - t0
 
     config = Config().with_pipeline(mode=sim.mode, seed=seed)

@@ -37,10 +37,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rosbags.typesys import Stores, get_typestore
 
+from crowdscan.colors import id_colors
 from crowdscan.errors import InputError
 from crowdscan.io.frames import FrameAssembler
 from crowdscan.io.results import TrackTable, read_tracks_csv
+from crowdscan.io.rosbag import (
+    LASERSCAN,
+    TF_STATIC,
+    TFMESSAGE,
+    laserscan_message,
+    mcap_writer,
+    open_recording,
+    ros_time,
+    tf_static_message,
+)
 from crowdscan.types import NS_PER_S, Frame
 
 __all__ = ["ExportSummary", "export_mcap", "load_tracks"]
@@ -73,8 +85,6 @@ def load_tracks(results_dir: str | os.PathLike[str]) -> TrackTable:
 
 def _colors(track_ids: np.ndarray) -> dict[int, tuple[float, float, float]]:
     """RGB per track id, the same colour as in the figures (computed once per id)."""
-    from crowdscan.viz.plots import id_colors
-
     ids = np.unique(track_ids)
     rgba = id_colors(ids)
     return {int(i): (float(c[0]), float(c[1]), float(c[2])) for i, c in zip(ids, rgba,
@@ -107,19 +117,6 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
         Missing results or tracks file, a recording that does not match the
         tracks, an unwritable destination.
     """
-    from rosbags.typesys import Stores, get_typestore
-
-    from crowdscan.io.rosbag import (
-        LASERSCAN,
-        TF_STATIC,
-        TFMESSAGE,
-        laserscan_message,
-        mcap_writer,
-        open_recording,
-        ros_time,
-        tf_static_message,
-    )
-
     tracks = load_tracks(results_dir)
     target = Path(out)
     if target.is_dir():

@@ -125,10 +125,10 @@ def test_unknown_scanner_and_bad_params() -> None:
 def test_learn_from_a_separate_empty_recording(tmp_path: Path) -> None:
     from crowdscan.background import learn_from_recording, make_background
     from crowdscan.errors import InputError
-    from crowdscan.simulation import simulate
+    from crowdscan.simulation import simulate, write_simulation
 
     sim = simulate("corridor", duration=1.0, seed=4, people=4)
-    sim.write(tmp_path / "c")
+    write_simulation(sim, tmp_path / "c")
     model = make_background("reference", sim.scanners)
     assert not any(model.ready(s.name) for s in sim.scanners)
     learn_from_recording(model, tmp_path / "c" / "background.mcap", sim.scanners)

@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from crowdscan.cli import main
 from crowdscan.evaluation.detection import read_detections_csv
-from crowdscan.simulation import simulate
+from crowdscan.simulation import simulate, write_simulation
 
 
 @pytest.fixture(scope="module")
@@ -19,11 +19,11 @@ def hall(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A seeded 6 s hall recording, and a 2 s recording of the empty hall to learn from."""
     root = tmp_path_factory.mktemp("legs_hall")
     sim = simulate("hall", duration=6.0, seed=3)
-    sim.write(root / "rec")
+    write_simulation(sim, root / "rec")
     scene = (root / "rec" / "scene.toml").read_text()
     empty = root / "empty_scene.toml"
     empty.write_text(scene.replace('source = "replay"', 'source = "crowd"'))
-    simulate("hall", duration=2.0, seed=4, scene=empty).write(root / "empty")
+    write_simulation(simulate("hall", duration=2.0, seed=4, scene=empty), root / "empty")
     return root
 
 

@@ -20,10 +20,10 @@ from crowdscan.io.results import CountTable
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from crowdscan.simulation import simulate
+    from crowdscan.simulation import simulate, write_simulation
 
     root = tmp_path_factory.mktemp("lab")
-    simulate("lab", duration=25.0, seed=3).write(root / "sim")
+    write_simulation(simulate("lab", duration=25.0, seed=3), root / "sim")
     (root / "cfg.toml").write_text("[background.reference]\nlearn_time = 3.0\n")
     return root
 

@@ -10,7 +10,7 @@ import pytest
 from crowdscan.errors import InputError
 from crowdscan.io.groundtruth import GroundTruthTable, read_gt_csv, write_gt_csv
 from crowdscan.io.rosbag import open_recording
-from crowdscan.simulation import Simulation, load_scene, simulate
+from crowdscan.simulation import Simulation, load_scene, simulate, write_simulation
 from crowdscan.simulation.writer import read_truth
 
 FILES = ("recording.mcap", "scanners.toml", "gt.csv", "scene.toml", "truth.npz")
@@ -25,16 +25,16 @@ def lab_sim() -> Simulation:
 def corridor_dir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Simulation, Path]:
     sim = simulate("corridor", duration=1.5, seed=5, people=6)
     out = tmp_path_factory.mktemp("corridor")
-    sim.write(out)
+    write_simulation(sim, out)
     return sim, out
 
 
 def test_same_seed_gives_byte_identical_folder(tmp_path: Path) -> None:
     for name in ("a", "b"):
-        simulate("lab", duration=2.0, seed=3).write(tmp_path / name)
+        write_simulation(simulate("lab", duration=2.0, seed=3), tmp_path / name)
     for f in FILES:
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
-    simulate("lab", duration=2.0, seed=4).write(tmp_path / "c")
+    write_simulation(simulate("lab", duration=2.0, seed=4), tmp_path / "c")
     assert (tmp_path / "a" / "gt.csv").read_bytes() != (tmp_path / "c" / "gt.csv").read_bytes()
 
 
@@ -94,7 +94,7 @@ def test_hits_agree_with_truth_and_ranges(lab_sim: Simulation, tmp_path: Path) -
             for pid, c in zip(ids.tolist(), counts.tolist(), strict=True):
                 assert sim.gt.hits_per_scanner[rows[(round(t, 9), pid)], k] == c
     assert sim.gt.hits.sum() > 0
-    sim.write(tmp_path)
+    write_simulation(sim, tmp_path)
     truth = read_truth(tmp_path / "truth.npz")
     assert truth["hit_id_0"].dtype == np.int16
     mine = np.stack([h for h, s in zip(sim.hit_id, sim.scanner_index, strict=True) if s == 0])
@@ -162,10 +162,10 @@ def test_bad_gt_csv(tmp_path: Path, text: str, match: str) -> None:
 
 def test_empty_crowd_writes_a_complete_folder(tmp_path: Path) -> None:
     from crowdscan.io.groundtruth import read_gt_csv
-    from crowdscan.simulation import simulate
+    from crowdscan.simulation import simulate, write_simulation
 
     sim = simulate("crowd", duration=1.0, seed=0, people=0)
-    sim.write(tmp_path / "empty")
+    write_simulation(sim, tmp_path / "empty")
     gt = read_gt_csv(tmp_path / "empty" / "gt.csv")
     assert len(gt) == 0 and list(gt.frames()) == []
     assert (tmp_path / "empty" / "recording.mcap").stat().st_size > 0

@@ -23,6 +23,8 @@ from typing import Any, Literal, Protocol, runtime_checkable
 from crowdscan.background.occupancy import OccupancyBackground, OccupancyParams
 from crowdscan.background.reference import ReferenceBackground, ReferenceParams
 from crowdscan.errors import ConfigError, InputError
+from crowdscan.io.rosbag import open_recording
+from crowdscan.params import params_from_dict
 from crowdscan.types import BoolArray, Scan, Scanner
 
 __all__ = [
@@ -69,8 +71,6 @@ def background_params(method: str, table: Mapping[str, Any]) -> ReferenceParams 
     ConfigError
         Unknown or mistyped keys (named with their section).
     """
-    from crowdscan.params import params_from_dict
-
     section = table.get("background", {}).get(method, {})
     if method == "reference":
         return params_from_dict(ReferenceParams, section, "background.reference")
@@ -124,8 +124,6 @@ def learn_from_recording(model: BackgroundModel, path: str | PathLike[str],
         ``model`` is not a reference background, the recordings' scanners
         differ (names or beam counts), or too few scans to learn.
     """
-    from crowdscan.io.rosbag import open_recording
-
     if not isinstance(model, ReferenceBackground):
         raise InputError(f"{path}: learning from an empty recording needs the reference "
                          "background, not the occupancy grid (which adapts by itself)")

@@ -31,7 +31,7 @@ def simulate(preset: str, out_dir: Path, duration: float, seed: int, people: int
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
     from crowdscan.errors import ConfigError
-    from crowdscan.simulation import make_scene, run_scene
+    from crowdscan.simulation import make_scene, run_scene, write_simulation
 
     if not duration > 0:
         raise ConfigError(f"--duration {duration}: must be > 0")
@@ -51,7 +51,7 @@ def simulate(preset: str, out_dir: Path, duration: float, seed: int, people: int
         def on_write(done: int, total: int) -> None:
             bar.update(write, completed=done, total=total)
 
-        sim.write(out_dir, progress=on_write)
+        write_simulation(sim, out_dir, progress=on_write)
     peak = max((s.stop - s.start for _, s in sim.gt.frames()), default=0)
     console.print(f"{len(sim.scans)} scans of {len(sim.scanners)} scanners, "
                   f"{len(sim.frames)} frames, up to {peak} people at once → {out_dir}",

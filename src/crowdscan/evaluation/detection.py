@@ -56,6 +56,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial import ConvexHull, QhullError
 
 from crowdscan.errors import InputError
 from crowdscan.io.atomic import atomic_write
@@ -218,8 +220,6 @@ def central_mask(xy: FloatArray, scanners_xy: FloatArray | None, margin: float) 
     """
     if scanners_xy is None or len(scanners_xy) < 3:
         return np.ones(xy.shape[0], bool)
-    from scipy.spatial import ConvexHull, QhullError
-
     try:
         hull = ConvexHull(scanners_xy)
     except QhullError:  # collinear scanners: no area to speak of
@@ -333,8 +333,6 @@ def _match(det_xy: FloatArray, gt: GroundTruthTable, rows: slice, radius: float
 def _match_one_to_one(det_xy: FloatArray, gt: GroundTruthTable, rows: slice, radius: float
                       ) -> tuple[BoolArray, BoolArray]:
     """(persons cleanly detected, detections matched one-to-one) for one frame."""
-    from scipy.optimize import linear_sum_assignment
-
     n = rows.stop - rows.start
     clean = np.zeros(n, bool)
     matched = np.zeros(det_xy.shape[0], bool)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import tomllib
 from collections.abc import Iterator
 from dataclasses import dataclass
 from os import PathLike
@@ -258,8 +259,6 @@ def _scanner_names(path: Path, n: int) -> tuple[str, ...]:
     toml = path.parent / "scanners.toml"
     if n and toml.is_file():
         try:
-            import tomllib
-
             table = tomllib.loads(toml.read_text(encoding="utf-8"))
             topics = [str(s["topic"]) for s in table.get("scanner", [])]
         except (OSError, ValueError, KeyError, TypeError):

@@ -68,11 +68,15 @@ import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, Self
+from typing import Any, Self
 
 import numpy as np
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
 
 from crowdscan.errors import CrowdscanError, InputError, where
+from crowdscan.io.frames import FrameParams, assemble_frames
 from crowdscan.io.scanners import (
     StaticTransform,
     load_scanners_toml,
@@ -80,9 +84,6 @@ from crowdscan.io.scanners import (
     resolve_poses,
 )
 from crowdscan.types import NS_PER_S, Frame, Scan, Scanner
-
-if TYPE_CHECKING:
-    from crowdscan.io.frames import FrameParams
 
 LASERSCAN = "sensor_msgs/msg/LaserScan"
 TFMESSAGE = "tf2_msgs/msg/TFMessage"
@@ -385,8 +386,6 @@ class Recording:
 
     def frames(self, params: FrameParams | None = None) -> Iterator[Frame]:
         """Assemble :meth:`scans` into frames (:func:`crowdscan.io.frames.assemble_frames`)."""
-        from crowdscan.io.frames import assemble_frames
-
         return assemble_frames(self.scans(), self.scanners, params)
 
     def close(self) -> None:
@@ -580,9 +579,6 @@ def open_recording(
     ConfigError
         A bad scanners TOML file.
     """
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
     if not (reorder_window_s >= 0.0 and math.isfinite(reorder_window_s)):
         raise InputError(f"reorder_window_s = {reorder_window_s}: must be finite and >= 0")
     p = Path(path)
@@ -657,8 +653,6 @@ def mcap_writer(target: Path) -> Iterator[Any]:
     InputError
         An unwritable destination (any ``OSError``, translated).
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
     parent = target.parent if str(target.parent) else Path(".")
     try:
         parent.mkdir(parents=True, exist_ok=True)
@@ -713,8 +707,6 @@ def write_recording(
     InputError
         A scan of an unknown scanner, two scanners with one name, an unwritable destination.
     """
-    from rosbags.typesys import Stores, get_typestore
-
     target = Path(path)
     names = [s.name for s in scanners]
     if len(set(names)) != len(names):

@@ -51,6 +51,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import gaussian_filter
 from scipy.spatial import cKDTree
 
 from crowdscan.errors import ConfigError, InputError
@@ -406,8 +407,6 @@ def dense_density(xy: FloatArray, params: AccumulationParams, n_frames: float,
     origin : (2,) ndarray of int64
         Cell index of ``density[0, 0]``.
     """
-    from scipy.ndimage import gaussian_filter
-
     ij = np.floor(np.asarray(xy, dtype=np.float64) / params.cell).astype(np.int64)
     r = params.radius_cells
     origin = ij.min(axis=0) - r

@@ -1,7 +1,7 @@
 """Simulated crowds seen by N laser scanners, with exact ground truth.
 
-``simulate("hall", duration=60, seed=1)`` runs a preset; ``Simulation.write``
-stores the recording, scanners, scene and ground truth in one folder.
+``simulate("hall", duration=60, seed=1)`` runs a preset; ``write_simulation(sim,
+folder)`` stores the recording, scanners, scene and ground truth in one folder.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from crowdscan.simulation.core import (
 )
 from crowdscan.simulation.presets import PRESETS, preset
 from crowdscan.simulation.scene import Scene, load_scene
+from crowdscan.simulation.writer import write_simulation
 
 __all__ = [
     "NO_RETURN",
@@ -31,6 +32,7 @@ __all__ = [
     "make_scene",
     "run_scene",
     "simulate",
+    "write_simulation",
 ]
 
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from os import PathLike
 from typing import Literal
 
 import numpy as np
 
 from crowdscan.errors import ConfigError
+from crowdscan.io import frames as io_frames
 from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.io.trajectories import Trajectories
 from crowdscan.simulation.bodies import arms, leg_radii, torsos
@@ -78,12 +78,6 @@ class Simulation:
     duration: float = 0.0
     seed: int = 0
 
-    def write(self, out_dir: str | PathLike[str], progress: Progress | None = None) -> None:
-        """Write recording.mcap, scanners.toml, gt.csv, scene.toml, truth.npz to ``out_dir``."""
-        from crowdscan.simulation.writer import write_simulation
-
-        write_simulation(self, out_dir, progress)
-
 
 def scan_stamps(sensor: SensorParams, duration: float) -> IntArray:
     """(n,) stamps in ns of a scanner's sweeps in ``[0, duration)``."""
@@ -112,12 +106,10 @@ def assemble_frames(scans: list[Scan], scanners: tuple[Scanner, ...]) -> list[In
     list of (S,) ndarray of int64
         Per frame, the index into ``scans`` of each scanner's scan (−1: none).
     """
-    from crowdscan.io.frames import assemble_frames as _frames
-
     where = {id(scan): i for i, scan in enumerate(scans)}
     column = {s.name: k for k, s in enumerate(scanners)}
     out = []
-    for frame in _frames(scans, scanners):
+    for frame in io_frames.assemble_frames(scans, scanners):
         row = np.full(len(scanners), -1, np.int64)
         for scan in frame.scans:
             row[column[scan.scanner.name]] = where[id(scan)]

@@ -11,21 +11,21 @@ the same seed gives the same bytes.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import zipfile
 from collections.abc import Iterator
 from os import PathLike
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from crowdscan.io.atomic import atomic_write, ensure_dir
 from crowdscan.io.groundtruth import write_gt_csv
+from crowdscan.io.rosbag import write_recording
+from crowdscan.io.scanners import write_scanners_toml
+from crowdscan.simulation.core import Progress, Simulation, run_scene
 from crowdscan.tomlio import dumps_toml
 from crowdscan.types import Scan
-
-if TYPE_CHECKING:
-    from crowdscan.simulation.core import Progress, Simulation
 
 FIXED_FRAME = "world"
 BACKGROUND_SECONDS = 3.0  # of empty scene: comfortably above the reference's min_scans at 10 Hz
@@ -87,10 +87,6 @@ def background_scans(sim: Simulation) -> list[Scan]:
     background from (``--learn background.mcap``) instead of from a crowd
     that may stand still through the learning window.
     """
-    import dataclasses
-
-    from crowdscan.simulation.core import run_scene
-
     scene = sim.scene
     empty = dataclasses.replace(scene, people=dataclasses.replace(
         scene.people, source="crowd", count=0, min_present=0))
@@ -99,10 +95,10 @@ def background_scans(sim: Simulation) -> list[Scan]:
 
 def write_simulation(sim: Simulation, out_dir: str | PathLike[str],
                      progress: Progress | None = None) -> None:
-    """Write all output files of ``sim`` into ``out_dir`` (created if needed)."""
-    from crowdscan.io.rosbag import write_recording
-    from crowdscan.io.scanners import write_scanners_toml
+    """Write all output files of ``sim`` into ``out_dir`` (created if needed).
 
+    ``progress(done, total)`` is called over the scans as they are written.
+    """
     out = ensure_dir(out_dir)
     total = len(sim.scans)
 

@@ -34,11 +34,11 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
-from matplotlib.colors import Colormap
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 from matplotlib.projections.polar import PolarAxes
 
+from crowdscan.colors import id_colors
 from crowdscan.errors import InputError
 from crowdscan.io.atomic import atomic_write
 from crowdscan.types import BoolArray, ExtendedObject, FloatArray, IntArray, Scanner, Segment
@@ -87,17 +87,6 @@ def figure_png(fig: Figure, dpi: int = 100) -> bytes:
 def save_png(fig: Figure, path: str | os.PathLike[str], dpi: int = 100) -> None:
     """Write ``fig`` as a PNG file atomically (temp file + rename)."""
     atomic_write(path, figure_png(fig, dpi))
-
-
-def id_colors(ids: np.ndarray, cmap: str = "tab20") -> FloatArray:
-    """(K, 4) RGBA colour per id: a stable colour for an id across figures and frames."""
-    from matplotlib import colormaps
-
-    colormap: Colormap = colormaps[cmap]
-    n = getattr(colormap, "N", 20)
-    # multiply by a prime so that consecutive ids (born together) get distant colours
-    out: FloatArray = np.asarray(colormap((np.asarray(ids, np.int64) * 7) % n), np.float64)
-    return out
 
 
 def _equal_axes(ax: Axes, title: str, adjustable: str = "datalim") -> None:
