@@ -382,12 +382,8 @@ def _run(preset: str, duration: float, seed: int, folder: Path, params: DemoPara
     det_per_frame: list[dict[str, Any]] = []
     det_times = np.zeros(0)
     if sim.mode == "legs":
-        from crowdscan.evaluation.detection import (
-            DetectionEvalParams,
-            DetectionTable,
-            evaluate_detection,
-            write_detections_csv,
-        )
+        from crowdscan.evaluation.detection import DetectionEvalParams, evaluate_detection
+        from crowdscan.io.detections import DetectionTable, write_detections_csv
 
         write_detections_csv(res_dir / "detections.csv", dets)
         table = DetectionTable.from_detections(

@@ -10,7 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from crowdscan.cli import main
-from crowdscan.evaluation.detection import read_detections_csv
+from crowdscan.io.detections import read_detections_csv
 from crowdscan.simulation import simulate, write_simulation
 
 

@@ -5,11 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crowdscan.evaluation.detection import (
-    DetectionEvalParams,
-    DetectionTable,
-    evaluate_detection,
-)
+from crowdscan.evaluation.detection import DetectionEvalParams, evaluate_detection
+from crowdscan.io.detections import DetectionTable
 from crowdscan.io.groundtruth import GroundTruthTable
 
 PEOPLE = np.array([[1.0, 2.0], [4.0, -1.0], [-3.0, 0.5]])

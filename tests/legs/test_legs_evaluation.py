@@ -2,20 +2,11 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from crowdscan.errors import InputError
-from crowdscan.evaluation.detection import (
-    DetectionEvalParams,
-    DetectionTable,
-    central_mask,
-    evaluate_detection,
-    read_detections_csv,
-    write_detections_csv,
-)
+from crowdscan.evaluation.detection import DetectionEvalParams, central_mask, evaluate_detection
+from crowdscan.io.detections import DetectionTable
 from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.types import Detections
 
@@ -101,28 +92,6 @@ def test_central_mask() -> None:
     assert central_mask(pts, sq, 2.0).tolist() == [True, False, True, False]
     assert central_mask(pts, None, 2.0).all()
     assert central_mask(pts, sq[:2], 2.0).all()
-
-
-def test_csv_round_trip_and_errors(tmp_path: Path) -> None:
-    frames = det_frames(20)
-    path = tmp_path / "detections.csv"
-    write_detections_csv(path, frames)
-    back = read_detections_csv(path)
-    want = DetectionTable.from_detections(frames)
-    np.testing.assert_allclose(back.time, want.time, atol=1e-9)
-    np.testing.assert_allclose(back.xy, want.xy, atol=1e-6)
-    assert np.array_equal(back.new, want.new)
-    for text, msg in [
-        ("t,x,y\n", "line 1: expected header"),
-        ("time,x,y,intensity,new\n1.0,2.0\n", "line 2: expected 5 columns"),
-        ("time,x,y,intensity,new\n1.0,a,2.0,1,1\n", "line 2: could not convert"),
-        ("time,x,y,intensity,new\n1.0,nan,2.0,1,1\n", "line 2: non-finite"),
-        ("time,x,y,intensity,new\n1.0,1.0,2.0,0,1\n", "line 2: intensity = '0'"),
-        ("time,x,y,intensity,new\n2.0,1,2,1,1\n1.0,1,2,1,1\n", "line 3: time goes backwards"),
-    ]:
-        path.write_text(text)
-        with pytest.raises(InputError, match=msg):
-            read_detections_csv(path)
 
 
 def test_without_feet_the_centres_are_matched() -> None:

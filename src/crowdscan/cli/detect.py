@@ -51,8 +51,8 @@ def detect(recording: Path, out: Path, detector: str, scanners_toml: Path | None
 
     from crowdscan.background import learn_from_recording, make_background
     from crowdscan.errors import InputError
-    from crowdscan.evaluation.detection import write_detections_csv
     from crowdscan.io.atomic import atomic_write, ensure_dir
+    from crowdscan.io.detections import write_detections_csv
     from crowdscan.io.rosbag import open_recording
     from crowdscan.legs import Accumulator, cluster_points
     from crowdscan.params import params_to_dict
@@ -124,8 +124,8 @@ def evaluate_detection(detections: Path, gt: Path, radius: float | None, every: 
         DetectionEvalParams,
         evaluate_detection,
         format_report,
-        read_detections_csv,
     )
+    from crowdscan.io.detections import read_detections_csv
     from crowdscan.io.groundtruth import read_gt_csv
     from crowdscan.io.scanners import load_scanners_toml
 

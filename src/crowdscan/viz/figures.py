@@ -327,11 +327,8 @@ def draw_figure(figure: str, results_dir: str | os.PathLike[str], *,
                                            xlabel="time [s]",
                                            title="True vs. tracked people ([C] Fig. 20)")
     if figure == "detections-count":
-        from crowdscan.evaluation.detection import (
-            DetectionEvalParams,
-            evaluate_detection,
-            read_detections_csv,
-        )
+        from crowdscan.evaluation.detection import DetectionEvalParams, evaluate_detection
+        from crowdscan.io.detections import read_detections_csv
 
         dets = read_detections_csv(_need(d, "detections.csv", figure))
         table = find_gt(d, gt, recording, figure)
