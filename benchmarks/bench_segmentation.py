@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from count_comparison import compare_on_simulation, format_comparison
 from crowdscan.fusion import FusionParams, fuse
 from crowdscan.segmentation import FuzzyParams, ThresholdParams, segment_scan
 from crowdscan.segmentation.threshold import segment_scan_threshold
@@ -120,7 +121,6 @@ def run() -> dict[str, object]:
 
 def table(seeds: list[int]) -> dict[str, object]:
     """[R] Table 1 on 130 s ``lab`` simulations of the given seeds."""
-    from crowdscan.evaluation.counting import compare_on_simulation, format_comparison
     from crowdscan.simulation import simulate
 
     out: dict[str, object] = {}

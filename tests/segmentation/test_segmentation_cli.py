@@ -150,7 +150,8 @@ def test_evaluate_counts_exact() -> None:
 
 def test_table1_shape_on_short_lab() -> None:
     """[R] Table 1 in miniature: fuzzy has the lowest var(Δn) per scanner and fused."""
-    from crowdscan.evaluation.counting import compare_on_simulation
+    from segbench import compare_on_simulation
+
     from crowdscan.fusion import FusionParams
     from crowdscan.segmentation import FuzzyParams
     from crowdscan.simulation import simulate

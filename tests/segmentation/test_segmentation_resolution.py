@@ -15,12 +15,12 @@ import math
 
 import numpy as np
 import pytest
+from segbench import compare_on_simulation
 
 from crowdscan.errors import InputError
 from crowdscan.evaluation.counting import (
     CountEvalParams,
     beam_weights,
-    compare_on_simulation,
     evaluate_counts,
     present,
 )

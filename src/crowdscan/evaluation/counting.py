@@ -18,7 +18,7 @@ at 4.5 m — less than that is a sliver no segmentation can call a person.
 ``min_hits`` is a count of beams *at the reference resolution* (0.25°): what
 makes a sliver is the angle it spans, not the number of beams.  When the
 scanners' resolutions are known (``resolutions``; ``evaluate-count
---recording``; always in :func:`compare_on_simulation`), one return of a
+--recording``; always in ``benchmarks/count_comparison.py``), one return of a
 scanner of resolution ``φ`` weighs ``w = φ / φ_ref`` reference beams and a
 person is present with ``hits · w ≥ min_hits``: returns spanning at least
 ``min_hits · φ_ref`` = 1.25° (5 returns at 0.25°, 4 at 0.33°, 3 at 0.5°, 2 at
@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -52,11 +52,6 @@ from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.io.results import CountTable
 from crowdscan.params import check
 from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray
-
-if TYPE_CHECKING:
-    from crowdscan.fusion import FusionParams, FusionResult
-    from crowdscan.segmentation.fuzzy import FuzzyParams, ScanSegmentation
-    from crowdscan.simulation import Simulation
 
 FUSED = "fused"
 
@@ -319,171 +314,4 @@ def format_count_report(report: CountReport) -> str:
     for name, s in report.stats.items():
         lines.append(f"{name:<16} {s.rows:>7d} {s.mean_abs:>9.3f} {s.var:>9.3f} {s.bias:>+9.3f} "
                      f"{100 * s.share_ok:>8.1f}%")
-    return "\n".join(lines)
-
-
-# --- [R] Table 1 on a simulation (per-return truth instead of a background) ---
-
-def _pair_separated(seg: ScanSegmentation, hit: IntArray, a: int, b: int) -> bool:
-    """Does the scanner's most probable segmentation keep persons ``a`` and ``b`` apart?
-
-    Each person's returns go to the node of highest ``P`` among the nodes that
-    contain any of them; the pair is separated when neither node holds returns
-    of the other person.
-    """
-    who = hit[seg.beams]
-    for me, other in ((a, b), (b, a)):
-        mine = np.flatnonzero(who == me)
-        if mine.size == 0:
-            continue
-        holds = (seg.start[:, None] <= mine[None, :]) & (mine[None, :] < seg.stop[:, None])
-        cand = np.flatnonzero(holds.any(axis=1))
-        if cand.size == 0:
-            continue
-        best = cand[np.argmax(seg.probability[cand])]
-        if np.any(who[seg.start[best]:seg.stop[best]] == other):
-            return False
-    return True
-
-
-def _pair_resolved(result: FusionResult, xy_a: FloatArray, xy_b: FloatArray,
-                   radius: float) -> bool:
-    """Fused mass of at least 0.5 near each of the two people (nearer to them than the other)."""
-    if not len(result):
-        return False
-    c, p = result.centers, result.probability
-    da, db = np.hypot(*(c - xy_a).T), np.hypot(*(c - xy_b).T)
-    mass_a = p[(da < radius) & (da < db)].sum()
-    mass_b = p[(db < radius) & (db < da)].sum()
-    return bool(mass_a >= 0.5 and mass_b >= 0.5)
-
-
-def compare_on_simulation(sim: Simulation, *, fuzzy: FuzzyParams, fusion: FusionParams,
-                          d_max: Sequence[float] = (0.35, 0.25, 0.20), min_hits: int = 5,
-                          close: float = 0.8, resolve_radius: float = 0.3
-                          ) -> dict[str, Any]:
-    """[R] Table 1 on a simulation: fuzzy vs threshold, per scanner and fused.
-
-    The simulation's per-return truth (``hit_id ≥ 0``) stands in for the
-    background model, so that the comparison judges the segmentation alone.
-
-    Parameters
-    ----------
-    sim : Simulation
-    fuzzy : FuzzyParams
-    fusion : FusionParams
-    d_max : sequence of float
-        Threshold baselines to run (``φ_max`` and the size model as the
-        defaults of :class:`~crowdscan.segmentation.threshold.ThresholdParams`
-        with ``l_min, l_max, δ_l`` taken from ``fuzzy``).
-    min_hits : int
-        Truth as in :func:`evaluate_counts`, in reference beams (0.25°): the
-        scanners' resolutions are known here, so a coarser scanner needs fewer
-        returns (see the module docstring).
-    close : float
-        Two people are a *close pair* in a frame when their centres are less
-        than this apart (metres) and both have ``min_hits`` returns from each
-        scanner.
-    resolve_radius : float
-        See :func:`_pair_resolved`.
-
-    Returns
-    -------
-    dict
-        ``table``: method → scanner → :meth:`CountStats.as_dict`;
-        ``close_pairs``: frames with a close pair, how many of them no single
-        scanner separates (in its fuzzy segmentation's most probable nodes),
-        and how many of those the fuzzy fusion resolves;
-        ``scans``, ``frames``.
-    """
-    from crowdscan.fusion import fuse
-    from crowdscan.segmentation.fuzzy import segment_scan
-    from crowdscan.segmentation.threshold import ThresholdParams, segment_scan_threshold
-
-    gt = sim.gt
-    ft = gt.frame_times
-    starts = np.searchsorted(gt.time, ft)
-    stops = np.r_[starts[1:], len(gt)].astype(np.int64)
-    scanner_of = sim.scanner_index
-    stamps = np.array([s.stamp_ns for s in sim.scans], dtype=np.int64)
-    methods: dict[str, Any] = {"fuzzy": fuzzy}
-    for d in d_max:
-        methods[f"threshold d_max={d:.2f}"] = ThresholdParams(
-            d_max=d, l_min=fuzzy.l_min, l_max=fuzzy.l_max, delta_l=fuzzy.delta_l,
-            beam_width=fuzzy.beam_width)
-    frames = [f for f in sim.frames if (f >= 0).any()]
-    frame_stamps = np.array([max(int(stamps[j]) for j in f if j >= 0) for f in frames],
-                            dtype=np.int64)
-    weights = beam_weights([sc.resolution for sc in sim.scanners],
-                           CountEvalParams().reference_resolution)
-    fused_truth = true_counts(gt, frame_stamps, None, min_hits, 0.25, weights)
-    seen_by_all = np.ones(len(gt), dtype=bool)
-    for k in range(len(sim.scanners)):
-        seen_by_all &= present(gt, k, min_hits, weights)
-    table: dict[str, dict[str, Any]] = {}
-    fuzzy_segs: list[ScanSegmentation] = []
-    fuzzy_fused: list[FusionResult] = []
-    for name, params in methods.items():
-        segs: list[ScanSegmentation] = []
-        for i, scan in enumerate(sim.scans):
-            mask = sim.hit_id[i] >= 0
-            k = int(scanner_of[i])
-            segs.append(segment_scan(scan, params, mask, k) if name == "fuzzy"
-                        else segment_scan_threshold(scan, params, mask, k))
-        row: dict[str, Any] = {}
-        for k, sc in enumerate(sim.scanners):
-            idx = np.flatnonzero(scanner_of == k)
-            truth = true_counts(gt, stamps[idx], k, min_hits, 0.25, weights)
-            row[sc.name] = count_stats(np.array([segs[i].count for i in idx]) - truth).as_dict()
-        results = [fuse([segs[j] for j in f if j >= 0], sim.scanners, fusion) for f in frames]
-        row[FUSED] = count_stats(np.array([r.count for r in results]) - fused_truth).as_dict()
-        table[name] = row
-        if name == "fuzzy":
-            fuzzy_segs, fuzzy_fused = segs, results
-    # close pairs that no single scanner separates, resolved by fusion
-    n_close = n_unseparated = n_resolved = 0
-    gt_frame = np.clip(np.searchsorted(ft, frame_stamps / NS_PER_S), 0, max(ft.size - 1, 0))
-    for fi, f in enumerate(frames):
-        if ft.size == 0 or np.any(f < 0):
-            continue
-        j = int(gt_frame[fi])
-        if j > 0 and abs(ft[j - 1] - frame_stamps[fi] / NS_PER_S) < abs(
-                ft[j] - frame_stamps[fi] / NS_PER_S):
-            j -= 1
-        rows = np.arange(starts[j], stops[j])
-        both = rows[seen_by_all[rows]]
-        if both.size < 2:
-            continue
-        xy = np.stack((gt.x[both], gt.y[both]), axis=1)
-        dist = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
-        pairs = np.argwhere(np.triu(dist < close, 1))
-        if pairs.size == 0:
-            continue
-        n_close += 1
-        found = False
-        for a, b in pairs:
-            ida, idb = int(gt.person_id[both[a]]), int(gt.person_id[both[b]])
-            if any(_pair_separated(fuzzy_segs[int(s)], sim.hit_id[int(s)], ida, idb) for s in f):
-                continue
-            found = True
-            if _pair_resolved(fuzzy_fused[fi], xy[a], xy[b], resolve_radius):
-                n_resolved += 1
-                break
-        n_unseparated += int(found)
-    return {"table": table, "scans": len(sim.scans), "frames": len(frames),
-            "min_hits": min_hits,
-            "close_pairs": {"frames_with_close_pair": n_close,
-                            "not_separated_by_any_scanner": n_unseparated,
-                            "resolved_by_fusion": n_resolved, "close": close}}
-
-
-def format_comparison(result: Mapping[str, Any]) -> str:
-    """The comparison as a Markdown table (for docs/results.md)."""
-    table = result["table"]
-    scanners = list(next(iter(table.values())))
-    lines = ["| method | " + " | ".join(f"{s} mean\\|Δn\\| | {s} var(Δn)" for s in scanners)
-             + " |", "|---|" + "---:|---:|" * len(scanners)]
-    for name, row in table.items():
-        cells = " | ".join(f"{row[s]['mean_abs']:.3f} | {row[s]['var']:.3f}" for s in scanners)
-        lines.append(f"| {name} | {cells} |")
     return "\n".join(lines)
