@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +22,8 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 NS_PER_S = 1_000_000_000
+
+_ArrayT = TypeVar("_ArrayT", bound=NDArray[Any])
 
 
 def _frozen_array(
@@ -67,6 +69,12 @@ def _given_or_ones(value: object | None, dtype: type, name: str, n: int) -> NDAr
     ones.fill(1)   # np.ones is a Python-level empty + copyto: twice the cost on short arrays
     ones.setflags(write=False)
     return ones
+
+
+def read_only(array: _ArrayT) -> _ArrayT:
+    """``array``, made read-only in place (for arrays a noun's maker just built)."""
+    array.setflags(write=False)
+    return array
 
 
 def _set(obj: object, name: str, value: object) -> None:
@@ -286,7 +294,7 @@ class Points:
         return int(self.xy.shape[0])
 
     @classmethod
-    def _owned(cls, xy: FloatArray, scanner_index: IntArray, beam: IntArray) -> Points:
+    def adopt(cls, xy: FloatArray, scanner_index: IntArray, beam: IntArray) -> Points:
         """Points from fresh arrays nobody else holds, already of the right dtypes and shapes.
 
         No copies and no checks (the caller guarantees them): for the per-frame
@@ -454,8 +462,8 @@ class Detections:
         return detections
 
     @classmethod
-    def _owned(cls, stamp_ns: int, xy: FloatArray, sigma: float, new: BoolArray,
-               intensity: FloatArray, kind: DetectionKind) -> Detections:
+    def adopt(cls, stamp_ns: int, xy: FloatArray, sigma: float, new: BoolArray,
+              intensity: FloatArray, kind: DetectionKind) -> Detections:
         """:meth:`build` from fresh arrays nobody else holds, of the right dtypes and shapes.
 
         No copies and no checks (the caller guarantees finite ``xy`` of shape

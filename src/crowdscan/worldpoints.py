@@ -102,7 +102,7 @@ def _to_world(local: FloatArray, rotations: Sequence[FloatArray], counts: Sequen
     xy += np.repeat(translations, counts, axis=0)
     if not np.isfinite(xy).all():   # finite ranges can still overflow
         raise InputError("points.xy: contains non-finite coordinates")
-    return Points._owned(xy, np.repeat(index, counts), beam)
+    return Points.adopt(xy, np.repeat(index, counts), beam)
 
 
 class FrameLayout:

@@ -99,5 +99,5 @@ def test_scanner_directions_and_owned_points() -> None:
                                               axis=-1).tobytes()
     assert not s.directions.flags.writeable and s.directions is s.directions
     xy, k, b = np.zeros((2, 2)), np.zeros(2, np.int64), np.arange(2, dtype=np.int64)
-    p = Points._owned(xy, k, b)
+    p = Points.adopt(xy, k, b)
     assert p.xy is xy and len(p) == 2 and not (xy.flags.writeable or b.flags.writeable)

@@ -11,9 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from io_helpers import make_scanner, make_scans
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
 
 from conftest import WriteFn
-from crowdscan.io.rosbag import LASERSCAN, _Raw, normalize_ranges, open_recording
+from crowdscan.io.rosbag import LASERSCAN, RawLaserScan, normalize_ranges, open_recording
 from crowdscan.types import ScannerPose
 
 
@@ -50,10 +52,11 @@ def test_person_bag_custom_type_is_not_a_problem(person_bag: Path) -> None:
         assert math.degrees(s.fov) == pytest.approx(244 * 0.3515625, abs=1e-3)
         n = sum(1 for _ in rec.scans())
         assert n == 7170
-        # the reader registered the custom type from the bag's connection
-        conn = next(c for c in rec._reader.connections if c.topic == "/ground_truth_people_tracks")
-        raw = next(iter(rec._reader.messages(connections=[conn])))[2]
-        person = rec._reader.deserialize(raw, conn.msgtype)
+    # the bag carries the custom type's definition: rosbags reads it from the connection
+    with AnyReader([person_bag], default_typestore=get_typestore(Stores.LATEST)) as reader:
+        conn = next(c for c in reader.connections if c.topic == "/ground_truth_people_tracks")
+        raw = next(iter(reader.messages(connections=[conn])))[2]
+        person = reader.deserialize(raw, conn.msgtype)
         assert math.isfinite(person.pose.position.x)
 
 
@@ -61,12 +64,11 @@ def test_raw_decoder_matches_rosbags_deserialiser(demo_bag: Path, write_mcap: Wr
     scanner = make_scanner(frame_id="odd_len_id")  # odd length exercises CDR padding
     path = write_mcap([scanner], make_scans(scanner, 3))
     for bag, cdr in ((demo_bag, False), (path, True)):
-        with open_recording(bag) as rec:
-            reader = rec._reader
+        with AnyReader([bag], default_typestore=get_typestore(Stores.LATEST)) as reader:
             conns = [c for c in reader.connections if c.msgtype == LASERSCAN]
             for i, (conn, _, raw) in enumerate(reader.messages(connections=conns)):
                 msg = reader.deserialize(raw, conn.msgtype)
-                fast = _Raw(raw, cdr)
+                fast = RawLaserScan(raw, cdr)
                 assert fast.frame_id(raw) == msg.header.frame_id
                 assert fast.stamp_ns == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
                 assert np.array_equal(fast.ranges(raw), msg.ranges, equal_nan=True)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from crowdscan.simulation.bodies import Torsos, arms
-from crowdscan.simulation.core import MIXED, STATIC, _mixed_pixels, run_scene
+from crowdscan.simulation.core import run_scene
 from crowdscan.simulation.scene import (
     FloorParams,
     PeopleParams,
@@ -14,6 +14,7 @@ from crowdscan.simulation.scene import (
     SensorParams,
     WallParams,
 )
+from crowdscan.simulation.sensor import MIXED, STATIC, mixed_pixels
 
 
 def test_arms_swing_in_opposition_and_hang_still_when_standing() -> None:
@@ -57,12 +58,12 @@ def test_mixed_pixels_lie_between_near_and_far() -> None:
     sensor = SensorParams(mixed_pixel=1.0, mixed_jump=0.3)
     r = np.array([5.0, 5.0, 2.0, 2.0, 2.0, 5.0, 5.0, np.inf, np.inf])
     hit = np.array([STATIC, STATIC, 3, 3, 3, STATIC, STATIC, -2, -2])
-    out, h = _mixed_pixels(r, hit, sensor, np.random.default_rng(0))
+    out, h = mixed_pixels(r, hit, sensor, np.random.default_rng(0))
     assert h.tolist() == [STATIC, MIXED, 3, 3, 3, MIXED, STATIC, -2, -2]
     assert 2.0 < out[1] < 5.0 and 2.0 < out[5] < 5.0
     assert (out[[0, 2, 3, 4, 6]] == r[[0, 2, 3, 4, 6]]).all()
     # never with an infinite far side, never without an edge
-    none, h0 = _mixed_pixels(r, hit, SensorParams(mixed_pixel=0.0), np.random.default_rng(0))
+    none, h0 = mixed_pixels(r, hit, SensorParams(mixed_pixel=0.0), np.random.default_rng(0))
     assert (h0 == hit).all() and np.array_equal(none, r)
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from crowdscan.simulation.core import NO_RETURN, STATIC, run_scene
+from crowdscan.simulation.core import run_scene
 from crowdscan.simulation.raycast import (
     beam_directions,
     cast_circles,
@@ -21,6 +21,7 @@ from crowdscan.simulation.scene import (
     SensorParams,
     WallParams,
 )
+from crowdscan.simulation.sensor import NO_RETURN, STATIC
 
 O = np.zeros(2)
 

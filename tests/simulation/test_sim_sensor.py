@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crowdscan.simulation.core import NO_RETURN, STATIC, _measure, run_scene, scan_stamps
+from crowdscan.simulation.core import run_scene
 from crowdscan.simulation.scene import (
     FloorParams,
     PeopleParams,
@@ -13,12 +13,13 @@ from crowdscan.simulation.scene import (
     SensorParams,
     WallParams,
 )
+from crowdscan.simulation.sensor import NO_RETURN, STATIC, measure, scan_stamps
 
 
 def test_noise_mean_and_sigma_over_many_beams() -> None:
     sensor = SensorParams(noise_sigma=0.015, quantum=0.001, dropout=0.0, range_max=30.0)
     true = np.full(200_000, 7.3)
-    r, hit = _measure(true, np.zeros(true.shape[0], np.int64), sensor, np.random.default_rng(1))
+    r, hit = measure(true, np.zeros(true.shape[0], np.int64), sensor, np.random.default_rng(1))
     err = r - true
     # mean within 4 standard errors, σ within 1 % (+ the mm quantisation's q²/12)
     assert abs(err.mean()) < 4 * 0.015 / np.sqrt(true.size)
@@ -36,7 +37,7 @@ def test_dropout_rate_and_range_limits() -> None:
                            np.full(n, 0.2)))
     hit = np.concatenate((np.full(n, 3), np.full(n, STATIC), np.full(n, NO_RETURN),
                           np.full(n, 4)))
-    r, h = _measure(true, hit, sensor, np.random.default_rng(2))
+    r, h = measure(true, hit, sensor, np.random.default_rng(2))
     near = r[:n]
     assert np.isnan(near).mean() == pytest.approx(0.05, abs=0.004)
     assert (near[~np.isnan(near)] == 5.0).all()

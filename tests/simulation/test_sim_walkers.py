@@ -8,7 +8,7 @@ import pytest
 from crowdscan.simulation.motion import Motion
 from crowdscan.simulation.presets import corridor, crowd
 from crowdscan.simulation.scene import FloorParams, PeopleParams, Scene, SensorParams
-from crowdscan.simulation.walkers import SocialForceParams, _groups, crowd_motion
+from crowdscan.simulation.walkers import SocialForceParams, assign_groups, crowd_motion
 
 
 def _pair_distances(m: Motion) -> np.ndarray:
@@ -37,7 +37,7 @@ def test_nobody_overlaps_or_leaves_the_floor(crowd_run: tuple[Scene, Motion]) ->
 def test_groups_walk_side_by_side(crowd_run: tuple[Scene, Motion]) -> None:
     _, m = crowd_run
     # re-derive the group assignment the model used (first draw of the same generator)
-    group = _groups(60, 0.3, np.random.default_rng(1))
+    group = assign_groups(60, 0.3, np.random.default_rng(1))
     heads = m.headings()
     dist, along = [], []
     for g in np.unique(group):

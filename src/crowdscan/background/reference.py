@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from crowdscan.background._states import scanner_state
+from crowdscan.background.states import scanner_state
 from crowdscan.errors import InputError, where
 from crowdscan.params import check
 from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray, Scan, Scanner

@@ -117,13 +117,25 @@ _STAMP_LE = struct.Struct("<iI")
 _STAMP_BE = struct.Struct(">iI")
 
 
-class _Raw:
+class RawLaserScan:
     """A LaserScan decoded from its serialised bytes without building a message object.
 
     The layout is fixed (header, 7 float32, float32[] ranges, float32[]
     intensities), so the ranges are a zero-copy ``np.frombuffer`` view once
-    the frame_id string's length is known.  Tested against the rosbags
-    deserialiser.
+    the frame_id string's length is known: the reader's fast path, tested
+    against the rosbags deserialiser.
+
+    Parameters
+    ----------
+    raw : bytes or memoryview
+        The serialised message.
+    cdr : bool
+        ROS2 CDR (either endianness); False for ROS1.
+
+    Raises
+    ------
+    struct.error
+        A message shorter than its fields say.
     """
 
     __slots__ = (
@@ -286,7 +298,7 @@ class Recording:
 
     def _decode(self, scanner: Scanner, index: int, bagtime: int, raw: bytes) -> Scan:
         try:
-            msg = _Raw(raw, self._cdr)
+            msg = RawLaserScan(raw, self._cdr)
         except (struct.error, IndexError, UnicodeError) as err:
             raise InputError(f"{where(self.path, scanner.name, index)}malformed LaserScan "
                              f"message ({len(raw)} bytes): {err}") from err
@@ -501,7 +513,7 @@ def _first_scanner(reader: Any, cdr: bool, path: Path, topic: str,
         raise InputError(f"{where(path, topic)}has no messages")
     raw = first[2]
     try:
-        msg = _Raw(raw, cdr)
+        msg = RawLaserScan(raw, cdr)
     except (struct.error, IndexError, UnicodeError) as err:
         raise InputError(f"{where(path, topic, 0)}malformed LaserScan message: {err}") from err
     ctx = where(path, topic, 0)

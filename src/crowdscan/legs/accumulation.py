@@ -873,7 +873,7 @@ class Accumulator:
         new = self._novelty(xy, now)
         intensity = np.minimum(np.maximum(density / p.saturation, p.floor), 1.0)
         # the arrays are fresh and of the right dtypes: no copies, no checks
-        return Detections._owned(now, xy, p.sigma, new, intensity, "foot")
+        return Detections.adopt(now, xy, p.sigma, new, intensity, "foot")
 
     def _novelty(self, xy: FloatArray, now: int) -> BoolArray:
         """Dwell test of :meth:`step`: which of the (M, 2) maxima are reported now."""

@@ -33,16 +33,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from crowdscan.geometry import transform_points
 from crowdscan.params import check
-from crowdscan.types import FloatArray, IntArray, Scan, Scanner, Segment
-
-_A = TypeVar("_A", bound=NDArray[Any])
+from crowdscan.types import FloatArray, IntArray, Scan, Scanner, Segment, read_only
 
 
 @dataclass(frozen=True)
@@ -224,11 +221,6 @@ def path_strength(mu: ArrayLike) -> float:
     return float(m.min()) if m.size else 1.0
 
 
-def _frozen(a: _A) -> _A:
-    a.setflags(write=False)
-    return a
-
-
 @dataclass(frozen=True, eq=False)
 class ScanSegmentation:
     """The segments of one scan (split-tree nodes, or threshold segments) as arrays.
@@ -309,7 +301,7 @@ class ScanSegmentation:
         if cached is None:
             local = np.stack((self.ranges * np.cos(self.angles),
                               self.ranges * np.sin(self.angles)), axis=-1)
-            cached = _frozen(transform_points(scanner.pose, local))
+            cached = read_only(transform_points(scanner.pose, local))
             self._world[key] = cached
         return cached
 
@@ -347,11 +339,11 @@ class ScanSegmentation:
 
 
 def _empty_float() -> FloatArray:
-    return _frozen(np.zeros(0, dtype=np.float64))
+    return read_only(np.zeros(0, dtype=np.float64))
 
 
 def _empty_int() -> IntArray:
-    return _frozen(np.zeros(0, dtype=np.int64))
+    return read_only(np.zeros(0, dtype=np.int64))
 
 
 def empty_segmentation(method: str, scanner_index: int, stamp_ns: int) -> ScanSegmentation:
@@ -558,10 +550,10 @@ def fuzzy_segmentation(ranges: ArrayLike, angles: ArrayLike, resolution: float,
         n_seg[link] = s[link] + rel.T @ s
         n_ped[link] = s[link] * pp[link] + rel.T @ (s * pp)
     return ScanSegmentation(
-        "fuzzy", scanner_index, int(stamp_ns), _frozen(b.copy()), _frozen(r.copy()),
-        _frozen(a.copy()), _frozen(start), _frozen(stop), _frozen(s), _frozen(width),
-        _frozen(pp), _frozen(p_cv), _frozen(prob), _frozen(parent), _frozen(n_seg),
-        _frozen(n_ped), float(n_ped[0]))
+        "fuzzy", scanner_index, int(stamp_ns), read_only(b.copy()), read_only(r.copy()),
+        read_only(a.copy()), read_only(start), read_only(stop), read_only(s), read_only(width),
+        read_only(pp), read_only(p_cv), read_only(prob), read_only(parent), read_only(n_seg),
+        read_only(n_ped), float(n_ped[0]))
 
 
 def scan_returns(scan: Scan, mask: ArrayLike | None = None

@@ -19,13 +19,12 @@ from numpy.typing import ArrayLike
 from crowdscan.params import check
 from crowdscan.segmentation.fuzzy import (
     ScanSegmentation,
-    _frozen,
     empty_segmentation,
     node_widths,
     pedestrian_probability,
     scan_returns,
 )
-from crowdscan.types import Scan
+from crowdscan.types import Scan, read_only
 
 
 @dataclass(frozen=True)
@@ -113,11 +112,11 @@ def threshold_segmentation(ranges: ArrayLike, angles: ArrayLike, resolution: flo
     passes = ((width >= params.l_min) & (width <= params.l_max)).astype(np.float64)
     ones = np.ones(n)
     return ScanSegmentation(
-        "threshold", scanner_index, int(stamp_ns), _frozen(b.copy()), _frozen(r.copy()),
-        _frozen(a.copy()), _frozen(start), _frozen(stop), _frozen(ones), _frozen(width),
-        _frozen(pedestrian_probability(width, params.l_min, params.l_max, params.delta_l)),
-        _frozen(ones.copy()), _frozen(passes), _frozen(np.full(n, -1, dtype=np.int64)),
-        _frozen(ones.copy()), _frozen(passes.copy()), float(passes.sum()))
+        "threshold", scanner_index, int(stamp_ns), read_only(b.copy()), read_only(r.copy()),
+        read_only(a.copy()), read_only(start), read_only(stop), read_only(ones), read_only(width),
+        read_only(pedestrian_probability(width, params.l_min, params.l_max, params.delta_l)),
+        read_only(ones.copy()), read_only(passes), read_only(np.full(n, -1, dtype=np.int64)),
+        read_only(ones.copy()), read_only(passes.copy()), float(passes.sum()))
 
 
 def segment_scan_threshold(scan: Scan, params: ThresholdParams, mask: ArrayLike | None = None,

@@ -9,16 +9,10 @@ from __future__ import annotations
 from os import PathLike
 
 from crowdscan.errors import ConfigError
-from crowdscan.simulation.core import (
-    NO_RETURN,
-    STATIC,
-    Progress,
-    Simulation,
-    assemble_frames,
-    run_scene,
-)
+from crowdscan.simulation.core import Progress, Simulation, assemble_frames, run_scene
 from crowdscan.simulation.presets import PRESETS, preset
 from crowdscan.simulation.scene import Scene, load_scene
+from crowdscan.simulation.sensor import NO_RETURN, STATIC
 from crowdscan.simulation.writer import write_simulation
 
 __all__ = [

@@ -151,7 +151,7 @@ def _place(scene: Scene, group: IntArray, rng: np.random.Generator,
     return pos
 
 
-def _groups(n: int, fraction: float, rng: np.random.Generator) -> IntArray:
+def assign_groups(n: int, fraction: float, rng: np.random.Generator) -> IntArray:
     """Group index per person: a share ``fraction`` of people in groups of 2–3."""
     group = np.full(n, -1, np.int64)
     gid = 0
@@ -220,7 +220,7 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
         empty = np.zeros((times.shape[0], 0, 2))
         return Motion(times, np.zeros(0, np.int64), empty, empty.copy(),
                       np.zeros((times.shape[0], 0), bool))
-    group = _groups(n, people.group_fraction, rng)
+    group = assign_groups(n, people.group_fraction, rng)
     n_groups = int(group.max()) + 1
     pos = _place(scene, group, rng, p)
     # slot offsets: members spread across the group's heading, shoulder to shoulder
