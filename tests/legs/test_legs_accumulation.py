@@ -6,16 +6,9 @@ import numpy as np
 import pytest
 
 from crowdscan.errors import ConfigError, InputError
-from crowdscan.legs import accumulation
-from crowdscan.legs.accumulation import (
-    AccumulationParams,
-    Accumulator,
-    _row_pairs,
-    cell_keys,
-    decode_keys,
-    dense_density,
-    key_pairs,
-)
+from crowdscan.legs import accumulation, cells
+from crowdscan.legs.accumulation import AccumulationParams, Accumulator, dense_density
+from crowdscan.legs.cells import cell_keys
 from crowdscan.types import Points
 
 PERIOD_NS = 33_333_333  # 30 Hz
@@ -253,16 +246,6 @@ def test_intensity_and_coherency() -> None:
     assert acc.coherency(np.zeros((0, 2)), np.zeros((0, 2))).shape == (0,)
 
 
-def test_keys_round_trip() -> None:
-    rng = np.random.default_rng(8)
-    xy = rng.uniform(-1e5, 1e5, (1000, 2))
-    ij = np.floor(xy / 0.01).astype(np.int64)
-    assert np.array_equal(decode_keys(cell_keys(xy, 0.01)), ij)
-    # keys sort like (ix, iy) pairs
-    order = np.argsort(cell_keys(xy, 0.01))
-    assert np.array_equal(ij[order], ij[np.lexsort((ij[:, 1], ij[:, 0]))])
-
-
 def test_inputs_not_modified() -> None:
     xy = np.array([[0.0, 0.0], [0.01, 0.0]])
     p = pts(xy)
@@ -272,47 +255,6 @@ def test_inputs_not_modified() -> None:
     q = np.array([[0.0, 0.0]])
     acc.intensity_at(q)
     assert np.array_equal(q, [[0.0, 0.0]]) and np.array_equal(p.xy, xy)
-
-
-def test_key_pairs_equal_brute_force() -> None:
-    rng = np.random.default_rng(9)
-    ij = rng.integers(-20, 20, (300, 2))
-    keys = np.unique(cell_keys((ij + 0.5) * 0.02, 0.02))
-    q = keys[rng.choice(keys.size, 40, replace=False)]
-    qi, cj, d2 = key_pairs(q, keys, 3)
-    got = set(zip(qi.tolist(), cj.tolist(), d2.tolist(), strict=True))
-    a, b = decode_keys(q), decode_keys(keys)
-    diff = a[:, None, :] - b[None, :, :]
-    want = {(i, j, int((diff[i, j] ** 2).sum()))
-            for i, j in zip(*np.nonzero(np.abs(diff).max(axis=2) <= 3), strict=True)}
-    assert got == want
-
-
-@pytest.mark.parametrize(("nx", "ny", "n", "by_rows"), [(40, 80, 100, False), (4, 600, 400, True)])
-def test_key_pairs_band_and_row_searches_agree(nx: int, ny: int, n: int, by_rows: bool,
-                                               monkeypatch: pytest.MonkeyPatch) -> None:
-    """Band search (sparse cells) and row search (cells lined up along y) agree.
-
-    Both give the same pairs, and each query's pairs in ascending ``cj``: what
-    makes the per-query sums add their terms in one order.
-    """
-    rng = np.random.default_rng(10)
-    ij = np.stack((rng.integers(0, nx, n), rng.integers(0, ny, n)), axis=1)
-    keys = np.unique(cell_keys((ij + 0.5) * 0.02, 0.02))
-    q = np.concatenate((keys[rng.choice(keys.size, 30, replace=False)],
-                        cell_keys(np.array([[0.5, 0.5], [-3.0, 1.0]]), 0.02)))
-    calls = []
-    monkeypatch.setattr(accumulation, "_row_pairs",
-                        lambda *a: calls.append(1) or _row_pairs(*a))
-    for r in (0, 2, 6):
-        got = key_pairs(q, keys, r)
-        want = _row_pairs(q, keys, r)
-        for qi, cj, d2 in (got, want):
-            order = np.lexsort((cj, qi))
-            assert np.array_equal(order, np.argsort(qi, kind="stable"))  # cj ascending per query
-            assert set(zip(qi.tolist(), cj.tolist(), d2.tolist(), strict=True)) == set(
-                zip(want[0].tolist(), want[1].tolist(), want[2].tolist(), strict=True))
-    assert len(calls) == (3 if by_rows else 0)  # the path meant was taken
 
 
 def test_accumulator_band_and_row_searches_agree(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -332,7 +274,7 @@ def test_accumulator_band_and_row_searches_agree(monkeypatch: pytest.MonkeyPatch
     got = []
     # band search with and without the row table, row search
     for limit, table in ((10**9, 8), (10**9, -10**9), (0, 8)):
-        monkeypatch.setattr(accumulation, "_BAND_LIMIT", limit)
+        monkeypatch.setattr(cells, "BAND_LIMIT", limit)
         monkeypatch.setattr(accumulation, "_ROW_TABLE_LIMIT", table)
         acc = Accumulator()
         got.append([(d.xy.tobytes(), d.new.tobytes(), d.intensity.tobytes(),

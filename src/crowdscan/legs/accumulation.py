@@ -55,21 +55,24 @@ from scipy.ndimage import gaussian_filter
 from scipy.spatial import cKDTree
 
 from crowdscan.errors import ConfigError, InputError
+from crowdscan.legs.cells import (
+    MASK,
+    OFFSET,
+    SHIFT,
+    band_pairs,
+    cell_indices,
+    cell_keys,
+    decode_keys,
+    distinct_sorted,
+    key_pairs,
+    row_pairs,
+    run_bounds,
+    run_counts,
+)
+from crowdscan.legs.dwell import DwellTest
 from crowdscan.params import check
 from crowdscan.types import NS_PER_S, BoolArray, Detections, FloatArray, IntArray, Points
 
-#: cell indices are offset by this before packing two of them into one int64 key
-_OFFSET = 1 << 30
-_SHIFT = 31
-_MASK = (1 << _SHIFT) - 1
-#: key_pairs searches row by row when its bands hold more cells than this
-#: many times the square neighbourhoods: a band costs ~10 ns per cell, the
-#: row search ~0.5 µs per query and row whatever the layout (measured: the
-#: band search is 3–6× cheaper up to ~4.5×, and slows down past that as its
-#: arrays outgrow malloc's small-block threshold)
-_BAND_LIMIT = 4
-#: an anchor's first time once it has been reported: never ripe for the dwell test
-_REPORTED = np.iinfo(np.int64).max
 #: the accumulator finds bands by a table of each row's first cell (one gather
 #: per band end, no binary search) while the window's rows span at most this
 #: many times its cells (plus a few thousand): the table costs O(span) a frame
@@ -198,192 +201,6 @@ def _check_window(window: float, period: float) -> None:
             f"window = {window} s is shorter than one frame period ({period:.6g} s)")
 
 
-def _pack(ij: IntArray) -> IntArray:
-    """(N, 2) integer indices → sortable int64 keys (no range check)."""
-    k = ij.astype(np.int64, copy=False) + _OFFSET
-    out: IntArray = (k[:, 0] << _SHIFT) + k[:, 1]
-    return out
-
-
-def _distinct(s: IntArray) -> IntArray:
-    """Distinct values of the sorted ``s`` (``np.unique`` of sorted keys, by one comparison).
-
-    numpy ≥ 2.3 answers ``np.unique`` with a hash table and a sort of the
-    result, several times slower on the few hundred keys of one frame.
-    """
-    first = np.empty(s.size, dtype=bool)
-    first[:1] = True
-    np.not_equal(s[1:], s[:-1], out=first[1:])
-    out: IntArray = s[first]
-    return out
-
-
-def _runs(s: IntArray) -> tuple[IntArray, IntArray]:
-    """Distinct values of the sorted ``s`` and how many times each occurs.
-
-    The run lengths are the differences of :func:`_run_bounds` (``np.diff``
-    and ``np.unique`` cost more than the whole sort here).
-    """
-    bounds = _run_bounds(s)
-    starts = bounds[:-1]
-    counts: IntArray = bounds[1:] - starts
-    return s[starts], counts
-
-
-def _run_bounds(s: IntArray) -> IntArray:
-    """Where each run of equal values of the sorted ``s`` starts, and ``s.size``.
-
-    One ``nonzero`` of the comparison of neighbours padded with a boundary at
-    both ends.
-    """
-    n = s.size
-    edge = np.empty(n + 1, dtype=bool)
-    edge[:1] = True
-    edge[n:] = True
-    np.not_equal(s[1:], s[:-1], out=edge[1:n])
-    bounds: IntArray = edge.nonzero()[0]
-    return bounds
-
-
-def key_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArray, IntArray]:
-    """All pairs (query cell, occupied cell) within Chebyshev distance ``r`` cells.
-
-    Keys sort like ``(ix, iy)``, so the occupied cells of rows ``ix − r … ix + r``
-    are one contiguous run of ``keys`` (the query's *band*): two binary
-    searches per query find it, and the band's cells with ``|iy − iy_q| ≤ r``
-    are the pairs — no tree to build.  When the bands hold many more cells
-    than the square (cells lined up along ``y``: a wall left in the
-    foreground), each of the ``2r + 1`` rows is searched on its own instead
-    (:func:`_row_pairs`); both give the same pairs in the same order per query.
-
-    Parameters
-    ----------
-    qkeys : (Q,) ndarray of int64
-        Query cells (packed keys).
-    keys : (M,) ndarray of int64
-        Occupied cells, sorted.
-    r : int
-        Half-width of the square neighbourhood, cells.
-
-    Returns
-    -------
-    qi, cj : (P,) ndarray of int64
-        Index into ``qkeys`` and into ``keys`` of every pair.  Each query's
-        pairs appear in ascending ``cj`` (key order), so sums over a query's
-        pairs (``np.bincount(qi, weights=…)``) add their terms in one fixed
-        order whichever way the pairs were found.
-    d2 : (P,) ndarray of int64
-        Squared distance between the two cells, in cells².
-    """
-    pairs = _band_pairs(qkeys >> _SHIFT, qkeys & _MASK, keys >> _SHIFT, keys & _MASK, r)
-    if pairs is None:
-        return _row_pairs(qkeys, keys, r)
-    qi, cj, dx, dyr = pairs
-    dy = dyr - r
-    d2: IntArray = dx * dx + dy * dy
-    return qi, cj, d2
-
-
-def _band_pairs(qx: IntArray, qy: IntArray, rows: IntArray, cols: IntArray, r: int,
-                row_start: tuple[IntArray, int] | None = None,
-                ) -> tuple[IntArray, IntArray, IntArray, IntArray] | None:
-    """The band search of :func:`key_pairs`; None when the bands are crowded.
-
-    ``qx`` and ``qy`` are the query cells' ``ix`` and ``iy``, ``rows`` and
-    ``cols`` the occupied cells' (all offset, as packed; the accumulator keeps
-    the occupied cells' per window, and :meth:`Accumulator.pixel_intensity`
-    has its queries' unpacked).  ``row_start``, when
-    given, is ``(start, base)``: ``start[t]`` the number of cells in rows
-    below ``base + t`` for ``t`` in ``0 … rows[-1] − base + 1``, which gives
-    the bands' ends by one gather (indices clipped: rows beyond the table's
-    ends start at 0 or at the end); else they are binary searches.  Returns
-    ``qi, cj`` and each pair's ``dx`` and ``dy + r`` (in ``[0, 2r]``).
-    """
-    # array methods, not the np.* wrappers around them: this runs a few times
-    # a frame on a few hundred cells, where a wrapper's microsecond counts
-    q = qx.shape[0]
-    # the band of rows ix − r … ix + r: from the first cell of row ix − r to
-    # the first of row ix + r + 1 (one search call for both ends, whose rows are
-    # one outer sum: two shifts and a concatenation cost three calls)
-    if row_start is None:
-        ends = rows.searchsorted(np.add.outer(np.array((-r, r + 1)), qx))
-    else:
-        start, base = row_start
-        ends = start.take(np.add.outer(np.array((-(r + base), r + 1 - base)), qx), mode="clip")
-    hi = ends[1]
-    n = hi - ends[0]
-    cs = n.cumsum()
-    total = int(cs[-1]) if q else 0  # the cumsum's last, not one more reduction
-    if total > _BAND_LIMIT * (2 * r + 1) * q:
-        return None
-    qi = np.arange(q, dtype=np.int64).repeat(n)
-    # query i's band starts at ends[i] = hi[i] − n[i], its pairs at cs[i] − n[i]
-    cj = (hi - cs)[qi] + np.arange(total, dtype=np.int64)
-    # dy + r: as unsigned, one comparison tests −r ≤ dy ≤ r
-    dyr = cols[cj] - (qy - r)[qi]
-    # indices, not a boolean mask: three arrays are cut by the same selection
-    sel = (dyr.view(np.uint64) <= 2 * r).nonzero()[0]
-    qi, cj = qi[sel], cj[sel]
-    return qi, cj, rows[cj] - qx[qi], dyr[sel]
-
-
-def _row_pairs(qkeys: IntArray, keys: IntArray, r: int) -> tuple[IntArray, IntArray, IntArray]:
-    """:func:`key_pairs` by two binary searches per query and row (any layout).
-
-    Within one row the cells with ``|iy − iy_q| ≤ r`` are a contiguous run.
-    Pairs come row by row, and within a row by query; per query that is
-    ascending ``cj``, as :func:`key_pairs` promises.
-    """
-    rows = np.arange(-r, r + 1, dtype=np.int64)
-    base = ((rows << _SHIFT)[:, None] + qkeys[None, :]).ravel()
-    lo = np.searchsorted(keys, base - r)
-    n = np.searchsorted(keys, base + r, side="right") - lo
-    total = int(n.sum())
-    q = qkeys.shape[0]
-    qi = np.repeat(np.tile(np.arange(q, dtype=np.int64), rows.size), n)
-    dx = np.repeat(np.repeat(rows, q), n)
-    cj = np.repeat(lo - (np.cumsum(n) - n), n) + np.arange(total, dtype=np.int64)
-    # within one row the key difference is the iy difference
-    dy = keys[cj] - qkeys[qi] - (dx << _SHIFT)
-    d2: IntArray = dx * dx + dy * dy
-    return qi, cj, d2
-
-
-def cell_keys(xy: FloatArray, cell: float) -> IntArray:
-    """Pack the integer cells of ``xy`` into sortable int64 keys.
-
-    Parameters
-    ----------
-    xy : (N, 2) ndarray
-        World-frame points.
-    cell : float
-        Cell size.
-
-    Returns
-    -------
-    (N,) ndarray of int64
-        ``(ix + 2³⁰) · 2³¹ + (iy + 2³⁰)`` with ``ix = floor(x / cell)``.
-    """
-    return _pack(_cell_ij(xy, cell))
-
-
-def _cell_ij(xy: FloatArray, cell: float) -> IntArray:
-    """(N, 2) integer cells ``floor(xy / cell)`` of :func:`cell_keys`, range-checked."""
-    ij = np.floor(np.asarray(xy, dtype=np.float64) / cell)
-    if ij.size and (np.abs(ij).max() >= _OFFSET - 1):
-        bad = int(np.argmax(np.abs(ij).max(axis=1)))
-        raise InputError(f"point ({xy[bad, 0]:.6g}, {xy[bad, 1]:.6g}) is more than 2^30 "
-                         f"cells of {cell} m from the origin")
-    out: IntArray = ij.astype(np.int64)
-    return out
-
-
-def decode_keys(keys: IntArray) -> IntArray:
-    """(M,) keys → (M, 2) integer cell indices (inverse of :func:`cell_keys`)."""
-    out: IntArray = np.stack(((keys >> _SHIFT) - _OFFSET,
-                              (keys & _MASK) - _OFFSET), axis=1)
-    return out
-
 
 def dense_density(xy: FloatArray, params: AccumulationParams, n_frames: float,
                   ) -> tuple[FloatArray, IntArray]:
@@ -449,12 +266,8 @@ class Accumulator:
         self._window_arrays()
         self._last_stamp: int | None = None
         self._stamps: list[int] = []
-        # maxima followed for the dwell test: first position, first time seen
-        # (_REPORTED once reported) and last time seen (see step)
-        self._anchor_x: FloatArray = np.zeros(0)
-        self._anchor_y: FloatArray = np.zeros(0)
-        self._anchor_first: IntArray = np.zeros(0, np.int64)
-        self._anchor_last: IntArray = np.zeros(0, np.int64)
+        # the maxima followed for the dwell test (see step)
+        self._dwell = DwellTest(p.memory, p.dwell, p.still_radius, p.new_radius)
         self._tree: cKDTree | None = None
         self._cells: FloatArray = np.zeros((0, 2))
         # the kernel's half-width, once (a property computed on every access)
@@ -501,7 +314,7 @@ class Accumulator:
                 self._n_frames = max(1, round(self.params.window / period))
         cells = cell_keys(points.xy, self.params.cell)
         cells.sort()  # a fresh array
-        self._frames.append((_distinct(cells), cells))
+        self._frames.append((distinct_sorted(cells), cells))
         limit = self._n_frames or _PERIOD_FRAMES + 1
         while len(self._frames) > limit:
             self._frames.popleft()
@@ -510,7 +323,7 @@ class Accumulator:
         # merging the new frame and subtracting the old one
         cells = np.concatenate([cells for _, cells in self._frames])
         cells.sort()
-        self._keys, self._counts = _runs(cells)
+        self._keys, self._counts = run_counts(cells)
         self._window_arrays()
         self._tree = None
 
@@ -518,15 +331,15 @@ class Accumulator:
         """Per-window arrays that every density evaluation of the frame reads.
 
         The occupied cells' rows and columns (offset, as packed) and the table
-        of each row's first cell (the band search of :func:`_band_pairs`), their
+        of each row's first cell (the band search of :func:`band_pairs`), their
         counts as floats and their cell coordinates as floats (the mean-shift
         step of :meth:`maxima`): made once per window, not converted per pair.
         """
-        self._rows = self._keys >> _SHIFT
-        self._cols = self._keys & _MASK
+        self._rows = self._keys >> SHIFT
+        self._cols = self._keys & MASK
         self._fcounts = self._counts.astype(np.float64)
-        self._fx = (self._rows - _OFFSET).astype(np.float64)
-        self._fy = (self._cols - _OFFSET).astype(np.float64)
+        self._fx = (self._rows - OFFSET).astype(np.float64)
+        self._fy = (self._cols - OFFSET).astype(np.float64)
         self._row_start: tuple[IntArray, int] | None = None
         rows = self._rows
         if rows.size:
@@ -537,7 +350,7 @@ class Accumulator:
                 # each distinct row's first cell, repeated over the rows from the
                 # previous distinct row (exclusive) up to it (a bincount's cumsum
                 # costs ~2.5 ns a row, 4 µs over the ~1700 rows of hall's window)
-                first = _run_bounds(rows)
+                first = run_bounds(rows)
                 upto = rows.take(first[1:], mode="clip")
                 upto[-1] = base + span  # the row past the last: all cells below it
                 gap = np.empty(first.size, np.int64)
@@ -554,9 +367,9 @@ class Accumulator:
         pair with itself, ``< r`` when the occupied cell's key is the lower).
         """
         r = self._r
-        pairs = _band_pairs(qx, qy, self._rows, self._cols, r, self._row_start)
+        pairs = band_pairs(qx, qy, self._rows, self._cols, r, self._row_start)
         if pairs is None:
-            qi, cj, _ = _row_pairs((qx << _SHIFT) + qy, self._keys, r)
+            qi, cj, _ = row_pairs((qx << SHIFT) + qy, self._keys, r)
             dx = self._rows[cj] - qx[qi]
             dyr = self._cols[cj] - (qy - r)[qi]
         else:
@@ -701,8 +514,8 @@ class Accumulator:
             return np.full(q.shape[0], p.floor)
         # the cells' rows and columns offset as packed, never packed: the band
         # search would only split the keys again
-        ij = _cell_ij(q, p.cell)
-        qi, cj, offset = self._pairs(ij[:, 0] + _OFFSET, ij[:, 1] + _OFFSET)
+        ij = cell_indices(q, p.cell)
+        qi, cj, offset = self._pairs(ij[:, 0] + OFFSET, ij[:, 1] + OFFSET)
         raw = np.bincount(qi, weights=self._w_offset[offset] * self._fcounts[cj],
                           minlength=q.shape[0])
         # min(max(·)): np.clip's checks cost more than the two calls
@@ -719,7 +532,7 @@ class Accumulator:
             return self._frames[-1][0]
         parts = np.concatenate([keys for keys, _ in list(self._frames)[-k:]])
         parts.sort()
-        return _distinct(parts)
+        return distinct_sorted(parts)
 
     def maxima(self) -> tuple[FloatArray, FloatArray]:
         """Every local maximum of the current density above ``min_density``.
@@ -748,27 +561,37 @@ class Accumulator:
         step — is dropped as soon as no recent return supports it.  And the
         cost is ``O(Q · k)`` for ``Q`` candidates with ``k`` occupied cells
         within the kernel's support each (found by binary searches on the
-        sorted keys, as in :func:`key_pairs`): it follows the number of points, whatever the floor's
-        area.  An occlusion shorter than ``recent``
-        keeps a stance foot's maximum alive.
+        sorted keys, as in :func:`key_pairs`): it follows the number of
+        points, whatever the floor's area.  An occlusion shorter than
+        ``recent`` keeps a stance foot's maximum alive.
         """
         p = self.params
         if self._keys.size == 0 or self._n_frames == 0:
             return np.zeros((0, 2)), np.zeros(0)
-        r = self._r
         threshold_raw = p.min_density * self._n_frames
         qkeys = self._recent_keys()
         if qkeys.size == 0:
             return np.zeros((0, 2)), np.zeros(0)
-        qi, cj, offset = self._pairs(qkeys >> _SHIFT, qkeys & _MASK)
+        qi, cj, offset = self._pairs(qkeys >> SHIFT, qkeys & MASK)
         w = self._w_offset[offset] * self._fcounts[cj]
-        raw = np.bincount(qi, weights=w, minlength=qkeys.size)
+        raw: FloatArray = np.bincount(qi, weights=w, minlength=qkeys.size)  # type: ignore[assignment]
         above = raw >= threshold_raw
         if not above.any():
             return np.zeros((0, 2)), np.zeros(0)
-        # suppression within peak_radius: a candidate loses to a higher one, on a
-        # tie to the lower key (candidates are in key order), so that exactly one
-        # cell of a plateau survives
+        above[self._suppressed(qkeys, qi, cj, offset, raw, above)] = False
+        win = above.nonzero()[0]
+        return self._mean_shift(qkeys.size, qi, cj, w, raw, win)
+
+    def _suppressed(self, qkeys: IntArray, qi: IntArray, cj: IntArray, offset: IntArray,
+                    raw: FloatArray, above: BoolArray) -> IntArray:
+        """The candidates that a higher one within ``peak_radius`` suppresses.
+
+        A candidate loses to a higher one, on a tie to the lower key
+        (candidates are in key order), so that exactly one cell of a plateau
+        survives.
+        """
+        p = self.params
+        r = self._r
         rp = p.peak_radius / p.cell
         if int(rp) <= r:
             # every pair within peak_radius is among the density's pairs: no second
@@ -786,30 +609,35 @@ class Accumulator:
             # (as boolean operators: np.where over booleans cost 3x these five)
             beaten = (other > own) | ((other == own) & (offset < r))
             beaten &= self._near_offset[offset]
-            loser = qi[beaten]
-        else:
-            cand = np.flatnonzero(above)
-            v = raw[cand]
-            ai, aj, ad2 = key_pairs(qkeys[cand], qkeys[cand], int(rp))
-            beaten = (ad2 <= rp * rp) & ((v[aj] > v[ai]) | ((v[aj] == v[ai]) & (aj < ai)))
-            loser = cand[ai[beaten]]
-        above[loser] = False
-        win = above.nonzero()[0]
-        # one mean-shift step: kernel-weighted mean of the cells around each
-        # maximum.  Summed over every candidate's pairs (the winners' sums are
-        # the same additions in the same order: bincount adds a bin's terms in
-        # array order), which costs less than cutting out the winners' pairs;
-        # the weights' sum is the density's raw sum
+            loser: IntArray = qi[beaten]
+            return loser
+        cand = np.flatnonzero(above)
+        v = raw[cand]
+        ai, aj, ad2 = key_pairs(qkeys[cand], qkeys[cand], int(rp))
+        beaten = (ad2 <= rp * rp) & ((v[aj] > v[ai]) | ((v[aj] == v[ai]) & (aj < ai)))
+        out: IntArray = cand[ai[beaten]]
+        return out
+
+    def _mean_shift(self, n_queries: int, qi: IntArray, cj: IntArray, w: FloatArray,
+                    raw: FloatArray, win: IntArray) -> tuple[FloatArray, FloatArray]:
+        """The maxima ``win``'s positions, one mean-shift step from their cells, and densities.
+
+        The kernel-weighted mean of the cells around each maximum, summed over
+        every candidate's pairs (the winners' sums are the same additions in
+        the same order: bincount adds a bin's terms in array order), which
+        costs less than cutting out the winners' pairs; the weights' sum is
+        the density's raw sum.
+        """
         wsum = raw[win]
         xy = np.empty((win.size, 2))
         # divided column by column: dividing (M, 2) by wsum[:, None] is a
         # broadcast loop of two elements per maximum
-        np.divide(np.bincount(qi, weights=w * self._fx[cj], minlength=qkeys.size)[win], wsum,
+        np.divide(np.bincount(qi, weights=w * self._fx[cj], minlength=n_queries)[win], wsum,
                   out=xy[:, 0])
-        np.divide(np.bincount(qi, weights=w * self._fy[cj], minlength=qkeys.size)[win], wsum,
+        np.divide(np.bincount(qi, weights=w * self._fy[cj], minlength=n_queries)[win], wsum,
                   out=xy[:, 1])
         xy += 0.5
-        xy *= p.cell
+        xy *= self.params.cell
         density: FloatArray = wsum / self._n_frames
         return xy, density
 
@@ -870,58 +698,8 @@ class Accumulator:
         now = int(stamp_ns)
         self._update(points, now)
         xy, density = self.maxima()
-        new = self._novelty(xy, now)
+        new = self._dwell.update(xy, now, self._period_ns)
         intensity = np.minimum(np.maximum(density / p.saturation, p.floor), 1.0)
         # the arrays are fresh and of the right dtypes: no copies, no checks
         return Detections.adopt(now, xy, p.sigma, new, intensity, "foot")
 
-    def _novelty(self, xy: FloatArray, now: int) -> BoolArray:
-        """Dwell test of :meth:`step`: which of the (M, 2) maxima are reported now."""
-        p = self.params
-        period = self._period_ns or round(p.memory * NS_PER_S) or 1
-        memory_ns = max(round(p.memory * NS_PER_S), period)
-        # forget anchors not seen for memory seconds
-        keep = (self._anchor_last >= now - memory_ns - period // 4).nonzero()[0]
-        ax, ay = self._anchor_x[keep], self._anchor_y[keep]
-        first, last = self._anchor_first[keep], self._anchor_last[keep]
-        m, a = xy.shape[0], ax.size
-        # squared distance of every maximum to every anchor: a few dozen of each,
-        # so one (M, A) array is cheaper than a KD-tree built every frame; summed
-        # over the axes in order, as the KD-tree does.  The anchors' coordinates
-        # are kept as contiguous arrays and the products taken in place: the
-        # (M, A) arrays' element loops are this test's cost
-        d2 = xy[:, 0:1] - ax
-        dy = xy[:, 1:2] - ay
-        d2 *= d2
-        dy *= dy
-        d2 += dy
-        if a:
-            # the nearest anchor (on a tie the first), if closer than still_radius
-            nearest = d2.argmin(axis=1)
-            close = d2[np.arange(m), nearest] < p.still_radius * p.still_radius
-            owner = np.where(close, nearest, -1)
-        else:
-            owner = np.full(m, -1, np.int64)
-        fresh = (owner < 0).nonzero()[0]
-        owner[fresh] = a + np.arange(fresh.size)
-        stamp = np.full(fresh.size, now, np.int64)
-        ax = np.concatenate((ax, xy[fresh, 0]))
-        ay = np.concatenate((ay, xy[fresh, 1]))
-        first = np.concatenate((first, stamp))
-        last = np.concatenate((last, stamp))
-        last[owner] = now
-        # now − first + T ≥ dwell − T/4, in integers; a reported anchor's first
-        # time is _REPORTED, which is never ripe
-        new: BoolArray = first[owner] <= now + period - round(p.dwell * NS_PER_S) + period // 4
-        rows = new.nonzero()[0]
-        if rows.size:
-            reported = first[:a] == _REPORTED
-            if reported.any():
-                # a reported anchor closer than new_radius, seen within memory: the
-                # same foot (only old anchors can be reported: d2's columns)
-                near = (d2[rows] < p.new_radius * p.new_radius) & reported
-                new[rows] = ~near.any(axis=1)
-            first[owner[rows]] = _REPORTED
-        self._anchor_x, self._anchor_y = ax, ay
-        self._anchor_first, self._anchor_last = first, last
-        return new
