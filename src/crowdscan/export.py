@@ -31,6 +31,7 @@ the recording to the nanosecond — otherwise :class:`~crowdscan.errors.InputErr
 
 from __future__ import annotations
 
+import itertools
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +48,7 @@ from crowdscan.io.rosbag import (
     LASERSCAN,
     TF_STATIC,
     TFMESSAGE,
+    Recording,
     laserscan_message,
     mcap_writer,
     open_recording,
@@ -122,63 +124,6 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
     if target.is_dir():
         raise InputError(f"{target}: is a folder, expected an .mcap file path")
     store = get_typestore(Stores.ROS2_HUMBLE)
-    T = store.types
-    Header = T["std_msgs/msg/Header"]
-    Marker, MarkerArray = T["visualization_msgs/msg/Marker"], T[MARKER_ARRAY]
-    # marker types and actions (constants of visualization_msgs/Marker)
-    ARROW, CUBE, CYLINDER, TEXT = 0, 1, 3, 9
-    DELETEALL = 3
-    Pose, Point = T["geometry_msgs/msg/Pose"], T["geometry_msgs/msg/Point"]
-    Quaternion, Vector3 = T["geometry_msgs/msg/Quaternion"], T["geometry_msgs/msg/Vector3"]
-    ColorRGBA, Duration = T["std_msgs/msg/ColorRGBA"], T["builtin_interfaces/msg/Duration"]
-
-    def stamp(ns: int) -> Any:
-        return ros_time(store, ns)
-
-    ident = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
-    forever = Duration(sec=0, nanosec=0)
-
-    def marker(header: Any, ns: str, mid: int, mtype: int, pose: Any, scale: Any,
-               color: Any, *, points: list[Any] | None = None, text: str = "",
-               action: int = 0) -> Any:
-        return Marker(header=header, ns=ns, id=mid, type=mtype, action=action, pose=pose,
-                      scale=scale, color=color, lifetime=forever, frame_locked=False,
-                      points=points or [], colors=[], texture_resource="",
-                      texture=T["sensor_msgs/msg/CompressedImage"](
-                          header=header, format="", data=np.zeros(0, np.uint8)),
-                      uv_coordinates=[], text=text, mesh_resource="",
-                      mesh_file=T["visualization_msgs/msg/MeshFile"](
-                          filename="", data=np.zeros(0, np.uint8)),
-                      mesh_use_embedded_materials=False)
-
-    def markers_for(rows: slice, frame_ns: int, fixed: str) -> Any:
-        header = Header(stamp=stamp(frame_ns), frame_id=fixed)
-        none = ColorRGBA(r=0.0, g=0.0, b=0.0, a=0.0)
-        zero_pose = Pose(position=Point(x=0.0, y=0.0, z=0.0), orientation=ident)
-        out_m = [marker(header, "", 0, CUBE, zero_pose,
-                        Vector3(x=1.0, y=1.0, z=1.0), none, action=DELETEALL)]
-        for i in range(rows.start, rows.stop):
-            tid = int(tracks.track_id[i])
-            x, y = float(tracks.x[i]), float(tracks.y[i])
-            vx, vy = float(tracks.vx[i]), float(tracks.vy[i])
-            r, g, b = colors[tid]
-            alpha = 0.3 + 0.6 * min(max(float(tracks.existence[i]), 0.0), 1.0)
-            out_m.append(marker(header, "body", tid, CYLINDER,
-                                Pose(position=Point(x=x, y=y, z=0.85), orientation=ident),
-                                Vector3(x=0.5, y=0.5, z=1.7),
-                                ColorRGBA(r=r, g=g, b=b, a=alpha)))
-            out_m.append(marker(header, "velocity", tid, ARROW,
-                                Pose(position=Point(x=0.0, y=0.0, z=0.0), orientation=ident),
-                                Vector3(x=0.06, y=0.12, z=0.15),
-                                ColorRGBA(r=r, g=g, b=b, a=1.0),
-                                points=[Point(x=x, y=y, z=1.0),
-                                        Point(x=x + vx, y=y + vy, z=1.0)]))
-            out_m.append(marker(header, "label", tid, TEXT,
-                                Pose(position=Point(x=x, y=y, z=2.0), orientation=ident),
-                                Vector3(x=0.0, y=0.0, z=0.4),
-                                ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0), text=str(tid)))
-        return MarkerArray(markers=out_m)
-
     colors = _colors(tracks.track_id)
     rec = open_recording(recording, scanners_toml=scanners_toml)
     try:
@@ -186,70 +131,171 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
         order = np.argsort(tracks.stamp_ns, kind="stable")
         tracks = TrackTable(*(getattr(tracks, f)[order] for f in
                               ("stamp_ns", "track_id", "x", "y", "vx", "vy", "existence")))
-        t_stamps, t_starts = np.unique(tracks.stamp_ns, return_index=True)
-        t_stops = np.r_[t_starts[1:], len(tracks)]
+        cursor = _TrackCursor(tracks)
         counts: dict[str, int] = {s.name: 0 for s in rec.scanners}
         counts[TF_STATIC] = 0
         counts[TRACKS_TOPIC] = 0
-        first_ns: int | None = None
-        last_ns: int | None = None
-        period_ns = 0
-        frame_stamps: list[int] = []
         with mcap_writer(target) as writer:
             conns = {s.name: writer.add_connection(s.name, LASERSCAN, typestore=store)
                      for s in rec.scanners}
-            mconn = writer.add_connection(TRACKS_TOPIC, MARKER_ARRAY, typestore=store)
-            tf_written = False
-            j = 0  # next unused distinct track stamp
-            # every scan the reader yields is written (also one the frame assembly drops as
-            # superseded); frames are assembled alongside, exactly as Recording.frames() does
-            assembler = FrameAssembler(rec.scanners)
-
-            def write_frame(fr: Frame) -> None:
-                nonlocal j, first_ns, last_ns, period_ns
-                if last_ns is not None and period_ns == 0:
-                    period_ns = fr.stamp_ns - last_ns
-                first_ns = fr.stamp_ns if first_ns is None else first_ns
-                last_ns = fr.stamp_ns
-                frame_stamps.append(fr.stamp_ns)
-                # the latest track stamp in (previous frame, this frame]
-                k = j
-                while k < len(t_stamps) and t_stamps[k] <= fr.stamp_ns:
-                    k += 1
-                rows = slice(0, 0)
-                if k > j:
-                    rows = slice(int(t_starts[k - 1]), int(t_stops[k - 1]))
-                j = k
-                arr = markers_for(rows, fr.stamp_ns, rec.fixed_frame)
-                writer.write(mconn, fr.stamp_ns, store.serialize_cdr(arr, MARKER_ARRAY))
-                counts[TRACKS_TOPIC] += 1
-
-            for scan in rec.scans():
-                if not tf_written:
-                    t0 = scan.stamp_ns
-                    tf = [s for s in rec.scanners if s.frame_id != rec.fixed_frame]
-                    if tf:
-                        msg = tf_static_message(store, tf, rec.fixed_frame, t0)
-                        conn = writer.add_connection(TF_STATIC, TFMESSAGE, typestore=store)
-                        writer.write(conn, t0, store.serialize_cdr(msg, TFMESSAGE))
-                        counts[TF_STATIC] += 1
-                    tf_written = True
-                sc = scan.scanner
-                writer.write(conns[sc.name], scan.stamp_ns,
-                             store.serialize_cdr(laserscan_message(store, sc, scan), LASERSCAN))
-                counts[sc.name] += 1
-                for fr in assembler.push(scan):
-                    write_frame(fr)
-            for fr in assembler.flush():
-                write_frame(fr)
+            frames = _MarkerFrames(writer, store, _Markers(store, tracks, colors), cursor,
+                                   rec.fixed_frame, counts)
+            _write_scans(writer, store, rec, conns, frames, counts)
             # inside the writer's block: a mismatch leaves no file behind
-            _check_match(tracks, t_stamps, first_ns, last_ns, period_ns, results_dir, recording)
-            check_frame_stamps(t_stamps, np.asarray(frame_stamps, np.int64),
+            stamps = frames.stamps
+            _check_match(tracks, cursor.stamps, stamps[0] if stamps else None,
+                         stamps[-1] if stamps else None, _first_period(stamps), results_dir,
+                         recording)
+            check_frame_stamps(cursor.stamps, np.asarray(stamps, np.int64),
                                Path(results_dir) / "tracks.csv", recording)
     finally:
         rec.close()
     return ExportSummary(target, counts, len(np.unique(tracks.track_id)),
                          counts[TRACKS_TOPIC])
+
+
+def _write_scans(writer: Any, store: Any, rec: Recording, conns: dict[str, Any],
+                 frames: _MarkerFrames, counts: dict[str, int]) -> None:
+    """Every scan the reader yields, ``/tf_static`` before the first, markers per frame.
+
+    Also a scan the frame assembly drops as superseded is written; frames are
+    assembled alongside, exactly as :meth:`Recording.frames` does.
+    """
+    tf_written = False
+    assembler = FrameAssembler(rec.scanners)
+    for scan in rec.scans():
+        if not tf_written:
+            t0 = scan.stamp_ns
+            tf = [s for s in rec.scanners if s.frame_id != rec.fixed_frame]
+            if tf:
+                msg = tf_static_message(store, tf, rec.fixed_frame, t0)
+                conn = writer.add_connection(TF_STATIC, TFMESSAGE, typestore=store)
+                writer.write(conn, t0, store.serialize_cdr(msg, TFMESSAGE))
+                counts[TF_STATIC] += 1
+            tf_written = True
+        sc = scan.scanner
+        writer.write(conns[sc.name], scan.stamp_ns,
+                     store.serialize_cdr(laserscan_message(store, sc, scan), LASERSCAN))
+        counts[sc.name] += 1
+        for fr in assembler.push(scan):
+            frames.write(fr)
+    for fr in assembler.flush():
+        frames.write(fr)
+
+
+def _first_period(stamps: list[int]) -> int:
+    """The first non-zero difference of consecutive frame stamps (0: none)."""
+    for a, b in itertools.pairwise(stamps):
+        if b != a:
+            return b - a
+    return 0
+
+
+class _TrackCursor:
+    """The rows of a time-sorted track table for each frame, frame after frame."""
+
+    def __init__(self, tracks: TrackTable) -> None:
+        self.stamps, starts = np.unique(tracks.stamp_ns, return_index=True)
+        self._starts = starts
+        self._stops = np.r_[starts[1:], len(tracks)]
+        self._next = 0  # next unused distinct track stamp
+
+    def rows(self, frame_ns: int) -> slice:
+        """The rows of the latest track stamp in (previous frame, this frame]."""
+        k = self._next
+        while k < len(self.stamps) and self.stamps[k] <= frame_ns:
+            k += 1
+        rows = slice(0, 0)
+        if k > self._next:
+            rows = slice(int(self._starts[k - 1]), int(self._stops[k - 1]))
+        self._next = k
+        return rows
+
+
+class _MarkerFrames:
+    """Writes one ``MarkerArray`` per frame, and keeps the frames' stamps."""
+
+    def __init__(self, writer: Any, store: Any, markers: _Markers, cursor: _TrackCursor,
+                 fixed_frame: str, counts: dict[str, int]) -> None:
+        self._writer = writer
+        self._store = store
+        self._conn = writer.add_connection(TRACKS_TOPIC, MARKER_ARRAY, typestore=store)
+        self._markers = markers
+        self._cursor = cursor
+        self._fixed = fixed_frame
+        self._counts = counts
+        self.stamps: list[int] = []
+
+    def write(self, fr: Frame) -> None:
+        self.stamps.append(fr.stamp_ns)
+        arr = self._markers.frame(self._cursor.rows(fr.stamp_ns), fr.stamp_ns, self._fixed)
+        self._writer.write(self._conn, fr.stamp_ns,
+                           self._store.serialize_cdr(arr, MARKER_ARRAY))
+        self._counts[TRACKS_TOPIC] += 1
+
+
+class _Markers:
+    """The ``visualization_msgs`` markers of a frame's tracks (types of one typestore)."""
+
+    # marker types and actions (constants of visualization_msgs/Marker)
+    ARROW, CUBE, CYLINDER, TEXT = 0, 1, 3, 9
+    DELETEALL = 3
+
+    def __init__(self, store: Any, tracks: TrackTable,
+                 colors: dict[int, tuple[float, float, float]]) -> None:
+        self.store = store
+        self.T = T = store.types
+        self.tracks = tracks
+        self.colors = colors
+        self.ident = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+        self.forever = T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0)
+
+    def marker(self, header: Any, ns: str, mid: int, mtype: int, pose: Any, scale: Any,
+               color: Any, *, points: list[Any] | None = None, text: str = "",
+               action: int = 0) -> Any:
+        T = self.T
+        return T["visualization_msgs/msg/Marker"](
+            header=header, ns=ns, id=mid, type=mtype, action=action, pose=pose,
+            scale=scale, color=color, lifetime=self.forever, frame_locked=False,
+            points=points or [], colors=[], texture_resource="",
+            texture=T["sensor_msgs/msg/CompressedImage"](
+                header=header, format="", data=np.zeros(0, np.uint8)),
+            uv_coordinates=[], text=text, mesh_resource="",
+            mesh_file=T["visualization_msgs/msg/MeshFile"](
+                filename="", data=np.zeros(0, np.uint8)),
+            mesh_use_embedded_materials=False)
+
+    def frame(self, rows: slice, frame_ns: int, fixed: str) -> Any:
+        """``DELETEALL``, then a body, a velocity arrow and a label per track of ``rows``."""
+        T, tracks, ident = self.T, self.tracks, self.ident
+        Pose, Point = T["geometry_msgs/msg/Pose"], T["geometry_msgs/msg/Point"]
+        Vector3, ColorRGBA = T["geometry_msgs/msg/Vector3"], T["std_msgs/msg/ColorRGBA"]
+        header = T["std_msgs/msg/Header"](stamp=ros_time(self.store, frame_ns), frame_id=fixed)
+        none = ColorRGBA(r=0.0, g=0.0, b=0.0, a=0.0)
+        zero_pose = Pose(position=Point(x=0.0, y=0.0, z=0.0), orientation=ident)
+        out_m = [self.marker(header, "", 0, self.CUBE, zero_pose,
+                             Vector3(x=1.0, y=1.0, z=1.0), none, action=self.DELETEALL)]
+        for i in range(rows.start, rows.stop):
+            tid = int(tracks.track_id[i])
+            x, y = float(tracks.x[i]), float(tracks.y[i])
+            vx, vy = float(tracks.vx[i]), float(tracks.vy[i])
+            r, g, b = self.colors[tid]
+            alpha = 0.3 + 0.6 * min(max(float(tracks.existence[i]), 0.0), 1.0)
+            out_m.append(self.marker(header, "body", tid, self.CYLINDER,
+                                     Pose(position=Point(x=x, y=y, z=0.85), orientation=ident),
+                                     Vector3(x=0.5, y=0.5, z=1.7),
+                                     ColorRGBA(r=r, g=g, b=b, a=alpha)))
+            out_m.append(self.marker(header, "velocity", tid, self.ARROW,
+                                     Pose(position=Point(x=0.0, y=0.0, z=0.0), orientation=ident),
+                                     Vector3(x=0.06, y=0.12, z=0.15),
+                                     ColorRGBA(r=r, g=g, b=b, a=1.0),
+                                     points=[Point(x=x, y=y, z=1.0),
+                                             Point(x=x + vx, y=y + vy, z=1.0)]))
+            out_m.append(self.marker(header, "label", tid, self.TEXT,
+                                     Pose(position=Point(x=x, y=y, z=2.0), orientation=ident),
+                                     Vector3(x=0.0, y=0.0, z=0.4),
+                                     ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0), text=str(tid)))
+        return T[MARKER_ARRAY](markers=out_m)
 
 
 def _check_match(tracks: TrackTable, t_stamps: np.ndarray, first_ns: int | None,
