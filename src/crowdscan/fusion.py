@@ -397,33 +397,18 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
     uncontradicted = [np.ones(c.nodes.shape[0], dtype=bool) for c in cands]
     for x in range(len(cands)):
         for y in range(x + 1, len(cands)):
-            ci, cj = cands[x], cands[y]
-            si, sj = scanners[ci.scanner_index], scanners[cj.scanner_index]
-            ins_a, hid_a, thr_a = _boundary_view(ci, cj, sj, params)
-            ins_b, hid_b, thr_b = _boundary_view(cj, ci, si, params)
-            val_a, val_b = _validated(ins_a, hid_a), _validated(ins_b, hid_b)
-            uncontradicted[x] &= ~thr_a.any(axis=1) & ~val_a.any(axis=1)
-            uncontradicted[y] &= ~thr_b.any(axis=1) & ~val_b.any(axis=1)
-            cv = val_a & val_b.T
-            if not cv.any():
+            found = _cross_validate(cands[x], cands[y], scanners, params, crossed, uncontradicted,
+                                    x, y)
+            if found is None:
                 continue
-            crossed[x] |= cv.any(axis=1)
-            crossed[y] |= cv.any(axis=0)
-            ia, jb, center, mom = _pair_objects(ci, cj, si, sj, cv, params)
-            ax, ang = _ellipses(mom, center)
-            va_n, vb_n = cv.sum(axis=1)[ia], cv.sum(axis=0)[jb]
-            p = 0.5 * (ci.p_cv[ia] / va_n + cj.p_cv[jb] / vb_n) * _size_probability(ax, params)
+            center, ax, ang, p, rows, pair_members = found
             centers.append(center)
             axes_l.append(ax)
             angles_l.append(ang)
             probs.append(p)
-            pair_id.append(np.full(ia.shape[0], len(pair_rows)))
-            pair_rows.append(np.stack((np.full(ia.shape[0], ci.scanner_index), ci.nodes[ia],
-                                       np.full(ia.shape[0], cj.scanner_index), cj.nodes[jb]),
-                                      axis=1))
-            members.extend([[(ci.scanner_index, a), (cj.scanner_index, b)]
-                            for a, b in zip(ci.nodes[ia].tolist(), cj.nodes[jb].tolist(),
-                                            strict=True)])
+            pair_id.append(np.full(rows.shape[0], len(pair_rows)))
+            pair_rows.append(rows)
+            members.extend(pair_members)
     pairs = (np.concatenate(pair_rows).astype(np.int64) if pair_rows
              else np.zeros((0, 4), dtype=np.int64))
     if len(pair_rows) > 1:
@@ -440,14 +425,10 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
             if not keep.any():
                 continue
             k = np.flatnonzero(keep)
-            sc = scanners[c.scanner_index]
-            mean = c.moments[k, 1:3] / c.moments[k, :1]
-            ray = mean - np.array([sc.pose.x, sc.pose.y])
-            ray /= np.maximum(np.hypot(ray[:, 0], ray[:, 1]), 1e-9)[:, None]
-            centers.append(mean + params.single_view_depth * ray)
-            half = np.maximum(0.5 * c.width[k], 0.05)
-            axes_l.append(np.stack((half, 0.5 * half), axis=1))
-            angles_l.append(np.arctan2(ray[:, 1], ray[:, 0]) + 0.5 * np.pi)
+            center, ax, ang = _single_view_ellipses(c, k, scanners[c.scanner_index], params)
+            centers.append(center)
+            axes_l.append(ax)
+            angles_l.append(ang)
             probs.append(c.probability[k])
             members.extend([[(c.scanner_index, i)] for i in c.nodes[k].tolist()])
             n_single += k.shape[0]
@@ -459,6 +440,57 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
     return FusionResult(np.concatenate(centers), np.concatenate(axes_l),
                         np.concatenate(angles_l), P, tuple(tuple(m) for m in members), count,
                         pairs, n_single)
+
+
+def _cross_validate(ci: _Candidates, cj: _Candidates, scanners: Sequence[Scanner],
+                    params: FusionParams, crossed: list[BoolArray],
+                    uncontradicted: list[BoolArray], x: int, y: int
+                    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, IntArray,
+                               list[list[tuple[int, int]]]] | None:
+    """The objects of one scanner pair ``(x, y)``; None when no segments cross-validate.
+
+    Marks (in place) the candidates of either scanner that cross-validated
+    (``crossed``) and those the other scanner contradicts (``uncontradicted``
+    cleared).  Returns the objects' centres, semi-axes, angles and
+    probabilities (eq. 21–23), their ``scanner_i, node_a, scanner_j, node_b``
+    rows and their members.
+    """
+    si, sj = scanners[ci.scanner_index], scanners[cj.scanner_index]
+    ins_a, hid_a, thr_a = _boundary_view(ci, cj, sj, params)
+    ins_b, hid_b, thr_b = _boundary_view(cj, ci, si, params)
+    val_a, val_b = _validated(ins_a, hid_a), _validated(ins_b, hid_b)
+    uncontradicted[x] &= ~thr_a.any(axis=1) & ~val_a.any(axis=1)
+    uncontradicted[y] &= ~thr_b.any(axis=1) & ~val_b.any(axis=1)
+    cv = val_a & val_b.T
+    if not cv.any():
+        return None
+    crossed[x] |= cv.any(axis=1)
+    crossed[y] |= cv.any(axis=0)
+    ia, jb, center, mom = _pair_objects(ci, cj, si, sj, cv, params)
+    ax, ang = _ellipses(mom, center)
+    va_n, vb_n = cv.sum(axis=1)[ia], cv.sum(axis=0)[jb]
+    p = 0.5 * (ci.p_cv[ia] / va_n + cj.p_cv[jb] / vb_n) * _size_probability(ax, params)
+    rows = np.stack((np.full(ia.shape[0], ci.scanner_index), ci.nodes[ia],
+                     np.full(ia.shape[0], cj.scanner_index), cj.nodes[jb]), axis=1)
+    pair_members = [[(ci.scanner_index, a), (cj.scanner_index, b)]
+                    for a, b in zip(ci.nodes[ia].tolist(), cj.nodes[jb].tolist(), strict=True)]
+    return center, ax, ang, p, rows, pair_members
+
+
+def _single_view_ellipses(c: _Candidates, k: IntArray, scanner: Scanner,
+                          params: FusionParams) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Centres, semi-axes and angles of the single-view objects of candidates ``k``.
+
+    The centre is the mean of the returns moved ``single_view_depth`` away
+    from the scanner; the ellipse is half the segment wide (at least 5 cm),
+    half that deep, across the ray.
+    """
+    mean = c.moments[k, 1:3] / c.moments[k, :1]
+    ray = mean - np.array([scanner.pose.x, scanner.pose.y])
+    ray /= np.maximum(np.hypot(ray[:, 0], ray[:, 1]), 1e-9)[:, None]
+    half = np.maximum(0.5 * c.width[k], 0.05)
+    return (mean + params.single_view_depth * ray, np.stack((half, 0.5 * half), axis=1),
+            np.arctan2(ray[:, 1], ray[:, 0]) + 0.5 * np.pi)
 
 
 def _inside(points: FloatArray, center: FloatArray, axes: FloatArray, angle: FloatArray

@@ -15,7 +15,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from conftest import WriteFn
-from crowdscan.io.rosbag import LASERSCAN, RawLaserScan, normalize_ranges, open_recording
+from crowdscan.io.laserscan import RawLaserScan
+from crowdscan.io.rosbag import LASERSCAN, normalize_ranges, open_recording
 from crowdscan.types import ScannerPose
 
 

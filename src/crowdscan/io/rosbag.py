@@ -65,7 +65,7 @@ import os
 import shutil
 import struct
 import tempfile
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Self
@@ -77,13 +77,14 @@ from rosbags.typesys import Stores, get_typestore
 
 from crowdscan.errors import CrowdscanError, InputError, where
 from crowdscan.io.frames import FrameParams, assemble_frames
+from crowdscan.io.laserscan import RawLaserScan
 from crowdscan.io.scanners import (
     StaticTransform,
     load_scanners_toml,
     poses_from_tf,
     resolve_poses,
 )
-from crowdscan.types import NS_PER_S, Frame, Scan, Scanner
+from crowdscan.types import NS_PER_S, Frame, Scan, Scanner, ScannerPose
 
 LASERSCAN = "sensor_msgs/msg/LaserScan"
 TFMESSAGE = "tf2_msgs/msg/TFMessage"
@@ -105,89 +106,6 @@ CLOCK_TOLERANCE_S = 1.0
 _ANGLE_TOL = 1e-6
 _MCAP_MAGIC = b"\x89MCAP"
 _SQLITE_MAGIC = b"SQLite format 3\x00"
-
-# the 7 float32 after the header: angle_min, angle_max, angle_increment,
-# time_increment, scan_time, range_min, range_max; then the ranges' uint32 count
-_FIELDS_LE = struct.Struct("<7fI")
-_FIELDS_BE = struct.Struct(">7fI")
-_U32_LE = struct.Struct("<I")
-_U32_BE = struct.Struct(">I")
-_STAMP_ROS1 = struct.Struct("<II")
-_STAMP_LE = struct.Struct("<iI")
-_STAMP_BE = struct.Struct(">iI")
-
-
-class RawLaserScan:
-    """A LaserScan decoded from its serialised bytes without building a message object.
-
-    The layout is fixed (header, 7 float32, float32[] ranges, float32[]
-    intensities), so the ranges are a zero-copy ``np.frombuffer`` view once
-    the frame_id string's length is known: the reader's fast path, tested
-    against the rosbags deserialiser.
-
-    Parameters
-    ----------
-    raw : bytes or memoryview
-        The serialised message.
-    cdr : bool
-        ROS2 CDR (either endianness); False for ROS1.
-
-    Raises
-    ------
-    struct.error
-        A message shorter than its fields say.
-    """
-
-    __slots__ = (
-        "angle_increment",
-        "angle_max",
-        "angle_min",
-        "dtype",
-        "id_span",
-        "n",
-        "offset",
-        "range_max",
-        "range_min",
-        "scan_time",
-        "stamp_ns",
-        "time_increment",
-    )
-
-    def __init__(self, raw: bytes | memoryview, cdr: bool) -> None:
-        if cdr:
-            # 4-byte CDR encapsulation header; byte 1 is the endianness flag; alignment
-            # is relative to the end of that header
-            little = raw[1] == 1
-            stamp, u32, fields = ((_STAMP_LE, _U32_LE, _FIELDS_LE) if little
-                                  else (_STAMP_BE, _U32_BE, _FIELDS_BE))
-            sec, nsec = stamp.unpack_from(raw, 4)
-            (slen,) = u32.unpack_from(raw, 12)
-            self.id_span = (16, 16 + max(slen - 1, 0))  # CDR strings end in a NUL
-            pos = 16 + slen
-            pos += (-(pos - 4)) % 4
-            self.dtype = "<f4" if little else ">f4"
-        else:
-            sec, nsec = _STAMP_ROS1.unpack_from(raw, 4)
-            (slen,) = _U32_LE.unpack_from(raw, 12)
-            self.id_span = (16, 16 + slen)
-            pos = 16 + slen
-            fields = _FIELDS_LE
-            self.dtype = "<f4"
-        (self.angle_min, self.angle_max, self.angle_increment, self.time_increment,
-         self.scan_time, self.range_min, self.range_max, self.n) = fields.unpack_from(raw, pos)
-        self.offset = pos + fields.size
-        if self.offset + 4 * self.n > len(raw):
-            raise struct.error(f"ranges[{self.n}] run past the message's {len(raw)} bytes")
-        self.stamp_ns = sec * NS_PER_S + nsec
-
-    def frame_id(self, raw: bytes | memoryview) -> str:
-        """``header.frame_id`` (decoded only when asked: most scans don't need it)."""
-        return bytes(raw[self.id_span[0]:self.id_span[1]]).decode("utf-8", "replace")
-
-    def ranges(self, raw: bytes | memoryview) -> np.ndarray[Any, np.dtype[np.float32]]:
-        """The (n,) float32 ranges, a view into ``raw``."""
-        return np.frombuffer(raw, dtype=self.dtype, count=self.n, offset=self.offset)
-
 
 def normalize_ranges(
     ranges: np.ndarray[Any, Any], range_min: float, range_max: float
@@ -607,37 +525,11 @@ def open_recording(
         except Exception as err:
             raise _translate(p, err) from err
         cdr = bool(reader.is2)
-        scan_conns: dict[str, list[Any]] = {}
-        for c in reader.connections:
-            if c.msgtype == LASERSCAN:
-                scan_conns.setdefault(c.topic, []).append(c)
-        if topics is None:
-            names = sorted(scan_conns)
-            if not names:
-                found = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
-                raise InputError(f"{p}: no sensor_msgs/LaserScan topic (topics: {found})")
-        else:
-            names = list(dict.fromkeys(topics))
-            for name in names:
-                if name not in scan_conns:
-                    types = {c.topic: c.msgtype for c in reader.connections}
-                    what = (f"is {types[name]}, not sensor_msgs/LaserScan" if name in types
-                            else "not in the recording")
-                    raise InputError(f"{where(p, name)}{what} (LaserScan topics: "
-                                     f"{', '.join(sorted(scan_conns)) or 'none'})")
+        names, scan_conns = _scan_topics(reader, p, topics)
         firsts = [_first_scanner(reader, cdr, p, n, scan_conns[n]) for n in names]
         scanners = tuple(s for s, _ in firsts)
         _check_clocks(p, names, [o for _, o in firsts])
-        static = _read_tf_static(reader, p)
-        transforms = static if toml is not None else _with_tf_fallback(reader, p, scanners,
-                                                                        static)
-        resolved, fixed_frame = resolve_poses(scanners, file=p, toml=toml,
-                                              transforms=transforms)
-        if transforms is not static:
-            # say where each pose came from: poses that /tf_static alone does not give
-            from_static = poses_from_tf(static, fixed_frame, [s.frame_id for s in resolved])
-            resolved = tuple(s.with_pose(s.pose, "tf") if s.pose_source == "tf_static"
-                             and s.frame_id not in from_static else s for s in resolved)
+        resolved, fixed_frame = _posed(reader, p, scanners, toml)
         mirrored = frozenset(r.name for r, s in zip(resolved, scanners, strict=True)
                              if r.angle_increment != s.angle_increment)
         return Recording(p, reader, cdr, resolved, fixed_frame,
@@ -650,6 +542,45 @@ def open_recording(
         if tmpdir is not None:
             shutil.rmtree(tmpdir, ignore_errors=True)
         raise
+
+
+def _scan_topics(reader: Any, p: Path, topics: Sequence[str] | None
+                 ) -> tuple[list[str], dict[str, list[Any]]]:
+    """The LaserScan topics to read (all, sorted, or those asked for) and their connections."""
+    scan_conns: dict[str, list[Any]] = {}
+    for c in reader.connections:
+        if c.msgtype == LASERSCAN:
+            scan_conns.setdefault(c.topic, []).append(c)
+    if topics is None:
+        names = sorted(scan_conns)
+        if not names:
+            found = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
+            raise InputError(f"{p}: no sensor_msgs/LaserScan topic (topics: {found})")
+        return names, scan_conns
+    names = list(dict.fromkeys(topics))
+    for name in names:
+        if name not in scan_conns:
+            types = {c.topic: c.msgtype for c in reader.connections}
+            what = (f"is {types[name]}, not sensor_msgs/LaserScan" if name in types
+                    else "not in the recording")
+            raise InputError(f"{where(p, name)}{what} (LaserScan topics: "
+                             f"{', '.join(sorted(scan_conns)) or 'none'})")
+    return names, scan_conns
+
+
+def _posed(reader: Any, p: Path, scanners: tuple[Scanner, ...],
+           toml: tuple[str | os.PathLike[str], str | None, Mapping[str, ScannerPose]] | None
+           ) -> tuple[tuple[Scanner, ...], str]:
+    """The scanners with their poses (scanners TOML, else ``/tf_static`` and ``/tf``)."""
+    static = _read_tf_static(reader, p)
+    transforms = static if toml is not None else _with_tf_fallback(reader, p, scanners, static)
+    resolved, fixed_frame = resolve_poses(scanners, file=p, toml=toml, transforms=transforms)
+    if transforms is not static:
+        # say where each pose came from: poses that /tf_static alone does not give
+        from_static = poses_from_tf(static, fixed_frame, [s.frame_id for s in resolved])
+        resolved = tuple(s.with_pose(s.pose, "tf") if s.pose_source == "tf_static"
+                         and s.frame_id not in from_static else s for s in resolved)
+    return resolved, fixed_frame
 
 
 @contextlib.contextmanager
