@@ -33,13 +33,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from crowdscan.geometry import transform_points
 from crowdscan.params import check
-from crowdscan.types import FloatArray, IntArray, Scan, Scanner, Segment, read_only
+from crowdscan.types import BoolArray, FloatArray, IntArray, Scan, Scanner, Segment, read_only
 
 
 @dataclass(frozen=True)
@@ -512,48 +513,65 @@ def fuzzy_segmentation(ranges: ArrayLike, angles: ArrayLike, resolution: float,
         return empty_segmentation("fuzzy", scanner_index, stamp_ns)
     mu = connectedness(r, a, resolution, params)
     start, stop, parent, s = split_tree(mu)
-    n = s.shape[0]
     width = node_widths(r, a, start, stop, resolution, params.beam_width)
     pp = pedestrian_probability(width, params.l_min, params.l_max, params.delta_l)
-    # pre-order: the subtree of p is nodes p … p + size − 1, size = 2·(atoms in p) − 1
-    weak_before = np.concatenate(([0], np.cumsum(mu < 1.0)))
-    size = 2 * (weak_before[stop - 1] - weak_before[start]) + 1
     link = np.flatnonzero(s < 1.0)
-    log_keep = np.log1p(-s[link])  # s < 1 on links, so finite
-    if link.shape[0] <= 96:
-        # few weak links (the usual scan): every (node, ancestor link) pair at once
-        anc = ((start[link][None, :] <= start[:, None]) & (stop[:, None] <= stop[link][None, :])
-               & (np.arange(n)[:, None] != link[None, :]))
-        log_a = anc @ log_keep
-        depth = None
-    else:
-        # Σ over strict ancestors of log(1 − s), and the depth, by difference arrays
-        ends = np.concatenate((link + 1, link + size[link]))
-        log_a = np.cumsum(np.bincount(ends, np.concatenate((log_keep, -log_keep)),
-                                      minlength=n + 1))[:n]
-        depth = np.cumsum(np.bincount(ends, np.repeat([1.0, -1.0], link.shape[0]),
-                                      minlength=n + 1))[:n].round().astype(np.int64)
-        anc = None
+    log_a, depth = _ancestor_logs(mu, start, stop, s, link)
     p_cv = s * np.exp(log_a)
     prob = pp * p_cv
-    if depth is not None and int(depth.max()) <= 64:
-        sums = _subtree_sums(s, np.stack((np.ones(n), pp), axis=1), parent, depth)
-        n_seg, n_ped = sums[:, 0], sums[:, 1]
-    else:
-        if anc is None:
-            anc = ((start[link][None, :] <= start[:, None])
-                   & (stop[:, None] <= stop[link][None, :])
-                   & (np.arange(n)[:, None] != link[None, :]))
-        # descendants q of link-node p weigh A(q)/A(p), taken in logs (deep chains)
-        rel = np.exp(np.where(anc, log_a[:, None] - log_a[link][None, :], -np.inf))
-        n_seg, n_ped = np.ones(n), pp.copy()
-        n_seg[link] = s[link] + rel.T @ s
-        n_ped[link] = s[link] * pp[link] + rel.T @ (s * pp)
+    n_seg, n_ped = _subtree_counts(start, stop, parent, s, pp, link, log_a, depth)
     return ScanSegmentation(
         "fuzzy", scanner_index, int(stamp_ns), read_only(b.copy()), read_only(r.copy()),
         read_only(a.copy()), read_only(start), read_only(stop), read_only(s), read_only(width),
         read_only(pp), read_only(p_cv), read_only(prob), read_only(parent), read_only(n_seg),
         read_only(n_ped), float(n_ped[0]))
+
+
+def _ancestors(start: IntArray, stop: IntArray, link: IntArray) -> BoolArray:
+    """``anc[q, k]``: link node ``link[k]`` is a strict ancestor of node ``q``."""
+    n = start.shape[0]
+    out: BoolArray = ((start[link][None, :] <= start[:, None])
+                      & (stop[:, None] <= stop[link][None, :])
+                      & (np.arange(n)[:, None] != link[None, :]))
+    return out
+
+
+def _ancestor_logs(mu: FloatArray, start: IntArray, stop: IntArray, s: FloatArray,
+                   link: IntArray) -> tuple[FloatArray, IntArray | None]:
+    """``log A(q) = Σ log(1 − s_k)`` over each node's strict ancestor links, and (for many
+    weak links) each node's depth in links."""
+    n = s.shape[0]
+    log_keep = np.log1p(-s[link])  # s < 1 on links, so finite
+    if link.shape[0] <= 96:
+        # few weak links (the usual scan): every (node, ancestor link) pair at once
+        return cast(FloatArray, _ancestors(start, stop, link) @ log_keep), None
+    # pre-order: the subtree of p is nodes p … p + size − 1, size = 2·(atoms in p) − 1
+    weak_before = np.concatenate(([0], np.cumsum(mu < 1.0)))
+    size = 2 * (weak_before[stop - 1] - weak_before[start]) + 1
+    # Σ over strict ancestors of log(1 − s), and the depth, by difference arrays
+    ends = np.concatenate((link + 1, link + size[link]))
+    log_a = cast(FloatArray, np.cumsum(np.bincount(ends, np.concatenate((log_keep, -log_keep)),
+                                                   minlength=n + 1))[:n])
+    depth = np.cumsum(np.bincount(ends, np.repeat([1.0, -1.0], link.shape[0]),
+                                  minlength=n + 1))[:n].round().astype(np.int64)
+    return log_a, depth
+
+
+def _subtree_counts(start: IntArray, stop: IntArray, parent: IntArray, s: FloatArray,
+                    pp: FloatArray, link: IntArray, log_a: FloatArray,
+                    depth: IntArray | None) -> tuple[FloatArray, FloatArray]:
+    """``n(p)`` and ``n_ped(p)`` of every node (eq. 11 and 19, unrolled)."""
+    n = s.shape[0]
+    if depth is not None and int(depth.max()) <= 64:
+        sums = _subtree_sums(s, np.stack((np.ones(n), pp), axis=1), parent, depth)
+        return sums[:, 0], sums[:, 1]
+    anc = _ancestors(start, stop, link)
+    # descendants q of link-node p weigh A(q)/A(p), taken in logs (deep chains)
+    rel = np.exp(np.where(anc, log_a[:, None] - log_a[link][None, :], -np.inf))
+    n_seg, n_ped = np.ones(n), pp.copy()
+    n_seg[link] = s[link] + rel.T @ s
+    n_ped[link] = s[link] * pp[link] + rel.T @ (s * pp)
+    return n_seg, n_ped
 
 
 def scan_returns(scan: Scan, mask: ArrayLike | None = None

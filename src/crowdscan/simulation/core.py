@@ -13,7 +13,7 @@ from crowdscan.errors import ConfigError
 from crowdscan.io import frames as io_frames
 from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.io.trajectories import Trajectories
-from crowdscan.simulation.bodies import arms, leg_radii, torsos
+from crowdscan.simulation.bodies import Torsos, arms, leg_radii, torsos
 from crowdscan.simulation.gait import GaitParams, feet
 from crowdscan.simulation.motion import Motion
 from crowdscan.simulation.raycast import (
@@ -25,7 +25,7 @@ from crowdscan.simulation.raycast import (
     fan_candidates,
 )
 from crowdscan.simulation.replay import replay_motion
-from crowdscan.simulation.scene import Scene
+from crowdscan.simulation.scene import Scene, SensorParams
 from crowdscan.simulation.sensor import (
     NO_RETURN,
     STATIC,
@@ -179,38 +179,9 @@ def run_scene(scene: Scene, duration: float, seed: int, *, progress: Progress | 
     if all_ns.size == 0:
         raise ConfigError(f"duration = {duration} is shorter than every scanner's first sweep")
     times = all_ns / NS_PER_S
-    if scene.people.source == "replay":
-        motion = replay_motion(scene, times, trajectories)
-        if scene.people.count and scene.people.count < motion.n_people:
-            pick = np.sort(rng_pick.choice(motion.n_people, scene.people.count, replace=False))
-            motion = Motion(motion.times, motion.ids[pick], motion.pos[:, pick],
-                            motion.vel[:, pick], motion.present[:, pick])
-    else:
-        motion = crowd_motion(scene, times, rng_motion, social)
-    n_people = motion.n_people
-    heading = motion.headings()
-    left = right = None
-    if scene.mode == "legs":
-        radii = leg_radii(n_people, scene.people, rng_shape)
-        ft = feet(times, motion.pos, motion.vel, heading, rng_gait, gait)
-        left, right = ft.left, ft.right
-    else:
-        body = torsos(n_people, scene.people, rng_shape)
-        angles = body.angles(heading)
-        if scene.people.arms:
-            # the gait phase drives the arm swing
-            ft = feet(times, motion.pos, motion.vel, heading, rng_gait, gait)
-            arm_l, arm_r = arms(motion.pos, motion.vel, heading, ft.phase, body, scene.people)
-            arm_radius = np.full(n_people, scene.people.arm_radius)
-    # the static scene does not move: cast it once per scanner
-    seg, circ = scene.segments(), scene.visible_circles()
-    statics = []
-    for sc in scanners:
-        origin = np.array([sc.pose.x, sc.pose.y])
-        dirs = beam_directions(sc.pose.yaw, sc.angles)
-        ts, _ = cast_segments(origin, dirs, seg)
-        tc, _ = cast_circles(origin, dirs, circ[:, :2], circ[:, 2])
-        statics.append((origin, dirs, np.minimum(ts, tc)))
+    motion = _motion(scene, times, rng_motion, rng_pick, trajectories, social)
+    bodies = _Bodies.of(scene, motion, times, rng_shape, rng_gait, gait)
+    statics = _static_ranges(scene, scanners)
     order = sorted(((int(st), s, k) for s, sts in enumerate(stamps)
                     for k, st in enumerate(sts.tolist())))
     scans: list[Scan] = []
@@ -220,41 +191,120 @@ def run_scene(scene: Scene, duration: float, seed: int, *, progress: Progress | 
     total = len(order)
     for n, (stamp, s, k) in enumerate(order):
         g = int(np.searchsorted(all_ns, stamp))
-        sc, sensor = scanners[s], scene.scanners[s]
-        origin, dirs, static_t = statics[s]
-        cols = np.flatnonzero(motion.present[g])
-        if scene.mode == "legs":
-            assert left is not None and right is not None
-            shapes = _Shapes(np.vstack((left[g, cols], right[g, cols])),
-                             np.tile(radii[cols], 2), np.tile(cols, 2))
-        else:
-            shapes = _Shapes(motion.pos[g, cols], body.axes[cols, 0], cols,
-                             body.axes[cols], angles[g, cols])
-        tp, owner = _cast_people(origin, sc, dirs, shapes, sensor.range_max)
-        if scene.mode == "bodies" and scene.people.arms:
-            hands = _Shapes(np.vstack((arm_l[g, cols], arm_r[g, cols])),
-                            np.tile(arm_radius[cols], 2), np.tile(cols, 2))
-            ta, owner_a = _cast_people(origin, sc, dirs, hands, sensor.range_max)
-            closer = ta < tp
-            tp = np.where(closer, ta, tp)
-            owner = np.where(closer, owner_a, owner)
-        person = tp < static_t
-        true_r = np.where(person, tp, static_t)
-        hit = np.where(person, owner, np.where(np.isfinite(static_t), STATIC, NO_RETURN))
-        true_r, hit = mixed_pixels(true_r, hit.astype(np.int64), sensor, rng_sensor)
-        ranges, hit = measure(true_r, hit, sensor, rng_sensor)
+        ranges, hit = _sweep(scanners[s], scene.scanners[s], statics[s], bodies,
+                             np.flatnonzero(motion.present[g]), g, rng_sensor)
         ids = hit.copy()
         ids[hit >= 0] = motion.ids[hit[hit >= 0]]
-        scans.append(Scan(sc, stamp, ranges, index=k))
+        scans.append(Scan(scanners[s], stamp, ranges, index=k))
         hits.append(ids.astype(np.int64))
-        counts.append(np.bincount(hit[hit >= 0], minlength=n_people))
+        counts.append(np.bincount(hit[hit >= 0], minlength=motion.n_people))
         sidx[n] = s
         if progress is not None and (n % 64 == 0 or n == total - 1):
             progress(n + 1, total)
     frames = assemble_frames(scans, scanners)
-    gt = _ground_truth(frames, scans, counts, motion, all_ns, left, right, scanners)
+    gt = _ground_truth(frames, scans, counts, motion, all_ns, bodies.left, bodies.right, scanners)
     return Simulation(scanners, scans, hits, gt, scene.mode, scene, sidx, frames, motion,
                       float(duration), int(seed))
+
+
+def _motion(scene: Scene, times: FloatArray, rng_motion: np.random.Generator,
+            rng_pick: np.random.Generator, trajectories: Trajectories | None,
+            social: SocialForceParams | None) -> Motion:
+    """The people's centres at ``times``: replayed trajectories (a random subset), or a crowd."""
+    if scene.people.source != "replay":
+        return crowd_motion(scene, times, rng_motion, social)
+    motion = replay_motion(scene, times, trajectories)
+    if scene.people.count and scene.people.count < motion.n_people:
+        pick = np.sort(rng_pick.choice(motion.n_people, scene.people.count, replace=False))
+        motion = Motion(motion.times, motion.ids[pick], motion.pos[:, pick],
+                        motion.vel[:, pick], motion.present[:, pick])
+    return motion
+
+
+@dataclass(frozen=True, eq=False)
+class _Bodies:
+    """What of the people the beams can hit, at every instant: feet, or torsos and hands."""
+
+    motion: Motion
+    radii: FloatArray | None = None          # (P,) leg radii (legs mode)
+    left: FloatArray | None = None           # (T, P, 2) feet (legs mode)
+    right: FloatArray | None = None
+    torsos: Torsos | None = None             # bodies mode
+    angles: FloatArray | None = None         # (T, P) torso orientation
+    hands: tuple[FloatArray, FloatArray, FloatArray] | None = None   # left, right, radius
+
+    @staticmethod
+    def of(scene: Scene, motion: Motion, times: FloatArray, rng_shape: np.random.Generator,
+           rng_gait: np.random.Generator, gait: GaitParams | None) -> _Bodies:
+        n_people = motion.n_people
+        heading = motion.headings()
+        if scene.mode == "legs":
+            radii = leg_radii(n_people, scene.people, rng_shape)
+            ft = feet(times, motion.pos, motion.vel, heading, rng_gait, gait)
+            return _Bodies(motion, radii, ft.left, ft.right)
+        body = torsos(n_people, scene.people, rng_shape)
+        angles = body.angles(heading)
+        hands = None
+        if scene.people.arms:
+            # the gait phase drives the arm swing
+            ft = feet(times, motion.pos, motion.vel, heading, rng_gait, gait)
+            arm_l, arm_r = arms(motion.pos, motion.vel, heading, ft.phase, body, scene.people)
+            hands = (arm_l, arm_r, np.full(n_people, scene.people.arm_radius))
+        return _Bodies(motion, torsos=body, angles=angles, hands=hands)
+
+    def shapes(self, g: int, cols: IntArray) -> _Shapes:
+        """The feet (circles) or torsos (ellipses) of the people ``cols`` at instant ``g``."""
+        if self.left is not None and self.right is not None and self.radii is not None:
+            return _Shapes(np.vstack((self.left[g, cols], self.right[g, cols])),
+                           np.tile(self.radii[cols], 2), np.tile(cols, 2))
+        assert self.torsos is not None and self.angles is not None
+        axes = self.torsos.axes
+        return _Shapes(self.motion.pos[g, cols], axes[cols, 0], cols, axes[cols],
+                       self.angles[g, cols])
+
+    def hand_shapes(self, g: int, cols: IntArray) -> _Shapes | None:
+        """The hands (circles) of the people ``cols`` at instant ``g``, if they have arms."""
+        if self.hands is None:
+            return None
+        arm_l, arm_r, arm_radius = self.hands
+        return _Shapes(np.vstack((arm_l[g, cols], arm_r[g, cols])),
+                       np.tile(arm_radius[cols], 2), np.tile(cols, 2))
+
+
+def _static_ranges(scene: Scene, scanners: tuple[Scanner, ...]
+                   ) -> list[tuple[FloatArray, FloatArray, FloatArray]]:
+    """Per scanner: origin, beam directions and the static scene's range per beam.
+
+    The static scene does not move: it is cast once per scanner.
+    """
+    seg, circ = scene.segments(), scene.visible_circles()
+    statics = []
+    for sc in scanners:
+        origin = np.array([sc.pose.x, sc.pose.y])
+        dirs = beam_directions(sc.pose.yaw, sc.angles)
+        ts, _ = cast_segments(origin, dirs, seg)
+        tc, _ = cast_circles(origin, dirs, circ[:, :2], circ[:, 2])
+        statics.append((origin, dirs, np.minimum(ts, tc)))
+    return statics
+
+
+def _sweep(sc: Scanner, sensor: SensorParams, static: tuple[FloatArray, FloatArray, FloatArray],
+           bodies: _Bodies, cols: IntArray, g: int, rng_sensor: np.random.Generator
+           ) -> tuple[FloatArray, IntArray]:
+    """One sweep of scanner ``sc`` at instant ``g``: measured ranges and what each beam hit."""
+    origin, dirs, static_t = static
+    tp, owner = _cast_people(origin, sc, dirs, bodies.shapes(g, cols), sensor.range_max)
+    hands = bodies.hand_shapes(g, cols)
+    if hands is not None:
+        ta, owner_a = _cast_people(origin, sc, dirs, hands, sensor.range_max)
+        closer = ta < tp
+        tp = np.where(closer, ta, tp)
+        owner = np.where(closer, owner_a, owner)
+    person = tp < static_t
+    true_r = np.where(person, tp, static_t)
+    hit = np.where(person, owner, np.where(np.isfinite(static_t), STATIC, NO_RETURN))
+    true_r, hit = mixed_pixels(true_r, hit.astype(np.int64), sensor, rng_sensor)
+    return measure(true_r, hit, sensor, rng_sensor)
 
 
 def _ground_truth(frames: list[IntArray], scans: list[Scan], counts: list[IntArray],

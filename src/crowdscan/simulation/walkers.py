@@ -19,7 +19,7 @@ from crowdscan.errors import ConfigError
 from crowdscan.params import check
 from crowdscan.simulation.motion import Motion, resample
 from crowdscan.simulation.scene import PeopleParams, Scene
-from crowdscan.types import FloatArray, IntArray
+from crowdscan.types import BoolArray, FloatArray, IntArray
 
 ROAM, TO_DOOR, OUT_DOOR, AWAY, ENTER = range(5)
 
@@ -211,8 +211,7 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
     ``dt``; the states are then resampled at ``times`` by a cubic spline.
     """
     p = params or SocialForceParams()
-    people = scene.people
-    n = people.count
+    n = scene.people.count
     t_end = float(times[-1]) if times.size else 0.0
     steps = max(math.ceil(t_end / p.dt) + 1, 2)
     t_grid: FloatArray = np.arange(steps, dtype=np.float64) * p.dt
@@ -220,138 +219,204 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
         empty = np.zeros((times.shape[0], 0, 2))
         return Motion(times, np.zeros(0, np.int64), empty, empty.copy(),
                       np.zeros((times.shape[0], 0), bool))
-    group = assign_groups(n, people.group_fraction, rng)
-    n_groups = int(group.max()) + 1
-    pos = _place(scene, group, rng, p)
-    # slot offsets: members spread across the group's heading, shoulder to shoulder
-    size = np.bincount(group, minlength=n_groups)
-    rank = np.zeros(n)
-    for g in range(n_groups):
-        m = np.flatnonzero(group == g)
-        rank[m] = np.arange(m.shape[0]) - (m.shape[0] - 1) / 2
-    slot = rank * p.slot_spacing
-    g_speed = np.clip(rng.normal(people.speed_mean, people.speed_sd, n_groups), 0.6, 1.8)
-    v0 = g_speed[group]
-    side = rng.choice([-1.0, 1.0], n_groups) if people.goals == "ends" else None
-    g_goal = _goals(scene, people, n_groups, rng, p.margin, side)
-    g_stand_until = np.full(n_groups, -1.0)      # > t: the group is standing
-    g_heading = rng.uniform(-np.pi, np.pi, n_groups)
-    # door state machine: roam → to the door (inside, then outside) → away → in again
-    g_mode = np.full(n_groups, ROAM, np.int64)
-    g_away_until = np.full(n_groups, -np.inf)
-    g_door = np.zeros(n_groups, np.int64)
-    doors = np.array(people.doors, np.float64).reshape(-1, 2)
-    outward = _outward(scene, doors)
-    door_in, door_out = doors - 0.7 * outward, doors + 1.0 * outward
-    vel = np.zeros((n, 2))
-    f = scene.floor
-    edges = np.array([[f.xmin, f.ymin, f.xmax, f.ymin], [f.xmax, f.ymin, f.xmax, f.ymax],
-                      [f.xmax, f.ymax, f.xmin, f.ymax], [f.xmin, f.ymax, f.xmin, f.ymin]])
-    # without doors the floor's edges are walls; with doors the scene's walls must enclose it
-    walls = scene.segments() if doors.size else np.vstack((scene.segments(), edges))
-    circles = scene.circles()
+    crowd = _Crowd(scene, rng, p)
     out = np.zeros((steps, n, 2))
     away_log = np.zeros((steps, n), bool)
     for k in range(steps):
         t = k * p.dt
-        out[k] = pos
-        away_g = g_mode == AWAY
-        away_log[k] = away_g[group]
+        out[k] = crowd.pos
+        away_log[k] = (crowd.g_mode == AWAY)[crowd.group]
         if k == steps - 1:
             break
-        counts = size.astype(np.float64)
+        crowd.step(t, rng)
+    P, V = resample(t_grid, out, times)
+    step = np.clip(np.round(times / p.dt).astype(np.int64), 0, steps - 1)
+    present = ~away_log[step] & scene.floor.contains(P)
+    V = np.where(away_log[step][..., None], 0.0, V)
+    return Motion(times, np.arange(1, n + 1, dtype=np.int64), P, V, present)
+
+
+class _Crowd:
+    """The state of the social-force crowd: people, their groups and the groups' plans.
+
+    Per person ``pos``, ``vel``; per group (``g_``) its goal, heading, the
+    time it stands until, its door state (``g_mode``: roam → to the door
+    (inside, then outside) → away → in again) and door.  Made with the
+    random draws in the order :func:`crowd_motion` has always made them.
+    """
+
+    def __init__(self, scene: Scene, rng: np.random.Generator, p: SocialForceParams) -> None:
+        people = scene.people
+        n = people.count
+        self.scene, self.people, self.p = scene, people, p
+        self.group = group = assign_groups(n, people.group_fraction, rng)
+        self.n_groups = n_groups = int(group.max()) + 1
+        self.pos = _place(scene, group, rng, p)
+        # slot offsets: members spread across the group's heading, shoulder to shoulder
+        self.size = np.bincount(group, minlength=n_groups)
+        rank = np.zeros(n)
+        for g in range(n_groups):
+            m = np.flatnonzero(group == g)
+            rank[m] = np.arange(m.shape[0]) - (m.shape[0] - 1) / 2
+        self.slot = rank * p.slot_spacing
+        g_speed = np.clip(rng.normal(people.speed_mean, people.speed_sd, n_groups), 0.6, 1.8)
+        self.v0 = g_speed[group]
+        self.side = rng.choice([-1.0, 1.0], n_groups) if people.goals == "ends" else None
+        self.g_goal = _goals(scene, people, n_groups, rng, p.margin, self.side)
+        self.g_stand_until = np.full(n_groups, -1.0)      # > t: the group is standing
+        self.g_heading = rng.uniform(-np.pi, np.pi, n_groups)
+        self.g_mode = np.full(n_groups, ROAM, np.int64)
+        self.g_away_until = np.full(n_groups, -np.inf)
+        self.g_door = np.zeros(n_groups, np.int64)
+        self.doors = doors = np.array(people.doors, np.float64).reshape(-1, 2)
+        self.outward = _outward(scene, doors)
+        self.door_in, self.door_out = doors - 0.7 * self.outward, doors + 1.0 * self.outward
+        self.vel = np.zeros((n, 2))
+        f = scene.floor
+        edges = np.array([[f.xmin, f.ymin, f.xmax, f.ymin], [f.xmax, f.ymin, f.xmax, f.ymax],
+                          [f.xmax, f.ymax, f.xmin, f.ymax], [f.xmin, f.ymax, f.xmin, f.ymin]])
+        # without doors the floor's edges are walls; with doors the scene's walls must
+        # enclose it
+        self.walls = scene.segments() if doors.size else np.vstack((scene.segments(), edges))
+        self.circles = scene.circles()
+
+    def step(self, t: float, rng: np.random.Generator) -> None:
+        """One semi-implicit Euler step of ``dt`` from time ``t``."""
+        group, n_groups, pos = self.group, self.n_groups, self.pos
+        counts = self.size.astype(np.float64)
         centre = np.column_stack((np.bincount(group, pos[:, 0], n_groups),
                                   np.bincount(group, pos[:, 1], n_groups))) / counts[:, None]
+        self._plan(t, centre, rng)
+        acc, walking, active = self._driving(t, centre)
+        self._repulsion(acc, active)
+        vel = np.where(active[:, None], self.vel + acc * self.p.dt, 0.0)
+        vmax = np.where(walking, self.p.max_speed_factor * self.v0, 0.5)
+        sp = np.hypot(vel[:, 0], vel[:, 1])
+        vel *= np.minimum(1.0, vmax / np.maximum(sp, 1e-9))[:, None]
+        self.vel = vel
+        self.pos = self.pos + vel * self.p.dt
+        if not self.doors.size:
+            # nobody leaves the floor through its edges (numerical safety only)
+            f = self.scene.floor
+            self.pos[:, 0] = np.clip(self.pos[:, 0], f.xmin + 0.05, f.xmax - 0.05)
+            self.pos[:, 1] = np.clip(self.pos[:, 1], f.ymin + 0.05, f.ymax - 0.05)
+
+    def _plan(self, t: float, centre: FloatArray, rng: np.random.Generator) -> None:
+        """Goal bookkeeping per group: back from outside, arrivals (stand, leave, new goal)."""
+        p, size, g_mode = self.p, self.size, self.g_mode
+        away_g = g_mode == AWAY
         # back from outside: walk in through the door
-        back = away_g & (g_away_until <= t)
+        back = away_g & (self.g_away_until <= t)
         if back.any():
             g_mode[back] = ENTER
-            g_goal[back] = door_in[g_door[back]]
-            g_stand_until[back] = -1.0
-        # goal bookkeeping per group: arrive → maybe stand or leave, then a new goal
-        to_goal = g_goal - centre
+            self.g_goal[back] = self.door_in[self.g_door[back]]
+            self.g_stand_until[back] = -1.0
+        to_goal = self.g_goal - centre
         dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
-        walking = (g_stand_until <= t) & (g_mode != AWAY)
+        walking = (self.g_stand_until <= t) & (g_mode != AWAY)
         arrived = walking & (dist < p.goal_radius + 0.3 * (size - 1))
-        if doors.size:
+        if self.doors.size:
             # a group is through a door only when all its members are
-            fl = scene.floor
+            fl, pos, group = self.scene.floor, self.pos, self.group
             deep = ((pos[:, 0] > fl.xmin + 0.3) & (pos[:, 0] < fl.xmax - 0.3)
                     & (pos[:, 1] > fl.ymin + 0.3) & (pos[:, 1] < fl.ymax - 0.3))
-            n_in = np.bincount(group, deep.astype(np.float64), n_groups)
-            n_out = np.bincount(group, (~fl.contains(pos)).astype(np.float64), n_groups)
+            n_in = np.bincount(group, deep.astype(np.float64), self.n_groups)
+            n_out = np.bincount(group, (~fl.contains(pos)).astype(np.float64), self.n_groups)
             arrived &= np.where(g_mode == ENTER, n_in == size,
                                 np.where(g_mode == OUT_DOOR, n_out == size, True))
         if arrived.any():
-            idx = np.flatnonzero(arrived & (g_mode == ROAM))
-            leave = rng.random(idx.shape[0]) < people.leave_probability
-            if leave.any() and people.min_present > 0:
-                # keep at least min_present people in the room
-                staying = int(size[(g_mode == ROAM) | (g_mode == ENTER)].sum())
-                for j in np.flatnonzero(leave).tolist():
-                    if staying - size[idx[j]] < people.min_present:
-                        leave[j] = False
-                    else:
-                        staying -= int(size[idx[j]])
-            go = idx[leave]
-            if go.size:
-                g_mode[go] = TO_DOOR
-                g_door[go] = rng.integers(0, doors.shape[0], go.size)
-                g_goal[go] = door_in[g_door[go]]
-            idx = idx[~leave]
-            stand = rng.random(idx.shape[0]) < people.stand_probability
-            g_stand_until[idx[stand]] = t + rng.uniform(people.stand_min, people.stand_max,
-                                                        int(stand.sum()))
-            if people.goals == "ends" and side is not None:
-                side[idx] = -side[idx]
-                g_goal[idx] = _goals(scene, people, idx.shape[0], rng, p.margin, side[idx])
-            else:
-                g_goal[idx] = _goals(scene, people, idx.shape[0], rng, p.margin, None)
-            through = np.flatnonzero(arrived & (g_mode == TO_DOOR))
-            g_mode[through] = OUT_DOOR
-            g_goal[through] = door_out[g_door[through]]
-            gone = np.flatnonzero(arrived & (g_mode == OUT_DOOR) & ~np.isin(
-                np.arange(n_groups), through))
-            if gone.size:
-                g_mode[gone] = AWAY
-                g_away_until[gone] = t + rng.uniform(people.away_min, people.away_max, gone.size)
-                for g in gone.tolist():
-                    # parked side by side beyond the door, a little apart
-                    m = group == g
-                    perp = np.array([-outward[g_door[g], 1], outward[g_door[g], 0]])
-                    pos[m] = (door_out[g_door[g]] + slot[m, None] * perp
-                              + rng.normal(0.0, 0.03, (int(m.sum()), 2)))
-                    vel[m] = 0.0
-            inside = np.flatnonzero(arrived & (g_mode == ENTER))
-            if inside.size:
-                g_mode[inside] = ROAM
-                g_goal[inside] = _goals(scene, people, inside.shape[0], rng, p.margin,
-                                        None if side is None else side[inside])
-            to_goal = g_goal - centre
+            self._arrive(t, arrived, rng)
+
+    def _arrive(self, t: float, arrived: BoolArray, rng: np.random.Generator) -> None:
+        """The groups that reached their goal: roamers stand, leave or pick a new goal;
+        groups at a door go through it, out of sight, or in."""
+        p, people, size, g_mode = self.p, self.people, self.size, self.g_mode
+        idx = np.flatnonzero(arrived & (g_mode == ROAM))
+        leave = rng.random(idx.shape[0]) < people.leave_probability
+        if leave.any() and people.min_present > 0:
+            # keep at least min_present people in the room
+            staying = int(size[(g_mode == ROAM) | (g_mode == ENTER)].sum())
+            for j in np.flatnonzero(leave).tolist():
+                if staying - size[idx[j]] < people.min_present:
+                    leave[j] = False
+                else:
+                    staying -= int(size[idx[j]])
+        go = idx[leave]
+        if go.size:
+            g_mode[go] = TO_DOOR
+            self.g_door[go] = rng.integers(0, self.doors.shape[0], go.size)
+            self.g_goal[go] = self.door_in[self.g_door[go]]
+        idx = idx[~leave]
+        stand = rng.random(idx.shape[0]) < people.stand_probability
+        self.g_stand_until[idx[stand]] = t + rng.uniform(people.stand_min, people.stand_max,
+                                                         int(stand.sum()))
+        side = self.side
+        if people.goals == "ends" and side is not None:
+            side[idx] = -side[idx]
+            self.g_goal[idx] = _goals(self.scene, people, idx.shape[0], rng, p.margin, side[idx])
+        else:
+            self.g_goal[idx] = _goals(self.scene, people, idx.shape[0], rng, p.margin, None)
+        through = np.flatnonzero(arrived & (g_mode == TO_DOOR))
+        g_mode[through] = OUT_DOOR
+        self.g_goal[through] = self.door_out[self.g_door[through]]
+        gone = np.flatnonzero(arrived & (g_mode == OUT_DOOR) & ~np.isin(
+            np.arange(self.n_groups), through))
+        if gone.size:
+            g_mode[gone] = AWAY
+            self.g_away_until[gone] = t + rng.uniform(people.away_min, people.away_max,
+                                                      gone.size)
+            for g in gone.tolist():
+                # parked side by side beyond the door, a little apart
+                m = self.group == g
+                door = self.g_door[g]
+                perp = np.array([-self.outward[door, 1], self.outward[door, 0]])
+                self.pos[m] = (self.door_out[door] + self.slot[m, None] * perp
+                               + rng.normal(0.0, 0.03, (int(m.sum()), 2)))
+                self.vel[m] = 0.0
+        inside = np.flatnonzero(arrived & (g_mode == ENTER))
+        if inside.size:
+            g_mode[inside] = ROAM
+            self.g_goal[inside] = _goals(self.scene, people, inside.shape[0], rng, p.margin,
+                                         None if side is None else side[inside])
+
+    def _driving(self, t: float, centre: FloatArray
+                 ) -> tuple[FloatArray, BoolArray, BoolArray]:
+        """Each person's relaxation towards the desired velocity (goal, group slot), and
+        who walks and who is on the floor."""
+        p, group, pos, g_mode = self.p, self.group, self.pos, self.g_mode
+        to_goal = self.g_goal - centre
         away_g = g_mode == AWAY
-        walking = (g_stand_until <= t) & ~away_g
-        g_heading = np.where(walking, np.arctan2(to_goal[:, 1], to_goal[:, 0]), g_heading)
-        e_g = np.column_stack((np.cos(g_heading), np.sin(g_heading)))
+        walking = (self.g_stand_until <= t) & ~away_g
+        self.g_heading = np.where(walking, np.arctan2(to_goal[:, 1], to_goal[:, 0]),
+                                  self.g_heading)
+        e_g = np.column_stack((np.cos(self.g_heading), np.sin(self.g_heading)))
         n_g = np.column_stack((-e_g[:, 1], e_g[:, 0]))
-        target = centre[group] + slot[:, None] * n_g[group]
+        target = centre[group] + self.slot[:, None] * n_g[group]
         # side by side while roaming or standing; single file through doors
-        formation = (size[group] > 1) & (g_mode[group] == ROAM)
+        formation = (self.size[group] > 1) & (g_mode[group] == ROAM)
         corr = p.slot_gain * (target - pos) * formation[:, None]
         corr_norm = np.hypot(corr[:, 0], corr[:, 1])
-        corr *= np.minimum(1.0, 0.8 * v0 / np.maximum(corr_norm, 1e-9))[:, None]
+        corr *= np.minimum(1.0, 0.8 * self.v0 / np.maximum(corr_norm, 1e-9))[:, None]
         w = walking[group]
         active = ~away_g[group]
         # through a door everybody steers at the waypoint themselves (single file)
-        own = g_goal[group] - pos
+        own = self.g_goal[group] - pos
         own /= np.maximum(np.hypot(own[:, 0], own[:, 1]), 1e-9)[:, None]
         e_des = np.where((g_mode[group] == ROAM)[:, None], e_g[group], own)
-        v_des = np.where(w[:, None], v0[:, None] * e_des, 0.0) + corr
-        acc = (v_des - vel) / p.tau
+        v_des = np.where(w[:, None], self.v0[:, None] * e_des, 0.0) + corr
+        acc = (v_des - self.vel) / p.tau
+        self._e_g = e_g
+        return acc, w, active
+
+    def _repulsion(self, acc: FloatArray, active: BoolArray) -> None:
+        """Add (in place) the people's, walls' and pillars' repulsion and contact forces."""
+        p, pos, vel, group = self.p, self.pos, self.vel, self.group
+        n = pos.shape[0]
         # people: exponential social repulsion (anisotropic) + body contact, over the
         # pairs closer than the cutoff only (a k-d tree finds them)
         speed = np.hypot(vel[:, 0], vel[:, 1])
         e_i = np.where((speed > 0.05)[:, None], vel / np.maximum(speed, 1e-9)[:, None],
-                       e_g[group])
+                       self._e_g[group])
         pairs = cKDTree(pos).query_pairs(p.cutoff, output_type="ndarray")
         if pairs.shape[0]:
             pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
@@ -369,6 +434,7 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
             acc[:, 0] += np.bincount(I, mag * nij[:, 0], n)
             acc[:, 1] += np.bincount(I, mag * nij[:, 1], n)
         # walls, furniture edges and floor edges; pillars as circles
+        walls, circles = self.walls, self.circles
         if walls.shape[0]:
             a, b = walls[:, :2], walls[:, 2:]
             ab = b - a
@@ -386,20 +452,6 @@ def crowd_motion(scene: Scene, times: FloatArray, rng: np.random.Generator,
             mc = p.wall_a * np.exp((p.radius - gap) / p.wall_b) + p.contact_k * np.maximum(
                 p.radius - gap, 0.0)
             acc += ((mc / dc)[..., None] * rel).sum(axis=1)
-        vel = np.where(active[:, None], vel + acc * p.dt, 0.0)
-        vmax = np.where(w, p.max_speed_factor * v0, 0.5)
-        sp = np.hypot(vel[:, 0], vel[:, 1])
-        vel *= np.minimum(1.0, vmax / np.maximum(sp, 1e-9))[:, None]
-        pos = pos + vel * p.dt
-        if not doors.size:
-            # nobody leaves the floor through its edges (numerical safety only)
-            pos[:, 0] = np.clip(pos[:, 0], f.xmin + 0.05, f.xmax - 0.05)
-            pos[:, 1] = np.clip(pos[:, 1], f.ymin + 0.05, f.ymax - 0.05)
-    P, V = resample(t_grid, out, times)
-    step = np.clip(np.round(times / p.dt).astype(np.int64), 0, steps - 1)
-    present = ~away_log[step] & scene.floor.contains(P)
-    V = np.where(away_log[step][..., None], 0.0, V)
-    return Motion(times, np.arange(1, n + 1, dtype=np.int64), P, V, present)
 
 
 def _outward(scene: Scene, doors: FloatArray) -> FloatArray:
