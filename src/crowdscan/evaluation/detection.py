@@ -295,11 +295,7 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
     if not frames:
         raise InputError("ground truth has no rows")
     order, starts = _frame_detections(dets.time, times, source)
-
-    def dets_of(k: int) -> tuple[FloatArray, BoolArray]:
-        sel = order[starts[k]:starts[k + 1]]
-        return dets.xy[sel], dets.new[sel]
-
+    by_frame = _ByFrame(dets, order, starts)
     if p.start is not None:
         t0 = times[0] + p.start
     else:
@@ -307,6 +303,38 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
     report.params["start_time"] = t0
     first_eval = int(np.searchsorted(times, t0 - 1e-9))
     sampled = list(range(first_eval, len(frames), p.every))
+    report.sampled_frames = len(sampled)
+    report.situation, noisy = _situations(by_frame, gt, frames, sampled, scanners_xy, p,
+                                          report.per_frame)
+    report.first_appearance, noisy_new = _first_appearance(by_frame, gt, frames, first_eval, p)
+    report.noisy = {**noisy, "per_sampled_frame": noisy["sampled_frames"] / max(len(sampled), 1),
+                    **noisy_new}
+    return report
+
+
+@dataclass(frozen=True, eq=False)
+class _ByFrame:
+    """The detections of each ground-truth frame (:func:`_frame_detections`)."""
+
+    dets: DetectionTable
+    order: IntArray
+    starts: IntArray
+
+    def __call__(self, k: int) -> tuple[FloatArray, BoolArray]:
+        """Positions and ``new`` flags of frame ``k``'s detections."""
+        sel = self.order[self.starts[k]:self.starts[k + 1]]
+        return self.dets.xy[sel], self.dets.new[sel]
+
+
+def _situations(by_frame: _ByFrame, gt: GroundTruthTable, frames: list[tuple[float, slice]],
+                sampled: list[int], scanners_xy: FloatArray | None, p: DetectionEvalParams,
+                per_frame: list[dict[str, Any]]
+                ) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+    """Situations I and II over the sampled frames, and their noisy detections.
+
+    Appends one row per sampled frame to ``per_frame``.
+    """
+    times = gt.frame_times
     n1, d1, n2, d2, c1, c2 = [], [], [], [], [], []
     unmatched_sampled = 0
     noisy_sampled = 0
@@ -316,7 +344,7 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
     central = central_mask(gt.xy(), scanners_xy, p.margin)
     for k in sampled:
         _, rows = frames[k]
-        xy, _new = dets_of(k)
+        xy, _new = by_frame(k)
         detected, matched = _match(xy, gt, rows, p.radius)
         clean, one_to_one = _match_one_to_one(xy, gt, rows, p.radius)
         s1 = hits[rows] >= 1
@@ -330,16 +358,24 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
         unmatched_sampled += int((~one_to_one).sum())
         noisy_sampled += int((~matched).sum())
         dets_sampled += int(xy.shape[0])
-        report.per_frame.append({"time": float(times[k]), "true_I": n1[-1],
-                                 "detected_I": d1[-1], "true_II": n2[-1],
-                                 "detected_II": d2[-1], "noisy": int((~matched).sum())})
-    report.sampled_frames = len(sampled)
-    report.situation = {
+        per_frame.append({"time": float(times[k]), "true_I": n1[-1], "detected_I": d1[-1],
+                          "true_II": n2[-1], "detected_II": d2[-1],
+                          "noisy": int((~matched).sum())})
+    situation = {
         "I": _ratio_stats(np.array(d1, np.int64), np.array(n1, np.int64), np.array(c1, np.int64)),
         "II": _ratio_stats(np.array(d2, np.int64), np.array(n2, np.int64),
                            np.array(c2, np.int64))}
+    noisy = {"sampled_frames": noisy_sampled, "sampled_detections": dets_sampled,
+             "sampled_unmatched_one_to_one": unmatched_sampled}
+    return situation, noisy
 
-    # whole recording: first appearance, and noisy new measurements
+
+def _first_appearance(by_frame: _ByFrame, gt: GroundTruthTable,
+                      frames: list[tuple[float, slice]], first_eval: int,
+                      p: DetectionEvalParams) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Over the whole recording: who is detected how soon after appearing, and the noisy
+    new measurements."""
+    hits = gt.hits
     kmax = max(p.late_frames)
     first: dict[int, int] = {}
     detected_at: dict[int, list[int]] = {}
@@ -347,7 +383,7 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
     new_total = 0
     for k in range(first_eval, len(frames)):
         _, rows = frames[k]
-        xy, new = dets_of(k)
+        xy, new = by_frame(k)
         detected, matched = _match(xy, gt, rows, p.radius)
         noisy_new += int((~matched & new).sum())
         new_total += int(new.sum())
@@ -366,14 +402,9 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
                 if pid not in already and k + kmax < len(frames)]
     within = {str(k): sum(1 for pid in eligible if any(d <= k for d in detected_at.get(pid, [])))
               for k in p.late_frames}
-    report.first_appearance = {"persons": len(eligible), "detected_within": within}
-    report.noisy = {"sampled_frames": noisy_sampled,
-                    "sampled_detections": dets_sampled,
-                    "sampled_unmatched_one_to_one": unmatched_sampled,
-                    "per_sampled_frame": noisy_sampled / max(len(sampled), 1),
-                    "new_all_frames": noisy_new, "new_total": new_total,
-                    "new_fraction": noisy_new / new_total if new_total else None}
-    return report
+    return ({"persons": len(eligible), "detected_within": within},
+            {"new_all_frames": noisy_new, "new_total": new_total,
+             "new_fraction": noisy_new / new_total if new_total else None})
 
 
 def format_report(report: DetectionReport) -> str:
