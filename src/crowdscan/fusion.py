@@ -80,7 +80,7 @@ class FusionParams:
     """Parameters of the scanner fusion.
 
     ``tolerance``, ``min_probability`` and ``occlusion_margin`` were chosen by
-    a grid search of the fused count on ``lab`` seeds 21 and 22.
+    a grid search of the fused count on ``lab`` simulations (docs/results.md).
 
     Parameters
     ----------
@@ -112,8 +112,8 @@ class FusionParams:
     single_view_rule : {"consistent", "hidden"}
         When a non-cross-validated segment becomes a single-view object:
         ``"hidden"`` — both its boundary returns are hidden from every other
-        scanner; ``"consistent"`` (default; fused ``|Δn|`` 0.48 instead of 0.54
-        on lab seeds 21, 22) — no other scanner looked through either boundary
+        scanner; ``"consistent"`` (default: the lower fused ``|Δn|`` on ``lab``)
+        — no other scanner looked through either boundary
         return (a return there farther by ``occlusion_margin``, or none) and no
         segment of another scanner validates it (that scanner saw it, and the
         cross-validation's verdict stands).

@@ -25,10 +25,10 @@ person is present with ``hits · w ≥ min_hits``: returns spanning at least
 1°).  For ``fused`` the weighted hits of all scanners are summed.  At 0.25°
 this is exactly ``min_hits`` returns.  With a fixed 5 returns a person at 14 m
 seen at 0.5° (4 returns for a 48 cm torso; 2 returns there already span
-24 cm) is "absent" while every segmentation counts them: that, not the
-segmentation, was most of QA's "over-count at 0.5°" (mean ``|Δn|`` 1.78 →
-0.35 on the same counts).  The rule is an angle, the size model a width, so
-near the limit the truth still depends on the range: at 1° a single return
+24 cm) is "absent" while every segmentation counts them: what looked like
+an over-count at coarse resolutions was that truth, not the segmentation.
+The rule is an angle, the size model a width, so near the limit the truth
+still depends on the range: at 1° a single return
 is a 24 cm footprint at 14 m (counted, truth absent) but 9 cm at 5 m (not
 counted); see docs/results.md.
 

@@ -500,10 +500,9 @@ class Accumulator:
         -----
         The pixels of [C] eq. 16, evaluated exactly by :func:`key_pairs`, once
         per point: a cell hit twice sums the same pairs in the same order,
-        bit for bit.  Finding the distinct cells first cost more than the ~7 %
-        of repeated cells it spared on hall, and looking cells up among those
-        :meth:`maxima` evaluated more than the ~13 % found there.  A cell with
-        no occupied cell within the kernel's support sums no pair and is
+        bit for bit (finding the distinct cells first, or looking cells up
+        among those :meth:`maxima` evaluated, cost more than the few repeats
+        they spared).  A cell with no occupied cell within the kernel's support sums no pair and is
         ``floor``.  (A pre-test against the occupied blocks' neighbourhood
         cost more, rebuilt every frame, than the few empty cells it spared:
         the lines of [C] eq. 16 run between feet, over occupied floor.)

@@ -47,9 +47,9 @@ from crowdscan.types import BoolArray, FloatArray, IntArray, Scan, Scanner, Segm
 class FuzzyParams:
     """Parameters of the fuzzy connectedness and the pedestrian size model.
 
-    The defaults were chosen by a grid search on two seeded 130 s ``lab``
-    simulations (seeds 21, 22; per-return truth as the foreground), minimising
-    the mean per-scan ``|Δn|``; docs/results.md reports other seeds.
+    The defaults minimise the mean per-scan ``|Δn|`` of a grid search on
+    seeded 130 s ``lab`` simulations (per-return truth as the foreground;
+    docs/results.md).
 
     The angular resolution ``φ_res`` is not a parameter: it is the scanner's
     ``angle_increment``.
@@ -85,17 +85,11 @@ class FuzzyParams:
     Notes
     -----
     *Other resolutions.*  ``α`` and ``δ`` are [R]'s fixed metres, at every
-    resolution.  Making the range tolerance grow with the lateral beam spacing
-    (``α + κ r̄ max(φ_res − 0.25°, 0)``: a surface at incidence ``θ`` changes
-    range by ``≈ r̄ Δφ tan θ`` between beams) was measured and not kept: it
-    merges the close groups of the ``lab`` preset (seed 31 at 1°, per-scan mean
-    ``|Δn|`` 0.61 → 0.83 with κ = 1; tuning seed 21 at 1° 0.53 → 0.58 with
-    κ = 0.5) and on QA's foreign recordings turns an unbiased 1° count
-    into an under-count (mean ``Δn`` +0.01 → −0.20 against people with ≥ 1
-    return).  What looked like over-counting at 0.5° was the ground truth's
-    fixed minimum of returns (see :mod:`crowdscan.evaluation.counting`).
-    The size model needs no change either: with ``beam_width`` a fragment's
-    width is its returns' footprint at any resolution.
+    resolution: a range tolerance growing with the lateral beam spacing
+    (``α + κ r̄ max(φ_res − 0.25°, 0)``) merged the close groups of ``lab``
+    and under-counted foreign recordings at 1°.  The size model needs no
+    change either: with ``beam_width`` a fragment's width is its returns'
+    footprint at any resolution.
     """
 
     c: float = 0.3
