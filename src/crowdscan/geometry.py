@@ -107,6 +107,11 @@ def squared_distances(a: FloatArray, b: FloatArray) -> FloatArray:
     coordinate columns of ``b``.
     """
     bx, by = b.T.copy()
+    return squared_distances_to(a, bx, by)
+
+
+def squared_distances_to(a: FloatArray, bx: FloatArray, by: FloatArray) -> FloatArray:
+    """:func:`squared_distances` of ``a (P, 2)`` to the points ``(bx, by)`` given as columns."""
     d2: FloatArray = np.subtract.outer(a[:, 0], bx)
     dy = np.subtract.outer(a[:, 1], by)
     d2 *= d2

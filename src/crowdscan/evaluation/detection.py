@@ -202,6 +202,14 @@ def _targets(gt: GroundTruthTable, rows: slice) -> tuple[FloatArray, IntArray]:
     return pts, owner.astype(np.int64)
 
 
+def _distances(det_xy: FloatArray, gt: GroundTruthTable, rows: slice
+               ) -> tuple[FloatArray, IntArray]:
+    """(D, T) distances of the detections to the frame's targets, and each target's person."""
+    pts, owner = _targets(gt, rows)
+    d: FloatArray = np.hypot(*(det_xy[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    return d, owner
+
+
 def _match(det_xy: FloatArray, gt: GroundTruthTable, rows: slice, radius: float
            ) -> tuple[BoolArray, BoolArray]:
     """(persons detected, detections matching somebody) for one frame."""
@@ -210,11 +218,10 @@ def _match(det_xy: FloatArray, gt: GroundTruthTable, rows: slice, radius: float
     matched = np.zeros(det_xy.shape[0], bool)
     if n == 0 or det_xy.shape[0] == 0:
         return detected, matched
-    pts, owner = _targets(gt, rows)
-    d = np.hypot(*(det_xy[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    d, owner = _distances(det_xy, gt, rows)
     close = d <= radius
     detected[owner[close.any(axis=0)]] = True
-    matched = close.any(axis=1)
+    matched = np.asarray(close.any(axis=1))
     return detected, matched
 
 
@@ -226,8 +233,7 @@ def _match_one_to_one(det_xy: FloatArray, gt: GroundTruthTable, rows: slice, rad
     matched = np.zeros(det_xy.shape[0], bool)
     if n == 0 or det_xy.shape[0] == 0:
         return clean, matched
-    pts, owner = _targets(gt, rows)
-    d = np.hypot(*(det_xy[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    d, owner = _distances(det_xy, gt, rows)
     cost = np.where(d <= radius, d, 1e6)
     i, j = linear_sum_assignment(cost)
     ok = cost[i, j] <= radius

@@ -433,8 +433,13 @@ class Accumulator:
             ``clip(D / saturation, floor, 1)``; ``floor`` > 0 on empty floor so
             that its logarithm is finite.
         """
+        return self._intensity(self.density_at(xy))
+
+    def _intensity(self, density: FloatArray) -> FloatArray:
+        """``clip(D / saturation, floor, 1)``."""
         p = self.params
-        out: FloatArray = np.clip(self.density_at(xy) / p.saturation, p.floor, 1.0)
+        # min(max(·)): np.clip's checks cost more than the two calls
+        out: FloatArray = np.minimum(np.maximum(density / p.saturation, p.floor), 1.0)
         return out
 
     def coherency(self, start: FloatArray, end: FloatArray) -> FloatArray:
@@ -502,8 +507,8 @@ class Accumulator:
         per point: a cell hit twice sums the same pairs in the same order,
         bit for bit (finding the distinct cells first, or looking cells up
         among those :meth:`maxima` evaluated, cost more than the few repeats
-        they spared).  A cell with no occupied cell within the kernel's support sums no pair and is
-        ``floor``.  (A pre-test against the occupied blocks' neighbourhood
+        they spared).  A cell with no occupied cell within the kernel's
+        support sums no pair and is ``floor``.  (A pre-test against the occupied blocks' neighbourhood
         cost more, rebuilt every frame, than the few empty cells it spared:
         the lines of [C] eq. 16 run between feet, over occupied floor.)
         """
@@ -517,9 +522,7 @@ class Accumulator:
         qi, cj, offset = self._pairs(ij[:, 0] + OFFSET, ij[:, 1] + OFFSET)
         raw = np.bincount(qi, weights=self._w_offset[offset] * self._fcounts[cj],
                           minlength=q.shape[0])
-        # min(max(·)): np.clip's checks cost more than the two calls
-        out: FloatArray = np.minimum(np.maximum(raw / self._n_frames / p.saturation, p.floor), 1.0)
-        return out
+        return self._intensity(raw / self._n_frames)
 
     # ---------------------------------------------------------------- maxima
     def _recent_keys(self) -> IntArray:
@@ -698,7 +701,7 @@ class Accumulator:
         self._update(points, now)
         xy, density = self.maxima()
         new = self._dwell.update(xy, now, self._period_ns)
-        intensity = np.minimum(np.maximum(density / p.saturation, p.floor), 1.0)
+        intensity = self._intensity(density)
         # the arrays are fresh and of the right dtypes: no copies, no checks
         return Detections.adopt(now, xy, p.sigma, new, intensity, "foot")
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from crowdscan.geometry import squared_distances_to
 from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray
 
 REPORTED = np.iinfo(np.int64).max
@@ -50,15 +51,9 @@ class DwellTest:
         first, last = self._first[keep], self._last[keep]
         m, a = xy.shape[0], ax.size
         # squared distance of every maximum to every anchor: a few dozen of each,
-        # so one (M, A) array is cheaper than a KD-tree built every frame; summed
-        # over the axes in order, as the KD-tree does.  The anchors' coordinates
-        # are kept as contiguous arrays and the products taken in place: the
-        # (M, A) arrays' element loops are this test's cost
-        d2 = xy[:, 0:1] - ax
-        dy = xy[:, 1:2] - ay
-        d2 *= d2
-        dy *= dy
-        d2 += dy
+        # so one (M, A) array is cheaper than a KD-tree built every frame.  The
+        # anchors' coordinates are kept as contiguous columns
+        d2 = squared_distances_to(xy, ax, ay)
         if a:
             # the nearest anchor (on a tie the first), if closer than still_radius
             nearest = d2.argmin(axis=1)
