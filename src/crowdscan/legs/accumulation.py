@@ -508,9 +508,10 @@ class Accumulator:
         bit for bit (finding the distinct cells first, or looking cells up
         among those :meth:`maxima` evaluated, cost more than the few repeats
         they spared).  A cell with no occupied cell within the kernel's
-        support sums no pair and is ``floor``.  (A pre-test against the occupied blocks' neighbourhood
-        cost more, rebuilt every frame, than the few empty cells it spared:
-        the lines of [C] eq. 16 run between feet, over occupied floor.)
+        support sums no pair and is ``floor``.  (A pre-test against the
+        occupied blocks' neighbourhood cost more, rebuilt every frame, than
+        the few empty cells it spared: the lines of [C] eq. 16 run between
+        feet, over occupied floor.)
         """
         p = self.params
         q = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
