@@ -20,7 +20,7 @@ def _peak(sim: object) -> int:
 
 
 def run() -> dict[str, object]:
-    from crowdscan.simulation import simulate
+    from crowdscan.simulation import simulate, write_simulation
     from crowdscan.simulation.presets import preset
     from crowdscan.simulation.walkers import crowd_motion
 
@@ -30,7 +30,7 @@ def run() -> dict[str, object]:
     wall = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
         t1 = time.perf_counter()
-        sim.write(tmp)
+        write_simulation(sim, tmp)
         write = time.perf_counter() - t1
     hits = np.concatenate(sim.hit_id)
     out["hall_60s"] = {

@@ -22,10 +22,10 @@ from crowdscan.io.results import CountTable
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from crowdscan.simulation import simulate
+    from crowdscan.simulation import simulate, write_simulation
 
     root = tmp_path_factory.mktemp("lab")
-    simulate("lab", duration=25.0, seed=3).write(root / "sim")
+    write_simulation(simulate("lab", duration=25.0, seed=3), root / "sim")
     (root / "cfg.toml").write_text("[background.reference]\nlearn_time = 3.0\n")
     return root
 
@@ -161,7 +161,8 @@ def test_evaluate_counts_exact() -> None:
 
 def test_table1_shape_on_short_lab() -> None:
     """[R] Table 1 in miniature: fuzzy has the lowest var(Δn) per scanner and fused."""
-    from crowdscan.evaluation.counting import compare_on_simulation
+    from segbench import compare_on_simulation
+
     from crowdscan.fusion import FusionParams
     from crowdscan.segmentation import FuzzyParams
     from crowdscan.simulation import simulate

@@ -45,13 +45,10 @@ from crowdscan.app.tracking import track
 from crowdscan.config import Config
 from crowdscan.errors import InputError
 from crowdscan.evaluation.counting import CountEvalParams, evaluate_counts
-from crowdscan.evaluation.detection import (
-    DetectionEvalParams,
-    DetectionTable,
-    evaluate_detection,
-)
+from crowdscan.evaluation.detection import DetectionEvalParams, evaluate_detection
 from crowdscan.evaluation.tracking import Hypotheses, evaluate_tracking
 from crowdscan.io.atomic import atomic_write, ensure_dir
+from crowdscan.io.detections import DetectionTable
 from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.io.results import CountTable, read_counts_csv, read_tracks_csv
 from crowdscan.params import check

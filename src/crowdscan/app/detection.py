@@ -15,8 +15,8 @@ from pathlib import Path
 from crowdscan.app.common import Progress, tell
 from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
-from crowdscan.evaluation.detection import write_detections_csv
 from crowdscan.io.atomic import ensure_dir
+from crowdscan.io.detections import write_detections_csv
 from crowdscan.io.results import write_config_toml
 from crowdscan.io.rosbag import open_recording
 from crowdscan.pipeline import ForegroundStage, LegsDetector

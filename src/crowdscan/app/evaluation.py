@@ -15,13 +15,10 @@ import numpy as np
 from crowdscan.config import Config
 from crowdscan.errors import InputError
 from crowdscan.evaluation.counting import CountEvalParams, CountReport, evaluate_counts
-from crowdscan.evaluation.detection import (
-    DetectionEvalParams,
-    DetectionReport,
-    read_detections_csv,
-)
+from crowdscan.evaluation.detection import DetectionEvalParams, DetectionReport
 from crowdscan.evaluation.detection import evaluate_detection as evaluate_detection_table
 from crowdscan.evaluation.tracking import Hypotheses, TrackingMetrics, evaluate_tracking
+from crowdscan.io.detections import read_detections_csv
 from crowdscan.io.groundtruth import GroundTruthTable, read_gt_csv
 from crowdscan.io.results import FUSED, read_counts_csv, read_tracks_csv
 from crowdscan.io.rosbag import open_recording

@@ -20,7 +20,7 @@ import numpy as np
 from crowdscan.app.common import Progress, tell
 from crowdscan.export import ExportSummary, export_mcap
 from crowdscan.io.rosbag import Recording, open_recording
-from crowdscan.simulation import Simulation, make_scene, run_scene
+from crowdscan.simulation import Simulation, make_scene, run_scene, write_simulation
 from crowdscan.types import IntArray, Scanner
 
 GAP_FACTOR = 1.5
@@ -211,7 +211,7 @@ def simulate(preset: str, out: str | PathLike[str], *, duration: float = 60.0, s
     tell(progress, cast, 0, 0)
     sim = run_scene(sc, duration, seed, progress=lambda d, t: tell(progress, cast, d, t))
     write = f"writing {out}"
-    sim.write(out, progress=lambda d, t: tell(progress, write, d, t))
+    write_simulation(sim, out, progress=lambda d, t: tell(progress, write, d, t))
     peak = max((s.stop - s.start for _, s in sim.gt.frames()), default=0)
     return SimulateSummary(Path(out), sc.name, len(sim.scans), len(sim.scanners),
                            len(sim.frames), peak, sim)

@@ -24,8 +24,8 @@ from typing import Literal
 from crowdscan.app.common import Progress, tell
 from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
-from crowdscan.evaluation.detection import write_detections_csv
 from crowdscan.io.atomic import atomic_write, ensure_dir
+from crowdscan.io.detections import write_detections_csv
 from crowdscan.io.results import FUSED, CountsWriter, TracksWriter, write_config_toml
 from crowdscan.io.rosbag import open_recording
 from crowdscan.pipeline import Pipeline

@@ -1,14 +1,4 @@
-"""[C] §5's detection measures, and the ``detections.csv`` format.
-
-``detections.csv`` (written by ``crowdscan detect``) has one row per detection
-per frame::
-
-    time,x,y,intensity,new
-
-``time`` is the frame's time in seconds of the recording's clock (9
-decimals), ``x, y`` the world-frame position (metres), ``intensity`` the
-normalised density in (0, 1] (1 for clusters) and ``new`` 1 for a newly
-appeared maximum — a measurement for the tracker — or 0 for a persisting one.
+"""[C] §5's detection measures of a ``detections.csv`` against the ground truth.
 
 How a detection is judged (SPEC.md §4.5)
 ----------------------------------------
@@ -16,7 +6,8 @@ A person counts as *detected* in a frame when a detection of that frame (new
 or persisting) lies within ``radius`` of one of their feet (of their centre
 when the ground truth has no feet).  Frames are sampled every ``every``
 frames from ``start`` seconds on (the background model and the window need
-time to warm up; by default from 1 s after the first detection).  Two situations, as [C] Table 1:
+time to warm up; by default from 1 s after the first detection).  Two
+situations, as [C] Table 1:
 
 - **I** — the whole coverage: people with at least one return (``hits ≥ 1``);
 - **II** — the central area: people with returns from at least two scanners,
@@ -47,122 +38,21 @@ the sampled frames, and for the new ones over every frame.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from dataclasses import dataclass, field
-from os import PathLike
-from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial import ConvexHull, QhullError
 
 from crowdscan.errors import InputError
-from crowdscan.io.atomic import atomic_write
+from crowdscan.io.detections import DetectionTable
 from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.params import check
-from crowdscan.types import NS_PER_S, BoolArray, Detections, FloatArray, IntArray
-
-HEADER = ("time", "x", "y", "intensity", "new")
+from crowdscan.types import BoolArray, FloatArray, IntArray
 
 
-# ----------------------------------------------------------------- the table
-@dataclass(frozen=True, eq=False)
-class DetectionTable:
-    """All rows of a ``detections.csv``, sorted by time.
-
-    Parameters
-    ----------
-    time : (D,) ndarray
-        Frame time, seconds.
-    xy : (D, 2) ndarray
-    intensity : (D,) ndarray
-    new : (D,) ndarray of bool
-    """
-
-    time: FloatArray
-    xy: FloatArray
-    intensity: FloatArray
-    new: BoolArray
-
-    def __len__(self) -> int:
-        return int(self.time.shape[0])
-
-    @staticmethod
-    def from_detections(frames: list[Detections]) -> DetectionTable:
-        """Stack per-frame :class:`Detections` into one table."""
-        if not frames:
-            return DetectionTable(np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool))
-        return DetectionTable(
-            np.concatenate([np.full(len(d), d.stamp_ns / NS_PER_S) for d in frames]),
-            np.concatenate([d.xy for d in frames]).reshape(-1, 2),
-            np.concatenate([d.intensity for d in frames]),
-            np.concatenate([d.new for d in frames]).astype(bool))
-
-
-def format_detections(frames: list[Detections]) -> str:
-    """The CSV text of ``frames`` (header first; times 9 decimals, metres 6)."""
-    out = io.StringIO()
-    out.write(",".join(HEADER) + "\n")
-    for d in frames:
-        if not len(d):
-            continue
-        t = f"{d.stamp_ns // NS_PER_S}.{d.stamp_ns % NS_PER_S:09d}"
-        for (x, y), inten, new in zip(d.xy.tolist(), d.intensity.tolist(), d.new.tolist(),
-                                      strict=True):
-            out.write(f"{t},{x:.6f},{y:.6f},{inten:.6f},{int(new)}\n")
-    return out.getvalue()
-
-
-def write_detections_csv(path: str | PathLike[str], frames: list[Detections]) -> None:
-    """Write ``detections.csv`` atomically (format in the module docstring)."""
-    atomic_write(path, format_detections(frames))
-
-
-def read_detections_csv(path: str | PathLike[str]) -> DetectionTable:
-    """Read a ``detections.csv``.
-
-    Raises
-    ------
-    InputError
-        Missing file, wrong header, a row that does not parse, a non-finite
-        value, ``new`` not 0/1, intensity outside (0, 1], or rows out of time
-        order — naming the file, line and value.
-    """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        raise InputError(f"{p}: cannot read: {err.strerror}") from err
-    except UnicodeDecodeError as err:
-        raise InputError(f"{p}: not a text file: {err}") from err
-    rows = list(csv.reader(io.StringIO(text)))
-    if not rows or tuple(c.strip() for c in rows[0]) != HEADER:
-        got = ",".join(rows[0]) if rows else "an empty file"
-        raise InputError(f"{p}: line 1: expected header {','.join(HEADER)!r}, got {got!r}")
-    values = np.zeros((len(rows) - 1, 5))
-    for k, row in enumerate(rows[1:]):
-        line = k + 2
-        if len(row) != 5:
-            raise InputError(f"{p}: line {line}: expected 5 columns, got {len(row)}")
-        try:
-            vals = [float(c) for c in row]
-        except ValueError as err:
-            raise InputError(f"{p}: line {line}: {err}") from err
-        if not all(math.isfinite(v) for v in vals):
-            raise InputError(f"{p}: line {line}: non-finite value in {','.join(row)!r}")
-        if vals[4] not in (0.0, 1.0):
-            raise InputError(f"{p}: line {line}: new = {row[4]!r}, expected 0 or 1")
-        if not 0.0 < vals[3] <= 1.0:
-            raise InputError(f"{p}: line {line}: intensity = {row[3]!r}, expected (0, 1]")
-        values[k] = vals
-    if values.shape[0] > 1 and np.any(np.diff(values[:, 0]) < 0):
-        bad = int(np.flatnonzero(np.diff(values[:, 0]) < 0)[0]) + 3
-        raise InputError(f"{p}: line {bad}: time goes backwards")
-    return DetectionTable(values[:, 0], values[:, 1:3], values[:, 3], values[:, 4] == 1.0)
-
-
-# ---------------------------------------------------------------- evaluation
 @dataclass(frozen=True)
 class DetectionEvalParams:
     """How detections are judged (see the module docstring).
@@ -218,8 +108,6 @@ def central_mask(xy: FloatArray, scanners_xy: FloatArray | None, margin: float) 
     """
     if scanners_xy is None or len(scanners_xy) < 3:
         return np.ones(xy.shape[0], bool)
-    from scipy.spatial import ConvexHull, QhullError
-
     try:
         hull = ConvexHull(scanners_xy)
     except QhullError:  # collinear scanners: no area to speak of
@@ -314,6 +202,14 @@ def _targets(gt: GroundTruthTable, rows: slice) -> tuple[FloatArray, IntArray]:
     return pts, owner.astype(np.int64)
 
 
+def _distances(det_xy: FloatArray, gt: GroundTruthTable, rows: slice
+               ) -> tuple[FloatArray, IntArray]:
+    """(D, T) distances of the detections to the frame's targets, and each target's person."""
+    pts, owner = _targets(gt, rows)
+    d: FloatArray = np.hypot(*(det_xy[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    return d, owner
+
+
 def _match(det_xy: FloatArray, gt: GroundTruthTable, rows: slice, radius: float
            ) -> tuple[BoolArray, BoolArray]:
     """(persons detected, detections matching somebody) for one frame."""
@@ -322,26 +218,22 @@ def _match(det_xy: FloatArray, gt: GroundTruthTable, rows: slice, radius: float
     matched = np.zeros(det_xy.shape[0], bool)
     if n == 0 or det_xy.shape[0] == 0:
         return detected, matched
-    pts, owner = _targets(gt, rows)
-    d = np.hypot(*(det_xy[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    d, owner = _distances(det_xy, gt, rows)
     close = d <= radius
     detected[owner[close.any(axis=0)]] = True
-    matched = close.any(axis=1)
+    matched = np.asarray(close.any(axis=1))
     return detected, matched
 
 
 def _match_one_to_one(det_xy: FloatArray, gt: GroundTruthTable, rows: slice, radius: float
                       ) -> tuple[BoolArray, BoolArray]:
     """(persons cleanly detected, detections matched one-to-one) for one frame."""
-    from scipy.optimize import linear_sum_assignment
-
     n = rows.stop - rows.start
     clean = np.zeros(n, bool)
     matched = np.zeros(det_xy.shape[0], bool)
     if n == 0 or det_xy.shape[0] == 0:
         return clean, matched
-    pts, owner = _targets(gt, rows)
-    d = np.hypot(*(det_xy[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    d, owner = _distances(det_xy, gt, rows)
     cost = np.where(d <= radius, d, 1e6)
     i, j = linear_sum_assignment(cost)
     ok = cost[i, j] <= radius
@@ -409,11 +301,7 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
     if not frames:
         raise InputError("ground truth has no rows")
     order, starts = _frame_detections(dets.time, times, source)
-
-    def dets_of(k: int) -> tuple[FloatArray, BoolArray]:
-        sel = order[starts[k]:starts[k + 1]]
-        return dets.xy[sel], dets.new[sel]
-
+    by_frame = _ByFrame(dets, order, starts)
     if p.start is not None:
         t0 = times[0] + p.start
     else:
@@ -421,6 +309,38 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
     report.params["start_time"] = t0
     first_eval = int(np.searchsorted(times, t0 - 1e-9))
     sampled = list(range(first_eval, len(frames), p.every))
+    report.sampled_frames = len(sampled)
+    report.situation, noisy = _situations(by_frame, gt, frames, sampled, scanners_xy, p,
+                                          report.per_frame)
+    report.first_appearance, noisy_new = _first_appearance(by_frame, gt, frames, first_eval, p)
+    report.noisy = {**noisy, "per_sampled_frame": noisy["sampled_frames"] / max(len(sampled), 1),
+                    **noisy_new}
+    return report
+
+
+@dataclass(frozen=True, eq=False)
+class _ByFrame:
+    """The detections of each ground-truth frame (:func:`_frame_detections`)."""
+
+    dets: DetectionTable
+    order: IntArray
+    starts: IntArray
+
+    def __call__(self, k: int) -> tuple[FloatArray, BoolArray]:
+        """Positions and ``new`` flags of frame ``k``'s detections."""
+        sel = self.order[self.starts[k]:self.starts[k + 1]]
+        return self.dets.xy[sel], self.dets.new[sel]
+
+
+def _situations(by_frame: _ByFrame, gt: GroundTruthTable, frames: list[tuple[float, slice]],
+                sampled: list[int], scanners_xy: FloatArray | None, p: DetectionEvalParams,
+                per_frame: list[dict[str, Any]]
+                ) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+    """Situations I and II over the sampled frames, and their noisy detections.
+
+    Appends one row per sampled frame to ``per_frame``.
+    """
+    times = gt.frame_times
     n1, d1, n2, d2, c1, c2 = [], [], [], [], [], []
     unmatched_sampled = 0
     noisy_sampled = 0
@@ -430,7 +350,7 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
     central = central_mask(gt.xy(), scanners_xy, p.margin)
     for k in sampled:
         _, rows = frames[k]
-        xy, _new = dets_of(k)
+        xy, _new = by_frame(k)
         detected, matched = _match(xy, gt, rows, p.radius)
         clean, one_to_one = _match_one_to_one(xy, gt, rows, p.radius)
         s1 = hits[rows] >= 1
@@ -444,16 +364,24 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
         unmatched_sampled += int((~one_to_one).sum())
         noisy_sampled += int((~matched).sum())
         dets_sampled += int(xy.shape[0])
-        report.per_frame.append({"time": float(times[k]), "true_I": n1[-1],
-                                 "detected_I": d1[-1], "true_II": n2[-1],
-                                 "detected_II": d2[-1], "noisy": int((~matched).sum())})
-    report.sampled_frames = len(sampled)
-    report.situation = {
+        per_frame.append({"time": float(times[k]), "true_I": n1[-1], "detected_I": d1[-1],
+                          "true_II": n2[-1], "detected_II": d2[-1],
+                          "noisy": int((~matched).sum())})
+    situation = {
         "I": _ratio_stats(np.array(d1, np.int64), np.array(n1, np.int64), np.array(c1, np.int64)),
         "II": _ratio_stats(np.array(d2, np.int64), np.array(n2, np.int64),
                            np.array(c2, np.int64))}
+    noisy = {"sampled_frames": noisy_sampled, "sampled_detections": dets_sampled,
+             "sampled_unmatched_one_to_one": unmatched_sampled}
+    return situation, noisy
 
-    # whole recording: first appearance, and noisy new measurements
+
+def _first_appearance(by_frame: _ByFrame, gt: GroundTruthTable,
+                      frames: list[tuple[float, slice]], first_eval: int,
+                      p: DetectionEvalParams) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Over the whole recording: who is detected how soon after appearing, and the noisy
+    new measurements."""
+    hits = gt.hits
     kmax = max(p.late_frames)
     first: dict[int, int] = {}
     detected_at: dict[int, list[int]] = {}
@@ -461,7 +389,7 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
     new_total = 0
     for k in range(first_eval, len(frames)):
         _, rows = frames[k]
-        xy, new = dets_of(k)
+        xy, new = by_frame(k)
         detected, matched = _match(xy, gt, rows, p.radius)
         noisy_new += int((~matched & new).sum())
         new_total += int(new.sum())
@@ -480,14 +408,9 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
                 if pid not in already and k + kmax < len(frames)]
     within = {str(k): sum(1 for pid in eligible if any(d <= k for d in detected_at.get(pid, [])))
               for k in p.late_frames}
-    report.first_appearance = {"persons": len(eligible), "detected_within": within}
-    report.noisy = {"sampled_frames": noisy_sampled,
-                    "sampled_detections": dets_sampled,
-                    "sampled_unmatched_one_to_one": unmatched_sampled,
-                    "per_sampled_frame": noisy_sampled / max(len(sampled), 1),
-                    "new_all_frames": noisy_new, "new_total": new_total,
-                    "new_fraction": noisy_new / new_total if new_total else None}
-    return report
+    return ({"persons": len(eligible), "detected_within": within},
+            {"new_all_frames": noisy_new, "new_total": new_total,
+             "new_fraction": noisy_new / new_total if new_total else None})
 
 
 def format_report(report: DetectionReport) -> str:

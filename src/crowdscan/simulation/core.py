@@ -5,15 +5,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from os import PathLike
 from typing import Literal
 
 import numpy as np
 
 from crowdscan.errors import ConfigError
+from crowdscan.io import frames as io_frames
 from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.io.trajectories import Trajectories
-from crowdscan.simulation.bodies import arms, leg_radii, torsos
+from crowdscan.simulation.bodies import Torsos, arms, leg_radii, torsos
 from crowdscan.simulation.gait import GaitParams, feet
 from crowdscan.simulation.motion import Motion
 from crowdscan.simulation.raycast import (
@@ -26,15 +26,15 @@ from crowdscan.simulation.raycast import (
 )
 from crowdscan.simulation.replay import replay_motion
 from crowdscan.simulation.scene import Scene, SensorParams
+from crowdscan.simulation.sensor import (
+    NO_RETURN,
+    STATIC,
+    measure,
+    mixed_pixels,
+    scan_stamps,
+)
 from crowdscan.simulation.walkers import SocialForceParams, crowd_motion
 from crowdscan.types import NS_PER_S, FloatArray, IntArray, Scan, Scanner
-
-NO_RETURN = -2
-"""``hit_id`` of a beam without a valid return (beyond max range, dropout, too close)."""
-STATIC = -1
-"""``hit_id`` of a beam that hit the static scene."""
-MIXED = -3
-"""``hit_id`` of a mixed pixel: a phantom return between a near and a far surface."""
 
 Progress = Callable[[int, int], None]
 
@@ -78,20 +78,6 @@ class Simulation:
     duration: float = 0.0
     seed: int = 0
 
-    def write(self, out_dir: str | PathLike[str], progress: Progress | None = None) -> None:
-        """Write recording.mcap, scanners.toml, gt.csv, scene.toml, truth.npz to ``out_dir``."""
-        from crowdscan.simulation.writer import write_simulation
-
-        write_simulation(self, out_dir, progress)
-
-
-def scan_stamps(sensor: SensorParams, duration: float) -> IntArray:
-    """(n,) stamps in ns of a scanner's sweeps in ``[0, duration)``."""
-    n = max(math.ceil((duration - sensor.phase) * sensor.rate - 1e-9), 0)
-    k = np.arange(n, dtype=np.float64)
-    out: IntArray = np.round((sensor.phase + k / sensor.rate) * NS_PER_S).astype(np.int64)
-    return out[out < round(duration * NS_PER_S)]
-
 
 def assemble_frames(scans: list[Scan], scanners: tuple[Scanner, ...]) -> list[IntArray]:
     """Group scans into frames exactly as the recording reader will.
@@ -112,12 +98,10 @@ def assemble_frames(scans: list[Scan], scanners: tuple[Scanner, ...]) -> list[In
     list of (S,) ndarray of int64
         Per frame, the index into ``scans`` of each scanner's scan (−1: none).
     """
-    from crowdscan.io.frames import assemble_frames as _frames
-
     where = {id(scan): i for i, scan in enumerate(scans)}
     column = {s.name: k for k, s in enumerate(scanners)}
     out = []
-    for frame in _frames(scans, scanners):
+    for frame in io_frames.assemble_frames(scans, scanners):
         row = np.full(len(scanners), -1, np.int64)
         for scan in frame.scans:
             row[column[scan.scanner.name]] = where[id(scan)]
@@ -134,59 +118,6 @@ class _Shapes:
     owner: IntArray              # (C,) person column
     axes: FloatArray | None = None
     angles: FloatArray | None = None
-
-
-def _mixed_pixels(true_range: FloatArray, hit: IntArray, sensor: SensorParams,
-                  rng: np.random.Generator) -> tuple[FloatArray, IntArray]:
-    """Mixed pixels at depth edges (the beam spot straddles a near and a far surface).
-
-    At each jump of more than ``mixed_jump`` between neighbouring beams with
-    a finite far side, with probability ``mixed_pixel`` the far beam returns
-    a range uniformly between 10 % and 90 % of the way from the near surface
-    to the far one; it is labelled :data:`MIXED`.  This is the "veiling"
-    artefact of SICK-type scanners at object edges (e.g. Ye & Borenstein,
-    ICRA 2002, on the LMS200).
-    """
-    if sensor.mixed_pixel <= 0.0 or true_range.shape[0] < 2:
-        return true_range, hit
-    draw = rng.random(true_range.shape[0] - 1)
-    frac = rng.uniform(0.1, 0.9, true_range.shape[0] - 1)
-    a, b = true_range[:-1], true_range[1:]
-    with np.errstate(invalid="ignore"):
-        jump = np.isfinite(a) & np.isfinite(b) & (np.abs(a - b) > sensor.mixed_jump)
-    pick = np.flatnonzero(jump & (draw < sensor.mixed_pixel))
-    if pick.size == 0:
-        return true_range, hit
-    near, far = np.minimum(a[pick], b[pick]), np.maximum(a[pick], b[pick])
-    beam = np.where(a[pick] > b[pick], pick, pick + 1)
-    r, h = true_range.copy(), hit.copy()
-    r[beam] = near + frac[pick] * (far - near)
-    h[beam] = MIXED
-    return r, h
-
-
-def _measure(true_range: FloatArray, hit: IntArray, sensor: SensorParams,
-             rng: np.random.Generator) -> tuple[FloatArray, IntArray]:
-    """Noise, quantisation, dropouts and range limits of one sweep.
-
-    Ranges are Gaussian-noised, rounded to ``quantum`` and stored as float32
-    (what a LaserScan carries); beyond ``range_max`` → +Inf, below
-    ``range_min`` or dropped out → NaN; neither counts as a hit.
-    """
-    n = true_range.shape[0]
-    noise = rng.standard_normal(n) * sensor.noise_sigma
-    drop = rng.random(n) < sensor.dropout
-    r = true_range + noise
-    if sensor.quantum > 0:
-        with np.errstate(invalid="ignore"):
-            r = np.round(r / sensor.quantum) * sensor.quantum
-    r = r.astype(np.float32).astype(np.float64)
-    far = ~(r < sensor.range_max)            # also the +Inf of no hit
-    near = r < sensor.range_min
-    r = np.where(far, np.inf, r)
-    r = np.where(near | drop, np.nan, r)
-    out_hit = np.where(far | near | drop, NO_RETURN, hit).astype(np.int64)
-    return r, out_hit
 
 
 def _cast_people(origin: FloatArray, scanner: Scanner, dirs: FloatArray, shapes: _Shapes,
@@ -248,38 +179,9 @@ def run_scene(scene: Scene, duration: float, seed: int, *, progress: Progress | 
     if all_ns.size == 0:
         raise ConfigError(f"duration = {duration} is shorter than every scanner's first sweep")
     times = all_ns / NS_PER_S
-    if scene.people.source == "replay":
-        motion = replay_motion(scene, times, trajectories)
-        if scene.people.count and scene.people.count < motion.n_people:
-            pick = np.sort(rng_pick.choice(motion.n_people, scene.people.count, replace=False))
-            motion = Motion(motion.times, motion.ids[pick], motion.pos[:, pick],
-                            motion.vel[:, pick], motion.present[:, pick])
-    else:
-        motion = crowd_motion(scene, times, rng_motion, social)
-    n_people = motion.n_people
-    heading = motion.headings()
-    left = right = None
-    if scene.mode == "legs":
-        radii = leg_radii(n_people, scene.people, rng_shape)
-        ft = feet(times, motion.pos, motion.vel, heading, rng_gait, gait)
-        left, right = ft.left, ft.right
-    else:
-        body = torsos(n_people, scene.people, rng_shape)
-        angles = body.angles(heading)
-        if scene.people.arms:
-            # the gait phase drives the arm swing
-            ft = feet(times, motion.pos, motion.vel, heading, rng_gait, gait)
-            arm_l, arm_r = arms(motion.pos, motion.vel, heading, ft.phase, body, scene.people)
-            arm_radius = np.full(n_people, scene.people.arm_radius)
-    # the static scene does not move: cast it once per scanner
-    seg, circ = scene.segments(), scene.visible_circles()
-    statics = []
-    for sc in scanners:
-        origin = np.array([sc.pose.x, sc.pose.y])
-        dirs = beam_directions(sc.pose.yaw, sc.angles)
-        ts, _ = cast_segments(origin, dirs, seg)
-        tc, _ = cast_circles(origin, dirs, circ[:, :2], circ[:, 2])
-        statics.append((origin, dirs, np.minimum(ts, tc)))
+    motion = _motion(scene, times, rng_motion, rng_pick, trajectories, social)
+    bodies = _Bodies.of(scene, motion, times, rng_shape, rng_gait, gait)
+    statics = _static_ranges(scene, scanners)
     order = sorted(((int(st), s, k) for s, sts in enumerate(stamps)
                     for k, st in enumerate(sts.tolist())))
     scans: list[Scan] = []
@@ -289,41 +191,120 @@ def run_scene(scene: Scene, duration: float, seed: int, *, progress: Progress | 
     total = len(order)
     for n, (stamp, s, k) in enumerate(order):
         g = int(np.searchsorted(all_ns, stamp))
-        sc, sensor = scanners[s], scene.scanners[s]
-        origin, dirs, static_t = statics[s]
-        cols = np.flatnonzero(motion.present[g])
-        if scene.mode == "legs":
-            assert left is not None and right is not None
-            shapes = _Shapes(np.vstack((left[g, cols], right[g, cols])),
-                             np.tile(radii[cols], 2), np.tile(cols, 2))
-        else:
-            shapes = _Shapes(motion.pos[g, cols], body.axes[cols, 0], cols,
-                             body.axes[cols], angles[g, cols])
-        tp, owner = _cast_people(origin, sc, dirs, shapes, sensor.range_max)
-        if scene.mode == "bodies" and scene.people.arms:
-            hands = _Shapes(np.vstack((arm_l[g, cols], arm_r[g, cols])),
-                            np.tile(arm_radius[cols], 2), np.tile(cols, 2))
-            ta, owner_a = _cast_people(origin, sc, dirs, hands, sensor.range_max)
-            closer = ta < tp
-            tp = np.where(closer, ta, tp)
-            owner = np.where(closer, owner_a, owner)
-        person = tp < static_t
-        true_r = np.where(person, tp, static_t)
-        hit = np.where(person, owner, np.where(np.isfinite(static_t), STATIC, NO_RETURN))
-        true_r, hit = _mixed_pixels(true_r, hit.astype(np.int64), sensor, rng_sensor)
-        ranges, hit = _measure(true_r, hit, sensor, rng_sensor)
+        ranges, hit = _sweep(scanners[s], scene.scanners[s], statics[s], bodies,
+                             np.flatnonzero(motion.present[g]), g, rng_sensor)
         ids = hit.copy()
         ids[hit >= 0] = motion.ids[hit[hit >= 0]]
-        scans.append(Scan(sc, stamp, ranges, index=k))
+        scans.append(Scan(scanners[s], stamp, ranges, index=k))
         hits.append(ids.astype(np.int64))
-        counts.append(np.bincount(hit[hit >= 0], minlength=n_people))
+        counts.append(np.bincount(hit[hit >= 0], minlength=motion.n_people))
         sidx[n] = s
         if progress is not None and (n % 64 == 0 or n == total - 1):
             progress(n + 1, total)
     frames = assemble_frames(scans, scanners)
-    gt = _ground_truth(frames, scans, counts, motion, all_ns, left, right, scanners)
+    gt = _ground_truth(frames, scans, counts, motion, all_ns, bodies.left, bodies.right, scanners)
     return Simulation(scanners, scans, hits, gt, scene.mode, scene, sidx, frames, motion,
                       float(duration), int(seed))
+
+
+def _motion(scene: Scene, times: FloatArray, rng_motion: np.random.Generator,
+            rng_pick: np.random.Generator, trajectories: Trajectories | None,
+            social: SocialForceParams | None) -> Motion:
+    """The people's centres at ``times``: replayed trajectories (a random subset), or a crowd."""
+    if scene.people.source != "replay":
+        return crowd_motion(scene, times, rng_motion, social)
+    motion = replay_motion(scene, times, trajectories)
+    if scene.people.count and scene.people.count < motion.n_people:
+        pick = np.sort(rng_pick.choice(motion.n_people, scene.people.count, replace=False))
+        motion = Motion(motion.times, motion.ids[pick], motion.pos[:, pick],
+                        motion.vel[:, pick], motion.present[:, pick])
+    return motion
+
+
+@dataclass(frozen=True, eq=False)
+class _Bodies:
+    """What of the people the beams can hit, at every instant: feet, or torsos and hands."""
+
+    motion: Motion
+    radii: FloatArray | None = None          # (P,) leg radii (legs mode)
+    left: FloatArray | None = None           # (T, P, 2) feet (legs mode)
+    right: FloatArray | None = None
+    torsos: Torsos | None = None             # bodies mode
+    angles: FloatArray | None = None         # (T, P) torso orientation
+    hands: tuple[FloatArray, FloatArray, FloatArray] | None = None   # left, right, radius
+
+    @staticmethod
+    def of(scene: Scene, motion: Motion, times: FloatArray, rng_shape: np.random.Generator,
+           rng_gait: np.random.Generator, gait: GaitParams | None) -> _Bodies:
+        n_people = motion.n_people
+        heading = motion.headings()
+        if scene.mode == "legs":
+            radii = leg_radii(n_people, scene.people, rng_shape)
+            ft = feet(times, motion.pos, motion.vel, heading, rng_gait, gait)
+            return _Bodies(motion, radii, ft.left, ft.right)
+        body = torsos(n_people, scene.people, rng_shape)
+        angles = body.angles(heading)
+        hands = None
+        if scene.people.arms:
+            # the gait phase drives the arm swing
+            ft = feet(times, motion.pos, motion.vel, heading, rng_gait, gait)
+            arm_l, arm_r = arms(motion.pos, motion.vel, heading, ft.phase, body, scene.people)
+            hands = (arm_l, arm_r, np.full(n_people, scene.people.arm_radius))
+        return _Bodies(motion, torsos=body, angles=angles, hands=hands)
+
+    def shapes(self, g: int, cols: IntArray) -> _Shapes:
+        """The feet (circles) or torsos (ellipses) of the people ``cols`` at instant ``g``."""
+        if self.left is not None and self.right is not None and self.radii is not None:
+            return _Shapes(np.vstack((self.left[g, cols], self.right[g, cols])),
+                           np.tile(self.radii[cols], 2), np.tile(cols, 2))
+        assert self.torsos is not None and self.angles is not None
+        axes = self.torsos.axes
+        return _Shapes(self.motion.pos[g, cols], axes[cols, 0], cols, axes[cols],
+                       self.angles[g, cols])
+
+    def hand_shapes(self, g: int, cols: IntArray) -> _Shapes | None:
+        """The hands (circles) of the people ``cols`` at instant ``g``, if they have arms."""
+        if self.hands is None:
+            return None
+        arm_l, arm_r, arm_radius = self.hands
+        return _Shapes(np.vstack((arm_l[g, cols], arm_r[g, cols])),
+                       np.tile(arm_radius[cols], 2), np.tile(cols, 2))
+
+
+def _static_ranges(scene: Scene, scanners: tuple[Scanner, ...]
+                   ) -> list[tuple[FloatArray, FloatArray, FloatArray]]:
+    """Per scanner: origin, beam directions and the static scene's range per beam.
+
+    The static scene does not move: it is cast once per scanner.
+    """
+    seg, circ = scene.segments(), scene.visible_circles()
+    statics = []
+    for sc in scanners:
+        origin = np.array([sc.pose.x, sc.pose.y])
+        dirs = beam_directions(sc.pose.yaw, sc.angles)
+        ts, _ = cast_segments(origin, dirs, seg)
+        tc, _ = cast_circles(origin, dirs, circ[:, :2], circ[:, 2])
+        statics.append((origin, dirs, np.minimum(ts, tc)))
+    return statics
+
+
+def _sweep(sc: Scanner, sensor: SensorParams, static: tuple[FloatArray, FloatArray, FloatArray],
+           bodies: _Bodies, cols: IntArray, g: int, rng_sensor: np.random.Generator
+           ) -> tuple[FloatArray, IntArray]:
+    """One sweep of scanner ``sc`` at instant ``g``: measured ranges and what each beam hit."""
+    origin, dirs, static_t = static
+    tp, owner = _cast_people(origin, sc, dirs, bodies.shapes(g, cols), sensor.range_max)
+    hands = bodies.hand_shapes(g, cols)
+    if hands is not None:
+        ta, owner_a = _cast_people(origin, sc, dirs, hands, sensor.range_max)
+        closer = ta < tp
+        tp = np.where(closer, ta, tp)
+        owner = np.where(closer, owner_a, owner)
+    person = tp < static_t
+    true_r = np.where(person, tp, static_t)
+    hit = np.where(person, owner, np.where(np.isfinite(static_t), STATIC, NO_RETURN))
+    true_r, hit = mixed_pixels(true_r, hit.astype(np.int64), sensor, rng_sensor)
+    return measure(true_r, hit, sensor, rng_sensor)
 
 
 def _ground_truth(frames: list[IntArray], scans: list[Scan], counts: list[IntArray],

@@ -47,12 +47,9 @@ from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
 from crowdscan.errors import InputError
 from crowdscan.evaluation.counting import evaluate_counts
-from crowdscan.evaluation.detection import (
-    DetectionEvalParams,
-    evaluate_detection,
-    read_detections_csv,
-)
+from crowdscan.evaluation.detection import DetectionEvalParams, evaluate_detection
 from crowdscan.export import check_frame_stamps
+from crowdscan.io.detections import read_detections_csv
 from crowdscan.io.groundtruth import GroundTruthTable, read_gt_csv
 from crowdscan.io.results import CountTable, read_counts_csv, read_tracks_csv
 from crowdscan.io.rosbag import open_recording
