@@ -16,15 +16,14 @@ walls would be worse than a short blind start.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from os import PathLike
-from typing import Any, Literal, Protocol, runtime_checkable
+from typing import Literal, Protocol, runtime_checkable
 
 from crowdscan.background.occupancy import OccupancyBackground, OccupancyParams
 from crowdscan.background.reference import ReferenceBackground, ReferenceParams
 from crowdscan.errors import ConfigError, InputError
 from crowdscan.io.rosbag import open_recording
-from crowdscan.params import params_from_dict
 from crowdscan.types import BoolArray, Scan, Scanner
 
 __all__ = [
@@ -33,7 +32,6 @@ __all__ = [
     "OccupancyParams",
     "ReferenceBackground",
     "ReferenceParams",
-    "background_params",
     "learn_from_recording",
     "make_background",
 ]
@@ -61,20 +59,6 @@ class BackgroundModel(Protocol):
     def ready(self, scanner: str) -> bool:
         """False while the model of ``scanner`` is still learning."""
         ...
-
-
-def background_params(method: str, table: Mapping[str, Any]) -> ReferenceParams | OccupancyParams:
-    """The ``[background.<method>]`` table of a configuration file as that method's Params.
-
-    Raises
-    ------
-    ConfigError
-        Unknown or mistyped keys (named with their section).
-    """
-    section = table.get("background", {}).get(method, {})
-    if method == "reference":
-        return params_from_dict(ReferenceParams, section, "background.reference")
-    return params_from_dict(OccupancyParams, section, f"background.{method}")
 
 
 def make_background(
