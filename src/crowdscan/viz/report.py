@@ -3,7 +3,8 @@
 The page needs nothing but itself (no scripts, no web fonts, no network): a
 browser opened on the file offline renders all of it.  Sections, in order: a
 summary line; the metrics table beside the run facts and the animation; the
-figures (each with its caption, two per row on a wide window); per-stage
+figures (each with its caption, two per row on a wide window); further
+sections (e.g. the crowd analytics: a table and its figures); per-stage
 timings; the configuration used (TOML, folded).
 """
 
@@ -21,7 +22,7 @@ from matplotlib.figure import Figure
 from crowdscan.io.atomic import atomic_write
 from crowdscan.viz.plots import figure_png
 
-__all__ = ["ReportFigure", "render_report", "write_report"]
+__all__ = ["ReportFigure", "ReportSection", "render_report", "write_report"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,31 @@ class ReportFigure:
                     dpi: int = 90) -> ReportFigure:
         """Render a matplotlib figure into a report figure."""
         return ReportFigure(key, title, caption, figure_png(fig, dpi))
+
+
+@dataclass(frozen=True)
+class ReportSection:
+    """A section of its own after the figures: a heading, a line of text, a table, figures.
+
+    Parameters
+    ----------
+    key : str
+        HTML ``id`` of the heading is ``sec-KEY``, of the table ``KEY``.
+    title : str
+    intro : str
+        One paragraph (plain text).
+    figures : tuple of ReportFigure
+    table : mapping of name → value (or list of values, one per column)
+    columns : tuple of str
+        Headers of the table's value columns.
+    """
+
+    key: str
+    title: str
+    intro: str
+    figures: tuple[ReportFigure, ...] = ()
+    table: Mapping[str, object] = field(default_factory=dict)
+    columns: tuple[str, ...] = ("value",)
 
 
 _CSS = """
@@ -114,7 +140,8 @@ def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
                   figures: Sequence[ReportFigure] = (), animation: bytes | None = None,
                   timings: Mapping[str, object] | None = None, config_toml: str = "",
                   details: Mapping[str, object] | None = None,
-                  columns: Sequence[str] = ("value",)) -> str:
+                  columns: Sequence[str] = ("value",),
+                  sections: Sequence[ReportSection] = ()) -> str:
     """The report as one HTML string.
 
     Parameters
@@ -139,21 +166,21 @@ def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
         (per column, like ``metrics``).
     columns : sequence of str
         Headers of the value columns of the three tables (default one, "value").
+    sections : sequence of ReportSection
+        Rendered after the figures, in order.
 
     Returns
     -------
     str
     """
-    parts = [_head(title, summary), _nav(figures, animation, timings, config_toml)]
+    parts = [_head(title, summary), _nav(figures, animation, timings, config_toml, sections)]
     parts += _tables(metrics, details, animation, columns)
     if figures:
         parts.append('<h2 id="sec-figures">Figures</h2><div class="grid">')
-        for f in figures:
-            parts.append(f'<figure id="fig-{html.escape(f.key)}">'
-                         f"<h3>{html.escape(f.title)}</h3>"
-                         f"{_img(f.png, 'image/png', f.title)}"
-                         f"<figcaption>{html.escape(f.caption)}</figcaption></figure>")
+        parts += [_figure(f) for f in figures]
         parts.append("</div>")
+    for sec in sections:
+        parts.append(_section(sec))
     if timings:
         parts.append('<h2 id="sec-timings">Per-stage timings</h2>')
         parts.append(_table(timings, ("stage (ms per frame)", *columns), "timings"))
@@ -176,12 +203,31 @@ def _head(title: str, summary: str) -> str:
                       f'<p class="summary">{html.escape(summary)}</p>'])
 
 
+def _figure(f: ReportFigure) -> str:
+    return (f'<figure id="fig-{html.escape(f.key)}"><h3>{html.escape(f.title)}</h3>'
+            f"{_img(f.png, 'image/png', f.title)}"
+            f"<figcaption>{html.escape(f.caption)}</figcaption></figure>")
+
+
+def _section(sec: ReportSection) -> str:
+    """One further section: heading, intro, table, figures."""
+    parts = [f'<h2 id="sec-{html.escape(sec.key)}">{html.escape(sec.title)}</h2>',
+             f"<p>{html.escape(sec.intro)}</p>"]
+    if sec.table:
+        parts.append(_table(sec.table, ("", *sec.columns), html.escape(sec.key)))
+    if sec.figures:
+        parts.append('<div class="grid">' + "".join(_figure(f) for f in sec.figures) + "</div>")
+    return "\n".join(parts)
+
+
 def _nav(figures: Sequence[ReportFigure], animation: bytes | None,
-         timings: Mapping[str, object] | None, config_toml: str) -> str:
+         timings: Mapping[str, object] | None, config_toml: str,
+         sections: Sequence[ReportSection] = ()) -> str:
     """Links to the sections the report has."""
     nav = ['<a href="#sec-metrics">metrics</a>']
     if figures:
         nav.append('<a href="#sec-figures">figures</a>')
+    nav += [f'<a href="#sec-{html.escape(s.key)}">{html.escape(s.key)}</a>' for s in sections]
     if animation:
         nav.append('<a href="#sec-animation">animation</a>')
     if timings:
