@@ -253,13 +253,13 @@ def _polygon(value: Any, ctx: str) -> FloatArray:
     if (step == 0).any():
         k = int(np.flatnonzero(step == 0)[0])
         raise ConfigError(f"{ctx}: vertex {k} {pts[k].tolist()} is repeated (zero-length edge)")
-    if polygon_signed_area(pts) == 0:
-        raise ConfigError(f"{ctx}: the polygon has zero area")
     crossing = crossing_edges(pts)
     if crossing is not None:
         a, b = crossing
         raise ConfigError(f"{ctx}: the polygon intersects itself (edge {a}–{a + 1} meets "
                           f"edge {b}–{(b + 1) % len(pts)})")
+    if polygon_signed_area(pts) == 0:
+        raise ConfigError(f"{ctx}: the polygon has zero area")
     return pts
 
 
