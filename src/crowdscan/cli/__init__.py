@@ -18,6 +18,7 @@ from crowdscan.cli import detect  # noqa: F401  isort: skip
 from crowdscan.cli import count  # noqa: F401  isort: skip
 from crowdscan.cli import track  # noqa: F401  isort: skip
 from crowdscan.cli import analyze  # noqa: F401  isort: skip
+from crowdscan.cli import batch  # noqa: F401  isort: skip
 
 
 __all__ = ["main"]

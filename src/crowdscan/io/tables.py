@@ -15,7 +15,6 @@ import csv
 import importlib.util
 import io
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from crowdscan.errors import InputError
-from crowdscan.io.atomic import atomic_replace, atomic_write, ensure_dir
+from crowdscan.io.atomic import atomic_write
 
 DECIMALS = 9
 """Floats are rounded to this many decimals before they are written to CSV."""
@@ -72,16 +71,9 @@ def write_parquet(path: str | os.PathLike[str], columns: Mapping[str, Any]) -> P
     _length(columns)
     data = {name: (col if isinstance(col, np.ndarray) else pa.array(list(col), pa.string()))
             for name, col in columns.items()}
-    table = pa.table(data)
-    ensure_dir(target.parent)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp)
-        atomic_replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    buf = io.BytesIO()
+    pq.write_table(pa.table(data), buf)
+    atomic_write(target, buf.getvalue())
     return target
 
 

@@ -104,7 +104,8 @@ def plot_crossings(a: Analysis, truth: Analysis | None = None, *,
         ax.axhline(0, color="k", linewidth=0.5)
         ax.set_ylabel(f"{lines[k].name}\n← back | fwd →", fontsize=8)
         ax.grid(True, axis="y", linewidth=0.3)
-    axes[0].legend(fontsize=7, loc="upper right")
+    if lines:
+        axes[0].legend(fontsize=7, loc="upper right")
     axes[0].set_title(f"{title} ({a.bins.width:g} s)")
     axes[-1].set_xlabel("time [s]")
     return fig
@@ -173,6 +174,34 @@ def analytics_figures(a: Analysis, truth: Analysis | None = None,
         out["occupancy"] = plot_occupancy(a, truth, title=f"Occupancy over time{suffix}")
         out["dwell"] = plot_dwell(a, truth, title=f"Dwell time per complete visit{suffix}")
     return out
+
+
+def plot_hourly(line: Sequence[str], hour_start: np.ndarray, forward: np.ndarray,
+                backward: np.ndarray, *, title: str = "Crossings per hour") -> Figure:
+    """Bars of crossings per hour, one panel per line (forward up, backward down)."""
+    names = list(dict.fromkeys(line))
+    n = max(len(names), 1)
+    fig = new_figure(8.0, 1.2 + 1.6 * n)
+    axes = np.atleast_1d(fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0])
+    ln = np.array(line, dtype=object)
+    hours = np.asarray(hour_start, np.float64) / 3600.0
+    for k, ax in enumerate(axes):
+        if k >= len(names):
+            ax.set_axis_off()
+            continue
+        sel = ln == names[k]
+        ax.bar(hours[sel] + 0.5, np.asarray(forward)[sel], width=0.8, color="#1f77b4",
+               label="forward")
+        ax.bar(hours[sel] + 0.5, -np.asarray(backward)[sel], width=0.8, color="#ff7f0e",
+               label="backward")
+        ax.axhline(0, color="k", linewidth=0.5)
+        ax.set_ylabel(f"{names[k]}\n← back | fwd →", fontsize=8)
+        ax.grid(True, axis="y", linewidth=0.3)
+    if names:
+        axes[0].legend(fontsize=7, loc="upper right")
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("hour of the recordings' clock")
+    return fig
 
 
 _CAPTIONS = {
