@@ -71,6 +71,26 @@ def test_report_content(demo: DemoResult) -> None:
     assert f'<td>MOTA</td><td class="num">{mota}</td>' in text
 
 
+def test_analytics_section(demo: DemoResult) -> None:
+    """Each run is analysed in its preset's zones; the report shows it beside the truth."""
+    text = demo.report.read_text(encoding="utf-8")
+    for run in demo.runs:
+        a = run.analytics
+        assert a is not None and a.truth is not None
+        folder = demo.out_dir / run.preset
+        assert (folder / "zones.toml").is_file()
+        assert (folder / "analytics" / "crossings.csv").is_file()
+        assert f'id="sec-analytics-{run.preset}"' in text
+        for name in a.figures:
+            assert f'id="fig-analytics-{run.preset}-{name}"' in text
+        summary = json.loads((folder / "analytics" / "summary.json").read_text())
+        # from the same start as the evaluation (ground truth and tracks alike)
+        assert summary["truth"]["start"] == pytest.approx(
+            json.loads((folder / "results" / "metrics.json").read_text())["evaluated_from"],
+            abs=0.05)
+    assert len(demo.runs[0].analytics.totals["lines"]) == 4  # type: ignore[union-attr]
+
+
 def test_summary_lines(demo: DemoResult) -> None:
     lines = demo.summary_lines()
     assert lines[0].startswith("hall (legs, 7 s): ") and "MOTA" in lines[0]

@@ -141,7 +141,8 @@ class Bins:
     def of(timeline: Timeline, width: float) -> Bins:
         """The bins that cover the timeline."""
         k0 = math.floor(timeline.start / width)
-        k1 = max(k0, math.ceil(timeline.end / width) - 1)
+        # the last bin is the last frame's (not the one its period reaches into)
+        k1 = max(k0, math.floor(float(timeline.times[-1]) / width))
         k = np.arange(k0, k1 + 1, dtype=np.float64)
         start = np.maximum(k * width, timeline.start)
         end = np.minimum((k + 1) * width, timeline.end)

@@ -15,13 +15,15 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from crowdscan.app.analyze import report_table
 from crowdscan.app.common import Progress, tell
 from crowdscan.app.demo_runs import DemoParams, RunResult, pct
 from crowdscan.viz import plots
+from crowdscan.viz.analytics import analytics_section
 from crowdscan.viz.animate import AnimationParams, ScanAnimation
 from crowdscan.viz.data import count_series
 from crowdscan.viz.figures import detection_count_figure
-from crowdscan.viz.report import ReportFigure, write_report
+from crowdscan.viz.report import ReportFigure, ReportSection, write_report
 from crowdscan.viz.snapshot import Snapshot
 
 Add = Callable[[str, str, str, Figure], None]
@@ -196,6 +198,20 @@ def report_tables(runs: list[RunResult], wall_s: float
 
 
 
+def analytics_sections(runs: list[RunResult]) -> list[ReportSection]:
+    """Each run's crowd analytics (its figures as ``analyze`` wrote them) against the truth."""
+    out = []
+    for r in runs:
+        a = r.analytics
+        if a is None:
+            continue
+        pngs = {name: path.read_bytes() for name, path in a.figures.items()}
+        truth = a.truth.totals() if a.truth is not None else None
+        out.append(analytics_section(a.tracked, a.truth, report_table(a.totals, truth), pngs,
+                                     key=f"analytics-{r.preset}", tag=f"{r.preset} ({r.mode})",
+                                     columns=("tracks", "ground truth")))
+    return out
+
 
 def write_demo_report(out: Path, runs: list[RunResult], params: DemoParams, t0: float,
                       progress: Progress | None = None) -> Path:
@@ -227,5 +243,6 @@ def write_demo_report(out: Path, runs: list[RunResult], params: DemoParams, t0: 
     write_report(report, title=f"crowdscan demo — {main.preset} ({main.mode})",
                  summary=summary, metrics=metrics, figures=figs, animation=gif,
                  timings=timings, config_toml=config, details=details,
-                 columns=[f"{r.preset} ({r.mode})" for r in runs])
+                 columns=[f"{r.preset} ({r.mode})" for r in runs],
+                 sections=analytics_sections(runs))
     return report

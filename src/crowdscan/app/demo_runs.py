@@ -22,6 +22,10 @@ What one run does, in order (every file lands under its folder):
    second are left out.  By default the reference background is learnt from
    the simulator's ``background.mcap`` (the empty scene, as a user records it
    before the doors open), so evaluation starts after the detector's first second.
+4. **Analyse** the tracks in the preset's default zones and lines
+   (:mod:`crowdscan.analytics.presets`, written as ``<preset>/zones.toml``)
+   with :func:`crowdscan.app.analyze.analyze`, against the ground truth, from
+   the same start, into ``<preset>/analytics/``.
 
 :class:`RunResult` carries what the report (:mod:`crowdscan.app.demo_report`)
 draws and tabulates.
@@ -39,6 +43,8 @@ from typing import Any
 
 import numpy as np
 
+from crowdscan.analytics.presets import preset_zones
+from crowdscan.app.analyze import AnalyzeSummary, analyze
 from crowdscan.app.common import Progress, tell
 from crowdscan.app.recordings import simulate
 from crowdscan.app.tracking import track
@@ -153,6 +159,7 @@ class RunResult:
     every: int = 15
     detection_per_frame: list[dict[str, Any]] = field(default_factory=list)
     detection_times: FloatArray = field(default_factory=lambda: np.zeros(0))
+    analytics: AnalyzeSummary | None = None
 
     @property
     def realtime_factor(self) -> float:
@@ -361,6 +368,16 @@ def run_preset(preset: str, duration: float, seed: int, folder: Path, params: De
     ev, tracks = _evaluate(res_dir, config, seen, sim.gt, run.scanners)
     evaluate_s = time.perf_counter() - t1
 
+    tell(progress, f"analyze {preset}", 0, 0)
+    floor = sim.scene.floor
+    zones = preset_zones(preset, (floor.xmin, floor.xmax, floor.ymin, floor.ymax))
+    atomic_write(folder / "zones.toml", dumps_toml(zones.to_dict()))
+    gt_start = float(sim.gt.time[0]) if len(sim.gt) else 0.0
+    frame0 = seen.frame_times[0] if seen.frame_times else gt_start
+    analysis = analyze(res_dir, zones, folder / "analytics", gt=rec_dir / "gt.csv",
+                       start=max(0.0, seen.schedule.eval_start - frame0),
+                       scanners=run.scanners)
+
     gt = sim.gt
     _, per_time = np.unique(gt.time, return_counts=True)
     return RunResult(
@@ -374,4 +391,4 @@ def run_preset(preset: str, duration: float, seed: int, folder: Path, params: De
         anim_times=seen.anim_times, anim_points=seen.anim_points,
         count_delta=ev.count_delta, counting=ev.counting,
         detection_per_frame=ev.detection_per_frame, every=schedule.every,
-        detection_times=ev.detection_times)
+        detection_times=ev.detection_times, analytics=analysis)

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
 from crowdscan.analytics.analysis import Analysis
@@ -69,10 +70,17 @@ def plot_density(a: Analysis, scanners: ScannerMarks = (), *,
     dm = a.density
     width = float(dm.x_edges[-1] - dm.x_edges[0])
     height = float(dm.y_edges[-1] - dm.y_edges[0])
-    fig = new_figure(7.5, max(2.5, min(7.0, 7.0 * height / max(width, 1e-9) + 1.2)))
+    fig = new_figure(7.5, max(2.5, min(7.0, 7.0 * height / max(width, 1e-9) + 1.2)),
+                     layout=False)
+    fig.subplots_adjust(left=0.09, right=0.97, bottom=0.09, top=0.93)
     ax = fig.add_subplot()
     shown = np.where(dm.value > 0, dm.value, np.nan)
-    mesh = ax.pcolormesh(dm.x_edges, dm.y_edges, shown, cmap="magma_r", shading="flat")
+    top = float(np.nanmax(shown)) if np.isfinite(shown).any() else 1.0
+    # log scale: a person standing for a minute makes one cell 100× a walked-through one
+    norm = LogNorm(vmin=min(top, max(top / 1000.0, float(np.nanmin(shown)))), vmax=top) \
+        if np.isfinite(shown).any() else None
+    mesh = ax.pcolormesh(dm.x_edges, dm.y_edges, shown, cmap="magma_r", shading="flat",
+                         norm=norm)
     fig.colorbar(mesh, ax=ax, label="person-seconds per m²", shrink=0.8)
     draw_floor_plan(ax, a.zoneset, scanners)
     ax.set_aspect("equal", adjustable="datalim")
@@ -87,7 +95,9 @@ def plot_crossings(a: Analysis, truth: Analysis | None = None, *,
     """Bars per line: forward up, backward down, per time bin; the truth as black steps."""
     lines = a.zoneset.lines
     n = max(len(lines), 1)
-    fig = new_figure(8.0, 1.2 + 1.8 * n)
+    fig = new_figure(8.0, 1.2 + 1.8 * n, layout=False)
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.6 / (1.2 + 1.8 * n) + 0.02,
+                        top=1 - 0.5 / (1.2 + 1.8 * n), hspace=0.15)
     axes = np.atleast_1d(fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0])
     mid = 0.5 * (a.bins.start + a.bins.end)
     w = 0.8 * a.bins.seconds
@@ -99,8 +109,8 @@ def plot_crossings(a: Analysis, truth: Analysis | None = None, *,
         ax.bar(mid, -a.counts[k, :, 1], width=w, color="#ff7f0e", label="backward")
         if truth is not None:
             for d, sign in ((0, 1), (1, -1)):
-                ax.step(mid, sign * truth.counts[k, :, d], where="mid", color="k",
-                        linewidth=1.0, label="truth" if d == 0 else None)
+                ax.bar(mid, sign * truth.counts[k, :, d], width=w, fill=False, edgecolor="k",
+                       linewidth=1.0, label="truth" if d == 0 else None)
         ax.axhline(0, color="k", linewidth=0.5)
         ax.set_ylabel(f"{lines[k].name}\n← back | fwd →", fontsize=8)
         ax.grid(True, axis="y", linewidth=0.3)
@@ -114,7 +124,8 @@ def plot_crossings(a: Analysis, truth: Analysis | None = None, *,
 def plot_occupancy(a: Analysis, truth: Analysis | None = None, *,
                    title: str = "Occupancy over time") -> Figure:
     """People in each zone per frame; the truth dashed."""
-    fig = new_figure(8.0, 3.8)
+    fig = new_figure(8.0, 3.8, layout=False)
+    fig.subplots_adjust(left=0.08, right=0.97, bottom=0.13, top=0.91)
     ax = fig.add_subplot()
     for k, z in enumerate(a.zoneset.zones):
         c = _ZONE_COLORS[k % len(_ZONE_COLORS)]
@@ -137,7 +148,8 @@ def plot_occupancy(a: Analysis, truth: Analysis | None = None, *,
 def plot_dwell(a: Analysis, truth: Analysis | None = None, *,
                title: str = "Dwell time per complete visit") -> Figure:
     """Histogram of complete visits' durations per zone; the truth dashed."""
-    fig = new_figure(7.0, 3.8)
+    fig = new_figure(7.0, 3.8, layout=False)
+    fig.subplots_adjust(left=0.09, right=0.97, bottom=0.13, top=0.91)
     ax = fig.add_subplot()
     v = a.visits
     durations = [v.duration[v.complete]] + ([truth.visits.duration[truth.visits.complete]]
@@ -205,11 +217,11 @@ def plot_hourly(line: Sequence[str], hour_start: np.ndarray, forward: np.ndarray
 
 
 _CAPTIONS = {
-    "density": "Person-seconds per m² on the analysis grid (white: nobody), over the floor "
-               "plan: the zones (outlined), the lines (arrow a → b; the small arrow points "
-               "to the forward side) and the scanners (triangles).",
+    "density": "Person-seconds per m² on the analysis grid (log scale; white: nobody), over "
+               "the floor plan: the zones (outlined), the lines (arrow a → b; the small "
+               "arrow points to the forward side) and the scanners (triangles).",
     "crossings": "People crossing each line per time bin: forward (right → left of a → b) "
-                 "up, backward down; the ground truth's counts as black steps.",
+                 "up, backward down; the ground truth's counts as black outlines.",
     "occupancy": "People in each zone, frame by frame (ground truth dashed).",
     "dwell": "Duration of each complete visit (entered and left while tracked), per zone "
              "(ground truth dashed).",
