@@ -7,13 +7,16 @@ fresh folder on a LocalCluster of 1 and of 2 single-threaded worker processes
 start-up is reported apart), interleaved, best of :data:`ROUNDS`.  The
 throughput is recordings per second of wall time; the target is a ratio
 ≥ 1.8 for 2 workers on a 2-core machine — measure it on a quiet one: other
-load shares the cores.
+load shares the cores (the load average before and after is reported).
+``concurrency`` is the tasks' summed wall time over the batch's: how many
+ran side by side, whatever the machine's speed.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -35,7 +38,8 @@ def run() -> dict[str, object]:
     from crowdscan.app.batch import batch
     from crowdscan.config import Config
 
-    out: dict[str, Any] = {"recordings": RECORDINGS, "duration_s": DURATION, "preset": "hall"}
+    out: dict[str, Any] = {"recordings": RECORDINGS, "duration_s": DURATION, "preset": "hall",
+                           "load_average_before": [round(v, 2) for v in os.getloadavg()]}
     with tempfile.TemporaryDirectory(prefix="bench-batch-") as tmp:
         d = Path(tmp)
         recs = []
@@ -46,6 +50,7 @@ def run() -> dict[str, object]:
         out["simulate_s"] = round(time.perf_counter() - t, 1)
         best: dict[int, float] = {}
         startup: dict[int, float] = {}
+        concurrency: dict[int, float] = {}
         for r in range(ROUNDS):
             for n in (1, 2):
                 t = time.perf_counter()
@@ -59,13 +64,17 @@ def run() -> dict[str, object]:
                               scheduler=cluster.scheduler_address)
                     wall = time.perf_counter() - t
                 assert s.count("ok") == RECORDINGS, [row["error"] for row in s.rows]
-                best[n] = min(best.get(n, float("inf")), wall)
+                if wall < best.get(n, float("inf")):
+                    best[n] = wall
+                    concurrency[n] = round(sum(row["wall_s"] for row in s.rows) / wall, 2)
         for n in (1, 2):
             out[f"workers_{n}"] = {"wall_s": round(best[n], 2),
                                    "recordings_per_s": round(RECORDINGS / best[n], 4),
-                                   "cluster_start_s": startup[n]}
+                                   "cluster_start_s": startup[n],
+                                   "concurrency": concurrency[n]}
         out["speedup_2_vs_1"] = round(best[1] / best[2], 3)
         out["target_speedup"] = 1.8
+    out["load_average_after"] = [round(v, 2) for v in os.getloadavg()]
     return out
 
 

@@ -4,9 +4,10 @@
 hysteresis was looked at on seeds 2 and 3), tracked with the background
 learnt from the empty scene; the first 2 s (the tracker's confirmation) are
 skipped.  Measured there: the line ``middle`` 39 forward / 39 backward
-against 40 / 39 true, all three lines 119 / 121 against 119 / 121.  Over
+against 40 / 39 true, all three lines 119 / 122 against 119 / 121.  Over
 seeds 2–6 (docs/results.md) the middle line is within 5 % per direction on
-9 of 10 counts (the tenth: 37 of 40, 7.5 %), all three lines pooled on all 10.
+8 of 10 counts (41 of 39, +5.1 %; 37 of 40, −7.5 %), the three lines pooled
+on all 10 (at most −5.0 %).
 """
 
 from __future__ import annotations

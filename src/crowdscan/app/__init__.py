@@ -21,9 +21,11 @@ overrides), calls one of these and prints.
 ``crowdscan export``     :func:`export`
 ``crowdscan plot``       :func:`crowdscan.app.figures.plot`
 ``crowdscan demo``       :func:`crowdscan.app.demo.run_demo`
+``crowdscan analyze``    :func:`crowdscan.app.analyze.analyze`
+``crowdscan batch``      :func:`crowdscan.app.batch.batch` (on Dask)
 =======================  ================================================
 
-The last two import matplotlib: import their modules directly.
+The last four import matplotlib: import their modules directly.
 """
 
 from crowdscan.app.background import ForegroundSummary, foreground
