@@ -124,7 +124,7 @@ def plan(config: Config, recordings: Sequence[str | PathLike[str]], out_dir: Pat
             ihash = input_hash(path)
         except OSError as err:
             ihash = ""
-            reason = "no such file" if isinstance(err, FileNotFoundError) else err.strerror
+            reason = "no such file" if not path.exists() else (err.strerror or str(err))
         job = Job(str(path), result_name(path), str(out_dir), config.to_dict(), zd,
                   None if scanners_toml is None else str(Path(scanners_toml).absolute()),
                   ihash, chash)

@@ -106,7 +106,7 @@ def input_hash(path: str | os.PathLike[str]) -> str:
     p = Path(path)
     files = [p] if not p.is_dir() else sorted(f for f in p.rglob("*") if f.is_file())
     if not files:
-        raise FileNotFoundError(f"{p}: empty folder")
+        raise OSError(f"{p} is an empty folder")
     h = hashlib.sha256()
     for f in files:
         st = f.stat()
