@@ -90,6 +90,12 @@ class PipelineParams:
         the tracker (default 0.05).
     seed : int
         Seed of the random generator of stochastic stages (RBMC-DAF).
+    first_pass : bool
+        On a recording file (``track``, ``count``, ``detect``,
+        ``foreground``) without ``--learn``: learn the background from the
+        whole recording before processing it, so there is output from the
+        first frame (default true); false: process the file as a live stream,
+        the background learned as it goes (``--no-first-pass``).
     range_margin : float
         Foreground returns farther than ``range_max − range_margin`` of their
         scanner are not given to the detectors of the tracking pipeline,
@@ -110,6 +116,7 @@ class PipelineParams:
     body_detections: Literal["objects", "segments"] = "objects"
     min_existence: float = 0.05
     seed: int = 0
+    first_pass: bool = True
     range_margin: float = 0.3
 
     def __post_init__(self) -> None:

@@ -29,6 +29,13 @@ coherency as ``Z_coherency``.
 (fused count) → detections with existence ``P(a, b)`` → tracker
 (``Z_coherency`` = 1).
 
+Background
+----------
+:meth:`Pipeline.step` learns the background from the stream (live
+scanners: output from ``[background.reference] bootstrap_time`` = 1 s on);
+:meth:`Pipeline.prepare` learns it first from the whole recording (files:
+output from the first frame).
+
 Time
 ----
 Frame stamps should increase.  A frame whose stamp is not after the previous
@@ -55,7 +62,12 @@ from typing import Protocol
 
 import numpy as np
 
-from crowdscan.background import BackgroundModel, ReferenceBackground, make_background
+from crowdscan.background import (
+    BackgroundModel,
+    ReferenceBackground,
+    learn_whole,
+    make_background,
+)
 from crowdscan.config import Config
 from crowdscan.errors import InputError
 from crowdscan.fusion import FusionResult, fuse, objects_to_detections, segments_to_detections
@@ -145,11 +157,21 @@ class ForegroundStage:
         self.scanners = tuple(scanners)
         self.scanner_index = {s.name: i for i, s in enumerate(self.scanners)}
         self.model = configured_background(config, self.scanners)
+        self.reference = config.reference
         self.range_margin = range_margin
         # the scanners of the latest frame judged in one pass, and per beam their
         # range_max − range_margin
         self._layout = FrameLayout((), self.scanner_index)
         self._limits = np.zeros(0)
+
+    def prepare(self, scans: Iterable[Scan]) -> None:
+        """The first pass over a whole recording's scans (:func:`background.learn_whole`).
+
+        Then :meth:`judge` judges the first frame already.  Without it the
+        background learns from the stream (``[background.reference]
+        bootstrap_time``, the grid's ``learn_time``).
+        """
+        learn_whole(self.model, scans, self.reference)
 
     def judge(self, scans: Sequence[Scan]) -> FrameForeground:
         """The foreground of each scan, less the returns within the range margin of the limit."""
@@ -310,6 +332,14 @@ class Pipeline:
     def from_config(cls, config: Config, scanners: Sequence[Scanner]) -> Pipeline:
         """The pipeline ``config`` describes, for these scanners."""
         return cls(config, scanners)
+
+    def prepare(self, scans: Iterable[Scan]) -> None:
+        """Learn the background from the whole recording's ``scans`` before the first step.
+
+        What ``crowdscan track`` does on a file (``[pipeline] first_pass``):
+        tracks and counts from the first frame.  A live stream skips it.
+        """
+        self.foreground.prepare(scans)
 
     @property
     def accumulator(self) -> Accumulator:

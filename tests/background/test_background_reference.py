@@ -59,7 +59,7 @@ def test_foreground_exact_on_synthetic_room() -> None:
     for k in range(120):
         r, hit = cast(sc, 5.0, _walker(k), rng)
         fg = model.foreground(scan_at(sc, k, r))
-        if k < 20:
+        if k < 10:          # bootstrap_time = 1 s at 10 Hz; then fitted every second
             assert not fg.any() and not model.ready(sc.name)
             continue
         assert model.ready(sc.name)

@@ -1,14 +1,19 @@
-"""``crowdscan foreground`` as a library function: every frame's moving returns.
+"""``crowdscan foreground`` as a library function, and how every command's background starts.
 
 :func:`foreground` runs the pipeline's
 :class:`~crowdscan.pipeline.ForegroundStage` (without the range margin) over
 every frame and writes ``foreground.npz`` (the points, format in
 ``docs/formats.md``), ``foreground.toml`` (what was written: frame and point
 counts) and ``config.toml``.
+
+:func:`start_background` is the start that ``track``, ``count``, ``detect``
+and ``foreground`` share: an empty recording (``--learn``), else the first
+pass over the whole recording (``[pipeline] first_pass``), else the stream.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from os import PathLike
 from pathlib import Path
@@ -16,16 +21,46 @@ from pathlib import Path
 import numpy as np
 
 from crowdscan.app.common import Progress, tell
-from crowdscan.background import BackgroundModel, learn_from_recording
+from crowdscan.background import BackgroundModel, learn_from_recording, learn_whole
 from crowdscan.config import Config
 from crowdscan.errors import InputError, where
 from crowdscan.io.atomic import atomic_write, ensure_dir
 from crowdscan.io.results import write_config_toml
-from crowdscan.io.rosbag import open_recording
+from crowdscan.io.rosbag import Recording, open_recording
 from crowdscan.pipeline import ForegroundStage
 from crowdscan.tomlio import dumps_toml
-from crowdscan.types import Frame, IntArray, Points
+from crowdscan.types import Frame, IntArray, Points, Scan
 from crowdscan.worldpoints import write_foreground
+
+
+def start_background(config: Config, model: BackgroundModel, rec: Recording,
+                     learn: str | PathLike[str] | None = None,
+                     progress: Progress | None = None) -> str:
+    """Learn ``model`` before ``rec`` is processed, as the configuration says; how it started.
+
+    Returns
+    -------
+    str
+        ``"empty"``: from the empty recording ``learn``; ``"recording"``: the
+        first pass over the whole of ``rec`` (``[pipeline] first_pass``, read
+        once more; progress stage ``"background"``); ``"stream"``: nothing
+        done, the model learns from the stream.
+    """
+    if learn is not None:
+        learn_from_recording(model, learn, rec.scanners)
+        return "empty"
+    if not config.pipeline.first_pass:
+        return "stream"
+    learn_whole(model, _told(rec, progress), config.reference)
+    return "recording"
+
+
+def _told(rec: Recording, progress: Progress | None) -> Iterator[Scan]:
+    total = sum(rec.counts.values())
+    for k, scan in enumerate(rec.scans(), 1):
+        if k % 256 == 0 or k == total:
+            tell(progress, "background", k, total)
+        yield scan
 
 
 @dataclass(frozen=True)
@@ -96,8 +131,7 @@ def foreground(config: Config, recording: str | PathLike[str], out: str | PathLi
     method = config.pipeline.background
     with open_recording(recording, scanners_toml=scanners_toml) as rec:
         stage = ForegroundStage(config, rec.scanners)
-        if learn is not None:
-            learn_from_recording(stage.model, learn, rec.scanners)
+        start_background(config, stage.model, rec, learn, progress)
         got = _Collected([s.name for s in rec.scanners])
         total, done = sum(rec.counts.values()), 0
         for frame in rec.frames():
@@ -105,7 +139,9 @@ def foreground(config: Config, recording: str | PathLike[str], out: str | PathLi
             got.add(frame, fg.masks, stage.points(frame, fg), stage.model)
             done += len(frame.scans)
             tell(progress, "foreground", done, total)
-        learn_time = (config.reference if method == "reference" else config.occupancy).learn_time
+        ref = config.reference
+        learn_time = (min(ref.bootstrap_time, ref.learn_time) if method == "reference"
+                      else config.occupancy.learn_time)
         for name, n in got.seen.items():
             if not stage.model.ready(name):
                 raise InputError(f"{where(recording, name)}too few scans to learn a background: "

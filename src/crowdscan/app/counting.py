@@ -17,8 +17,8 @@ from typing import IO
 
 import numpy as np
 
+from crowdscan.app.background import start_background
 from crowdscan.app.common import Progress, tell
-from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
 from crowdscan.fusion import FusionResult
 from crowdscan.io.atomic import atomic_open, ensure_dir
@@ -147,8 +147,7 @@ def count(config: Config, recording: str | PathLike[str], out: str | PathLike[st
         seg_file.write(SEGMENTS_HEADER + "\n")
         obj_file.write(OBJECTS_HEADER + "\n")
         model = configured_background(config, rec.scanners)
-        if learn is not None:
-            learn_from_recording(model, learn, rec.scanners)
+        start_background(config, model, rec, learn, progress)
         counter = _Counter(BodiesDetector(config, rec.scanners), counts, seg_file, obj_file)
         assembler = FrameAssembler(rec.scanners)
         total = sum(rec.counts.values())

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 
+from crowdscan.app.background import start_background
 from crowdscan.app.common import Progress, tell
-from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
 from crowdscan.io.atomic import ensure_dir
 from crowdscan.io.detections import write_detections_csv
@@ -64,8 +64,7 @@ def detect(config: Config, recording: str | PathLike[str], out: str | PathLike[s
     results: list[Detections] = []
     with open_recording(recording, scanners_toml=scanners_toml) as rec:
         stage = ForegroundStage(config, rec.scanners)
-        if learn is not None:
-            learn_from_recording(stage.model, learn, rec.scanners)
+        start_background(config, stage.model, rec, learn, progress)
         detector = LegsDetector(config)
         total, done = sum(rec.counts.values()), 0
         for frame in rec.frames():

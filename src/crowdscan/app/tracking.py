@@ -21,8 +21,8 @@ from os import PathLike
 from pathlib import Path
 from typing import Literal
 
+from crowdscan.app.background import start_background
 from crowdscan.app.common import Progress, tell
-from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
 from crowdscan.io.atomic import atomic_write, ensure_dir
 from crowdscan.io.detections import write_detections_csv
@@ -188,8 +188,7 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
     with open_recording(recording, scanners_toml=scanners_toml) as rec, \
             contextlib.ExitStack() as files:
         pipe = Pipeline.from_config(config, rec.scanners)
-        if learn is not None:
-            learn_from_recording(pipe.background, learn, rec.scanners)
+        start_background(config, pipe.background, rec, learn, progress)
         results = _Results(out_dir, files, bodies=config.pipeline.mode == "bodies",
                            detections=detections, fused_count=fused_count)
         total, done = sum(rec.counts.values()), 0

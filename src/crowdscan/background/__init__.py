@@ -11,12 +11,16 @@ Both keep one state per scanner, keyed by :attr:`Scanner.name`, and both
 report **no** foreground for a scanner while it is still learning
 (``ready(name)`` is False): a streaming model cannot judge the first scans
 retroactively, and flooding the detectors with a whole room of "dynamic"
-walls would be worse than a short blind start.
+walls would be worse than a short blind start (the reference background's
+is ``bootstrap_time``, 1 s; the grid's ``learn_time``).
+
+A recording file need not start blind: :func:`learn_whole` is the first pass
+over the whole recording, after which either model judges its first scan.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from os import PathLike
 from typing import Literal, Protocol, runtime_checkable
 
@@ -33,6 +37,7 @@ __all__ = [
     "ReferenceBackground",
     "ReferenceParams",
     "learn_from_recording",
+    "learn_whole",
     "make_background",
 ]
 
@@ -123,3 +128,37 @@ def learn_from_recording(model: BackgroundModel, path: str | PathLike[str],
                                  f"recording has {by_name[name].n_beams}")
         model.learn(Scan(by_name[s.scanner.name], s.stamp_ns, s.ranges, s.index)
                     for s in empty.scans())
+
+
+def learn_whole(model: BackgroundModel, scans: Iterable[Scan],
+                params: ReferenceParams | None = None) -> None:
+    """The first pass over a whole recording: ``model`` judges its first scan.
+
+    Parameters
+    ----------
+    model : BackgroundModel
+        A reference background (:meth:`ReferenceBackground.learn_whole`) or an
+        occupancy grid, which is primed (:meth:`OccupancyBackground.prime`)
+        with the reference background's first pass.
+    scans : iterable of Scan
+        Every scan of the recording in time order (read once; evenly
+        subsampled to ``whole_scans`` per scanner).
+    params : ReferenceParams, optional
+        The first pass's parameters for an occupancy grid (default: the
+        defaults); a reference background uses its own.
+
+    Raises
+    ------
+    InputError
+        Too few scans (``min_scans``), all returns invalid, unknown scanners.
+    """
+    if isinstance(model, ReferenceBackground):
+        model.learn_whole(scans)
+        return
+    if not isinstance(model, OccupancyBackground):
+        raise InputError(f"no first pass for a {type(model).__name__}")
+    first = ReferenceBackground(model.scanners, params)
+    first.learn_whole(scans)
+    for scanner in model.scanners:
+        if first.ready(scanner.name):
+            model.prime(scanner.name, first.background(scanner.name), first.period(scanner.name))

@@ -55,7 +55,7 @@ from numpy.typing import NDArray
 from crowdscan.background.states import scanner_state
 from crowdscan.errors import ConfigError, InputError, where
 from crowdscan.params import check
-from crowdscan.types import NS_PER_S, BoolArray, IntArray, Scan, Scanner
+from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray, Scan, Scanner
 
 Int16Array = NDArray[np.int16]
 
@@ -198,6 +198,11 @@ class OccupancyBackground:
             if scanner.scan_time > 0.0:
                 self._setup(g, scanner.scan_time)
             self._grids[scanner.name] = g
+
+    @property
+    def scanners(self) -> tuple[Scanner, ...]:
+        """The scanners of the grids, in the order given."""
+        return tuple(g.scanner for g in self._grids.values())
 
     # -- set-up -----------------------------------------------------------
     def _setup(self, g: _Grid, period: float) -> None:
@@ -358,6 +363,46 @@ class OccupancyBackground:
             return np.zeros(scan.ranges.shape[0], dtype=np.bool_)
         b, hit = self._bins(g, scan.ranges)
         return self._judge(g, b, hit)
+
+    def prime(self, scanner: str, background: FloatArray, period: float) -> None:
+        """Start ``scanner``'s grid from a known background (the first pass over a file).
+
+        Parameters
+        ----------
+        scanner : str
+        background : (n_beams,) ndarray
+            Per beam the static range (``+inf``: none), e.g.
+            :meth:`ReferenceBackground.learn_whole`'s.
+        period : float
+            The scanner's period, seconds (used when its ``scan_time`` is 0).
+
+        Notes
+        -----
+        The cells at each background range are set to the upper clamp
+        (static, as after a long time of hits) and the column before them is
+        marked seen free, so that a person standing there from the first scan
+        still needs ``time_to_static`` to turn static; the grid is ready at
+        once.  Then it adapts as always.
+        """
+        g = self._grids.get(scanner)
+        if g is None or background.shape != (g.scanner.n_beams,):
+            raise InputError(f"{where(topic=scanner)}cannot prime the occupancy grid: "
+                             f"unknown scanner or wrong beam count")
+        if g.grid is None:
+            self._setup(g, g.scanner.scan_time if g.scanner.scan_time > 0 else period)
+            g.pending = []
+        assert g.grid is not None
+        tol = self.params.tolerance_bins
+        b, hit = self._bins(g, background)
+        rows = np.flatnonzero(hit)
+        cells = (rows[:, None] * g.width + b[rows, None] + g.offsets[None, :] + tol).ravel()
+        g.grid[cells] = np.int16(g.cap)
+        fresh = cells[~g.flag[cells]]
+        g.flag[fresh] = True
+        self._append(g, fresh)
+        seen = np.where(hit, b - tol, np.where(background == np.inf, g.inf_limit + tol, 0))
+        np.maximum(g.seen_free, seen, out=g.seen_free)
+        g.is_ready = True
 
     def ready(self, scanner: str) -> bool:
         """True once ``scanner`` has seen ``learn_time`` seconds of scans."""

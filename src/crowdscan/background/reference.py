@@ -7,6 +7,30 @@ which tolerates people walking or standing in the window: they only ever make
 a beam *shorter*.  A return is
 foreground when it is shorter than the background by more than
 ``margin + range_factor · background``.
+
+Where the background comes from (the three starts; docs/cli.md, "The
+background"):
+
+- a separate recording of the empty scene (:meth:`ReferenceBackground.learn`,
+  ``--learn EMPTY``): [C]'s fixed reference, which only ever recedes;
+- the whole recording, before it is processed
+  (:meth:`ReferenceBackground.learn_whole`, the first pass of the commands on
+  files): the farthest range that recurs in ``support_fraction`` of evenly
+  spread scans, then the receding rule replayed over those scans in time
+  order, so a range that the beam sees past for ``recede_time`` is not
+  background — a person who stands 20 s of a 60 s recording is seen past
+  for the other 40 s;
+- the stream itself (:meth:`ReferenceBackground.foreground` from the first
+  scan, live scanners): a first background after ``bootstrap_time`` (the
+  farthest recurring range so far), refitted once at ``learn_time``.
+
+The last two adapt as they go: the background recedes to a farther surface
+seen for ``recede_time``, and *absorbs* a nearer one (a chair moved in, a
+door closed) that returns at one range for ``absorb_time`` of scans without
+the beam seeing past it (occlusions by nearer things neither count nor
+restart).  People standing still for less than ``absorb_time`` stay
+foreground; someone who stands still longer becomes background until they
+leave (then the background recedes within ``recede_time``).
 """
 
 from __future__ import annotations
@@ -17,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from crowdscan.background.sample import EvenSample
 from crowdscan.background.states import scanner_state
 from crowdscan.errors import InputError, where
 from crowdscan.params import check
@@ -30,9 +55,27 @@ class ReferenceParams:
     Parameters
     ----------
     learn_time : float
-        Seconds at the start of a stream used to learn the background (default
-        10 s).  Scans in that window get no foreground (see
-        :meth:`ReferenceBackground.foreground`).
+        Seconds at the start of a stream whose scans the background is
+        learned from (default 10 s): fitted to all scans so far every
+        ``bootstrap_time``, the last time at ``learn_time``.
+    bootstrap_time : float
+        Seconds at the start of a stream after which the first background is
+        fitted and foreground is reported (default 1 s; at least
+        ``min_scans`` scans; ``>= learn_time``: one fit at ``learn_time``,
+        the stream blind until then).
+    absorb_time : float
+        A surface nearer than the background that returns at one range
+        (± margin / 2) for this many seconds' worth of scans becomes
+        background (default 30 s; 0 = never).  Scans in which something
+        nearer hides it neither count nor restart; a scan that sees past it
+        restarts.  A person standing still for less stays foreground.  Only
+        for backgrounds learned from the recording itself (the stream or
+        :meth:`ReferenceBackground.learn_whole`); one learned from an empty
+        recording (:meth:`ReferenceBackground.learn`) never absorbs.
+    whole_scans : int
+        :meth:`ReferenceBackground.learn_whole` keeps at most this many scans
+        per scanner, evenly spread over the recording (default 2000: every
+        scan of 60 s at 30 Hz; 2000 × 1081 beams × 8 bytes = 17 MB).
     min_scans : int
         Fewest scans per scanner to learn from (default 10); fewer → InputError.
     support_fraction : float
@@ -73,6 +116,9 @@ class ReferenceParams:
     """
 
     learn_time: float = 10.0
+    bootstrap_time: float = 1.0
+    absorb_time: float = 30.0
+    whole_scans: int = 2000
     min_scans: int = 10
     support_fraction: float = 0.05
     min_support: int = 3
@@ -84,6 +130,11 @@ class ReferenceParams:
 
     def __post_init__(self) -> None:
         check(self.learn_time >= 0.0, f"learn_time = {self.learn_time} must be >= 0")
+        check(self.bootstrap_time >= 0.0,
+              f"bootstrap_time = {self.bootstrap_time} must be >= 0")
+        check(self.absorb_time >= 0.0, f"absorb_time = {self.absorb_time} must be >= 0")
+        check(self.whole_scans >= max(self.min_scans, 2),
+              f"whole_scans = {self.whole_scans} must be >= min_scans = {self.min_scans}")
         check(self.min_scans >= 1, f"min_scans = {self.min_scans} must be >= 1")
         check(0.0 <= self.support_fraction <= 1.0,
               f"support_fraction = {self.support_fraction} must be in [0, 1]")
@@ -162,6 +213,22 @@ def background_ranges(ranges: FloatArray, params: ReferenceParams) -> FloatArray
 # that the comparisons stay free of inf − inf
 _NO_CANDIDATE = -1.0e12
 _NO_RETURN = 1.0e12
+_MIN_REPLAY = 3
+"""Fewest scans of the first pass's sample that recede a background (sparse samples)."""
+
+
+def _period(scanner: Scanner, stamps: Sequence[int] | IntArray, stride: int = 1) -> float:
+    """The scanner's period: its ``scan_time``, else from the stamps of every ``stride``-th scan.
+
+    The median stamp difference over ``stride``; 0.1 s without two distinct stamps.
+    """
+    if scanner.scan_time > 0.0:
+        return scanner.scan_time
+    diffs = np.diff(np.sort(np.asarray(stamps, dtype=np.int64)))
+    diffs = diffs[diffs > 0]
+    if not diffs.size:
+        return 0.1
+    return float(np.median(diffs.astype(np.float64))) / NS_PER_S / stride
 
 
 @dataclass
@@ -170,6 +237,10 @@ class _State:
     first_ns: int | None = None
     buffer: list[FloatArray] = field(default_factory=list)
     stamps: list[int] = field(default_factory=list)
+    # a stream that has its bootstrap background and still collects for the refit
+    learning: bool = False
+    next_fit: float = 0.0                    # seconds after first_ns
+    period: float = 0.0
     background: FloatArray | None = None
     # foreground iff range < threshold (NaN/inf compare False): one comparison per scan
     threshold: FloatArray | None = None
@@ -177,6 +248,7 @@ class _State:
     beyond: FloatArray | None = None
     n_recede: int = 0
     n_recede_inf: int = 0
+    n_absorb: int = 0
     near_limit: BoolArray | None = None
 
 
@@ -196,12 +268,16 @@ class _Block:
     parts: tuple[slice, ...]                 # each scanner's beams within the block
     count: NDArray[np.int32]
     candidate: FloatArray
+    near_count: NDArray[np.int32]            # absorbing: hits of a nearer candidate surface
+    near_candidate: FloatArray
     threshold: FloatArray = field(default_factory=lambda: np.zeros(0))
     beyond: FloatArray = field(default_factory=lambda: np.zeros(0))
     near_limit: BoolArray = field(default_factory=lambda: np.zeros(0, np.bool_))
     n_recede: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
     n_recede_inf: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
+    n_absorb: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
     n_min: int = 0                           # the smallest n_recede: no count below recedes
+    absorb_min: int = 0                      # the smallest n_absorb (0: some scanner never)
     backgrounds: int = -1                    # the model's change counters it was built at
     memberships: int = -1
     # the beams with count > 0, ascending, and their threshold and beyond: the few that the
@@ -214,10 +290,11 @@ class _Block:
 class ReferenceBackground:
     """Per-beam reference background for several scanners (SPEC.md §2.1).
 
-    Learns online from the first ``learn_time`` seconds of each scanner's
-    stream, or at once from separate (ideally empty) scans with :meth:`learn`.
-    While a scanner is learning, :meth:`foreground` returns all False: the
-    scans of the learning window cannot be judged retroactively in a stream.
+    Three starts (module docstring): :meth:`learn` from separate (ideally
+    empty) scans, :meth:`learn_whole` from the whole recording before it is
+    judged, or none — the stream learns by itself: :meth:`foreground` returns
+    all False for a scanner's first ``bootstrap_time`` seconds (they cannot
+    be judged retroactively in a stream), then judges every scan.
     :meth:`foreground_frame` judges one scan of every scanner in one pass
     (the pipeline's path once all have learned).
 
@@ -234,15 +311,22 @@ class ReferenceBackground:
             if scanner.name in self._states:
                 raise InputError(f"{where(topic=scanner.name)}duplicate scanner name")
             self._states[scanner.name] = _State(scanner)
-        # receding counts of all beams of all scanners, in one array each: the blocks view them
+        # receding and absorbing counts of all beams of all scanners, one array each: the
+        # blocks view them
         self._order = tuple(self._states)
         stops = np.cumsum([s.scanner.n_beams for s in self._states.values()]).tolist()
         self._parts = {name: slice(stop - s.scanner.n_beams, stop)
                        for (name, s), stop in zip(self._states.items(), stops, strict=True)}
-        self._count = np.zeros(stops[-1] if stops else 0, dtype=np.int32)
-        self._candidate = np.full(self._count.shape[0], _NO_CANDIDATE)
+        n = stops[-1] if stops else 0
+        self._count = np.zeros(n, dtype=np.int32)
+        self._candidate = np.full(n, _NO_CANDIDATE)
+        self._near_count = np.zeros(n, dtype=np.int32)
+        self._near_candidate = np.full(n, _NO_CANDIDATE)
+        # absorbing nearer surfaces: for backgrounds learned from the recording itself
+        self._absorbing = self.params.absorb_time > 0
         self._blocks: dict[str | None, _Block] = {}
         self._n_ready = 0
+        self._n_learning = 0
         self._frame_scanners: tuple[Scanner, ...] = ()
         # bumped when a background changes / a beam starts or stops counting: blocks built
         # before are stale
@@ -266,7 +350,8 @@ class ReferenceBackground:
         self._backgrounds += 1
 
     def _fit(self, state: _State, stack: FloatArray, index: int | None,
-             stamps: Sequence[int] = ()) -> None:
+             stamps: Sequence[int] | IntArray = (), *, stride: int = 1) -> None:
+        """Fit ``state``'s background to ``stack``, scans ``stride`` apart."""
         name = state.scanner.name
         if stack.shape[0] < self.params.min_scans:
             raise InputError(f"{where(topic=name)}too few scans to learn a background: "
@@ -277,25 +362,31 @@ class ReferenceBackground:
         if state.threshold is None:
             self._n_ready += 1
         self._set_background(state, background_ranges(stack, self.params))
-        period = state.scanner.scan_time
-        if period <= 0.0:
-            diffs = np.diff(np.sort(np.asarray(stamps, dtype=np.int64)))
-            diffs = diffs[diffs > 0]
-            period = float(np.median(diffs.astype(np.float64))) / NS_PER_S if diffs.size else 0.1
-        state.n_recede = (max(1, round(self.params.recede_time / period))
-                          if self.params.recede_time > 0 else 0)
-        state.n_recede_inf = max(state.n_recede, round(self.params.recede_inf_time / period))
-        part = self._parts[name]
+        state.period = _period(state.scanner, stamps, stride)
+        self._set_counts(state, state.period)
+        state.buffer, state.stamps = [], []
+
+    def _set_counts(self, state: _State, period: float) -> None:
+        """The recede / absorb counts of ``state`` at scan ``period``; its counting restarts."""
+        p = self.params
+        state.n_recede = max(1, round(p.recede_time / period)) if p.recede_time > 0 else 0
+        state.n_recede_inf = max(state.n_recede, round(p.recede_inf_time / period))
+        state.n_absorb = max(1, round(p.absorb_time / period)) if p.absorb_time > 0 else 0
+        part = self._parts[state.scanner.name]
         self._count[part] = 0
         self._candidate[part] = _NO_CANDIDATE
+        self._near_count[part] = 0
+        self._near_candidate[part] = _NO_CANDIDATE
         self._memberships += 1
-        state.buffer, state.stamps = [], []
+        self._backgrounds += 1      # the blocks' counts per beam are stale
 
     def learn(self, scans: Iterable[Scan]) -> None:
         """Learn the background of every scanner seen in ``scans`` at once.
 
         Use an empty recording of the same scene, or any window in which each
         beam sees its background at least ``support_fraction`` of the time.
+        The empty scene is taken as the truth: the background recedes but
+        never absorbs a nearer surface (``absorb_time`` does not apply).
 
         Raises
         ------
@@ -311,13 +402,84 @@ class ReferenceBackground:
             stamps.setdefault(name, []).append(scan.stamp_ns)
         if not stacks:
             raise InputError("too few scans to learn a background: no scans given")
+        self._absorbing = False
         for name, rows in stacks.items():
+            self._finish_learning(self._states[name])
             self._fit(self._states[name], np.stack(rows), None, stamps[name])
+
+    def learn_whole(self, scans: Iterable[Scan]) -> None:
+        """The first pass over a whole recording: its background before it is judged.
+
+        Parameters
+        ----------
+        scans : iterable of Scan
+            Every scan of the recording (any scanners of the model), in time
+            order; read once.  At most ``whole_scans`` of each scanner are
+            kept, evenly spread over the recording (:class:`EvenSample`).
+
+        Notes
+        -----
+        Per beam, :func:`background_ranges` of the sample (the farthest range
+        that recurs in ``support_fraction`` of the scans), then the receding
+        rule replayed over the sample in time order, with counts of
+        ``recede_time`` / ``recede_inf_time`` at the sample's period (at
+        least 3 scans): a range that the beam sees past for that long is not
+        background.  So what recurs in a sustained share of the time and is
+        never seen through is background — a wall seen 5 % of the time
+        through a crowd — and a person standing still part of the
+        recording is not, even where nothing is behind them; a person
+        standing still through the whole recording is (nothing tells them
+        from furniture).  The background then adapts as a stream's does
+        (recedes, absorbs after ``absorb_time``).
+
+        Raises
+        ------
+        InputError
+            Fewer than ``min_scans`` scans of a scanner, all returns invalid,
+            an unknown scanner.
+        """
+        samples: dict[str, EvenSample] = {}
+        for scan in scans:
+            name = self._state(scan).scanner.name
+            if name not in samples:
+                samples[name] = EvenSample(self.params.whole_scans)
+            samples[name].push(scan.ranges, scan.stamp_ns)
+        if not samples:
+            raise InputError("too few scans to learn a background: no scans given")
+        self._absorbing = self.params.absorb_time > 0
+        for name, sample in samples.items():
+            state = self._states[name]
+            self._finish_learning(state)
+            stack, stamps = sample.rows()
+            self._fit(state, stack, None, stamps, stride=sample.stride)
+            if state.n_recede:
+                self._replay(state, stack, state.period * sample.stride)
+
+    def _replay(self, state: _State, stack: FloatArray, period: float) -> None:
+        """Recede ``state``'s background over the rows of ``stack``, ``period`` apart."""
+        self._set_counts(state, period)
+        state.n_recede = max(state.n_recede, _MIN_REPLAY)
+        state.n_recede_inf = max(state.n_recede_inf, state.n_recede)
+        block = self._block(state.scanner.name)
+        for row in stack:
+            self._recede(block, row)
+            block = self._block(state.scanner.name)
+        self._set_counts(state, state.period)
+
+    def _finish_learning(self, state: _State) -> None:
+        if state.learning:
+            state.learning = False
+            self._n_learning -= 1
 
     def ready(self, scanner: str) -> bool:
         """True once ``scanner`` has a background."""
         state = self._states.get(scanner)
         return state is not None and state.background is not None
+
+    def period(self, scanner: str) -> float:
+        """The scan period of ``scanner`` the counts were set for, seconds (0 before learning)."""
+        state = self._states.get(scanner)
+        return state.period if state is not None else 0.0
 
     def background(self, scanner: str) -> FloatArray:
         """(n_beams,) learned background ranges of ``scanner`` (``+inf`` = none).
@@ -336,10 +498,13 @@ class ReferenceBackground:
     def foreground(self, scan: Scan) -> BoolArray:
         """(n_beams,) True where ``scan`` is clearly shorter than the background.
 
-        During the learning window the scan is stored and the result is all
-        False; the model is fitted on the first scan that is ``learn_time``
-        after the scanner's first scan (given ``min_scans``), and that scan is
-        already judged by it.
+        Without a background learned beforehand the stream learns: for a
+        scanner's first ``bootstrap_time`` seconds (and ``min_scans`` scans)
+        the scans are stored and the result is all False; then a first
+        background is fitted to them, which already judges that scan; at
+        ``learn_time`` it is fitted again to all scans so far, every
+        ``bootstrap_time`` (see :meth:`_collect`).  Every judged scan recedes
+        and absorbs.
 
         Raises
         ------
@@ -349,21 +514,53 @@ class ReferenceBackground:
         state = self._states.get(scan.scanner.name)
         if state is None or scan.ranges.shape[0] != state.scanner.n_beams:
             state = self._state(scan)   # raises the InputError
-        if state.threshold is None:
-            if state.first_ns is None:
-                state.first_ns = scan.stamp_ns
-            state.buffer.append(scan.ranges)
-            state.stamps.append(scan.stamp_ns)
-            elapsed = (scan.stamp_ns - state.first_ns) / NS_PER_S
-            if elapsed < self.params.learn_time or len(state.buffer) < self.params.min_scans:
-                return np.zeros(scan.ranges.shape[0], dtype=np.bool_)
-            self._fit(state, np.stack(state.buffer), scan.index, state.stamps)
+        if (state.threshold is None or state.learning) and not self._collect(state, scan):
+            return np.zeros(scan.ranges.shape[0], dtype=np.bool_)
         assert state.threshold is not None
         r = scan.ranges
+        block = self._block(state.scanner.name)
         if state.n_recede:
-            self._recede(self._block(state.scanner.name), r)
+            self._recede(block, r)
+            block = self._block(state.scanner.name)
         out: BoolArray = r < state.threshold
+        if self._absorbing and state.n_absorb:
+            self._absorb(block, r, out)
         return out
+
+    def _collect(self, state: _State, scan: Scan) -> bool:
+        """Store a learning scan, fit when it is time; False while there is no background.
+
+        The first fit comes after ``bootstrap_time``, then one every
+        ``bootstrap_time`` until ``learn_time``, each to all scans so far and
+        replayed (as :meth:`learn_whole`): a beam that people hid in the first
+        second gets its background as soon as it shows.
+        """
+        if state.first_ns is None:
+            state.first_ns = scan.stamp_ns
+        state.buffer.append(scan.ranges)
+        state.stamps.append(scan.stamp_ns)
+        elapsed = (scan.stamp_ns - state.first_ns) / NS_PER_S
+        p = self.params
+        boot = min(p.bootstrap_time, p.learn_time)
+        if elapsed < boot or len(state.buffer) < p.min_scans:
+            return state.threshold is not None
+        final = elapsed >= p.learn_time
+        if not final and state.threshold is not None and elapsed < state.next_fit:
+            return True
+        stack, stamps = np.stack(state.buffer), list(state.stamps)
+        self._fit(state, stack, scan.index, stamps)
+        if state.n_recede:
+            self._replay(state, stack, state.period)
+        if final:
+            self._finish_learning(state)
+        else:
+            # keep collecting for the next fit
+            state.buffer, state.stamps = list(stack), stamps
+            state.next_fit = elapsed + max(boot, state.period)
+            if not state.learning:
+                state.learning = True
+                self._n_learning += 1
+        return True
 
     def foreground_frame(self, scans: Sequence[Scan]) -> tuple[FloatArray, BoolArray,
                                                                tuple[slice, ...]] | None:
@@ -380,8 +577,9 @@ class ReferenceBackground:
             The scans' ranges concatenated (N,), their foreground (N,) — what
             :meth:`foreground` of each scan returns, in one fresh array — and
             the slice of each scan; ``None`` (and nothing done) unless every
-            scanner has learned and ``scans`` is one scan of each, in order:
-            then call :meth:`foreground` per scan.
+            scanner has learned (and none still collects for its refit) and
+            ``scans`` is one scan of each, in order: then call
+            :meth:`foreground` per scan.
 
         Notes
         -----
@@ -389,7 +587,7 @@ class ReferenceBackground:
         beam's test involves only that beam), on the concatenated beams: one
         pass instead of one per scanner, whose numpy calls were the cost.
         """
-        if not scans or self._n_ready < len(self._order):
+        if not scans or self._n_ready < len(self._order) or self._n_learning:
             return None
         scanners = tuple(scan.scanner for scan in scans)
         if scanners != self._frame_scanners:
@@ -402,7 +600,10 @@ class ReferenceBackground:
         if block.n_min:
             self._recede(block, r)
             block = self._block(None)   # rebuilt if a background receded
-        return r, r < block.threshold, block.parts
+        fg = r < block.threshold
+        if self._absorbing and block.absorb_min:
+            self._absorb(block, r, fg)
+        return r, fg, block.parts
 
     def _block(self, name: str | None) -> _Block:
         """The up-to-date block of scanner ``name`` (learned), or of all scanners (None)."""
@@ -413,7 +614,8 @@ class ReferenceBackground:
             parts = tuple(slice(self._parts[n].start - part.start,
                                 self._parts[n].stop - part.start) for n in names)
             block = self._blocks[name] = _Block(name, names, parts, self._count[part],
-                                                self._candidate[part])
+                                                self._candidate[part], self._near_count[part],
+                                                self._near_candidate[part])
         if block.backgrounds != self._backgrounds:
             states = [self._states[n] for n in block.names]
             if len(states) == 1:
@@ -429,7 +631,9 @@ class ReferenceBackground:
             n = [st.scanner.n_beams for st in states]
             block.n_recede = np.repeat([st.n_recede for st in states], n)
             block.n_recede_inf = np.repeat([st.n_recede_inf for st in states], n)
+            block.n_absorb = np.repeat([st.n_absorb for st in states], n)
             block.n_min = min(st.n_recede for st in states)
+            block.absorb_min = min(st.n_absorb for st in states)
             block.backgrounds = self._backgrounds
             block.memberships = -1
         if block.memberships != self._memberships:
@@ -480,11 +684,16 @@ class ReferenceBackground:
             self._block(block.key)
 
     def _adopt(self, block: _Block, beams: IntArray) -> None:
-        """Take the candidates of ``beams`` (ascending, block indices) as their background."""
+        """Take the receding candidates of ``beams`` (ascending, block indices) as background."""
         c = block.candidate[beams]
-        new = np.where(c == _NO_RETURN, np.inf, c)
+        self._set_beams(block, beams, np.where(c == _NO_RETURN, np.inf, c))
+
+    def _set_beams(self, block: _Block, beams: IntArray, new: FloatArray) -> None:
+        """Background ``new`` on ``beams`` (ascending, block indices); their counting restarts."""
         block.count[beams] = 0
         block.candidate[beams] = _NO_CANDIDATE
+        block.near_count[beams] = 0
+        block.near_candidate[beams] = _NO_CANDIDATE
         for name, part in zip(block.names, block.parts, strict=True):   # per scanner
             mine = (beams >= part.start) & (beams < part.stop)
             if mine.any():
@@ -493,6 +702,37 @@ class ReferenceBackground:
                 bg = state.background.copy()
                 bg[beams[mine] - part.start] = new[mine]
                 self._set_background(state, bg)
+
+    def _absorb(self, block: _Block, r: FloatArray, fg: BoolArray) -> None:
+        """Count foreground returns at one range; adopt a nearer surface seen long enough.
+
+        Per beam a candidate range and its hits: a foreground return within
+        ``margin / 2`` of the candidate is a hit, one beyond it (or a beam
+        without candidate) starts a new candidate, a non-foreground return
+        beyond it (the beam sees past: the background, or farther) clears it;
+        nearer returns (something in front) and NaN change nothing.  Beams
+        whose hits reach ``n_absorb`` take the candidate as background and
+        are no longer foreground in ``fg``.
+        """
+        w = self.params.margin / 2
+        cand, cnt = block.near_candidate, block.near_count
+        past = r > cand + w                       # NaN compares False; +inf is past
+        new = fg & past
+        gone = past & ~fg & (cnt > 0)
+        hit = fg & (np.abs(r - cand) <= w)
+        if hit.any():
+            cnt[hit] += 1
+        if new.any():
+            cnt[new] = 1
+            cand[new] = r[new]
+        if gone.any():
+            cnt[gone] = 0
+            cand[gone] = _NO_CANDIDATE
+        done = np.flatnonzero(cnt >= block.n_absorb)
+        if done.size:
+            fg[done] = False
+            self._set_beams(block, done, cand[done].copy())
+            self._memberships += 1
 
     def static(self, scan: Scan) -> BoolArray:
         """(n_beams,) True for finite returns that are not foreground (all False while learning)."""

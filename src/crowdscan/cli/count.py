@@ -32,15 +32,20 @@ from crowdscan.cli.base import handle_errors, main
                    "reference].")
 @click.option("--learn", "learn", type=click.Path(path_type=Path), default=None,
               help="Learn the reference background from this (empty) recording of the same "
-                   "scanners instead of the first learn_time seconds.")
+                   "scanners instead of from the recording itself.")
+@click.option("--no-first-pass", "no_first_pass", is_flag=True,
+              help="Without --learn: process the file as a live stream (background learned "
+                   "from its first second on) instead of learning it from the whole "
+                   "recording first ([pipeline] first_pass = false).")
 def count(recording: Path, out: Path, method: str | None, d_max: float | None,
           config: Path | None, scanners_toml: Path | None, background: str | None,
-          learn: Path | None) -> None:
+          learn: Path | None, no_first_pass: bool) -> None:
     """Count people in every scan and every fused frame; write counts, segments, objects."""
     from crowdscan.app.counting import count as run_count
     from crowdscan.cli.base import load_config, progress_bar
 
-    cfg = load_config(config, segmentation=method, background=background)
+    cfg = load_config(config, segmentation=method, background=background,
+                      first_pass=False if no_first_pass else None)
     if d_max is not None:
         cfg = cfg.with_section("threshold", d_max=d_max)
     with progress_bar() as progress:

@@ -26,18 +26,24 @@ from crowdscan.cli.base import handle_errors, main
                    "reference].")
 @click.option("--learn", "learn", type=click.Path(path_type=Path), default=None,
               help="Learn the reference background from this (empty) recording instead of "
-                   "the first learn_time seconds.")
+                   "from the recording itself.")
+@click.option("--no-first-pass", "no_first_pass", is_flag=True,
+              help="Without --learn: process the file as a live stream (background learned "
+                   "from its first second on) instead of learning it from the whole "
+                   "recording first ([pipeline] first_pass = false).")
 @click.option("--config", type=click.Path(path_type=Path), default=None,
               help="Configuration TOML (the layout of config.toml; this command reads "
                    "[pipeline], [background.*] and [legs.*]).")
 def detect(recording: Path, out: Path, detector: str | None, scanners_toml: Path | None,
-           background: str | None, learn: Path | None, config: Path | None) -> None:
+           background: str | None, learn: Path | None, no_first_pass: bool,
+           config: Path | None) -> None:
     """Detect feet (or clusters) in every frame; write detections.csv."""
     from crowdscan.app.detection import detect as run_detect
     from crowdscan.cli.base import load_config, progress_bar
     from crowdscan.errors import InputError
 
-    cfg = load_config(config, detector=detector, background=background)
+    cfg = load_config(config, detector=detector, background=background,
+                      first_pass=False if no_first_pass else None)
     if learn is not None and cfg.pipeline.background != "reference":
         raise InputError(f"{learn}: --learn is for --background reference only")
     with progress_bar() as progress:

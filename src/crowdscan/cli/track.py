@@ -34,7 +34,11 @@ from crowdscan.cli.base import handle_errors, main
                    "rbmcdaf.")
 @click.option("--learn", "learn", type=click.Path(path_type=Path), default=None,
               help="Learn the reference background from this (empty) recording of the same "
-                   "scanners instead of the first learn_time seconds.")
+                   "scanners instead of from the recording itself.")
+@click.option("--no-first-pass", "no_first_pass", is_flag=True,
+              help="Without --learn: process the file as a live stream (background learned "
+                   "from its first second on) instead of learning it from the whole "
+                   "recording first ([pipeline] first_pass = false).")
 @click.option("--detections", "detections", is_flag=True,
               help="Also write every frame's detections as detections.csv.")
 @click.option("--timings", "timings", is_flag=True,
@@ -45,12 +49,14 @@ from crowdscan.cli.base import handle_errors, main
                    "tracks, or [R]'s fused count (as the demo writes them).")
 def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | None,
           config: Path | None, background: str | None, association: str | None,
-          learn: Path | None, detections: bool, timings: bool, fused_count: str) -> None:
+          learn: Path | None, no_first_pass: bool, detections: bool, timings: bool,
+          fused_count: str) -> None:
     """Track every person in RECORDING; write tracks.csv, counts.csv and config.toml."""
     from crowdscan.app.tracking import track as run_track
     from crowdscan.cli.base import load_config, progress_bar
 
-    cfg = load_config(config, mode=mode, background=background, association=association)
+    cfg = load_config(config, mode=mode, background=background, association=association,
+                      first_pass=False if no_first_pass else None)
     with progress_bar() as progress:
         s = run_track(cfg, recording, out, scanners_toml=scanners_toml, learn=learn,
                       detections=detections, timings=timings,

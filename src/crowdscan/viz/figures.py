@@ -185,8 +185,11 @@ def replay_snapshot(results_dir: Path, recording: str | os.PathLike[str] | None,
             raise InputError(f"{recording}: --time {target - start:.3f} s is outside the "
                              f"recording (0–{end - start:.3f} s)")
         pipe = Pipeline.from_config(config, rec.scanners)
+        # the background starts as the results' did (crowdscan.app.background.start_background)
         if learn is not None:
             learn_from_recording(pipe.background, learn, rec.scanners)
+        elif config.pipeline.first_pass:
+            pipe.prepare(rec.scans())
         side = SideOccupancy.for_pipeline(pipe) if figure == "occupancy" else None
         frame_ns: list[int] = []
         for res in pipe.run(rec):
