@@ -37,9 +37,9 @@ def test_foreground_command_writes_points(lab_bag, method, tmp_path) -> None:  #
     assert f.scanners == ("/scan_0", "/scan_1")
     assert len(f.frames) == f.frame_stamp_ns.shape[0] > 150
     assert np.all(np.diff(f.frame_stamp_ns) > 0)
+    # the first pass over the whole recording: every frame is judged, from the first on
+    assert f.ready.all()
     ready = np.flatnonzero(f.ready)
-    assert ready.size > 0 and not f.ready[: 10].any()
-    assert all(len(f.frames[k]) == 0 for k in range(int(ready[0])))   # nothing while learning
     n = np.array([len(f.frames[k]) for k in ready])
     assert n.mean() > 5                                  # people are seen ...
     # ... and they are people: look every written point up in the simulator's truth
@@ -49,18 +49,35 @@ def test_foreground_command_writes_points(lab_bag, method, tmp_path) -> None:  #
         for k in ready
         for sc, b, st in zip(f.frames[k].scanner_index, f.frames[k].beam, f.scan_stamp_ns[k],
                              strict=True)], dtype=bool)
-    # (a short run just after learning: the full numbers are in test_background_simulated)
+    # (a short run: the full numbers are in test_background_simulated)
     assert on_person.size == n.sum() and on_person.mean() >= 0.98
     assert (out / "foreground.toml").read_text().count(method) >= 1
+
+
+@pytest.mark.parametrize("method", ["reference", "occupancy"])
+def test_foreground_command_as_a_stream(lab_bag, method, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # --no-first-pass: the file judged as live scanners are, blind for the first
+    # bootstrap_time = 1 s (reference) or learn_time = 15 s (occupancy)
+    path, _ = lab_bag
+    out = tmp_path / "fg"
+    res = CliRunner().invoke(main, ["foreground", str(path), "--method", method,
+                                    "--no-first-pass", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    f = read_foreground(out / "foreground.npz")
+    t = (f.frame_stamp_ns - f.frame_stamp_ns[0]) / 1e9
+    blind = 1.0 if method == "reference" else 15.0
+    assert not f.ready[t < blind - 0.1].any() and f.ready[t >= blind + 0.1].all()
+    assert all(len(f.frames[k]) == 0 for k in np.flatnonzero(~f.ready))
 
 
 def test_foreground_command_errors(lab_bag, tmp_path) -> None:  # type: ignore[no-untyped-def]
     path, sim = lab_bag
     short = tmp_path / "short.mcap"
-    write_recording(short, sim.scanners, [s for s in sim.scans if s.time < 3.0])
+    write_recording(short, sim.scanners, [s for s in sim.scans if s.time < 0.5])
     res = CliRunner().invoke(main, ["foreground", str(short), "--out", str(tmp_path / "o")])
     assert res.exit_code == 2
-    assert "too few scans to learn a background" in res.output
+    assert f"{short}: topic /scan_0: too few scans to learn a background: 7 < min_scans = 10" \
+        in res.output
     assert not (tmp_path / "o" / "foreground.npz").exists()
     res = CliRunner().invoke(main, ["foreground", str(path), "--method", "occupancy",
                                     "--learn", str(path), "--out", str(tmp_path / "o")])

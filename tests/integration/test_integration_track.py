@@ -108,6 +108,12 @@ def test_cli_errors_are_one_line(tmp_path: Path) -> None:
     write_recording(tmp_path / "one.mcap", lab.scanners, lab.scans[:1])
     r = runner.invoke(main, ["track", str(tmp_path / "one.mcap"), "--out", str(tmp_path / "o1"),
                              "--mode", "bodies"])
+    # too short for the first pass to learn a background from
+    assert r.exit_code == 2 and "too few scans to learn a background: 1 < min_scans" in r.output
+    assert not (tmp_path / "o1" / "tracks.csv").exists()
+    # as a stream it is processed: nothing learned, nothing tracked
+    r = runner.invoke(main, ["track", str(tmp_path / "one.mcap"), "--out", str(tmp_path / "o1"),
+                             "--mode", "bodies", "--no-first-pass"])
     assert r.exit_code == 0, r.output
     assert (tmp_path / "o1" / "tracks.csv").read_text().count("\n") == 1  # header only
     tracks = tmp_path / "tracks.csv"

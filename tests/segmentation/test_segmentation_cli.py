@@ -70,8 +70,9 @@ def test_count_outputs(lab: Path, counted: dict) -> None:
         {"background": {"reference": {"learn_time": 3.0}}})
     thr = Config.load(lab / "threshold" / "config.toml")
     assert thr.pipeline.segmentation == "threshold" and thr.threshold.d_max == 0.35
-    # the learning window gives no foreground: count 0, no error
-    assert all(float(r["count"]) == 0.0 for r in scans if float(r["time"]) < 2.9)
+    # the first pass over the whole recording: people are counted from the first scan
+    first = [float(r["count"]) for r in scans if float(r["time"]) < 2.9]
+    assert len(first) > 50 and np.mean(first) > 1.0
     with open(d / "segments.csv") as f:
         segs = list(csv.DictReader(f))
     # Σ P(p_i) over a scan's segments is that scan's count ([R] eq. 20)

@@ -51,7 +51,10 @@ def start_background(config: Config, model: BackgroundModel, rec: Recording,
         return "empty"
     if not config.pipeline.first_pass:
         return "stream"
-    learn_whole(model, _told(rec, progress), config.reference)
+    try:
+        learn_whole(model, _told(rec, progress), config.reference)
+    except InputError as err:
+        raise InputError(f"{rec.path}: {err}") from err
     return "recording"
 
 

@@ -15,8 +15,8 @@ background"):
   ``--learn EMPTY``): [C]'s fixed reference, which only ever recedes;
 - the whole recording, before it is processed
   (:meth:`ReferenceBackground.learn_whole`, the first pass of the commands on
-  files): the farthest range that recurs in ``support_fraction`` of evenly
-  spread scans, then the receding rule replayed over those scans in time
+  files): the farthest range that recurs in ``whole_support_fraction`` of
+  evenly spread scans, then the receding rule replayed over those scans in time
   order, so a range that the beam sees past for ``recede_time`` is not
   background — a person who stands 20 s of a 60 s recording is seen past
   for the other 40 s;
@@ -65,13 +65,19 @@ class ReferenceParams:
         the stream blind until then).
     absorb_time : float
         A surface nearer than the background that returns at one range
-        (± margin / 2) for this many seconds' worth of scans becomes
-        background (default 30 s; 0 = never).  Scans in which something
-        nearer hides it neither count nor restart; a scan that sees past it
-        restarts.  A person standing still for less stays foreground.  Only
+        (± margin / 2 of the mean of its returns) for this many seconds'
+        worth of scans becomes background (default 30 s; 0 = never).  Scans
+        in which something nearer hides it neither count nor restart; a scan
+        that sees past it (by more than ``margin``) restarts.  A person standing still for less stays foreground.  Only
         for backgrounds learned from the recording itself (the stream or
         :meth:`ReferenceBackground.learn_whole`); one learned from an empty
         recording (:meth:`ReferenceBackground.learn`) never absorbs.
+    whole_support_fraction : float
+        ``support_fraction`` of :meth:`ReferenceBackground.learn_whole`
+        (default 0.025): over a whole recording a wall seen through a crowd
+        5 % of the time must be background on every beam, and a binomial
+        share of 5 % falls below 0.05 on half of them; the returns of people
+        passing at ever other ranges stay far below 2.5 % in any 8 cm band.
     whole_scans : int
         :meth:`ReferenceBackground.learn_whole` keeps at most this many scans
         per scanner, evenly spread over the recording (default 2000: every
@@ -118,6 +124,7 @@ class ReferenceParams:
     learn_time: float = 10.0
     bootstrap_time: float = 1.0
     absorb_time: float = 30.0
+    whole_support_fraction: float = 0.025
     whole_scans: int = 2000
     min_scans: int = 10
     support_fraction: float = 0.05
@@ -133,6 +140,8 @@ class ReferenceParams:
         check(self.bootstrap_time >= 0.0,
               f"bootstrap_time = {self.bootstrap_time} must be >= 0")
         check(self.absorb_time >= 0.0, f"absorb_time = {self.absorb_time} must be >= 0")
+        check(0.0 <= self.whole_support_fraction <= 1.0,
+              f"whole_support_fraction = {self.whole_support_fraction} must be in [0, 1]")
         check(self.whole_scans >= max(self.min_scans, 2),
               f"whole_scans = {self.whole_scans} must be >= min_scans = {self.min_scans}")
         check(self.min_scans >= 1, f"min_scans = {self.min_scans} must be >= 1")
@@ -150,7 +159,8 @@ class ReferenceParams:
               f"limit_fraction = {self.limit_fraction} must be in (0, 1]")
 
 
-def background_ranges(ranges: FloatArray, params: ReferenceParams) -> FloatArray:
+def background_ranges(ranges: FloatArray, params: ReferenceParams,
+                      support_fraction: float | None = None) -> FloatArray:
     """Per-beam background range of a stack of scans: the farthest consistent surface.
 
     Parameters
@@ -158,6 +168,8 @@ def background_ranges(ranges: FloatArray, params: ReferenceParams) -> FloatArray
     ranges : (n_scans, n_beams) ndarray
         REP 117 ranges (NaN invalid, +inf no return).
     params : ReferenceParams
+    support_fraction : float, optional
+        Instead of ``params.support_fraction``.
 
     Returns
     -------
@@ -193,7 +205,8 @@ def background_ranges(ranges: FloatArray, params: ReferenceParams) -> FloatArray
     keys = (ordered + K * np.arange(n_beams)[None, :]).T.ravel()   # column-major, sorted
     support = (np.searchsorted(keys, keys + w, side="right")
                - np.searchsorted(keys, keys - w, side="left")).reshape(n_beams, n_scans).T
-    need = np.maximum(params.min_support, np.ceil(params.support_fraction * n_valid))
+    share = params.support_fraction if support_fraction is None else support_fraction
+    need = np.maximum(params.min_support, np.ceil(share * n_valid))
     candidate = (ordered < top) & (support >= need[None, :])
     has = candidate.any(axis=0)
     # farthest candidate: the last True of each sorted column
@@ -350,7 +363,8 @@ class ReferenceBackground:
         self._backgrounds += 1
 
     def _fit(self, state: _State, stack: FloatArray, index: int | None,
-             stamps: Sequence[int] | IntArray = (), *, stride: int = 1) -> None:
+             stamps: Sequence[int] | IntArray = (), *, stride: int = 1,
+             support_fraction: float | None = None) -> None:
         """Fit ``state``'s background to ``stack``, scans ``stride`` apart."""
         name = state.scanner.name
         if stack.shape[0] < self.params.min_scans:
@@ -361,7 +375,7 @@ class ReferenceBackground:
                              f"of the learning window are invalid (NaN)")
         if state.threshold is None:
             self._n_ready += 1
-        self._set_background(state, background_ranges(stack, self.params))
+        self._set_background(state, background_ranges(stack, self.params, support_fraction))
         state.period = _period(state.scanner, stamps, stride)
         self._set_counts(state, state.period)
         state.buffer, state.stamps = [], []
@@ -420,7 +434,7 @@ class ReferenceBackground:
         Notes
         -----
         Per beam, :func:`background_ranges` of the sample (the farthest range
-        that recurs in ``support_fraction`` of the scans), then the receding
+        that recurs in ``whole_support_fraction`` of the scans), then the receding
         rule replayed over the sample in time order, with counts of
         ``recede_time`` / ``recede_inf_time`` at the sample's period (at
         least 3 scans): a range that the beam sees past for that long is not
@@ -451,7 +465,8 @@ class ReferenceBackground:
             state = self._states[name]
             self._finish_learning(state)
             stack, stamps = sample.rows()
-            self._fit(state, stack, None, stamps, stride=sample.stride)
+            self._fit(state, stack, None, stamps, stride=sample.stride,
+                      support_fraction=self.params.whole_support_fraction)
             if state.n_recede:
                 self._replay(state, stack, state.period * sample.stride)
 
@@ -548,9 +563,19 @@ class ReferenceBackground:
         if not final and state.threshold is not None and elapsed < state.next_fit:
             return True
         stack, stamps = np.stack(state.buffer), list(state.stamps)
+        part = self._parts[state.scanner.name]
+        before = state.background
+        near = self._near_count[part].copy(), self._near_candidate[part].copy()
         self._fit(state, stack, scan.index, stamps)
         if state.n_recede:
             self._replay(state, stack, state.period)
+        if before is not None:
+            # absorbing goes on where the refit kept the background
+            bg = state.background
+            assert bg is not None
+            same = (np.abs(bg - before) <= p.margin / 2) | (bg == before)
+            self._near_count[part][same] = near[0][same]
+            self._near_candidate[part][same] = near[1][same]
         if final:
             self._finish_learning(state)
         else:
@@ -706,22 +731,24 @@ class ReferenceBackground:
     def _absorb(self, block: _Block, r: FloatArray, fg: BoolArray) -> None:
         """Count foreground returns at one range; adopt a nearer surface seen long enough.
 
-        Per beam a candidate range and its hits: a foreground return within
-        ``margin / 2`` of the candidate is a hit, one beyond it (or a beam
-        without candidate) starts a new candidate, a non-foreground return
-        beyond it (the beam sees past: the background, or farther) clears it;
-        nearer returns (something in front) and NaN change nothing.  Beams
-        whose hits reach ``n_absorb`` take the candidate as background and
-        are no longer foreground in ``fg``.
+        Per beam a candidate range (the mean of its hits) and their number: a
+        foreground return within ``margin / 2`` of the candidate is a hit;
+        one beyond it by more than ``margin`` (or on a beam without
+        candidate) starts a new candidate; a non-foreground return that far
+        beyond it (the beam sees past: the background, or farther) clears
+        it; nearer returns (something in front), the noise band in between
+        and NaN change nothing.  Beams whose hits reach ``n_absorb`` take the
+        candidate as background and are no longer foreground in ``fg``.
         """
-        w = self.params.margin / 2
+        m = self.params.margin
         cand, cnt = block.near_candidate, block.near_count
-        past = r > cand + w                       # NaN compares False; +inf is past
+        past = r > cand + m                       # NaN compares False; +inf is past
         new = fg & past
         gone = past & ~fg & (cnt > 0)
-        hit = fg & (np.abs(r - cand) <= w)
+        hit = fg & (np.abs(r - cand) <= m / 2)
         if hit.any():
             cnt[hit] += 1
+            cand[hit] += (r[hit] - cand[hit]) / cnt[hit]
         if new.any():
             cnt[new] = 1
             cand[new] = r[new]
