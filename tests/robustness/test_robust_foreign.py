@@ -190,7 +190,8 @@ def _check_times(times: np.ndarray[Any, Any], gen: Generated) -> None:
     lo = min(float(s[0]) for s in gen.stamps.values())
     hi = max(float(s[-1]) for s in gen.stamps.values())
     assert times.size and np.isfinite(times).all()
-    assert times.min() >= lo + LEARN - 0.1 and times.max() <= hi + 1e-6
+    # the background is learned from the whole recording first: output from its start on
+    assert times.min() >= lo - 1e-6 and times.max() <= hi + 1e-6
 
 
 def test_track_legs_on_foreign_ros1(legs: tuple[World, Generated, Path],

@@ -573,7 +573,8 @@ class ReferenceBackground:
             # absorbing goes on where the refit kept the background
             bg = state.background
             assert bg is not None
-            same = (np.abs(bg - before) <= p.margin / 2) | (bg == before)
+            with np.errstate(invalid="ignore"):          # inf − inf: compared as equal
+                same = (np.abs(bg - before) <= p.margin / 2) | (bg == before)
             self._near_count[part][same] = near[0][same]
             self._near_candidate[part][same] = near[1][same]
         if final:
