@@ -114,7 +114,8 @@ def test_very_short_recording_is_tracked(tmp_path: Path) -> None:
     run("track", tmp_path / "c" / "recording.mcap", "--out", tmp_path / "t")
     m = json.loads(run("evaluate", tmp_path / "t" / "tracks.csv", tmp_path / "c" / "gt.csv",
                        "--json"))
-    assert m["mota"] > 0.65 and m["idf1"] > 0.75, m      # measured 0.683 / 0.787 (--learn: 0.742 / 0.832)
+    # measured 0.683 / 0.787 (with --learn: 0.742 / 0.832)
+    assert m["mota"] > 0.65 and m["idf1"] > 0.75, m
 
 
 @pytest.mark.parametrize("learn", [False, True])

@@ -55,7 +55,8 @@ def test_even_sample_is_evenly_spread_and_bounded() -> None:
                 sample.push(np.array([float(k)]), k)
             rows, stamps = sample.rows()
             assert len(sample) <= capacity and stamps[0] == 0
-            assert np.all(np.diff(stamps) == sample.stride) and rows[:, 0].tolist() == stamps.tolist()
+            assert np.all(np.diff(stamps) == sample.stride)
+            assert rows[:, 0].tolist() == stamps.tolist()
             assert (n - 1) // sample.stride == stamps[-1] // sample.stride   # reaches the end
             if n > capacity:
                 assert len(sample) >= capacity / 2

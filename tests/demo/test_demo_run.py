@@ -38,7 +38,7 @@ def test_files_of_every_run(demo: DemoResult) -> None:
             assert (demo.out_dir / run / "recording" / name).is_file()
     metrics = json.loads((demo.out_dir / "hall" / "results" / "metrics.json").read_text())
     assert metrics["tracking"]["mota"] == demo.main.metrics["mota"]
-    # the background is learnt from background.mcap: evaluation starts after the 1 s warm-up
+    # the background is learnt from the whole recording: evaluation starts after the 1 s warm-up
     assert 1.0 - 1e-6 <= metrics["evaluated_from"] < 1.2
     assert (demo.out_dir / "hall" / "recording" / "background.mcap").is_file()
 
@@ -108,7 +108,7 @@ def test_results_are_crowdscan_track_s(demo: DemoResult, tmp_path: Path) -> None
         r = CliRunner().invoke(main, [
             "track", str(rec / "recording.mcap"), "--scanners", str(rec / "scanners.toml"),
             "--out", str(out), "--config", str(res / "config.toml"),
-            "--learn", str(rec / "background.mcap"), "--fused-count", "fusion", *extra])
+            "--fused-count", "fusion", *extra])
         assert r.exit_code == 0, r.output
         for name in ("tracks.csv", "counts.csv", "config.toml", *(
                 ["detections.csv"] if extra else [])):
@@ -119,17 +119,17 @@ def test_bad_input(tmp_path: Path) -> None:
     from crowdscan.cli import main
 
     with pytest.raises(InputError, match="too short"):
-        run_demo(tmp_path / "d", DemoParams(duration=5.0, learn_from_empty=False))
-    with pytest.raises(InputError, match="too short"):
         run_demo(tmp_path / "d", DemoParams(duration=1.5))
+    with pytest.raises(InputError, match="too short"):
+        run_demo(tmp_path / "d", DemoParams(duration=2.0, learn_from_empty=True))
     with pytest.raises(ConfigError, match="duration"):
         DemoParams(duration=0.0)
     (tmp_path / "file").write_text("x")
     r = CliRunner().invoke(main, ["demo", "--out", str(tmp_path / "file" / "sub")])
     assert r.exit_code == 2 and r.output.startswith("crowdscan: error: ")
     assert r.output.count("\n") == 1 and "cannot create output folder" in r.output
-    r = CliRunner().invoke(main, ["demo", "--out", str(tmp_path / "o"), "--duration", "5",
-                                  "--learn-in-recording"])
+    r = CliRunner().invoke(main, ["demo", "--out", str(tmp_path / "o"), "--duration", "2",
+                                  "--learn-empty"])
     assert r.exit_code == 2 and "too short" in r.output and r.output.count("\n") == 1
 
 
@@ -141,12 +141,10 @@ def test_replayed_figures(demo: DemoResult, tmp_path: Path) -> None:
                          ("lab", ["segments", "objects", "static-dynamic"])):
         res = demo.out_dir / run / "results"
         rec = demo.out_dir / run / "recording" / "recording.mcap"
-        empty = demo.out_dir / run / "recording" / "background.mcap"
         for fig in figures:
             out = tmp_path / f"{run}-{fig}.png"
             r = runner.invoke(main, ["plot", fig, str(res), "--recording", str(rec),
-                                     "--time", "5", "--out", str(out), "--dpi", "40",
-                                     "--learn", str(empty)])
+                                     "--time", "5", "--out", str(out), "--dpi", "40"])
             assert r.exit_code == 0, (run, fig, r.output)
             assert out.read_bytes()[:4] == b"\x89PNG"
     hall = demo.out_dir / "hall" / "results"

@@ -145,8 +145,7 @@ def report_tables(runs: list[RunResult], wall_s: float
             "simulated": f"{r.duration:g} s, {len(r.scanners)} scanners",
             "people": f"{r.people} (up to {r.peak} at once)",
             "frames": r.frames,
-            "evaluated from": f"t = {r.learn_time:g} s (after background learning "
-                              "and the detector's warm-up)",
+            "evaluated from": f"t = {r.learn_time:g} s (after the detector's warm-up)",
             "simulation (incl. writing)": f"{r.simulate_s:.1f} s",
             "pipeline wall time": f"{r.pipeline_s:.1f} s",
             "evaluation": f"{r.evaluate_s:.1f} s",

@@ -18,10 +18,12 @@ What one run does, in order (every file lands under its folder):
    (:func:`~crowdscan.evaluation.tracking.evaluate_tracking`; in legs mode
    [C]'s detection measures, in bodies mode [R]'s count errors of fuzzy and
    threshold segmentation) into ``metrics.json``.  Ground-truth frames before
-   the background model is ready (``learn_time``) and the detector's first
-   second are left out.  By default the reference background is learnt from
-   the simulator's ``background.mcap`` (the empty scene, as a user records it
-   before the doors open), so evaluation starts after the detector's first second.
+   the background model is ready and the detector's first second are left
+   out.  The background starts as ``crowdscan track``'s does by default —
+   learned from the whole recording first, so evaluation starts after the
+   detector's first second — or (``learn_from_empty``) from the simulator's
+   ``background.mcap`` (the empty scene, as a user records it before the
+   doors open; ``track --learn``).
 
 :class:`RunResult` carries what the report (:mod:`crowdscan.app.demo_report`)
 draws and tabulates.
@@ -91,13 +93,13 @@ class DemoParams:
         Count figures sample every ``every``-th ground-truth frame; 0 (default)
         = every 0.5 s ([C] samples every 50 frames over 1000; the demo is shorter).
     learn_time : float
-        Learning time of the reference background, seconds, when it learns from
-        the recording itself; 0 (default) keeps the configured default (10 s).
+        ``[background.reference] learn_time`` of the runs, seconds; 0 (default)
+        keeps the configured default (10 s).
     learn_from_empty : bool
         Learn the reference background from the simulator's ``background.mcap``
-        (default True, like ``crowdscan track --learn``); False learns it from
-        the first ``learn_time`` seconds of the recording, which is blind then
-        and takes people standing through that window for background.
+        (``crowdscan track --learn``); False (default) is ``crowdscan track``'s
+        default: the first pass over the whole recording, which takes people
+        standing still through the whole run for background.
     """
 
     preset: str = "hall"
@@ -108,7 +110,7 @@ class DemoParams:
     snapshot: float = 0.6
     every: int = 0
     learn_time: float = 0.0
-    learn_from_empty: bool = True
+    learn_from_empty: bool = False
 
     def __post_init__(self) -> None:
         check(math.isfinite(self.duration) and self.duration > 0,
@@ -253,13 +255,12 @@ def _config(mode: str, params: DemoParams, seed: int) -> Config:
     return config
 
 
-def _check_duration(preset: str, duration: float, params: DemoParams) -> None:
-    learn_cfg = 0.0 if params.learn_from_empty else (
-        params.learn_time or Config().reference.learn_time)
-    if duration <= learn_cfg + WARMUP + 1.0:
-        raise InputError(f"demo: the {preset} run of {duration:g} s is too short: the "
-                         f"background learns for {learn_cfg:g} s and evaluation starts "
-                         f"{WARMUP:g} s later; use a duration above {learn_cfg + WARMUP + 1:g} s")
+def _check_duration(preset: str, duration: float) -> None:
+    # either start judges the first frame: only the detector's warm-up is not evaluated
+    if duration <= WARMUP + 1.0:
+        raise InputError(f"demo: the {preset} run of {duration:g} s is too short: "
+                         f"evaluation starts after the detector's warm-up of {WARMUP:g} s; "
+                         f"use a duration above {WARMUP + 1:g} s")
 
 
 @dataclass
@@ -329,7 +330,7 @@ def _evaluate(res_dir: Path, config: Config, seen: _Observer, gt: GroundTruthTab
 def run_preset(preset: str, duration: float, seed: int, folder: Path, params: DemoParams,
                progress: Progress | None, *, side_occupancy: bool) -> RunResult:
     """Simulate ``preset`` into ``folder/recording``; track, evaluate it into ``folder/results``."""
-    _check_duration(preset, duration, params)
+    _check_duration(preset, duration)
     t0 = time.perf_counter()
     tell(progress, f"simulate {preset}", 0, 0)
     rec_dir = ensure_dir(folder / "recording")
@@ -340,9 +341,7 @@ def run_preset(preset: str, duration: float, seed: int, folder: Path, params: De
 
     config = _config(sim.mode, params, seed)
     from_empty = params.learn_from_empty and config.pipeline.background == "reference"
-    learn = 0.0 if from_empty else float(
-        config.reference.learn_time if config.pipeline.background == "reference"
-        else config.occupancy.learn_time)
+    learn = 0.0      # from the empty scene or the first pass: the first frame is judged
     schedule = _Schedule.of(sim.gt, len(sim.frames), duration, learn, params)
     seen = _Observer(schedule, sim.gt, side_occupancy=side_occupancy, progress=progress,
                      stage=f"track {preset}", n_frames=len(sim.frames))

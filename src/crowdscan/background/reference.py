@@ -68,8 +68,9 @@ class ReferenceParams:
         (± margin / 2 of the mean of its returns) for this many seconds'
         worth of scans becomes background (default 30 s; 0 = never).  Scans
         in which something nearer hides it neither count nor restart; a scan
-        that sees past it (by more than ``margin``) restarts.  A person standing still for less stays foreground.  Only
-        for backgrounds learned from the recording itself (the stream or
+        that sees past it (by more than ``margin``) restarts.  A person
+        standing still for less stays foreground.  Only for backgrounds
+        learned from the recording itself (the stream or
         :meth:`ReferenceBackground.learn_whole`); one learned from an empty
         recording (:meth:`ReferenceBackground.learn`) never absorbs.
     whole_support_fraction : float

@@ -21,12 +21,13 @@ from crowdscan.cli.base import handle_errors, main
               show_default=True,
               help="After a legs preset, seconds of a bodies-mode lab run for [R]'s figures "
                    "(0 = none).")
-@click.option("--learn-in-recording", is_flag=True,
-              help="Learn the background from the recording's first 10 s (blind then) instead "
-                   "of from the simulator's empty-scene background.mcap.")
+@click.option("--learn-empty", is_flag=True,
+              help="Learn the background from the simulator's empty-scene background.mcap "
+                   "(crowdscan track --learn) instead of from the whole recording (the "
+                   "default path of crowdscan track).")
 @handle_errors
 def demo(out_dir: Path, preset: str, duration: float, seed: int, extra_duration: float,
-         learn_in_recording: bool) -> None:
+         learn_empty: bool) -> None:
     """Simulate a crowd, track it, evaluate against the ground truth, write a report.
 
     Prints a short summary (people, frames, MOTA, IDF1, real-time factor) and
@@ -36,7 +37,7 @@ def demo(out_dir: Path, preset: str, duration: float, seed: int, extra_duration:
     from crowdscan.cli.base import progress_bar
 
     params = DemoParams(preset=preset, duration=duration, seed=seed,
-                        extra_duration=extra_duration, learn_from_empty=not learn_in_recording)
+                        extra_duration=extra_duration, learn_from_empty=learn_empty)
     with progress_bar() as progress:
         result = run_demo(out_dir, params, progress)
     for line in result.summary_lines():
