@@ -6,8 +6,9 @@ learning, for the reference background and the occupancy grid.  Targets
 (issue 4): reference ≥ 20,000 scans/s, occupancy ≥ 5,000 scans/s.
 
 Quality (docs/results.md): foreground precision / recall against the
-simulator's per-return truth on 60 s of ``hall`` and ``lab`` (seed 1, after
-15 s), and registration errors on ``hall`` (10 s, seeds 1–8) from initial
+simulator's per-return truth on 60 s of ``hall`` and ``lab`` (seed 1: a stream
+after 15 s; the first pass and ``background.mcap`` from 0 s), and registration
+errors on ``hall`` (10 s, seeds 1–8) from initial
 poses perturbed by 0.2–0.3 m and 3–5°.
 """
 
@@ -31,13 +32,19 @@ def _rate(model: object, scans: list, repeats: int) -> float:
 
 
 def foreground_quality(sim: object, method: str, after: float = 15.0,
-                       learn: list | None = None) -> dict[str, float]:
-    """:func:`crowdscan.evaluation.foreground.foreground_quality`, rounded for the JSON."""
-    from crowdscan.background import make_background
+                       learn: list | None = None, whole: bool = False) -> dict[str, float]:
+    """:func:`crowdscan.evaluation.foreground.foreground_quality`, rounded for the JSON.
+
+    ``whole``: the model learns from the whole recording first (the first
+    pass of the commands on files).
+    """
+    from crowdscan.background import learn_whole, make_background
     from crowdscan.evaluation.foreground import foreground_quality as quality
 
-    q = quality(sim, make_background(method, sim.scanners),  # type: ignore[arg-type,attr-defined]
-                after=after, learn=learn)
+    model = make_background(method, sim.scanners)  # type: ignore[arg-type,attr-defined]
+    if whole:
+        learn_whole(model, sim.scans)  # type: ignore[attr-defined]
+    q = quality(sim, model, after=after, learn=learn)  # type: ignore[arg-type]
     return {k: round(v, 4) if isinstance(v, float) else v for k, v in q.items()}
 
 
@@ -108,6 +115,8 @@ def run() -> dict[str, object]:
         qsim = simulate(preset, duration=60.0, seed=1)
         for method in ("reference", "occupancy"):
             quality[f"{preset}/{method}"] = foreground_quality(qsim, method)
+            quality[f"{preset}/{method} first pass, from t = 0"] = foreground_quality(
+                qsim, method, after=0.0, whole=True)
         quality[f"{preset}/reference learned from background.mcap, from t = 0"] = (
             foreground_quality(qsim, "reference", after=0.0, learn=background_scans(qsim)))
     out["foreground_quality_60s_after_15s"] = quality

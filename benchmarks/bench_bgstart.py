@@ -113,13 +113,14 @@ def main() -> None:
     ap.add_argument("--variant", choices=("whole", "learn", "stream", "base"), default="whole")
     ap.add_argument("--runs", nargs="*", default=None, help="sim folder names (default: all)")
     ap.add_argument("--config", type=Path, default=None, help="--config for every command")
+    ap.add_argument("--tag", default=None, help="work subfolder (default: the variant)")
     args = ap.parse_args()
     names = args.runs or sorted(p.name for p in args.sim.iterdir() if (p / "gt.csv").exists())
     extra = ("--config", str(args.config)) if args.config else ()
     table = {}
     for name in names:
-        table[name] = measure(args.sim / name, args.work / args.variant / name, args.src,
-                              args.variant, extra)
+        table[name] = measure(args.sim / name, args.work / (args.tag or args.variant) / name,
+                              args.src, args.variant, extra)
         print(json.dumps({name: table[name]}), flush=True)
 
 

@@ -744,20 +744,30 @@ class ReferenceBackground:
         """
         m = self.params.margin
         cand, cnt = block.near_candidate, block.near_count
-        past = r > cand + m                       # NaN compares False; +inf is past
-        new = fg & past
-        gone = past & ~fg & (cnt > 0)
-        hit = fg & (np.abs(r - cand) <= m / 2)
-        if hit.any():
-            cnt[hit] += 1
-            cand[hit] += (r[hit] - cand[hit]) / cnt[hit]
+        # the beams counting that are not foreground now: do they see past their candidate?
+        counting = np.flatnonzero(cnt)
+        if counting.size:
+            rc = r.take(counting)
+            gone = counting[~fg.take(counting) & (rc > cand.take(counting) + m)]  # NaN: False
+            if gone.size:
+                cnt[gone] = 0
+                cand[gone] = _NO_CANDIDATE
+        f = np.flatnonzero(fg)                   # foreground returns are finite
+        if not f.size:
+            return
+        rf, cf = r.take(f), cand.take(f)
+        new = rf > cf + m                        # also every beam without candidate
         if new.any():
-            cnt[new] = 1
-            cand[new] = r[new]
-        if gone.any():
-            cnt[gone] = 0
-            cand[gone] = _NO_CANDIDATE
-        done = np.flatnonzero(cnt >= block.n_absorb)
+            cnt[f[new]] = 1
+            cand[f[new]] = rf[new]
+        hit = np.abs(rf - cf) <= m / 2
+        if not hit.any():
+            return
+        h = f[hit]
+        ch = cnt.take(h) + 1
+        cnt[h] = ch
+        cand[h] = cf[hit] + (rf[hit] - cf[hit]) / ch
+        done = h[ch >= block.n_absorb.take(h)]
         if done.size:
             fg[done] = False
             self._set_beams(block, done, cand[done].copy())
