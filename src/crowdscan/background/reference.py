@@ -22,7 +22,8 @@ background"):
   for the other 40 s;
 - the stream itself (:meth:`ReferenceBackground.foreground` from the first
   scan, live scanners): a first background after ``bootstrap_time`` (the
-  farthest recurring range so far), refitted once at ``learn_time``.
+  farthest recurring range so far), refitted every ``bootstrap_time`` until
+  ``learn_time``.
 
 The last two adapt as they go: the background recedes to a farther surface
 seen for ``recede_time``, and *absorbs* a nearer one (a chair moved in, a
@@ -435,8 +436,8 @@ class ReferenceBackground:
         Notes
         -----
         Per beam, :func:`background_ranges` of the sample (the farthest range
-        that recurs in ``whole_support_fraction`` of the scans), then the receding
-        rule replayed over the sample in time order, with counts of
+        that recurs in ``whole_support_fraction`` of the scans), then the
+        receding rule replayed over the sample in time order, with counts of
         ``recede_time`` / ``recede_inf_time`` at the sample's period (at
         least 3 scans): a range that the beam sees past for that long is not
         background.  So what recurs in a sustained share of the time and is
@@ -517,10 +518,10 @@ class ReferenceBackground:
         Without a background learned beforehand the stream learns: for a
         scanner's first ``bootstrap_time`` seconds (and ``min_scans`` scans)
         the scans are stored and the result is all False; then a first
-        background is fitted to them, which already judges that scan; at
-        ``learn_time`` it is fitted again to all scans so far, every
-        ``bootstrap_time`` (see :meth:`_collect`).  Every judged scan recedes
-        and absorbs.
+        background is fitted to them, which already judges that scan, and
+        fitted again to all scans so far every ``bootstrap_time`` until
+        ``learn_time`` (see :meth:`_collect`).  Every judged scan recedes and
+        absorbs.
 
         Raises
         ------
