@@ -132,14 +132,15 @@ def test_tracking_lowrate_real_bag_bounded_ids(tmp_path: Path) -> None:
     np.minimum.at(first, inverse, tracks.time)
     np.maximum.at(last, inverse, tracks.time)
     life = last - first
-    # 2–3 people walk back and forth for ~115 s after the 10 s of learning; they
-    # leave the 5.6 m range and hide each other from the one scanner, so some
-    # breaks are unavoidable.  Measured: 7 ids, median life 49.5 s, 1 static id
+    # 2–3 people walk back and forth for ~115 s; they leave the 5.6 m range and
+    # hide each other from the one scanner, so some breaks are unavoidable.
+    # Measured (background from the whole recording): 9 ids, median life 32.5 s,
+    # 2 static ids; with the first 10 s of learning: 7 ids, median life 49.5 s, 1 static id
     # (before the body-centre measurements and the 0.3 m range margin: 32 ids,
     # median 5.9 s, 6 static; before the low-rate fixes 62 ids, 3.3 s, 12)
     assert ids.size <= 12
     assert np.median(life) >= 30.0
-    # frames after learning: measured 2 / 3 / 4 tracks in 1.1 / 89.5 / 9.3 % (the
+    # frames after 10.8 s: measured 2 / 3 / 4 tracks in 1.6 / 90.0 / 8.4 % (the
     # 4th: a leftover 5.28 m out, inside the margin; before: 1 / 2 / 3 / 4 / 5 in
     # 0.4 / 12.6 / 58.5 / 28.1 / 0.3 %)
     n = np.asarray(counts.count)[108:]

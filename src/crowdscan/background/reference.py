@@ -80,6 +80,15 @@ class ReferenceParams:
         5 % of the time must be background on every beam, and a binomial
         share of 5 % falls below 0.05 on half of them; the returns of people
         passing at ever other ranges stay far below 2.5 % in any 8 cm band.
+    whole_majority : float
+        In the first pass a range that a beam returns in more than this share
+        of the scans (default 0.5) starts as its background instead of the
+        farthest candidate, and recedes only if the beam sees past it for
+        ``recede_time`` uninterrupted by it: a depth edge or a surface near
+        the range limit whose returns toggle between two ranges every few
+        scans keeps its nearer range, so it does not flicker as foreground,
+        whereas someone who stood there most of the recording and left is
+        seen past for long enough.
     whole_scans : int
         :meth:`ReferenceBackground.learn_whole` keeps at most this many scans
         per scanner, evenly spread over the recording (default 2000: every
@@ -127,6 +136,7 @@ class ReferenceParams:
     bootstrap_time: float = 1.0
     absorb_time: float = 30.0
     whole_support_fraction: float = 0.025
+    whole_majority: float = 0.5
     whole_scans: int = 2000
     min_scans: int = 10
     support_fraction: float = 0.05
@@ -144,6 +154,8 @@ class ReferenceParams:
         check(self.absorb_time >= 0.0, f"absorb_time = {self.absorb_time} must be >= 0")
         check(0.0 <= self.whole_support_fraction <= 1.0,
               f"whole_support_fraction = {self.whole_support_fraction} must be in [0, 1]")
+        check(0.0 < self.whole_majority <= 1.0,
+              f"whole_majority = {self.whole_majority} must be in (0, 1]")
         check(self.whole_scans >= max(self.min_scans, 2),
               f"whole_scans = {self.whole_scans} must be >= min_scans = {self.min_scans}")
         check(self.min_scans >= 1, f"min_scans = {self.min_scans} must be >= 1")
@@ -162,7 +174,8 @@ class ReferenceParams:
 
 
 def background_ranges(ranges: FloatArray, params: ReferenceParams,
-                      support_fraction: float | None = None) -> FloatArray:
+                      support_fraction: float | None = None,
+                      majority: float | None = None) -> FloatArray:
     """Per-beam background range of a stack of scans: the farthest consistent surface.
 
     Parameters
@@ -172,6 +185,10 @@ def background_ranges(ranges: FloatArray, params: ReferenceParams,
     params : ReferenceParams
     support_fraction : float, optional
         Instead of ``params.support_fraction``.
+    majority : float, optional
+        Where one range has the support of more than this fraction of the
+        valid returns, it is the background instead of the farthest
+        candidate (the first pass's ``whole_majority``).
 
     Returns
     -------
@@ -214,6 +231,12 @@ def background_ranges(ranges: FloatArray, params: ReferenceParams,
     # farthest candidate: the last True of each sorted column
     last = n_scans - 1 - np.argmax(candidate[::-1], axis=0)
     far = np.take_along_axis(ordered, last[None, :], axis=0)[0]
+    if majority is not None:
+        # the range the beam returns most of the time, where it is more than `majority`
+        most = np.argmax(np.where(ordered < top, support, -1), axis=0)
+        held = np.take_along_axis(support, most[None, :], axis=0)[0] > majority * n_valid
+        far = np.where(held, np.take_along_axis(ordered, most[None, :], axis=0)[0], far)
+        has |= held
     far = np.where(has, far, 0.0)
     near = finite & (np.abs(r - far[None, :]) <= w)
     count = near.sum(axis=0)
@@ -366,7 +389,7 @@ class ReferenceBackground:
 
     def _fit(self, state: _State, stack: FloatArray, index: int | None,
              stamps: Sequence[int] | IntArray = (), *, stride: int = 1,
-             support_fraction: float | None = None) -> None:
+             support_fraction: float | None = None, majority: float | None = None) -> None:
         """Fit ``state``'s background to ``stack``, scans ``stride`` apart."""
         name = state.scanner.name
         if stack.shape[0] < self.params.min_scans:
@@ -377,7 +400,8 @@ class ReferenceBackground:
                              f"of the learning window are invalid (NaN)")
         if state.threshold is None:
             self._n_ready += 1
-        self._set_background(state, background_ranges(stack, self.params, support_fraction))
+        self._set_background(state, background_ranges(stack, self.params, support_fraction,
+                                                      majority))
         state.period = _period(state.scanner, stamps, stride)
         self._set_counts(state, state.period)
         state.buffer, state.stamps = [], []
@@ -436,7 +460,8 @@ class ReferenceBackground:
         Notes
         -----
         Per beam, :func:`background_ranges` of the sample (the farthest range
-        that recurs in ``whole_support_fraction`` of the scans), then the
+        that recurs in ``whole_support_fraction`` of the scans, or the one
+        that recurs in more than ``whole_majority``), then the
         receding rule replayed over the sample in time order, with counts of
         ``recede_time`` / ``recede_inf_time`` at the sample's period (at
         least 3 scans): a range that the beam sees past for that long is not
@@ -468,7 +493,8 @@ class ReferenceBackground:
             self._finish_learning(state)
             stack, stamps = sample.rows()
             self._fit(state, stack, None, stamps, stride=sample.stride,
-                      support_fraction=self.params.whole_support_fraction)
+                      support_fraction=self.params.whole_support_fraction,
+                      majority=self.params.whole_majority)
             if state.n_recede:
                 self._replay(state, stack, state.period * sample.stride)
 
