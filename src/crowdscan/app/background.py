@@ -120,7 +120,9 @@ def foreground(config: Config, recording: str | PathLike[str], out: str | PathLi
         Results folder: ``foreground.npz``, ``foreground.toml``, ``config.toml``.
     scanners_toml : path-like, optional
     learn : path-like, optional
-        An empty recording to learn the reference background from.
+        An empty recording to learn the reference background from; without
+        it the background is learnt from the whole recording first
+        (:func:`~crowdscan.app.background.start_background`).
     progress : callable, optional
         ``progress("foreground", scans done, scans in the recording)``.
 

@@ -51,7 +51,9 @@ def detect(config: Config, recording: str | PathLike[str], out: str | PathLike[s
         Results folder: ``detections.csv``, ``config.toml``.
     scanners_toml : path-like, optional
     learn : path-like, optional
-        An empty recording to learn the reference background from.
+        An empty recording to learn the reference background from; without
+        it the background is learnt from the whole recording first
+        (:func:`~crowdscan.app.background.start_background`).
     progress : callable, optional
         ``progress("detect", scans done, scans in the recording)``.
 
