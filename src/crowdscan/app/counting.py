@@ -17,8 +17,8 @@ from typing import IO
 
 import numpy as np
 
+from crowdscan.app.background import start_background
 from crowdscan.app.common import Progress, tell
-from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
 from crowdscan.fusion import FusionResult
 from crowdscan.io.atomic import atomic_open, ensure_dir
@@ -130,7 +130,9 @@ def count(config: Config, recording: str | PathLike[str], out: str | PathLike[st
         ``fused`` row per frame), ``segments.csv``, ``objects.csv``, ``config.toml``.
     scanners_toml : path-like, optional
     learn : path-like, optional
-        An empty recording to learn the reference background from.
+        An empty recording to learn the reference background from; without
+        it the background is learnt from the whole recording first
+        (:func:`~crowdscan.app.background.start_background`).
     progress : callable, optional
         ``progress("count", scans done, scans in the recording)``.
 
@@ -147,8 +149,7 @@ def count(config: Config, recording: str | PathLike[str], out: str | PathLike[st
         seg_file.write(SEGMENTS_HEADER + "\n")
         obj_file.write(OBJECTS_HEADER + "\n")
         model = configured_background(config, rec.scanners)
-        if learn is not None:
-            learn_from_recording(model, learn, rec.scanners)
+        start_background(config, model, rec, learn, progress)
         counter = _Counter(BodiesDetector(config, rec.scanners), counts, seg_file, obj_file)
         assembler = FrameAssembler(rec.scanners)
         total = sum(rec.counts.values())

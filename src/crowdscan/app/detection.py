@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 
+from crowdscan.app.background import start_background
 from crowdscan.app.common import Progress, tell
-from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
 from crowdscan.io.atomic import ensure_dir
 from crowdscan.io.detections import write_detections_csv
@@ -51,7 +51,9 @@ def detect(config: Config, recording: str | PathLike[str], out: str | PathLike[s
         Results folder: ``detections.csv``, ``config.toml``.
     scanners_toml : path-like, optional
     learn : path-like, optional
-        An empty recording to learn the reference background from.
+        An empty recording to learn the reference background from; without
+        it the background is learnt from the whole recording first
+        (:func:`~crowdscan.app.background.start_background`).
     progress : callable, optional
         ``progress("detect", scans done, scans in the recording)``.
 
@@ -64,8 +66,7 @@ def detect(config: Config, recording: str | PathLike[str], out: str | PathLike[s
     results: list[Detections] = []
     with open_recording(recording, scanners_toml=scanners_toml) as rec:
         stage = ForegroundStage(config, rec.scanners)
-        if learn is not None:
-            learn_from_recording(stage.model, learn, rec.scanners)
+        start_background(config, stage.model, rec, learn, progress)
         detector = LegsDetector(config)
         total, done = sum(rec.counts.values()), 0
         for frame in rec.frames():
