@@ -178,14 +178,15 @@ class SimulateSummary:
 
 def simulate(preset: str, out: str | PathLike[str], *, duration: float = 60.0, seed: int = 0,
              people: int | None = None, scanners: int | None = None,
-             scene: str | PathLike[str] | None = None,
-             progress: Progress | None = None) -> SimulateSummary:
+             scene: str | PathLike[str] | None = None, mode: str | None = None,
+             dense: bool = False, progress: Progress | None = None) -> SimulateSummary:
     """Simulate people walking past laser scanners; write the recording folder ``out``.
 
     Parameters
     ----------
     preset : str
-        ``hall``, ``lab``, ``corridor`` or ``crowd`` (ignored with ``scene``).
+        ``hall``, ``lab``, ``corridor``, ``crowd`` or ``random`` (the randomised
+        family: ``seed`` draws the scene; ignored with ``scene``).
     out : path-like
         ``recording.mcap``, ``background.mcap``, ``scanners.toml``, ``gt.csv``,
         ``scene.toml``, ``truth.npz``.
@@ -197,6 +198,10 @@ def simulate(preset: str, out: str | PathLike[str], *, duration: float = 60.0, s
         Crowd size and number of scanners (the presets that take them).
     scene : path-like, optional
         A scene TOML instead of a preset.
+    mode : {"legs", "bodies"}, optional
+        ``random`` only (default legs).
+    dense : bool
+        ``random`` only: the dense sub-family.
     progress : callable, optional
         ``progress("simulating <scene>", …)`` while casting rays, then
         ``progress("writing <out>", …)``.
@@ -204,9 +209,11 @@ def simulate(preset: str, out: str | PathLike[str], *, duration: float = 60.0, s
     Raises
     ------
     ConfigError
-        Unknown preset, a bad scene file or duration, more people than fit.
+        Unknown preset, a bad scene file or duration, more people than fit, an
+        option that does not apply to the preset.
     """
-    sc = make_scene(preset, people=people, scanners=scanners, scene=scene)
+    sc = make_scene(preset, people=people, scanners=scanners, scene=scene, seed=seed,
+                    mode=mode, dense=dense)
     cast = f"simulating {sc.name}"
     tell(progress, cast, 0, 0)
     sim = run_scene(sc, duration, seed, progress=lambda d, t: tell(progress, cast, d, t))

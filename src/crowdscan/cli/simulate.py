@@ -22,11 +22,17 @@ from crowdscan.cli.base import handle_errors, main
 @click.option("--scanners", type=int, default=None, help="Number of scanners.")
 @click.option("--scene", "scene_file", type=click.Path(path_type=Path), default=None,
               help="Scene TOML file instead of a preset (PRESET is then ignored).")
+@click.option("--mode", type=str, default=None,
+              help="random only: legs (ankle height, default) or bodies (waist height).")
+@click.option("--dense", is_flag=True,
+              help="random only: the dense sub-family (4 corner scanners, 0.3-0.4 people/m²).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @handle_errors
 def simulate(preset: str, out_dir: Path, duration: float, seed: int, people: int | None,
-             scanners: int | None, scene_file: Path | None, quiet: bool) -> None:
-    """Simulate people walking past laser scanners: PRESET is hall, lab, corridor or crowd."""
+             scanners: int | None, scene_file: Path | None, mode: str | None, dense: bool,
+             quiet: bool) -> None:
+    """Simulate people walking past laser scanners: PRESET is hall, lab, corridor, crowd or
+    random (a scene of the randomised family, drawn from --seed)."""
     from crowdscan.app.recordings import simulate as run_simulate
     from crowdscan.cli.base import progress_bar
     from crowdscan.errors import ConfigError
@@ -35,6 +41,7 @@ def simulate(preset: str, out_dir: Path, duration: float, seed: int, people: int
         raise ConfigError(f"--duration {duration}: must be > 0")
     with progress_bar(transient=False, disable=quiet) as progress:
         s = run_simulate(preset, out_dir, duration=duration, seed=seed, people=people,
-                         scanners=scanners, scene=scene_file, progress=progress)
+                         scanners=scanners, scene=scene_file, mode=mode, dense=dense,
+                         progress=progress)
     click.echo(f"{s.scans} scans of {s.scanners} scanners, {s.frames} frames, up to {s.peak} "
                f"people at once → {s.out_dir}", err=True)

@@ -163,7 +163,7 @@ def run_scene(scene: Scene, duration: float, seed: int, *, progress: Progress | 
         Called as ``progress(done, total)`` while scans are cast.
     trajectories : Trajectories, optional
         Pre-read replay data.
-    gait, social : optional parameter overrides.
+    gait, social : optional parameter overrides (``gait`` default: ``scene.gait``).
 
     Returns
     -------
@@ -180,7 +180,7 @@ def run_scene(scene: Scene, duration: float, seed: int, *, progress: Progress | 
         raise ConfigError(f"duration = {duration} is shorter than every scanner's first sweep")
     times = all_ns / NS_PER_S
     motion = _motion(scene, times, rng_motion, rng_pick, trajectories, social)
-    bodies = _Bodies.of(scene, motion, times, rng_shape, rng_gait, gait)
+    bodies = _Bodies.of(scene, motion, times, rng_shape, rng_gait, gait or scene.gait)
     statics = _static_ranges(scene, scanners)
     order = sorted(((int(st), s, k) for s, sts in enumerate(stamps)
                     for k, st in enumerate(sts.tolist())))

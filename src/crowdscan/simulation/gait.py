@@ -11,6 +11,13 @@ reliability of the walk ratio (step-length/step-rate)", Gait & Posture 7,
     C(v) = sqrt(60 v / W)  [steps/min],   L(v) = W · C(v) = v / (C/60)  [m]
 
 so 1.3 m/s gives 110 steps/min and 0.71 m steps.
+
+Where a foot lands relative to the body is ``pass_phase``: the fraction of a
+foot's stance at which the body passes over (beside) its footprint.  A foot
+lands ``pass_phase · L`` ahead of the body and lifts off ``(1 − pass_phase) · L``
+behind it: 0.5 (the default) is the symmetric mid-stance passage; 1.0 lands
+a whole step ahead (the body reaches the footprint only at lift-off); 0.0
+lands beside the body.
 """
 
 from __future__ import annotations
@@ -41,6 +48,9 @@ class GaitParams:
         Per-person lateral distance of each foot from the line of progress, m.
     placement_sd : float
         Step-to-step scatter of foot placement (stride variability), m.
+    pass_phase : float
+        Fraction of the stance, in [0, 1], at which the body passes beside the
+        stance footprint (module docstring; default 0.5, mid-stance).
     """
 
     walk_ratio_mean: float = 0.0064
@@ -50,6 +60,7 @@ class GaitParams:
     half_width_min: float = 0.07
     half_width_max: float = 0.10
     placement_sd: float = 0.01
+    pass_phase: float = 0.5
 
     def __post_init__(self) -> None:
         check(self.walk_ratio_mean > 0, f"gait: walk_ratio_mean = {self.walk_ratio_mean} "
@@ -62,6 +73,8 @@ class GaitParams:
         check(0 <= self.half_width_min <= self.half_width_max,
               f"gait: half width range [{self.half_width_min}, {self.half_width_max}] is empty")
         check(self.placement_sd >= 0, f"gait: placement_sd = {self.placement_sd} must be >= 0")
+        check(0.0 <= self.pass_phase <= 1.0,
+              f"gait: pass_phase = {self.pass_phase} must be in [0, 1]")
 
 
 def cadence(speed: FloatArray, walk_ratio: FloatArray | float, params: GaitParams) -> FloatArray:
@@ -127,10 +140,11 @@ def feet(times: FloatArray, pos: FloatArray, vel: FloatArray, heading: FloatArra
     other swinging from ``F_{k−1}`` to ``F_{k+1}`` along
     ``F_{k−1} + ½(1 − cos πu)(F_{k+1} − F_{k−1})``, ``u = φ − k``, so it
     leaves and lands at rest and passes the stance foot mid-swing.
-    Footprint ``F_k`` lies beside the body position at mid-stance
-    (``φ = k + ½``), ``±`` the half stance width across the heading, so the
-    body passes over the stance foot and a standing body leaves both feet
-    still.  Step length is ``v / f(v)``.
+    Footprint ``F_k`` lies beside the body position at ``φ = k + c`` with
+    ``c = pass_phase`` (½, mid-stance, by default), ``±`` the half stance
+    width across the heading, so the body passes over the stance foot and a
+    standing body leaves both feet still.  Step length is ``v / f(v)``; on a
+    straight walk at constant speed the foot lands ``c·L`` ahead of the body.
     """
     p = params or GaitParams()
     n_t, n = pos.shape[0], pos.shape[1]
@@ -151,7 +165,7 @@ def feet(times: FloatArray, pos: FloatArray, vel: FloatArray, heading: FloatArra
         ph = phase[:, i]
         k = np.floor(ph).astype(np.int64)
         ks = np.arange(k[0] - 1, k[-1] + 2)
-        tm = np.interp(ks + 0.5, ph, times)
+        tm = np.interp(ks + p.pass_phase, ph, times)
         cx = np.interp(tm, times, pos[:, i, 0])
         cy = np.interp(tm, times, pos[:, i, 1])
         ch = np.interp(tm, times, hc[:, i])

@@ -18,6 +18,7 @@ import numpy as np
 
 from crowdscan.errors import ConfigError
 from crowdscan.params import check, params_from_dict, params_to_dict
+from crowdscan.simulation.gait import GaitParams
 from crowdscan.tomlio import load_toml
 from crowdscan.types import FloatArray, Scanner, ScannerPose
 
@@ -269,6 +270,10 @@ class PeopleParams:
         Crowd with doors: nobody leaves if fewer would stay in the room.
     loop : bool
         Replay: repeat the data (new ids) when the simulation outlasts it.
+    stand_at_start : float
+        Crowd: probability that a group is standing when the simulation
+        starts, for ``stand_min``–``stand_max`` seconds (default 0: everybody
+        walks off at t = 0).
     """
 
     source: Literal["crowd", "replay"] = "crowd"
@@ -300,6 +305,7 @@ class PeopleParams:
     away_max: float = 30.0
     min_present: int = 0
     loop: bool = False
+    stand_at_start: float = 0.0
 
     def __post_init__(self) -> None:
         check(self.count >= 0, f"people: count = {self.count} must be >= 0")
@@ -340,6 +346,8 @@ class PeopleParams:
             check(len(d) == 2 and all(math.isfinite(v) for v in d),
                   f"people: door {list(d)} must be two finite numbers")
         object.__setattr__(self, "doors", tuple(tuple(float(v) for v in d) for d in self.doors))
+        check(0.0 <= self.stand_at_start <= 1.0,
+              f"people: stand_at_start = {self.stand_at_start} must be in [0, 1]")
         check(self.source != "replay" or bool(self.file),
               "people: source = 'replay' needs file = '<trajectory file>'")
 
@@ -354,9 +362,18 @@ MAX_DENSITY = 2.0
 jam density is ≈ 5.4 /m²; above ≈ 2 /m² free walking stops)."""
 
 
+ADDED_KEYS: dict[str, tuple[str, ...]] = {"people": ("stand_at_start",)}
+"""Keys added after the presets' scene files were fixed: written only when not
+at their default, so that every preset's ``scene.toml`` stays as it was."""
+
+
 @dataclass(frozen=True, eq=False)
 class Scene:
-    """Everything static about a simulation, plus who walks in it."""
+    """Everything static about a simulation, plus who walks in it.
+
+    ``gait`` is the walking model of legs (and arm swing); ``description`` is
+    free text (the randomised family writes what it drew), not used.
+    """
 
     name: str
     mode: Mode
@@ -366,6 +383,8 @@ class Scene:
     pillars: tuple[PillarParams, ...] = ()
     furniture: tuple[FurnitureParams, ...] = ()
     people: PeopleParams = field(default_factory=PeopleParams)
+    gait: GaitParams = field(default_factory=GaitParams)
+    description: str = ""
 
     def __post_init__(self) -> None:
         check(self.mode in ("legs", "bodies"), f"mode = {self.mode!r} must be 'legs' or 'bodies'")
@@ -440,8 +459,10 @@ class Scene:
 
     def to_dict(self) -> dict[str, Any]:
         """The scene as a TOML-writable dict (what :func:`load_scene` reads)."""
-        out: dict[str, Any] = {"name": self.name, "mode": self.mode,
-                               "floor": params_to_dict(self.floor)}
+        out: dict[str, Any] = {"name": self.name, "mode": self.mode}
+        if self.description:
+            out["description"] = self.description
+        out["floor"] = params_to_dict(self.floor)
         out["scanners"] = [params_to_dict(s) for s in self.scanners]
         if self.walls:
             out["walls"] = [{"points": [list(p) for p in w.points], "closed": w.closed}
@@ -450,7 +471,13 @@ class Scene:
             out["pillars"] = [params_to_dict(p) for p in self.pillars]
         if self.furniture:
             out["furniture"] = [params_to_dict(f) for f in self.furniture]
-        out["people"] = params_to_dict(self.people)
+        people = params_to_dict(self.people)
+        for key in ADDED_KEYS["people"]:
+            if getattr(self.people, key) == getattr(PeopleParams, key):
+                del people[key]
+        out["people"] = people
+        if self.gait != GaitParams():
+            out["gait"] = params_to_dict(self.gait)
         return out
 
 
@@ -471,7 +498,8 @@ def _point_segment_distance_many(p: FloatArray, seg: FloatArray) -> FloatArray:
     return out
 
 
-_TOP_KEYS = ("name", "mode", "floor", "scanners", "walls", "pillars", "furniture", "people")
+_TOP_KEYS = ("name", "description", "mode", "floor", "scanners", "walls", "pillars",
+             "furniture", "people", "gait")
 
 
 def scene_from_dict(data: dict[str, Any], source: str = "scene") -> Scene:
@@ -492,6 +520,9 @@ def scene_from_dict(data: dict[str, Any], source: str = "scene") -> Scene:
             if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
                 raise ConfigError(f"{key} must be an array of tables [[{key}]]")
             return value
+        description = data.get("description", "")
+        if not isinstance(description, str):
+            raise ConfigError(f"description = {description!r} must be a string")
         mode = data.get("mode", "legs")
         if mode not in ("legs", "bodies"):
             raise ConfigError(f"mode = {mode!r} must be 'legs' or 'bodies'")
@@ -507,6 +538,8 @@ def scene_from_dict(data: dict[str, Any], source: str = "scene") -> Scene:
             furniture=tuple(params_from_dict(FurnitureParams, t, "furniture")
                             for t in tables("furniture")),
             people=params_from_dict(PeopleParams, data.get("people", {}), "people"),
+            gait=params_from_dict(GaitParams, data.get("gait", {}), "gait"),
+            description=description,
         )
     except ConfigError as err:
         raise ConfigError(f"{source}: {err}") from err

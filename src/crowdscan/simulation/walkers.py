@@ -279,6 +279,11 @@ class _Crowd:
         # enclose it
         self.walls = scene.segments() if doors.size else np.vstack((scene.segments(), edges))
         self.circles = scene.circles()
+        if people.stand_at_start > 0:
+            # drawn after everything else: without it the random stream is as it always was
+            standing = rng.random(n_groups) < people.stand_at_start
+            self.g_stand_until[standing] = rng.uniform(people.stand_min, people.stand_max,
+                                                       int(standing.sum()))
 
     def step(self, t: float, rng: np.random.Generator) -> None:
         """One semi-implicit Euler step of ``dt`` from time ``t``."""
