@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from crowdscan.errors import ConfigError
 from crowdscan.simulation.gait import GaitParams, cadence, feet
 
 
@@ -71,3 +72,37 @@ def test_feet_follow_a_turning_walker_and_vary_between_people() -> None:
     mid = 0.5 * (ft.left + ft.right)
     assert np.hypot(*(mid - pos).transpose(2, 0, 1)).max() < 0.5
     assert np.unique(ft.walk_ratio).shape[0] == 3
+
+
+@pytest.mark.parametrize("c", [0.0, 0.25, 0.5, 0.8, 1.0])
+def test_pass_phase_puts_the_landing_foot_c_steps_ahead(c: float) -> None:
+    """Straight walk at constant speed: footprint ``F_k`` is the body at phase ``k + c``,
+    so at landing (phase ``k``) it lies ``c·L`` ahead of the body, ``L = v / f``, and
+    the half stance width beside the line of walking."""
+    speed = 1.2
+    params = GaitParams(walk_ratio_sd=0.0, placement_sd=0.0, half_width_min=0.08,
+                        half_width_max=0.08, pass_phase=c)
+    t, pos, vel, heading = _straight(speed, duration=10.0, rate=200.0)
+    ft = feet(t, pos, vel, heading, np.random.default_rng(7), params)
+    f = cadence(np.array([speed]), params.walk_ratio_mean, params)[0]
+    step = speed / f
+    phase = ft.phase[:, 0]
+    stance = ft.stance()[:, 0]
+    k = np.floor(phase).astype(int)
+    for s in np.unique(k)[2:-2]:
+        i = int(np.flatnonzero(k == s)[0])              # first sample of step s
+        foot = ft.left[i, 0] if stance[i] == 0 else ft.right[i, 0]
+        # the body at the exact landing instant, phase = s (constant cadence)
+        t_land = t[i] - (phase[i] - s) / f
+        assert foot[0] - speed * t_land == pytest.approx(c * step, abs=1e-9)
+        assert abs(foot[1]) == pytest.approx(0.08, abs=1e-12)
+
+
+def test_default_pass_phase_is_mid_stance_and_out_of_range_is_an_error() -> None:
+    assert GaitParams().pass_phase == 0.5
+    t, pos, vel, heading = _straight(1.0, duration=5.0)
+    a = feet(t, pos, vel, heading, np.random.default_rng(1), GaitParams())
+    b = feet(t, pos, vel, heading, np.random.default_rng(1), GaitParams(pass_phase=0.5))
+    assert np.array_equal(a.left, b.left) and np.array_equal(a.right, b.right)
+    with pytest.raises(ConfigError, match="pass_phase = 1.5 must be in"):
+        GaitParams(pass_phase=1.5)

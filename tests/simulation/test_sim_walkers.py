@@ -2,12 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+from crowdscan.errors import ConfigError
+from crowdscan.simulation.gait import GaitParams
 from crowdscan.simulation.motion import Motion
 from crowdscan.simulation.presets import corridor, crowd
-from crowdscan.simulation.scene import FloorParams, PeopleParams, Scene, SensorParams
+from crowdscan.simulation.scene import (
+    FloorParams,
+    PeopleParams,
+    Scene,
+    SensorParams,
+    scene_from_dict,
+)
 from crowdscan.simulation.walkers import SocialForceParams, assign_groups, crowd_motion
 
 
@@ -88,3 +98,40 @@ def test_params_are_validated() -> None:
         SocialForceParams(tau=0)
     with pytest.raises(ConfigError, match=r"anisotropy = 2"):
         SocialForceParams(anisotropy=2)
+
+
+def test_stand_at_start_keeps_groups_standing_from_the_first_frame() -> None:
+    base = crowd(people=30)
+    times = np.arange(0.0, 6.0, 0.1)
+    people = dataclasses.replace(base.people, stand_at_start=1.0, stand_min=4.0, stand_max=5.0)
+    still = crowd_motion(dataclasses.replace(base, people=people), times,
+                         np.random.default_rng(3))
+    walk = crowd_motion(base, times, np.random.default_rng(3))
+    speed = np.hypot(still.vel[..., 0], still.vel[..., 1])
+    # everybody stands for the first 4 s (only nudged by neighbours and group slots),
+    # then walks: they stay where they were while the others walk off
+    k = int(np.searchsorted(times, 3.9))
+    moved = np.hypot(*(still.pos[k] - still.pos[0]).T)
+    assert np.median(moved) < 0.3 and np.median(speed[:k]) < 0.1
+    assert np.median(np.hypot(*(walk.pos[k] - walk.pos[0]).T)) > 2.0
+    assert np.median(speed[times > 5.5]) > 0.5
+    # the start positions are the same draw: the standing draws come after everything else
+    assert np.array_equal(still.pos[0], walk.pos[0])
+    assert np.median(np.hypot(walk.vel[10:, :, 0], walk.vel[10:, :, 1])) > 0.5
+
+
+def test_new_scene_keys_round_trip_and_stay_out_at_their_defaults() -> None:
+    scene = crowd(people=4)
+    assert "gait" not in scene.to_dict() and "stand_at_start" not in scene.to_dict()["people"]
+    changed = dataclasses.replace(
+        scene, gait=GaitParams(pass_phase=0.9), description="a test",
+        people=dataclasses.replace(scene.people, stand_at_start=0.25))
+    d = changed.to_dict()
+    assert d["gait"]["pass_phase"] == 0.9 and d["people"]["stand_at_start"] == 0.25
+    again = scene_from_dict(d)
+    assert again.gait == changed.gait and again.people == changed.people
+    assert again.description == "a test" and again.to_dict() == d
+    with pytest.raises(ConfigError, match="description = 3 must be a string"):
+        scene_from_dict({**d, "description": 3})
+    with pytest.raises(ConfigError, match=r"\[gait\] unknown key .pass_fase"):
+        scene_from_dict({**d, "gait": {"pass_fase": 0.2}})

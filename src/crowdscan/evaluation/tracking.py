@@ -72,7 +72,7 @@ import numpy as np
 from crowdscan.errors import InputError
 from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.params import check
-from crowdscan.types import FloatArray, IntArray
+from crowdscan.types import BoolArray, FloatArray, IntArray
 
 FAILURE_CLASSES = ("missed", "broken", "too fast", "false track", "disturbed", "attracted",
                    "swapped")
@@ -184,33 +184,22 @@ def _nearest(sorted_times: FloatArray, query: FloatArray) -> tuple[IntArray, Flo
     return idx.astype(np.int64), np.abs(query - sorted_times[idx])
 
 
-def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
-                      params: EvaluationParams | None = None,
-                      frame_times: FloatArray | None = None) -> TrackingMetrics:
-    """CLEAR-MOT, IDF1 and [C]'s success ratio of tracker output against ground truth.
+@dataclass(frozen=True, eq=False)
+class _Accumulated:
+    """motmetrics' accumulator of one evaluation and how its frames map to the inputs."""
 
-    Parameters
-    ----------
-    hyp : Hypotheses
-        Tracker output (e.g. from ``tracks.csv``).
-    gt : GroundTruthTable
-        Ground truth; only ``time, person_id, x, y`` are used (and ``vx, vy``
-        for the "too fast" class when present — zeros otherwise).
-    params : EvaluationParams, optional
-    frame_times : (F,) ndarray, optional
-        All output frame times in seconds (see the module docstring).
+    acc: Any
+    gt_times: FloatArray       # (K,) the evaluation frames: distinct ground-truth times
+    gt_inverse: IntArray       # (G,) evaluation frame of each ground-truth row
+    frame_of_gt: IntArray      # (K,) output frame compared with each (-1: none)
+    hyp_frame: IntArray        # (H,) output frame of each hypothesis row
 
-    Returns
-    -------
-    TrackingMetrics
 
-    Notes
-    -----
-    SPEC.md §5.7; [C] §7 and Table 2 for the success ratio.
-    """
+def _accumulate(hyp: Hypotheses, gt: GroundTruthTable, p: EvaluationParams,
+                frame_times: FloatArray | None) -> _Accumulated:
+    """Match ``hyp`` to ``gt`` frame by frame (the module docstring) in motmetrics."""
     import motmetrics as mm  # heavy (pandas): imported only when evaluating
 
-    p = params or EvaluationParams()
     if len(gt) == 0:
         raise InputError("ground truth: no rows")
     gt_times, gt_inverse = np.unique(gt.time, return_inverse=True)
@@ -244,15 +233,45 @@ def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
         d2 = np.einsum("ghi,ghi->gh", diff, diff)
         dist = np.where(d2 <= max_d2, np.sqrt(d2), np.nan)
         acc.update(gt.person_id[grows].tolist(), hyp.track_id[hrows].tolist(), dist, frameid=k)
+    return _Accumulated(acc, gt_times, gt_inverse, frame_of_gt, hyp_frame)
 
+
+def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
+                      params: EvaluationParams | None = None,
+                      frame_times: FloatArray | None = None) -> TrackingMetrics:
+    """CLEAR-MOT, IDF1 and [C]'s success ratio of tracker output against ground truth.
+
+    Parameters
+    ----------
+    hyp : Hypotheses
+        Tracker output (e.g. from ``tracks.csv``).
+    gt : GroundTruthTable
+        Ground truth; only ``time, person_id, x, y`` are used (and ``vx, vy``
+        for the "too fast" class when present — zeros otherwise).
+    params : EvaluationParams, optional
+    frame_times : (F,) ndarray, optional
+        All output frame times in seconds (see the module docstring).
+
+    Returns
+    -------
+    TrackingMetrics
+
+    Notes
+    -----
+    SPEC.md §5.7; [C] §7 and Table 2 for the success ratio.
+    """
+    import motmetrics as mm  # heavy (pandas): imported only when evaluating
+
+    p = params or EvaluationParams()
+    run = _accumulate(hyp, gt, p, frame_times)
     mh = mm.metrics.create()
     names = ["mota", "motp", "idf1", "num_switches", "num_false_positives", "num_misses",
              "num_matches", "num_objects", "num_frames", "mostly_tracked",
              "partially_tracked", "mostly_lost", "precision", "recall"]
-    summary = mh.compute(acc, metrics=names, name="all")
+    summary = mh.compute(run.acc, metrics=names, name="all")
     row = {n: summary[n].iloc[0] for n in names}
 
-    failures, n_traj, n_ok = _success(acc.mot_events, gt, gt_inverse, gt_times, p)
+    failures, n_traj, n_ok = _success(run.acc.mot_events, gt, run.gt_inverse, run.gt_times, p)
     return TrackingMetrics(
         mota=float(row["mota"]), motp=float(row["motp"]), idf1=float(row["idf1"]),
         id_switches=int(row["num_switches"]), false_positives=int(row["num_false_positives"]),
@@ -264,6 +283,87 @@ def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
         precision=float(row["precision"]), recall=float(row["recall"]),
         trajectories=n_traj, successful=n_ok,
         success_ratio=n_ok / n_traj if n_traj else math.nan, failures=failures)
+
+
+@dataclass(frozen=True, eq=False)
+class FrameMatches:
+    """Every evaluation frame's CLEAR-MOT outcome, row by row, as :func:`evaluate_tracking`
+    counts it (same matching, same motmetrics events).
+
+    Parameters
+    ----------
+    frame_times : (K,) ndarray
+        The evaluation frames: the distinct ground-truth times, ascending.
+    gt_frame : (G,) ndarray of int64
+        Evaluation frame of each ground-truth row (in the ground truth's row order).
+    gt_track : (G,) ndarray of int64
+        Track id matched to the row; −1 where the person is missed.
+    switch : (G,) ndarray of bool
+        The match is an identity switch.
+    fp_frame, fp_track : (P,) ndarray of int64
+        Evaluation frame and track id of each false positive.
+    fp_xy : (P, 2) ndarray
+        Its position.
+
+    ``(gt_track < 0).sum()``, ``switch.sum()`` and ``P`` are the metrics'
+    misses, ID switches and false positives.
+    """
+
+    frame_times: FloatArray
+    gt_frame: IntArray
+    gt_track: IntArray
+    switch: BoolArray
+    fp_frame: IntArray
+    fp_track: IntArray
+    fp_xy: FloatArray
+
+
+def _lookup(keys: IntArray, query: IntArray) -> IntArray:
+    """Index of each ``query`` in ``keys`` (distinct; every query present)."""
+    order = np.argsort(keys, kind="stable")
+    pos = order[np.searchsorted(keys[order], query)]
+    if not np.array_equal(keys[pos], query):
+        raise AssertionError("an event without its row")   # motmetrics' ids are the inputs'
+    out: IntArray = pos
+    return out
+
+
+def frame_matches(hyp: Hypotheses, gt: GroundTruthTable, params: EvaluationParams | None = None,
+                  frame_times: FloatArray | None = None) -> FrameMatches:
+    """The matches, misses, switches and false positives behind :func:`evaluate_tracking`.
+
+    Parameters and matching as :func:`evaluate_tracking`; the result says, for
+    every ground-truth row, which track (if any) it was matched to and whether
+    that was a switch, and where each false positive was.
+
+    Raises
+    ------
+    InputError
+        No ground truth.
+    """
+    p = params or EvaluationParams()
+    run = _accumulate(hyp, gt, p, frame_times)
+    ev = run.acc.mot_events
+    etype = ev["Type"].astype(str).to_numpy()
+    frame = ev.index.get_level_values(0).to_numpy().astype(np.int64)
+    persons = np.unique(gt.person_id)
+    tracks = np.unique(hyp.track_id)
+    n_p, n_t = max(persons.size, 1), max(tracks.size, 1)
+    gt_keys = run.gt_inverse.astype(np.int64) * n_p + np.searchsorted(persons, gt.person_id)
+    gt_track = np.full(len(gt), -1, np.int64)
+    switch = np.zeros(len(gt), bool)
+    on = (etype == "MATCH") | (etype == "SWITCH")
+    oid = ev["OId"].to_numpy(dtype=np.float64)[on].astype(np.int64)
+    rows = _lookup(gt_keys, frame[on] * n_p + np.searchsorted(persons, oid))
+    gt_track[rows] = ev["HId"].to_numpy(dtype=np.float64)[on].astype(np.int64)
+    switch[rows] = etype[on] == "SWITCH"
+    fp = etype == "FP"
+    fp_track = ev["HId"].to_numpy(dtype=np.float64)[fp].astype(np.int64)
+    hyp_keys = run.hyp_frame.astype(np.int64) * n_t + np.searchsorted(tracks, hyp.track_id)
+    hrows = _lookup(hyp_keys, run.frame_of_gt[frame[fp]] * n_t
+                    + np.searchsorted(tracks, fp_track))
+    return FrameMatches(run.gt_times, run.gt_inverse.astype(np.int64), gt_track, switch,
+                        frame[fp], fp_track, np.column_stack((hyp.x[hrows], hyp.y[hrows])))
 
 
 def _success(events: Any, gt: GroundTruthTable, gt_inverse: IntArray, gt_times: FloatArray,

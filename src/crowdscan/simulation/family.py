@@ -27,13 +27,14 @@ Floor and clutter
 People
     Density (mean people present per m² of floor) 0.05–0.4 (dense: 0.3–0.4);
     at most :data:`MAX_PEOPLE`.  Half the scenes replay ETH/UCY trajectories
-    at their native scale (any of :data:`REPLAY_FILES`; above 0.15 /m²
-    only the two student sets reach the density), rotated by 0–360°, from a start 0–(length − 30 s) into the
-    data, looped: the floor is the window of the data (aspect 1–1.6, side
-    5–30 m) whose density over the first :data:`SPAN` seconds comes nearest
-    the drawn one, with at least one person on it at t = 0.  The others are
-    social-force crowds on a floor of 36–676 m² (aspect 1–2.5; 15 %
-    corridors 2.5–6 m wide, 3–6 times as long, with two-way flow), speeds 1.0–1.5 ± 0.1–0.3 m/s,
+    at their native scale (any of :data:`REPLAY_FILES`; above 0.15 /m² only
+    the two student sets reach the density), rotated by 0–360°, from a start
+    0–(length − 30 s) into the data, looped: the floor is the window of the
+    data (aspect 1–1.6, side 5–30 m) whose density over the first
+    :data:`SPAN` seconds comes nearest the drawn one, with at least one person
+    on it at t = 0.  The others are social-force crowds on a floor of
+    36–676 m² (aspect 1–2.5; 15 % corridors 2.5–6 m wide, 3–6 times as long,
+    with two-way flow), speeds 1.0–1.5 ± 0.1–0.3 m/s,
     0–80 % in groups, stopping at goals with probability 0–0.7 for 1–5 up to
     3–25 s, 0–50 % of the groups standing at t = 0; 25 % of the crowds are
     rooms with doors through which people leave (0.1–0.4 per goal) and come
@@ -272,6 +273,7 @@ def _layout(rng: np.random.Generator, crowd: _Crowd, doors: tuple[tuple[float, f
     models = [draw_model(rng)] * n if one else [draw_model(rng) for _ in range(n)]
     kinds = (["corner"] * 4 if dense else
              [str(rng.choice(["corner", "edge", "inside"], p=[0.4, 0.4, 0.2])) for _ in range(n)])
+    sides: tuple[bool, ...]
     if doors:
         margin, sides = 0.0, (True, True, True, True)
         inset = (-0.3, -0.15)
@@ -314,9 +316,10 @@ def random_scene(seed: int, mode: str = "legs", *, dense: bool = False) -> Famil
     rng = np.random.default_rng([_STREAM, seed, MODES.index(the_mode), int(dense)])
     for attempt in range(1, 201):
         target = rng.uniform(0.3, 0.4) if dense else rng.uniform(0.05, 0.4)
+        doors: tuple[tuple[float, float], ...] = ()
         if rng.random() < 0.5:
             files = DENSE_FILES if target > SPARSE_MAX else REPLAY_FILES
-            crowd, doors = _replay(rng, target, files), ()
+            crowd = _replay(rng, target, files)
         else:
             crowd, doors = _with_doors(rng, _social(rng, target))
         people, gait, step = _shapes(rng, the_mode, crowd.people)

@@ -130,8 +130,11 @@ def _pose(rng: np.random.Generator, floor: FloorParams, kind: str, corner: int, 
                        (x, floor.ymax + inset, -90.0), (floor.xmin - inset, y, 0.0)][side]
         yaw += rng.uniform(-15.0, 15.0)
     else:
-        sx = rng.uniform(floor.xmin + 1.5, floor.xmax - 1.5)
-        sy = rng.uniform(floor.ymin + 1.5, floor.ymax - 1.5)
+        # at least 1.5 m from the edges (a quarter of the width on a narrow floor)
+        mx = min(1.5, (floor.xmax - floor.xmin) / 4)
+        my = min(1.5, (floor.ymax - floor.ymin) / 4)
+        sx = rng.uniform(floor.xmin + mx, floor.xmax - mx)
+        sy = rng.uniform(floor.ymin + my, floor.ymax - my)
         yaw = rng.uniform(-180.0, 180.0)
     return _r(sx), _r(sy), _r((yaw + 180.0) % 360.0 - 180.0, 1)
 
@@ -253,7 +256,8 @@ def _fits(cand: PillarParams | FurnitureParams, sensors: tuple[SensorParams, ...
                if isinstance(cand, PillarParams) else _rect_distance(cand, xy))
         if gap < SCANNER_CLEARANCE:
             return False
-    for other in (*pillars, *furniture):
+    others: list[PillarParams | FurnitureParams] = [*pillars, *furniture]
+    for other in others:
         if math.hypot(other.x - cand.x, other.y - cand.y) < (
                 _extent(other) + _extent(cand) + STATIC_GAP):
             return False
