@@ -101,8 +101,8 @@ def test_people_and_shapes_are_within_their_ranges(family: list[FamilyScene]) ->
         step = math.sqrt(60.0 * WALK_SPEED * g.walk_ratio_mean)    # gait.py: L = sqrt(60 v W)
         assert 0.5 - 1e-3 <= step <= 0.9 + 1e-3
         lo, hi = p.torso_a - 3 * p.torso_sd, p.torso_a + 3 * p.torso_sd
-        assert 0.15 - 1e-9 <= lo and hi <= 0.30 + 1e-9
-        assert 0.15 - 1e-9 <= p.torso_b - 3 * p.torso_sd and p.torso_b <= p.torso_a
+        assert lo >= 0.15 - 1e-9 and hi <= 0.30 + 1e-9
+        assert p.torso_b - 3 * p.torso_sd >= 0.15 - 1e-9 and p.torso_b <= p.torso_a
         if p.source == "replay":
             assert p.scale == 1.0 and p.effective_time_scale == 1.0 and p.loop
             assert p.file in (DENSE_FILES if d.density_target > SPARSE_MAX else REPLAY_FILES)

@@ -104,5 +104,5 @@ def test_default_pass_phase_is_mid_stance_and_out_of_range_is_an_error() -> None
     a = feet(t, pos, vel, heading, np.random.default_rng(1), GaitParams())
     b = feet(t, pos, vel, heading, np.random.default_rng(1), GaitParams(pass_phase=0.5))
     assert np.array_equal(a.left, b.left) and np.array_equal(a.right, b.right)
-    with pytest.raises(ConfigError, match="pass_phase = 1.5 must be in"):
+    with pytest.raises(ConfigError, match=r"pass_phase = 1\.5 must be in"):
         GaitParams(pass_phase=1.5)
