@@ -53,6 +53,7 @@ from crowdscan.io.groundtruth import read_gt_csv
 from crowdscan.io.results import FUSED, read_counts_csv, read_tracks_csv
 from crowdscan.simulation import run_scene, write_simulation
 from crowdscan.simulation.family import MODES, family_seeds, random_scene
+from crowdscan.simulation.scene import Scene
 
 HELD_OUT = "1000-1019"
 DURATION = 30.0
@@ -60,8 +61,12 @@ BENCH = {"seeds": "1000-1019", "dense_seeds": "1000-1009", "duration": 20.0}
 """What ``make bench`` runs (:func:`run`): 20 held-out seeds per mode and 10 of the
 dense sub-family, 20 s each."""
 
-HIGHER = ("mota", "idf1", "success_ratio", "det_ratio_I", "det_ratio_II", "realtime_factor",
-          "recall", "precision")
+LATE = 11.0
+"""Seconds skipped by the ``*_late`` metrics, for comparison only: today's background
+learns from the recording's first 10 s, blind (the headline metrics skip nothing)."""
+
+HIGHER = ("mota", "idf1", "mota_late", "idf1_late", "success_ratio", "det_ratio_I",
+          "det_ratio_II", "realtime_factor", "recall", "precision")
 LOWER = ("motp", "id_switches", "false_positives", "misses", "fp_rate", "fn_rate",
          "switch_rate", "count_var", "count_var_worst", "count_mean_abs",
          "count_mean_abs_worst", "ms_per_frame_track", "ms_per_frame_pipeline")
@@ -107,9 +112,10 @@ def _counting(results: Path, rec: Path) -> dict[str, Any]:
                                       "rows": v["rows"]} for k, v in per.items()}}
 
 
-def track_and_judge(rec: Path, mode: str, association: str | None, duration: float
+def track_and_judge(rec: Path, scene: Scene, association: str | None, duration: float
                     ) -> dict[str, Any]:
     """``crowdscan track`` on ``rec/recording.mcap`` with defaults, then every measure."""
+    mode = scene.mode
     cfg = Config().with_pipeline(mode=mode)
     if association is not None:
         cfg = cfg.with_pipeline(association=association)
@@ -131,7 +137,10 @@ def track_and_judge(rec: Path, mode: str, association: str | None, duration: flo
         "ms_per_frame_track": 1e3 * s.wall_s / max(s.frames, 1),
         "ms_per_frame_pipeline": 1e3 * s.pipeline_s / max(s.frames, 1),
         "realtime_factor": duration / s.wall_s if s.wall_s > 0 else None,
-        "breakdown": error_breakdown(matches, gt, xy)}
+        "breakdown": error_breakdown(matches, gt, xy, free=scene.obstacle_free)}
+    if duration > LATE + 1.0:
+        late = app.evaluate(cfg, results / "tracks.csv", rec / "gt.csv", start=LATE)
+        out |= {"mota_late": late.mota, "idf1_late": late.idf1}
     out |= _detection(results, rec) if mode == "legs" else _counting(results, rec)
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
             for k, v in out.items()}
@@ -147,7 +156,7 @@ def run_seed(seed: int, mode: str, *, duration: float, dense: bool = False,
     write_simulation(sim, rec)
     per_frame = np.bincount(np.unique(sim.gt.time, return_inverse=True)[1])
     t_sim = time.perf_counter() - t0
-    runs = [track_and_judge(rec, mode, a, duration) for a in associations]
+    runs = [track_and_judge(rec, fam.scene, a, duration) for a in associations]
     return {"seed": seed, "mode": mode, "dense": dense, "drawn": fam.drawn.as_dict(),
             "people_max": int(per_frame.max()) if per_frame.size else 0,
             "people_at_start": int(per_frame[0]) if per_frame.size else 0,

@@ -81,7 +81,7 @@ def test_breakdown_by_hand() -> None:
     assert miss["total"] == 2
     # B missed at 150 returns, A at 40
     assert {k: (v["rows"], v["misses"]) for k, v in miss["by_returns"].items()} == {
-        "<= 30": (7, 0), "31-100": (3, 1), "> 100": (4, 1)}
+        "<= 0": (2, 0), "1-30": (5, 0), "31-100": (3, 1), "> 100": (4, 1)}
     assert miss["by_returns"]["31-100"]["rate"] == pytest.approx(1 / 3)
     assert {k: (v["rows"], v["misses"]) for k, v in miss["by_motion"].items()} == {
         "walking": (10, 1), "standing": (4, 1)}
@@ -92,8 +92,12 @@ def test_breakdown_by_hand() -> None:
     assert {k: (v["rows"], v["misses"]) for k, v in miss["by_time"].items()} == {
         "< 0.15 s": (8, 0), ">= 0.15 s": (6, 2)}
     assert b["false_positives"] == {"total": 6, "ghost": 1, "duplicate": 1, "displaced": 1,
-                                    "clutter": 2, "other": 1}
+                                    "static": 0, "clutter": 2, "other": 1}
     assert b["id_switches"] == {"total": 2, "close_pair": 2, "elsewhere": 0}
+    # a wall along y = 20: track 15 at (20, 20) is on it, 17 at (2.5, 0) is not
+    on_wall = error_breakdown(frame_matches(hyp, gt), gt, None, free=lambda xy, margin: np.abs(
+        xy[:, 1] - 20.0) > margin)["false_positives"]
+    assert (on_wall["static"], on_wall["clutter"]) == (1, 1)
     far = error_breakdown(frame_matches(hyp, gt), gt, None, BreakdownParams(close_pair=0.5))
     assert far["id_switches"] == {"total": 2, "close_pair": 0, "elsewhere": 2}
     assert "by_distance" not in far["misses"]
@@ -106,5 +110,7 @@ def test_breakdown_checks_its_inputs() -> None:
         error_breakdown(fm, gt.select(np.arange(4)))
     with pytest.raises(ConfigError, match="returns_bins"):
         BreakdownParams(returns_bins=(50, 20))
+    with pytest.raises(ConfigError, match="returns_bins"):
+        BreakdownParams(returns_bins=(-1, 20))
     with pytest.raises(ConfigError, match="duplicate_radius"):
         BreakdownParams(duplicate_radius=2.0)

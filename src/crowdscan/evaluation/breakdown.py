@@ -11,8 +11,8 @@ Misses (ground-truth rows without a track), each against the rows of its class
 
 ``by_returns``
     Returns the person gave in the last ``recent`` seconds over all scanners
-    (the ``hits`` of their ``gt.csv`` rows with time in ``(t − recent, t]``):
-    at most ``returns_bins[0]``, up to ``returns_bins[1]``, more.
+    (the ``hits`` of their ``gt.csv`` rows with time in ``(t − recent, t]``),
+    in the bins of ``returns_bins``: none (hidden), 1–30, 31–100, more.
 ``by_motion``
     ``walking`` (speed ≥ ``standing_speed``) or ``standing``.
 ``by_distance``
@@ -32,8 +32,14 @@ False positives (tracks matched to nobody), in this order of precedence:
 ``displaced``
     Within ``near_radius`` of a person who is missed in that frame: a track on
     somebody, too far off to match (it comes with a miss).
+``static``
+    Farther than ``near_radius`` from every person present and within
+    ``static_radius`` of the scene's static geometry (walls, pillars,
+    furniture; only when it is given): the background let
+    part of the scene through.
 ``clutter``
-    Farther than ``near_radius`` from every person present.
+    Farther than ``near_radius`` from every person present (and from the
+    static geometry, when given).
 ``other``
     The rest: near matched people only, beyond ``duplicate_radius``.
 
@@ -44,6 +50,7 @@ of the switching person in that frame) or ``elsewhere``.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,7 +61,10 @@ from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.params import check
 from crowdscan.types import BoolArray, FloatArray, IntArray
 
-FP_CLASSES = ("ghost", "duplicate", "displaced", "clutter", "other")
+FP_CLASSES = ("ghost", "duplicate", "displaced", "static", "clutter", "other")
+Free = Callable[[FloatArray, float], BoolArray]
+"""``free(xy, margin)``: True where the points (N, 2) are at least ``margin`` from every
+static shape of the scene (:meth:`crowdscan.simulation.scene.Scene.obstacle_free`)."""
 
 
 @dataclass(frozen=True)
@@ -62,19 +72,20 @@ class BreakdownParams:
     """The class boundaries of :func:`error_breakdown` (module docstring)."""
 
     recent: float = 0.5
-    returns_bins: tuple[int, int] = (30, 100)
+    returns_bins: tuple[int, ...] = (0, 30, 100)
     standing_speed: float = 0.2
     distance_bins: tuple[float, ...] = (5.0, 10.0, 15.0)
     time_bins: tuple[float, ...] = (2.0, 10.0)
     duplicate_radius: float = 0.6
     near_radius: float = 1.0
     close_pair: float = 1.0
+    static_radius: float = 0.3
 
     def __post_init__(self) -> None:
         check(self.recent > 0, f"recent = {self.recent} must be > 0")
-        check(0 <= self.returns_bins[0] < self.returns_bins[1],
-              f"returns_bins = {self.returns_bins} must be 0 <= a < b")
-        for name in ("distance_bins", "time_bins"):
+        check(self.returns_bins[0] >= 0, f"returns_bins = {self.returns_bins} must be >= 0")
+        check(self.static_radius > 0, f"static_radius = {self.static_radius} must be > 0")
+        for name in ("returns_bins", "distance_bins", "time_bins"):
             edges = getattr(self, name)
             check(len(edges) >= 1 and all(a < b for a, b in itertools.pairwise(edges)),
                   f"{name} = {edges} must be one or more ascending edges")
@@ -113,10 +124,12 @@ def _misses(gt: GroundTruthTable, m: FrameMatches, scanners_xy: FloatArray | Non
             p: BreakdownParams) -> dict[str, Any]:
     missed = m.gt_track < 0
     ret = recent_returns(gt, p.recent)
-    a, b = p.returns_bins
-    out: dict[str, Any] = {"total": int(missed.sum()), "by_returns": {
-        f"<= {a}": _rate(ret <= a, missed), f"{a + 1}-{b}": _rate((ret > a) & (ret <= b), missed),
-        f"> {b}": _rate(ret > b, missed)}}
+    edges = p.returns_bins
+    names = [f"<= {edges[0]}", *(f"{a + 1}-{b}" for a, b in itertools.pairwise(edges)),
+             f"> {edges[-1]}"]
+    k = np.searchsorted(np.asarray(edges), ret, side="left")    # ret <= edge[k]
+    out: dict[str, Any] = {"total": int(missed.sum()),
+                           "by_returns": {n: _rate(k == i, missed) for i, n in enumerate(names)}}
     walking = np.hypot(gt.vx, gt.vy) >= p.standing_speed
     out["by_motion"] = {"walking": _rate(walking, missed), "standing": _rate(~walking, missed)}
     if scanners_xy is not None and len(scanners_xy):
@@ -148,12 +161,14 @@ def _last_person(m: FrameMatches, gt: GroundTruthTable) -> IntArray:
     return out
 
 
-def _false_positives(gt: GroundTruthTable, m: FrameMatches, p: BreakdownParams
-                     ) -> dict[str, int]:
+def _false_positives(gt: GroundTruthTable, m: FrameMatches, p: BreakdownParams,
+                     free: Free | None) -> dict[str, int]:
     counts = dict.fromkeys(FP_CLASSES, 0)
     if m.fp_frame.size == 0:
         return counts
     last = _last_person(m, gt)
+    on_static = (~np.asarray(free(m.fp_xy, p.static_radius), bool) if free is not None
+                 else np.zeros(m.fp_frame.size, bool))
     g_order, g_bounds = _frame_rows(m)
     # a loop over the frames with false positives, each vectorised over its people
     for k in np.unique(m.fp_frame).tolist():
@@ -165,9 +180,9 @@ def _false_positives(gt: GroundTruthTable, m: FrameMatches, p: BreakdownParams
         ghost = (last[fps] >= 0) & ~np.isin(last[fps], gt.person_id[rows])
         dup = ((d <= p.duplicate_radius) & matched[None, :]).any(axis=1)
         disp = ((d <= p.near_radius) & ~matched[None, :]).any(axis=1)
-        clutter = ~(d <= p.near_radius).any(axis=1)
-        cls = np.select([ghost, dup, disp, clutter], [0, 1, 2, 3], 4)
-        for i, n in enumerate(np.bincount(cls, minlength=5).tolist()):
+        alone = ~(d <= p.near_radius).any(axis=1)
+        cls = np.select([ghost, dup, disp, alone & on_static[fps], alone], [0, 1, 2, 3, 4], 5)
+        for i, n in enumerate(np.bincount(cls, minlength=len(FP_CLASSES)).tolist()):
             counts[FP_CLASSES[i]] += n
     return counts
 
@@ -196,7 +211,8 @@ def _switches(gt: GroundTruthTable, m: FrameMatches, p: BreakdownParams) -> dict
 
 def error_breakdown(matches: FrameMatches, gt: GroundTruthTable,
                     scanners_xy: FloatArray | None = None,
-                    params: BreakdownParams | None = None) -> dict[str, Any]:
+                    params: BreakdownParams | None = None, *,
+                    free: Free | None = None) -> dict[str, Any]:
     """Misses, false positives and ID switches by class (module docstring).
 
     Parameters
@@ -208,6 +224,9 @@ def error_breakdown(matches: FrameMatches, gt: GroundTruthTable,
     scanners_xy : (S, 2) ndarray, optional
         Scanner positions, for the misses by distance.
     params : BreakdownParams, optional
+    free : callable, optional
+        ``free(xy, margin)`` of the scene's static geometry (:data:`Free`), for the
+        ``static`` false positives.
 
     Returns
     -------
@@ -220,7 +239,7 @@ def error_breakdown(matches: FrameMatches, gt: GroundTruthTable,
     if matches.gt_track.shape[0] != len(gt):
         raise ValueError(f"matches of {matches.gt_track.shape[0]} rows for a ground truth of "
                          f"{len(gt)}")
-    fps = _false_positives(gt, matches, p)
+    fps = _false_positives(gt, matches, p, free)
     sw = _switches(gt, matches, p)
     return {"misses": _misses(gt, matches, scanners_xy, p),
             "false_positives": {"total": int(matches.fp_frame.size), **fps},
@@ -230,5 +249,5 @@ def error_breakdown(matches: FrameMatches, gt: GroundTruthTable,
                        "distance_bins_m": list(p.distance_bins),
                        "time_bins_s": list(p.time_bins),
                        "duplicate_radius": p.duplicate_radius, "near_radius": p.near_radius,
-                       "close_pair": p.close_pair}}
+                       "close_pair": p.close_pair, "static_radius": p.static_radius}}
 
