@@ -112,38 +112,43 @@ def _counting(results: Path, rec: Path) -> dict[str, Any]:
                                       "rows": v["rows"]} for k, v in per.items()}}
 
 
-def track_and_judge(rec: Path, scene: Scene, association: str | None, duration: float
-                    ) -> dict[str, Any]:
-    """``crowdscan track`` on ``rec/recording.mcap`` with defaults, then every measure."""
-    mode = scene.mode
-    cfg = Config().with_pipeline(mode=mode)
-    if association is not None:
-        cfg = cfg.with_pipeline(association=association)
-    results = rec / f"track-{cfg.pipeline.association}"
-    s = app.track(cfg, rec / "recording.mcap", results, detections=mode == "legs")
+def judge(rec: Path, scene: Scene, results: Path, cfg: Config, duration: float
+          ) -> dict[str, Any]:
+    """Every measure of one ``track`` results folder against ``rec/gt.csv``."""
     m = app.evaluate(cfg, results / "tracks.csv", rec / "gt.csv")
     gt = read_gt_csv(rec / "gt.csv")
     hyp, frames = _hypotheses(results)
     matches = frame_matches(hyp, gt, cfg.evaluation, frames)
-    xy = np.array([[sc.pose.x, sc.pose.y] for sc in s.scanners])
+    xy = np.array([[s.x, s.y] for s in scene.scanners])
     out: dict[str, Any] = {
-        "association": cfg.pipeline.association, "frames": s.frames,
+        "association": cfg.pipeline.association,
         "mota": m.mota, "motp": m.motp, "idf1": m.idf1, "id_switches": m.id_switches,
         "false_positives": m.false_positives, "misses": m.misses,
         "fp_rate": m.false_positives / m.num_objects, "fn_rate": m.misses / m.num_objects,
         "switch_rate": m.id_switches / m.num_objects, "recall": m.recall,
         "precision": m.precision, "success_ratio": m.success_ratio,
         "failures": dict(m.failures), "gt_rows": m.num_objects,
-        "ms_per_frame_track": 1e3 * s.wall_s / max(s.frames, 1),
-        "ms_per_frame_pipeline": 1e3 * s.pipeline_s / max(s.frames, 1),
-        "realtime_factor": duration / s.wall_s if s.wall_s > 0 else None,
         "breakdown": error_breakdown(matches, gt, xy, free=scene.obstacle_free)}
     if duration > LATE + 1.0:
         late = app.evaluate(cfg, results / "tracks.csv", rec / "gt.csv", start=LATE)
         out |= {"mota_late": late.mota, "idf1_late": late.idf1}
-    out |= _detection(results, rec) if mode == "legs" else _counting(results, rec)
+    out |= _detection(results, rec) if scene.mode == "legs" else _counting(results, rec)
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
             for k, v in out.items()}
+
+
+def track_and_judge(rec: Path, scene: Scene, association: str | None, duration: float
+                    ) -> dict[str, Any]:
+    """``crowdscan track`` on ``rec/recording.mcap`` with defaults, then every measure."""
+    cfg = Config().with_pipeline(mode=scene.mode)
+    if association is not None:
+        cfg = cfg.with_pipeline(association=association)
+    results = rec / f"track-{cfg.pipeline.association}"
+    s = app.track(cfg, rec / "recording.mcap", results, detections=scene.mode == "legs")
+    return {"frames": s.frames, "ms_per_frame_track": 1e3 * s.wall_s / max(s.frames, 1),
+            "ms_per_frame_pipeline": 1e3 * s.pipeline_s / max(s.frames, 1),
+            "realtime_factor": duration / s.wall_s if s.wall_s > 0 else None,
+            **judge(rec, scene, results, cfg, duration)}
 
 
 def run_seed(seed: int, mode: str, *, duration: float, dense: bool = False,
