@@ -123,3 +123,108 @@ def test_initial_covariance() -> None:
     P = kalman.initial_covariance(np.eye(2) * 0.04, 1.5)
     assert P.shape == (4, 4)
     np.testing.assert_allclose(np.diag(P), [0.04, 0.04, 1.5, 1.5])
+
+
+def _batch_posterior(m0, P0, dts, q, zs, Rs):
+    """Every state's posterior mean and covariance from the joint Gaussian (information form).
+
+    The negative log posterior of ``X = [x_0 … x_{T−1}]`` is quadratic: the
+    prior on ``x_0``, one term ``(x_{k+1} − A_k x_k)ᵀ Q_k⁻¹ (…)`` per step and
+    one ``(z_k − H x_k)ᵀ R_k⁻¹ (…)`` per measurement (``None`` = none).  Its
+    information matrix ``J`` and vector ``h`` give the mean ``J⁻¹ h`` and the
+    marginal covariances, the diagonal blocks of ``J⁻¹``: the batch
+    least-squares solution a smoother must reproduce.
+    """
+    T = len(zs)
+    J = np.zeros((4 * T, 4 * T))
+    h = np.zeros(4 * T)
+    P0i = np.linalg.inv(P0)
+    J[:4, :4] += P0i
+    h[:4] += P0i @ m0
+    H = np.hstack([np.eye(2), np.zeros((2, 2))])
+    for k, dt in enumerate(dts):
+        A = kalman.transition(dt)
+        Qi = np.linalg.inv(kalman.process_noise(dt, q))
+        # rows of the residual x_{k+1} − A x_k as a map from X
+        G = np.zeros((4, 4 * T))
+        G[:, 4 * k:4 * k + 4] = -A
+        G[:, 4 * k + 4:4 * k + 8] = np.eye(4)
+        J += G.T @ Qi @ G
+    for k, (z, R) in enumerate(zip(zs, Rs, strict=True)):
+        if z is None:
+            continue
+        Ri = np.linalg.inv(R)
+        J[4 * k:4 * k + 4, 4 * k:4 * k + 4] += H.T @ Ri @ H
+        h[4 * k:4 * k + 4] += H.T @ Ri @ z
+    cov = np.linalg.inv(J)
+    mean = cov @ h
+    return (mean.reshape(T, 4),
+            np.stack([cov[4 * k:4 * k + 4, 4 * k:4 * k + 4] for k in range(T)]))
+
+
+def _filter(m0, P0, dts, q, zs, Rs):
+    m, P = (kalman.update(m0, P0, zs[0], Rs[0]) if zs[0] is not None else (m0, P0))
+    means, covs = [m], [P]
+    for dt, z, R in zip(dts, zs[1:], Rs[1:], strict=True):
+        m, P = kalman.predict(m, P, dt, q)
+        if z is not None:
+            m, P = kalman.update(m, P, z, R)
+        means.append(m)
+        covs.append(P)
+    return np.stack(means), np.stack(covs)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_rts_smoother_is_the_batch_least_squares_posterior(seed: int) -> None:
+    # a small problem with uneven steps and two steps without a measurement
+    # (an occlusion): the smoothed means and covariances are the joint
+    # posterior's, to rounding
+    rng = np.random.default_rng(seed)
+    T = 7
+    dts = rng.uniform(0.03, 0.6, T - 1)
+    q = 0.3
+    m0 = np.array([1.0, -2.0, 0.8, 0.3])
+    L = rng.normal(size=(4, 4)) * 0.3
+    P0 = L @ L.T + 0.2 * np.eye(4)
+    Rs = []
+    for _ in range(T):
+        B = rng.normal(size=(2, 2)) * 0.1
+        Rs.append(B @ B.T + 0.01 * np.eye(2))
+    zs = [rng.normal(size=2) + np.array([1.0, -2.0]) for _ in range(T)]
+    zs[3] = zs[4] = None
+    filt_m, filt_P = _filter(m0, P0, dts, q, zs, Rs)
+    sm, sP = kalman.rts_smooth(filt_m, filt_P, dts, q)
+    bm, bP = _batch_posterior(m0, P0, dts, q, zs, Rs)
+    np.testing.assert_allclose(sm, bm, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(sP, bP, rtol=1e-8, atol=1e-11)
+    # the last step is the filtered one; the first differs from it (future data used)
+    np.testing.assert_array_equal(sm[-1], filt_m[-1])
+    assert np.abs(sm[0] - filt_m[0]).max() > 1e-3
+
+
+def test_rts_smooth_batches_like_single_sequences_and_leaves_its_input() -> None:
+    rng = np.random.default_rng(5)
+    n, T = 3, 5
+    means = rng.normal(size=(n, T, 4))
+    L = rng.normal(size=(n, T, 4, 4))
+    covs = L @ L.swapaxes(-1, -2) + 0.1 * np.eye(4)
+    dts = rng.uniform(0.05, 0.2, (n, T - 1))
+    before = means.copy()
+    bm, bP = kalman.rts_smooth(means, covs, dts, 0.2)
+    np.testing.assert_array_equal(means, before)
+    for i in range(n):
+        m1, P1 = kalman.rts_smooth(means[i], covs[i], dts[i], 0.2)
+        np.testing.assert_allclose(bm[i], m1, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(bP[i], P1, rtol=1e-12, atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(bP) > 0)
+
+
+def test_rts_step_at_the_same_time_takes_the_next_smoothed_state() -> None:
+    # dt = 0: no motion and no process noise between the steps, so the gain is I
+    m = np.array([0.0, 1.0, 0.5, -0.5])
+    P = np.diag([0.2, 0.3, 0.4, 0.5])
+    nm = np.array([0.1, 1.2, 0.4, -0.4])
+    nP = np.diag([0.1, 0.1, 0.2, 0.2])
+    sm, sP = kalman.rts_step(m, P, nm, nP, 0.0, 0.1)
+    np.testing.assert_allclose(sm, nm, atol=1e-15)
+    np.testing.assert_allclose(sP, nP, atol=1e-15)

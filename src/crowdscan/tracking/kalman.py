@@ -1,4 +1,4 @@
-"""Constant-velocity Kalman filter, pure and stackable over leading batch axes.
+"""Constant-velocity Kalman filter and RTS smoother, pure and stackable over leading batch axes.
 
 Every function takes means ``(..., 4)`` and covariances ``(..., 4, 4)`` with any
 number of leading batch axes (targets; particles × targets for RBMC-DAF) and
@@ -13,6 +13,10 @@ State ``x = [x, y, vx, vy]``; model ``x_k = A x_{k-1} + w``, ``A = [[I, dt I],
 of spectral density ``q`` (m² s⁻³):
 
     Q = q [[dt³/3 I, dt²/2 I], [dt²/2 I, dt I]]
+
+:func:`rts_step` / :func:`rts_smooth` run the Rauch–Tung–Striebel smoother
+backwards over filtered Gaussians (the offline stage,
+:mod:`crowdscan.tracking.offline`).
 """
 
 from __future__ import annotations
@@ -457,6 +461,101 @@ def update_lagged(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike, l
     m, P = predict(mean, cov, -lag, 0.0)
     m, P = update(m, P, z, R)
     return predict(m, P, lag, 0.0)
+
+
+def rts_step(mean: ArrayLike, cov: ArrayLike, next_mean: ArrayLike, next_cov: ArrayLike,
+             dt: ArrayLike, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """One backward step of the Rauch–Tung–Striebel smoother.
+
+    Parameters
+    ----------
+    mean : (..., 4) ndarray
+        Filtered mean ``x_{k|k}`` (conditioned on the data up to step ``k``).
+    cov : (..., 4, 4) ndarray
+        Filtered covariance ``P_{k|k}``.
+    next_mean : (..., 4) ndarray
+        Smoothed mean of the next step, ``x_{k+1|N}``.
+    next_cov : (..., 4, 4) ndarray
+        Smoothed covariance of the next step, ``P_{k+1|N}``.
+    dt : float or (...,) ndarray
+        Seconds from step ``k`` to ``k + 1`` (>= 0; 0 = the same time).
+    q : float or (...,) ndarray
+        Acceleration spectral density of the model between them, m² s⁻³.
+
+    Returns
+    -------
+    mean : (..., 4) ndarray
+        ``x_{k|N}``.
+    cov : (..., 4, 4) ndarray
+        ``P_{k|N}``.
+
+    Notes
+    -----
+    Rauch, Tung & Striebel (AIAA J. 1965); Särkkä, *Bayesian Filtering and
+    Smoothing* (2013), Theorem 8.2: with the prediction ``x⁻ = A x_{k|k}``,
+    ``P⁻ = A P_{k|k} Aᵀ + Q``, the gain ``C = P_{k|k} Aᵀ (P⁻)⁻¹`` and
+
+        x_{k|N} = x_{k|k} + C (x_{k+1|N} − x⁻)
+        P_{k|N} = P_{k|k} + C (P_{k+1|N} − P⁻) Cᵀ
+
+    ``C`` solves ``P⁻ Cᵀ = A P_{k|k}`` (both covariances symmetric); the
+    result is symmetrised.  Step ``k`` needs only the filtered Gaussian of
+    ``k`` and the smoothed one of ``k + 1``, so a time without data (an
+    occlusion) is smoothed by filtering it as a prediction.
+    """
+    m = np.asarray(mean, dtype=np.float64)
+    P = np.asarray(cov, dtype=np.float64)
+    pred_m, pred_P = predict(m, P, dt, q)
+    AP = transition(dt) @ P                                   # A P_{k|k}
+    gain = np.linalg.solve(pred_P, AP).swapaxes(-1, -2)       # C = (P⁻⁻¹ A P)ᵀ
+    diff = np.asarray(next_mean, dtype=np.float64) - pred_m
+    out_m = m + np.einsum("...ij,...j->...i", gain, diff)
+    corr = gain @ (np.asarray(next_cov, dtype=np.float64) - pred_P) @ gain.swapaxes(-1, -2)
+    out_P = P + corr
+    out_P = 0.5 * (out_P + out_P.swapaxes(-1, -2))
+    return out_m, out_P
+
+
+def rts_smooth(mean: ArrayLike, cov: ArrayLike, dt: ArrayLike, q: ArrayLike
+               ) -> tuple[FloatArray, FloatArray]:
+    """Rauch–Tung–Striebel smoothing of filtered sequences of equal length.
+
+    Parameters
+    ----------
+    mean : (..., T, 4) ndarray
+        Filtered means, step by step.
+    cov : (..., T, 4, 4) ndarray
+        Filtered covariances.
+    dt : (..., T - 1) ndarray
+        Seconds between successive steps (>= 0), broadcast against the
+        leading batch axes.
+    q : float or (...,) ndarray
+        Acceleration spectral density, m² s⁻³, broadcast against the
+        leading batch axes.
+
+    Returns
+    -------
+    mean : (..., T, 4) ndarray
+        Smoothed means (the last step's equals the filtered one).
+    cov : (..., T, 4, 4) ndarray
+
+    Notes
+    -----
+    :func:`rts_step` from the last step back to the first: ``T − 1`` calls,
+    each batched over the leading axes.  Ragged sequences (tracklets of
+    different lengths) call :func:`rts_step` on the rows still active at
+    each step instead (:mod:`crowdscan.tracking.offline.smoothing`).
+    """
+    m = np.array(mean, dtype=np.float64)
+    P = np.array(cov, dtype=np.float64)
+    T = m.shape[-2]
+    d = np.broadcast_to(np.asarray(dt, dtype=np.float64), (*m.shape[:-2], max(T - 1, 0)))
+    qq = np.asarray(q, dtype=np.float64)
+    for k in range(T - 2, -1, -1):
+        m[..., k, :], P[..., k, :, :] = rts_step(m[..., k, :], P[..., k, :, :],
+                                                 m[..., k + 1, :], P[..., k + 1, :, :],
+                                                 d[..., k], qq)
+    return m, P
 
 
 def initial_covariance(pos_var: ArrayLike, vel_var: float) -> FloatArray:
