@@ -79,7 +79,7 @@ def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | No
               help="Configuration TOML: its [evaluation] table (e.g. the run's config.toml).")
 def evaluate(tracks: Path, gt: Path, max_dist: float | None, counts: Path | None, start: float,
              as_json: bool, config: Path | None) -> None:
-    """Compare TRACKS (tracks.csv) with GT (gt.csv: time,person_id,x,y): CLEAR-MOT, IDF1, [C]."""
+    """Compare TRACKS (tracks.csv) with GT (gt.csv): CLEAR-MOT, IDF1, HOTA, [C] success."""
     from crowdscan.app.evaluation import evaluate as run_evaluate
     from crowdscan.cli.base import load_config
 
@@ -92,6 +92,7 @@ def evaluate(tracks: Path, gt: Path, max_dist: float | None, counts: Path | None
         click.echo(json.dumps(d, indent=2))
         return
     click.echo(f"MOTA {m.mota:.3f}   MOTP {m.motp:.3f} m   IDF1 {m.idf1:.3f}")
+    click.echo(f"HOTA {m.hota:.3f}   DetA {m.deta:.3f}   AssA {m.assa:.3f}   LocA {m.loca:.3f}")
     click.echo(f"ID switches {m.id_switches}   FP {m.false_positives}   FN {m.misses}   "
                f"matches {m.matches} of {m.num_objects} ({m.num_frames} frames)")
     click.echo(f"mostly tracked {m.mostly_tracked}   partially {m.partially_tracked}   "

@@ -1,4 +1,4 @@
-"""Tracking evaluation: CLEAR-MOT, IDF1 (motmetrics) and [C]'s success ratio with failure classes.
+"""Tracking evaluation: CLEAR-MOT, IDF1 (motmetrics), HOTA, [C]'s success ratio and failure classes.
 
 Matching in time
 ----------------
@@ -17,7 +17,9 @@ Matching in space (CLEAR-MOT, Bernardin & Stiefelhagen 2008, as motmetrics
 rest is a minimum-cost assignment on Euclidean distance.  MOTA = 1 − (FN + FP +
 IDSW) / GT; MOTP = mean distance of the matches, metres; IDF1 from the global
 identity assignment (Ristani et al. 2016); mostly tracked / lost = matched in
-≥ 80 % / < 20 % of a person's frames.
+≥ 80 % / < 20 % of a person's frames.  HOTA (Luiten et al. 2021; DetA,
+AssA, LocA) on the same frames, with the similarity ``1 − d / max_dist``
+(:mod:`crowdscan.evaluation.hota`).
 
 [C]'s success ratio (SPEC.md §5.7, [C] Table 2)
 -----------------------------------------------
@@ -70,6 +72,7 @@ from typing import Any
 import numpy as np
 
 from crowdscan.errors import InputError
+from crowdscan.evaluation.hota import HotaInput, HotaScores, hota, similarity
 from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.params import check
 from crowdscan.types import FloatArray, IntArray
@@ -119,7 +122,9 @@ class TrackingMetrics:
     ``matches`` counts every person–track correspondence, the frames where the
     identity switched included (motmetrics' ``num_matches + num_switches``);
     ``num_objects`` is the number of ground-truth rows, ``num_frames`` the
-    number of ground-truth times.
+    number of ground-truth times.  ``hota``, ``deta``, ``assa``, ``loca``:
+    HOTA and its detection, association and localisation accuracies, each
+    averaged over the thresholds α (:mod:`crowdscan.evaluation.hota`).
     """
 
     mota: float
@@ -140,6 +145,10 @@ class TrackingMetrics:
     successful: int
     success_ratio: float
     failures: dict[str, int] = field(default_factory=dict)
+    hota: float = math.nan
+    deta: float = math.nan
+    assa: float = math.nan
+    loca: float = math.nan
 
     def as_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -235,6 +244,7 @@ def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
     max_d2 = p.max_dist**2
 
     acc = mm.MOTAccumulator(auto_id=False)
+    pairs = _HotaPairs(p.max_dist)
     # a loop over evaluation frames (motmetrics' API is per frame)
     for k in range(gt_times.size):
         grows = np.arange(g_bounds[k], g_bounds[k + 1])
@@ -244,6 +254,7 @@ def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
         d2 = np.einsum("ghi,ghi->gh", diff, diff)
         dist = np.where(d2 <= max_d2, np.sqrt(d2), np.nan)
         acc.update(gt.person_id[grows].tolist(), hyp.track_id[hrows].tolist(), dist, frameid=k)
+        pairs.add(k, grows, hrows, dist)
 
     mh = mm.metrics.create()
     names = ["mota", "motp", "idf1", "num_switches", "num_false_positives", "num_misses",
@@ -253,6 +264,7 @@ def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
     row = {n: summary[n].iloc[0] for n in names}
 
     failures, n_traj, n_ok = _success(acc.mot_events, gt, gt_inverse, gt_times, p)
+    h = pairs.scores(gt.person_id, hyp.track_id)
     return TrackingMetrics(
         mota=float(row["mota"]), motp=float(row["motp"]), idf1=float(row["idf1"]),
         id_switches=int(row["num_switches"]), false_positives=int(row["num_false_positives"]),
@@ -263,7 +275,45 @@ def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
         partially_tracked=int(row["partially_tracked"]), mostly_lost=int(row["mostly_lost"]),
         precision=float(row["precision"]), recall=float(row["recall"]),
         trajectories=n_traj, successful=n_ok,
-        success_ratio=n_ok / n_traj if n_traj else math.nan, failures=failures)
+        success_ratio=n_ok / n_traj if n_traj else math.nan, failures=failures,
+        hota=h.hota, deta=h.deta, assa=h.assa, loca=h.loca)
+
+
+class _HotaPairs:
+    """The evaluation frames' detections and similar pairs, gathered for :func:`hota`."""
+
+    def __init__(self, max_dist: float) -> None:
+        self.max_dist = max_dist
+        self.gt_frame: list[IntArray] = []
+        self.gt_row: list[IntArray] = []
+        self.hyp_frame: list[IntArray] = []
+        self.hyp_row: list[IntArray] = []
+        self.pairs: list[tuple[IntArray, IntArray, FloatArray]] = []
+        self.n_gt = self.n_hyp = 0
+
+    def add(self, k: int, grows: IntArray, hrows: IntArray, dist: FloatArray) -> None:
+        """Frame ``k``: ground-truth rows, hypothesis rows, distances (NaN beyond range)."""
+        r, c = np.nonzero(np.isfinite(dist))
+        sim = similarity(dist[r, c], self.max_dist)
+        keep = sim > 0.0
+        self.pairs.append((self.n_gt + r[keep], self.n_hyp + c[keep], sim[keep]))
+        self.gt_frame.append(np.full(grows.size, k, np.int64))
+        self.gt_row.append(grows)
+        self.hyp_frame.append(np.full(hrows.size, k, np.int64))
+        self.hyp_row.append(hrows)
+        self.n_gt += grows.size
+        self.n_hyp += hrows.size
+
+    def scores(self, person_id: IntArray, track_id: IntArray) -> HotaScores:
+        """HOTA of everything added (ids made dense over the rows that took part)."""
+        cat = [np.concatenate(a) if a else np.zeros(0, np.int64)
+               for a in (self.gt_frame, self.gt_row, self.hyp_frame, self.hyp_row)]
+        gt_frame, gt_row, hyp_frame, hyp_row = cat
+        gt_id = np.unique(person_id[gt_row], return_inverse=True)[1].reshape(-1)
+        hyp_id = np.unique(track_id[hyp_row], return_inverse=True)[1].reshape(-1)
+        pg, ph, sim = (np.concatenate([q[i] for q in self.pairs]) for i in range(3))
+        return hota(HotaInput(gt_frame, gt_id, hyp_frame, hyp_id, pg.astype(np.int64),
+                              ph.astype(np.int64), sim.astype(np.float64)))
 
 
 def _success(events: Any, gt: GroundTruthTable, gt_inverse: IntArray, gt_times: FloatArray,
