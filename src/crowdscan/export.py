@@ -129,8 +129,7 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
     try:
         # the track rows of each distinct stamp, as slices of the time-sorted table
         order = np.argsort(tracks.stamp_ns, kind="stable")
-        tracks = TrackTable(*(getattr(tracks, f)[order] for f in
-                              ("stamp_ns", "track_id", "x", "y", "vx", "vy", "existence")))
+        tracks = tracks.take(order)
         cursor = _TrackCursor(tracks)
         counts: dict[str, int] = {s.name: 0 for s in rec.scanners}
         counts[TF_STATIC] = 0

@@ -139,3 +139,41 @@ def test_concat() -> None:
     a = TrackTable([1], [2], [0.0], [0.0], [0.0], [0.0], [1.0])
     assert TrackTable.concat([a, a]).track_id.tolist() == [2, 2]
     assert len(CountTable.concat([])) == 0
+
+
+def test_interpolated_column_round_trip_and_old_header(tmp_path: Path) -> None:
+    # the offline stage's eighth column: written as 0/1, read back; a file of the
+    # causal tracker (seven columns) reads with interpolated None, and taking or
+    # concatenating rows keeps the flag
+    table = TrackTable([1, 2, 3], [4, 4, 4], [0.0, 0.5, 1.0], [0.0] * 3, [1.0] * 3, [0.0] * 3,
+                       [0.9, 0.8, 0.9], interpolated=[False, True, False])
+    path = tmp_path / "tracks.csv"
+    assert write_tracks_csv(path, table, interpolated=True) == 3
+    lines = path.read_text().splitlines()
+    assert lines[0] == "time,track_id,x,y,vx,vy,existence,interpolated"
+    assert lines[2] == "0.000000002,4,0.5,0.0,1.0,0.0,0.8,1"
+    back = read_tracks_csv(path)
+    assert back.interpolated is not None and back.interpolated.tolist() == [False, True, False]
+    assert back.x.tolist() == [0.0, 0.5, 1.0]
+    old = tmp_path / "old.csv"
+    write_tracks_csv(old, table)
+    assert old.read_text().splitlines()[0] == "time,track_id,x,y,vx,vy,existence"
+    assert read_tracks_csv(old).interpolated is None
+    assert table.take(np.array([1])).interpolated.tolist() == [True]  # type: ignore[union-attr]
+    plain = TrackTable([5], [1], [0.0], [0.0], [0.0], [0.0], [1.0])
+    both = TrackTable.concat([plain, table])
+    assert both.interpolated is not None and both.interpolated.tolist() == [False, False,
+                                                                            True, False]
+    assert TrackTable.concat([plain, plain]).interpolated is None
+
+
+def test_bad_interpolated_column(tmp_path: Path) -> None:
+    bad = tmp_path / "tracks.csv"
+    bad.write_text("time,track_id,x,y,vx,vy,existence,interpolated\n1.0,1,0,0,0,0,1,yes\n")
+    with pytest.raises(InputError, match=r"line 2: interpolated 'yes' is not 0 or 1"):
+        read_tracks_csv(bad)
+    bad.write_text("time,track_id,x,y,vx,vy,existence,interpolated\n1.0,1,0,0,0,0,1\n")
+    with pytest.raises(InputError, match=r"line 2: expected 8 columns, got 7"):
+        read_tracks_csv(bad)
+    with pytest.raises(InputError, match="column interpolated has 2 rows, expected 1"):
+        TrackTable([1], [1], [0.0], [0.0], [0.0], [0.0], [1.0], interpolated=[True, False])

@@ -8,7 +8,10 @@ Formats (also in ``docs/formats.md``):
     of the recording's clock written with 9 decimals (the nanosecond stamp,
     exactly); ``x, y`` metres and ``vx, vy`` m/s in the world frame;
     ``existence`` in [0, 1].  Floats are written with ``repr`` (shortest
-    text that reads back to the same float64).
+    text that reads back to the same float64).  The offline stage's files
+    (``crowdscan track`` without ``--causal``) add an eighth column,
+    ``interpolated``: ``1`` on a row filled in through an occlusion, ``0``
+    elsewhere; readers take either header.
 ``counts.csv``
     Header ``time,scanner,count``; ``scanner`` is the scanner's LaserScan
     topic, or ``fused`` for an estimate over all scanners; a per-scanner row
@@ -37,9 +40,11 @@ import numpy as np
 from crowdscan.errors import InputError
 from crowdscan.io.atomic import atomic_open, atomic_write, ensure_dir
 from crowdscan.tomlio import dumps_toml
-from crowdscan.types import NS_PER_S, FloatArray, IntArray, TrackEstimate
+from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray, TrackEstimate
 
 TRACKS_HEADER = ("time", "track_id", "x", "y", "vx", "vy", "existence")
+TRACKS_HEADER_INTERPOLATED = (*TRACKS_HEADER, "interpolated")
+_TRACK_COLUMNS = ("stamp_ns", "track_id", "x", "y", "vx", "vy", "existence")
 COUNTS_HEADER = ("time", "scanner", "count")
 FUSED = "fused"
 
@@ -79,6 +84,9 @@ class TrackTable:
     stamp_ns : (N,) ndarray of int64
     track_id : (N,) ndarray of int64
     x, y, vx, vy, existence : (N,) ndarray of float64
+    interpolated : (N,) ndarray of bool, optional
+        The offline stage's flag of rows filled in through an occlusion;
+        ``None`` = a file without that column (the causal tracker's).
     """
 
     stamp_ns: IntArray
@@ -88,10 +96,11 @@ class TrackTable:
     vx: FloatArray
     vy: FloatArray
     existence: FloatArray
+    interpolated: BoolArray | None = None
 
     def __post_init__(self) -> None:
         n = None
-        for name in ("stamp_ns", "track_id", "x", "y", "vx", "vy", "existence"):
+        for name in _TRACK_COLUMNS:
             dtype = np.int64 if name in ("stamp_ns", "track_id") else np.float64
             arr = np.array(getattr(self, name), dtype=dtype).reshape(-1)
             arr.setflags(write=False)
@@ -100,6 +109,13 @@ class TrackTable:
             elif arr.shape[0] != n:
                 raise InputError(f"tracks: column {name} has {arr.shape[0]} rows, expected {n}")
             object.__setattr__(self, name, arr)
+        if self.interpolated is not None:
+            flag = np.array(self.interpolated, dtype=bool).reshape(-1)
+            if flag.shape[0] != n:
+                raise InputError(f"tracks: column interpolated has {flag.shape[0]} rows, "
+                                 f"expected {n}")
+            flag.setflags(write=False)
+            object.__setattr__(self, "interpolated", flag)
 
     def __len__(self) -> int:
         return int(self.stamp_ns.shape[0])
@@ -108,6 +124,12 @@ class TrackTable:
     def time(self) -> FloatArray:
         """(N,) seconds."""
         return self.stamp_ns / NS_PER_S
+
+    def take(self, index: IntArray) -> TrackTable:
+        """The rows ``index`` (every column, the ``interpolated`` flag included)."""
+        flag = None if self.interpolated is None else self.interpolated[index]
+        return TrackTable(**{f: getattr(self, f)[index] for f in _TRACK_COLUMNS},
+                          interpolated=flag)
 
     @staticmethod
     def from_estimates(stamp_ns: int, tracks: Sequence[TrackEstimate]) -> TrackTable:
@@ -126,9 +148,12 @@ class TrackTable:
         if not ts:
             ints, floats = np.zeros(0, np.int64), np.zeros(0)
             return TrackTable(ints, ints, floats, floats, floats, floats, floats)
-        return TrackTable(*(np.concatenate([getattr(t, f) for t in ts])
-                            for f in ("stamp_ns", "track_id", "x", "y", "vx", "vy",
-                                      "existence")))
+        flag = None
+        if any(t.interpolated is not None for t in ts):
+            flag = np.concatenate([np.zeros(len(t), bool) if t.interpolated is None
+                                   else t.interpolated for t in ts])
+        return TrackTable(**{f: np.concatenate([getattr(t, f) for t in ts])
+                             for f in _TRACK_COLUMNS}, interpolated=flag)
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,15 +211,19 @@ def _times(stamps: list[int]) -> dict[int, str]:
     return {s: format_time(s) for s in set(stamps)}
 
 
-def _track_lines(t: TrackTable) -> list[str]:
+def _track_lines(t: TrackTable, interpolated: bool = False) -> list[str]:
     # tolist() gives Python floats; repr is the shortest text that reads back to the
     # same float64
     stamps = t.stamp_ns.tolist()
     time = _times(stamps)
-    return [f"{time[s]},{i},{x!r},{y!r},{vx!r},{vy!r},{e!r}"
-            for s, i, x, y, vx, vy, e in zip(stamps, t.track_id.tolist(),
-                                             t.x.tolist(), t.y.tolist(), t.vx.tolist(),
-                                             t.vy.tolist(), t.existence.tolist(), strict=True)]
+    lines = [f"{time[s]},{i},{x!r},{y!r},{vx!r},{vy!r},{e!r}"
+             for s, i, x, y, vx, vy, e in zip(stamps, t.track_id.tolist(),
+                                              t.x.tolist(), t.y.tolist(), t.vx.tolist(),
+                                              t.vy.tolist(), t.existence.tolist(), strict=True)]
+    if not interpolated:
+        return lines
+    flags = np.zeros(len(t), bool) if t.interpolated is None else t.interpolated
+    return [f"{line},{int(f)}" for line, f in zip(lines, flags.tolist(), strict=True)]
 
 
 def _count_lines(t: CountTable) -> list[str]:
@@ -242,11 +271,17 @@ class TracksWriter(_CsvWriter):
     ...         w.write_estimates(result.frame.stamp_ns, result.tracks)
     """
 
-    header = TRACKS_HEADER
+    header: tuple[str, ...] = TRACKS_HEADER
+
+    def __init__(self, path: str | PathLike[str], *, interpolated: bool = False) -> None:
+        super().__init__(path)
+        self.interpolated = interpolated
+        if interpolated:
+            self.header = TRACKS_HEADER_INTERPOLATED
 
     def write(self, table: TrackTable) -> None:
-        """Append rows."""
-        self._write(_track_lines(table))
+        """Append rows (with their ``interpolated`` flag when the writer has that column)."""
+        self._write(_track_lines(table, self.interpolated))
 
     def write_estimates(self, stamp_ns: int, tracks: Sequence[TrackEstimate]) -> None:
         """Append one frame's confirmed tracks."""
@@ -268,7 +303,8 @@ class CountsWriter(_CsvWriter):
         self.write(CountTable(np.array([stamp_ns]), (scanner,), np.array([count])))
 
 
-def write_tracks_csv(path: str | PathLike[str], rows: TrackTable | Iterable[TrackTable]) -> int:
+def write_tracks_csv(path: str | PathLike[str], rows: TrackTable | Iterable[TrackTable], *,
+                     interpolated: bool = False) -> int:
     """Write ``tracks.csv`` atomically.
 
     Parameters
@@ -276,13 +312,16 @@ def write_tracks_csv(path: str | PathLike[str], rows: TrackTable | Iterable[Trac
     path : path-like
     rows : TrackTable or iterable of TrackTable
         E.g. one table per frame (streamed).
+    interpolated : bool
+        Write the eighth column ``interpolated`` (the offline stage's files;
+        a table without the flag writes ``0``).
 
     Returns
     -------
     int
         Number of rows written.
     """
-    with TracksWriter(path) as w:
+    with TracksWriter(path, interpolated=interpolated) as w:
         for table in [rows] if isinstance(rows, TrackTable) else rows:
             w.write(table)
     return w.rows
@@ -296,7 +335,9 @@ def write_counts_csv(path: str | PathLike[str], rows: CountTable | Iterable[Coun
     return w.rows
 
 
-def _read_csv(path: str | PathLike[str], header: tuple[str, ...]) -> list[list[str]]:
+def _read_csv(path: str | PathLike[str], header: tuple[str, ...],
+              alternative: tuple[str, ...] | None = None) -> list[list[str]]:
+    """The rows after the header (``header``, or ``alternative`` when given and found)."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -305,7 +346,10 @@ def _read_csv(path: str | PathLike[str], header: tuple[str, ...]) -> list[list[s
     except (OSError, UnicodeDecodeError) as err:
         raise InputError(f"{p}: cannot read: {err}") from err
     rows = list(csv.reader(text.splitlines()))
-    if not rows or tuple(c.strip() for c in rows[0]) != header:
+    found = tuple(c.strip() for c in rows[0]) if rows else ()
+    if alternative is not None and found == alternative:
+        header = alternative
+    if not rows or found != header:
         got = ",".join(rows[0]) if rows else "an empty file"
         raise InputError(f"{p}: line 1: expected header {','.join(header)}, got {got}")
     out = rows[1:]
@@ -316,19 +360,36 @@ def _read_csv(path: str | PathLike[str], header: tuple[str, ...]) -> list[list[s
 
 
 def read_tracks_csv(path: str | PathLike[str]) -> TrackTable:
-    """Read a ``tracks.csv`` back (bad header/row → :class:`InputError` naming the line)."""
-    rows = _read_csv(path, TRACKS_HEADER)
+    """Read a ``tracks.csv`` back (bad header/row → :class:`InputError` naming the line).
+
+    Either header: the causal tracker's seven columns (``interpolated`` is
+    ``None`` then) or the offline stage's eight.
+    """
+    rows = _read_csv(path, TRACKS_HEADER, TRACKS_HEADER_INTERPOLATED)
     n = len(rows)
     stamps, ids = np.zeros(n, np.int64), np.zeros(n, np.int64)
     vals = np.zeros((n, 5))
+    flagged = bool(rows) and len(rows[0]) == len(TRACKS_HEADER_INTERPOLATED)
+    flags = np.zeros(n, bool)
     for i, row in enumerate(rows):
         try:
             stamps[i] = parse_time(row[0])
             ids[i] = int(row[1])
-            vals[i] = [float(v) for v in row[2:]]
+            vals[i] = [float(v) for v in row[2:7]]
+            if flagged:
+                flags[i] = _flag(row[7])
         except ValueError as err:
             raise InputError(f"{path}: line {i + 2}: {err}") from err
-    return TrackTable(stamps, ids, vals[:, 0], vals[:, 1], vals[:, 2], vals[:, 3], vals[:, 4])
+    return TrackTable(stamps, ids, vals[:, 0], vals[:, 1], vals[:, 2], vals[:, 3], vals[:, 4],
+                      interpolated=flags if flagged else None)
+
+
+def _flag(text: str) -> bool:
+    """``0`` / ``1`` of the ``interpolated`` column."""
+    t = text.strip()
+    if t not in ("0", "1"):
+        raise ValueError(f"interpolated {text!r} is not 0 or 1")
+    return t == "1"
 
 
 def read_counts_csv(path: str | PathLike[str]) -> CountTable:
