@@ -15,6 +15,7 @@ naming it)::
     [tracker]                  crowdscan.tracking.tracker.TrackerParams
     [tracking.rbmcdaf]         crowdscan.tracking.rbmcdaf.RBMCDAFParams
     [tracking.graph]           crowdscan.tracking.graph.GraphParams
+    [tracking.offline]         crowdscan.tracking.offline.OfflineParams
     [registration]             crowdscan.registration.RegistrationParams
     [evaluation]               crowdscan.evaluation.tracking.EvaluationParams
 
@@ -48,6 +49,7 @@ from crowdscan.segmentation.fuzzy import FuzzyParams
 from crowdscan.segmentation.threshold import ThresholdParams
 from crowdscan.tomlio import load_toml
 from crowdscan.tracking.graph import GraphParams
+from crowdscan.tracking.offline import OfflineParams
 from crowdscan.tracking.rbmcdaf import RBMCDAFParams
 from crowdscan.tracking.tracker import TrackerParams
 
@@ -145,6 +147,7 @@ SECTIONS: tuple[tuple[tuple[str, ...], str, type], ...] = (
     (("tracker",), "tracker", TrackerParams),
     (("tracking", "rbmcdaf"), "rbmcdaf", RBMCDAFParams),
     (("tracking", "graph"), "graph", GraphParams),
+    (("tracking", "offline"), "offline", OfflineParams),
     (("registration",), "registration", RegistrationParams),
     (("evaluation",), "evaluation", EvaluationParams),
 )
@@ -165,6 +168,7 @@ class Config:
     tracker: TrackerParams = field(default_factory=TrackerParams)
     rbmcdaf: RBMCDAFParams = field(default_factory=RBMCDAFParams)
     graph: GraphParams = field(default_factory=GraphParams)
+    offline: OfflineParams = field(default_factory=OfflineParams)
     registration: RegistrationParams = field(default_factory=RegistrationParams)
     evaluation: EvaluationParams = field(default_factory=EvaluationParams)
 

@@ -7,6 +7,14 @@
 step — the demo's snapshots, animation frames and baseline counts — pass
 *observers*, called with the pipeline and every :class:`StepResult`: one
 loop, however many consumers.
+
+By default (``[tracking.offline] enabled``) the causal tracker's rows are
+collected by one more observer and, after the last frame, the offline stage
+(:mod:`crowdscan.tracking.offline`) stitches, smooths and fills them:
+``tracks.csv`` holds its trajectories (with the ``interpolated`` column) and
+the ``fused`` track counts of ``counts.csv`` count its rows.  With
+``enabled = false`` (``crowdscan track --causal``) both are the causal
+tracker's, streamed frame by frame as they always were.
 """
 
 from __future__ import annotations
@@ -21,14 +29,25 @@ from os import PathLike
 from pathlib import Path
 from typing import Literal
 
+import numpy as np
+
 from crowdscan.app.common import Progress, tell
 from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
 from crowdscan.io.atomic import atomic_write, ensure_dir
 from crowdscan.io.detections import write_detections_csv
-from crowdscan.io.results import FUSED, CountsWriter, TracksWriter, write_config_toml
+from crowdscan.io.results import (
+    FUSED,
+    CountsWriter,
+    CountTable,
+    TracksWriter,
+    write_config_toml,
+    write_counts_csv,
+    write_tracks_csv,
+)
 from crowdscan.io.rosbag import open_recording
 from crowdscan.pipeline import Pipeline
+from crowdscan.tracking.offline import OfflineResult, OfflineStats, TrackletCollector, run_offline
 from crowdscan.types import Detections, Scanner, StepResult
 
 StepObserver = Callable[[Pipeline, StepResult], None]
@@ -51,13 +70,18 @@ class TrackSummary:
         The recording's scanners (world poses).
     frames : int
     track_ids : int
-        Distinct confirmed track ids.
+        Distinct track ids in ``tracks.csv`` (the offline stage's people, or
+        the causal confirmed tracks).
     pipeline_s : float
         Wall time inside :meth:`Pipeline.step`, seconds.
     wall_s : float
         Wall time of the whole call (reading, writing), seconds.
     timings_ms : dict of str to float
         Per-stage wall time per frame, milliseconds (``timings.json``).
+    offline : OfflineStats or None
+        What the offline stage did (``None`` with it off).
+    causal_ids : int
+        Distinct causal track ids.
     """
 
     out_dir: Path
@@ -68,6 +92,8 @@ class TrackSummary:
     pipeline_s: float
     wall_s: float
     timings_ms: dict[str, float] = field(default_factory=dict)
+    offline: OfflineStats | None = None
+    causal_ids: int = 0
 
     @property
     def ms_per_frame(self) -> float:
@@ -75,13 +101,38 @@ class TrackSummary:
         return 1000.0 * self.wall_s / self.frames if self.frames else math.nan
 
 
+class _CountRows:
+    """``counts.csv`` rows kept until the offline stage has counted each frame's people."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[int, str, float]] = []
+        self.track_rows: list[int] = []     # the fused rows that count tracks, one per frame
+
+    def write_count(self, stamp_ns: int, scanner: str, count: float) -> None:
+        self.rows.append((stamp_ns, scanner, count))
+
+    def table(self, people: list[int]) -> CountTable:
+        """The rows, the fused track counts replaced by ``people`` (one per frame)."""
+        count = [c for _, _, c in self.rows]
+        if self.track_rows:
+            for row, n in zip(self.track_rows, people, strict=True):
+                count[row] = float(n)
+        return CountTable(np.array([s for s, _, _ in self.rows], np.int64),
+                          tuple(n for _, n, _ in self.rows), np.array(count, np.float64))
+
+
 class _Results:
-    """The files of one run, written frame by frame; complete or absent."""
+    """The files of one run, written frame by frame (causal) or at the end; complete or absent."""
 
     def __init__(self, out_dir: Path, files: contextlib.ExitStack, *, bodies: bool,
-                 detections: bool, fused_count: FusedCount) -> None:
-        self.tracks = files.enter_context(TracksWriter(out_dir / "tracks.csv"))
-        self.counts = files.enter_context(CountsWriter(out_dir / "counts.csv"))
+                 detections: bool, fused_count: FusedCount, offline: bool,
+                 keep_causal: bool) -> None:
+        self.out_dir = out_dir
+        causal_name = "tracks_causal.csv" if offline else "tracks.csv"
+        self.tracks = (files.enter_context(TracksWriter(out_dir / causal_name))
+                       if keep_causal or not offline else None)
+        self.counts: CountsWriter | _CountRows = (
+            _CountRows() if offline else files.enter_context(CountsWriter(out_dir / "counts.csv")))
         self.bodies = bodies
         self.fused_count = fused_count
         self.detections: list[Detections] | None = [] if detections else None
@@ -89,7 +140,8 @@ class _Results:
 
     def write(self, pipe: Pipeline, res: StepResult) -> None:
         stamp = res.frame.stamp_ns
-        self.tracks.write_estimates(stamp, res.tracks)
+        if self.tracks is not None:
+            self.tracks.write_estimates(stamp, res.tracks)
         self.ids.update(t.id for t in res.tracks)
         if self.detections is not None:
             self.detections.append(res.detections)
@@ -98,9 +150,18 @@ class _Results:
             fused = pipe.fused_count
             self.counts.write_count(stamp, FUSED, math.nan if fused is None else fused)
             return
+        if isinstance(self.counts, _CountRows):
+            self.counts.track_rows.append(len(self.counts.rows))
         self.counts.write_count(stamp, FUSED, float(len(res.tracks)))
         if self.bodies:
             self._scan_counts(pipe, res)
+
+    def write_offline(self, result: OfflineResult) -> None:
+        """The offline stage's ``tracks.csv`` and ``counts.csv`` (its people per frame)."""
+        assert isinstance(self.counts, _CountRows)
+        write_tracks_csv(self.out_dir / "tracks.csv", result.tracks, interpolated=True)
+        write_counts_csv(self.out_dir / "counts.csv",
+                         self.counts.table(result.frame_count.tolist()))
 
     def _scan_counts(self, pipe: Pipeline, res: StepResult) -> None:
         """Each scan's people count ([R] §5.4), stamped with the scan's own time."""
@@ -139,7 +200,7 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
           scanners_toml: str | PathLike[str] | None = None,
           learn: str | PathLike[str] | None = None, detections: bool = False,
           fused_count: FusedCount = "tracks", timings: bool = False,
-          observers: Sequence[StepObserver] = (),
+          observers: Sequence[StepObserver] = (), keep_causal: bool = False,
           progress: Progress | None = None) -> TrackSummary:
     """Track every person in ``recording``; write the results folder ``out``.
 
@@ -169,6 +230,10 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
         Also write ``timings.json`` (``TrackSummary.timings_ms``).
     observers : sequence of callables
         ``observer(pipeline, result)`` after every step, in order.
+    keep_causal : bool
+        With the offline stage on, also write the causal tracker's rows as
+        ``tracks_causal.csv`` (the seven-column ``tracks.csv`` of
+        ``--causal``).
     progress : callable, optional
         ``progress("track", scans done, scans in the recording)``.
 
@@ -190,24 +255,38 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
         pipe = Pipeline.from_config(config, rec.scanners)
         if learn is not None:
             learn_from_recording(pipe.background, learn, rec.scanners)
+        offline = config.offline.enabled
         results = _Results(out_dir, files, bodies=config.pipeline.mode == "bodies",
-                           detections=detections, fused_count=fused_count)
+                           detections=detections, fused_count=fused_count, offline=offline,
+                           keep_causal=keep_causal)
+        collector = TrackletCollector()
+        steps = [*observers, lambda _, res: collector.add(res.frame.stamp_ns, res.tracks)] \
+            if offline else list(observers)
         total, done = sum(rec.counts.values()), 0
         for frame in rec.frames():
             t0 = time.perf_counter()
             res = pipe.step(frame)
             clock.add(res, time.perf_counter() - t0)
             results.write(pipe, res)
-            for observe in observers:
+            for observe in steps:
                 observe(pipe, res)
             done += len(frame.scans)
             tell(progress, "track", done, total)
+        stitched = None
+        if offline:
+            tell(progress, "offline", 0, 0)
+            motion = config.tracker.motion
+            stitched = run_offline(collector.rows(), config.offline, motion.q,
+                                   motion.backward_tolerance)
+            results.write_offline(stitched)
         if results.detections is not None:
             write_detections_csv(out_dir / "detections.csv", results.detections)
         if timings:
             atomic_write(out_dir / "timings.json",
                          json.dumps(clock.per_frame_ms(), indent=2) + "\n")
         write_config_toml(out_dir, config.to_dict())
+    people = len(results.ids) if stitched is None else stitched.stats.people
     return TrackSummary(out_dir, config.pipeline.mode, tuple(pipe.scanners), clock.frames,
-                        len(results.ids), clock.pipeline_s, time.perf_counter() - t_start,
-                        clock.per_frame_ms())
+                        people, clock.pipeline_s, time.perf_counter() - t_start,
+                        clock.per_frame_ms(), None if stitched is None else stitched.stats,
+                        len(results.ids))

@@ -43,22 +43,33 @@ from crowdscan.cli.base import handle_errors, main
               default="tracks", show_default=True,
               help="Bodies mode: the 'fused' rows of counts.csv hold the number of confirmed "
                    "tracks, or [R]'s fused count (as the demo writes them).")
+@click.option("--causal", "causal", is_flag=True,
+              help="Write the causal tracker's output only: what it knew at each frame "
+                   "(no stitching, smoothing or gap filling; [tracking.offline] "
+                   "enabled = false).")
+@click.option("--keep-causal", "keep_causal", is_flag=True,
+              help="With the offline stage, also write the causal tracker's rows as "
+                   "tracks_causal.csv.")
 def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | None,
           config: Path | None, background: str | None, association: str | None,
-          learn: Path | None, detections: bool, timings: bool, fused_count: str) -> None:
+          learn: Path | None, detections: bool, timings: bool, fused_count: str,
+          causal: bool, keep_causal: bool) -> None:
     """Track every person in RECORDING; write tracks.csv, counts.csv and config.toml."""
     from crowdscan.app.tracking import track as run_track
     from crowdscan.cli.base import load_config, progress_bar
 
     cfg = load_config(config, mode=mode, background=background, association=association)
+    if causal:
+        cfg = cfg.with_section("offline", enabled=False)
     with progress_bar() as progress:
         s = run_track(cfg, recording, out, scanners_toml=scanners_toml, learn=learn,
                       detections=detections, timings=timings,
                       fused_count=fused_count,  # type: ignore[arg-type]
-                      progress=progress)
+                      keep_causal=keep_causal and not causal, progress=progress)
     rate = f", {s.ms_per_frame:.1f} ms/frame" if s.frames else ""
-    click.echo(f"{s.frames} frames, {s.track_ids} tracks ({s.mode} mode){rate} → {s.out_dir}",
-               err=True)
+    what = (f"{s.track_ids} people from {s.causal_ids} causal tracks" if s.offline is not None
+            else f"{s.track_ids} tracks")
+    click.echo(f"{s.frames} frames, {what} ({s.mode} mode){rate} → {s.out_dir}", err=True)
 
 
 @main.command()

@@ -1,0 +1,88 @@
+"""Parameters of the offline stage (``[tracking.offline]``)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from crowdscan.params import check
+
+
+@dataclass(frozen=True)
+class OfflineParams:
+    """Whole-recording tracking after the causal tracker (``[tracking.offline]``).
+
+    Parameters
+    ----------
+    enabled : bool
+        Run the stage: ``crowdscan track`` writes its stitched, smoothed
+        trajectories (default True; ``--causal`` = False, the causal
+        tracker's rows as they were reported).
+    max_gap : float
+        Longest time from a tracklet's end to the start of another that it
+        may be linked to, seconds (default 3.0).
+    gate : float
+        Largest squared Mahalanobis distance (4 degrees of freedom:
+        position and velocity) of a tracklet's start from the prediction of
+        the other's end across the gap (default 16; χ²₄ 99.7 %).
+    new_density : float
+        Density of the position of a person no tracklet saw before, people
+        per m² (default 0.02): with ``speed_sigma`` the likelihood a link
+        must beat.
+    speed_sigma : float
+        Spread of such a person's velocity, m/s (default 1.0).
+    link_q : float
+        Acceleration spectral density of the motion model across a link,
+        m² s⁻³ (default 0.5): across a gap people start, stop and turn
+        more than the filter's steady ``q`` allows between measurements.
+    gap_cost : float
+        Log-likelihood a link loses per second of its gap (default 0.5): an
+        occlusion is the less likely the longer it lasts.
+    max_fill : float
+        Longest gap of a person filled with interpolated rows, seconds
+        (default 3.0; 0 = none): a longer one keeps the identity across it,
+        without rows.
+    contact_distance : float
+        Two tracklets closer than this are in contact, metres: they are cut
+        at their closest approach and the pieces relinked straight on or
+        crossed over (default 0.5; 0 = never).
+    bridge : float
+        Holes in a contact up to this long are joined, seconds (default 0.2).
+    max_contact : float
+        Contacts longer than this are not cut, seconds (default 3.0).
+    handover_distance : float
+        A track that goes on within this of where another starts or ends is
+        cut there, metres (default 1.0; 0 = never).
+    handover_window : float
+        The link states at a handover are taken this long before and after
+        it, seconds (default 0.5).
+    keep_bonus : float
+        Log-likelihood by which the causal tracker's own continuation across
+        a contact is preferred to crossing over (default 3.0): it decided
+        with every measurement, the relink only from the motion on either
+        side.
+    """
+
+    enabled: bool = True
+    max_gap: float = 3.0
+    gate: float = 16.0
+    new_density: float = 0.02
+    speed_sigma: float = 1.0
+    link_q: float = 0.5
+    gap_cost: float = 0.5
+    max_fill: float = 3.0
+    contact_distance: float = 0.5
+    bridge: float = 0.2
+    max_contact: float = 3.0
+    handover_distance: float = 1.0
+    handover_window: float = 0.5
+    keep_bonus: float = 3.0
+
+    def __post_init__(self) -> None:
+        for name in ("max_gap", "gate", "new_density", "speed_sigma", "link_q"):
+            value = getattr(self, name)
+            check(math.isfinite(value) and value > 0, f"{name} = {value} must be > 0")
+        for name in ("gap_cost", "max_fill", "contact_distance", "bridge", "max_contact",
+                     "handover_distance", "handover_window", "keep_bonus"):
+            value = getattr(self, name)
+            check(math.isfinite(value) and value >= 0, f"{name} = {value} must be >= 0")

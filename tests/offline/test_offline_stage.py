@@ -1,0 +1,144 @@
+"""The offline stage on tracklets of known people: breaks stitched, swaps undone, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from offline_synth import PERIOD, Q, Tracklet, rows_of, walk
+
+from crowdscan.tracking.offline import OfflineParams, run_offline
+from crowdscan.types import NS_PER_S
+
+PARAMS = OfflineParams()
+
+
+def _err(table, path: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    return np.hypot(table.x - path[frames, 0], table.y - path[frames, 1])
+
+
+def _frames(table, stamps: np.ndarray) -> np.ndarray:
+    return np.searchsorted(stamps, table.stamp_ns)
+
+
+def test_a_broken_trajectory_becomes_one_person_with_its_gap_filled() -> None:
+    # one walker, the causal track lost for 1 s (frames 120–149) and a new id after:
+    # one identity, every frame present, the 30 missing ones flagged and near the path
+    rng = np.random.default_rng(1)
+    path = walk((0.0, 0.0), (1.0, 0.2), 300)
+    f1, f2 = np.arange(0, 120), np.arange(150, 300)
+    rows = rows_of([Tracklet(1, f1, path[f1]), Tracklet(2, f2, path[f2])], 300, rng)
+    out = run_offline(rows, PARAMS, Q)
+    t = out.tracks
+    frames = _frames(t, rows.stamp_ns)
+    assert np.unique(t.track_id).tolist() == [1]
+    assert frames.tolist() == list(range(300))
+    assert t.interpolated is not None
+    assert np.flatnonzero(t.interpolated).tolist() == list(range(120, 150))
+    err = _err(t, path, frames)
+    assert err[t.interpolated].max() < 0.2
+    assert (out.stats.links, out.stats.people, out.stats.interpolated) == (1, 1, 30)
+    assert out.frame_count.tolist() == [1] * 300
+
+
+def test_a_gap_longer_than_the_horizon_is_not_linked() -> None:
+    # 3.5 s without the person, max_gap 3 s: two identities, nothing filled
+    rng = np.random.default_rng(2)
+    path = walk((0.0, 0.0), (1.0, 0.0), 300)
+    f1, f2 = np.arange(0, 100), np.arange(205, 300)
+    rows = rows_of([Tracklet(1, f1, path[f1]), Tracklet(2, f2, path[f2])], 300, rng)
+    out = run_offline(rows, PARAMS, Q)
+    assert np.unique(out.tracks.track_id).tolist() == [1, 2]
+    assert out.tracks.interpolated is not None and not out.tracks.interpolated.any()
+    assert out.stats.links == 0
+
+
+def test_one_track_keeps_its_identity_and_is_smoothed() -> None:
+    rng = np.random.default_rng(3)
+    path = walk((2.0, 1.0), (-0.8, 0.9), 240)
+    f = np.arange(240)
+    rows = rows_of([Tracklet(7, f, path)], 240, rng)
+    out = run_offline(rows, PARAMS, Q)
+    t = out.tracks
+    assert np.unique(t.track_id).tolist() == [7] and len(t) == 240
+    assert t.interpolated is not None and not t.interpolated.any()
+    smoothed = np.sqrt(np.mean(_err(t, path, f) ** 2))
+    causal = np.sqrt(np.mean(np.hypot(*(rows.mean[:, :2] - path).T) ** 2))
+    assert smoothed < 0.8 * causal
+    # the last frame's smoothed estimate is the filtered one
+    np.testing.assert_array_equal([t.x[-1], t.y[-1], t.vx[-1], t.vy[-1]], rows.mean[-1])
+    np.testing.assert_array_equal(t.existence, rows.existence)
+
+
+def test_an_empty_recording_gives_no_rows() -> None:
+    # frames but no track (a results folder without tracks): an empty table with the
+    # interpolated column, a zero count for every frame
+    rows = rows_of([], 50, np.random.default_rng(0))
+    out = run_offline(rows, PARAMS, Q)
+    assert len(out.tracks) == 0
+    assert out.tracks.interpolated is not None and out.tracks.interpolated.size == 0
+    assert out.frame_count.tolist() == [0] * 50
+    assert (out.stats.tracklets, out.stats.people, out.stats.interpolated) == (0, 0, 0)
+    nothing = rows_of([], 0, np.random.default_rng(0))
+    assert len(run_offline(nothing, PARAMS, Q).tracks) == 0
+
+
+def test_identical_stamps() -> None:
+    # frames in pairs with one stamp (a scanner's two scans in one frame's window):
+    # smoothed over dt = 0 without error; a tracklet that ends at the stamp another
+    # starts at overlaps it in time, so the two are never one person
+    n = 200
+    stamps = ((np.arange(n) + 1) // 2) * round(2 * PERIOD * NS_PER_S) + NS_PER_S
+    rng = np.random.default_rng(4)
+    path = walk((0.0, 0.0), (0.5, 0.5), n)
+    f = np.arange(n)
+    one = run_offline(rows_of([Tracklet(1, f, path)], n, rng, stamps), PARAMS, Q)
+    assert len(one.tracks) == n and np.isfinite(one.tracks.x).all()
+    assert np.hypot(one.tracks.x - path[:, 0], one.tracks.y - path[:, 1]).max() < 0.3
+    assert stamps[99] == stamps[100]
+    f1, f2 = np.arange(0, 100), np.arange(100, n)
+    two = run_offline(rows_of([Tracklet(1, f1, path[f1]), Tracklet(2, f2, path[f2])], n, rng,
+                              stamps), PARAMS, Q)
+    assert np.unique(two.tracks.track_id).tolist() == [1, 2]
+    # a stamp further back than the tracker's backward tolerance is a restart:
+    # tracklets on either side are never linked either
+    back = stamps.copy()
+    back[150:] -= 10 * NS_PER_S
+    f1, f2 = np.arange(0, 140), np.arange(150, n)
+    restart = run_offline(rows_of([Tracklet(1, f1, path[f1]), Tracklet(2, f2, path[f2])], n,
+                                  rng, back), PARAMS, Q)
+    assert np.unique(restart.tracks.track_id).tolist() == [1, 2]
+
+
+def _crossing(swap: bool, rng: np.random.Generator) -> tuple:
+    """Two walkers crossing at the origin at frame 150; the causal tracks swap there or not."""
+    n = 300
+    a = walk((-5.0, 0.0), (1.0, 0.0), n)
+    b = walk((0.0, -5.0), (0.0, 1.0), n)
+    f = np.arange(n)
+    after = f >= 150
+    one = np.where((after & swap)[:, None], b, a)
+    two = np.where((after & swap)[:, None], a, b)
+    rows = rows_of([Tracklet(1, f, one), Tracklet(2, f, two)], n, rng)
+    return rows, a, b
+
+
+@pytest.mark.parametrize("seed", [5, 6, 7])
+def test_a_swap_at_a_crossing_is_undone(seed: int) -> None:
+    rows, a, b = _crossing(True, np.random.default_rng(seed))
+    out = run_offline(rows, PARAMS, Q)
+    t = out.tracks
+    frames = _frames(t, rows.stamp_ns)
+    assert out.stats.cuts >= 2 and out.stats.crossed == 2
+    # every row within 0.5 m of walker a carries one id, of walker b the other
+    for path in (a, b):
+        near = _err(t, path, frames) < 0.5
+        assert np.unique(t.track_id[near]).size == 1
+    assert np.unique(t.track_id).size == 2
+
+
+@pytest.mark.parametrize("seed", [5, 6, 7])
+def test_a_crossing_without_a_swap_is_left_alone(seed: int) -> None:
+    rows, _, _ = _crossing(False, np.random.default_rng(seed))
+    out = run_offline(rows, PARAMS, Q)
+    assert out.stats.cuts >= 2 and out.stats.crossed == 0
+    assert np.unique(out.tracks.track_id).tolist() == [1, 2]
