@@ -9,6 +9,13 @@ documented alternatives), ``count``, ``detect``, ``foreground``,
     python benchmarks/output_hashes.py > now.json             # hash everything
     python benchmarks/output_hashes.py --check before.json    # exit 1 on any change
     python benchmarks/output_hashes.py --quick                # skip the slow runs
+    python benchmarks/output_hashes.py --causal --check before.json
+
+``--causal`` runs every ``track`` and the ``demo`` with ``--causal`` (the
+causal tracker's output, without the offline stage that is their default
+since this round) and hashes JSON without the keys this round added beside
+the others (``hota``, ``deta``, ``assa``, ``loca``): with it, a check against
+hashes made before the offline stage and HOTA existed must find no change.
 
 ``config.toml`` / ``foreground.toml`` (the effective configuration) and the
 demo's timing files are not hashed: they are the configuration's text and
@@ -39,6 +46,8 @@ SIMULATIONS = (("hall", 30.0, 3), ("lab", 30.0, 12), ("corridor", 30.0, 1), ("cr
 LEGS = ("hall", "corridor", "crowd")
 HASHED = (".csv", ".mcap", ".npz", ".json")
 SKIPPED = ("timings.json",)
+NEW_KEYS = ("hota", "deta", "assa", "loca")
+"""JSON keys added after the base hashes (HOTA): left out of the hashes with ``--causal``."""
 
 
 def _run(args: list[str], cwd: Path) -> None:
@@ -48,7 +57,23 @@ def _run(args: list[str], cwd: Path) -> None:
                          f"{done.stderr.strip().splitlines()[-1:]}")
 
 
-def _digest(path: Path) -> str:
+def _without_new_keys(node: object) -> object:
+    if isinstance(node, dict):
+        return {k: _without_new_keys(v) for k, v in node.items() if k not in NEW_KEYS}
+    if isinstance(node, list):
+        return [_without_new_keys(v) for v in node]
+    return node
+
+
+def _old_json(text: str) -> str:
+    """``text`` (JSON written with indent 2) as it was before the new keys."""
+    end = text[len(text.rstrip("\n")):]
+    return json.dumps(_without_new_keys(json.loads(text)), indent=2) + end
+
+
+def _digest(path: Path, causal: bool = False) -> str:
+    if causal and path.suffix == ".json":
+        return hashlib.sha256(_old_json(path.read_text()).encode()).hexdigest()
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
@@ -99,7 +124,12 @@ def _steps(quick: bool) -> Iterator[tuple[str, list[str]]]:
             yield "real/following", ["track", "following.bag", "--out", "real/following"]
 
 
-def hash_outputs(work: Path, quick: bool, log: bool) -> dict[str, str]:
+def _causal(args: list[str]) -> list[str]:
+    """``args`` of a ``track`` or ``demo`` run with ``--causal``."""
+    return [*args, "--causal"] if args[0] in ("track", "demo") else args
+
+
+def hash_outputs(work: Path, quick: bool, log: bool, causal: bool = False) -> dict[str, str]:
     """Run every step in ``work`` and hash what each wrote."""
     out: dict[str, str] = {}
     zipped = REAL / "person_following_outdoor_1.bag.zip"
@@ -109,16 +139,19 @@ def hash_outputs(work: Path, quick: bool, log: bool) -> dict[str, str]:
             with z.open(member) as src, (work / "following.bag").open("wb") as dst:
                 shutil.copyfileobj(src, dst)
     for target, args in _steps(quick):
+        if causal:
+            args = _causal(args)
         if log:
             print(f"crowdscan {' '.join(args)}", file=sys.stderr)
         if target.endswith(".json"):
             done = subprocess.run([CLI, *args], cwd=work, capture_output=True, text=True,
                                   check=True)
-            out[target] = hashlib.sha256(done.stdout.encode()).hexdigest()
+            text = _old_json(done.stdout) if causal else done.stdout
+            out[target] = hashlib.sha256(text.encode()).hexdigest()
             continue
         _run(args, work)
         for path in _files(work / target):
-            out[str(path.relative_to(work))] = _digest(path)
+            out[str(path.relative_to(work))] = _digest(path, causal)
     return out
 
 
@@ -127,13 +160,15 @@ def main() -> int:
     parser.add_argument("--check", type=Path, help="compare with these hashes; exit 1 on change")
     parser.add_argument("--quick", action="store_true", help="skip the slowest runs")
     parser.add_argument("--keep", type=Path, help="run in this folder and keep the outputs")
+    parser.add_argument("--causal", action="store_true",
+                        help="track and demo with --causal; JSON without the keys added since")
     args = parser.parse_args()
     if args.keep is not None:
         args.keep.mkdir(parents=True, exist_ok=True)
-        hashes = hash_outputs(args.keep, args.quick, True)
+        hashes = hash_outputs(args.keep, args.quick, True, args.causal)
     else:
         with tempfile.TemporaryDirectory(prefix="crowdscan-hashes-") as tmp:
-            hashes = hash_outputs(Path(tmp), args.quick, True)
+            hashes = hash_outputs(Path(tmp), args.quick, True, args.causal)
     if args.check is None:
         print(json.dumps(hashes, indent=1, sort_keys=True))
         return 0

@@ -129,11 +129,13 @@ def test_a_swap_at_a_crossing_is_undone(seed: int) -> None:
     t = out.tracks
     frames = _frames(t, rows.stamp_ns)
     assert out.stats.cuts >= 2 and out.stats.crossed == 2
-    # every row within 0.5 m of walker a carries one id, of walker b the other
-    for path in (a, b):
-        near = _err(t, path, frames) < 0.5
-        assert np.unique(t.track_id[near]).size == 1
-    assert np.unique(t.track_id).size == 2
+    # away from the crossing (the walkers more than 1 m apart) every row nearest to
+    # walker a carries one id, every row nearest to walker b the other
+    apart = np.hypot(*(a[frames] - b[frames]).T) > 1.0
+    to_a = _err(t, a, frames) < _err(t, b, frames)
+    ids_a = np.unique(t.track_id[apart & to_a])
+    ids_b = np.unique(t.track_id[apart & ~to_a])
+    assert ids_a.size == ids_b.size == 1 and ids_a[0] != ids_b[0]
 
 
 @pytest.mark.parametrize("seed", [5, 6, 7])

@@ -49,10 +49,13 @@ class DemoResult:
         out = []
         for r in self.runs:
             m = r.metrics
+            c = r.causal_metrics
+            causal = ("" if c is None else f" (causal: MOTA {pct(c.get('mota'))}, IDF1 "
+                      f"{pct(c.get('idf1'))}, success {pct(c.get('success_ratio'))})")
             out.append(
                 f"{r.preset} ({r.mode}, {r.duration:g} s): {r.people} people "
                 f"(up to {r.peak} at once), {r.frames} frames, MOTA {pct(m.get('mota'))}, "
-                f"IDF1 {pct(m.get('idf1'))}, success {pct(m.get('success_ratio'))}, "
+                f"IDF1 {pct(m.get('idf1'))}, success {pct(m.get('success_ratio'))}{causal}, "
                 f"real-time factor {r.realtime_factor:.1f}×")
         out.append(f"report: {self.report}")
         return out

@@ -132,6 +132,31 @@ def figures(runs: list[RunResult]) -> list[ReportFigure]:
     return figs
 
 
+COMPARED = (("mota", "MOTA"), ("idf1", "IDF1"), ("hota", "HOTA"), ("id_switches", "ID switches"),
+            ("false_positives", "FP"), ("misses", "FN"), ("success_ratio", "[C] success ratio"))
+"""The tracking metrics the report sets side by side for the causal and the offline output."""
+
+
+def comparison_table(runs: list[RunResult]) -> tuple[dict[str, object], list[str]]:
+    """Causal vs offline tracking of every run that has both: metric → values, and the headers."""
+    both = [r for r in runs if r.causal_metrics is not None]
+    headers = [f"{r.preset} {kind}" for r in both for kind in ("causal", "offline")]
+    table: dict[str, object] = {}
+    for key, label in COMPARED:
+        values: list[object] = []
+        for r in both:
+            for m in (r.causal_metrics or {}, r.metrics):
+                v = m.get(key)
+                values.append(math.nan if v is None else v)
+        table[label] = values
+    if both:
+        table["offline stage CPU time"] = [
+            x for r in both for x in ("", f"{r.offline_s:.2f} s "
+                                          f"({100 * r.offline_s / max(r.pipeline_s, 1e-9):.1f} % "
+                                          "of the pipeline)")]
+    return table, headers
+
+
 def report_tables(runs: list[RunResult], wall_s: float
                    ) -> tuple[dict[str, object], dict[str, object], dict[str, object]]:
     """Metrics, run details and timings: one column per run."""
@@ -216,16 +241,23 @@ def write_demo_report(out: Path, runs: list[RunResult], params: DemoParams, t0: 
                                                 dpi=75))
     gif = anim.write_gif(out / "animation.gif")
     metrics, details, timings = report_tables(runs, time.perf_counter() - t0)
+    comparison, comparison_columns = comparison_table(runs)
     config = "\n".join(f"# ---- {r.preset} ({r.mode}) ----\n{r.config_toml}" for r in runs)
     m = main.metrics
+    causal = ""
+    if main.causal_metrics is not None:
+        c = main.causal_metrics
+        causal = (f" (causal tracker alone: MOTA {pct(c.get('mota'))}, IDF1 {pct(c.get('idf1'))}, "
+                  f"success {pct(c.get('success_ratio'))})")
     summary = (f"{main.preset} preset, {main.duration:g} s simulated: {main.people} people "
                f"(up to {main.peak} at once) seen by {len(main.scanners)} scanners, "
                f"{main.frames} frames; MOTA {pct(m.get('mota'))}, IDF1 {pct(m.get('idf1'))}, "
-               f"[C] success ratio {pct(m.get('success_ratio'))}; the pipeline ran at "
+               f"[C] success ratio {pct(m.get('success_ratio'))}{causal}; the pipeline ran at "
                f"{main.realtime_factor:.1f}× real time.")
     report = out / "report.html"
     write_report(report, title=f"crowdscan demo — {main.preset} ({main.mode})",
                  summary=summary, metrics=metrics, figures=figs, animation=gif,
                  timings=timings, config_toml=config, details=details,
-                 columns=[f"{r.preset} ({r.mode})" for r in runs])
+                 columns=[f"{r.preset} ({r.mode})" for r in runs], comparison=comparison,
+                 comparison_columns=comparison_columns)
     return report

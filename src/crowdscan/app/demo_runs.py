@@ -13,7 +13,10 @@ What one run does, in order (every file lands under its folder):
    rows of ``counts.csv`` are [R]'s fused count (``fused_count="fusion"``),
    which the count evaluation judges.  What the figures need of single steps
    (a snapshot frame, the animation's frames, the threshold baseline's counts,
-   a side occupancy model) an observer of that one loop keeps.
+   a side occupancy model) an observer of that one loop keeps.  The offline
+   stage runs after it (:mod:`crowdscan.tracking.offline`, unless
+   ``DemoParams.causal``): ``tracks.csv`` holds its trajectories,
+   ``tracks_causal.csv`` the causal tracker's, both evaluated.
 3. **Evaluate** against the simulator's ground truth
    (:func:`~crowdscan.evaluation.tracking.evaluate_tracking`; in legs mode
    [C]'s detection measures, in bodies mode [R]'s count errors of fuzzy and
@@ -50,7 +53,7 @@ from crowdscan.evaluation.tracking import Hypotheses, evaluate_tracking
 from crowdscan.io.atomic import atomic_write, ensure_dir
 from crowdscan.io.detections import DetectionTable
 from crowdscan.io.groundtruth import GroundTruthTable
-from crowdscan.io.results import CountTable, read_counts_csv, read_tracks_csv
+from crowdscan.io.results import CountTable, TrackTable, read_counts_csv, read_tracks_csv
 from crowdscan.params import check
 from crowdscan.pipeline import Pipeline
 from crowdscan.segmentation.threshold import ThresholdParams, segment_scan_threshold
@@ -98,6 +101,9 @@ class DemoParams:
         (default True, like ``crowdscan track --learn``); False learns it from
         the first ``learn_time`` seconds of the recording, which is blind then
         and takes people standing through that window for background.
+    causal : bool
+        Track causally only, as ``crowdscan track --causal`` (default False:
+        the offline stage runs too, and the report sets the two side by side).
     """
 
     preset: str = "hall"
@@ -109,6 +115,7 @@ class DemoParams:
     every: int = 0
     learn_time: float = 0.0
     learn_from_empty: bool = True
+    causal: bool = False
 
     def __post_init__(self) -> None:
         check(math.isfinite(self.duration) and self.duration > 0,
@@ -153,6 +160,8 @@ class RunResult:
     every: int = 15
     detection_per_frame: list[dict[str, Any]] = field(default_factory=list)
     detection_times: FloatArray = field(default_factory=lambda: np.zeros(0))
+    causal_metrics: dict[str, Any] | None = None
+    offline_s: float = 0.0
 
     @property
     def realtime_factor(self) -> float:
@@ -247,6 +256,8 @@ class _Observer:
 
 def _config(mode: str, params: DemoParams, seed: int) -> Config:
     config = Config().with_pipeline(mode=mode, seed=seed)
+    if params.causal:
+        config = config.with_section("offline", enabled=False)
     if params.learn_time > 0:
         config = config.replace(reference=dataclasses.replace(config.reference,
                                                               learn_time=params.learn_time))
@@ -267,6 +278,7 @@ class _Evaluation:
     """The metrics of one run (``metrics.json``) and the series the figures draw."""
 
     metrics: dict[str, Any]
+    causal: dict[str, Any] | None = None
     detection: dict[str, Any] | None = None
     detection_per_frame: list[dict[str, Any]] = field(default_factory=list)
     detection_times: FloatArray = field(default_factory=lambda: np.zeros(0))
@@ -309,20 +321,28 @@ def _evaluate_counts(ev: _Evaluation, fuzzy: CountTable, seen: _Observer,
 def _evaluate(res_dir: Path, config: Config, seen: _Observer, gt: GroundTruthTable,
               scanners: tuple[Scanner, ...]) -> tuple[_Evaluation, Trajectories]:
     """Evaluate the results folder against the ground truth; write ``metrics.json``."""
-    track_table = read_tracks_csv(res_dir / "tracks.csv")
     gt_eval = gt.select(np.flatnonzero(gt.time >= seen.schedule.eval_start))
-    hyp = Hypotheses(track_table.time, track_table.track_id, track_table.x, track_table.y)
-    ev = _Evaluation(evaluate_tracking(hyp, gt_eval, config.evaluation,
-                                       np.asarray(seen.frame_times)).as_dict())
+    frame_times = np.asarray(seen.frame_times)
+
+    def judge(name: str) -> tuple[dict[str, Any], TrackTable]:
+        table = read_tracks_csv(res_dir / name)
+        hyp = Hypotheses(table.time, table.track_id, table.x, table.y)
+        return evaluate_tracking(hyp, gt_eval, config.evaluation, frame_times).as_dict(), table
+
+    metrics, track_table = judge("tracks.csv")
+    ev = _Evaluation(metrics)
+    if config.offline.enabled:
+        ev.causal = judge("tracks_causal.csv")[0]
     if config.pipeline.mode == "legs":
         _evaluate_detection(ev, seen, gt_eval, scanners)
     else:
         _evaluate_counts(ev, read_counts_csv(res_dir / "counts.csv"), seen, gt)
-    atomic_write(res_dir / "metrics.json",
-                 json.dumps({"tracking": ev.metrics, "detection": ev.detection,
-                             "counting": ev.counting,
-                             "evaluated_from": float(seen.schedule.eval_start)},
-                            indent=2) + "\n")
+    out: dict[str, Any] = {"tracking": ev.metrics, "detection": ev.detection,
+                           "counting": ev.counting,
+                           "evaluated_from": float(seen.schedule.eval_start)}
+    if ev.causal is not None:
+        out["tracking_causal"] = ev.causal
+    atomic_write(res_dir / "metrics.json", json.dumps(out, indent=2) + "\n")
     return ev, trajectories_from_tracks(track_table)
 
 
@@ -351,7 +371,7 @@ def run_preset(preset: str, duration: float, seed: int, folder: Path, params: De
                 scanners_toml=rec_dir / "scanners.toml",
                 learn=rec_dir / "background.mcap" if from_empty else None,
                 detections=sim.mode == "legs", fused_count="fusion", timings=True,
-                observers=[seen])
+                observers=[seen], keep_causal=True)
     if seen.snapshot is None and seen.frame_times:
         raise InputError(f"demo: no frame of the {preset} run after the background's learning "
                          f"time ({learn:g} s) had a detection to show; use a longer duration")
@@ -374,4 +394,5 @@ def run_preset(preset: str, duration: float, seed: int, folder: Path, params: De
         anim_times=seen.anim_times, anim_points=seen.anim_points,
         count_delta=ev.count_delta, counting=ev.counting,
         detection_per_frame=ev.detection_per_frame, every=schedule.every,
-        detection_times=ev.detection_times)
+        detection_times=ev.detection_times, causal_metrics=ev.causal,
+        offline_s=run.offline.seconds if run.offline is not None else 0.0)

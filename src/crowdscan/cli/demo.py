@@ -24,9 +24,12 @@ from crowdscan.cli.base import handle_errors, main
 @click.option("--learn-in-recording", is_flag=True,
               help="Learn the background from the recording's first 10 s (blind then) instead "
                    "of from the simulator's empty-scene background.mcap.")
+@click.option("--causal", is_flag=True,
+              help="Track causally only (as crowdscan track --causal); by default the offline "
+                   "stage runs too and the report sets the two side by side.")
 @handle_errors
 def demo(out_dir: Path, preset: str, duration: float, seed: int, extra_duration: float,
-         learn_in_recording: bool) -> None:
+         learn_in_recording: bool, causal: bool) -> None:
     """Simulate a crowd, track it, evaluate against the ground truth, write a report.
 
     Prints a short summary (people, frames, MOTA, IDF1, real-time factor) and
@@ -36,7 +39,8 @@ def demo(out_dir: Path, preset: str, duration: float, seed: int, extra_duration:
     from crowdscan.cli.base import progress_bar
 
     params = DemoParams(preset=preset, duration=duration, seed=seed,
-                        extra_duration=extra_duration, learn_from_empty=not learn_in_recording)
+                        extra_duration=extra_duration, learn_from_empty=not learn_in_recording,
+                        causal=causal)
     with progress_bar() as progress:
         result = run_demo(out_dir, params, progress)
     for line in result.summary_lines():

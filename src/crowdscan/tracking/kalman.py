@@ -463,6 +463,57 @@ def update_lagged(mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike, l
     return predict(m, P, lag, 0.0)
 
 
+def rts_gain(mean: ArrayLike, cov: ArrayLike, dt: ArrayLike, q: ArrayLike
+             ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The prediction of a filtered Gaussian and the RTS gain back to it.
+
+    Parameters
+    ----------
+    mean : (..., 4) ndarray
+        Filtered mean ``x_{k|k}``.
+    cov : (..., 4, 4) ndarray
+        Filtered covariance ``P_{k|k}``.
+    dt : float or (...,) ndarray
+        Seconds to the next step (>= 0).
+    q : float or (...,) ndarray
+        Acceleration spectral density, m² s⁻³.
+
+    Returns
+    -------
+    pred_mean : (..., 4) ndarray
+        ``x⁻ = A x_{k|k}``.
+    pred_cov : (..., 4, 4) ndarray
+        ``P⁻ = A P_{k|k} Aᵀ + Q``.
+    gain : (..., 4, 4) ndarray
+        ``C = P_{k|k} Aᵀ (P⁻)⁻¹``, from ``P⁻ Cᵀ = A P_{k|k}`` (both symmetric).
+
+    Notes
+    -----
+    It depends on the filtered Gaussian alone, so the gains of a whole
+    sequence are one batched call; :func:`rts_apply` then runs the backward
+    recursion.
+    """
+    m = np.asarray(mean, dtype=np.float64)
+    P = np.asarray(cov, dtype=np.float64)
+    pred_m, pred_P = predict(m, P, dt, q)
+    AP = transition(dt) @ P                                   # A P_{k|k}
+    gain = np.asarray(np.linalg.solve(pred_P, AP), np.float64).swapaxes(-1, -2)  # (P⁻⁻¹ A P)ᵀ
+    return pred_m, pred_P, gain
+
+
+def rts_apply(mean: FloatArray, cov: FloatArray, pred_mean: FloatArray, pred_cov: FloatArray,
+              gain: FloatArray, next_mean: FloatArray, next_cov: FloatArray
+              ) -> tuple[FloatArray, FloatArray]:
+    """One backward RTS step from the next step's smoothed Gaussian (see :func:`rts_step`).
+
+    ``pred_mean, pred_cov, gain`` are :func:`rts_gain` of ``mean, cov``.
+    """
+    out_m = mean + np.einsum("...ij,...j->...i", gain, next_mean - pred_mean)
+    out_P = cov + gain @ (next_cov - pred_cov) @ gain.swapaxes(-1, -2)
+    out_P = 0.5 * (out_P + out_P.swapaxes(-1, -2))
+    return out_m, out_P
+
+
 def rts_step(mean: ArrayLike, cov: ArrayLike, next_mean: ArrayLike, next_cov: ArrayLike,
              dt: ArrayLike, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """One backward step of the Rauch–Tung–Striebel smoother.
@@ -498,22 +549,16 @@ def rts_step(mean: ArrayLike, cov: ArrayLike, next_mean: ArrayLike, next_cov: Ar
         x_{k|N} = x_{k|k} + C (x_{k+1|N} − x⁻)
         P_{k|N} = P_{k|k} + C (P_{k+1|N} − P⁻) Cᵀ
 
-    ``C`` solves ``P⁻ Cᵀ = A P_{k|k}`` (both covariances symmetric); the
-    result is symmetrised.  Step ``k`` needs only the filtered Gaussian of
-    ``k`` and the smoothed one of ``k + 1``, so a time without data (an
-    occlusion) is smoothed by filtering it as a prediction.
+    (:func:`rts_gain`, :func:`rts_apply`; the result is symmetrised).  Step
+    ``k`` needs only the filtered Gaussian of ``k`` and the smoothed one of
+    ``k + 1``, so a time without data (an occlusion) is smoothed by
+    filtering it as a prediction.
     """
     m = np.asarray(mean, dtype=np.float64)
     P = np.asarray(cov, dtype=np.float64)
-    pred_m, pred_P = predict(m, P, dt, q)
-    AP = transition(dt) @ P                                   # A P_{k|k}
-    gain = np.linalg.solve(pred_P, AP).swapaxes(-1, -2)       # C = (P⁻⁻¹ A P)ᵀ
-    diff = np.asarray(next_mean, dtype=np.float64) - pred_m
-    out_m = m + np.einsum("...ij,...j->...i", gain, diff)
-    corr = gain @ (np.asarray(next_cov, dtype=np.float64) - pred_P) @ gain.swapaxes(-1, -2)
-    out_P = P + corr
-    out_P = 0.5 * (out_P + out_P.swapaxes(-1, -2))
-    return out_m, out_P
+    pred_m, pred_P, gain = rts_gain(m, P, dt, q)
+    return rts_apply(m, P, pred_m, pred_P, gain, np.asarray(next_mean, dtype=np.float64),
+                     np.asarray(next_cov, dtype=np.float64))
 
 
 def rts_smooth(mean: ArrayLike, cov: ArrayLike, dt: ArrayLike, q: ArrayLike

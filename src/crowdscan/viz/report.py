@@ -2,9 +2,10 @@
 
 The page needs nothing but itself (no scripts, no web fonts, no network): a
 browser opened on the file offline renders all of it.  Sections, in order: a
-summary line; the metrics table beside the run facts and the animation; the
-figures (each with its caption, two per row on a wide window); per-stage
-timings; the configuration used (TOML, folded).
+summary line; an optional comparison table (e.g. causal vs offline tracking)
+and the metrics table beside the run facts and the animation; the figures
+(each with its caption, two per row on a wide window); per-stage timings;
+the configuration used (TOML, folded).
 """
 
 from __future__ import annotations
@@ -114,7 +115,9 @@ def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
                   figures: Sequence[ReportFigure] = (), animation: bytes | None = None,
                   timings: Mapping[str, object] | None = None, config_toml: str = "",
                   details: Mapping[str, object] | None = None,
-                  columns: Sequence[str] = ("value",)) -> str:
+                  columns: Sequence[str] = ("value",),
+                  comparison: Mapping[str, object] | None = None,
+                  comparison_columns: Sequence[str] = ()) -> str:
     """The report as one HTML string.
 
     Parameters
@@ -139,13 +142,18 @@ def render_report(*, title: str, summary: str, metrics: Mapping[str, object],
         (per column, like ``metrics``).
     columns : sequence of str
         Headers of the value columns of the three tables (default one, "value").
+    comparison : mapping of name → values, optional
+        A table ``#comparison`` above the metrics, with its own
+        ``comparison_columns`` (the demo: each run's causal and offline
+        tracking side by side).
+    comparison_columns : sequence of str
 
     Returns
     -------
     str
     """
     parts = [_head(title, summary), _nav(figures, animation, timings, config_toml)]
-    parts += _tables(metrics, details, animation, columns)
+    parts += _tables(metrics, details, animation, columns, comparison, comparison_columns)
     if figures:
         parts.append('<h2 id="sec-figures">Figures</h2><div class="grid">')
         for f in figures:
@@ -192,10 +200,16 @@ def _nav(figures: Sequence[ReportFigure], animation: bytes | None,
 
 
 def _tables(metrics: Mapping[str, object], details: Mapping[str, object] | None,
-            animation: bytes | None, columns: Sequence[str]) -> list[str]:
-    """The metrics table beside the run facts and the animation."""
-    parts = ['<div class="tables"><div>', '<h2 id="sec-metrics">Metrics</h2>',
-             _table(metrics, ("metric", *columns), "metrics"), "</div>"]
+            animation: bytes | None, columns: Sequence[str],
+            comparison: Mapping[str, object] | None = None,
+            comparison_columns: Sequence[str] = ()) -> list[str]:
+    """The comparison and metrics tables beside the run facts and the animation."""
+    parts = ['<div class="tables"><div>']
+    if comparison:
+        parts += ['<h2 id="sec-comparison">Causal vs offline tracking</h2>',
+                  _table(comparison, ("metric", *comparison_columns), "comparison")]
+    parts += ['<h2 id="sec-metrics">Metrics</h2>',
+              _table(metrics, ("metric", *columns), "metrics"), "</div>"]
     if details or animation:
         parts.append("<div>")
     if details:

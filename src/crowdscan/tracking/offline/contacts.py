@@ -76,8 +76,24 @@ def _no_cuts() -> Cuts:
     return Cuts(*(np.zeros(0, np.int64) for _ in range(4)))
 
 
-def _close_rows(rows: CausalRows, distance: float) -> tuple[IntArray, IntArray, FloatArray]:
-    """Pairs of rows of one frame closer than ``distance``: row indices and distances."""
+@dataclass(frozen=True, eq=False)
+class ClosePairs:
+    """Pairs of rows of one frame (``i < j`` as found) and their distances, metres."""
+
+    i: IntArray
+    j: IntArray
+    distance: FloatArray
+
+    def within(self, distance: float) -> ClosePairs:
+        """The pairs closer than ``distance``."""
+        sel = self.distance <= distance
+        return ClosePairs(self.i[sel], self.j[sel], self.distance[sel])
+
+
+def close_rows(rows: CausalRows, distance: float) -> ClosePairs:
+    """Pairs of rows of one frame closer than ``distance`` (0 or less: none)."""
+    if distance <= 0 or len(rows) < 2:
+        return ClosePairs(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
     order = np.argsort(rows.frame, kind="stable")
     frames = rows.frame[order]
     spacing = 2.0 * distance + 1.0
@@ -97,14 +113,14 @@ def _close_rows(rows: CausalRows, distance: float) -> tuple[IntArray, IntArray, 
         out_i.append(idx[pairs[:, 0]])
         out_j.append(idx[pairs[:, 1]])
     if not out_i:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+        return ClosePairs(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
     i, j = np.concatenate(out_i), np.concatenate(out_j)
     d = np.hypot(*(rows.mean[i, :2] - rows.mean[j, :2]).T)
-    return i.astype(np.int64), j.astype(np.int64), d
+    return ClosePairs(i.astype(np.int64), j.astype(np.int64), d)
 
 
-def find_contacts(rows: CausalRows, clock: FloatArray, distance: float, bridge: float,
-                  max_contact: float) -> Cuts:
+def find_contacts(rows: CausalRows, clock: FloatArray, pairs: ClosePairs, distance: float,
+                  bridge: float, max_contact: float) -> Cuts:
     """The cuts at contacts (see the module docstring): two per contact.
 
     Parameters
@@ -112,6 +128,8 @@ def find_contacts(rows: CausalRows, clock: FloatArray, distance: float, bridge: 
     rows : CausalRows
     clock : (F,) ndarray
         Each frame's time, seconds (:func:`~.rows.frame_clock`).
+    pairs : ClosePairs
+        Rows of one frame at least this close (:func:`close_rows`).
     distance : float
         Contact distance, metres (0 = no contacts).
     bridge : float
@@ -121,7 +139,8 @@ def find_contacts(rows: CausalRows, clock: FloatArray, distance: float, bridge: 
     """
     if distance <= 0 or len(rows) < 2:
         return _no_cuts()
-    i, j, d = _close_rows(rows, distance)
+    close = pairs.within(distance)
+    i, j, d = close.i, close.j, close.distance
     a, b = rows.track_id[i], rows.track_id[j]
     lo, hi = np.minimum(a, b), np.maximum(a, b)
     frame = rows.frame[i]
@@ -148,8 +167,8 @@ def find_contacts(rows: CausalRows, clock: FloatArray, distance: float, bridge: 
                 np.tile(f1, 2), np.tile(f2, 2))
 
 
-def find_handovers(rows: CausalRows, clock: FloatArray, epoch: IntArray, distance: float,
-                   window: float) -> Cuts:
+def find_handovers(rows: CausalRows, clock: FloatArray, epoch: IntArray, pairs: ClosePairs,
+                   distance: float, window: float) -> Cuts:
     """The cuts at handovers: a track going on, where another starts or ends near it.
 
     Starts in an epoch's first frame and ends in its last hand nothing over.
@@ -170,7 +189,8 @@ def find_handovers(rows: CausalRows, clock: FloatArray, epoch: IntArray, distanc
     inner = np.ones(len(rows), bool)       # rows with rows of their track before and after
     inner[first_row] = False
     inner[last_row] = False
-    i, j, _ = _close_rows(rows, distance)
+    close = pairs.within(distance)
+    i, j = close.i, close.j
     event = birth | death
     # a pair (event row, row of a track that goes on through that frame)
     on = np.concatenate([j[event[i] & inner[j]], i[event[j] & inner[i]]])

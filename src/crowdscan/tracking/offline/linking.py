@@ -141,7 +141,7 @@ def _pairs(spans: Spans, max_gap: float) -> tuple[IntArray, IntArray]:
     return i[ok], j[ok]
 
 
-def links(end: States, start: States, spans: Spans, continuation: IntArray,
+def links(end: States, start: States, spans: Spans, continuation: IntArray, q: float,
           params: OfflineParams) -> Candidates:
     """Every candidate link between pieces (see the module docstring).
 
@@ -153,6 +153,8 @@ def links(end: States, start: States, spans: Spans, continuation: IntArray,
         Each piece's first and last frame and time.
     continuation : (K,) ndarray of int
         Pieces ``p`` whose causal track goes on in ``p + 1`` (cut at a contact).
+    q : float
+        The motion model's acceleration spectral density, m² s⁻³ (the filter's).
     params : OfflineParams
     """
     i, j = _pairs(spans, params.max_gap)
@@ -164,7 +166,7 @@ def links(end: States, start: States, spans: Spans, continuation: IntArray,
     i = np.concatenate([i[same_epoch & not_own], continuation])
     j = np.concatenate([j[same_epoch & not_own], continuation + 1])
     own = np.arange(i.size) >= i.size - continuation.size
-    llr, d2 = log_ratio(end, start, i, j, params.link_q, params)
+    llr, d2 = log_ratio(end, start, i, j, q, params)
     cost = np.where(own, np.minimum(-llr, 0.0) - params.keep_bonus, -llr)
     take = own | ((d2 <= params.gate) & (llr > 0))
     return Candidates(end.piece[i[take]], start.piece[j[take]], cost[take])

@@ -18,6 +18,12 @@ class OfflineParams:
         Run the stage: ``crowdscan track`` writes its stitched, smoothed
         trajectories (default True; ``--causal`` = False, the causal
         tracker's rows as they were reported).
+    trim_coast : bool
+        Drop each tracklet's last rows that the filter only predicted, no
+        measurement after them (default True): the causal tracker reports a
+        track for ``report_coast`` after it lost its person, and offline
+        nothing confirms them — three in four of those rows are off the
+        person.
     max_gap : float
         Longest time from a tracklet's end to the start of another that it
         may be linked to, seconds (default 3.0).
@@ -31,10 +37,6 @@ class OfflineParams:
         must beat.
     speed_sigma : float
         Spread of such a person's velocity, m/s (default 1.0).
-    link_q : float
-        Acceleration spectral density of the motion model across a link,
-        m² s⁻³ (default 0.5): across a gap people start, stop and turn
-        more than the filter's steady ``q`` allows between measurements.
     gap_cost : float
         Log-likelihood a link loses per second of its gap (default 0.5): an
         occlusion is the less likely the longer it lasts.
@@ -58,17 +60,17 @@ class OfflineParams:
         it, seconds (default 0.5).
     keep_bonus : float
         Log-likelihood by which the causal tracker's own continuation across
-        a contact is preferred to crossing over (default 3.0): it decided
+        a contact is preferred to crossing over (default 1.0): it decided
         with every measurement, the relink only from the motion on either
         side.
     """
 
     enabled: bool = True
+    trim_coast: bool = True
     max_gap: float = 3.0
     gate: float = 16.0
     new_density: float = 0.02
     speed_sigma: float = 1.0
-    link_q: float = 0.5
     gap_cost: float = 0.5
     max_fill: float = 3.0
     contact_distance: float = 0.5
@@ -76,10 +78,10 @@ class OfflineParams:
     max_contact: float = 3.0
     handover_distance: float = 1.0
     handover_window: float = 0.5
-    keep_bonus: float = 3.0
+    keep_bonus: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("max_gap", "gate", "new_density", "speed_sigma", "link_q"):
+        for name in ("max_gap", "gate", "new_density", "speed_sigma"):
             value = getattr(self, name)
             check(math.isfinite(value) and value > 0, f"{name} = {value} must be > 0")
         for name in ("gap_cost", "max_fill", "contact_distance", "bridge", "max_contact",

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from crowdscan.types import NS_PER_S, FloatArray, IntArray, TrackEstimate
+from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray, TrackEstimate
 
 _IU = np.triu_indices(4)
 _FULL = np.zeros((4, 4), np.int64)
@@ -88,6 +88,11 @@ class CausalRows:
                           np.asarray(mean, np.float64).reshape(-1, 4)[order],
                           packed.reshape(-1, 10)[order],
                           np.asarray(existence, np.float64)[order])
+
+    def select(self, keep: BoolArray) -> CausalRows:
+        """The rows ``keep`` (the frames stay)."""
+        return CausalRows(self.stamp_ns, self.frame[keep], self.track_id[keep], self.mean[keep],
+                          self.cov[keep], self.existence[keep])
 
     def track_starts(self) -> IntArray:
         """(T + 1,) the first row of each track id, and ``N``."""
@@ -193,3 +198,50 @@ def frame_clock(stamp_ns: IntArray, backward_tolerance: float) -> tuple[FloatArr
         clock[k] = (now - first) / NS_PER_S
         epoch[k] = e
     return clock, epoch
+
+
+def supported(rows: CausalRows, time: FloatArray) -> BoolArray:
+    """Which rows the causal filter updated (measured), not only predicted.
+
+    A prediction only grows the covariance (``P = A P' Aᵀ + Q``, ``Q`` ⪰ 0),
+    an update shrinks it: a row is supported when its position variance
+    (the trace of the 2 × 2 block) is below the noise-free prediction of
+    the row before, ``tr(A P' Aᵀ)``.  A track's first row counts as
+    supported.  Exact for any process noise and for the tracker's lead
+    (moving the state back along the velocity commutes with ``A``).
+
+    Parameters
+    ----------
+    rows : CausalRows
+    time : (N,) ndarray
+        Each row's time, seconds.
+    """
+    n = len(rows)
+    out = np.ones(n, bool)
+    if n < 2:
+        return out
+    same = rows.track_id[1:] == rows.track_id[:-1]
+    dt = np.maximum(time[1:] - time[:-1], 0.0)
+    prev, cur = rows.cov[:-1].astype(np.float64), rows.cov[1:].astype(np.float64)
+    # packed order (upper triangle, row-major): 0 P00, 2 P02, 4 P11, 6 P13, 7 P22, 9 P33
+    predicted = (prev[:, 0] + prev[:, 4] + 2.0 * dt * (prev[:, 2] + prev[:, 6])
+                 + dt * dt * (prev[:, 7] + prev[:, 9]))
+    out[1:] = ~same | (cur[:, 0] + cur[:, 4] < predicted)
+    return out
+
+
+def trailing_coast(rows: CausalRows, time: FloatArray) -> BoolArray:
+    """The rows after each track's last supported one (:func:`supported`).
+
+    A track that loses its person is still reported for a while (the
+    tracker's ``report_coast``), predicted: no later data confirms it, and
+    most of those rows are off the person.
+    """
+    n = len(rows)
+    if not n:
+        return np.zeros(0, bool)
+    bounds = rows.track_starts()
+    index = np.where(supported(rows, time), np.arange(n), -1)
+    last = np.maximum.reduceat(index, bounds[:-1])
+    out: BoolArray = np.arange(n) > np.repeat(last, np.diff(bounds))
+    return out

@@ -27,6 +27,9 @@ from crowdscan.tracking import kalman
 from crowdscan.tracking.offline.rows import Packed, unpack_cov
 from crowdscan.types import FloatArray, IntArray
 
+# backward steps whose gains are computed in one batch (bounds the memory of a block)
+_BLOCK_ROWS = 65_536
+
 
 def smooth_segments(mean: FloatArray, cov: Packed, time: FloatArray, bounds: IntArray,
                     q: float, want_cov: IntArray) -> tuple[FloatArray, FloatArray]:
@@ -52,6 +55,14 @@ def smooth_segments(mean: FloatArray, cov: Packed, time: FloatArray, bounds: Int
     mean : (N, 4) ndarray
     cov : (W, 4, 4) ndarray
         In the order of ``want_cov``.
+
+    Notes
+    -----
+    The gains depend on the filtered Gaussians alone
+    (:func:`~crowdscan.tracking.kalman.rts_gain`): they are computed for a
+    block of backward steps at once, and each step is then a few array
+    operations on the segments still active
+    (:func:`~crowdscan.tracking.kalman.rts_apply`).
     """
     n = mean.shape[0]
     out_m = np.array(mean, dtype=np.float64)
@@ -68,15 +79,27 @@ def smooth_segments(mean: FloatArray, cov: Packed, time: FloatArray, bounds: Int
     cur_P = unpack_cov(cov[last])
     _keep(out_P, slot[last], cur_P)
     # active at step s: the segments longer than s, a prefix of the length order
-    active = np.searchsorted(-desc, -np.arange(int(desc[0])), side="left")
-    for s in range(1, int(desc[0])):
-        k = int(active[s])
-        rows = last[:k] - s
+    active = np.searchsorted(-desc, -np.arange(int(desc[0]) + 1), side="left")
+    s = 1
+    while s < int(desc[0]):
+        # a block of steps s … e − 1 with about _BLOCK_ROWS rows in all
+        e = int(np.searchsorted(np.cumsum(active[s:]), _BLOCK_ROWS)) + s + 1
+        e = min(max(e, s + 1), int(desc[0]))
+        counts = active[s:e]
+        rows = np.concatenate([last[:k] - step for step, k in zip(range(s, e), counts.tolist(),
+                                                                  strict=True)])
         dt = np.maximum(time[rows + 1] - time[rows], 0.0)
-        m, P = kalman.rts_step(mean[rows], unpack_cov(cov[rows]), cur_m[:k], cur_P[:k], dt, q)
-        out_m[rows] = m
-        cur_m[:k], cur_P[:k] = m, P
-        _keep(out_P, slot[rows], P)
+        fm, fP = mean[rows], unpack_cov(cov[rows])
+        pm, pP, gain = kalman.rts_gain(fm, fP, dt, q)
+        at = 0
+        for k in counts.tolist():
+            b = slice(at, at + k)
+            m, P = kalman.rts_apply(fm[b], fP[b], pm[b], pP[b], gain[b], cur_m[:k], cur_P[:k])
+            cur_m[:k], cur_P[:k] = m, P
+            out_m[rows[b]] = m
+            _keep(out_P, slot[rows[b]], P)
+            at += k
+        s = e
     return out_m, out_P
 
 

@@ -3,6 +3,8 @@
 1. The causal run's rows (:class:`~.rows.CausalRows`) are grouped into
    *tracklets*, one per causal track id, on the tracker's clock
    (:func:`~.rows.frame_clock`).
+   A tracklet's last rows without any measurement (the tracker reports a
+   track for ``report_coast`` after its last support) are dropped.
 2. Tracklets in short contact are cut at their closest approach
    (:mod:`.contacts`): the *pieces*.
 3. Every piece is smoothed (:func:`~.smoothing.smooth_segments`, RTS over
@@ -32,6 +34,7 @@ import numpy as np
 from crowdscan.io.results import TrackTable
 from crowdscan.tracking.offline.contacts import (
     Cuts,
+    close_rows,
     cut_bounds,
     find_contacts,
     find_handovers,
@@ -39,7 +42,7 @@ from crowdscan.tracking.offline.contacts import (
 )
 from crowdscan.tracking.offline.linking import Spans, States, assign, links
 from crowdscan.tracking.offline.params import OfflineParams
-from crowdscan.tracking.offline.rows import CausalRows, frame_clock, unpack_cov
+from crowdscan.tracking.offline.rows import CausalRows, frame_clock, trailing_coast, unpack_cov
 from crowdscan.tracking.offline.smoothing import gap_rows, smooth_segments
 from crowdscan.types import FloatArray, IntArray
 
@@ -64,6 +67,8 @@ class OfflineStats:
         Identities written.
     interpolated : int
         Rows filled in.
+    trimmed : int
+        Rows dropped: the predictions that ended a track (``trim_coast``).
     seconds : float
         CPU seconds of the stage.
     """
@@ -75,6 +80,7 @@ class OfflineStats:
     crossed: int
     people: int
     interpolated: int
+    trimmed: int
     seconds: float
 
 
@@ -166,8 +172,8 @@ def _states(rows: CausalRows, pieces: _Pieces, piece: IntArray, row: IntArray,
 
 
 def _links(rows: CausalRows, pieces: _Pieces, link_rows: tuple[IntArray, IntArray],
-           smoothed: FloatArray, cov_at: FloatArray, want: IntArray, params: OfflineParams
-           ) -> IntArray:
+           smoothed: FloatArray, cov_at: FloatArray, want: IntArray, q: float,
+           params: OfflineParams) -> IntArray:
     """Every piece's successor, or −1 (:mod:`.linking`)."""
     end_row, start_row = link_rows
     n = end_row.size
@@ -180,7 +186,7 @@ def _links(rows: CausalRows, pieces: _Pieces, link_rows: tuple[IntArray, IntArra
     # the causal continuation across a cut: the next piece of the same track
     cont = np.flatnonzero(track[:-1] == track[1:])
     spans = Spans(pieces.first_frame, pieces.last_frame, pieces.first_time, pieces.last_time)
-    candidates = links(ends, starts, spans, cont, params)
+    candidates = links(ends, starts, spans, cont, q, params)
     return assign(n, candidates)
 
 
@@ -265,16 +271,22 @@ def run_offline(rows: CausalRows, params: OfflineParams, q: float,
     """
     t0 = process_time()
     clock, epoch = frame_clock(rows.stamp_ns, backward_tolerance)
+    coast = trailing_coast(rows, clock[rows.frame])
+    if params.trim_coast and coast.any():
+        rows = rows.select(~coast)
+    close = close_rows(rows, max(params.contact_distance, params.handover_distance))
     cuts = Cuts.concat([
-        find_contacts(rows, clock, params.contact_distance, params.bridge, params.max_contact),
-        find_handovers(rows, clock, epoch, params.handover_distance, params.handover_window)])
+        find_contacts(rows, clock, close, params.contact_distance, params.bridge,
+                      params.max_contact),
+        find_handovers(rows, clock, epoch, close, params.handover_distance,
+                       params.handover_window)])
     pieces = _pieces(rows, cuts, clock, epoch)
     link_rows = _link_rows(rows, cuts, pieces)
     inner = np.flatnonzero((pieces.piece[:-1] == pieces.piece[1:])
                            & (rows.frame[1:] - rows.frame[:-1] > 1)) + 1
     want = np.unique(np.concatenate([pieces.first, inner, link_rows[1]]))
     smoothed, cov_at = smooth_segments(rows.mean, rows.cov, pieces.time, pieces.bounds, q, want)
-    succ = _links(rows, pieces, link_rows, smoothed, cov_at, want, params)
+    succ = _links(rows, pieces, link_rows, smoothed, cov_at, want, q, params)
     ids = _chain_ids(rows, pieces, succ)
     table, count, filled = _assemble(rows, pieces, ids, smoothed, cov_at, want,
                              _gaps(rows, pieces, succ, params.max_fill), q)
@@ -288,6 +300,6 @@ def run_offline(rows: CausalRows, params: OfflineParams, q: float,
         pieces=int(succ.size), links=int(np.count_nonzero(natural)),
         crossed=int(np.count_nonzero(linked & ~same & ~natural)),
         people=int(np.unique(ids).size),
-        interpolated=filled,
+        interpolated=filled, trimmed=int(np.count_nonzero(coast)) if params.trim_coast else 0,
         seconds=process_time() - t0)
     return OfflineResult(table, count, stats)
