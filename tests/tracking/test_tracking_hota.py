@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from crowdscan.evaluation.hota import ALPHAS, HotaInput, hota, similarity
-from crowdscan.evaluation.tracking import Hypotheses, evaluate_tracking
+from crowdscan.evaluation.tracking import (
+    EvaluationParams,
+    Hypotheses,
+    evaluate_tracking,
+    split_visits,
+)
 from crowdscan.io.groundtruth import GroundTruthTable
 
 
@@ -130,3 +135,29 @@ def test_evaluate_tracking_reports_hota() -> None:
     assert m.hota == pytest.approx(math.sqrt(0.75) * 15 / 19)
     d = m.as_dict()
     assert list(d)[-4:] == ["hota", "deta", "assa", "loca"]
+
+
+def test_visits_split_a_person_who_leaves_and_comes_back() -> None:
+    # person 1 present 0–1 s and 3–4 s, person 2 throughout; one track per visit of
+    # person 1: with visits counted, nothing is lost; without, person 1 has two ids
+    t = np.round(np.arange(0.0, 4.05, 0.1), 3)
+    rows_t, rows_p = [], []
+    for tt in t:
+        for pid in (1, 2):
+            if pid == 2 or tt <= 1.0 + 1e-9 or tt >= 3.0 - 1e-9:
+                rows_t.append(tt)
+                rows_p.append(pid)
+    tt, pid = np.array(rows_t), np.array(rows_p)
+    x = np.where(pid == 1, 0.0, 5.0)
+    n = tt.size
+    gt = GroundTruthTable(tt, pid, x, np.zeros(n), np.zeros(n), np.zeros(n),
+                          np.zeros(n, np.int64), np.zeros((n, 0), np.int64), ())
+    tid = np.where(pid == 2, 9, np.where(tt < 2.0, 1, 2))
+    hyp = Hypotheses(tt, tid, x, np.zeros(n))
+    whole = evaluate_tracking(hyp, gt)
+    visits = evaluate_tracking(hyp, gt, EvaluationParams(visit_gap=1.0))
+    assert whole.trajectories == 2 and whole.id_switches == 1 and whole.idf1 < 1.0
+    assert visits.trajectories == 3 and visits.id_switches == 0
+    assert visits.idf1 == pytest.approx(1.0) and visits.hota == pytest.approx(1.0)
+    assert split_visits(gt, 0.0) is gt
+    assert np.unique(split_visits(gt, 1.0).person_id).tolist() == [1, 2, 3]

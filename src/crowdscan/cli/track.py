@@ -85,11 +85,15 @@ def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | No
 @click.option("--start", type=float, default=0.0, show_default=True,
               help="Ignore ground truth earlier than this many seconds after its first "
                    "time (e.g. a background learning window).")
+@click.option("--visit-gap", type=float, default=None,
+              help="A person absent from GT for longer than this many seconds comes back as a "
+                   "new identity (one identity per visit) [default: [evaluation] visit_gap, "
+                   "else 0 = never].")
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
 @click.option("--config", type=click.Path(path_type=Path), default=None,
               help="Configuration TOML: its [evaluation] table (e.g. the run's config.toml).")
 def evaluate(tracks: Path, gt: Path, max_dist: float | None, counts: Path | None, start: float,
-             as_json: bool, config: Path | None) -> None:
+             visit_gap: float | None, as_json: bool, config: Path | None) -> None:
     """Compare TRACKS (tracks.csv) with GT (gt.csv): CLEAR-MOT, IDF1, HOTA, [C] success."""
     from crowdscan.app.evaluation import evaluate as run_evaluate
     from crowdscan.cli.base import load_config
@@ -97,6 +101,8 @@ def evaluate(tracks: Path, gt: Path, max_dist: float | None, counts: Path | None
     cfg = load_config(config)
     if max_dist is not None:
         cfg = cfg.with_section("evaluation", max_dist=max_dist)
+    if visit_gap is not None:
+        cfg = cfg.with_section("evaluation", visit_gap=visit_gap)
     m = run_evaluate(cfg, tracks, gt, counts=counts, start=start)
     d = m.as_dict()
     if as_json:

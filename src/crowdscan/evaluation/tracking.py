@@ -63,6 +63,7 @@ A trajectory counts once per class it shows (and fails if it shows any).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections.abc import Mapping
@@ -99,6 +100,11 @@ class EvaluationParams:
         the person leaves) without a failure, seconds (default 2.0).
     fast_speed : float
         Speed above which a lost track is "too fast", m/s (default 1.8).
+    visit_gap : float
+        A person absent from the ground truth for longer than this comes
+        back as a new identity, seconds (default 0 = never): one identity
+        per person per *visit*, which is all a tracker can keep without
+        recognising people.
     """
 
     max_dist: float = 0.5
@@ -106,11 +112,12 @@ class EvaluationParams:
     min_gap: float = 0.5
     acquire_time: float = 2.0
     fast_speed: float = 1.8
+    visit_gap: float = 0.0
 
     def __post_init__(self) -> None:
         check(math.isfinite(self.max_dist) and self.max_dist > 0,
               f"max_dist = {self.max_dist} must be > 0")
-        for name in ("time_tolerance", "min_gap", "acquire_time", "fast_speed"):
+        for name in ("time_tolerance", "min_gap", "acquire_time", "fast_speed", "visit_gap"):
             value = getattr(self, name)
             check(math.isfinite(value) and value >= 0, f"{name} = {value} must be >= 0")
 
@@ -193,6 +200,24 @@ def _nearest(sorted_times: FloatArray, query: FloatArray) -> tuple[IntArray, Flo
     return idx.astype(np.int64), np.abs(query - sorted_times[idx])
 
 
+def split_visits(gt: GroundTruthTable, gap: float) -> GroundTruthTable:
+    """The ground truth with each person's visits as identities of their own.
+
+    A visit ends when the person is absent for more than ``gap`` seconds;
+    the identities are numbered 1, 2, … in the order of (person, first time).
+    ``gap <= 0`` returns ``gt`` itself.
+    """
+    if gap <= 0 or not len(gt):
+        return gt
+    order = np.lexsort((gt.time, gt.person_id))
+    pid, t = gt.person_id[order], gt.time[order]
+    new = np.ones(pid.size, bool)
+    new[1:] = (pid[1:] != pid[:-1]) | (t[1:] - t[:-1] > gap)
+    visit = np.empty(pid.size, np.int64)
+    visit[order] = np.cumsum(new)
+    return dataclasses.replace(gt, person_id=visit)
+
+
 def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
                       params: EvaluationParams | None = None,
                       frame_times: FloatArray | None = None) -> TrackingMetrics:
@@ -222,6 +247,7 @@ def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
     p = params or EvaluationParams()
     if len(gt) == 0:
         raise InputError("ground truth: no rows")
+    gt = split_visits(gt, p.visit_gap)
     gt_times, gt_inverse = np.unique(gt.time, return_inverse=True)
     out_times = np.unique(hyp.time if frame_times is None
                           else np.asarray(frame_times, dtype=np.float64))
