@@ -143,7 +143,7 @@ def test_observers_see_every_step_and_options_add_files(recs: dict[str, Path],
               learn=lab / "background.mcap", detections=True, fused_count="fusion",
               timings=True, observers=[observe],
               progress=lambda stage, done, total: stages.add(stage))
-    assert stages == {"track"} and s.frames == len(seen) > 0 and s.mode == "bodies"
+    assert stages == {"track", "offline"} and s.frames == len(seen) > 0 and s.mode == "bodies"
     assert {p.name for p in (tmp_path / "t").iterdir()} == {
         "tracks.csv", "counts.csv", "config.toml", "detections.csv", "timings.json"}
     assert set(json.loads((tmp_path / "t" / "timings.json").read_text())) >= {

@@ -80,8 +80,9 @@ class CausalRows:
     def build(stamp_ns: IntArray, frame: IntArray, track_id: IntArray, mean: FloatArray,
               cov: FloatArray | Packed, existence: FloatArray) -> CausalRows:
         """Rows in any order → sorted by ``(track_id, frame)``; ``cov`` (N, 4, 4) or packed."""
-        c = np.asarray(cov, np.float64)
-        packed: Packed = pack_cov(c) if c.ndim == 3 else c.astype(np.float32)
+        c = np.asarray(cov)
+        packed: Packed = (pack_cov(c.astype(np.float64)) if c.ndim == 3
+                          else c.astype(np.float32, copy=False))
         order = np.lexsort((frame, track_id))
         return CausalRows(np.asarray(stamp_ns, np.int64), np.asarray(frame, np.int64)[order],
                           np.asarray(track_id, np.int64)[order],
@@ -111,16 +112,17 @@ class TrackletCollector:
 
     Call :meth:`add` once per frame, in processing order, with what the
     tracker reported (an observer of :func:`crowdscan.app.track` does it);
-    :meth:`rows` gives them grouped by track.  Per-frame arrays are merged
-    into blocks every :attr:`BLOCK` frames, so a long run keeps a few
-    hundred arrays, not one per frame.
+    :meth:`rows` gives them grouped by track.  A frame costs one pass over
+    its estimates (their arrays are kept as they are); every :attr:`BLOCK`
+    frames they are stacked into arrays and the covariances packed.
     """
 
     BLOCK = 2048
 
     def __init__(self) -> None:
         self._stamps: list[int] = []
-        self._parts: list[_Part] = []
+        self._frames: list[tuple[int, int]] = []      # (frame, rows) of the pending frames
+        self._pending: list[tuple[int, FloatArray, FloatArray, float]] = []
         self._blocks: list[_Part] = []
 
     @property
@@ -134,24 +136,30 @@ class TrackletCollector:
         self._stamps.append(int(stamp_ns))
         if not tracks:
             return
-        n = len(tracks)
-        ids = np.fromiter((t.id for t in tracks), np.int64, n)
-        mean = np.array([t.state for t in tracks], np.float64).reshape(n, 4)
-        cov = pack_cov(np.array([t.cov for t in tracks], np.float64).reshape(n, 4, 4))
-        ex = np.fromiter((t.existence for t in tracks), np.float64, n)
-        self._parts.append((np.full(n, k, np.int64), ids, mean, cov, ex))
-        if len(self._parts) >= self.BLOCK:
+        self._frames.append((k, len(tracks)))
+        self._pending += [(t.id, t.state, t.cov, t.existence) for t in tracks]
+        if len(self._frames) >= self.BLOCK:
             self._merge()
 
     def _merge(self) -> None:
-        if self._parts:
-            self._blocks.append(_concat(self._parts))
-            self._parts = []
+        if not self._pending:
+            return
+        ids, states, covs, ex = zip(*self._pending, strict=True)
+        frame = np.repeat(np.array([f for f, _ in self._frames], np.int64),
+                          [n for _, n in self._frames])
+        n = frame.size
+        self._blocks.append((frame, np.array(ids, np.int64),
+                             np.concatenate(states).reshape(n, 4),
+                             pack_cov(np.concatenate(covs).reshape(n, 4, 4)),
+                             np.array(ex, np.float64)))
+        self._frames, self._pending = [], []
 
     def rows(self) -> CausalRows:
         """Every row so far, grouped by track id (see :class:`CausalRows`)."""
         self._merge()
-        frame, ids, mean, cov, ex = _concat(self._blocks)
+        # one block from here on (the per-block arrays go: one copy less at the peak)
+        self._blocks = [_concat(self._blocks)]
+        frame, ids, mean, cov, ex = self._blocks[0]
         return CausalRows.build(np.array(self._stamps, np.int64), frame, ids, mean, cov, ex)
 
 
