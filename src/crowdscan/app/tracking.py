@@ -47,7 +47,7 @@ from crowdscan.io.results import (
 )
 from crowdscan.io.rosbag import open_recording
 from crowdscan.pipeline import Pipeline
-from crowdscan.tracking.offline import OfflineResult, OfflineStats, TrackletCollector, run_offline
+from crowdscan.tracking.offline import OfflineStats, TrackletCollector, run_offline
 from crowdscan.types import Detections, Scanner, StepResult
 
 StepObserver = Callable[[Pipeline, StepResult], None]
@@ -124,24 +124,28 @@ class _CountRows:
 class _Results:
     """The files of one run, written frame by frame (causal) or at the end; complete or absent."""
 
-    def __init__(self, out_dir: Path, files: contextlib.ExitStack, *, bodies: bool,
-                 detections: bool, fused_count: FusedCount, offline: bool,
-                 keep_causal: bool) -> None:
+    def __init__(self, out_dir: Path, files: contextlib.ExitStack, config: Config, *,
+                 detections: bool, fused_count: FusedCount, keep_causal: bool) -> None:
         self.out_dir = out_dir
+        self.config = config
+        offline = config.offline.enabled
         causal_name = "tracks_causal.csv" if offline else "tracks.csv"
         self.tracks = (files.enter_context(TracksWriter(out_dir / causal_name))
                        if keep_causal or not offline else None)
         self.counts: CountsWriter | _CountRows = (
             _CountRows() if offline else files.enter_context(CountsWriter(out_dir / "counts.csv")))
-        self.bodies = bodies
+        self.bodies = config.pipeline.mode == "bodies"
         self.fused_count = fused_count
         self.detections: list[Detections] | None = [] if detections else None
         self.ids: set[int] = set()
+        self.collector = TrackletCollector() if offline else None
 
     def write(self, pipe: Pipeline, res: StepResult) -> None:
         stamp = res.frame.stamp_ns
         if self.tracks is not None:
             self.tracks.write_estimates(stamp, res.tracks)
+        if self.collector is not None:
+            self.collector.add(stamp, res.tracks)
         self.ids.update(t.id for t in res.tracks)
         if self.detections is not None:
             self.detections.append(res.detections)
@@ -156,12 +160,20 @@ class _Results:
         if self.bodies:
             self._scan_counts(pipe, res)
 
-    def write_offline(self, result: OfflineResult) -> None:
-        """The offline stage's ``tracks.csv`` and ``counts.csv`` (its people per frame)."""
+    def finish(self, progress: Progress | None) -> OfflineStats | None:
+        """After the last frame: the offline stage, its ``tracks.csv`` and ``counts.csv``."""
+        if self.collector is None:
+            return None
         assert isinstance(self.counts, _CountRows)
+        tell(progress, "offline", 0, 0)
+        motion = self.config.tracker.motion
+        result = run_offline(self.collector.rows(), self.config.offline, motion.q,
+                             motion.backward_tolerance)
         write_tracks_csv(self.out_dir / "tracks.csv", result.tracks, interpolated=True)
+        # the fused rows count the offline stage's people in each frame
         write_counts_csv(self.out_dir / "counts.csv",
                          self.counts.table(result.frame_count.tolist()))
+        return result.stats
 
     def _scan_counts(self, pipe: Pipeline, res: StepResult) -> None:
         """Each scan's people count ([R] §5.4), stamped with the scan's own time."""
@@ -231,9 +243,7 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
     observers : sequence of callables
         ``observer(pipeline, result)`` after every step, in order.
     keep_causal : bool
-        With the offline stage on, also write the causal tracker's rows as
-        ``tracks_causal.csv`` (the seven-column ``tracks.csv`` of
-        ``--causal``).
+        With the offline stage, also write the causal rows as ``tracks_causal.csv``.
     progress : callable, optional
         ``progress("track", scans done, scans in the recording)``.
 
@@ -255,38 +265,26 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
         pipe = Pipeline.from_config(config, rec.scanners)
         if learn is not None:
             learn_from_recording(pipe.background, learn, rec.scanners)
-        offline = config.offline.enabled
-        results = _Results(out_dir, files, bodies=config.pipeline.mode == "bodies",
-                           detections=detections, fused_count=fused_count, offline=offline,
-                           keep_causal=keep_causal)
-        collector = TrackletCollector()
-        steps = [*observers, lambda _, res: collector.add(res.frame.stamp_ns, res.tracks)] \
-            if offline else list(observers)
+        results = _Results(out_dir, files, config, detections=detections,
+                           fused_count=fused_count, keep_causal=keep_causal)
         total, done = sum(rec.counts.values()), 0
         for frame in rec.frames():
             t0 = time.perf_counter()
             res = pipe.step(frame)
             clock.add(res, time.perf_counter() - t0)
             results.write(pipe, res)
-            for observe in steps:
+            for observe in observers:
                 observe(pipe, res)
             done += len(frame.scans)
             tell(progress, "track", done, total)
-        stitched = None
-        if offline:
-            tell(progress, "offline", 0, 0)
-            motion = config.tracker.motion
-            stitched = run_offline(collector.rows(), config.offline, motion.q,
-                                   motion.backward_tolerance)
-            results.write_offline(stitched)
+        stats = results.finish(progress)
         if results.detections is not None:
             write_detections_csv(out_dir / "detections.csv", results.detections)
         if timings:
             atomic_write(out_dir / "timings.json",
                          json.dumps(clock.per_frame_ms(), indent=2) + "\n")
         write_config_toml(out_dir, config.to_dict())
-    people = len(results.ids) if stitched is None else stitched.stats.people
     return TrackSummary(out_dir, config.pipeline.mode, tuple(pipe.scanners), clock.frames,
-                        people, clock.pipeline_s, time.perf_counter() - t_start,
-                        clock.per_frame_ms(), None if stitched is None else stitched.stats,
+                        len(results.ids) if stats is None else stats.people, clock.pipeline_s,
+                        time.perf_counter() - t_start, clock.per_frame_ms(), stats,
                         len(results.ids))

@@ -282,15 +282,22 @@ def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
         acc.update(gt.person_id[grows].tolist(), hyp.track_id[hrows].tolist(), dist, frameid=k)
         pairs.add(k, grows, hrows, dist)
 
-    mh = mm.metrics.create()
-    names = ["mota", "motp", "idf1", "num_switches", "num_false_positives", "num_misses",
-             "num_matches", "num_objects", "num_frames", "mostly_tracked",
-             "partially_tracked", "mostly_lost", "precision", "recall"]
-    summary = mh.compute(acc, metrics=names, name="all")
-    row = {n: summary[n].iloc[0] for n in names}
-
     failures, n_traj, n_ok = _success(acc.mot_events, gt, gt_inverse, gt_times, p)
-    h = pairs.scores(gt.person_id, hyp.track_id)
+    return _metrics(acc, failures, n_traj, n_ok, pairs.scores(gt.person_id, hyp.track_id))
+
+
+_MOT_NAMES = ["mota", "motp", "idf1", "num_switches", "num_false_positives", "num_misses",
+              "num_matches", "num_objects", "num_frames", "mostly_tracked",
+              "partially_tracked", "mostly_lost", "precision", "recall"]
+
+
+def _metrics(acc: Any, failures: dict[str, int], n_traj: int, n_ok: int, h: HotaScores
+             ) -> TrackingMetrics:
+    """motmetrics' summary of ``acc`` with [C]'s success ratio and HOTA."""
+    import motmetrics as mm  # heavy (pandas): imported only when evaluating
+
+    summary = mm.metrics.create().compute(acc, metrics=_MOT_NAMES, name="all")
+    row = {n: summary[n].iloc[0] for n in _MOT_NAMES}
     return TrackingMetrics(
         mota=float(row["mota"]), motp=float(row["motp"]), idf1=float(row["idf1"]),
         id_switches=int(row["num_switches"]), false_positives=int(row["num_false_positives"]),

@@ -57,7 +57,7 @@ class OfflineParams:
         cut there, metres (default 1.0; 0 = never).
     handover_window : float
         The link states at a handover are taken this long before and after
-        it, seconds (default 0.5).
+        it, seconds (default 1.0).
     keep_bonus : float
         Log-likelihood by which the causal tracker's own continuation across
         a contact is preferred to crossing over (default 1.0): it decided
@@ -77,7 +77,7 @@ class OfflineParams:
     bridge: float = 0.2
     max_contact: float = 3.0
     handover_distance: float = 1.0
-    handover_window: float = 0.5
+    handover_window: float = 1.0
     keep_bonus: float = 1.0
 
     def __post_init__(self) -> None:
