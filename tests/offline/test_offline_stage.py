@@ -21,11 +21,11 @@ def _frames(table, stamps: np.ndarray) -> np.ndarray:
 
 
 def test_a_broken_trajectory_becomes_one_person_with_its_gap_filled() -> None:
-    # one walker, the causal track lost for 1 s (frames 120–149) and a new id after:
-    # one identity, every frame present, the 30 missing ones flagged and near the path
+    # one walker, the causal track lost for 0.4 s (frames 120–131) and a new id after:
+    # one identity, every frame present, the 12 missing ones flagged and near the path
     rng = np.random.default_rng(1)
     path = walk((0.0, 0.0), (1.0, 0.2), 300)
-    f1, f2 = np.arange(0, 120), np.arange(150, 300)
+    f1, f2 = np.arange(0, 120), np.arange(132, 300)
     rows = rows_of([Tracklet(1, f1, path[f1]), Tracklet(2, f2, path[f2])], 300, rng)
     out = run_offline(rows, PARAMS, Q)
     t = out.tracks
@@ -33,11 +33,28 @@ def test_a_broken_trajectory_becomes_one_person_with_its_gap_filled() -> None:
     assert np.unique(t.track_id).tolist() == [1]
     assert frames.tolist() == list(range(300))
     assert t.interpolated is not None
-    assert np.flatnonzero(t.interpolated).tolist() == list(range(120, 150))
+    assert np.flatnonzero(t.interpolated).tolist() == list(range(120, 132))
     err = _err(t, path, frames)
-    assert err[t.interpolated].max() < 0.2
-    assert (out.stats.links, out.stats.people, out.stats.interpolated) == (1, 1, 30)
+    assert err[t.interpolated].max() < 0.15
+    assert (out.stats.links, out.stats.people, out.stats.interpolated) == (1, 1, 12)
     assert out.frame_count.tolist() == [1] * 300
+
+
+def test_a_gap_longer_than_max_fill_is_linked_not_filled() -> None:
+    # 1 s lost: still one identity, its frames without rows (max_fill 0.5 s) — or
+    # filled with max_fill 1.5 s
+    rng = np.random.default_rng(1)
+    path = walk((0.0, 0.0), (1.0, 0.2), 300)
+    f1, f2 = np.arange(0, 120), np.arange(150, 300)
+    rows = rows_of([Tracklet(1, f1, path[f1]), Tracklet(2, f2, path[f2])], 300, rng)
+    out = run_offline(rows, PARAMS, Q)
+    assert np.unique(out.tracks.track_id).tolist() == [1] and len(out.tracks) == 270
+    assert out.stats.interpolated == 0
+    filled = run_offline(rows, OfflineParams(max_fill=1.5), Q)
+    assert len(filled.tracks) == 300 and filled.stats.interpolated == 30
+    assert filled.tracks.interpolated is not None
+    err = _err(filled.tracks, path, _frames(filled.tracks, rows.stamp_ns))
+    assert err[filled.tracks.interpolated].max() < 0.2
 
 
 def test_a_gap_longer_than_the_horizon_is_not_linked() -> None:

@@ -42,8 +42,9 @@ class OfflineParams:
         occlusion is the less likely the longer it lasts.
     max_fill : float
         Longest gap of a person filled with interpolated rows, seconds
-        (default 3.0; 0 = none): a longer one keeps the identity across it,
-        without rows.
+        (default 0.5; 0 = none): a longer one keeps the identity across it,
+        without rows (across longer gaps the filled rows were off the person
+        often enough to add false positives in dense crowds).
     contact_distance : float
         Two tracklets closer than this are in contact, metres: they are cut
         at their closest approach and the pieces relinked straight on or
@@ -72,7 +73,7 @@ class OfflineParams:
     new_density: float = 0.02
     speed_sigma: float = 1.0
     gap_cost: float = 0.5
-    max_fill: float = 3.0
+    max_fill: float = 0.5
     contact_distance: float = 0.5
     bridge: float = 0.2
     max_contact: float = 3.0
