@@ -47,24 +47,34 @@ from crowdscan.cli.base import handle_errors, main
               default="tracks", show_default=True,
               help="Bodies mode: the 'fused' rows of counts.csv hold the number of confirmed "
                    "tracks, or [R]'s fused count (as the demo writes them).")
+@click.option("--causal", "causal", is_flag=True,
+              help="Write the causal tracker's output only: what it knew at each frame "
+                   "(no stitching, smoothing or gap filling; [tracking.offline] "
+                   "enabled = false).")
+@click.option("--keep-causal", "keep_causal", is_flag=True,
+              help="With the offline stage, also write the causal tracker's rows as "
+                   "tracks_causal.csv.")
 def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | None,
           config: Path | None, background: str | None, association: str | None,
           learn: Path | None, no_first_pass: bool, detections: bool, timings: bool,
-          fused_count: str) -> None:
+          fused_count: str, causal: bool, keep_causal: bool) -> None:
     """Track every person in RECORDING; write tracks.csv, counts.csv and config.toml."""
     from crowdscan.app.tracking import track as run_track
     from crowdscan.cli.base import load_config, progress_bar
 
     cfg = load_config(config, mode=mode, background=background, association=association,
                       first_pass=False if no_first_pass else None)
+    if causal:
+        cfg = cfg.with_section("offline", enabled=False)
     with progress_bar() as progress:
         s = run_track(cfg, recording, out, scanners_toml=scanners_toml, learn=learn,
                       detections=detections, timings=timings,
                       fused_count=fused_count,  # type: ignore[arg-type]
-                      progress=progress)
+                      keep_causal=keep_causal and not causal, progress=progress)
     rate = f", {s.ms_per_frame:.1f} ms/frame" if s.frames else ""
-    click.echo(f"{s.frames} frames, {s.track_ids} tracks ({s.mode} mode){rate} → {s.out_dir}",
-               err=True)
+    what = (f"{s.track_ids} people from {s.causal_ids} causal tracks" if s.offline is not None
+            else f"{s.track_ids} tracks")
+    click.echo(f"{s.frames} frames, {what} ({s.mode} mode){rate} → {s.out_dir}", err=True)
 
 
 @main.command()
@@ -80,24 +90,31 @@ def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | No
 @click.option("--start", type=float, default=0.0, show_default=True,
               help="Ignore ground truth earlier than this many seconds after its first "
                    "time (e.g. a background learning window).")
+@click.option("--visit-gap", type=float, default=None,
+              help="A person absent from GT for longer than this many seconds comes back as a "
+                   "new identity (one identity per visit) [default: [evaluation] visit_gap, "
+                   "else 0 = never].")
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
 @click.option("--config", type=click.Path(path_type=Path), default=None,
               help="Configuration TOML: its [evaluation] table (e.g. the run's config.toml).")
 def evaluate(tracks: Path, gt: Path, max_dist: float | None, counts: Path | None, start: float,
-             as_json: bool, config: Path | None) -> None:
-    """Compare TRACKS (tracks.csv) with GT (gt.csv: time,person_id,x,y): CLEAR-MOT, IDF1, [C]."""
+             visit_gap: float | None, as_json: bool, config: Path | None) -> None:
+    """Compare TRACKS (tracks.csv) with GT (gt.csv): CLEAR-MOT, IDF1, HOTA, [C] success."""
     from crowdscan.app.evaluation import evaluate as run_evaluate
     from crowdscan.cli.base import load_config
 
     cfg = load_config(config)
     if max_dist is not None:
         cfg = cfg.with_section("evaluation", max_dist=max_dist)
+    if visit_gap is not None:
+        cfg = cfg.with_section("evaluation", visit_gap=visit_gap)
     m = run_evaluate(cfg, tracks, gt, counts=counts, start=start)
     d = m.as_dict()
     if as_json:
         click.echo(json.dumps(d, indent=2))
         return
     click.echo(f"MOTA {m.mota:.3f}   MOTP {m.motp:.3f} m   IDF1 {m.idf1:.3f}")
+    click.echo(f"HOTA {m.hota:.3f}   DetA {m.deta:.3f}   AssA {m.assa:.3f}   LocA {m.loca:.3f}")
     click.echo(f"ID switches {m.id_switches}   FP {m.false_positives}   FN {m.misses}   "
                f"matches {m.matches} of {m.num_objects} ({m.num_frames} frames)")
     click.echo(f"mostly tracked {m.mostly_tracked}   partially {m.partially_tracked}   "

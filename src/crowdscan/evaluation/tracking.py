@@ -1,4 +1,4 @@
-"""Tracking evaluation: CLEAR-MOT, IDF1 (motmetrics) and [C]'s success ratio with failure classes.
+"""Tracking evaluation: CLEAR-MOT, IDF1 (motmetrics), HOTA, [C]'s success ratio and failure classes.
 
 Matching in time
 ----------------
@@ -17,7 +17,9 @@ Matching in space (CLEAR-MOT, Bernardin & Stiefelhagen 2008, as motmetrics
 rest is a minimum-cost assignment on Euclidean distance.  MOTA = 1 − (FN + FP +
 IDSW) / GT; MOTP = mean distance of the matches, metres; IDF1 from the global
 identity assignment (Ristani et al. 2016); mostly tracked / lost = matched in
-≥ 80 % / < 20 % of a person's frames.
+≥ 80 % / < 20 % of a person's frames.  HOTA (Luiten et al. 2021; DetA,
+AssA, LocA) on the same frames, with the similarity ``1 − d / max_dist``
+(:mod:`crowdscan.evaluation.hota`).
 
 [C]'s success ratio (SPEC.md §5.7, [C] Table 2)
 -----------------------------------------------
@@ -61,6 +63,7 @@ A trajectory counts once per class it shows (and fails if it shows any).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections.abc import Mapping
@@ -70,6 +73,7 @@ from typing import Any
 import numpy as np
 
 from crowdscan.errors import InputError
+from crowdscan.evaluation.hota import HotaInput, HotaScores, hota, similarity
 from crowdscan.io.groundtruth import GroundTruthTable
 from crowdscan.params import check
 from crowdscan.types import BoolArray, FloatArray, IntArray
@@ -96,6 +100,11 @@ class EvaluationParams:
         the person leaves) without a failure, seconds (default 2.0).
     fast_speed : float
         Speed above which a lost track is "too fast", m/s (default 1.8).
+    visit_gap : float
+        A person absent from the ground truth for longer than this comes
+        back as a new identity, seconds (default 0 = never): one identity
+        per person per *visit*, which is all a tracker can keep without
+        recognising people.
     """
 
     max_dist: float = 0.5
@@ -103,11 +112,12 @@ class EvaluationParams:
     min_gap: float = 0.5
     acquire_time: float = 2.0
     fast_speed: float = 1.8
+    visit_gap: float = 0.0
 
     def __post_init__(self) -> None:
         check(math.isfinite(self.max_dist) and self.max_dist > 0,
               f"max_dist = {self.max_dist} must be > 0")
-        for name in ("time_tolerance", "min_gap", "acquire_time", "fast_speed"):
+        for name in ("time_tolerance", "min_gap", "acquire_time", "fast_speed", "visit_gap"):
             value = getattr(self, name)
             check(math.isfinite(value) and value >= 0, f"{name} = {value} must be >= 0")
 
@@ -119,7 +129,9 @@ class TrackingMetrics:
     ``matches`` counts every person–track correspondence, the frames where the
     identity switched included (motmetrics' ``num_matches + num_switches``);
     ``num_objects`` is the number of ground-truth rows, ``num_frames`` the
-    number of ground-truth times.
+    number of ground-truth times.  ``hota``, ``deta``, ``assa``, ``loca``:
+    HOTA and its detection, association and localisation accuracies, each
+    averaged over the thresholds α (:mod:`crowdscan.evaluation.hota`).
     """
 
     mota: float
@@ -140,6 +152,10 @@ class TrackingMetrics:
     successful: int
     success_ratio: float
     failures: dict[str, int] = field(default_factory=dict)
+    hota: float = math.nan
+    deta: float = math.nan
+    assa: float = math.nan
+    loca: float = math.nan
 
     def as_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -184,20 +200,41 @@ def _nearest(sorted_times: FloatArray, query: FloatArray) -> tuple[IntArray, Flo
     return idx.astype(np.int64), np.abs(query - sorted_times[idx])
 
 
+def split_visits(gt: GroundTruthTable, gap: float) -> GroundTruthTable:
+    """The ground truth with each person's visits as identities of their own.
+
+    A visit ends when the person is absent for more than ``gap`` seconds;
+    the identities are numbered 1, 2, … in the order of (person, first time).
+    ``gap <= 0`` returns ``gt`` itself.
+    """
+    if gap <= 0 or not len(gt):
+        return gt
+    order = np.lexsort((gt.time, gt.person_id))
+    pid, t = gt.person_id[order], gt.time[order]
+    new = np.ones(pid.size, bool)
+    new[1:] = (pid[1:] != pid[:-1]) | (t[1:] - t[:-1] > gap)
+    visit = np.empty(pid.size, np.int64)
+    visit[order] = np.cumsum(new)
+    return dataclasses.replace(gt, person_id=visit)
+
+
 @dataclass(frozen=True, eq=False)
 class _Accumulated:
-    """motmetrics' accumulator of one evaluation and how its frames map to the inputs."""
+    """motmetrics' accumulator of one evaluation, how its frames map to the inputs, and
+    the pairs HOTA scores."""
 
     acc: Any
     gt_times: FloatArray       # (K,) the evaluation frames: distinct ground-truth times
     gt_inverse: IntArray       # (G,) evaluation frame of each ground-truth row
     frame_of_gt: IntArray      # (K,) output frame compared with each (-1: none)
     hyp_frame: IntArray        # (H,) output frame of each hypothesis row
+    pairs: _HotaPairs
 
 
 def _accumulate(hyp: Hypotheses, gt: GroundTruthTable, p: EvaluationParams,
                 frame_times: FloatArray | None) -> _Accumulated:
-    """Match ``hyp`` to ``gt`` frame by frame (the module docstring) in motmetrics."""
+    """Match ``hyp`` to ``gt`` (visits already split) frame by frame (the module
+    docstring) in motmetrics."""
     import motmetrics as mm  # heavy (pandas): imported only when evaluating
 
     if len(gt) == 0:
@@ -224,6 +261,7 @@ def _accumulate(hyp: Hypotheses, gt: GroundTruthTable, p: EvaluationParams,
     max_d2 = p.max_dist**2
 
     acc = mm.MOTAccumulator(auto_id=False)
+    pairs = _HotaPairs(p.max_dist)
     # a loop over evaluation frames (motmetrics' API is per frame)
     for k in range(gt_times.size):
         grows = np.arange(g_bounds[k], g_bounds[k + 1])
@@ -233,7 +271,8 @@ def _accumulate(hyp: Hypotheses, gt: GroundTruthTable, p: EvaluationParams,
         d2 = np.einsum("ghi,ghi->gh", diff, diff)
         dist = np.where(d2 <= max_d2, np.sqrt(d2), np.nan)
         acc.update(gt.person_id[grows].tolist(), hyp.track_id[hrows].tolist(), dist, frameid=k)
-    return _Accumulated(acc, gt_times, gt_inverse, frame_of_gt, hyp_frame)
+        pairs.add(k, grows, hrows, dist)
+    return _Accumulated(acc, gt_times, gt_inverse, frame_of_gt, hyp_frame, pairs)
 
 
 def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
@@ -260,18 +299,28 @@ def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
     -----
     SPEC.md §5.7; [C] §7 and Table 2 for the success ratio.
     """
+    p = params or EvaluationParams()
+    if len(gt) == 0:
+        raise InputError("ground truth: no rows")
+    gt = split_visits(gt, p.visit_gap)
+    run = _accumulate(hyp, gt, p, frame_times)
+    failures, n_traj, n_ok = _success(run.acc.mot_events, gt, run.gt_inverse, run.gt_times, p)
+    return _metrics(run.acc, failures, n_traj, n_ok,
+                    run.pairs.scores(gt.person_id, hyp.track_id))
+
+
+_MOT_NAMES = ["mota", "motp", "idf1", "num_switches", "num_false_positives", "num_misses",
+              "num_matches", "num_objects", "num_frames", "mostly_tracked",
+              "partially_tracked", "mostly_lost", "precision", "recall"]
+
+
+def _metrics(acc: Any, failures: dict[str, int], n_traj: int, n_ok: int, h: HotaScores
+             ) -> TrackingMetrics:
+    """motmetrics' summary of ``acc`` with [C]'s success ratio and HOTA."""
     import motmetrics as mm  # heavy (pandas): imported only when evaluating
 
-    p = params or EvaluationParams()
-    run = _accumulate(hyp, gt, p, frame_times)
-    mh = mm.metrics.create()
-    names = ["mota", "motp", "idf1", "num_switches", "num_false_positives", "num_misses",
-             "num_matches", "num_objects", "num_frames", "mostly_tracked",
-             "partially_tracked", "mostly_lost", "precision", "recall"]
-    summary = mh.compute(run.acc, metrics=names, name="all")
-    row = {n: summary[n].iloc[0] for n in names}
-
-    failures, n_traj, n_ok = _success(run.acc.mot_events, gt, run.gt_inverse, run.gt_times, p)
+    summary = mm.metrics.create().compute(acc, metrics=_MOT_NAMES, name="all")
+    row = {n: summary[n].iloc[0] for n in _MOT_NAMES}
     return TrackingMetrics(
         mota=float(row["mota"]), motp=float(row["motp"]), idf1=float(row["idf1"]),
         id_switches=int(row["num_switches"]), false_positives=int(row["num_false_positives"]),
@@ -282,88 +331,45 @@ def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
         partially_tracked=int(row["partially_tracked"]), mostly_lost=int(row["mostly_lost"]),
         precision=float(row["precision"]), recall=float(row["recall"]),
         trajectories=n_traj, successful=n_ok,
-        success_ratio=n_ok / n_traj if n_traj else math.nan, failures=failures)
+        success_ratio=n_ok / n_traj if n_traj else math.nan, failures=failures,
+        hota=h.hota, deta=h.deta, assa=h.assa, loca=h.loca)
 
 
-@dataclass(frozen=True, eq=False)
-class FrameMatches:
-    """Every evaluation frame's CLEAR-MOT outcome, row by row, as :func:`evaluate_tracking`
-    counts it (same matching, same motmetrics events).
+class _HotaPairs:
+    """The evaluation frames' detections and similar pairs, gathered for :func:`hota`."""
 
-    Parameters
-    ----------
-    frame_times : (K,) ndarray
-        The evaluation frames: the distinct ground-truth times, ascending.
-    gt_frame : (G,) ndarray of int64
-        Evaluation frame of each ground-truth row (in the ground truth's row order).
-    gt_track : (G,) ndarray of int64
-        Track id matched to the row; −1 where the person is missed.
-    switch : (G,) ndarray of bool
-        The match is an identity switch.
-    fp_frame, fp_track : (P,) ndarray of int64
-        Evaluation frame and track id of each false positive.
-    fp_xy : (P, 2) ndarray
-        Its position.
+    def __init__(self, max_dist: float) -> None:
+        self.max_dist = max_dist
+        self.gt_frame: list[IntArray] = []
+        self.gt_row: list[IntArray] = []
+        self.hyp_frame: list[IntArray] = []
+        self.hyp_row: list[IntArray] = []
+        self.pairs: list[tuple[IntArray, IntArray, FloatArray]] = []
+        self.n_gt = self.n_hyp = 0
 
-    ``(gt_track < 0).sum()``, ``switch.sum()`` and ``P`` are the metrics'
-    misses, ID switches and false positives.
-    """
+    def add(self, k: int, grows: IntArray, hrows: IntArray, dist: FloatArray) -> None:
+        """Frame ``k``: ground-truth rows, hypothesis rows, distances (NaN beyond range)."""
+        r, c = np.nonzero(np.isfinite(dist))
+        sim = similarity(dist[r, c], self.max_dist)
+        keep = sim > 0.0
+        self.pairs.append((self.n_gt + r[keep], self.n_hyp + c[keep], sim[keep]))
+        self.gt_frame.append(np.full(grows.size, k, np.int64))
+        self.gt_row.append(grows)
+        self.hyp_frame.append(np.full(hrows.size, k, np.int64))
+        self.hyp_row.append(hrows)
+        self.n_gt += grows.size
+        self.n_hyp += hrows.size
 
-    frame_times: FloatArray
-    gt_frame: IntArray
-    gt_track: IntArray
-    switch: BoolArray
-    fp_frame: IntArray
-    fp_track: IntArray
-    fp_xy: FloatArray
-
-
-def _lookup(keys: IntArray, query: IntArray) -> IntArray:
-    """Index of each ``query`` in ``keys`` (distinct; every query present)."""
-    order = np.argsort(keys, kind="stable")
-    pos = order[np.searchsorted(keys[order], query)]
-    if not np.array_equal(keys[pos], query):
-        raise AssertionError("an event without its row")   # motmetrics' ids are the inputs'
-    out: IntArray = pos
-    return out
-
-
-def frame_matches(hyp: Hypotheses, gt: GroundTruthTable, params: EvaluationParams | None = None,
-                  frame_times: FloatArray | None = None) -> FrameMatches:
-    """The matches, misses, switches and false positives behind :func:`evaluate_tracking`.
-
-    Parameters and matching as :func:`evaluate_tracking`; the result says, for
-    every ground-truth row, which track (if any) it was matched to and whether
-    that was a switch, and where each false positive was.
-
-    Raises
-    ------
-    InputError
-        No ground truth.
-    """
-    p = params or EvaluationParams()
-    run = _accumulate(hyp, gt, p, frame_times)
-    ev = run.acc.mot_events
-    etype = ev["Type"].astype(str).to_numpy()
-    frame = ev.index.get_level_values(0).to_numpy().astype(np.int64)
-    persons = np.unique(gt.person_id)
-    tracks = np.unique(hyp.track_id)
-    n_p, n_t = max(persons.size, 1), max(tracks.size, 1)
-    gt_keys = run.gt_inverse.astype(np.int64) * n_p + np.searchsorted(persons, gt.person_id)
-    gt_track = np.full(len(gt), -1, np.int64)
-    switch = np.zeros(len(gt), bool)
-    on = (etype == "MATCH") | (etype == "SWITCH")
-    oid = ev["OId"].to_numpy(dtype=np.float64)[on].astype(np.int64)
-    rows = _lookup(gt_keys, frame[on] * n_p + np.searchsorted(persons, oid))
-    gt_track[rows] = ev["HId"].to_numpy(dtype=np.float64)[on].astype(np.int64)
-    switch[rows] = etype[on] == "SWITCH"
-    fp = etype == "FP"
-    fp_track = ev["HId"].to_numpy(dtype=np.float64)[fp].astype(np.int64)
-    hyp_keys = run.hyp_frame.astype(np.int64) * n_t + np.searchsorted(tracks, hyp.track_id)
-    hrows = _lookup(hyp_keys, run.frame_of_gt[frame[fp]] * n_t
-                    + np.searchsorted(tracks, fp_track))
-    return FrameMatches(run.gt_times, run.gt_inverse.astype(np.int64), gt_track, switch,
-                        frame[fp], fp_track, np.column_stack((hyp.x[hrows], hyp.y[hrows])))
+    def scores(self, person_id: IntArray, track_id: IntArray) -> HotaScores:
+        """HOTA of everything added (ids made dense over the rows that took part)."""
+        cat = [np.concatenate(a) if a else np.zeros(0, np.int64)
+               for a in (self.gt_frame, self.gt_row, self.hyp_frame, self.hyp_row)]
+        gt_frame, gt_row, hyp_frame, hyp_row = cat
+        gt_id = np.unique(person_id[gt_row], return_inverse=True)[1].reshape(-1)
+        hyp_id = np.unique(track_id[hyp_row], return_inverse=True)[1].reshape(-1)
+        pg, ph, sim = (np.concatenate([q[i] for q in self.pairs]) for i in range(3))
+        return hota(HotaInput(gt_frame, gt_id, hyp_frame, hyp_id, pg.astype(np.int64),
+                              ph.astype(np.int64), sim.astype(np.float64)))
 
 
 def _success(events: Any, gt: GroundTruthTable, gt_inverse: IntArray, gt_times: FloatArray,
@@ -459,3 +465,87 @@ def _classify(seq: list[int], frames: list[int], times: FloatArray, speed: Float
         else:
             out.add("broken")
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class FrameMatches:
+    """Every evaluation frame's CLEAR-MOT outcome, row by row, as :func:`evaluate_tracking`
+    counts it (same matching, same motmetrics events).
+
+    Parameters
+    ----------
+    frame_times : (K,) ndarray
+        The evaluation frames: the distinct ground-truth times, ascending.
+    gt_frame : (G,) ndarray of int64
+        Evaluation frame of each ground-truth row (in the ground truth's row order).
+    gt_track : (G,) ndarray of int64
+        Track id matched to the row; −1 where the person is missed.
+    switch : (G,) ndarray of bool
+        The match is an identity switch.
+    fp_frame, fp_track : (P,) ndarray of int64
+        Evaluation frame and track id of each false positive.
+    fp_xy : (P, 2) ndarray
+        Its position.
+
+    ``(gt_track < 0).sum()``, ``switch.sum()`` and ``P`` are the metrics'
+    misses, ID switches and false positives.
+    """
+
+    frame_times: FloatArray
+    gt_frame: IntArray
+    gt_track: IntArray
+    switch: BoolArray
+    fp_frame: IntArray
+    fp_track: IntArray
+    fp_xy: FloatArray
+
+
+def _lookup(keys: IntArray, query: IntArray) -> IntArray:
+    """Index of each ``query`` in ``keys`` (distinct; every query present)."""
+    order = np.argsort(keys, kind="stable")
+    pos = order[np.searchsorted(keys[order], query)]
+    if not np.array_equal(keys[pos], query):
+        raise AssertionError("an event without its row")   # motmetrics' ids are the inputs'
+    out: IntArray = pos
+    return out
+
+
+def frame_matches(hyp: Hypotheses, gt: GroundTruthTable, params: EvaluationParams | None = None,
+                  frame_times: FloatArray | None = None) -> FrameMatches:
+    """The matches, misses, switches and false positives behind :func:`evaluate_tracking`.
+
+    Parameters and matching as :func:`evaluate_tracking`; the result says, for
+    every ground-truth row, which track (if any) it was matched to and whether
+    that was a switch, and where each false positive was.
+
+    Raises
+    ------
+    InputError
+        No ground truth.
+    """
+    p = params or EvaluationParams()
+    if len(gt) == 0:
+        raise InputError("ground truth: no rows")
+    gt = split_visits(gt, p.visit_gap)
+    run = _accumulate(hyp, gt, p, frame_times)
+    ev = run.acc.mot_events
+    etype = ev["Type"].astype(str).to_numpy()
+    frame = ev.index.get_level_values(0).to_numpy().astype(np.int64)
+    persons = np.unique(gt.person_id)
+    tracks = np.unique(hyp.track_id)
+    n_p, n_t = max(persons.size, 1), max(tracks.size, 1)
+    gt_keys = run.gt_inverse.astype(np.int64) * n_p + np.searchsorted(persons, gt.person_id)
+    gt_track = np.full(len(gt), -1, np.int64)
+    switch = np.zeros(len(gt), bool)
+    on = (etype == "MATCH") | (etype == "SWITCH")
+    oid = ev["OId"].to_numpy(dtype=np.float64)[on].astype(np.int64)
+    rows = _lookup(gt_keys, frame[on] * n_p + np.searchsorted(persons, oid))
+    gt_track[rows] = ev["HId"].to_numpy(dtype=np.float64)[on].astype(np.int64)
+    switch[rows] = etype[on] == "SWITCH"
+    fp = etype == "FP"
+    fp_track = ev["HId"].to_numpy(dtype=np.float64)[fp].astype(np.int64)
+    hyp_keys = run.hyp_frame.astype(np.int64) * n_t + np.searchsorted(tracks, hyp.track_id)
+    hrows = _lookup(hyp_keys, run.frame_of_gt[frame[fp]] * n_t
+                    + np.searchsorted(tracks, fp_track))
+    return FrameMatches(run.gt_times, run.gt_inverse.astype(np.int64), gt_track, switch,
+                        frame[fp], fp_track, np.column_stack((hyp.x[hrows], hyp.y[hrows])))
