@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import itertools
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -95,7 +96,8 @@ def _colors(track_ids: np.ndarray) -> dict[int, tuple[float, float, float]]:
 
 def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLike[str],
                 out: str | os.PathLike[str], *,
-                scanners_toml: str | os.PathLike[str] | None = None) -> ExportSummary:
+                scanners_toml: str | os.PathLike[str] | None = None,
+                progress: Callable[[int, int], None] | None = None) -> ExportSummary:
     """Write LaserScans, ``/tf_static`` and track markers into one bare ROS2 ``.mcap``.
 
     Parameters
@@ -108,6 +110,8 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
         Destination ``.mcap`` file, replaced atomically.
     scanners_toml : path-like, optional
         Scanner poses, when the recording does not carry them.
+    progress : callable, optional
+        ``progress(scans written, scans in the recording)``, every 256 scans.
 
     Returns
     -------
@@ -140,7 +144,7 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
                      for s in rec.scanners}
             frames = _MarkerFrames(writer, store, _Markers(store, tracks, colors), cursor,
                                    rec.fixed_frame, counts)
-            _write_scans(writer, store, rec, conns, frames, counts)
+            _write_scans(writer, store, rec, conns, frames, counts, progress)
             # inside the writer's block: a mismatch leaves no file behind
             stamps = frames.stamps
             _check_match(tracks, cursor.stamps, stamps[0] if stamps else None,
@@ -155,7 +159,8 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
 
 
 def _write_scans(writer: Any, store: Any, rec: Recording, conns: dict[str, Any],
-                 frames: _MarkerFrames, counts: dict[str, int]) -> None:
+                 frames: _MarkerFrames, counts: dict[str, int],
+                 progress: Callable[[int, int], None] | None = None) -> None:
     """Every scan the reader yields, ``/tf_static`` before the first, markers per frame.
 
     Also a scan the frame assembly drops as superseded is written; frames are
@@ -163,7 +168,10 @@ def _write_scans(writer: Any, store: Any, rec: Recording, conns: dict[str, Any],
     """
     tf_written = False
     assembler = FrameAssembler(rec.scanners)
-    for scan in rec.scans():
+    total = sum(rec.counts.values())
+    for n, scan in enumerate(rec.scans(), start=1):
+        if progress is not None and n % 256 == 0:
+            progress(n, total)
         if not tf_written:
             t0 = scan.stamp_ns
             tf = [s for s in rec.scanners if s.frame_id != rec.fixed_frame]

@@ -21,7 +21,7 @@ from crowdscan.app.common import Progress, tell
 from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
 from crowdscan.fusion import FusionResult
-from crowdscan.io.atomic import atomic_open, ensure_dir
+from crowdscan.io.atomic import atomic_open, ensure_dir, writes_outputs
 from crowdscan.io.frames import FrameAssembler
 from crowdscan.io.results import FUSED, CountsWriter, format_time, write_config_toml
 from crowdscan.io.rosbag import open_recording
@@ -112,6 +112,7 @@ class _Counter:
             del self.pending[key]
 
 
+@writes_outputs("out")
 def count(config: Config, recording: str | PathLike[str], out: str | PathLike[str], *,
           scanners_toml: str | PathLike[str] | None = None,
           learn: str | PathLike[str] | None = None,

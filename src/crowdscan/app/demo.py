@@ -25,7 +25,7 @@ from pathlib import Path
 from crowdscan.app.common import Progress
 from crowdscan.app.demo_report import write_demo_report
 from crowdscan.app.demo_runs import DemoParams, RunResult, pct, run_preset
-from crowdscan.io.atomic import ensure_dir
+from crowdscan.io.atomic import ensure_dir, writes_outputs
 
 __all__ = ["DemoParams", "DemoResult", "RunResult", "run_demo"]
 
@@ -58,6 +58,7 @@ class DemoResult:
         return out
 
 
+@writes_outputs("out_dir")
 def run_demo(out_dir: str | Path, params: DemoParams | None = None,
              progress: Progress | None = None) -> DemoResult:
     """Simulate, track, evaluate and write ``out_dir/report.html``.

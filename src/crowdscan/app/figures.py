@@ -9,10 +9,12 @@ from __future__ import annotations
 from os import PathLike
 from pathlib import Path
 
+from crowdscan.io.atomic import writes_outputs
 from crowdscan.viz.figures import draw_figure
 from crowdscan.viz.plots import save_png
 
 
+@writes_outputs("out", file=True)
 def plot(figure: str, results_dir: str | PathLike[str], out: str | PathLike[str], *,
          recording: str | PathLike[str] | None = None, gt: str | PathLike[str] | None = None,
          time: float | None = None, scanners_toml: str | PathLike[str] | None = None,

@@ -19,6 +19,7 @@ import numpy as np
 
 from crowdscan.app.common import Progress, tell
 from crowdscan.export import ExportSummary, export_mcap
+from crowdscan.io.atomic import writes_outputs
 from crowdscan.io.rosbag import Recording, open_recording
 from crowdscan.simulation import Simulation, make_scene, run_scene, write_simulation
 from crowdscan.types import IntArray, Scanner
@@ -176,6 +177,7 @@ class SimulateSummary:
     simulation: Simulation = field(repr=False)
 
 
+@writes_outputs("out")
 def simulate(preset: str, out: str | PathLike[str], *, duration: float = 60.0, seed: int = 0,
              people: int | None = None, scanners: int | None = None,
              scene: str | PathLike[str] | None = None,
@@ -217,12 +219,16 @@ def simulate(preset: str, out: str | PathLike[str], *, duration: float = 60.0, s
                            len(sim.frames), peak, sim)
 
 
+@writes_outputs("out", file=True)
 def export(results_dir: str | PathLike[str], recording: str | PathLike[str],
            out: str | PathLike[str], *,
-           scanners_toml: str | PathLike[str] | None = None) -> ExportSummary:
+           scanners_toml: str | PathLike[str] | None = None,
+           progress: Progress | None = None) -> ExportSummary:
     """``recording``'s LaserScans, ``/tf_static`` and the results' tracks as one ``.mcap``.
 
     See :func:`crowdscan.export.export_mcap` (the tracks become
-    ``visualization_msgs/msg/MarkerArray`` messages on ``/crowdscan/tracks``).
+    ``visualization_msgs/msg/MarkerArray`` messages on ``/crowdscan/tracks``);
+    ``progress("export", scans written, scans in the recording)``.
     """
-    return export_mcap(results_dir, recording, out, scanners_toml=scanners_toml)
+    return export_mcap(results_dir, recording, out, scanners_toml=scanners_toml,
+                       progress=lambda d, t: tell(progress, "export", d, t))

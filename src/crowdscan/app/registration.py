@@ -15,6 +15,7 @@ from os import PathLike
 from pathlib import Path
 
 from crowdscan.config import Config
+from crowdscan.io.atomic import writes_outputs
 from crowdscan.io.rosbag import open_recording
 from crowdscan.io.scanners import load_scanners_toml, write_scanners_toml
 from crowdscan.registration import Registration, register_scans
@@ -30,6 +31,7 @@ class RegisterSummary:
     result: Registration
 
 
+@writes_outputs("out", file=True)
 def register(config: Config, recording: str | PathLike[str], initial: str | PathLike[str],
              out: str | PathLike[str], *, scans: int = 300) -> RegisterSummary:
     """Refine the poses of ``initial`` by ICP on the static background and a pose graph.

@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import signal
 import sys
-from collections.abc import Callable, Iterator
+import threading
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from types import FrameType
+from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 import click
 
@@ -27,22 +30,98 @@ if TYPE_CHECKING:
 F = TypeVar("F", bound=Callable[..., Any])
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP arrived: unwind like an interrupt (temp files removed), then exit."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+#: the signals that end a command like SIGINT does (message, exit code 128 + signal)
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+def _on_signal(signum: int, frame: FrameType | None) -> None:
+    # the first signal unwinds; more of them while cleaning up would only interrupt that
+    for sig in (signal.SIGINT, *STOP_SIGNALS):
+        signal.signal(sig, signal.SIG_IGN)
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def _stop_signals() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`Terminated` inside the block (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {sig: signal.signal(sig, _on_signal) for sig in STOP_SIGNALS}
+    old_int = signal.getsignal(signal.SIGINT)
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+        signal.signal(signal.SIGINT, old_int)
+
+
+def _interrupted(err: BaseException) -> NoReturn:
+    """One line for an interrupt or a stop signal; exit 2 (SIGINT) or 128 + the signal."""
+    if isinstance(err, Terminated):
+        click.echo(f"crowdscan: error: stopped by {signal.Signals(err.signum).name}", err=True)
+        sys.exit(128 + err.signum)
+    fail("interrupted")
+
+
+class CrowdscanGroup(click.Group):
+    """The ``crowdscan`` group: usage errors in one line; SIGTERM/SIGHUP handled like SIGINT."""
+
+    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,
+             complete_var: str | None = None, standalone_mode: bool = True,
+             **extra: Any) -> Any:
+        run = functools.partial(super().main, args, prog_name, complete_var, False, **extra)
+        if not standalone_mode:
+            return run()
+        try:
+            with _stop_signals():
+                code: Any = run()
+        except click.exceptions.UsageError as err:
+            name = err.ctx.command_path if err.ctx is not None else "crowdscan"
+            fail(f"{err.format_message()} (see '{name} --help')")
+        except click.ClickException as err:
+            fail(err.format_message())
+        except click.exceptions.Abort as err:
+            _interrupted(err.__cause__ or err.__context__ or err)
+        except KeyboardInterrupt as err:
+            _interrupted(err)
+        sys.exit(code if isinstance(code, int) else 0)
+
+
+@click.group(cls=CrowdscanGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="crowdscan")
 def main() -> None:
     """Detect, count and track people in crowds from 2-D laser range scanners."""
 
 
-def fail(message: str) -> None:
+def fail(message: str) -> NoReturn:
     """Print one line ``crowdscan: error: …`` on stderr and exit with code 2."""
     click.echo(f"crowdscan: error: {message}", err=True)
     sys.exit(2)
 
 
-def handle_errors(func: F) -> F:
-    """Map :class:`CrowdscanError` (and a few OS errors) to a one-line message, exit 2.
+def os_error_message(err: OSError) -> str:
+    """An ``OSError`` that reached the boundary, as one line naming its file."""
+    what = err.strerror or str(err) or type(err).__name__
+    return f"{err.filename}: {what}" if err.filename is not None else \
+        f"{type(err).__name__}: {what}"
 
-    Apply below ``@main.command()`` on every command.
+
+def handle_errors(func: F) -> F:
+    """Map :class:`CrowdscanError` (and OS errors) to a one-line message, exit 2.
+
+    ``KeyboardInterrupt`` (SIGINT) is one line and exit 2 too; SIGTERM and SIGHUP
+    one line and exit 143 / 129 (:class:`Terminated`).  Apply below
+    ``@main.command()`` on every command.
     """
 
     @functools.wraps(func)
@@ -51,10 +130,12 @@ def handle_errors(func: F) -> F:
             return func(*args, **kwargs)
         except CrowdscanError as err:
             fail(str(err).splitlines()[0] if str(err) else type(err).__name__)
-        except KeyboardInterrupt:
-            fail("interrupted")
+        except KeyboardInterrupt as err:
+            _interrupted(err)
         except (BrokenPipeError, MemoryError) as err:
             fail(f"{type(err).__name__}: {err}")
+        except OSError as err:
+            fail(os_error_message(err))
         return None
 
     return wrapper  # type: ignore[return-value]

@@ -26,8 +26,11 @@ def export(results_dir: Path, recording: Path, out: Path, scanners_toml: Path | 
     `ros2 bag play` and view it in RViz 2 (fixed frame: the recording's).
     """
     from crowdscan.app.recordings import export as run_export
+    from crowdscan.cli.base import progress_bar
 
-    summary = run_export(results_dir, recording, out, scanners_toml=scanners_toml)
+    with progress_bar() as progress:
+        summary = run_export(results_dir, recording, out, scanners_toml=scanners_toml,
+                             progress=progress)
     click.echo(f"wrote {summary.path}")
     for topic, n in summary.messages.items():
         kind = ("visualization_msgs/msg/MarkerArray" if topic == "/crowdscan/tracks"

@@ -76,6 +76,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from crowdscan.errors import CrowdscanError, InputError, where
+from crowdscan.io.atomic import atomic_folder, commit_file, sweep_stale
 from crowdscan.io.frames import FrameParams, assemble_frames
 from crowdscan.io.laserscan import RawLaserScan
 from crowdscan.io.scanners import (
@@ -366,8 +367,11 @@ def _reader_path(p: Path) -> tuple[Path, str | None]:
         raise InputError(f"{p}: not a ROS bag (neither ROS1 .bag, MCAP nor sqlite3)")
     if p.suffix == suffix:
         return p, None
-    # rosbags picks its reader by suffix: give it a correctly named symlink
-    tmpdir = tempfile.mkdtemp(prefix="crowdscan-bag-")
+    # rosbags picks its reader by suffix: give it a correctly named symlink (in a temp
+    # folder named like crowdscan's other temps, so a killed run's is swept by the next)
+    base = Path(tempfile.gettempdir())
+    sweep_stale(base, "crowdscan-bag")
+    tmpdir = tempfile.mkdtemp(prefix=f".crowdscan-bag.{os.getpid()}.", suffix=".tmp", dir=base)
     link = Path(tmpdir) / f"recording{suffix}"
     link.symlink_to(p.resolve())
     return link, tmpdir
@@ -588,34 +592,29 @@ def mcap_writer(target: Path) -> Iterator[Any]:
     """A rosbags ROS2 writer (mcap storage) whose file replaces ``target`` atomically.
 
     rosbags writes a bag *folder*; this writes it in a temp folder beside
-    ``target`` and moves its single ``.mcap`` over ``target`` when the block
-    ends without error — otherwise ``target`` is left untouched.
+    ``target`` (:func:`crowdscan.io.atomic.atomic_folder`) and moves its single
+    ``.mcap`` over ``target`` when the block ends without error — otherwise
+    ``target`` is left untouched and the temp folder is removed.
 
     Raises
     ------
     InputError
         An unwritable destination (any ``OSError``, translated).
     """
-    parent = target.parent if str(target.parent) else Path(".")
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        tmpdir = tempfile.mkdtemp(prefix=f".{target.name}.", dir=parent)
-    except OSError as err:
-        raise InputError(f"{target}: cannot write: {err.strerror}") from err
-    try:
-        bagdir = Path(tmpdir) / "bag"
-        with Writer(bagdir, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-            yield writer
-        mcaps = sorted(bagdir.glob("*.mcap"))
-        if len(mcaps) != 1:
-            raise InputError(f"{target}: rosbags wrote {len(mcaps)} .mcap files, expected 1")
-        os.replace(mcaps[0], target)
-    except CrowdscanError:
-        raise
-    except OSError as err:
-        raise InputError(f"{target}: cannot write: {err.strerror or err}") from err
-    finally:
-        shutil.rmtree(tmpdir, ignore_errors=True)
+    with atomic_folder(target) as tmpdir:
+        try:
+            bagdir = tmpdir / "bag"
+            with Writer(bagdir, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+                yield writer
+            mcaps = sorted(bagdir.glob("*.mcap"))
+            if len(mcaps) != 1:
+                raise InputError(f"{target}: rosbags wrote {len(mcaps)} .mcap files, "
+                                 "expected 1")
+            commit_file(mcaps[0], target)
+        except CrowdscanError:
+            raise
+        except OSError as err:
+            raise InputError(f"{target}: cannot write: {err.strerror or err}") from err
 
 
 def write_recording(
