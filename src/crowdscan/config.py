@@ -89,7 +89,7 @@ class PipelineParams:
         Bodies mode: objects/segments less probable than this are not given to
         the tracker (default 0.05).
     seed : int
-        Seed of the random generator of stochastic stages (RBMC-DAF).
+        Seed of the random generator of stochastic stages (RBMC-DAF), >= 0.
     range_margin : float
         Foreground returns farther than ``range_max − range_margin`` of their
         scanner are not given to the detectors of the tracking pipeline,
@@ -130,6 +130,7 @@ class PipelineParams:
               f"min_existence = {self.min_existence} must be in [0, 1]")
         check(math.isfinite(self.range_margin) and self.range_margin >= 0,
               f"range_margin = {self.range_margin} must be >= 0")
+        check(self.seed >= 0, f"seed = {self.seed} must be >= 0")
 
 
 # (TOML path, Config attribute, params class)

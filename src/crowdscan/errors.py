@@ -7,7 +7,11 @@ location prefix so that every module formats it the same way.
 
 from __future__ import annotations
 
+import functools
+import inspect
+from collections.abc import Callable
 from os import PathLike
+from typing import Any, TypeVar
 
 
 class CrowdscanError(Exception):
@@ -51,3 +55,33 @@ def where(
         parts.append(f"scan {index}")
     parts.extend(f"{key} {value}" for key, value in extra.items())
     return ": ".join(parts) + ": " if parts else ""
+
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def located(argument: str) -> Callable[[F], F]:
+    """Decorator: an :class:`InputError` that names a topic but no file gets the file's name.
+
+    The stages know the scanner (``where(topic=…)``: ``"topic /scan: scan 12: …"``)
+    but not the file it was read from; the command function does.  Errors
+    raised inside the decorated call whose message starts with ``"topic "``
+    get ``"<the path in argument>: "`` in front.
+    """
+
+    def wrap(func: F) -> F:
+        sig = inspect.signature(func)
+
+        @functools.wraps(func)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            try:
+                return func(*args, **kwargs)
+            except InputError as err:
+                if not str(err).startswith("topic "):
+                    raise
+                path = sig.bind(*args, **kwargs).arguments[argument]
+                raise InputError(f"{path}: {err}") from err
+
+        return wrapper  # type: ignore[return-value]
+
+    return wrap

@@ -26,7 +26,8 @@ What the file holds (ROS2 CDR, ``ros2 bag play``-able, Foxglove-openable):
 A results folder must hold ``tracks.csv``; the recording must be the one the
 results were made from: every track time must lie within the recording's
 frames (± one frame period) and at least 90 % of them must be frame times of
-the recording to the nanosecond — otherwise :class:`~crowdscan.errors.InputError`.
+the recording (to 1 µs, :mod:`crowdscan.io.pairing`) — otherwise
+:class:`~crowdscan.errors.InputError`.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ from rosbags.typesys import Stores, get_typestore
 from crowdscan.colors import id_colors
 from crowdscan.errors import InputError
 from crowdscan.io.frames import FrameAssembler
+from crowdscan.io.pairing import check_frame_times
 from crowdscan.io.results import TrackTable, read_tracks_csv
 from crowdscan.io.rosbag import (
     LASERSCAN,
@@ -150,8 +152,8 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
             _check_match(tracks, cursor.stamps, stamps[0] if stamps else None,
                          stamps[-1] if stamps else None, _first_period(stamps), results_dir,
                          recording)
-            check_frame_stamps(cursor.stamps, np.asarray(stamps, np.int64),
-                               Path(results_dir) / "tracks.csv", recording)
+            check_frame_times(cursor.stamps / NS_PER_S, np.asarray(stamps) / NS_PER_S,
+                              Path(results_dir) / "tracks.csv", recording, "the recording")
     finally:
         rec.close()
     return ExportSummary(target, counts, len(np.unique(tracks.track_id)),
@@ -322,27 +324,3 @@ def _check_match(tracks: TrackTable, t_stamps: np.ndarray, first_ns: int | None,
             f"{Path(results_dir) / 'tracks.csv'}: does not match recording {recording}: "
             f"tracks span {lo / NS_PER_S:.3f}–{hi / NS_PER_S:.3f} s, the recording's frames "
             f"{first_ns / NS_PER_S:.3f}–{last_ns / NS_PER_S:.3f} s")
-
-
-def check_frame_stamps(result_ns: np.ndarray, frame_ns: np.ndarray,
-                       results_file: str | os.PathLike[str],
-                       recording: str | os.PathLike[str], min_share: float = 0.9) -> None:
-    """Results made from a recording carry its frame stamps exactly: check that they do.
-
-    Of the distinct result stamps within the span of ``frame_ns`` (the frames
-    read so far, in order), at least ``min_share`` must equal a frame stamp to
-    the nanosecond; otherwise the results come from another recording (or
-    another frame assembly) → :class:`InputError`.
-    """
-    f = np.asarray(frame_ns, np.int64)
-    r = np.unique(np.asarray(result_ns, np.int64))
-    if f.size == 0 or r.size == 0:
-        return
-    inside = r[(r >= f[0]) & (r <= f[-1])]
-    if inside.size == 0:
-        return
-    share = float(np.isin(inside, f).mean())
-    if share < min_share:
-        raise InputError(f"{results_file}: does not match recording {recording}: only "
-                         f"{100 * share:.0f} % of its times are frame times of the recording")
-

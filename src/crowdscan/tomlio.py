@@ -13,18 +13,14 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from crowdscan.errors import ConfigError, InputError
+from crowdscan.errors import ConfigError
+from crowdscan.io.textfile import read_bytes
 
 
 def load_toml(path: str | PathLike[str]) -> dict[str, Any]:
     """Parse a TOML file; missing file → :class:`InputError`, bad syntax → :class:`ConfigError`."""
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError as err:
-        raise InputError(f"{p}: no such file") from err
-    except OSError as err:
-        raise InputError(f"{p}: cannot read: {err.strerror}") from err
+    data = read_bytes(p)
     try:
         return tomllib.loads(data.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:

@@ -158,7 +158,7 @@ def test_replayed_figures(demo: DemoResult, tmp_path: Path) -> None:
         (["occupancy", str(hall)], "pass --recording"),
         (["static-dynamic", str(hall), "--recording", str(rec), "--time", "99"],
          "outside the recording"),
-        (["static-dynamic", str(lab), "--recording", str(rec)], "does not match recording"),
+        (["static-dynamic", str(lab), "--recording", str(rec)], f"does not match {rec}"),
     ]:
         r = runner.invoke(main, ["plot", *args, "--out", str(tmp_path / "x.png")])
         assert r.exit_code == 2 and needle in r.output, (args, r.output)

@@ -167,8 +167,10 @@ def test_round_trip_hypothesis(tmp_path_factory: pytest.TempPathFactory, n: int,
                 ScannerPose(*pose))
     valid = st.one_of(st.floats(0.125, 30.0, width=32, exclude_max=True),
                       st.just(np.inf), st.just(np.nan))
-    ros2_times = st.integers(0, 2**31 * 10**9 - 1)  # Time.sec is int32
-    stamps = sorted(set(data.draw(st.lists(ros2_times, min_size=1, max_size=5))))
+    # Time.sec is int32; scans 1 ms to 10 s apart (a plausible rate, 0.1–1,000 Hz)
+    start = data.draw(st.integers(0, 2**31 * 10**9 - 50 * 10**9))
+    steps = data.draw(st.lists(st.integers(10**6, 10**10), max_size=4))
+    stamps = [int(t) for t in start + np.cumsum([0, *steps])]
     scans = [Scan(s, t, np.array(data.draw(st.lists(valid, min_size=n, max_size=n))), i)
              for i, t in enumerate(stamps)]
     path = tmp_path_factory.mktemp("rt") / "r.mcap"

@@ -95,6 +95,6 @@ def test_evaluate_detection_bad_input(hall: Path, tmp_path: Path) -> None:
     assert res.output.strip() == f"crowdscan: error: {bad}: line 2: new = '2', expected 0 or 1"
     bad.write_text("time,x,y,intensity,new\n123.0,1.0,2.0,0.5,1\n")
     res = CliRunner().invoke(main, ["evaluate-detection", str(bad), str(gt)])
-    assert res.exit_code == 2 and "match no ground-truth frame" in res.output
+    assert res.exit_code == 2 and "not the same recording" in res.output
     res = CliRunner().invoke(main, ["evaluate-detection", str(tmp_path / "none.csv"), str(gt)])
-    assert res.exit_code == 2 and "cannot read" in res.output
+    assert res.exit_code == 2 and "none.csv: no such file" in res.output

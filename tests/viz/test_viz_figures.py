@@ -120,9 +120,12 @@ def test_missing_files_and_mismatch(folder: tuple[Path, Path], tmp_path: Path) -
     with pytest.raises(InputError, match="needs ground truth"):
         draw_figure("tracks-count", tmp_path / "r")
     # a recording that does not match the tracks (500 s later)
-    with pytest.raises(InputError, match="does not match recording"):
+    with pytest.raises(InputError, match=r"tracks\.csv: does not match .*rec\.mcap: its times "
+                                         r"span 1500\.000–1500\.000 s, the recording's "
+                                         r"1000\.000–1002\.900 s"):
         draw_figure("scene", tmp_path / "r", recording=rec)
-    with pytest.raises(InputError, match="does not match the ground truth"):
+    with pytest.raises(InputError, match=r"tracks\.csv: does not match .*gt\.csv: .* not the "
+                                         "same recording"):
         draw_figure("tracks-count", tmp_path / "r", gt=res / "gt.csv")
 
 

@@ -18,7 +18,7 @@ import numpy as np
 from crowdscan.app.common import Progress, tell
 from crowdscan.background import BackgroundModel, learn_from_recording
 from crowdscan.config import Config
-from crowdscan.errors import InputError, where
+from crowdscan.errors import InputError, located, where
 from crowdscan.io.atomic import atomic_write, ensure_dir, writes_outputs
 from crowdscan.io.results import write_config_toml
 from crowdscan.io.rosbag import open_recording
@@ -66,6 +66,7 @@ class _Collected:
                           and bool(frame.scans))
 
 
+@located("recording")
 @writes_outputs("out")
 def foreground(config: Config, recording: str | PathLike[str], out: str | PathLike[str], *,
                scanners_toml: str | PathLike[str] | None = None,

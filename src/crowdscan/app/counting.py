@@ -20,6 +20,7 @@ import numpy as np
 from crowdscan.app.common import Progress, tell
 from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
+from crowdscan.errors import located
 from crowdscan.fusion import FusionResult
 from crowdscan.io.atomic import atomic_open, ensure_dir, writes_outputs
 from crowdscan.io.frames import FrameAssembler
@@ -112,6 +113,7 @@ class _Counter:
             del self.pending[key]
 
 
+@located("recording")
 @writes_outputs("out")
 def count(config: Config, recording: str | PathLike[str], out: str | PathLike[str], *,
           scanners_toml: str | PathLike[str] | None = None,

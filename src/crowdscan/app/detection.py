@@ -15,6 +15,7 @@ from pathlib import Path
 from crowdscan.app.common import Progress, tell
 from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
+from crowdscan.errors import located
 from crowdscan.io.atomic import ensure_dir, writes_outputs
 from crowdscan.io.detections import write_detections_csv
 from crowdscan.io.results import write_config_toml
@@ -34,6 +35,7 @@ class DetectSummary:
     new: int
 
 
+@located("recording")
 @writes_outputs("out")
 def detect(config: Config, recording: str | PathLike[str], out: str | PathLike[str], *,
            scanners_toml: str | PathLike[str] | None = None,

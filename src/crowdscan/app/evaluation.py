@@ -20,7 +20,8 @@ from crowdscan.evaluation.detection import evaluate_detection as evaluate_detect
 from crowdscan.evaluation.tracking import Hypotheses, TrackingMetrics, evaluate_tracking
 from crowdscan.io.detections import read_detections_csv
 from crowdscan.io.groundtruth import GroundTruthTable, read_gt_csv
-from crowdscan.io.results import FUSED, read_counts_csv, read_tracks_csv
+from crowdscan.io.pairing import check_frame_times, check_overlap, check_same_recording
+from crowdscan.io.results import FUSED, CountTable, read_counts_csv, read_tracks_csv
 from crowdscan.io.rosbag import open_recording
 from crowdscan.io.scanners import load_scanners_toml
 from crowdscan.types import FloatArray
@@ -37,14 +38,27 @@ def _after(truth: GroundTruthTable, start: float, gt: Path) -> GroundTruthTable:
     return truth
 
 
-def _frame_times(tracks: Path, counts: Path | None) -> FloatArray | None:
-    """The output frames: the ``fused`` rows of ``counts.csv`` (default beside ``tracks``)."""
+def _fused_times(table: CountTable) -> FloatArray | None:
+    """The frame times of a ``counts.csv``: its ``fused`` rows (None without any)."""
+    fused = np.array([s == FUSED for s in table.scanner], dtype=bool)
+    return table.stamp_ns[fused] / 1e9 if fused.any() else None
+
+
+def _frame_times(tracks: Path, track_s: FloatArray, counts: Path | None
+                 ) -> tuple[FloatArray | None, Path]:
+    """The output frames: the ``fused`` rows of ``counts.csv`` (default beside ``tracks``).
+
+    Returns the frame times (None: not known) and the file they came from;
+    the tracks must be that run's (their times frame times of it).
+    """
     path = counts if counts is not None else tracks.with_name("counts.csv")
     if counts is None and not path.exists():
-        return None
-    ct = read_counts_csv(path)
-    fused = np.array([s == FUSED for s in ct.scanner], dtype=bool)
-    return ct.stamp_ns[fused] / 1e9 if fused.any() else None
+        return None, tracks
+    frames = _fused_times(read_counts_csv(path))
+    if frames is None:
+        return None, tracks
+    check_frame_times(track_s, frames, tracks, path, "the counts")
+    return frames, path
 
 
 def evaluate(config: Config, tracks: str | PathLike[str], gt: str | PathLike[str], *,
@@ -73,9 +87,12 @@ def evaluate(config: Config, tracks: str | PathLike[str], gt: str | PathLike[str
         raise InputError(f"start = {start}: must be >= 0")
     table = read_tracks_csv(tracks_path)
     hyp = Hypotheses(table.time, table.track_id, table.x, table.y)
-    truth = _after(read_gt_csv(gt_path), start, gt_path)
-    frame_times = _frame_times(tracks_path, None if counts is None else Path(counts))
-    return evaluate_tracking(hyp, truth, config.evaluation, frame_times)
+    full = read_gt_csv(gt_path)
+    frame_times, source = _frame_times(tracks_path, table.time,
+                                       None if counts is None else Path(counts))
+    check_same_recording(table.time if frame_times is None else frame_times, full.time,
+                         source, gt_path)
+    return evaluate_tracking(hyp, _after(full, start, gt_path), config.evaluation, frame_times)
 
 
 def _topics(gt: Path, scanners_toml: Path | None, counts_topics: list[str]
@@ -112,6 +129,11 @@ def evaluate_count(counts: str | PathLike[str], gt: str | PathLike[str],
     counts_path, gt_path = Path(counts), Path(gt)
     table = read_counts_csv(counts_path)
     truth = read_gt_csv(gt_path)
+    fused = _fused_times(table)
+    if fused is None:
+        check_overlap(table.time, truth.time, counts_path, gt_path)
+    else:
+        check_same_recording(fused, truth.time, counts_path, gt_path)
     topics, scanners = _topics(gt_path, None if scanners_toml is None else Path(scanners_toml),
                                [s for s in dict.fromkeys(table.scanner) if s != FUSED])
     n_cols = truth.hits_per_scanner.shape[1]
@@ -157,5 +179,6 @@ def evaluate_detection(detections: str | PathLike[str], gt: str | PathLike[str],
         _, poses = load_scanners_toml(scanners)
         scanners_xy = np.array([[p.x, p.y] for p in poses.values()])
     dets = read_detections_csv(detections)
+    check_same_recording(dets.time, table.time, detections, gt_path)
     return evaluate_detection_table(dets, table, params or DetectionEvalParams(),
                                     scanners_xy=scanners_xy, source=str(detections))

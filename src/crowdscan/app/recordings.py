@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from crowdscan.app.common import Progress, tell
+from crowdscan.errors import ConfigError
 from crowdscan.export import ExportSummary, export_mcap
 from crowdscan.io.atomic import writes_outputs
 from crowdscan.io.rosbag import Recording, open_recording
@@ -26,6 +27,8 @@ from crowdscan.types import IntArray, Scanner
 
 GAP_FACTOR = 1.5
 """A stamp difference above 1.5 periods is a gap."""
+MAX_CROWD = 500
+"""The most people ``simulate crowd`` takes (docs/cli.md)."""
 
 
 def _num(value: float) -> float | None:
@@ -206,8 +209,12 @@ def simulate(preset: str, out: str | PathLike[str], *, duration: float = 60.0, s
     Raises
     ------
     ConfigError
-        Unknown preset, a bad scene file or duration, more people than fit.
+        Unknown preset, a bad scene file or duration, more people than fit,
+        ``crowd`` with fewer than 1 or more than :data:`MAX_CROWD` people.
     """
+    if scene is None and preset == "crowd" and people is not None \
+            and not 1 <= people <= MAX_CROWD:
+        raise ConfigError(f"--people {people}: the crowd preset takes 1–{MAX_CROWD} people")
     sc = make_scene(preset, people=people, scanners=scanners, scene=scene)
     cast = f"simulating {sc.name}"
     tell(progress, cast, 0, 0)

@@ -15,6 +15,7 @@ from os import PathLike
 from pathlib import Path
 
 from crowdscan.config import Config
+from crowdscan.errors import located
 from crowdscan.io.atomic import writes_outputs
 from crowdscan.io.rosbag import open_recording
 from crowdscan.io.scanners import load_scanners_toml, write_scanners_toml
@@ -31,6 +32,7 @@ class RegisterSummary:
     result: Registration
 
 
+@located("recording")
 @writes_outputs("out", file=True)
 def register(config: Config, recording: str | PathLike[str], initial: str | PathLike[str],
              out: str | PathLike[str], *, scans: int = 300) -> RegisterSummary:

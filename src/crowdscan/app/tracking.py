@@ -24,6 +24,7 @@ from typing import Literal
 from crowdscan.app.common import Progress, tell
 from crowdscan.background import learn_from_recording
 from crowdscan.config import Config
+from crowdscan.errors import located
 from crowdscan.io.atomic import atomic_write, ensure_dir, writes_outputs
 from crowdscan.io.detections import write_detections_csv
 from crowdscan.io.results import FUSED, CountsWriter, TracksWriter, write_config_toml
@@ -135,6 +136,7 @@ class _Timings:
         return out
 
 
+@located("recording")
 @writes_outputs("out")
 def track(config: Config, recording: str | PathLike[str], out: str | PathLike[str], *,
           scanners_toml: str | PathLike[str] | None = None,

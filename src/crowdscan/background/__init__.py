@@ -121,5 +121,10 @@ def learn_from_recording(model: BackgroundModel, path: str | PathLike[str],
             if scanner.n_beams != by_name[name].n_beams:
                 raise InputError(f"{path}: topic {name}: {scanner.n_beams} beams, the "
                                  f"recording has {by_name[name].n_beams}")
-        model.learn(Scan(by_name[s.scanner.name], s.stamp_ns, s.ranges, s.index)
-                    for s in empty.scans())
+        try:
+            model.learn(Scan(by_name[s.scanner.name], s.stamp_ns, s.ranges, s.index)
+                        for s in empty.scans())
+        except InputError as err:   # the model names the topic; the file is this one
+            if not str(err).startswith("topic "):
+                raise
+            raise InputError(f"{path}: {err}") from err

@@ -158,7 +158,8 @@ def load_config(path: Path | None, **pipeline: Any) -> Config:
 def progress_bar(*, transient: bool = True, disable: bool | None = None) -> Iterator[Progress]:
     """A progress bar on stderr, one task per stage; yields a ``progress(stage, done, total)``.
 
-    ``disable``: default when stderr is not a terminal.
+    ``disable``: default (and always) when stderr is not a terminal.  On an
+    error the bar is cleared, so the error is the one line left on stderr.
     """
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, TaskID, TextColumn, TimeElapsedColumn
@@ -167,7 +168,7 @@ def progress_bar(*, transient: bool = True, disable: bool | None = None) -> Iter
     console = Console(stderr=True)
     with Bar(TextColumn("{task.description:<16}"), BarColumn(), MofNCompleteColumn(),
              TimeElapsedColumn(), console=console, transient=transient,
-             disable=not console.is_terminal if disable is None else disable) as bar:
+             disable=not console.is_terminal or bool(disable)) as bar:
         tasks: dict[str, TaskID] = {}
 
         def update(stage: str, done: int, total: int) -> None:
@@ -176,4 +177,8 @@ def progress_bar(*, transient: bool = True, disable: bool | None = None) -> Iter
             if total:
                 bar.update(tasks[stage], completed=done, total=total)
 
-        yield update
+        try:
+            yield update
+        except BaseException:
+            bar.live.transient = True
+            raise

@@ -308,6 +308,10 @@ def evaluate_detection(dets: DetectionTable, gt: GroundTruthTable,
         t0 = (float(dets.time.min()) + 1.0) if len(dets) else float(times[0])
     report.params["start_time"] = t0
     first_eval = int(np.searchsorted(times, t0 - 1e-9))
+    if first_eval >= len(frames):
+        raise InputError(f"{source or 'detections'}: start = {t0 - times[0]:.3f} s is after "
+                         f"the ground truth's last frame ({times[-1] - times[0]:.3f} s after "
+                         f"its first)")
     sampled = list(range(first_eval, len(frames), p.every))
     report.sampled_frames = len(sampled)
     report.situation, noisy = _situations(by_frame, gt, frames, sampled, scanners_xy, p,

@@ -25,6 +25,7 @@ import numpy as np
 
 from crowdscan.errors import InputError
 from crowdscan.io.atomic import atomic_write
+from crowdscan.io.textfile import read_text
 from crowdscan.types import NS_PER_S, BoolArray, Detections, FloatArray
 
 HEADER = ("time", "x", "y", "intensity", "new")
@@ -93,12 +94,7 @@ def read_detections_csv(path: str | PathLike[str]) -> DetectionTable:
         order — naming the file, line and value.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        raise InputError(f"{p}: cannot read: {err.strerror}") from err
-    except UnicodeDecodeError as err:
-        raise InputError(f"{p}: not a text file: {err}") from err
+    text = read_text(p)
     rows = list(csv.reader(io.StringIO(text)))
     if not rows or tuple(c.strip() for c in rows[0]) != HEADER:
         got = ",".join(rows[0]) if rows else "an empty file"

@@ -25,6 +25,7 @@ import numpy as np
 
 from crowdscan.errors import InputError
 from crowdscan.io.atomic import atomic_write
+from crowdscan.io.textfile import read_text
 from crowdscan.types import NS_PER_S, FloatArray, GroundTruth, IntArray
 
 REQUIRED = ("time", "person_id", "x", "y")
@@ -199,12 +200,7 @@ def read_gt_csv(path: str | PathLike[str]) -> GroundTruthTable:
         a missing, non-numeric or NaN value (naming the line).
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError as err:
-        raise InputError(f"{p}: no such file") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{p}: cannot read: {err}") from err
+    text = read_text(p)
     reader = csv.reader(io.StringIO(text))
     try:
         header = [h.strip() for h in next(reader)]

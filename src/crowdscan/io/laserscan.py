@@ -7,6 +7,7 @@ endianness.
 
 from __future__ import annotations
 
+import math
 import struct
 from typing import Any
 
@@ -95,3 +96,37 @@ class RawLaserScan:
     def ranges(self, raw: bytes | memoryview) -> np.ndarray[Any, np.dtype[np.float32]]:
         """The (n,) float32 ranges, a view into ``raw``."""
         return np.frombuffer(raw, dtype=self.dtype, count=self.n, offset=self.offset)
+
+
+#: a 2-D scanner's beams span at most a full turn (plus one increment of overlap)
+MAX_FOV = 2.0 * math.pi
+#: plausible scan rates, Hz: ``scan_time`` and the stamps' median period must give one
+MIN_RATE_HZ, MAX_RATE_HZ = 0.1, 1000.0
+
+
+def implausible(msg: RawLaserScan) -> str | None:
+    """What makes a first LaserScan physically implausible (None: nothing).
+
+    The field of view ``|angle_increment| · (n − 1)`` may not exceed 360° (by
+    more than one increment), ``range_max`` may not be NaN or ``−inf``
+    (``+inf`` is "no limit given", capped by the reader) nor ``range_min``
+    non-finite or negative, and a given ``scan_time`` (> 0) must be a rate
+    within [:data:`MIN_RATE_HZ`, :data:`MAX_RATE_HZ`].
+    """
+    fov = abs(msg.angle_increment) * (msg.n - 1)
+    if fov > MAX_FOV + abs(msg.angle_increment) * (1 + 1e-6):
+        return (f"field of view {math.degrees(fov):.1f}° (angle_increment "
+                f"{msg.angle_increment:g} rad × {msg.n - 1} steps) exceeds 360°")
+    if math.isnan(msg.range_max) or msg.range_max == -math.inf:
+        return f"range_max is {msg.range_max}"
+    if not math.isfinite(msg.range_min) or msg.range_min < 0.0:
+        return f"range_min is {msg.range_min}, must be finite and >= 0"
+    if msg.scan_time < 0.0 or (msg.scan_time > 0.0 and not rate_ok(1.0 / msg.scan_time)):
+        return (f"scan_time {msg.scan_time:g} s is a rate outside {MIN_RATE_HZ:g}–"
+                f"{MAX_RATE_HZ:g} Hz")
+    return None
+
+
+def rate_ok(rate_hz: float) -> bool:
+    """A scan rate within [:data:`MIN_RATE_HZ`, :data:`MAX_RATE_HZ`] (inf, NaN: not)."""
+    return MIN_RATE_HZ <= rate_hz <= MAX_RATE_HZ

@@ -36,6 +36,7 @@ import numpy as np
 
 from crowdscan.errors import InputError
 from crowdscan.io.atomic import atomic_open, atomic_write, ensure_dir
+from crowdscan.io.textfile import read_text
 from crowdscan.tomlio import dumps_toml
 from crowdscan.types import NS_PER_S, FloatArray, IntArray, TrackEstimate
 
@@ -298,12 +299,7 @@ def write_counts_csv(path: str | PathLike[str], rows: CountTable | Iterable[Coun
 
 def _read_csv(path: str | PathLike[str], header: tuple[str, ...]) -> list[list[str]]:
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError as err:
-        raise InputError(f"{p}: no such file") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{p}: cannot read: {err}") from err
+    text = read_text(p)
     rows = list(csv.reader(text.splitlines()))
     if not rows or tuple(c.strip() for c in rows[0]) != header:
         got = ",".join(rows[0]) if rows else "an empty file"
@@ -328,6 +324,10 @@ def read_tracks_csv(path: str | PathLike[str]) -> TrackTable:
             vals[i] = [float(v) for v in row[2:]]
         except ValueError as err:
             raise InputError(f"{path}: line {i + 2}: {err}") from err
+    bad = np.argwhere(~np.isfinite(vals))
+    if bad.size:
+        i, k = (int(v) for v in bad[0])
+        raise InputError(f"{path}: line {i + 2}: {TRACKS_HEADER[k + 2]} is {vals[i, k]}")
     return TrackTable(stamps, ids, vals[:, 0], vals[:, 1], vals[:, 2], vals[:, 3], vals[:, 4])
 
 

@@ -22,10 +22,14 @@ finite ``r < range_min``, ``r <= 0``    ``NaN``
 otherwise                               ``r`` (float32 → float64, exact)
 ======================================  ==========
 
-``range_min``/``range_max`` are the scanner's (its first message's; a non-finite
-``range_max``, as ``pointcloud_to_laserscan`` writes by default, becomes
-:data:`RANGE_MAX_CAP` = 1000 m, and a non-finite ``scan_time`` or
-``time_increment`` becomes 0, "not given").  Topics whose first messages'
+``range_min``/``range_max`` are the scanner's (its first message's; a
+``range_max`` of ``+inf``, as ``pointcloud_to_laserscan`` writes by default,
+becomes :data:`RANGE_MAX_CAP` = 1000 m, and a non-finite ``scan_time`` or
+``time_increment`` becomes 0, "not given").  The first message must be
+physically plausible (:func:`crowdscan.io.laserscan.implausible`: a field of
+view of at most 360°, ``range_max`` not NaN, a given ``scan_time`` a rate of
+0.1–1,000 Hz), and so must each topic's rate measured from its stamps (the
+median period of its first :data:`RATE_SCANS` scans).  Topics whose first messages'
 ``header.stamp − receive time`` differ by more than :data:`CLOCK_TOLERANCE_S`
 (1 s) stamp with unsynchronised clocks: an :class:`~crowdscan.errors.InputError`
 (frames would pair the wrong scans).  A
@@ -78,7 +82,7 @@ from rosbags.typesys import Stores, get_typestore
 from crowdscan.errors import CrowdscanError, InputError, where
 from crowdscan.io.atomic import atomic_folder, commit_file, sweep_stale
 from crowdscan.io.frames import FrameParams, assemble_frames
-from crowdscan.io.laserscan import RawLaserScan
+from crowdscan.io.laserscan import MAX_RATE_HZ, MIN_RATE_HZ, RawLaserScan, implausible, rate_ok
 from crowdscan.io.scanners import (
     StaticTransform,
     load_scanners_toml,
@@ -96,8 +100,8 @@ TF_MESSAGES = 2000
 
 _ROS1_MAGIC = b"#ROSBAG V2.0"
 _MAX_STAMP_NS = 2**31 * NS_PER_S  # builtin_interfaces/Time.sec is int32
-#: ``range_max`` of a scanner whose messages say ``+inf`` or NaN (metres; no 2-D
-#: laser scanner reaches this far)
+#: ``range_max`` of a scanner whose messages say ``+inf`` (metres; no 2-D laser
+#: scanner reaches this far)
 RANGE_MAX_CAP = 1000.0
 #: largest spread (seconds) of ``header.stamp − receive time`` between topics, at
 #: their first messages, before the scanners' clocks count as unsynchronised
@@ -105,6 +109,8 @@ CLOCK_TOLERANCE_S = 1.0
 #: a later message's angle_min / angle_increment may differ from the first's by this
 #: much (radians) before it is a changed geometry (float32 drivers repeat them exactly)
 _ANGLE_TOL = 1e-6
+#: scans per topic whose stamps' median period must be a plausible rate
+RATE_SCANS = 10
 _MCAP_MAGIC = b"\x89MCAP"
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
@@ -282,9 +288,14 @@ class Recording:
         last_out = dict.fromkeys(self._index, -1)
         heap: list[tuple[int, int, int, Scan]] = []
         newest = -1
+        first: dict[str, list[int]] = {n: [] for n in self._index}
         for scanner, index, bagtime, raw in self._messages():
             scan = self._decode(scanner, index, bagtime, raw)
             name, stamp = scanner.name, scan.stamp_ns
+            if len(first[name]) < RATE_SCANS:
+                first[name].append(stamp)
+                if len(first[name]) == RATE_SCANS:
+                    self._check_rate(name, index, first[name])
             if stamp <= last_out[name]:
                 if stamp == last_out[name]:
                     self.duplicates[name] += 1
@@ -307,6 +318,9 @@ class Recording:
                     continue
                 last_out[out.scanner.name] = out.stamp_ns
                 yield out
+        for name, stamps in first.items():
+            if 3 <= len(stamps) < RATE_SCANS:   # a short topic: what it has
+                self._check_rate(name, len(stamps) - 1, stamps)
         while heap:
             out = heapq.heappop(heap)[3]
             if out.stamp_ns == last_out[out.scanner.name]:
@@ -314,6 +328,18 @@ class Recording:
                 continue
             last_out[out.scanner.name] = out.stamp_ns
             yield out
+
+    def _check_rate(self, name: str, index: int, stamps: list[int]) -> None:
+        """The median period of a topic's first stamps must be a plausible scan rate."""
+        d = np.diff(np.sort(np.array(stamps, dtype=np.int64))).astype(np.float64)
+        d = d[d > 0]
+        if not d.size:
+            return
+        period = float(np.median(d)) / NS_PER_S
+        if not rate_ok(1.0 / period):
+            raise InputError(f"{where(self.path, name, index)}its first {len(stamps)} stamps "
+                             f"are {period:g} s apart: a rate of {1.0 / period:g} Hz, outside "
+                             f"{MIN_RATE_HZ:g}–{MAX_RATE_HZ:g} Hz")
 
     def frames(self, params: FrameParams | None = None) -> Iterator[Frame]:
         """Assemble :meth:`scans` into frames (:func:`crowdscan.io.frames.assemble_frames`)."""
@@ -354,6 +380,8 @@ def _reader_path(p: Path) -> tuple[Path, str | None]:
         if not (p / "metadata.yaml").is_file():
             raise InputError(f"{p}: not a ROS bag: folder without metadata.yaml")
         return p, None
+    if not p.is_file():   # a FIFO would block the sniffing read forever
+        raise InputError(f"{p}: not a ROS bag: not a regular file (a FIFO, socket or device)")
     if not os.access(p, os.R_OK):
         raise InputError(f"{p}: cannot read: permission denied")
     head = _sniff(p)
@@ -446,9 +474,11 @@ def _first_scanner(reader: Any, cdr: bool, path: Path, topic: str,
         raise InputError(f"{ctx}angle_increment is 0")
     if msg.n == 0:
         raise InputError(f"{ctx}no ranges (len(ranges) is 0)")
+    if (why := implausible(msg)) is not None:
+        raise InputError(f"{ctx}{why}")
     # pointcloud_to_laserscan's defaults write range_max = +inf (DBL_MAX as float32); a
     # limit nobody measured is no limit: cap it.  Unknown timing is 0 (= not given).
-    range_max = msg.range_max if math.isfinite(msg.range_max) else RANGE_MAX_CAP
+    range_max = msg.range_max if msg.range_max != math.inf else RANGE_MAX_CAP
     scan_time = msg.scan_time if math.isfinite(msg.scan_time) else 0.0
     time_increment = msg.time_increment if math.isfinite(msg.time_increment) else 0.0
     offset = msg.stamp_ns - int(first[1]) if msg.stamp_ns else 0

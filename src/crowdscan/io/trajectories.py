@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from crowdscan.errors import InputError
+from crowdscan.io.textfile import read_text
 from crowdscan.types import FloatArray, IntArray
 
 ROW_PERIOD = 0.4
@@ -71,12 +72,7 @@ class Trajectories:
 
 
 def _parse(path: Path) -> list[list[float]]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as err:
-        raise InputError(f"{path}: no such file") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{path}: cannot read: {err}") from err
+    text = read_text(path)
     rows: list[list[float]] = []
     width: int | None = None
     for lineno, line in enumerate(text.splitlines(), start=1):

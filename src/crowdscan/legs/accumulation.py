@@ -118,7 +118,7 @@ class AccumulationParams:
         Intensity of empty floor, > 0 so that ``ln`` is finite (default 1e-3).
     sigma : float
         Standard deviation of a foot measurement, metres, for the detections'
-        covariance (default 0.05).
+        covariance (default 0.05); in (0, 10].
     frame_period : float
         Nominal frame period, seconds; 0 (default) = the median of the first
         four frame intervals (no detections before the fifth frame).
@@ -172,6 +172,7 @@ class AccumulationParams:
                      "saturation", "sigma"):
             value = getattr(self, name)
             check(np.isfinite(value) and value > 0, f"{name} = {value} must be > 0")
+        check(self.sigma <= 10.0, f"sigma = {self.sigma} must be <= 10 m: the filter diverges")
         check(np.isfinite(self.min_density) and self.min_density > 0,
               f"min_density = {self.min_density} must be > 0")
         check(0 < self.floor <= 1, f"floor = {self.floor} must be in (0, 1]")

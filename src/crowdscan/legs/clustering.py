@@ -31,7 +31,7 @@ class ClusteringParams:
     min_points : int
         Clusters with fewer points are dropped (default 1: keep all).
     sigma : float
-        Standard deviation of a cluster measurement, metres (default 0.05).
+        Standard deviation of a cluster measurement, metres (default 0.05); in (0, 10].
     """
 
     gap: float = 0.1
@@ -41,7 +41,8 @@ class ClusteringParams:
     def __post_init__(self) -> None:
         check(np.isfinite(self.gap) and self.gap > 0, f"gap = {self.gap} must be > 0")
         check(self.min_points >= 1, f"min_points = {self.min_points} must be >= 1")
-        check(np.isfinite(self.sigma) and self.sigma > 0, f"sigma = {self.sigma} must be > 0")
+        check(np.isfinite(self.sigma) and 0 < self.sigma <= 10.0,
+              f"sigma = {self.sigma} must be in (0, 10] m: beyond it the filter diverges")
 
 
 def cluster_labels(xy: FloatArray, gap: float) -> tuple[int, IntArray]:

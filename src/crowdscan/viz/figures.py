@@ -48,10 +48,10 @@ from crowdscan.config import Config
 from crowdscan.errors import InputError
 from crowdscan.evaluation.counting import evaluate_counts
 from crowdscan.evaluation.detection import DetectionEvalParams, evaluate_detection
-from crowdscan.export import check_frame_stamps
 from crowdscan.io.detections import read_detections_csv
 from crowdscan.io.groundtruth import GroundTruthTable, read_gt_csv
-from crowdscan.io.results import CountTable, read_counts_csv, read_tracks_csv
+from crowdscan.io.pairing import check_overlap, check_same_recording
+from crowdscan.io.results import FUSED, CountTable, read_counts_csv, read_tracks_csv
 from crowdscan.io.rosbag import open_recording
 from crowdscan.pipeline import Pipeline
 from crowdscan.types import NS_PER_S, Scanner
@@ -107,14 +107,6 @@ def find_gt(results_dir: Path, gt: str | os.PathLike[str] | None,
                      f"(no gt.csv in the results folder{beside})")
 
 
-def _check_overlap(results: Path, what: str, times: np.ndarray, rec_start: float,
-                   rec_end: float, recording: str | os.PathLike[str]) -> None:
-    if times.size and (times.min() > rec_end + 1.0 or times.max() < rec_start - 1.0):
-        raise InputError(f"{results / what}: does not match recording {recording}: results span "
-                         f"{times.min():.3f}–{times.max():.3f} s, the recording "
-                         f"{rec_start:.3f}–{rec_end:.3f} s")
-
-
 def frame_returns(recording: str | os.PathLike[str], time: float | None,
                   scanners_toml: str | os.PathLike[str] | None = None,
                   tracks: tuple[Path, np.ndarray] | None = None
@@ -124,8 +116,8 @@ def frame_returns(recording: str | os.PathLike[str], time: float | None,
     ``time`` is in seconds after the recording's first message (``None``: the
     middle).  Returns ``(xy (N, 2), scanners, frame time, first time, last
     time)``, times in the recording's clock.  Streams the recording.  With
-    ``tracks = (file, stamps_ns)`` the result stamps are checked against the
-    frames read (:func:`crowdscan.export.check_frame_stamps`).
+    ``tracks = (file, stamps_ns)`` the result stamps must be the recording's
+    (:func:`crowdscan.io.pairing.check_same_recording` against every frame).
     """
     with open_recording(recording, scanners_toml=scanners_toml) as rec:
         index = {s.name: i for i, s in enumerate(rec.scanners)}
@@ -137,10 +129,11 @@ def frame_returns(recording: str | os.PathLike[str], time: float | None,
             frame_ns.append(frame.stamp_ns)
             if best is None or abs(frame.time - target) < abs(best.time - target):
                 best = frame
-            elif frame.time > target:
+            elif frame.time > target and tracks is None:
                 break
         if tracks is not None:
-            check_frame_stamps(tracks[1], np.array(frame_ns, np.int64), tracks[0], recording)
+            check_same_recording(tracks[1] / NS_PER_S, np.array(frame_ns) / NS_PER_S,
+                                 tracks[0], recording, "the recording")
         if best is None:
             return np.zeros((0, 2)), tuple(rec.scanners), target, start, end
         pts = world_points(best, [s.valid for s in best.scans], index)
@@ -176,10 +169,6 @@ def replay_snapshot(results_dir: Path, recording: str | os.PathLike[str] | None,
                          "--recording (the recording the results came from)")
     with open_recording(recording, scanners_toml=scanners_toml) as rec:
         start, end = rec.start_ns / NS_PER_S, rec.end_ns / NS_PER_S
-        tracks = results_dir / "tracks.csv"
-        if tracks.is_file():
-            _check_overlap(results_dir, "tracks.csv", read_tracks_csv(tracks).time, start, end,
-                           recording)
         target = 0.5 * (start + end) if time is None else start + time
         if not start <= target <= end:
             raise InputError(f"{recording}: --time {target - start:.3f} s is outside the "
@@ -188,20 +177,27 @@ def replay_snapshot(results_dir: Path, recording: str | os.PathLike[str] | None,
         if learn is not None:
             learn_from_recording(pipe.background, learn, rec.scanners)
         side = SideOccupancy.for_pipeline(pipe) if figure == "occupancy" else None
+        frames = rec.frames()
         frame_ns: list[int] = []
-        for res in pipe.run(rec):
-            frame = res.frame
+        got = None
+        for frame in frames:
+            res = pipe.step(frame)
             frame_ns.append(frame.stamp_ns)
             if side is not None:
                 side.feed(frame)
             if frame.time >= target and (figure != "accumulation"
                                          or bool(res.detections.new.any())):
-                if tracks.is_file():
-                    check_frame_stamps(read_tracks_csv(tracks).stamp_ns, np.array(frame_ns),
-                                       tracks, recording)
                 occ = side.model if side is not None else None
-                return snapshot(frame, res, pipe, gt, occ), tuple(rec.scanners), \
-                    frame.time - start
+                got = snapshot(frame, res, pipe, gt, occ), frame.time - start
+                break
+        tracks = results_dir / "tracks.csv"
+        if tracks.is_file():
+            # the results must be this recording's: its every frame, not the ones replayed
+            frame_ns.extend(f.stamp_ns for f in frames)
+            check_same_recording(read_tracks_csv(tracks).time, np.array(frame_ns) / NS_PER_S,
+                                 tracks, recording, "the recording")
+        if got is not None:
+            return got[0], tuple(rec.scanners), got[1]
     raise InputError(f"{recording}: no frame from t = {target - start:.3f} s on "
                      + ("with a newly appeared maximum" if figure == "accumulation" else ""))
 
@@ -333,9 +329,8 @@ def _scene(req: _Request) -> Figure:
         title = f"Scene at t = {t_rel:.2f} s"
     elif recording is not None:
         # no configuration to replay: the frame's returns, unsplit
-        bg, scanners, t_frame, start, end = frame_returns(
+        bg, scanners, t_frame, start, _ = frame_returns(
             recording, req.time, req.scanners_toml, (d / "tracks.csv", track_table.stamp_ns))
-        _check_overlap(d, "tracks.csv", tracks.time, start, end, recording)
         title = f"Scene at t = {t_frame - start:.2f} s"
     return plots.plot_scene(background=bg, foreground=fg, scanners=scanners,
                             tracks=tracks, truth=truth, title=title)
@@ -346,7 +341,7 @@ def _tracks_count(req: _Request) -> Figure:
     d = req.folder
     tracks = trajectories_from_tracks(read_tracks_csv(_need(d, "tracks.csv", req.figure)))
     truth = trajectories_from_truth(find_gt(d, req.gt, req.recording, req.figure))
-    _check_times(d, "tracks.csv", tracks.time, truth.time)
+    check_same_recording(tracks.time, truth.time, d / "tracks.csv", _gt_name(d, req))
     frames, true, est, cor = count_series(tracks, truth, every=req.every, max_dist=req.max_dist)
     t = truth.times
     return plots.plot_count_comparison(t[frames] - t[0], true, est, correct=cor,
@@ -360,7 +355,7 @@ def _detections_count(req: _Request) -> Figure:
     d = req.folder
     dets = read_detections_csv(_need(d, "detections.csv", req.figure))
     table = find_gt(d, req.gt, req.recording, req.figure)
-    _check_times(d, "detections.csv", dets.time, table.time)
+    check_same_recording(dets.time, table.time, d / "detections.csv", _gt_name(d, req))
     report = evaluate_detection(dets, table, DetectionEvalParams(every=req.every, start=0.0),
                                 source=str(d / "detections.csv"))
     return detection_count_figure(report.per_frame, dets.time,
@@ -372,6 +367,11 @@ def _count_error(req: _Request) -> Figure:
     d = req.folder
     counts = read_counts_csv(_need(d, "counts.csv", req.figure))
     table = find_gt(d, req.gt, req.recording, req.figure)
+    fused = np.array([s == FUSED for s in counts.scanner], dtype=bool)
+    if fused.any():
+        check_same_recording(counts.time[fused], table.time, d / "counts.csv", _gt_name(d, req))
+    else:   # scan rows carry each scan's own stamp, not the frames'
+        check_overlap(counts.time, table.time, d / "counts.csv", _gt_name(d, req))
     count_report = evaluate_counts(counts, table, source=str(d / "counts.csv"))
     return count_error_figure(counts, count_report.errors,
                               float(table.time[0]) if len(table) else 0.0)
@@ -390,12 +390,14 @@ def _timings(req: _Request) -> Figure:
     return plots.plot_timings({str(k): float(v) for k, v in timings.items()})
 
 
-def _check_times(d: Path, what: str, times: np.ndarray, gt_times: np.ndarray) -> None:
-    if times.size and gt_times.size and (times.min() > gt_times.max() + 1.0
-                                          or times.max() < gt_times.min() - 1.0):
-        raise InputError(f"{d / what}: does not match the ground truth: results span "
-                         f"{times.min():.3f}–{times.max():.3f} s, ground truth "
-                         f"{gt_times.min():.3f}–{gt_times.max():.3f} s")
+def _gt_name(d: Path, req: _Request) -> str:
+    """The ground truth's file name, for messages (as :func:`find_gt` chooses it)."""
+    if req.gt is not None:
+        return str(req.gt)
+    if (d / "gt.csv").is_file() or req.recording is None:
+        return str(d / "gt.csv")
+    rp = Path(req.recording)
+    return str((rp if rp.is_dir() else rp.parent) / "gt.csv")
 
 
 def detection_count_figure(per_frame: list[dict[str, object]], det_time: np.ndarray,

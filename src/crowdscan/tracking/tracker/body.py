@@ -19,7 +19,7 @@ import numpy as np
 
 from crowdscan.params import check
 from crowdscan.tracking.association import AssociationStrategy
-from crowdscan.tracking.tracker.checks import non_negative, positive
+from crowdscan.tracking.tracker.checks import MAX_SIGMA, bounded, non_negative
 from crowdscan.tracking.tracker.neighbours import centroids, isotropic, nearest_within
 from crowdscan.tracking.tracker.store import TrackStore
 from crowdscan.types import FloatArray
@@ -40,7 +40,7 @@ class BodyParams:
     body_sigma : float
         Standard deviation of that measurement, metres (default 0.15: the
         visible legs' centroid wanders by up to half a step as one leg hides
-        the other; 0.10 over-trusted it).
+        the other; 0.10 over-trusted it); in (0, 10].
     body_min_points : int
         Fewest points for a body-centre measurement (default 3).
     """
@@ -50,7 +50,7 @@ class BodyParams:
     body_min_points: int = 3
 
     def __post_init__(self) -> None:
-        positive(self, "body_sigma")
+        bounded(self, MAX_SIGMA, "m", "body_sigma")
         non_negative(self, "body_radius")
         check(self.body_min_points >= 1,
               f"body_min_points = {self.body_min_points} must be >= 1")

@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from crowdscan.tracking.likelihood import foot_noise
-from crowdscan.tracking.tracker.checks import fraction, non_negative, positive
+from crowdscan.tracking.tracker.checks import MAX_SIGMA, bounded, fraction, non_negative, positive
 from crowdscan.types import NS_PER_S, Detections, FloatArray, IntArray
 
 
@@ -50,7 +50,7 @@ class DetectionParams:
         (default 0.9).
     sigma_along, sigma_across : float
         Foot offset from the body centre along / across the heading, metres
-        (defaults 0.2 and 0.1; legs mode only).
+        (defaults 0.2 and 0.1; legs mode only); in (0, 10].
     heading_speed : float
         Speed (m/s) above which the heading is trusted for the foot noise
         (default 0.3).
@@ -72,7 +72,8 @@ class DetectionParams:
     foot_lead: float = 0.1
 
     def __post_init__(self) -> None:
-        positive(self, "step_rate", "sigma_along", "sigma_across", "heading_speed")
+        positive(self, "step_rate", "heading_speed")
+        bounded(self, MAX_SIGMA, "m", "sigma_along", "sigma_across")
         non_negative(self, "min_step_interval", "foot_lead")
         fraction(self, "p_detect", "(0, 1)")
 

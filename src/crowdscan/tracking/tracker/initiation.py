@@ -16,7 +16,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from crowdscan.tracking import kalman
-from crowdscan.tracking.tracker.checks import fraction, non_negative, positive
+from crowdscan.tracking.tracker.checks import (
+    MAX_VELOCITY_VAR,
+    bounded,
+    fraction,
+    non_negative,
+)
 from crowdscan.tracking.tracker.detection import NewMeasurements
 from crowdscan.tracking.tracker.neighbours import nearest_within
 from crowdscan.tracking.tracker.store import TrackStore
@@ -30,7 +35,7 @@ class InitiationParams:
     Parameters
     ----------
     velocity_var : float
-        Prior velocity variance of a new track, (m/s)² (default 1.0).
+        Prior velocity variance of a new track, (m/s)² (default 1.0); in (0, 100].
     birth_score : float
         Log-likelihood-ratio score of a new track (default 0; between
         ``[tracker.deletion] tentative_delete_score`` and
@@ -48,7 +53,7 @@ class InitiationParams:
     min_birth_existence: float = 0.3
 
     def __post_init__(self) -> None:
-        positive(self, "velocity_var")
+        bounded(self, MAX_VELOCITY_VAR, "m² s⁻²", "velocity_var")
         non_negative(self, "birth_exclusion")
         fraction(self, "min_birth_existence", "[0, 1]")
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from crowdscan.tracking import kalman
-from crowdscan.tracking.tracker.checks import non_negative, positive
+from crowdscan.tracking.tracker.checks import MAX_SIGMA, bounded, non_negative
 from crowdscan.tracking.tracker.neighbours import centroids, isotropic, nearest_within
 from crowdscan.tracking.tracker.store import TrackStore
 from crowdscan.types import NS_PER_S, BoolArray, Detections, IntArray
@@ -41,7 +41,7 @@ class KeepaliveParams:
         not pull the track back).
     stand_sigma : float
         Standard deviation of that keep-alive position measurement, metres
-        (default 0.15).
+        (default 0.15); in (0, 10].
     """
 
     keepalive_radius: float = 0.45
@@ -49,7 +49,7 @@ class KeepaliveParams:
     stand_sigma: float = 0.15
 
     def __post_init__(self) -> None:
-        positive(self, "stand_sigma")
+        bounded(self, MAX_SIGMA, "m", "stand_sigma")
         non_negative(self, "keepalive_radius", "stand_after")
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from crowdscan.tracking import kalman
-from crowdscan.tracking.tracker.checks import non_negative, positive
+from crowdscan.tracking.tracker.checks import MAX_Q, bounded, non_negative
 from crowdscan.tracking.tracker.store import TrackStore
 from crowdscan.types import NS_PER_S, FloatArray
 
@@ -27,7 +27,9 @@ class MotionParams:
     q : float
         Process noise spectral density of the constant-velocity model,
         m² s⁻³ (default 0.1: people walk steadily, and the sparse, ±10 cm
-        alternating foot measurements must not shake the velocity).
+        alternating foot measurements must not shake the velocity); in (0, 100]
+        (``checks.MAX_Q``: beyond it the model no longer describes walking and
+        the filter diverges).
     backward_tolerance : float
         A stamp at most this far back is processed without prediction; further
         back restarts the tracker, seconds (default 0.1).
@@ -37,7 +39,7 @@ class MotionParams:
     backward_tolerance: float = 0.1
 
     def __post_init__(self) -> None:
-        positive(self, "q")
+        bounded(self, MAX_Q, "m² s⁻³", "q")
         non_negative(self, "backward_tolerance")
 
 
