@@ -118,7 +118,8 @@ def test_results_of_another_frame_timing(case: tuple[Path, Path, TrackTable],
     off = TrackTable(table.stamp_ns + 1_000_000, table.track_id, table.x, table.y,
                      table.vx, table.vy, table.existence)
     write_tracks_csv(tmp_path / "r" / "tracks.csv", off)
-    with pytest.raises(InputError, match="only 0 % of its times in the recording.s span are the recording.s frame times"):
+    with pytest.raises(InputError, match=r"only 0 % of its times in the recording's span are "
+                                         r"the recording's frame times"):
         export_mcap(tmp_path / "r", rec, tmp_path / "o.mcap")
 
 

@@ -97,7 +97,8 @@ class CrowdscanGroup(click.Group):
         sys.exit(code if isinstance(code, int) else 0)
 
 
-@click.group(cls=CrowdscanGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group("crowdscan", cls=CrowdscanGroup,
+             context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="crowdscan")
 def main() -> None:
     """Detect, count and track people in crowds from 2-D laser range scanners."""

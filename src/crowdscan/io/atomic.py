@@ -248,14 +248,24 @@ def ensure_dir(path: str | os.PathLike[str]) -> Path:
     return p
 
 
-def _write_error(target: Path, err: OSError, tmp: str) -> InputError | None:
-    """The :class:`InputError` of an ``OSError`` raised while writing ``tmp`` (else None).
+class _Guarded:
+    """A file being written whose ``OSError`` becomes an :class:`InputError` naming the target."""
 
-    Writes to the temp file carry no file name (or the temp's); an error about
-    another file (one the block was reading) is left as it is.
-    """
-    if err.filename not in (None, tmp):
-        return None
+    def __init__(self, handle: IO[Any], target: Path) -> None:
+        self._handle = handle
+        self._target = target
+
+    def write(self, data: Any) -> int:
+        try:
+            return self._handle.write(data)
+        except OSError as err:
+            raise _cannot_write(self._target, err) from err
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._handle, name)
+
+
+def _cannot_write(target: Path, err: OSError) -> InputError:
     return InputError(f"{target}: cannot write: {err.strerror or err}")
 
 
@@ -264,7 +274,9 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO[st
     """Open a temp file beside ``path`` for writing; rename it over ``path`` on success.
 
     On any exception the temp file is removed and ``path`` is left untouched;
-    inside an :func:`outputs` transaction the rename waits for its end.
+    inside an :func:`outputs` transaction the rename waits for its end.  An
+    ``OSError`` writing the file (a full disk) is an :class:`InputError` naming
+    ``path``.
     """
     target = Path(path)
     folder = target.parent if str(target.parent) else Path(".")
@@ -273,19 +285,24 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO[st
     try:
         fd, tmp = tempfile.mkstemp(prefix=temp_prefix(target), suffix=".tmp", dir=folder)
     except OSError as err:
-        raise InputError(f"{target}: cannot write: {err.strerror}") from err
+        raise _cannot_write(target, err) from err
+    handle = os.fdopen(fd, mode, newline="" if "b" not in mode else None)
+    finishing = False   # past the caller's block: an OSError now is this file's
     try:
-        with os.fdopen(fd, mode, newline="" if "b" not in mode else None) as handle:
-            yield handle
-            handle.flush()
-            os.fsync(handle.fileno())
+        yield _Guarded(handle, target)  # type: ignore[misc]
+        finishing = True
+        handle.flush()
+        os.fsync(handle.fileno())
+        handle.close()
         os.chmod(tmp, _FILE_MODE)
         _finish(Path(tmp), target)
     except BaseException as err:
+        with contextlib.suppress(OSError):   # what is still buffered may not fit either
+            handle.close()
         with contextlib.suppress(OSError):
             os.unlink(tmp)
-        if isinstance(err, OSError) and (mapped := _write_error(target, err, tmp)) is not None:
-            raise mapped from err
+        if finishing and isinstance(err, OSError):
+            raise _cannot_write(target, err) from err
         raise
 
 
