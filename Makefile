@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint venv clean browser
+.PHONY: demo test fuzz bench lint venv clean browser
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
@@ -20,6 +20,11 @@ demo: $(STAMP)
 
 test: $(STAMP) browser
 	$(BIN)/python -m pytest
+
+# The fuzz tests of `make test` (a few hundred examples, derandomised) 20 times over,
+# randomised: damaged bags and hostile LaserScan fields (tests/robustness/test_fuzz.py)
+fuzz: $(STAMP)
+	CROWDSCAN_FUZZ=$${CROWDSCAN_FUZZ:-20} $(BIN)/python -m pytest tests/robustness/test_fuzz.py
 
 # The report test renders report.html in headless Chromium; install Debian's
 # chromium only when it is absent and we may (root); otherwise that test skips.

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import functools
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from os import PathLike
+from pathlib import Path
 from typing import Any, TypeVar
 
 
@@ -61,12 +62,14 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def located(argument: str) -> Callable[[F], F]:
-    """Decorator: an :class:`InputError` that names a topic but no file gets the file's name.
+    """Decorator: a :class:`CrowdscanError` that names no file gets the file ``argument`` names.
 
     The stages know the scanner (``where(topic=…)``: ``"topic /scan: scan 12: …"``)
-    but not the file it was read from; the command function does.  Errors
-    raised inside the decorated call whose message starts with ``"topic "``
-    get ``"<the path in argument>: "`` in front.
+    or a parameter (``"window = 0.2 s is shorter than one frame period"``) but
+    not the file being processed; the command function does.  An error raised
+    inside the decorated call gets ``"<the path in argument>: "`` in front
+    unless it already starts with one of the call's path arguments or with an
+    existing file's name.
     """
 
     def wrap(func: F) -> F:
@@ -76,12 +79,25 @@ def located(argument: str) -> Callable[[F], F]:
         def wrapper(*args: Any, **kwargs: Any) -> Any:
             try:
                 return func(*args, **kwargs)
-            except InputError as err:
-                if not str(err).startswith("topic "):
+            except CrowdscanError as err:
+                bound = sig.bind(*args, **kwargs).arguments
+                text = str(err)
+                if _names_a_file(text, bound.values()):
                     raise
-                path = sig.bind(*args, **kwargs).arguments[argument]
-                raise InputError(f"{path}: {err}") from err
+                raise type(err)(f"{bound[argument]}: {text}") from err
 
         return wrapper  # type: ignore[return-value]
 
     return wrap
+
+
+def _names_a_file(text: str, arguments: Iterable[object]) -> bool:
+    """Does ``text`` start with a path argument of the call, or with an existing file?"""
+    for value in arguments:
+        if isinstance(value, str | PathLike) and text.startswith(f"{value}: "):
+            return True
+    head = text.split(": ", 1)[0]
+    try:
+        return head != text and Path(head).exists()
+    except (OSError, ValueError):
+        return False
