@@ -165,18 +165,21 @@ def correlation_edges(mean: FloatArray, cov: FloatArray, params: GraphParams,
 def _capped_components(T: int, i: IntArray, j: IntArray, gap: FloatArray,
                        max_group: int) -> IntArray:
     """Kruskal-style union by strongest link first, refusing unions above ``max_group``."""
-    parent = np.arange(T)
-    size = np.ones(T, np.int64)
+    # Python lists: the walk reads and writes one element at a time, where a
+    # numpy scalar access costs several times a list's (500 people: 200,000 finds)
+    parent = list(range(T))
+    size = [1] * T
 
     def find(a: int) -> int:
         while parent[a] != a:
             parent[a] = parent[parent[a]]
-            a = int(parent[a])
+            a = parent[a]
         return a
 
     # one iteration per link (not per point or beam); links number O(T)
-    for e in np.argsort(gap, kind="stable"):
-        ra, rb = find(int(i[e])), find(int(j[e]))
+    ii, jj = i.tolist(), j.tolist()
+    for e in np.argsort(gap, kind="stable").tolist():
+        ra, rb = find(ii[e]), find(jj[e])
         if ra != rb and size[ra] + size[rb] <= max_group:
             if size[ra] < size[rb]:
                 ra, rb = rb, ra
