@@ -7,7 +7,12 @@ location prefix so that every module formats it the same way.
 
 from __future__ import annotations
 
+import functools
+import inspect
+from collections.abc import Callable, Iterable
 from os import PathLike
+from pathlib import Path
+from typing import Any, TypeVar
 
 
 class CrowdscanError(Exception):
@@ -51,3 +56,48 @@ def where(
         parts.append(f"scan {index}")
     parts.extend(f"{key} {value}" for key, value in extra.items())
     return ": ".join(parts) + ": " if parts else ""
+
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def located(argument: str) -> Callable[[F], F]:
+    """Decorator: a :class:`CrowdscanError` that names no file gets the file ``argument`` names.
+
+    The stages know the scanner (``where(topic=…)``: ``"topic /scan: scan 12: …"``)
+    or a parameter (``"window = 0.2 s is shorter than one frame period"``) but
+    not the file being processed; the command function does.  An error raised
+    inside the decorated call gets ``"<the path in argument>: "`` in front
+    unless it already starts with one of the call's path arguments or with an
+    existing file's name.
+    """
+
+    def wrap(func: F) -> F:
+        sig = inspect.signature(func)
+
+        @functools.wraps(func)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            try:
+                return func(*args, **kwargs)
+            except CrowdscanError as err:
+                bound = sig.bind(*args, **kwargs).arguments
+                text = str(err)
+                if _names_a_file(text, bound.values()):
+                    raise
+                raise type(err)(f"{bound[argument]}: {text}") from err
+
+        return wrapper  # type: ignore[return-value]
+
+    return wrap
+
+
+def _names_a_file(text: str, arguments: Iterable[object]) -> bool:
+    """Does ``text`` start with a path argument of the call, or with an existing file?"""
+    for value in arguments:
+        if isinstance(value, str | PathLike) and text.startswith(f"{value}: "):
+            return True
+    head = text.split(": ", 1)[0]
+    try:
+        return head != text and Path(head).exists()
+    except (OSError, ValueError):
+        return False

@@ -26,13 +26,15 @@ What the file holds (ROS2 CDR, ``ros2 bag play``-able, Foxglove-openable):
 A results folder must hold ``tracks.csv``; the recording must be the one the
 results were made from: every track time must lie within the recording's
 frames (± one frame period) and at least 90 % of them must be frame times of
-the recording to the nanosecond — otherwise :class:`~crowdscan.errors.InputError`.
+the recording (to 1 µs, :mod:`crowdscan.io.pairing`) — otherwise
+:class:`~crowdscan.errors.InputError`.
 """
 
 from __future__ import annotations
 
 import itertools
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -43,6 +45,7 @@ from rosbags.typesys import Stores, get_typestore
 from crowdscan.colors import id_colors
 from crowdscan.errors import InputError
 from crowdscan.io.frames import FrameAssembler
+from crowdscan.io.pairing import check_frame_times
 from crowdscan.io.results import TrackTable, read_tracks_csv
 from crowdscan.io.rosbag import (
     LASERSCAN,
@@ -95,7 +98,8 @@ def _colors(track_ids: np.ndarray) -> dict[int, tuple[float, float, float]]:
 
 def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLike[str],
                 out: str | os.PathLike[str], *,
-                scanners_toml: str | os.PathLike[str] | None = None) -> ExportSummary:
+                scanners_toml: str | os.PathLike[str] | None = None,
+                progress: Callable[[int, int], None] | None = None) -> ExportSummary:
     """Write LaserScans, ``/tf_static`` and track markers into one bare ROS2 ``.mcap``.
 
     Parameters
@@ -108,6 +112,8 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
         Destination ``.mcap`` file, replaced atomically.
     scanners_toml : path-like, optional
         Scanner poses, when the recording does not carry them.
+    progress : callable, optional
+        ``progress(scans written, scans in the recording)``, every 256 scans.
 
     Returns
     -------
@@ -139,14 +145,14 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
                      for s in rec.scanners}
             frames = _MarkerFrames(writer, store, _Markers(store, tracks, colors), cursor,
                                    rec.fixed_frame, counts)
-            _write_scans(writer, store, rec, conns, frames, counts)
+            _write_scans(writer, store, rec, conns, frames, counts, progress)
             # inside the writer's block: a mismatch leaves no file behind
             stamps = frames.stamps
             _check_match(tracks, cursor.stamps, stamps[0] if stamps else None,
                          stamps[-1] if stamps else None, _first_period(stamps), results_dir,
                          recording)
-            check_frame_stamps(cursor.stamps, np.asarray(stamps, np.int64),
-                               Path(results_dir) / "tracks.csv", recording)
+            check_frame_times(cursor.stamps / NS_PER_S, np.asarray(stamps) / NS_PER_S,
+                              Path(results_dir) / "tracks.csv", recording, "the recording")
     finally:
         rec.close()
     return ExportSummary(target, counts, len(np.unique(tracks.track_id)),
@@ -154,7 +160,8 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
 
 
 def _write_scans(writer: Any, store: Any, rec: Recording, conns: dict[str, Any],
-                 frames: _MarkerFrames, counts: dict[str, int]) -> None:
+                 frames: _MarkerFrames, counts: dict[str, int],
+                 progress: Callable[[int, int], None] | None = None) -> None:
     """Every scan the reader yields, ``/tf_static`` before the first, markers per frame.
 
     Also a scan the frame assembly drops as superseded is written; frames are
@@ -162,7 +169,10 @@ def _write_scans(writer: Any, store: Any, rec: Recording, conns: dict[str, Any],
     """
     tf_written = False
     assembler = FrameAssembler(rec.scanners)
-    for scan in rec.scans():
+    total = sum(rec.counts.values())
+    for n, scan in enumerate(rec.scans(), start=1):
+        if progress is not None and n % 256 == 0:
+            progress(n, total)
         if not tf_written:
             t0 = scan.stamp_ns
             tf = [s for s in rec.scanners if s.frame_id != rec.fixed_frame]
@@ -313,27 +323,3 @@ def _check_match(tracks: TrackTable, t_stamps: np.ndarray, first_ns: int | None,
             f"{Path(results_dir) / 'tracks.csv'}: does not match recording {recording}: "
             f"tracks span {lo / NS_PER_S:.3f}–{hi / NS_PER_S:.3f} s, the recording's frames "
             f"{first_ns / NS_PER_S:.3f}–{last_ns / NS_PER_S:.3f} s")
-
-
-def check_frame_stamps(result_ns: np.ndarray, frame_ns: np.ndarray,
-                       results_file: str | os.PathLike[str],
-                       recording: str | os.PathLike[str], min_share: float = 0.9) -> None:
-    """Results made from a recording carry its frame stamps exactly: check that they do.
-
-    Of the distinct result stamps within the span of ``frame_ns`` (the frames
-    read so far, in order), at least ``min_share`` must equal a frame stamp to
-    the nanosecond; otherwise the results come from another recording (or
-    another frame assembly) → :class:`InputError`.
-    """
-    f = np.asarray(frame_ns, np.int64)
-    r = np.unique(np.asarray(result_ns, np.int64))
-    if f.size == 0 or r.size == 0:
-        return
-    inside = r[(r >= f[0]) & (r <= f[-1])]
-    if inside.size == 0:
-        return
-    share = float(np.isin(inside, f).mean())
-    if share < min_share:
-        raise InputError(f"{results_file}: does not match recording {recording}: only "
-                         f"{100 * share:.0f} % of its times are frame times of the recording")
-

@@ -20,8 +20,9 @@ import numpy as np
 from crowdscan.app.background import start_background
 from crowdscan.app.common import Progress, tell
 from crowdscan.config import Config
+from crowdscan.errors import located
 from crowdscan.fusion import FusionResult
-from crowdscan.io.atomic import atomic_open, ensure_dir
+from crowdscan.io.atomic import atomic_open, ensure_dir, writes_outputs
 from crowdscan.io.frames import FrameAssembler
 from crowdscan.io.results import FUSED, CountsWriter, format_time, write_config_toml
 from crowdscan.io.rosbag import open_recording
@@ -112,6 +113,8 @@ class _Counter:
             del self.pending[key]
 
 
+@located("recording")
+@writes_outputs("out")
 def count(config: Config, recording: str | PathLike[str], out: str | PathLike[str], *,
           scanners_toml: str | PathLike[str] | None = None,
           learn: str | PathLike[str] | None = None,

@@ -15,7 +15,8 @@ from pathlib import Path
 from crowdscan.app.background import start_background
 from crowdscan.app.common import Progress, tell
 from crowdscan.config import Config
-from crowdscan.io.atomic import ensure_dir
+from crowdscan.errors import located
+from crowdscan.io.atomic import ensure_dir, writes_outputs
 from crowdscan.io.detections import write_detections_csv
 from crowdscan.io.results import write_config_toml
 from crowdscan.io.rosbag import open_recording
@@ -34,6 +35,8 @@ class DetectSummary:
     new: int
 
 
+@located("recording")
+@writes_outputs("out")
 def detect(config: Config, recording: str | PathLike[str], out: str | PathLike[str], *,
            scanners_toml: str | PathLike[str] | None = None,
            learn: str | PathLike[str] | None = None,

@@ -18,13 +18,17 @@ from typing import Any
 import numpy as np
 
 from crowdscan.app.common import Progress, tell
+from crowdscan.errors import ConfigError
 from crowdscan.export import ExportSummary, export_mcap
+from crowdscan.io.atomic import writes_outputs
 from crowdscan.io.rosbag import Recording, open_recording
 from crowdscan.simulation import Simulation, make_scene, run_scene, write_simulation
 from crowdscan.types import IntArray, Scanner
 
 GAP_FACTOR = 1.5
 """A stamp difference above 1.5 periods is a gap."""
+MAX_CROWD = 500
+"""The most people ``simulate crowd`` takes (docs/cli.md)."""
 
 
 def _num(value: float) -> float | None:
@@ -176,6 +180,7 @@ class SimulateSummary:
     simulation: Simulation = field(repr=False)
 
 
+@writes_outputs("out")
 def simulate(preset: str, out: str | PathLike[str], *, duration: float = 60.0, seed: int = 0,
              people: int | None = None, scanners: int | None = None,
              scene: str | PathLike[str] | None = None, mode: str | None = None,
@@ -210,8 +215,12 @@ def simulate(preset: str, out: str | PathLike[str], *, duration: float = 60.0, s
     ------
     ConfigError
         Unknown preset, a bad scene file or duration, more people than fit, an
-        option that does not apply to the preset.
+        option that does not apply to the preset, ``crowd`` with fewer than 1
+        or more than :data:`MAX_CROWD` people.
     """
+    if scene is None and preset == "crowd" and people is not None \
+            and not 1 <= people <= MAX_CROWD:
+        raise ConfigError(f"--people {people}: the crowd preset takes 1–{MAX_CROWD} people")
     sc = make_scene(preset, people=people, scanners=scanners, scene=scene, seed=seed,
                     mode=mode, dense=dense)
     cast = f"simulating {sc.name}"
@@ -224,12 +233,16 @@ def simulate(preset: str, out: str | PathLike[str], *, duration: float = 60.0, s
                            len(sim.frames), peak, sim)
 
 
+@writes_outputs("out", file=True)
 def export(results_dir: str | PathLike[str], recording: str | PathLike[str],
            out: str | PathLike[str], *,
-           scanners_toml: str | PathLike[str] | None = None) -> ExportSummary:
+           scanners_toml: str | PathLike[str] | None = None,
+           progress: Progress | None = None) -> ExportSummary:
     """``recording``'s LaserScans, ``/tf_static`` and the results' tracks as one ``.mcap``.
 
     See :func:`crowdscan.export.export_mcap` (the tracks become
-    ``visualization_msgs/msg/MarkerArray`` messages on ``/crowdscan/tracks``).
+    ``visualization_msgs/msg/MarkerArray`` messages on ``/crowdscan/tracks``);
+    ``progress("export", scans written, scans in the recording)``.
     """
-    return export_mcap(results_dir, recording, out, scanners_toml=scanners_toml)
+    return export_mcap(results_dir, recording, out, scanners_toml=scanners_toml,
+                       progress=lambda d, t: tell(progress, "export", d, t))

@@ -34,7 +34,8 @@ import numpy as np
 from crowdscan.app.background import start_background
 from crowdscan.app.common import Progress, tell
 from crowdscan.config import Config
-from crowdscan.io.atomic import atomic_write, ensure_dir
+from crowdscan.errors import located
+from crowdscan.io.atomic import atomic_write, ensure_dir, writes_outputs
 from crowdscan.io.detections import write_detections_csv
 from crowdscan.io.results import (
     FUSED,
@@ -208,6 +209,8 @@ class _Timings:
         return out
 
 
+@located("recording")
+@writes_outputs("out")
 def track(config: Config, recording: str | PathLike[str], out: str | PathLike[str], *,
           scanners_toml: str | PathLike[str] | None = None,
           learn: str | PathLike[str] | None = None, detections: bool = False,

@@ -39,6 +39,7 @@ import numpy as np
 
 from crowdscan.errors import InputError
 from crowdscan.io.atomic import atomic_open, atomic_write, ensure_dir
+from crowdscan.io.textfile import read_text
 from crowdscan.tomlio import dumps_toml
 from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray, TrackEstimate
 
@@ -339,12 +340,7 @@ def _read_csv(path: str | PathLike[str], header: tuple[str, ...],
               alternative: tuple[str, ...] | None = None) -> list[list[str]]:
     """The rows after the header (``header``, or ``alternative`` when given and found)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError as err:
-        raise InputError(f"{p}: no such file") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{p}: cannot read: {err}") from err
+    text = read_text(p)
     rows = list(csv.reader(text.splitlines()))
     found = tuple(c.strip() for c in rows[0]) if rows else ()
     if alternative is not None and found == alternative:
@@ -380,6 +376,10 @@ def read_tracks_csv(path: str | PathLike[str]) -> TrackTable:
                 flags[i] = _flag(row[7])
         except ValueError as err:
             raise InputError(f"{path}: line {i + 2}: {err}") from err
+    bad = np.argwhere(~np.isfinite(vals))
+    if bad.size:
+        i, k = (int(v) for v in bad[0])
+        raise InputError(f"{path}: line {i + 2}: {TRACKS_HEADER[k + 2]} is {vals[i, k]}")
     return TrackTable(stamps, ids, vals[:, 0], vals[:, 1], vals[:, 2], vals[:, 3], vals[:, 4],
                       interpolated=flags if flagged else None)
 
