@@ -15,7 +15,7 @@ overrides), calls one of these and prints.
 ``crowdscan foreground`` :func:`foreground`
 ``crowdscan register``   :func:`register`
 ``crowdscan evaluate``   :func:`evaluate`, :func:`evaluate_count`,
-                         :func:`evaluate_detection`
+                         :func:`evaluate_detection`, :func:`evaluate_leg_tracker`
 ``crowdscan info``       :func:`info`
 ``crowdscan simulate``   :func:`simulate`
 ``crowdscan export``     :func:`export`
@@ -33,6 +33,7 @@ from crowdscan.app.common import Progress
 from crowdscan.app.counting import CountSummary, count
 from crowdscan.app.detection import DetectSummary, detect
 from crowdscan.app.evaluation import evaluate, evaluate_count, evaluate_detection
+from crowdscan.app.legtracker import evaluate_leg_tracker
 from crowdscan.app.recordings import SimulateSummary, export, info, simulate
 from crowdscan.app.registration import RegisterSummary, register
 from crowdscan.app.tracking import FusedCount, StepObserver, TrackSummary, track
@@ -52,6 +53,7 @@ __all__ = [
     "evaluate",
     "evaluate_count",
     "evaluate_detection",
+    "evaluate_leg_tracker",
     "export",
     "foreground",
     "info",

@@ -97,12 +97,37 @@ def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | No
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
 @click.option("--config", type=click.Path(path_type=Path), default=None,
               help="Configuration TOML: its [evaluation] table (e.g. the run's config.toml).")
+@click.option("--protocol", type=click.Choice(["crowdscan", "leg_tracker"]),
+              default="crowdscan", show_default=True,
+              help="leg_tracker: score as leg_tracker's clear_mot.py (one frame per scan, "
+                   "0.75 m; GT may be a recording with /ground_truth_people_tracks).")
+@click.option("--topic", default=None,
+              help="leg_tracker protocol: the scanner whose scans are the frames "
+                   "(default: the recording's only one).")
+@click.option("--gt-topic", default="/ground_truth_people_tracks", show_default=True,
+              help="leg_tracker protocol: the labels' topic in the recording.")
+@click.option("--scanners", "scanners_toml", type=click.Path(path_type=Path), default=None,
+              help="leg_tracker protocol: scanner poses TOML, as given to track.")
 def evaluate(tracks: Path, gt: Path, max_dist: float | None, counts: Path | None, start: float,
-             visit_gap: float | None, as_json: bool, config: Path | None) -> None:
-    """Compare TRACKS (tracks.csv) with GT (gt.csv): CLEAR-MOT, IDF1, HOTA, [C] success."""
+             visit_gap: float | None, as_json: bool, config: Path | None, protocol: str,
+             topic: str | None, gt_topic: str, scanners_toml: Path | None) -> None:
+    """Compare TRACKS (tracks.csv) with GT (gt.csv): CLEAR-MOT, IDF1, HOTA, [C] success.
+
+    With --protocol leg_tracker, GT may be a recording with labels (either
+    argument order: the one not ending in .csv is the recording).
+    """
     from crowdscan.app.evaluation import evaluate as run_evaluate
     from crowdscan.cli.base import load_config
 
+    if protocol == "leg_tracker":
+        unused = [name for name, given in (("--counts", counts is not None),
+                                           ("--start", start != 0.0),
+                                           ("--visit-gap", visit_gap is not None),
+                                           ("--config", config is not None)) if given]
+        if unused:
+            raise click.UsageError(f"{', '.join(unused)}: not part of --protocol leg_tracker")
+        _leg_tracker(tracks, gt, max_dist, topic, gt_topic, scanners_toml, as_json)
+        return
     cfg = load_config(config)
     if max_dist is not None:
         cfg = cfg.with_section("evaluation", max_dist=max_dist)
@@ -122,3 +147,22 @@ def evaluate(tracks: Path, gt: Path, max_dist: float | None, counts: Path | None
     ratio = "n/a" if d["success_ratio"] is None else f"{100 * m.success_ratio:.2f} %"
     click.echo(f"[C] success ratio {ratio} ({m.successful} of {m.trajectories} trajectories)")
     click.echo("failures: " + ", ".join(f"{k} {v}" for k, v in m.failures.items()))
+
+
+def _leg_tracker(tracks: Path, gt: Path, max_dist: float | None, topic: str | None,
+                 gt_topic: str, scanners_toml: Path | None, as_json: bool) -> None:
+    """``evaluate --protocol leg_tracker``: print the peer's counts."""
+    from crowdscan.app.legtracker import evaluate_leg_tracker
+    from crowdscan.evaluation.legtracker import MATCH_THRESHOLD
+
+    if tracks.suffix.lower() != ".csv" and gt.suffix.lower() == ".csv":
+        tracks, gt = gt, tracks   # RECORDING TRACKS: the recording is recognisable
+    m = evaluate_leg_tracker(gt, tracks, topic=topic, gt_topic=gt_topic,
+                             max_dist=MATCH_THRESHOLD if max_dist is None else max_dist,
+                             scanners_toml=scanners_toml)
+    if as_json:
+        click.echo(json.dumps(m.as_dict(), indent=2))
+        return
+    click.echo(f"valid {m.valid}   ID switches {m.id_switches}   misses {m.misses}   "
+               f"FP {m.false_positives}   MOTA {m.mota:.3f}   MOTP {m.motp:.3f} m   "
+               f"({m.objects} objects, {m.frames} frames)")

@@ -341,6 +341,43 @@ class Recording:
                              f"are {period:g} s apart: a rate of {1.0 / period:g} Hz, outside "
                              f"{MIN_RATE_HZ:g}–{MAX_RATE_HZ:g} Hz")
 
+    def messages(self, topic: str) -> Iterator[tuple[int, Any]]:
+        """Every message of ``topic`` (any type) as (receive time ns, deserialised message).
+
+        Custom types (``leg_tracker/msg/Person`` …) are registered from their
+        definitions stored in the recording.  No such topic: nothing.
+        """
+        if self._reader is None:
+            raise InputError(f"{self.path}: recording is closed")
+        conns = [c for c in self._reader.connections if c.topic == topic]
+        try:
+            for conn, bagtime, raw in self._reader.messages(connections=conns):
+                yield int(bagtime), self._reader.deserialize(raw, conn.msgtype)
+        except CrowdscanError:
+            raise
+        except Exception as err:
+            raise _translate(self.path, err, topic) from err
+
+    def scan_times(self, name: str) -> tuple[np.ndarray[Any, np.dtype[np.int64]],
+                                             np.ndarray[Any, np.dtype[np.int64]]]:
+        """Receive times and ``header.stamp`` s (ns) of scanner ``name``'s messages, in bag order.
+
+        The stamp is the receive time where the header's is 0, as in :meth:`scans`.
+        """
+        scanner = self.scanners[self.scanner_index(name)]
+        bag: list[int] = []
+        stamps: list[int] = []
+        for s, index, bagtime, raw in self._messages():
+            if s is scanner:
+                try:
+                    stamp = RawLaserScan(raw, self._cdr).stamp_ns
+                except (struct.error, IndexError, UnicodeError) as err:
+                    raise InputError(f"{where(self.path, name, index)}malformed LaserScan "
+                                     f"message ({len(raw)} bytes): {err}") from err
+                bag.append(bagtime)
+                stamps.append(stamp or bagtime)
+        return np.array(bag, np.int64), np.array(stamps, np.int64)
+
     def frames(self, params: FrameParams | None = None) -> Iterator[Frame]:
         """Assemble :meth:`scans` into frames (:func:`crowdscan.io.frames.assemble_frames`)."""
         return assemble_frames(self.scans(), self.scanners, params)
