@@ -9,6 +9,7 @@ naming it)::
     [background.occupancy]     crowdscan.background.OccupancyParams
     [legs.accumulation]        crowdscan.legs.AccumulationParams
     [legs.clustering]          crowdscan.legs.ClusteringParams
+    [legs.segments]            crowdscan.legs.segments.SegmentsParams
     [segmentation.fuzzy]       crowdscan.segmentation.fuzzy.FuzzyParams
     [segmentation.threshold]   crowdscan.segmentation.threshold.ThresholdParams
     [fusion]                   crowdscan.fusion.FusionParams
@@ -43,6 +44,7 @@ from crowdscan.errors import ConfigError
 from crowdscan.evaluation.tracking import EvaluationParams
 from crowdscan.fusion import FusionParams
 from crowdscan.legs import AccumulationParams, ClusteringParams
+from crowdscan.legs.segments import SegmentsParams
 from crowdscan.params import check, params_from_dict, params_to_dict
 from crowdscan.registration import RegistrationParams
 from crowdscan.segmentation.fuzzy import FuzzyParams
@@ -66,14 +68,24 @@ class PipelineParams:
         ``legs``: scanners at ankle height, [C]'s accumulated-distribution
         stance-foot detector; ``bodies``: waist height, [R]'s fuzzy segments
         fused over scanners (default ``legs``).
-    background : {"reference", "occupancy"}
+    background : {"reference", "occupancy", "none"}
         Static/dynamic separation (default ``reference``, [C] §3); ``crowdscan
         count``, ``detect`` and ``foreground`` take it too (``--background``,
-        ``foreground --method``).
-    detector : {"accumulation", "clustering"}
-        Legs mode: [C]'s accumulated distribution (§4.2, default) or the
-        single-frame clustering baseline (§4.1; no region coherency then);
-        ``crowdscan detect --detector``.
+        ``foreground --method``); ``none``: every valid return is foreground
+        (a moving platform, see ``platform``).
+    detector : {"accumulation", "clustering", "segments"}
+        Legs mode: [C]'s accumulated distribution (§4.2, default), the
+        single-frame clustering baseline (§4.1; no region coherency then) or
+        leg-sized segments of the raw scan paired into people
+        (:mod:`crowdscan.legs.segments`, ``[legs.segments]``; needs no
+        background); ``crowdscan detect --detector``.
+    platform : {"auto", "fixed", "moving"}
+        ``fixed``: the configured background and detector; ``moving``: the
+        scanner moves and no odometry places it, so ``background = "none"`` and
+        ``detector = "segments"`` whatever they say; ``auto`` (default): the
+        recording decides (:func:`crowdscan.io.motion.platform_of`: a moving
+        ``/tf`` chain, or no poses at all and scans that do not stay alike, is
+        ``moving``).
     segmentation : {"fuzzy", "threshold"}
         Bodies mode: [R]'s fuzzy split tree (§5, default) or the threshold
         baseline (§4, ``[segmentation.threshold]``); ``crowdscan count --method``.
@@ -110,8 +122,8 @@ class PipelineParams:
     """
 
     mode: Mode = "legs"
-    background: Literal["reference", "occupancy"] = "reference"
-    detector: Literal["accumulation", "clustering"] = "accumulation"
+    background: Literal["reference", "occupancy", "none"] = "reference"
+    detector: Literal["accumulation", "clustering", "segments"] = "accumulation"
     segmentation: Literal["fuzzy", "threshold"] = "fuzzy"
     association: Literal["independent", "rbmcdaf"] = "rbmcdaf"
     coverage_range: float = 15.0
@@ -120,13 +132,16 @@ class PipelineParams:
     seed: int = 0
     first_pass: bool = True
     range_margin: float = 0.3
+    platform: Literal["auto", "fixed", "moving"] = "auto"
 
     def __post_init__(self) -> None:
         check(self.mode in ("legs", "bodies"), f"mode = {self.mode!r}: expected legs or bodies")
-        check(self.background in ("reference", "occupancy"),
-              f"background = {self.background!r}: expected reference or occupancy")
-        check(self.detector in ("accumulation", "clustering"),
-              f"detector = {self.detector!r}: expected accumulation or clustering")
+        check(self.background in ("reference", "occupancy", "none"),
+              f"background = {self.background!r}: expected reference, occupancy or none")
+        check(self.detector in ("accumulation", "clustering", "segments"),
+              f"detector = {self.detector!r}: expected accumulation, clustering or segments")
+        check(self.platform in ("auto", "fixed", "moving"),
+              f"platform = {self.platform!r}: expected auto, fixed or moving")
         check(self.segmentation in ("fuzzy", "threshold"),
               f"segmentation = {self.segmentation!r}: expected fuzzy or threshold")
         check(self.association in ("independent", "rbmcdaf"),
@@ -149,6 +164,7 @@ SECTIONS: tuple[tuple[tuple[str, ...], str, type], ...] = (
     (("background", "occupancy"), "occupancy", OccupancyParams),
     (("legs", "accumulation"), "accumulation", AccumulationParams),
     (("legs", "clustering"), "clustering", ClusteringParams),
+    (("legs", "segments"), "segments", SegmentsParams),
     (("segmentation", "fuzzy"), "fuzzy", FuzzyParams),
     (("segmentation", "threshold"), "threshold", ThresholdParams),
     (("fusion",), "fusion", FusionParams),
@@ -170,6 +186,7 @@ class Config:
     occupancy: OccupancyParams = field(default_factory=OccupancyParams)
     accumulation: AccumulationParams = field(default_factory=AccumulationParams)
     clustering: ClusteringParams = field(default_factory=ClusteringParams)
+    segments: SegmentsParams = field(default_factory=SegmentsParams)
     fuzzy: FuzzyParams = field(default_factory=FuzzyParams)
     threshold: ThresholdParams = field(default_factory=ThresholdParams)
     fusion: FusionParams = field(default_factory=FusionParams)

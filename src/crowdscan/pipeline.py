@@ -72,6 +72,7 @@ from crowdscan.config import Config
 from crowdscan.errors import InputError
 from crowdscan.fusion import FusionResult, fuse, objects_to_detections, segments_to_detections
 from crowdscan.legs import Accumulator, cluster_points
+from crowdscan.legs.segments import detect_people
 from crowdscan.segmentation import ScanSegmentation, segment_scan, segment_scan_threshold
 from crowdscan.tracking.association import AssociationStrategy, IndependentMAP
 from crowdscan.tracking.likelihood import Coherency, covered_area
@@ -213,16 +214,21 @@ class LegsDetector:
     coherency).
     """
 
-    def __init__(self, config: Config) -> None:
+    def __init__(self, config: Config, scanners: Sequence[Scanner] = ()) -> None:
         self.method = config.pipeline.detector
         self.params = config.accumulation
         self.clustering = config.clustering
+        self.segments = config.segments
         self.accumulator = Accumulator(self.params)
+        # the scanners' positions, for the segments' occlusion test
+        self.origins = np.array([[s.pose.x, s.pose.y] for s in scanners]).reshape(-1, 2)
 
     def step(self, points: Points, stamp_ns: int) -> Detections:
         """The frame's detections."""
         if self.method == "clustering":
             return cluster_points(points, stamp_ns, self.clustering)
+        if self.method == "segments":
+            return detect_people(points, self.origins, stamp_ns, self.segments)
         return self.accumulator.step(points, stamp_ns)
 
     @property
@@ -323,7 +329,7 @@ class Pipeline:
         self.area = covered_area(self.scanners, config.pipeline.coverage_range)
         self.tracker = Tracker(config.tracker, association or make_association(config),
                                area=self.area)
-        self.legs = LegsDetector(config)
+        self.legs = LegsDetector(config, self.scanners)
         self.bodies = BodiesDetector(config, self.scanners)
         self.restarts = 0
         self._last_ns: int | None = None

@@ -20,6 +20,8 @@ TF = "tf2_msgs/msg/TFMessage"
 def store() -> Any:
     ts = get_typestore(Stores.ROS1_NOETIC)
     ts.register(get_types_from_msg(PERSON_MSG, PERSON))
+    if TF not in ts.types:
+        ts.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", TF))
     return ts
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from crowdscan.app.common import Progress, tell
-from crowdscan.background import BackgroundModel, learn_from_recording, learn_whole
+from crowdscan.background import BackgroundModel, NoBackground, learn_from_recording, learn_whole
 from crowdscan.config import Config
 from crowdscan.errors import InputError, located, where
 from crowdscan.io.atomic import atomic_write, ensure_dir, writes_outputs
@@ -41,11 +41,17 @@ def start_background(config: Config, model: BackgroundModel, rec: Recording,
     Returns
     -------
     str
+        ``"none"``: no background (``background = "none"``);
         ``"empty"``: from the empty recording ``learn``; ``"recording"``: the
         first pass over the whole of ``rec`` (``[pipeline] first_pass``, read
         once more; progress stage ``"background"``); ``"stream"``: nothing
         done, the model learns from the stream.
     """
+    if isinstance(model, NoBackground):
+        if learn is not None:
+            raise InputError(f"{learn}: --learn needs a background; [pipeline] background is "
+                             "'none' (a moving platform)")
+        return "none"
     if learn is not None:
         learn_from_recording(model, learn, rec.scanners)
         return "empty"

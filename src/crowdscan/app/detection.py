@@ -13,7 +13,7 @@ from os import PathLike
 from pathlib import Path
 
 from crowdscan.app.background import start_background
-from crowdscan.app.common import Progress, tell
+from crowdscan.app.common import Progress, for_platform, tell
 from crowdscan.config import Config
 from crowdscan.errors import located
 from crowdscan.io.atomic import ensure_dir, writes_outputs
@@ -68,9 +68,10 @@ def detect(config: Config, recording: str | PathLike[str], out: str | PathLike[s
     out_dir = ensure_dir(out)
     results: list[Detections] = []
     with open_recording(recording, scanners_toml=scanners_toml) as rec:
+        config, _ = for_platform(config, rec)
         stage = ForegroundStage(config, rec.scanners)
         start_background(config, stage.model, rec, learn, progress)
-        detector = LegsDetector(config)
+        detector = LegsDetector(config, rec.scanners)
         total, done = sum(rec.counts.values()), 0
         for frame in rec.frames():
             points = stage.points(frame, stage.judge(frame.scans))

@@ -21,6 +21,7 @@ from crowdscan.app.common import Progress, tell
 from crowdscan.errors import ConfigError
 from crowdscan.export import ExportSummary, export_mcap
 from crowdscan.io.atomic import writes_outputs
+from crowdscan.io.motion import platform_of
 from crowdscan.io.rosbag import Recording, open_recording
 from crowdscan.simulation import Simulation, make_scene, run_scene, write_simulation
 from crowdscan.types import IntArray, Scanner
@@ -119,7 +120,9 @@ def collect_info(rec: Recording, progress: Progress | None = None) -> dict[str, 
     dict
         JSON-ready summary: recording, storage, fixed frame, topics, duration,
         and per scanner its geometry, rate, pose, scan count, gaps, missing
-        scans, duplicates and invalid/no-return fractions.
+        scans, duplicates and invalid/no-return fractions; ``motion``: fixed
+        or moving (:func:`crowdscan.io.motion.platform_of`: ``tf``,
+        ``moving_frames``, ``agreement``, ``platform``).
 
     Notes
     -----
@@ -137,6 +140,7 @@ def collect_info(rec: Recording, progress: Progress | None = None) -> dict[str, 
         "duration_s": (max(all_stamps) - min(all_stamps)) / 1e9 if all_stamps else 0.0,
         "scans": tally.total,
         "scanners": [_scanner_info(s, rec, tally) for s in rec.scanners],
+        "motion": platform_of(rec).as_dict(),
     }
 
 

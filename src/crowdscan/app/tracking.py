@@ -32,7 +32,7 @@ from typing import Literal
 import numpy as np
 
 from crowdscan.app.background import start_background
-from crowdscan.app.common import Progress, tell
+from crowdscan.app.common import Progress, for_platform, tell
 from crowdscan.config import Config
 from crowdscan.errors import located
 from crowdscan.io.atomic import atomic_write, ensure_dir, writes_outputs
@@ -267,6 +267,7 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
     clock = _Timings()
     with open_recording(recording, scanners_toml=scanners_toml) as rec, \
             contextlib.ExitStack() as files:
+        config, _ = for_platform(config, rec)
         pipe = Pipeline.from_config(config, rec.scanners)
         start_background(config, pipe.background, rec, learn, progress)
         results = _Results(out_dir, files, config, detections=detections,

@@ -24,6 +24,7 @@ from collections.abc import Iterable, Sequence
 from os import PathLike
 from typing import Literal, Protocol, runtime_checkable
 
+from crowdscan.background.none import NoBackground
 from crowdscan.background.occupancy import OccupancyBackground, OccupancyParams
 from crowdscan.background.reference import ReferenceBackground, ReferenceParams
 from crowdscan.errors import ConfigError, InputError
@@ -32,6 +33,7 @@ from crowdscan.types import BoolArray, Scan, Scanner
 
 __all__ = [
     "BackgroundModel",
+    "NoBackground",
     "OccupancyBackground",
     "OccupancyParams",
     "ReferenceBackground",
@@ -67,7 +69,7 @@ class BackgroundModel(Protocol):
 
 
 def make_background(
-    method: Literal["reference", "occupancy"],
+    method: Literal["reference", "occupancy", "none"],
     scanners: Sequence[Scanner],
     params: ReferenceParams | OccupancyParams | None = None,
 ) -> BackgroundModel:
@@ -75,7 +77,9 @@ def make_background(
 
     Parameters
     ----------
-    method : {"reference", "occupancy"}
+    method : {"reference", "occupancy", "none"}
+        ``none``: every valid return is foreground (:class:`NoBackground`;
+        ``params`` ignored).
     scanners : sequence of Scanner
         The recording's scanners (names must be unique).
     params : ReferenceParams or OccupancyParams, optional
@@ -96,7 +100,10 @@ def make_background(
             raise ConfigError(f"background method 'occupancy' needs OccupancyParams, "
                               f"got {type(params).__name__}")
         return OccupancyBackground(scanners, params)
-    raise ConfigError(f"background method {method!r}: expected 'reference' or 'occupancy'")
+    if method == "none":
+        return NoBackground(scanners)
+    raise ConfigError(f"background method {method!r}: expected 'reference', 'occupancy' or "
+                      "'none'")
 
 
 def learn_from_recording(model: BackgroundModel, path: str | PathLike[str],
@@ -159,6 +166,8 @@ def learn_whole(model: BackgroundModel, scans: Iterable[Scan],
     """
     if isinstance(model, ReferenceBackground):
         model.learn_whole(scans)
+        return
+    if isinstance(model, NoBackground):
         return
     if not isinstance(model, OccupancyBackground):
         raise InputError(f"no first pass for a {type(model).__name__}")

@@ -74,6 +74,11 @@ def info(recording: Path, as_json: bool, topics: Sequence[str],
     out.print(f"[bold]{summary['recording']}[/bold]  ({summary['storage']}), "
               f"fixed frame [bold]{summary['fixed_frame']}[/bold]")
     out.print(f"duration {summary['duration_s']:.3f} s, {summary['scans']} scans")
+    m = summary["motion"]
+    tf = {"moving": f"/tf moves {', '.join(m['moving_frames'])}",
+          "static": "/tf static only", "none": "no /tf"}[m["tf"]]
+    agree = "" if m["agreement"] is None else f", scans agree {m['agreement']:.2f}"
+    out.print(f"platform [bold]{m['platform']}[/bold] ({tf}{agree})")
     out.print("topics:")
     for topic, msgtype in summary["topics"].items():
         out.print(f"  {topic}  [dim]{msgtype}[/dim]")

@@ -193,11 +193,10 @@ def clear_mot(tracks: FrameRows, people: FrameRows, n_frames: int,
         misses += (pb[k + 1] - pb[k]) - len(matches)
         pairs = [(int(tracks.ident[t][i]), int(people.ident[p][j])) for i, j, _ in matches]
         for track, person in pairs:
+            # the track's last match was another person, or (a track without one) the
+            # person's last match was another track
             last = memory.person_of.get(track)
-            if last is not None:
-                switched = last != person
-            else:
-                switched = person in memory.track_of
+            switched = last != person if last is not None else person in memory.track_of
             switches += switched
             valid += not switched
         dist_sum += sum(m[2] for m in matches)
