@@ -222,7 +222,7 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
     Parameters
     ----------
     config : Config
-        The effective configuration (written as ``config.toml``).
+        The configuration (its platform's, ``app.common.for_platform``, → ``config.toml``).
     recording : path-like
         ROS1 ``.bag``, ROS2 bag folder or ``.mcap``.
     out : path-like
@@ -230,13 +230,11 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
     scanners_toml : path-like, optional
         Scanner poses (default: the recording's ``/tf_static``, or identity).
     learn : path-like, optional
-        An empty recording of the same scanners to learn the reference
-        background from; without it the background is learnt from the whole
-        recording first (``[pipeline] first_pass``;
-        :func:`~crowdscan.app.background.start_background`).
+        An empty recording to learn the reference background from; without it
+        the background is learnt from the whole recording first (``[pipeline]
+        first_pass``; :func:`~crowdscan.app.background.start_background`).
     detections : bool
-        Also write every frame's detections as ``detections.csv`` (kept in
-        memory until the end).
+        Also write every frame's detections as ``detections.csv`` (in memory).
     fused_count : {"tracks", "fusion"}
         Bodies mode: the ``fused`` row of each frame holds the number of
         confirmed tracks, written before the frame's scan rows (``tracks``,
