@@ -222,12 +222,17 @@ class LegsDetector:
         self.accumulator = Accumulator(self.params)
         # the scanners' positions, for the segments' occlusion test
         self.origins = np.array([[s.pose.x, s.pose.y] for s in scanners]).reshape(-1, 2)
+        self._index = {s.name: i for i, s in enumerate(scanners)}
 
-    def step(self, points: Points, stamp_ns: int) -> Detections:
-        """The frame's detections."""
+    def step(self, points: Points, stamp_ns: int, frame: Frame | None = None) -> Detections:
+        """The frame's detections (``frame``: its scans' poses, for a moving platform)."""
         if self.method == "clustering":
             return cluster_points(points, stamp_ns, self.clustering)
         if self.method == "segments":
+            if frame is not None:
+                for scan in frame.scans:
+                    pose = scan.scanner.pose
+                    self.origins[self._index[scan.scanner.name]] = (pose.x, pose.y)
             return detect_people(points, self.origins, stamp_ns, self.segments)
         return self.accumulator.step(points, stamp_ns)
 
@@ -386,7 +391,7 @@ class Pipeline:
         self._last_ns = stamp
 
         if self.mode == "legs":
-            detections = self.legs.step(points, stamp)
+            detections = self.legs.step(points, stamp, frame)
             t3 = time.perf_counter()
             timings["detect"] = t3 - t2
             tracks = self.tracker.step(detections, self.legs.coherency, points.xy)

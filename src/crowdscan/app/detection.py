@@ -75,7 +75,7 @@ def detect(config: Config, recording: str | PathLike[str], out: str | PathLike[s
         total, done = sum(rec.counts.values()), 0
         for frame in rec.frames():
             points = stage.points(frame, stage.judge(frame.scans))
-            results.append(detector.step(points, frame.stamp_ns))
+            results.append(detector.step(points, frame.stamp_ns, frame))
             done += len(frame.scans)
             tell(progress, "detect", done, total)
         write_detections_csv(out_dir / "detections.csv", results)

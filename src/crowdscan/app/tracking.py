@@ -216,7 +216,7 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
           learn: str | PathLike[str] | None = None, detections: bool = False,
           fused_count: FusedCount = "tracks", timings: bool = False,
           observers: Sequence[StepObserver] = (), keep_causal: bool = False,
-          progress: Progress | None = None) -> TrackSummary:
+          progress: Progress | None = None, fixed_frame: str | None = None) -> TrackSummary:
     """Track every person in ``recording``; write the results folder ``out``.
 
     Parameters
@@ -226,21 +226,19 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
     recording : path-like
         ROS1 ``.bag``, ROS2 bag folder or ``.mcap``.
     out : path-like
-        Results folder (created): ``tracks.csv``, ``counts.csv``, ``config.toml``.
+        Results folder: ``tracks.csv``, ``counts.csv``, ``config.toml``.
     scanners_toml : path-like, optional
         Scanner poses (default: the recording's ``/tf_static``, or identity).
     learn : path-like, optional
-        An empty recording to learn the reference background from; without it
-        the background is learnt from the whole recording first (``[pipeline]
-        first_pass``; :func:`~crowdscan.app.background.start_background`).
+        An empty recording to learn the reference background from (default:
+        ``[pipeline] first_pass``; :func:`~crowdscan.app.background.start_background`).
     detections : bool
         Also write every frame's detections as ``detections.csv`` (in memory).
     fused_count : {"tracks", "fusion"}
         Bodies mode: the ``fused`` row of each frame holds the number of
-        confirmed tracks, written before the frame's scan rows (``tracks``,
-        what ``crowdscan track`` writes); or [R]'s fused count ``Σ P(a, b)``,
-        written after them (``fusion``, what the demo evaluates against
-        [R]'s Table 1).  Legs mode: always the number of confirmed tracks.
+        confirmed tracks, before the frame's scan rows (``tracks``, what
+        ``crowdscan track`` writes), or [R]'s fused count ``Σ P(a, b)``, after
+        them (``fusion``, the demo's, against [R]'s Table 1).  Legs mode: tracks.
     timings : bool
         Also write ``timings.json`` (``TrackSummary.timings_ms``).
     observers : sequence of callables
@@ -249,6 +247,8 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
         With the offline stage, also write the causal rows as ``tracks_causal.csv``.
     progress : callable, optional
         ``progress("track", scans done, scans in the recording)``.
+    fixed_frame : str, optional
+        Place the scans by ``/tf`` in this frame (default: the tf root, when it moves).
 
     Returns
     -------
@@ -265,7 +265,7 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
     clock = _Timings()
     with open_recording(recording, scanners_toml=scanners_toml) as rec, \
             contextlib.ExitStack() as files:
-        config, _ = for_platform(config, rec)
+        config, _ = for_platform(config, rec, fixed_frame)
         pipe = Pipeline.from_config(config, rec.scanners)
         start_background(config, pipe.background, rec, learn, progress)
         results = _Results(out_dir, files, config, detections=detections,

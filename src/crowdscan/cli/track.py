@@ -51,13 +51,16 @@ from crowdscan.cli.base import handle_errors, main
               help="Write the causal tracker's output only: what it knew at each frame "
                    "(no stitching, smoothing or gap filling; [tracking.offline] "
                    "enabled = false).")
+@click.option("--fixed-frame", "fixed_frame", default=None,
+              help="Place the scans in this frame by the recording's /tf chain at each "
+                   "scan's stamp (default: the tf root, when /tf moves a scanner).")
 @click.option("--keep-causal", "keep_causal", is_flag=True,
               help="With the offline stage, also write the causal tracker's rows as "
                    "tracks_causal.csv.")
 def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | None,
           config: Path | None, background: str | None, association: str | None,
           learn: Path | None, no_first_pass: bool, detections: bool, timings: bool,
-          fused_count: str, causal: bool, keep_causal: bool) -> None:
+          fused_count: str, causal: bool, keep_causal: bool, fixed_frame: str | None) -> None:
     """Track every person in RECORDING; write tracks.csv, counts.csv and config.toml."""
     from crowdscan.app.tracking import track as run_track
     from crowdscan.cli.base import load_config, progress_bar
@@ -70,7 +73,8 @@ def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | No
         s = run_track(cfg, recording, out, scanners_toml=scanners_toml, learn=learn,
                       detections=detections, timings=timings,
                       fused_count=fused_count,  # type: ignore[arg-type]
-                      keep_causal=keep_causal and not causal, progress=progress)
+                      keep_causal=keep_causal and not causal, progress=progress,
+                      fixed_frame=fixed_frame)
     rate = f", {s.ms_per_frame:.1f} ms/frame" if s.frames else ""
     what = (f"{s.track_ids} people from {s.causal_ids} causal tracks" if s.offline is not None
             else f"{s.track_ids} tracks")

@@ -37,8 +37,10 @@ from typing import Any, Literal
 
 import numpy as np
 
+from crowdscan.errors import InputError, where
+from crowdscan.io.placement import Edge, Placement, PoseTrack
 from crowdscan.io.rosbag import TF, TF_STATIC, Recording
-from crowdscan.types import FloatArray
+from crowdscan.types import FloatArray, IntArray
 
 TfKind = Literal["moving", "static", "none"]
 Platform = Literal["fixed", "moving"]
@@ -80,9 +82,10 @@ class Motion:
                 "agreement": self.agreement, "platform": self.platform}
 
 
-def _edges(rec: Recording, topic: str, limit: int | None) -> dict[tuple[str, str], FloatArray]:
-    """``(parent, child)`` → (K, 3) x, y, yaw of each of its transforms on ``topic``."""
-    out: dict[tuple[str, str], list[tuple[float, float, float]]] = {}
+def _edges(rec: Recording, topic: str, limit: int | None
+           ) -> dict[tuple[str, str], tuple[IntArray, FloatArray]]:
+    """``(parent, child)`` → its stamps (K,) and x, y, yaw (K, 3) on ``topic``."""
+    out: dict[tuple[str, str], tuple[list[int], list[tuple[float, float, float]]]] = {}
     for k, (_, msg) in enumerate(rec.messages(topic)):
         if limit is not None and k >= limit:
             break
@@ -90,8 +93,14 @@ def _edges(rec: Recording, topic: str, limit: int | None) -> dict[tuple[str, str
             tr, q = t.transform.translation, t.transform.rotation
             yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
             key = (t.header.frame_id.lstrip("/"), t.child_frame_id.lstrip("/"))
-            out.setdefault(key, []).append((tr.x, tr.y, yaw))
-    return {k: np.array(v, np.float64) for k, v in out.items()}
+            stamps, values = out.setdefault(key, ([], []))
+            stamps.append(t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec)
+            values.append((tr.x, tr.y, yaw))
+    return {k: (np.array(t, np.int64), np.array(v, np.float64)) for k, (t, v) in out.items()}
+
+
+def _moves(v: FloatArray) -> bool:
+    return v.shape[0] > 1 and float(np.ptp(v, axis=0).max()) > _CONSTANT
 
 
 def tf_motion(rec: Recording) -> tuple[TfKind, tuple[str, ...]]:
@@ -102,8 +111,7 @@ def tf_motion(rec: Recording) -> tuple[TfKind, tuple[str, ...]]:
     dynamic = _edges(rec, TF, TF_SCAN_MESSAGES) if has_tf else {}
     static = _edges(rec, TF_STATIC, None) if has_static else {}
     parent = {child: par for par, child in (*static, *dynamic)}
-    moves = {child for (_, child), v in dynamic.items()
-             if v.shape[0] > 1 and float(np.ptp(v, axis=0).max()) > _CONSTANT}
+    moves = {child for (_, child), (_, v) in dynamic.items() if _moves(v)}
     moving = []
     for s in rec.scanners:
         frame, seen = s.frame_id, set()
@@ -149,3 +157,47 @@ def platform_of(rec: Recording) -> Motion:
         return Motion(kind, (), None, "fixed")
     agreement = scan_agreement(rec)
     return Motion(kind, (), agreement, "moving" if agreement < STILL_AGREEMENT else "fixed")
+
+
+def placement_by_tf(rec: Recording, fixed_frame: str | None = None) -> tuple[str, Placement]:
+    """Every scanner's :class:`~crowdscan.io.placement.PoseTrack` from all of ``/tf``.
+
+    Parameters
+    ----------
+    rec : Recording
+    fixed_frame : str, optional
+        The frame the scans are placed in: an ancestor of every scanner's
+        frame in the tf tree (default: the root above the first scanner).
+
+    Returns
+    -------
+    fixed_frame : str
+    Placement
+        Apply it with :meth:`crowdscan.io.rosbag.Recording.place`.
+
+    Raises
+    ------
+    InputError
+        A scanner frame without a chain to ``fixed_frame``.
+    """
+    dynamic = _edges(rec, TF, None) if TF in rec.topics else {}
+    static = _edges(rec, TF_STATIC, None) if TF_STATIC in rec.topics else {}
+    edges = {**dynamic, **static}     # a static transform of a pair wins
+    parent = {child: par for par, child in edges}
+    fixed = None if fixed_frame is None else fixed_frame.lstrip("/")
+    tracks: dict[str, PoseTrack] = {}
+    for s in rec.scanners:
+        chain, frame = [s.frame_id], s.frame_id
+        while frame in parent and parent[frame] not in chain and frame != fixed:
+            frame = parent[frame]
+            chain.append(frame)
+        if fixed is None:
+            fixed = chain[-1]
+        if chain[-1] != fixed:
+            raise InputError(f"{where(rec.path, s.name)}frame {s.frame_id!r} has no /tf chain "
+                             f"to the fixed frame {fixed!r} (it ends at {chain[-1]!r})")
+        path = [edges[(chain[k + 1], chain[k])] for k in range(len(chain) - 1)][::-1]
+        tracks[s.name] = PoseTrack(s.frame_id, tuple(
+            Edge.of(t[:1], v[:1]) if not _moves(v) else Edge.of(t, v) for t, v in path))
+    assert fixed is not None
+    return fixed, Placement(tracks)

@@ -83,6 +83,7 @@ from crowdscan.errors import CrowdscanError, InputError, where
 from crowdscan.io.atomic import atomic_folder, commit_file, sweep_stale
 from crowdscan.io.frames import FrameParams, assemble_frames
 from crowdscan.io.laserscan import MAX_RATE_HZ, MIN_RATE_HZ, RawLaserScan, implausible, rate_ok
+from crowdscan.io.placement import Placement
 from crowdscan.io.scanners import (
     StaticTransform,
     load_scanners_toml,
@@ -212,6 +213,7 @@ class Recording:
         self.duplicates = {s.name: 0 for s in scanners}
         self.reordered = {s.name: 0 for s in scanners}
         self.storage = _storage_kind(reader)
+        self.placement: Placement | None = None
 
     def scanner_index(self, name: str) -> int:
         """Position of the scanner with topic ``name`` in :attr:`scanners`."""
@@ -273,14 +275,27 @@ class Recording:
             counter[scanner.name] = index + 1
             yield scanner, index, bagtime, raw
 
+    def place(self, fixed_frame: str, placement: Placement) -> None:
+        """From now on :meth:`scans` places each scan by ``placement`` (a moving platform)."""
+        self.fixed_frame = fixed_frame
+        self.placement = placement
+
     def scans(self) -> Iterator[Scan]:
-        """Stream every scan of the chosen topics in stamp order (rules in the module doc).
+        r"""Stream every scan of the chosen topics in stamp order (rules in the module doc).
+
+        With a :meth:`place`\ d recording each scan's scanner is at its pose at
+        the scan's stamp, and scans without one are skipped
+        (:mod:`crowdscan.io.placement`).
 
         Yields
         ------
         Scan
             Normalised ranges, ``index`` = position within its topic.
         """
+        ordered = self._ordered()
+        return ordered if self.placement is None else self.placement.place(ordered)
+
+    def _ordered(self) -> Iterator[Scan]:
         window = round(self.reorder_window_s * NS_PER_S)
         self.duplicates = dict.fromkeys(self._index, 0)
         self.reordered = dict.fromkeys(self._index, 0)
@@ -342,11 +357,8 @@ class Recording:
                              f"{MIN_RATE_HZ:g}–{MAX_RATE_HZ:g} Hz")
 
     def messages(self, topic: str) -> Iterator[tuple[int, Any]]:
-        """Every message of ``topic`` (any type) as (receive time ns, deserialised message).
-
-        Custom types (``leg_tracker/msg/Person`` …) are registered from their
-        definitions stored in the recording.  No such topic: nothing.
-        """
+        """Every message of ``topic`` (any type; custom ones registered from the recording's
+        definitions) as (receive time ns, deserialised message); no such topic: none."""
         if self._reader is None:
             raise InputError(f"{self.path}: recording is closed")
         conns = [c for c in self._reader.connections if c.topic == topic]
@@ -360,10 +372,7 @@ class Recording:
 
     def scan_times(self, name: str) -> tuple[np.ndarray[Any, np.dtype[np.int64]],
                                              np.ndarray[Any, np.dtype[np.int64]]]:
-        """Receive times and ``header.stamp`` s (ns) of scanner ``name``'s messages, in bag order.
-
-        The stamp is the receive time where the header's is 0, as in :meth:`scans`.
-        """
+        """Receive times and ``header.stamp`` s (ns; 0: the receive time) of ``name``'s scans."""
         scanner = self.scanners[self.scanner_index(name)]
         bag: list[int] = []
         stamps: list[int] = []
