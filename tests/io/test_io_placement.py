@@ -7,14 +7,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros1_helpers import scan_msg, store, tf_msg, write_ros1
+from ros1_helpers import person_msg, scan_msg, store, tf_msg, write_ros1
 
-from crowdscan.app import detect
+from crowdscan.app import detect, evaluate_leg_tracker
 from crowdscan.config import Config
 from crowdscan.errors import InputError
 from crowdscan.io.detections import read_detections_csv
 from crowdscan.io.motion import placement_by_tf
 from crowdscan.io.placement import Edge, PoseTrack
+from crowdscan.io.results import TrackTable, write_tracks_csv
 from crowdscan.io.rosbag import open_recording
 
 S = 10**9
@@ -37,7 +38,8 @@ def _ranges(pose: tuple[float, float, float], legs: list[tuple[float, float]]) -
 
 
 def _bag(path: Path, *, n: int = 20, tf_until: float = 99.0, tf_gap: tuple[float, float] = (),
-         tf_period: float = 0.1, legs: list[tuple[float, float]] = ()) -> Path:
+         tf_period: float = 0.1, legs: list[tuple[float, float]] = (), labels: bool = False
+         ) -> Path:
     """The robot drives at 1 m/s along x and turns at 0.1 rad/s; /tf on /odom (leading /)."""
     ts = store()
     msgs = []
@@ -55,6 +57,11 @@ def _bag(path: Path, *, n: int = 20, tf_until: float = 99.0, tf_gap: tuple[float
         msgs.append(("/scan", S + round(t * S),
                      scan_msg(ts, S + round(t * S), _ranges(pose, list(legs)),
                               angle_min=-0.5, increment=0.004)))
+        if labels:   # a person standing at (3.5, 0) in odom, labelled in the laser's frame
+            c, s = math.cos(pose[2]), math.sin(pose[2])
+            dx, dy = 3.5 - pose[0], -pose[1]
+            msgs.append(("/ground_truth_people_tracks", S + round((t + 0.05) * S),
+                         person_msg(ts, 1, c * dx + s * dy, -s * dx + c * dy)))
     return write_ros1(path / "moving.bag", msgs)
 
 
@@ -129,3 +136,14 @@ def test_a_standing_person_stays_put_in_the_fixed_frame(tmp_path: Path) -> None:
     assert table.xy[:, 1] == pytest.approx(0.0, abs=0.03)
     cfg = (tmp_path / "out" / "config.toml").read_text()
     assert 'platform = "moving"' in cfg and 'detector = "segments"' in cfg
+
+
+def test_labels_of_a_moving_scanner_move_with_it(tmp_path: Path) -> None:
+    bag = _bag(tmp_path, labels=True)
+    stamps = S + np.round((0.05 + 0.1 * np.arange(20)) * S).astype(np.int64)
+    z = np.zeros(20)
+    write_tracks_csv(tmp_path / "tracks.csv", TrackTable(stamps, np.ones(20, np.int64),
+                                                         z + 3.5, z, z, z, z + 1))
+    m = evaluate_leg_tracker(bag, tmp_path / "tracks.csv")
+    assert (m.valid, m.id_switches, m.misses, m.false_positives) == (20, 0, 0, 0)
+    assert m.motp < 1e-3

@@ -3,7 +3,8 @@
 The ground truth is a recording's ``/ground_truth_people_tracks``
 (:mod:`crowdscan.io.people`; frames = that recording's scans, the labels
 moved from the scanner's frame into the fixed frame by the scanner's pose) or
-a ``gt.csv`` (frames = the distinct times of it and of the tracks).  Scoring:
+a ``gt.csv`` (frames = the distinct times of it and of the tracks); where
+``/tf`` moves the scanner, each label by the scanner's pose at its scan.  Scoring:
 :func:`crowdscan.evaluation.legtracker.clear_mot`.
 """
 
@@ -18,6 +19,7 @@ from crowdscan.errors import InputError
 from crowdscan.evaluation.legtracker import MATCH_THRESHOLD, FrameRows, LegTrackerMetrics, clear_mot
 from crowdscan.geometry import transform_points
 from crowdscan.io.groundtruth import read_gt_csv
+from crowdscan.io.motion import placement_by_tf, tf_motion
 from crowdscan.io.people import GT_TOPIC, frames_of_times, read_people_truth
 from crowdscan.io.results import TrackTable, read_tracks_csv
 from crowdscan.io.rosbag import open_recording
@@ -34,13 +36,22 @@ def _track_rows(table: TrackTable, frame: IntArray) -> FrameRows:
 
 
 def _from_recording(path: Path, table: TrackTable, tracks: Path, topic: str | None,
-                    gt_topic: str, scanners_toml: Path | None
+                    gt_topic: str, scanners_toml: Path | None, fixed_frame: str | None
                     ) -> tuple[FrameRows, FrameRows, int]:
     with open_recording(path, scanners_toml=scanners_toml) as rec:
         truth = read_people_truth(rec, topic, gt_topic)
+        moving = scanners_toml is None and tf_motion(rec)[0] == "moving"
+        track = placement_by_tf(rec, fixed_frame)[1].tracks[truth.scanner.name] if moving \
+            else None
     if not truth.frame.size:
         raise InputError(f"{path}: no labels on {gt_topic} after the first scan")
-    xy = transform_points(truth.scanner.pose, truth.xy)
+    if track is None:
+        xy = transform_points(truth.scanner.pose, truth.xy)
+    else:   # each label at the pose of the scan it follows (unknown poses: the nearest)
+        x, y, yaw, _ = track.poses(truth.stamp_ns[truth.frame])
+        c, s = np.cos(yaw), np.sin(yaw)
+        lx, ly = truth.xy[:, 0], truth.xy[:, 1]
+        xy = np.column_stack([x + c * lx - s * ly, y + s * lx + c * ly])
     people = FrameRows(truth.frame, truth.person_id, xy)
     frame = frames_of_times(table.stamp_ns, truth.stamp_ns, str(tracks),
                             f"{path} ({truth.scanner.name})")
@@ -65,8 +76,8 @@ def _from_gt_csv(path: Path, table: TrackTable, tracks: Path
 def evaluate_leg_tracker(truth: str | PathLike[str], tracks: str | PathLike[str], *,
                          topic: str | None = None, gt_topic: str = GT_TOPIC,
                          max_dist: float = MATCH_THRESHOLD,
-                         scanners_toml: str | PathLike[str] | None = None
-                         ) -> LegTrackerMetrics:
+                         scanners_toml: str | PathLike[str] | None = None,
+                         fixed_frame: str | None = None) -> LegTrackerMetrics:
     """leg_tracker's CLEAR-MOT (valid, switches, misses, FP, MOTA, MOTP) of ``tracks``.
 
     Parameters
@@ -84,6 +95,10 @@ def evaluate_leg_tracker(truth: str | PathLike[str], tracks: str | PathLike[str]
         Match threshold, metres (the protocol's 0.75).
     scanners_toml : path-like, optional
         Scanner poses, as for ``crowdscan track``.
+    fixed_frame : str, optional
+        Where ``/tf`` moves the scanner: the frame the tracks are in, as for
+        ``crowdscan track`` (default: the tf root); each label is moved by
+        the scanner's pose at the stamp of the scan it follows.
 
     Raises
     ------
@@ -97,5 +112,5 @@ def evaluate_leg_tracker(truth: str | PathLike[str], tracks: str | PathLike[str]
     else:
         t_rows, p_rows, n = _from_recording(
             truth_path, table, tracks_path, topic, gt_topic,
-            None if scanners_toml is None else Path(scanners_toml))
+            None if scanners_toml is None else Path(scanners_toml), fixed_frame)
     return clear_mot(t_rows, p_rows, n, max_dist)

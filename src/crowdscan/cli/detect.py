@@ -16,9 +16,11 @@ from crowdscan.cli.base import handle_errors, main
 @click.argument("recording", type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True,
               help="Output folder: detections.csv and config.toml.")
-@click.option("--detector", type=click.Choice(["accumulation", "clustering"]), default=None,
-              help="Accumulated distribution ([C] §4.2) or single-frame clustering (§4.1) "
-                   "[default: [pipeline] detector of --config, else accumulation].")
+@click.option("--detector", type=click.Choice(["accumulation", "clustering", "segments"]),
+              default=None,
+              help="Accumulated distribution ([C] §4.2), single-frame clustering (§4.1) or "
+                   "leg segments paired into people (no background) [default: [pipeline] "
+                   "detector of --config, else accumulation; a moving platform: segments].")
 @click.option("--scanners", "scanners_toml", type=click.Path(path_type=Path), default=None,
               help="Scanner poses TOML (default: the recording's /tf_static).")
 @click.option("--background", type=click.Choice(["reference", "occupancy"]), default=None,

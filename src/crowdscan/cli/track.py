@@ -24,9 +24,14 @@ from crowdscan.cli.base import handle_errors, main
                    "for one scanner).")
 @click.option("--config", type=click.Path(path_type=Path), default=None,
               help="Configuration TOML (see docs/cli.md; unknown keys are errors).")
-@click.option("--background", type=click.Choice(["reference", "occupancy"]), default=None,
+@click.option("--background", type=click.Choice(["reference", "occupancy", "none"]),
+              default=None,
               help="Static/dynamic separation (default: [pipeline] background, else "
-                   "reference).")
+                   "reference; none: every return, for a moving platform).")
+@click.option("--platform", type=click.Choice(["auto", "fixed", "moving"]), default=None,
+              help="Fixed scanners or a moving platform (background none, segments "
+                   "detector); default: [pipeline] platform, else auto = as the recording "
+                   "says (crowdscan info).")
 @click.option("--association", type=click.Choice(["independent", "rbmcdaf"]), default=None,
               help="Data association: rbmcdaf = joint RBMC-DAF for people walking close, "
                    "independent MAP elsewhere ([C] §6.3); independent = [C] §6.2 only. "
@@ -58,7 +63,8 @@ from crowdscan.cli.base import handle_errors, main
               help="With the offline stage, also write the causal tracker's rows as "
                    "tracks_causal.csv.")
 def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | None,
-          config: Path | None, background: str | None, association: str | None,
+          config: Path | None, background: str | None, platform: str | None,
+          association: str | None,
           learn: Path | None, no_first_pass: bool, detections: bool, timings: bool,
           fused_count: str, causal: bool, keep_causal: bool, fixed_frame: str | None) -> None:
     """Track every person in RECORDING; write tracks.csv, counts.csv and config.toml."""
@@ -66,7 +72,7 @@ def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | No
     from crowdscan.cli.base import load_config, progress_bar
 
     cfg = load_config(config, mode=mode, background=background, association=association,
-                      first_pass=False if no_first_pass else None)
+                      first_pass=False if no_first_pass else None, platform=platform)
     if causal:
         cfg = cfg.with_section("offline", enabled=False)
     with progress_bar() as progress:
@@ -112,9 +118,13 @@ def track(recording: Path, out: Path, mode: str | None, scanners_toml: Path | No
               help="leg_tracker protocol: the labels' topic in the recording.")
 @click.option("--scanners", "scanners_toml", type=click.Path(path_type=Path), default=None,
               help="leg_tracker protocol: scanner poses TOML, as given to track.")
+@click.option("--fixed-frame", "fixed_frame", default=None,
+              help="leg_tracker protocol: the tracks' frame where /tf moves the scanner, "
+                   "as given to track.")
 def evaluate(tracks: Path, gt: Path, max_dist: float | None, counts: Path | None, start: float,
              visit_gap: float | None, as_json: bool, config: Path | None, protocol: str,
-             topic: str | None, gt_topic: str, scanners_toml: Path | None) -> None:
+             topic: str | None, gt_topic: str, scanners_toml: Path | None,
+             fixed_frame: str | None) -> None:
     """Compare TRACKS (tracks.csv) with GT (gt.csv): CLEAR-MOT, IDF1, HOTA, [C] success.
 
     With --protocol leg_tracker, GT may be a recording with labels (either
@@ -130,7 +140,8 @@ def evaluate(tracks: Path, gt: Path, max_dist: float | None, counts: Path | None
                                            ("--config", config is not None)) if given]
         if unused:
             raise click.UsageError(f"{', '.join(unused)}: not part of --protocol leg_tracker")
-        _leg_tracker(tracks, gt, max_dist, topic, gt_topic, scanners_toml, as_json)
+        _leg_tracker(tracks, gt, max_dist, topic, gt_topic, scanners_toml, fixed_frame,
+                     as_json)
         return
     cfg = load_config(config)
     if max_dist is not None:
@@ -154,7 +165,8 @@ def evaluate(tracks: Path, gt: Path, max_dist: float | None, counts: Path | None
 
 
 def _leg_tracker(tracks: Path, gt: Path, max_dist: float | None, topic: str | None,
-                 gt_topic: str, scanners_toml: Path | None, as_json: bool) -> None:
+                 gt_topic: str, scanners_toml: Path | None, fixed_frame: str | None,
+                 as_json: bool) -> None:
     """``evaluate --protocol leg_tracker``: print the peer's counts."""
     from crowdscan.app.legtracker import evaluate_leg_tracker
     from crowdscan.evaluation.legtracker import MATCH_THRESHOLD
@@ -163,7 +175,7 @@ def _leg_tracker(tracks: Path, gt: Path, max_dist: float | None, topic: str | No
         tracks, gt = gt, tracks   # RECORDING TRACKS: the recording is recognisable
     m = evaluate_leg_tracker(gt, tracks, topic=topic, gt_topic=gt_topic,
                              max_dist=MATCH_THRESHOLD if max_dist is None else max_dist,
-                             scanners_toml=scanners_toml)
+                             scanners_toml=scanners_toml, fixed_frame=fixed_frame)
     if as_json:
         click.echo(json.dumps(m.as_dict(), indent=2))
         return
