@@ -24,6 +24,7 @@ from crowdscan.io.atomic import writes_outputs
 from crowdscan.io.motion import platform_of
 from crowdscan.io.rosbag import Recording, open_recording
 from crowdscan.simulation import Simulation, make_scene, run_scene, write_simulation
+from crowdscan.simulation.platform import PlatformRun, simulate_platform, write_platform
 from crowdscan.types import IntArray, Scanner
 
 GAP_FACTOR = 1.5
@@ -235,6 +236,21 @@ def simulate(preset: str, out: str | PathLike[str], *, duration: float = 60.0, s
     peak = max((s.stop - s.start for _, s in sim.gt.frames()), default=0)
     return SimulateSummary(Path(out), sc.name, len(sim.scans), len(sim.scanners),
                            len(sim.frames), peak, sim)
+
+
+@writes_outputs("out")
+def simulate_robot(out: str | PathLike[str], *, duration: float = 60.0, seed: int = 0,
+                   progress: Progress | None = None) -> PlatformRun:
+    """``crowdscan simulate robot``: a robot following a person through ``hall``'s crowd.
+
+    Writes ``recording.mcap`` (scans, odometry on ``/tf``, leg_tracker labels in
+    the scanner's frame) and ``gt.csv`` (the labelled people in the world
+    frame) into ``out``: :mod:`crowdscan.simulation.platform`.
+    """
+    tell(progress, "simulating robot", 0, 0)
+    run = simulate_platform(duration, seed)
+    write_platform(run, out)
+    return run
 
 
 @writes_outputs("out", file=True)

@@ -31,17 +31,34 @@ from crowdscan.cli.base import handle_errors, main
 def simulate(preset: str, out_dir: Path, duration: float, seed: int, people: int | None,
              scanners: int | None, scene_file: Path | None, mode: str | None, dense: bool,
              quiet: bool) -> None:
-    """Simulate people walking past laser scanners: PRESET is hall, lab, corridor, crowd or
-    random (a scene of the randomised family, drawn from --seed)."""
+    """Simulate people walking past laser scanners: PRESET is hall, lab, corridor, crowd,
+    random (a scene of the randomised family, drawn from --seed) or robot (a moving
+    platform following a person through hall's crowd)."""
     from crowdscan.app.recordings import simulate as run_simulate
     from crowdscan.cli.base import progress_bar
     from crowdscan.errors import ConfigError
 
     if not duration > 0:
         raise ConfigError(f"--duration {duration}: must be > 0")
+    if preset == "robot" and scene_file is None:
+        _robot(out_dir, duration, seed, quiet, people, scanners, mode, dense)
+        return
     with progress_bar(transient=False, disable=quiet) as progress:
         s = run_simulate(preset, out_dir, duration=duration, seed=seed, people=people,
                          scanners=scanners, scene=scene_file, mode=mode, dense=dense,
                          progress=progress)
     click.echo(f"{s.scans} scans of {s.scanners} scanners, {s.frames} frames, up to {s.peak} "
                f"people at once → {s.out_dir}", err=True)
+
+
+def _robot(out_dir: Path, duration: float, seed: int, quiet: bool, *unused: object) -> None:
+    """``simulate robot``: the moving-platform preset."""
+    from crowdscan.app.recordings import simulate_robot
+    from crowdscan.cli.base import progress_bar
+
+    if any(u not in (None, False) for u in unused):
+        raise click.UsageError("robot takes --duration and --seed only")
+    with progress_bar(transient=False, disable=quiet) as progress:
+        run = simulate_robot(out_dir, duration=duration, seed=seed, progress=progress)
+    click.echo(f"{len(run.scans)} scans of a moving scanner following person {run.followed}, "
+               f"{run.label_id.size} labels → {out_dir}", err=True)
