@@ -83,3 +83,5 @@ def test_protocol_bad_input(tmp_path: Path) -> None:
     result = CliRunner().invoke(main, ["evaluate", "--protocol", "leg_tracker", str(far),
                                        str(bag), "--start", "3"])
     assert result.exit_code == 2 and "--start" in result.output
+    result = CliRunner().invoke(main, ["evaluate", str(far), str(bag), "--topic", "/scan"])
+    assert result.exit_code == 2 and "for --protocol leg_tracker only" in result.output

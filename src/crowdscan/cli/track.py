@@ -143,6 +143,12 @@ def evaluate(tracks: Path, gt: Path, max_dist: float | None, counts: Path | None
         _leg_tracker(tracks, gt, max_dist, topic, gt_topic, scanners_toml, fixed_frame,
                      as_json)
         return
+    only = [name for name, given in (("--topic", topic is not None),
+                                     ("--gt-topic", gt_topic != "/ground_truth_people_tracks"),
+                                     ("--scanners", scanners_toml is not None),
+                                     ("--fixed-frame", fixed_frame is not None)) if given]
+    if only:
+        raise click.UsageError(f"{', '.join(only)}: for --protocol leg_tracker only")
     cfg = load_config(config)
     if max_dist is not None:
         cfg = cfg.with_section("evaluation", max_dist=max_dist)
