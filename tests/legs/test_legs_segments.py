@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from crowdscan.errors import ConfigError
+from crowdscan.legs.features import N_FEATURES, segment_features
 from crowdscan.legs.segments import SegmentsParams, detect_people, pair_legs, segment_points
 from crowdscan.types import Points
 
@@ -76,3 +77,18 @@ def test_empty_frame_and_bad_params() -> None:
         SegmentsParams(leg_min=0.3, leg_max=0.25)
     with pytest.raises(ConfigError):
         SegmentsParams(lone_existence=0.0)
+
+
+def test_segment_features_of_a_leg_and_a_wall() -> None:
+    pts = _scan([(2.0, 0.0)], radius=0.1)
+    seg = segment_points(pts, ORIGIN, SegmentsParams())
+    f = segment_features(seg, pts, ORIGIN)
+    assert f.shape == (seg.start.size, N_FEATURES)
+    leg = int(np.flatnonzero(seg.size < 60)[0])
+    assert f[leg, 0] == seg.size[leg] and f[leg, 8] == 1.0
+    assert f[leg, 4] == pytest.approx(0.1, abs=0.01)        # the circle fit's radius
+    assert f[leg, 5] < 0.005 and f[leg, 7] == pytest.approx(1.9, abs=0.01)
+    wall = int(np.argmax(seg.size))
+    assert f[wall, 3] < 1e-6 < f[leg, 3]                    # a wall is a line, a leg is not
+    assert segment_features(segment_points(Points.empty(), ORIGIN, SegmentsParams()),
+                            Points.empty(), ORIGIN).shape == (0, N_FEATURES)
