@@ -19,7 +19,7 @@ their default from it when ``[pipeline] platform = "auto"``):
     :data:`LAG_S` apart, of the fraction of beams with a return in either
     whose ranges agree within :data:`AGREE_M`.  A fixed scanner sees its
     walls again (0.65 on the demo bag, people walking); a moving one does not
-    (0.04 on the person-following bag).  Below :data:`STILL_AGREEMENT` it is
+    (0.02 on the person-following bag).  Below :data:`STILL_AGREEMENT` it is
     ``moving``.
 
 The platform is ``moving`` for ``tf = "moving"`` and for ``tf = "none"``
