@@ -72,6 +72,7 @@ from crowdscan.config import Config
 from crowdscan.errors import InputError
 from crowdscan.fusion import FusionResult, fuse, objects_to_detections, segments_to_detections
 from crowdscan.legs import Accumulator, cluster_points
+from crowdscan.legs.segments import detect_people
 from crowdscan.segmentation import ScanSegmentation, segment_scan, segment_scan_threshold
 from crowdscan.tracking.association import AssociationStrategy, IndependentMAP
 from crowdscan.tracking.likelihood import Coherency, covered_area
@@ -213,16 +214,26 @@ class LegsDetector:
     coherency).
     """
 
-    def __init__(self, config: Config) -> None:
+    def __init__(self, config: Config, scanners: Sequence[Scanner] = ()) -> None:
         self.method = config.pipeline.detector
         self.params = config.accumulation
         self.clustering = config.clustering
+        self.segments = config.segments
         self.accumulator = Accumulator(self.params)
+        # the scanners' positions, for the segments' occlusion test
+        self.origins = np.array([[s.pose.x, s.pose.y] for s in scanners]).reshape(-1, 2)
+        self._index = {s.name: i for i, s in enumerate(scanners)}
 
-    def step(self, points: Points, stamp_ns: int) -> Detections:
-        """The frame's detections."""
+    def step(self, points: Points, stamp_ns: int, frame: Frame | None = None) -> Detections:
+        """The frame's detections (``frame``: its scans' poses, for a moving platform)."""
         if self.method == "clustering":
             return cluster_points(points, stamp_ns, self.clustering)
+        if self.method == "segments":
+            if frame is not None:
+                for scan in frame.scans:
+                    pose = scan.scanner.pose
+                    self.origins[self._index[scan.scanner.name]] = (pose.x, pose.y)
+            return detect_people(points, self.origins, stamp_ns, self.segments)
         return self.accumulator.step(points, stamp_ns)
 
     @property
@@ -323,7 +334,7 @@ class Pipeline:
         self.area = covered_area(self.scanners, config.pipeline.coverage_range)
         self.tracker = Tracker(config.tracker, association or make_association(config),
                                area=self.area)
-        self.legs = LegsDetector(config)
+        self.legs = LegsDetector(config, self.scanners)
         self.bodies = BodiesDetector(config, self.scanners)
         self.restarts = 0
         self._last_ns: int | None = None
@@ -380,7 +391,7 @@ class Pipeline:
         self._last_ns = stamp
 
         if self.mode == "legs":
-            detections = self.legs.step(points, stamp)
+            detections = self.legs.step(points, stamp, frame)
             t3 = time.perf_counter()
             timings["detect"] = t3 - t2
             tracks = self.tracker.step(detections, self.legs.coherency, points.xy)

@@ -21,8 +21,10 @@ from crowdscan.app.common import Progress, tell
 from crowdscan.errors import ConfigError
 from crowdscan.export import ExportSummary, export_mcap
 from crowdscan.io.atomic import writes_outputs
+from crowdscan.io.motion import platform_of
 from crowdscan.io.rosbag import Recording, open_recording
 from crowdscan.simulation import Simulation, make_scene, run_scene, write_simulation
+from crowdscan.simulation.platform import PlatformRun, simulate_platform, write_platform
 from crowdscan.types import IntArray, Scanner
 
 GAP_FACTOR = 1.5
@@ -119,7 +121,9 @@ def collect_info(rec: Recording, progress: Progress | None = None) -> dict[str, 
     dict
         JSON-ready summary: recording, storage, fixed frame, topics, duration,
         and per scanner its geometry, rate, pose, scan count, gaps, missing
-        scans, duplicates and invalid/no-return fractions.
+        scans, duplicates and invalid/no-return fractions; ``motion``: fixed
+        or moving (:func:`crowdscan.io.motion.platform_of`: ``tf``,
+        ``moving_frames``, ``agreement``, ``platform``).
 
     Notes
     -----
@@ -137,6 +141,7 @@ def collect_info(rec: Recording, progress: Progress | None = None) -> dict[str, 
         "duration_s": (max(all_stamps) - min(all_stamps)) / 1e9 if all_stamps else 0.0,
         "scans": tally.total,
         "scanners": [_scanner_info(s, rec, tally) for s in rec.scanners],
+        "motion": platform_of(rec).as_dict(),
     }
 
 
@@ -231,6 +236,21 @@ def simulate(preset: str, out: str | PathLike[str], *, duration: float = 60.0, s
     peak = max((s.stop - s.start for _, s in sim.gt.frames()), default=0)
     return SimulateSummary(Path(out), sc.name, len(sim.scans), len(sim.scanners),
                            len(sim.frames), peak, sim)
+
+
+@writes_outputs("out")
+def simulate_robot(out: str | PathLike[str], *, duration: float = 60.0, seed: int = 0,
+                   progress: Progress | None = None) -> PlatformRun:
+    """``crowdscan simulate robot``: a robot following a person through ``hall``'s crowd.
+
+    Writes ``recording.mcap`` (scans, odometry on ``/tf``, leg_tracker labels in
+    the scanner's frame) and ``gt.csv`` (the labelled people in the world
+    frame) into ``out``: :mod:`crowdscan.simulation.platform`.
+    """
+    tell(progress, "simulating robot", 0, 0)
+    run = simulate_platform(duration, seed)
+    write_platform(run, out)
+    return run
 
 
 @writes_outputs("out", file=True)

@@ -83,6 +83,7 @@ from crowdscan.errors import CrowdscanError, InputError, where
 from crowdscan.io.atomic import atomic_folder, commit_file, sweep_stale
 from crowdscan.io.frames import FrameParams, assemble_frames
 from crowdscan.io.laserscan import MAX_RATE_HZ, MIN_RATE_HZ, RawLaserScan, implausible, rate_ok
+from crowdscan.io.placement import Placement
 from crowdscan.io.scanners import (
     StaticTransform,
     load_scanners_toml,
@@ -212,6 +213,7 @@ class Recording:
         self.duplicates = {s.name: 0 for s in scanners}
         self.reordered = {s.name: 0 for s in scanners}
         self.storage = _storage_kind(reader)
+        self.placement: Placement | None = None
 
     def scanner_index(self, name: str) -> int:
         """Position of the scanner with topic ``name`` in :attr:`scanners`."""
@@ -273,14 +275,27 @@ class Recording:
             counter[scanner.name] = index + 1
             yield scanner, index, bagtime, raw
 
+    def place(self, fixed_frame: str, placement: Placement) -> None:
+        """From now on :meth:`scans` places each scan by ``placement`` (a moving platform)."""
+        self.fixed_frame = fixed_frame
+        self.placement = placement
+
     def scans(self) -> Iterator[Scan]:
-        """Stream every scan of the chosen topics in stamp order (rules in the module doc).
+        r"""Stream every scan of the chosen topics in stamp order (rules in the module doc).
+
+        With a :meth:`place`\ d recording each scan's scanner is at its pose at
+        the scan's stamp, and scans without one are skipped
+        (:mod:`crowdscan.io.placement`).
 
         Yields
         ------
         Scan
             Normalised ranges, ``index`` = position within its topic.
         """
+        ordered = self._ordered()
+        return ordered if self.placement is None else self.placement.place(ordered)
+
+    def _ordered(self) -> Iterator[Scan]:
         window = round(self.reorder_window_s * NS_PER_S)
         self.duplicates = dict.fromkeys(self._index, 0)
         self.reordered = dict.fromkeys(self._index, 0)
@@ -340,6 +355,37 @@ class Recording:
             raise InputError(f"{where(self.path, name, index)}its first {len(stamps)} stamps "
                              f"are {period:g} s apart: a rate of {1.0 / period:g} Hz, outside "
                              f"{MIN_RATE_HZ:g}–{MAX_RATE_HZ:g} Hz")
+
+    def messages(self, topic: str) -> Iterator[tuple[int, Any]]:
+        """Every message of ``topic`` (any type; custom ones registered from the recording's
+        definitions) as (receive time ns, deserialised message); no such topic: none."""
+        if self._reader is None:
+            raise InputError(f"{self.path}: recording is closed")
+        conns = [c for c in self._reader.connections if c.topic == topic]
+        try:
+            for conn, bagtime, raw in self._reader.messages(connections=conns):
+                yield int(bagtime), self._reader.deserialize(raw, conn.msgtype)
+        except CrowdscanError:
+            raise
+        except Exception as err:
+            raise _translate(self.path, err, topic) from err
+
+    def scan_times(self, name: str) -> tuple[np.ndarray[Any, np.dtype[np.int64]],
+                                             np.ndarray[Any, np.dtype[np.int64]]]:
+        """Receive times and ``header.stamp`` s (ns; 0: the receive time) of ``name``'s scans."""
+        scanner = self.scanners[self.scanner_index(name)]
+        bag: list[int] = []
+        stamps: list[int] = []
+        for s, index, bagtime, raw in self._messages():
+            if s is scanner:
+                try:
+                    stamp = RawLaserScan(raw, self._cdr).stamp_ns
+                except (struct.error, IndexError, UnicodeError) as err:
+                    raise InputError(f"{where(self.path, name, index)}malformed LaserScan "
+                                     f"message ({len(raw)} bytes): {err}") from err
+                bag.append(bagtime)
+                stamps.append(stamp or bagtime)
+        return np.array(bag, np.int64), np.array(stamps, np.int64)
 
     def frames(self, params: FrameParams | None = None) -> Iterator[Frame]:
         """Assemble :meth:`scans` into frames (:func:`crowdscan.io.frames.assemble_frames`)."""
