@@ -177,11 +177,18 @@ class _Results:
         return result.stats
 
     def _scan_counts(self, pipe: Pipeline, res: StepResult) -> None:
-        """Each scan's people count ([R] §5.4), stamped with the scan's own time."""
-        for scan in res.frame.scans:
-            got = pipe.scanner_counts.get(scan.scanner.name)
-            if got is not None and got[0] == scan.stamp_ns:
-                self.counts.write_count(scan.stamp_ns, scan.scanner.name, got[1])
+        for stamp, name, count in scan_counts(pipe, res):
+            self.counts.write_count(stamp, name, count)
+
+
+def scan_counts(pipe: Pipeline, res: StepResult) -> list[tuple[int, str, float]]:
+    """Bodies mode: each scan's people count ([R] §5.4), stamped with the scan's own time."""
+    out = []
+    for scan in res.frame.scans:
+        got = pipe.scanner_counts.get(scan.scanner.name)
+        if got is not None and got[0] == scan.stamp_ns:
+            out.append((scan.stamp_ns, scan.scanner.name, got[1]))
+    return out
 
 
 class _Timings:

@@ -19,6 +19,7 @@ from crowdscan.cli import count  # noqa: F401  isort: skip
 from crowdscan.cli import track  # noqa: F401  isort: skip
 from crowdscan.cli import analyze  # noqa: F401  isort: skip
 from crowdscan.cli import batch  # noqa: F401  isort: skip
+from crowdscan.cli import live  # noqa: F401  isort: skip
 
 
 __all__ = ["main"]

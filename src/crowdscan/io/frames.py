@@ -24,6 +24,12 @@ period"; scanners are not synchronised):
    no scan in the frame is absent — nothing waits for a silent scanner.
 4. **Time.**  ``Frame.stamp_ns`` is the newest scan's stamp; each scan keeps
    its own.  ``Frame.index`` counts frames from 0.
+5. **Early close (live).**  With :attr:`FrameAssembler.expected` set (``crowdscan
+   live`` sets it to the scanners that are sending), a frame also closes as
+   soon as it holds a scan of every expected scanner, instead of waiting for
+   the next frame's first scan.  Same-rate scanners give the same frames as
+   by rule 2 (the scan that would have closed the frame opens the next one
+   either way); only the frame's emission comes earlier, by up to a period.
 
 Memory is bounded: at most one scan per scanner plus the warm-up buffer.
 """
@@ -113,6 +119,9 @@ class FrameAssembler:
         Per scanner, scans replaced by a newer one in the same frame.
     period_s : float or None
         The period in use (``None`` until estimated).
+    expected : frozenset of str or None
+        Rule 5: close a frame as soon as it holds a scan of each of these
+        scanners (``None``, the default: rule 2 only).
     """
 
     def __init__(self, scanners: Sequence[Scanner], params: FrameParams | None = None) -> None:
@@ -126,6 +135,7 @@ class FrameAssembler:
         self._open_ns = 0
         self._repeat_ns = 0
         self._count = 0
+        self.expected: frozenset[str] | None = None
         if self.period_s is not None:
             self._set_period(self.period_s)
 
@@ -140,16 +150,18 @@ class FrameAssembler:
         self._count += 1
         return frame
 
-    def _add(self, scan: Scan) -> Frame | None:
-        out = None
+    def _add(self, scan: Scan) -> list[Frame]:
+        out = []
         name = scan.scanner.name
         if name in self._pending and scan.stamp_ns > self._open_ns + self._repeat_ns:
-            out = self._emit()
+            out.append(self._emit())
         if not self._pending:
             self._open_ns = scan.stamp_ns
         if name in self._pending:
             self.dropped[name] += 1
         self._pending[name] = scan
+        if self.expected and self.expected <= self._pending.keys():
+            out.append(self._emit())    # rule 5: every expected scanner is in
         return out
 
     def push(self, scan: Scan) -> list[Frame]:
@@ -159,13 +171,18 @@ class FrameAssembler:
             if len(self._warm) < self.params.warmup_scans * len(self.scanners):
                 return []
             return self._drain_warmup()
-        frame = self._add(scan)
-        return [frame] if frame is not None else []
+        return self._add(scan)
+
+    def close_complete(self) -> list[Frame]:
+        """Rule 5 now (after :attr:`expected` changed): the open frame, if it is complete."""
+        if self.expected and self._pending and self.expected <= self._pending.keys():
+            return [self._emit()]
+        return []
 
     def _drain_warmup(self) -> list[Frame]:
         self._set_period(estimate_period(self._warm, self.scanners))
         warm, self._warm = self._warm, []
-        return [f for s in warm if (f := self._add(s)) is not None]
+        return [f for s in warm for f in self._add(s)]
 
     def flush(self) -> list[Frame]:
         """End of stream: the frames still open."""

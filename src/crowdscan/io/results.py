@@ -212,7 +212,8 @@ def _times(stamps: list[int]) -> dict[int, str]:
     return {s: format_time(s) for s in set(stamps)}
 
 
-def _track_lines(t: TrackTable, interpolated: bool = False) -> list[str]:
+def track_lines(t: TrackTable, interpolated: bool = False) -> list[str]:
+    """The ``tracks.csv`` lines of ``t`` (no newline; the ``interpolated`` column optional)."""
     # tolist() gives Python floats; repr is the shortest text that reads back to the
     # same float64
     stamps = t.stamp_ns.tolist()
@@ -227,7 +228,8 @@ def _track_lines(t: TrackTable, interpolated: bool = False) -> list[str]:
     return [f"{line},{int(f)}" for line, f in zip(lines, flags.tolist(), strict=True)]
 
 
-def _count_lines(t: CountTable) -> list[str]:
+def count_lines(t: CountTable) -> list[str]:
+    """The ``counts.csv`` lines of ``t`` (no newline)."""
     stamps = t.stamp_ns.tolist()
     time = _times(stamps)
     return [f"{time[s]},{name},{c!r}"
@@ -282,7 +284,7 @@ class TracksWriter(_CsvWriter):
 
     def write(self, table: TrackTable) -> None:
         """Append rows (with their ``interpolated`` flag when the writer has that column)."""
-        self._write(_track_lines(table, self.interpolated))
+        self._write(track_lines(table, self.interpolated))
 
     def write_estimates(self, stamp_ns: int, tracks: Sequence[TrackEstimate]) -> None:
         """Append one frame's confirmed tracks."""
@@ -297,7 +299,7 @@ class CountsWriter(_CsvWriter):
 
     def write(self, table: CountTable) -> None:
         """Append rows."""
-        self._write(_count_lines(table))
+        self._write(count_lines(table))
 
     def write_count(self, stamp_ns: int, scanner: str, count: float) -> None:
         """Append one row (``scanner`` a topic or ``"fused"``)."""
