@@ -300,6 +300,28 @@ class FileSink:
         self.files.__exit__(None, None, None)
 
 
+class Trails:
+    """Each confirmed track's positions over the last ``seconds`` (what the live views draw)."""
+
+    def __init__(self, seconds: float = 5.0) -> None:
+        self.seconds = seconds
+        self.points: dict[int, deque[tuple[int, float, float]]] = {}
+
+    def update(self, tracks: TrackTable) -> dict[int, list[tuple[float, float]]]:
+        """Add one frame's rows; each of its tracks' trail, oldest first (ended tracks go)."""
+        oldest = (int(tracks.stamp_ns[0]) - round(self.seconds * NS_PER_S)) if len(tracks) else 0
+        kept: dict[int, deque[tuple[int, float, float]]] = {}
+        for stamp, tid, x, y in zip(tracks.stamp_ns.tolist(), tracks.track_id.tolist(),
+                                    tracks.x.tolist(), tracks.y.tolist(), strict=True):
+            trail = self.points.get(tid) or deque()
+            trail.append((stamp, x, y))
+            while trail[0][0] < oldest:
+                trail.popleft()
+            kept[tid] = trail
+        self.points = kept
+        return {tid: [(x, y) for _, x, y in trail] for tid, trail in kept.items()}
+
+
 def step_rows(pipe: Pipeline, res: StepResult) -> tuple[TrackTable, CountTable]:
     """A step's ``tracks.csv`` and ``counts.csv`` rows, as ``crowdscan track --causal`` has them."""
     stamp = res.frame.stamp_ns

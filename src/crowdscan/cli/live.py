@@ -13,7 +13,7 @@ import click
 from crowdscan.cli.base import handle_errors, main
 
 if TYPE_CHECKING:
-    from crowdscan.app.live import LiveStatus, LiveSummary
+    from crowdscan.app.live import LiveStatus, LiveSummary, Sink
 
 
 @contextlib.contextmanager
@@ -84,10 +84,16 @@ def _summary_line(s: LiveSummary) -> str:
 @click.option("--rotate-mb", type=click.FloatRange(0), default=64.0, show_default=True,
               help="Rotate tracks.csv / counts.csv past this size (0 = never).")
 @click.option("--rotate-hourly", is_flag=True, help="Also rotate them every hour.")
+@click.option("--foxglove", "foxglove_port", type=click.IntRange(0, 65535), default=None,
+              help="Serve the scans, tracks and counts to Foxglove on ws://HOST:PORT "
+                   "(0 = any free port).")
+@click.option("--foxglove-host", default="127.0.0.1", show_default=True,
+              help="Address the Foxglove server listens on (0.0.0.0: every interface).")
 @click.option("--quiet", is_flag=True, help="No status line.")
 def live(replay: Path | None, speed: float, scanners_toml: Path | None, mode: str | None,
          config: Path | None, out: Path | None, duration: float, silent_s: float,
-         queue_frames: int, rotate_mb: float, rotate_hourly: bool, quiet: bool) -> None:
+         queue_frames: int, rotate_mb: float, rotate_hourly: bool,
+         foxglove_port: int | None, foxglove_host: str, quiet: bool) -> None:
     """Track people as the scans come: a replayed recording or ROS 2 topics over zenoh."""
     from crowdscan.app.live import Replay
     from crowdscan.app.live import live as run_live
@@ -99,7 +105,15 @@ def live(replay: Path | None, speed: float, scanners_toml: Path | None, mode: st
     cfg = load_config(config, mode=mode)
     with open_recording(replay, scanners_toml=scanners_toml) as rec, \
             _status_line(quiet) as (status, event):
-        s = run_live(cfg, Replay(rec, speed), out=out, duration=duration, silent_s=silent_s,
+        source = Replay(rec, speed)
+        sinks: list[Sink] = []
+        if foxglove_port is not None:
+            from crowdscan.app.live_foxglove import FoxgloveSink
+
+            fox = FoxgloveSink(source.scanners, foxglove_port, foxglove_host)
+            sinks.append(fox)
+            event(f"Foxglove: open connection {fox.url}")
+        s = run_live(cfg, source, out=out, sinks=sinks, duration=duration, silent_s=silent_s,
                      queue_frames=queue_frames, rotate_bytes=round(rotate_mb * 2**20),
                      hourly=rotate_hourly, status=status, event=event)
     click.echo(_summary_line(s), err=True)
