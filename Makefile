@@ -10,7 +10,7 @@ $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
 	@echo "installing crowdscan into $(VENV)" >&2
 	@$(BIN)/python -m pip install -q --upgrade pip >&2
-	@$(BIN)/python -m pip install -q -e ".[dev,batch,parquet]" >&2
+	@$(BIN)/python -m pip install -q -e ".[dev,batch,parquet,live]" >&2
 	@touch $(STAMP)
 
 venv: $(STAMP)

@@ -60,7 +60,7 @@ from crowdscan.io.rosbag import (
 )
 from crowdscan.types import NS_PER_S, Frame
 
-__all__ = ["ExportSummary", "export_mcap", "load_tracks"]
+__all__ = ["ExportSummary", "TrackMarkers", "export_mcap", "load_tracks", "track_colors"]
 
 TRACKS_TOPIC = "/crowdscan/tracks"
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
@@ -88,7 +88,7 @@ def load_tracks(results_dir: str | os.PathLike[str]) -> TrackTable:
     return read_tracks_csv(f)
 
 
-def _colors(track_ids: np.ndarray) -> dict[int, tuple[float, float, float]]:
+def track_colors(track_ids: np.ndarray) -> dict[int, tuple[float, float, float]]:
     """RGB per track id, the same colour as in the figures (computed once per id)."""
     ids = np.unique(track_ids)
     rgba = id_colors(ids)
@@ -130,7 +130,7 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
     if target.is_dir():
         raise InputError(f"{target}: is a folder, expected an .mcap file path")
     store = get_typestore(Stores.ROS2_HUMBLE)
-    colors = _colors(tracks.track_id)
+    colors = track_colors(tracks.track_id)
     rec = open_recording(recording, scanners_toml=scanners_toml)
     try:
         # the track rows of each distinct stamp, as slices of the time-sorted table
@@ -143,7 +143,7 @@ def export_mcap(results_dir: str | os.PathLike[str], recording: str | os.PathLik
         with mcap_writer(target) as writer:
             conns = {s.name: writer.add_connection(s.name, LASERSCAN, typestore=store)
                      for s in rec.scanners}
-            frames = _MarkerFrames(writer, store, _Markers(store, tracks, colors), cursor,
+            frames = _MarkerFrames(writer, store, TrackMarkers(store, tracks, colors), cursor,
                                    rec.fixed_frame, counts)
             _write_scans(writer, store, rec, conns, frames, counts, progress)
             # inside the writer's block: a mismatch leaves no file behind
@@ -224,7 +224,7 @@ class _TrackCursor:
 class _MarkerFrames:
     """Writes one ``MarkerArray`` per frame, and keeps the frames' stamps."""
 
-    def __init__(self, writer: Any, store: Any, markers: _Markers, cursor: _TrackCursor,
+    def __init__(self, writer: Any, store: Any, markers: TrackMarkers, cursor: _TrackCursor,
                  fixed_frame: str, counts: dict[str, int]) -> None:
         self._writer = writer
         self._store = store
@@ -243,7 +243,7 @@ class _MarkerFrames:
         self._counts[TRACKS_TOPIC] += 1
 
 
-class _Markers:
+class TrackMarkers:
     """The ``visualization_msgs`` markers of a frame's tracks (types of one typestore)."""
 
     # marker types and actions (constants of visualization_msgs/Marker)

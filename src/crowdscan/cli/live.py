@@ -13,7 +13,8 @@ import click
 from crowdscan.cli.base import handle_errors, main
 
 if TYPE_CHECKING:
-    from crowdscan.app.live import LiveStatus, LiveSummary, Sink
+    from crowdscan.app.live import LiveStatus, LiveSummary, Sink, Source
+    from crowdscan.app.live_ros import ZenohNode
 
 
 @contextlib.contextmanager
@@ -64,6 +65,20 @@ def _summary_line(s: LiveSummary) -> str:
 @click.option("--speed", type=float, default=1.0, show_default=True,
               help="Replay speed factor; 0 = as fast as the pipeline takes the frames "
                    "(none dropped).")
+@click.option("--zenoh", "endpoint", default=None,
+              help="Connect to this zenoh endpoint (e.g. tcp/localhost:7447, rmw_zenohd): "
+                   "subscribe to the --topic LaserScans (without --replay) and --publish.")
+@click.option("--topic", "topics", multiple=True,
+              help="A ROS 2 LaserScan topic to subscribe to (repeatable; default /scan).")
+@click.option("--domain", type=click.IntRange(0, 232), envvar="ROS_DOMAIN_ID", default=0,
+              show_default=True, help="ROS_DOMAIN_ID of the zenoh keys.")
+@click.option("--publish", is_flag=True,
+              help="Publish tracks (MarkerArray), people (PoseArray) and counts (String, "
+                   "Int32) on the zenoh session.")
+@click.option("--wait", "wait_s", type=click.FloatRange(0), default=10.0, show_default=True,
+              help="Seconds to wait for every topic's first LaserScan.")
+@click.option("--zenoh-timeout", type=click.FloatRange(0.1), default=5.0, show_default=True,
+              help="Seconds to wait for the zenoh endpoint to answer.")
 @click.option("--scanners", "scanners_toml", type=click.Path(path_type=Path), default=None,
               help="Scanner poses TOML (default: the recording's /tf_static, or identity "
                    "for one scanner).")
@@ -90,30 +105,63 @@ def _summary_line(s: LiveSummary) -> str:
 @click.option("--foxglove-host", default="127.0.0.1", show_default=True,
               help="Address the Foxglove server listens on (0.0.0.0: every interface).")
 @click.option("--quiet", is_flag=True, help="No status line.")
-def live(replay: Path | None, speed: float, scanners_toml: Path | None, mode: str | None,
-         config: Path | None, out: Path | None, duration: float, silent_s: float,
-         queue_frames: int, rotate_mb: float, rotate_hourly: bool,
-         foxglove_port: int | None, foxglove_host: str, quiet: bool) -> None:
+def live(replay: Path | None, speed: float, endpoint: str | None, topics: tuple[str, ...],
+         domain: int, publish: bool, wait_s: float, zenoh_timeout: float,
+         scanners_toml: Path | None, mode: str | None, config: Path | None, out: Path | None,
+         duration: float, silent_s: float, queue_frames: int, rotate_mb: float,
+         rotate_hourly: bool, foxglove_port: int | None, foxglove_host: str,
+         quiet: bool) -> None:
     """Track people as the scans come: a replayed recording or ROS 2 topics over zenoh."""
     from crowdscan.app.live import Replay
     from crowdscan.app.live import live as run_live
     from crowdscan.cli.base import fail, load_config
     from crowdscan.io.rosbag import open_recording
 
-    if replay is None:
-        fail("give --replay RECORDING (see 'crowdscan live --help')")
+    if replay is None and endpoint is None:
+        fail("give --replay RECORDING or --zenoh ENDPOINT (see 'crowdscan live --help')")
+    if publish and endpoint is None:
+        fail("--publish needs --zenoh ENDPOINT (the session to publish on)")
     cfg = load_config(config, mode=mode)
-    with open_recording(replay, scanners_toml=scanners_toml) as rec, \
-            _status_line(quiet) as (status, event):
-        source = Replay(rec, speed)
-        sinks: list[Sink] = []
-        if foxglove_port is not None:
-            from crowdscan.app.live_foxglove import FoxgloveSink
+    with contextlib.ExitStack() as stack:
+        status, event = stack.enter_context(_status_line(quiet))
+        node = None
+        if endpoint is not None:
+            from crowdscan.app.live_ros import ZenohNode
 
-            fox = FoxgloveSink(source.scanners, foxglove_port, foxglove_host)
-            sinks.append(fox)
-            event(f"Foxglove: open connection {fox.url}")
+            node = stack.enter_context(ZenohNode(endpoint, domain, zenoh_timeout))
+        source: Source
+        if replay is not None:
+            rec = stack.enter_context(open_recording(replay, scanners_toml=scanners_toml))
+            source, fixed = Replay(rec, speed), rec.fixed_frame
+        else:
+            from crowdscan.app.live_ros import ZenohSource
+
+            assert node is not None
+            zsource = ZenohSource(node, topics or ("/scan",), scanners_toml=scanners_toml,
+                                  wait_s=wait_s)
+            source, fixed = zsource, zsource.fixed_frame
+        sinks = _sinks(source, node if publish else None, fixed, foxglove_port,
+                       foxglove_host, event)
         s = run_live(cfg, source, out=out, sinks=sinks, duration=duration, silent_s=silent_s,
                      queue_frames=queue_frames, rotate_bytes=round(rotate_mb * 2**20),
                      hourly=rotate_hourly, status=status, event=event)
     click.echo(_summary_line(s), err=True)
+
+
+def _sinks(source: Source, node: ZenohNode | None, fixed: str, foxglove_port: int | None,
+           foxglove_host: str, event: Callable[[str], None]) -> list[Sink]:
+    """The Foxglove server and the zenoh publishers asked for."""
+    sinks: list[Sink] = []
+    if foxglove_port is not None:
+        from crowdscan.app.live_foxglove import FoxgloveSink
+
+        fox = FoxgloveSink(source.scanners, foxglove_port, foxglove_host)
+        sinks.append(fox)
+        event(f"Foxglove: open connection {fox.url}")
+    if node is not None:
+        from crowdscan.app.live_ros import ZenohPublisher
+
+        sinks.append(ZenohPublisher(node, fixed))
+        event(f"publishing on zenoh {node.endpoint}, domain {node.domain} (node "
+              f"{node.name}, session {node.zid})")
+    return sinks

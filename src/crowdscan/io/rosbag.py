@@ -158,6 +158,64 @@ def _sniff(path: Path) -> bytes:
         raise InputError(f"{path}: cannot read: {err.strerror}") from err
 
 
+def decode_scan(scanner: Scanner, geometry: tuple[float, float],
+                frame_bytes: tuple[bytes, ...], raw: bytes | memoryview, cdr: bool,
+                index: int, bagtime: int, ctx: str) -> Scan:
+    """A later LaserScan message of ``scanner`` as a :class:`Scan`, checked against the first.
+
+    Parameters
+    ----------
+    scanner : Scanner
+        The topic's scanner (pose resolved).
+    geometry : (float, float)
+        The messages' own ``angle_min``, ``angle_increment`` (a mirrored
+        scanner's are the negated ones of ``scanner``).
+    frame_bytes : tuple of bytes
+        The first message's ``frame_id`` as bytes (also with a leading ``/``).
+    raw : bytes
+        The serialised message.
+    cdr : bool
+        ROS 2 CDR (else ROS 1).
+    index, bagtime : int
+        The message's index in its topic and its receive time (the stamp when
+        ``header.stamp`` is 0).
+    ctx : str
+        The message's place for errors (``where(file, topic, index)``).
+
+    Raises
+    ------
+    InputError
+        A malformed message or another beam count, beam angles or frame.
+    """
+    try:
+        msg = RawLaserScan(raw, cdr)
+    except (struct.error, IndexError, UnicodeError) as err:
+        raise InputError(f"{ctx}malformed LaserScan message ({len(raw)} bytes): {err}"
+                         ) from err
+    if msg.n != scanner.n_beams:
+        raise InputError(f"{ctx}beam count changed from {scanner.n_beams} to {msg.n}")
+    if not (math.isfinite(msg.angle_min) and math.isfinite(msg.angle_max)
+            and math.isfinite(msg.angle_increment)):
+        raise InputError(f"{ctx}non-finite angle: angle_min={msg.angle_min}, "
+                         f"angle_max={msg.angle_max}, angle_increment={msg.angle_increment}")
+    if msg.angle_increment == 0.0:
+        raise InputError(f"{ctx}angle_increment is 0")
+    amin, ainc = geometry
+    if abs(msg.angle_increment - ainc) > _ANGLE_TOL or abs(msg.angle_min - amin) > _ANGLE_TOL:
+        raise InputError(f"{ctx}beam angles changed from angle_min={amin}, "
+                         f"angle_increment={ainc} to "
+                         f"angle_min={msg.angle_min}, "
+                         f"angle_increment={msg.angle_increment}")
+    fid = bytes(raw[msg.id_span[0]:msg.id_span[1]])
+    if fid not in frame_bytes:
+        frame = msg.frame_id(raw).lstrip("/")
+        if frame != scanner.frame_id:
+            raise InputError(f"{ctx}header.frame_id changed from {scanner.frame_id!r} "
+                             f"to {frame!r} (the pose is the first frame's)")
+    r = normalize_ranges(msg.ranges(raw), scanner.range_min, scanner.range_max)
+    return Scan(scanner, msg.stamp_ns or bagtime, r, index)
+
+
 class Recording:
     """An open recording: its scanners, and its scans streamed in stamp order.
 
@@ -222,34 +280,9 @@ class Recording:
                              f"(scanners: {', '.join(self._index)})") from None
 
     def _decode(self, scanner: Scanner, index: int, bagtime: int, raw: bytes) -> Scan:
-        try:
-            msg = RawLaserScan(raw, self._cdr)
-        except (struct.error, IndexError, UnicodeError) as err:
-            raise InputError(f"{where(self.path, scanner.name, index)}malformed LaserScan "
-                             f"message ({len(raw)} bytes): {err}") from err
-        ctx = where(self.path, scanner.name, index)
-        if msg.n != scanner.n_beams:
-            raise InputError(f"{ctx}beam count changed from {scanner.n_beams} to {msg.n}")
-        if not (math.isfinite(msg.angle_min) and math.isfinite(msg.angle_max)
-                and math.isfinite(msg.angle_increment)):
-            raise InputError(f"{ctx}non-finite angle: angle_min={msg.angle_min}, "
-                             f"angle_max={msg.angle_max}, angle_increment={msg.angle_increment}")
-        if msg.angle_increment == 0.0:
-            raise InputError(f"{ctx}angle_increment is 0")
-        amin, ainc = self._geometry[scanner.name]
-        if abs(msg.angle_increment - ainc) > _ANGLE_TOL or abs(msg.angle_min - amin) > _ANGLE_TOL:
-            raise InputError(f"{ctx}beam angles changed from angle_min={amin}, "
-                             f"angle_increment={ainc} to "
-                             f"angle_min={msg.angle_min}, "
-                             f"angle_increment={msg.angle_increment}")
-        fid = raw[msg.id_span[0]:msg.id_span[1]]
-        if fid not in self._frame_bytes[scanner.name]:
-            frame = msg.frame_id(raw).lstrip("/")
-            if frame != scanner.frame_id:
-                raise InputError(f"{ctx}header.frame_id changed from {scanner.frame_id!r} "
-                                 f"to {frame!r} (the pose is the first frame's)")
-        r = normalize_ranges(msg.ranges(raw), scanner.range_min, scanner.range_max)
-        return Scan(scanner, msg.stamp_ns or bagtime, r, index)
+        return decode_scan(scanner, self._geometry[scanner.name],
+                           self._frame_bytes[scanner.name], raw, self._cdr, index, bagtime,
+                           where(self.path, scanner.name, index))
 
     def _messages(self) -> Iterator[tuple[Scanner, int, int, bytes]]:
         if self._reader is None:
@@ -462,11 +495,23 @@ def _first_scanner(reader: Any, cdr: bool, path: Path, topic: str,
     if first is None:
         raise InputError(f"{where(path, topic)}has no messages")
     raw = first[2]
+    scanner, stamp_ns = scanner_from_first(topic, raw, cdr, where(path, topic, 0))
+    return scanner, (stamp_ns - int(first[1]) if stamp_ns else 0)
+
+
+def scanner_from_first(topic: str, raw: bytes | memoryview, cdr: bool, ctx: str
+                       ) -> tuple[Scanner, int]:
+    """The scanner of ``topic`` (identity pose) from its first message, and that message's stamp.
+
+    Raises
+    ------
+    InputError
+        A malformed or implausible first message (``ctx`` in front: its place).
+    """
     try:
         msg = RawLaserScan(raw, cdr)
     except (struct.error, IndexError, UnicodeError) as err:
-        raise InputError(f"{where(path, topic, 0)}malformed LaserScan message: {err}") from err
-    ctx = where(path, topic, 0)
+        raise InputError(f"{ctx}malformed LaserScan message: {err}") from err
     for name in ("angle_min", "angle_max", "angle_increment"):
         if not math.isfinite(getattr(msg, name)):
             raise InputError(f"{ctx}{name} is {getattr(msg, name)}")
@@ -481,11 +526,10 @@ def _first_scanner(reader: Any, cdr: bool, path: Path, topic: str,
     range_max = msg.range_max if msg.range_max != math.inf else RANGE_MAX_CAP
     scan_time = msg.scan_time if math.isfinite(msg.scan_time) else 0.0
     time_increment = msg.time_increment if math.isfinite(msg.time_increment) else 0.0
-    offset = msg.stamp_ns - int(first[1]) if msg.stamp_ns else 0
     try:
         return Scanner(topic, msg.frame_id(raw).lstrip("/"), msg.angle_min, msg.angle_increment,
                        msg.n, msg.range_min, range_max, scan_time=scan_time,
-                       time_increment=time_increment), offset
+                       time_increment=time_increment), msg.stamp_ns
     except InputError as err:
         raise InputError(f"{ctx}{err}") from err
 
