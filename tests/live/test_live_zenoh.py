@@ -131,9 +131,8 @@ def test_scans_in_tracks_out_over_rmw_zenohs_wire_format(sim, tmp_path) -> None:
     tokens: list[tuple[str, bool]] = []
     subs = [ros.declare_subscriber("0/crowdscan/**", lambda s: got[str(s.key_expr)].append(
                 (s.payload.to_bytes(), s.attachment.to_bytes()))),
-            ros.liveliness().declare_subscriber(
-                "@ros2_lv/0/**", lambda s: tokens.append((str(s.key_expr), s.kind == zenoh.SampleKind.PUT)),
-                history=True)]
+            ros.liveliness().declare_subscriber("@ros2_lv/0/**", lambda s: tokens.append(
+                (str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)]
     toml = tmp_path / "scanners.toml"
     write_scanners_toml(toml, sim.scanners)
     talker = _Talker(ros, sim, speed=1.0)
