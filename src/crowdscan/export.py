@@ -34,10 +34,11 @@ from __future__ import annotations
 
 import itertools
 import os
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from rosbags.typesys import Stores, get_typestore
@@ -60,7 +61,8 @@ from crowdscan.io.rosbag import (
 )
 from crowdscan.types import NS_PER_S, Frame
 
-__all__ = ["ExportSummary", "TrackMarkers", "export_mcap", "load_tracks", "track_colors"]
+__all__ = ["ExportSummary", "MarkerSpec", "TrackMarkers", "export_mcap", "load_tracks",
+           "marker_array_cdr", "track_colors"]
 
 TRACKS_TOPIC = "/crowdscan/tracks"
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
@@ -243,8 +245,27 @@ class _MarkerFrames:
         self._counts[TRACKS_TOPIC] += 1
 
 
+class MarkerSpec(NamedTuple):
+    """One ``visualization_msgs/Marker`` of a frame, as plain values (see :class:`TrackMarkers`)."""
+
+    ns: str
+    id: int
+    type: int
+    action: int
+    pose: tuple[float, float, float]      # position; orientation is the identity
+    scale: tuple[float, float, float]
+    color: tuple[float, float, float, float]
+    points: tuple[tuple[float, float, float], ...] = ()
+    text: str = ""
+
+
 class TrackMarkers:
-    """The ``visualization_msgs`` markers of a frame's tracks (types of one typestore)."""
+    """The ``visualization_msgs`` markers of a frame's tracks (types of one typestore).
+
+    :meth:`specs` says what is drawn; :meth:`frame` builds the rosbags
+    message of it and :func:`marker_array_cdr` its CDR bytes directly (what
+    ``crowdscan live --publish`` sends every frame; the same bytes, tested).
+    """
 
     # marker types and actions (constants of visualization_msgs/Marker)
     ARROW, CUBE, CYLINDER, TEXT = 0, 1, 3, 9
@@ -259,52 +280,112 @@ class TrackMarkers:
         self.ident = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
         self.forever = T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0)
 
-    def marker(self, header: Any, ns: str, mid: int, mtype: int, pose: Any, scale: Any,
-               color: Any, *, points: list[Any] | None = None, text: str = "",
-               action: int = 0) -> Any:
-        T = self.T
-        return T["visualization_msgs/msg/Marker"](
-            header=header, ns=ns, id=mid, type=mtype, action=action, pose=pose,
-            scale=scale, color=color, lifetime=self.forever, frame_locked=False,
-            points=points or [], colors=[], texture_resource="",
-            texture=T["sensor_msgs/msg/CompressedImage"](
-                header=header, format="", data=np.zeros(0, np.uint8)),
-            uv_coordinates=[], text=text, mesh_resource="",
-            mesh_file=T["visualization_msgs/msg/MeshFile"](
-                filename="", data=np.zeros(0, np.uint8)),
-            mesh_use_embedded_materials=False)
-
-    def frame(self, rows: slice, frame_ns: int, fixed: str) -> Any:
+    def specs(self, rows: slice) -> list[MarkerSpec]:
         """``DELETEALL``, then a body, a velocity arrow and a label per track of ``rows``."""
-        T, tracks, ident = self.T, self.tracks, self.ident
-        Pose, Point = T["geometry_msgs/msg/Pose"], T["geometry_msgs/msg/Point"]
-        Vector3, ColorRGBA = T["geometry_msgs/msg/Vector3"], T["std_msgs/msg/ColorRGBA"]
-        header = T["std_msgs/msg/Header"](stamp=ros_time(self.store, frame_ns), frame_id=fixed)
-        none = ColorRGBA(r=0.0, g=0.0, b=0.0, a=0.0)
-        zero_pose = Pose(position=Point(x=0.0, y=0.0, z=0.0), orientation=ident)
-        out_m = [self.marker(header, "", 0, self.CUBE, zero_pose,
-                             Vector3(x=1.0, y=1.0, z=1.0), none, action=self.DELETEALL)]
+        tracks = self.tracks
+        out = [MarkerSpec("", 0, self.CUBE, self.DELETEALL, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0),
+                          (0.0, 0.0, 0.0, 0.0))]
         for i in range(rows.start, rows.stop):
             tid = int(tracks.track_id[i])
             x, y = float(tracks.x[i]), float(tracks.y[i])
             vx, vy = float(tracks.vx[i]), float(tracks.vy[i])
             r, g, b = self.colors[tid]
             alpha = 0.3 + 0.6 * min(max(float(tracks.existence[i]), 0.0), 1.0)
-            out_m.append(self.marker(header, "body", tid, self.CYLINDER,
-                                     Pose(position=Point(x=x, y=y, z=0.85), orientation=ident),
-                                     Vector3(x=0.5, y=0.5, z=1.7),
-                                     ColorRGBA(r=r, g=g, b=b, a=alpha)))
-            out_m.append(self.marker(header, "velocity", tid, self.ARROW,
-                                     Pose(position=Point(x=0.0, y=0.0, z=0.0), orientation=ident),
-                                     Vector3(x=0.06, y=0.12, z=0.15),
-                                     ColorRGBA(r=r, g=g, b=b, a=1.0),
-                                     points=[Point(x=x, y=y, z=1.0),
-                                             Point(x=x + vx, y=y + vy, z=1.0)]))
-            out_m.append(self.marker(header, "label", tid, self.TEXT,
-                                     Pose(position=Point(x=x, y=y, z=2.0), orientation=ident),
-                                     Vector3(x=0.0, y=0.0, z=0.4),
-                                     ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0), text=str(tid)))
-        return T[MARKER_ARRAY](markers=out_m)
+            out += [MarkerSpec("body", tid, self.CYLINDER, 0, (x, y, 0.85), (0.5, 0.5, 1.7),
+                               (r, g, b, alpha)),
+                    MarkerSpec("velocity", tid, self.ARROW, 0, (0.0, 0.0, 0.0),
+                               (0.06, 0.12, 0.15), (r, g, b, 1.0),
+                               ((x, y, 1.0), (x + vx, y + vy, 1.0))),
+                    MarkerSpec("label", tid, self.TEXT, 0, (x, y, 2.0), (0.0, 0.0, 0.4),
+                               (1.0, 1.0, 1.0, 1.0), text=str(tid))]
+        return out
+
+    def marker(self, header: Any, spec: MarkerSpec) -> Any:
+        """The rosbags message of one spec."""
+        T = self.T
+        Point = T["geometry_msgs/msg/Point"]
+        r, g, b, a = spec.color
+        return T["visualization_msgs/msg/Marker"](
+            header=header, ns=spec.ns, id=spec.id, type=spec.type, action=spec.action,
+            pose=T["geometry_msgs/msg/Pose"](position=Point(x=spec.pose[0], y=spec.pose[1],
+                                                            z=spec.pose[2]),
+                                             orientation=self.ident),
+            scale=T["geometry_msgs/msg/Vector3"](x=spec.scale[0], y=spec.scale[1],
+                                                 z=spec.scale[2]),
+            color=T["std_msgs/msg/ColorRGBA"](r=r, g=g, b=b, a=a), lifetime=self.forever,
+            frame_locked=False, points=[Point(x=px, y=py, z=pz) for px, py, pz in spec.points],
+            colors=[], texture_resource="",
+            texture=T["sensor_msgs/msg/CompressedImage"](
+                header=header, format="", data=np.zeros(0, np.uint8)),
+            uv_coordinates=[], text=spec.text, mesh_resource="",
+            mesh_file=T["visualization_msgs/msg/MeshFile"](
+                filename="", data=np.zeros(0, np.uint8)),
+            mesh_use_embedded_materials=False)
+
+    def frame(self, rows: slice, frame_ns: int, fixed: str) -> Any:
+        """The ``MarkerArray`` of :meth:`specs`, stamped ``frame_ns`` in ``fixed``."""
+        T = self.T
+        header = T["std_msgs/msg/Header"](stamp=ros_time(self.store, frame_ns), frame_id=fixed)
+        return T[MARKER_ARRAY](markers=[self.marker(header, m) for m in self.specs(rows)])
+
+
+def marker_array_cdr(specs: list[MarkerSpec], frame_ns: int, fixed: str) -> bytes:
+    """The CDR bytes (little endian, with the encapsulation header) of :meth:`TrackMarkers.frame`.
+
+    Written directly (ROS 2 Iron+ ``visualization_msgs/msg/Marker``), the
+    constant runs of fields as precomputed bytes: the same bytes as rosbags'
+    ``serialize_cdr`` of the message (tested), ten times faster.
+    """
+    buf = bytearray(b"\x00\x01\x00\x00")
+    # CDR aligns each field to its size, counted from the end of the 4-byte header
+    pad = (b"", b"\x00", b"\x00" * 2, b"\x00" * 3, b"\x00" * 4, b"\x00" * 5, b"\x00" * 6,
+           b"\x00" * 7)
+    # a header, and every string, padded to 4 bytes: what follows each is 4-aligned
+    header = _cdr_padded(_STAMP.pack(frame_ns // NS_PER_S, frame_ns % NS_PER_S)
+                         + _cdr_string(fixed))
+    empty = _cdr_padded(_cdr_string(""))
+    zero = _U32.pack(0)
+    # from `colors` (4-aligned, after the points) to `text`, and after it: all constant
+    tail1 = zero + empty + header + empty + zero + zero
+    tail2 = empty + empty + zero + b"\x00"
+    buf += _U32.pack(len(specs))
+    for m in specs:
+        buf += pad[-(len(buf) - 4) % 4]
+        buf += header
+        buf += _cdr_padded(_cdr_string(m.ns))
+        buf += _MARKER_INTS.pack(m.id, m.type, m.action)
+        buf += pad[-(len(buf) - 4) % 8]
+        buf += _POSE_SCALE.pack(*m.pose, 0.0, 0.0, 0.0, 1.0, *m.scale)
+        buf += _COLOR_LIFE.pack(*m.color, 0, 0, 0)      # lifetime 0 s; frame_locked false
+        buf += pad[-(len(buf) - 4) % 4]
+        buf += _U32.pack(len(m.points))
+        if m.points:
+            buf += pad[-(len(buf) - 4) % 8]
+            for p in m.points:
+                buf += _POINT.pack(*p)
+        buf += tail1
+        buf += _cdr_padded(_cdr_string(m.text))
+        buf += tail2
+    return bytes(buf)
+
+
+def _cdr_padded(raw: bytes) -> bytes:
+    """``raw`` (starting 4-aligned) padded to a multiple of 4 bytes."""
+    return raw + bytes(-len(raw) % 4)
+
+
+def _cdr_string(text: str) -> bytes:
+    """A CDR string (4-aligned start): uint32 length with the NUL, the bytes, the NUL."""
+    raw = text.encode() + b"\x00"
+    return _U32.pack(len(raw)) + raw
+
+
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+_MARKER_INTS = struct.Struct("<iii")
+_POSE_SCALE = struct.Struct("<10d")
+_COLOR_LIFE = struct.Struct("<4fiIB")
+_POINT = struct.Struct("<3d")
 
 
 def _check_match(tracks: TrackTable, t_stamps: np.ndarray, first_ns: int | None,

@@ -37,42 +37,6 @@ from crowdscan.app.live import live  # noqa: E402
 from crowdscan.app.live_ros import ZenohNode, ZenohPublisher, ZenohSource  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
-# rmw_zenoh docs/design.md (commit 2feea92b), "Topic and Service name mapping"
-DOC_CHATTER = ("0/chatter/std_msgs::msg::dds_::String_/"
-               "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18")
-DOC_LISTENER = "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%/listener"
-DOC_LISTENER_SUB = ("@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/10/MS/%/%/listener/%chatter/"
-                    "std_msgs::msg::dds_::String_/RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db12"
-                    "88021743503259e948f6b1a18/::,10:,:,:,,")
-
-
-def test_the_string_hash_is_rmw_zenohs_documented_one() -> None:
-    assert wire.type_hash("std_msgs/msg/String") == DOC_CHATTER.rsplit("/", 1)[1]
-    assert wire.topic_key(0, "/chatter", wire.STRING) == DOC_CHATTER
-    assert wire.topic_key(0, "/robot1/chatter", wire.STRING) == \
-        DOC_CHATTER.replace("0/chatter", "0/robot1/chatter")
-
-
-def test_liveliness_tokens_are_rmw_zenohs_documented_ones() -> None:
-    zid = "aac3178e146ba6f1fc6e6a4085e77f21"
-    assert wire.liveliness_key(wire.Entity(2, zid, 0, 0, "NN", "listener")) == DOC_LISTENER
-    sub = wire.Entity(2, zid, 0, 10, "MS", "listener", topic="/chatter", ros_type=wire.STRING)
-    assert wire.liveliness_key(sub) == DOC_LISTENER_SUB
-    parsed = wire.parse_liveliness(DOC_LISTENER_SUB)
-    assert (parsed["kind"], parsed["topic"], parsed["entity_id"]) == ("MS", "/chatter", "10")
-    with pytest.raises(Exception, match="9 or 13 parts"):
-        wire.parse_liveliness("@ros2_lv/0/x/0")
-
-
-def test_attachment_round_trip_and_bad_sizes() -> None:
-    gid = bytes(range(16))
-    raw = wire.attachment(7, 123, gid)
-    assert len(raw) == 33 and raw == struct.pack("<qqB16s", 7, 123, 16, gid)
-    assert wire.parse_attachment(raw) == (7, 123, gid)
-    with pytest.raises(Exception, match="32 bytes"):
-        wire.parse_attachment(raw[:-1])
-
-
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -56,6 +56,8 @@ from crowdscan.types import NS_PER_S, Frame, Scan, Scanner, StepResult
 QUEUE_FRAMES = 4
 #: latencies kept for the summary's percentiles (the newest)
 LATENCY_SAMPLES = 100_000
+#: stream seconds at the start whose frames the latency figures leave out
+LATENCY_SKIP_S = 2.0
 
 
 def causal(config: Config) -> Config:
@@ -365,7 +367,8 @@ class LiveSummary:
     wall_s : float
     scan_latency_ms, frame_latency_ms : (median, p99)
         From each scan's (the frame's newest scan's) arrival to its step being
-        published by every sink, milliseconds (NaN without frames).
+        published by every sink, milliseconds, over the frames after the
+        first :data:`LATENCY_SKIP_S` seconds of stream time (NaN without).
     silences : dict of str to int
         Per scanner, how often it went silent.
     out_dir : Path or None
@@ -385,16 +388,24 @@ class LiveSummary:
 
 
 class _Latency:
-    """Arrival → published, per scan and per frame (the newest scan), the newest kept."""
+    """Arrival → published, per scan and per frame (the newest scan), the newest kept.
 
-    def __init__(self) -> None:
+    The frames of the first ``skip_s`` seconds of stream time are not counted:
+    the period's warm-up comes as one burst and the background bootstraps.
+    """
+
+    def __init__(self, skip_s: float = LATENCY_SKIP_S) -> None:
         self.scan: deque[float] = deque(maxlen=LATENCY_SAMPLES)
         self.frame: deque[float] = deque(maxlen=LATENCY_SAMPLES)
+        self.skip_ns = round(skip_s * NS_PER_S)
+        self.first_ns: int | None = None
 
-    def add(self, arrivals: list[float], published: float) -> float:
+    def add(self, arrivals: list[float], published: float, stamp_ns: int) -> float:
         got = [published - a for a in arrivals if math.isfinite(a)]
-        self.scan.extend(got)
-        if got:
+        if self.first_ns is None:
+            self.first_ns = stamp_ns
+        if got and stamp_ns - self.first_ns >= self.skip_ns:
+            self.scan.extend(got)
             self.frame.append(min(got))
         return min(got) if got else math.nan
 
@@ -516,7 +527,7 @@ class _Run:
         for sink in self.sinks:
             sink.publish(step)
         published = time.monotonic()
-        self.lag = self.latency.add(arrivals, published)
+        self.lag = self.latency.add(arrivals, published, frame.stamp_ns)
         self.frames += 1
         self.people = len(res.tracks)
         self.ids.update(t.id for t in res.tracks)

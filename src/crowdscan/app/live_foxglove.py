@@ -11,7 +11,8 @@ The channels (docs/formats.md, "Live: Foxglove channels"):
     One update per frame: delete all, then per confirmed track an entity
     ``id`` = the track id with a cylinder (0.5 m wide, 1.7 m tall, coloured
     by id as in the figures), its id as a text above it and its trail (the
-    last ``trail_s`` seconds) as a line strip.
+    last ``trail_s`` seconds, at most :data:`TRAIL_POINTS` points) as a line
+    strip.
 ``/crowdscan/counts`` — JSON ``{"stamp", "people", "counts"}``
     Per frame: the confirmed tracks and the ``counts.csv`` rows of that frame
     (``fused`` and, bodies mode, each scanner's [R] count).
@@ -34,6 +35,8 @@ from crowdscan.types import NS_PER_S, Scan, Scanner
 TRACKS = "/crowdscan/tracks"
 COUNTS = "/crowdscan/counts"
 WORLD = "world"
+#: points of a drawn trail at most (every k-th position)
+TRAIL_POINTS = 24
 COUNTS_SCHEMA = {
     "type": "object",
     "properties": {
@@ -43,6 +46,12 @@ COUNTS_SCHEMA = {
                    "description": "counts.csv rows of the frame: fused, and per scanner"},
     },
 }
+
+
+def _thin(trail: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """At most :data:`TRAIL_POINTS` of a trail, evenly spaced, its newest point kept."""
+    step = -(-len(trail) // TRAIL_POINTS)
+    return trail[::-1][::step][::-1] if step > 1 else trail
 
 
 class FoxgloveSink:
@@ -123,7 +132,7 @@ class FoxgloveSink:
                     color=m.Color(r=1.0, g=1.0, b=1.0, a=1.0), text=str(tid))],
                 lines=[m.LinePrimitive(
                     type=m.LinePrimitiveLineType.LineStrip, thickness=0.05, color=color,
-                    points=[m.Point3(x=px, y=py, z=0.05) for px, py in trails[tid]])]))
+                    points=[m.Point3(x=px, y=py, z=0.05) for px, py in _thin(trails[tid])])]))
         return m.SceneUpdate(
             deletions=[m.SceneEntityDeletion(timestamp=t, type=m.SceneEntityDeletionType.All)],
             entities=entities)

@@ -43,7 +43,7 @@ from typing import Any, Self
 
 from crowdscan.app.live import LiveInput, LiveStep
 from crowdscan.errors import InputError, where
-from crowdscan.export import TrackMarkers, track_colors
+from crowdscan.export import TrackMarkers, marker_array_cdr, track_colors
 from crowdscan.io import ros2wire as wire
 from crowdscan.io.rosbag import decode_scan, ros_time, scanner_from_first
 from crowdscan.io.scanners import load_scanners_toml, resolve_poses
@@ -269,14 +269,16 @@ class ZenohPublisher:
     def _put(self, topic: str, msg: Any) -> None:
         pub, gid, ros_type = self._pubs[topic]
         self.seq[topic] += 1
-        pub.put(wire.serialize(msg, ros_type),
-                attachment=wire.attachment(self.seq[topic], time.time_ns(), gid))
+        payload = msg if isinstance(msg, bytes) else wire.serialize(msg, ros_type)
+        pub.put(payload, attachment=wire.attachment(self.seq[topic], time.time_ns(), gid))
 
     def publish(self, step: LiveStep) -> None:
         T = self.store.types
         tracks, stamp = step.tracks, step.result.frame.stamp_ns
         markers = TrackMarkers(self.store, tracks, track_colors(tracks.track_id))
-        self._put(TRACKS, markers.frame(slice(0, len(tracks)), stamp, self.fixed))
+        # the bytes of markers.frame(…), written directly (rosbags' objects cost ~10×)
+        self._put(TRACKS, marker_array_cdr(markers.specs(slice(0, len(tracks))), stamp,
+                                           self.fixed))
         Pose, Point, Quat = (T["geometry_msgs/msg/Pose"], T["geometry_msgs/msg/Point"],
                              T["geometry_msgs/msg/Quaternion"])
         poses = []
