@@ -79,11 +79,14 @@ def run() -> dict[str, Any]:
                             "p99": round(summary.scan_latency_ms[1], 2)},
         "frame_latency_ms": {"median": round(summary.frame_latency_ms[0], 2),
                              "p99": round(summary.frame_latency_ms[1], 2)},
-        "cpu_s_per_frame_ms": round(1000.0 * cpu / max(summary.frames, 1), 2),
+        "step_cpu_ms": {"median": round(summary.step_cpu_ms[0], 2),
+                        "p99": round(summary.step_cpu_ms[1], 2)},
+        "process_cpu_ms_per_frame": round(1000.0 * cpu / max(summary.frames, 1), 2),
         "zenoh_samples_received": received[0],
         "within_one_period": {
             "scan_median": bool(summary.scan_latency_ms[0] <= period_ms),
-            "scan_p99": bool(summary.scan_latency_ms[1] <= period_ms)},
+            "scan_p99": bool(summary.scan_latency_ms[1] <= period_ms),
+            "step_cpu_p99": bool(summary.step_cpu_ms[1] <= period_ms)},
     }
 
 

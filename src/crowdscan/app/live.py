@@ -372,6 +372,9 @@ class LiveSummary:
     silences : dict of str to int
         Per scanner, how often it went silent.
     out_dir : Path or None
+    step_cpu_ms : (median, p99)
+        CPU time of the stepping thread per frame, pipeline and every sink,
+        milliseconds (the same frames): what the latency is on an idle core.
     """
 
     source: str
@@ -385,6 +388,7 @@ class LiveSummary:
     frame_latency_ms: tuple[float, float]
     silences: dict[str, int]
     out_dir: Path | None
+    step_cpu_ms: tuple[float, float] = (math.nan, math.nan)
 
 
 class _Latency:
@@ -397,16 +401,18 @@ class _Latency:
     def __init__(self, skip_s: float = LATENCY_SKIP_S) -> None:
         self.scan: deque[float] = deque(maxlen=LATENCY_SAMPLES)
         self.frame: deque[float] = deque(maxlen=LATENCY_SAMPLES)
+        self.cpu: deque[float] = deque(maxlen=LATENCY_SAMPLES)
         self.skip_ns = round(skip_s * NS_PER_S)
         self.first_ns: int | None = None
 
-    def add(self, arrivals: list[float], published: float, stamp_ns: int) -> float:
+    def add(self, arrivals: list[float], published: float, stamp_ns: int, cpu: float) -> float:
         got = [published - a for a in arrivals if math.isfinite(a)]
         if self.first_ns is None:
             self.first_ns = stamp_ns
         if got and stamp_ns - self.first_ns >= self.skip_ns:
             self.scan.extend(got)
             self.frame.append(min(got))
+            self.cpu.append(cpu)
         return min(got) if got else math.nan
 
     @staticmethod
@@ -483,7 +489,8 @@ def live(config: Config, source: Source, *, out: str | PathLike[str] | None = No
             sink.close()
     return LiveSummary(source.name, run.frames, inp.scans, inp.dropped, len(run.ids), stopped,
                        time.monotonic() - run.t0, _Latency.stats(run.latency.scan),
-                       _Latency.stats(run.latency.frame), dict(inp.health.silences), out_dir)
+                       _Latency.stats(run.latency.frame), dict(inp.health.silences), out_dir,
+                       _Latency.stats(run.latency.cpu))
 
 
 class _Run:
@@ -521,13 +528,15 @@ class _Run:
             self._step(*item)
 
     def _step(self, frame: Frame, arrivals: list[float]) -> None:
+        cpu = time.thread_time()
         res = self.pipe.step(frame)
         tracks, counts = step_rows(self.pipe, res)
         step = LiveStep(self.pipe, res, tracks, counts)
         for sink in self.sinks:
             sink.publish(step)
         published = time.monotonic()
-        self.lag = self.latency.add(arrivals, published, frame.stamp_ns)
+        self.lag = self.latency.add(arrivals, published, frame.stamp_ns,
+                                    time.thread_time() - cpu)
         self.frames += 1
         self.people = len(res.tracks)
         self.ids.update(t.id for t in res.tracks)
