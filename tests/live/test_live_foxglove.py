@@ -96,6 +96,8 @@ def test_a_websocket_client_subscribes_and_decodes(recording, tmp_path) -> None:
     by_topic = {c["topic"]: c for c in channels}
     assert set(by_topic) == {*names, TRACKS, COUNTS}
     assert by_topic[TRACKS]["schemaName"] == "foxglove.SceneUpdate"
+    assert (by_topic[COUNTS]["schemaName"], by_topic[COUNTS]["encoding"]) == \
+        ("crowdscan.Counts", "json")
     assert all(by_topic[n]["schemaName"] == "foxglove.LaserScan" for n in names)
     topic_of = {100 + c["id"]: c["topic"] for c in channels}
 

@@ -13,7 +13,7 @@ The channels (docs/formats.md, "Live: Foxglove channels"):
     by id as in the figures), its id as a text above it and its trail (the
     last ``trail_s`` seconds, at most :data:`TRAIL_POINTS` points) as a line
     strip.
-``/crowdscan/counts`` — JSON ``{"stamp", "people", "counts"}``
+``/crowdscan/counts`` — JSON ``{"stamp", "people", "counts"}`` (schema ``crowdscan.Counts``)
     Per frame: the confirmed tracks and the ``counts.csv`` rows of that frame
     (``fused`` and, bodies mode, each scanner's [R] count).
 
@@ -24,6 +24,7 @@ never the pipeline's time.
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any
 
@@ -89,7 +90,10 @@ class FoxgloveSink:
         ctx = self.context
         self.scans = {s.name: LaserScanChannel(s.name, context=ctx) for s in scanners}
         self.tracks = SceneUpdateChannel(TRACKS, context=ctx)
-        self.counts = foxglove.Channel(COUNTS, schema=COUNTS_SCHEMA, context=ctx)
+        schema = foxglove.Schema(name="crowdscan.Counts", encoding="jsonschema",
+                                 data=json.dumps(COUNTS_SCHEMA).encode())
+        self.counts = foxglove.Channel(COUNTS, schema=schema, message_encoding="json",
+                                       context=ctx)
         self.trails = Trails(trail_s)
         self._closed = False
 
