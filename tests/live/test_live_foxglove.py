@@ -88,8 +88,9 @@ def test_a_websocket_client_subscribes_and_decodes(recording, tmp_path) -> None:
         scans = {(s.scanner.name, s.stamp_ns): s.ranges for s in rec.scans()}
         names = [s.name for s in rec.scanners]
         fox = FoxgloveSink(rec.scanners, 0)
-        run = threading.Thread(target=live, args=(Config(), Replay(rec, speed=2.0)),
-                               kwargs={"out": out, "sinks": [fox]})
+        done = []
+        run = threading.Thread(target=lambda: done.append(
+            live(Config(), Replay(rec, speed=2.0), out=out, sinks=[fox])))
         info, channels, frames = asyncio.run(asyncio.wait_for(_client(fox.url, run), 120))
         run.join(60)
     assert info["op"] == "serverInfo" and info["name"] == "crowdscan"
@@ -128,6 +129,9 @@ def test_a_websocket_client_subscribes_and_decodes(recording, tmp_path) -> None:
             assert scan[2] == [b"world"]
             ranges = np.frombuffer(scan[6][0], "<f8")
             np.testing.assert_array_equal(ranges, scans[(topic, log_time)])
-    assert seen[COUNTS] > 60 and seen[TRACKS] == seen[COUNTS]
+    frames = done[0].frames
+    # every published frame came through (the last ones may be in flight at the stop)
+    assert frames - 2 <= seen[COUNTS] <= frames and frames > 30
+    assert seen[TRACKS] == seen[COUNTS]
     assert all(seen[n] >= seen[COUNTS] - 2 for n in names)
     assert seen["with tracks"] > 30

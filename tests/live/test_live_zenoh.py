@@ -107,8 +107,9 @@ def test_scans_in_tracks_out_over_rmw_zenohs_wire_format(sim, tmp_path) -> None:
             source = ZenohSource(node, [s.name for s in sim.scanners], scanners_toml=toml,
                                  wait_s=10)
             pub = ZenohPublisher(node, source.fixed_frame)
+            # a long queue: a loaded machine falls behind, and this test is not about drops
             summary = live(Config(), source, out=tmp_path / "live", sinks=[pub],
-                           duration=4.5, event=events.append)
+                           duration=6.0, queue_frames=1000, event=events.append)
             zid = node.zid
         talker.thread.join(10)
         time.sleep(0.2)
