@@ -174,3 +174,17 @@ def test_a_full_queue_drops_its_oldest_frame(recording) -> None:
     assert inp.dropped == total - len(frames)
     assert frames[-3:] == [total - 3, total - 2, total - 1]
     assert len(frames) <= 20 + 3
+
+
+def test_no_scan_from_any_scanner_is_reported_once(recording) -> None:
+    with open_recording(recording) as rec:
+        scans = rec.scans()
+        inp = LiveInput(rec.scanners, silent_s=1.0)
+        inp.check_idle(100.0)                  # nothing before the first scan
+        inp.push(next(scans), arrival=10.0)
+        inp.check_idle(10.5)
+        inp.check_idle(11.5)
+        inp.check_idle(12.5)
+        inp.push(next(scans), arrival=13.0)
+    assert list(inp.events) == ["no scan from any scanner for 1.5 s",
+                                "scans again after 3.0 s"]

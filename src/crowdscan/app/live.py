@@ -127,6 +127,7 @@ class LiveInput:
         self.error: BaseException | None = None
         self.closed = False
         self.last_arrival = math.nan
+        self._idle_told = False
         self._arrivals: dict[tuple[str, int], float] = {}
         self._cond = threading.Condition()
 
@@ -137,6 +138,9 @@ class LiveInput:
             if self.closed:
                 return
             self.scans += 1
+            if self._idle_told:
+                self.events.append(f"scans again after {t - self.last_arrival:.1f} s")
+                self._idle_told = False
             self.last_arrival = t
             self._arrivals[(scan.scanner.name, scan.stamp_ns)] = t
             events = self.health.saw(scan)
@@ -178,6 +182,14 @@ class LiveInput:
             self.error = error
             self.closed = True
             self._cond.notify_all()
+
+    def check_idle(self, now: float) -> None:
+        """No scan from any scanner for ``silent_s`` (wall clock): one event, until one comes."""
+        with self._cond:
+            quiet = now - self.last_arrival
+            if not self._idle_told and not self.closed and quiet > self.health.silent_s:
+                self._idle_told = True
+                self.events.append(f"no scan from any scanner for {quiet:.1f} s")
 
     def close(self) -> None:
         """The consumer stopped: a blocked :meth:`push` returns, later scans are ignored."""
@@ -543,6 +555,7 @@ class _Run:
         self._rate.append(published)
 
     def _tick(self) -> None:
+        self.inp.check_idle(time.monotonic())
         while self.inp.events:
             line = self.inp.events.popleft()
             if self.event is not None:
