@@ -121,6 +121,8 @@ def live(replay: Path | None, speed: float, endpoint: str | None, topics: tuple[
         fail("give --replay RECORDING or --zenoh ENDPOINT (see 'crowdscan live --help')")
     if publish and endpoint is None:
         fail("--publish needs --zenoh ENDPOINT (the session to publish on)")
+    if topics and replay is not None:
+        fail("--topic chooses the zenoh LaserScan topics: not with --replay")
     cfg = load_config(config, mode=mode)
     with contextlib.ExitStack() as stack:
         status, event = stack.enter_context(_status_line(quiet))
