@@ -57,14 +57,15 @@ def test_frames_close_early_as_rule_two_would(recording) -> None:
 
 
 class _Slow:
-    """A sink that takes 40 ms a step (a pipeline that cannot keep up)."""
+    """A sink that takes 100 ms a step (a pipeline that cannot keep up, even with the replay
+    thread starved on a loaded machine)."""
 
     def __init__(self) -> None:
         self.frames: list[int] = []
 
     def publish(self, step: LiveStep) -> None:
         self.frames.append(step.result.frame.index)
-        time.sleep(0.04)
+        time.sleep(0.1)
 
     def tick(self) -> None:
         pass
@@ -77,7 +78,7 @@ def test_frames_are_dropped_not_queued_when_behind(recording) -> None:
     with open_recording(recording) as rec:
         total = sum(1 for _ in rec.frames())
         slow = _Slow()
-        s = live(Config(), Replay(rec, speed=4.0), sinks=[slow], queue_frames=2)
+        s = live(Config(), Replay(rec, speed=10.0), sinks=[slow], queue_frames=2)
     assert s.stopped == "end of stream"
     assert s.dropped > 0
     assert s.frames + s.dropped == total
