@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from itertools import pairwise
 from pathlib import Path
 
 import pytest
@@ -57,15 +58,19 @@ def test_frames_close_early_as_rule_two_would(recording) -> None:
 
 
 class _Slow:
-    """A sink that takes 100 ms a step (a pipeline that cannot keep up, even with the replay
-    thread starved on a loaded machine)."""
+    """A sink that takes 100 ms a step after the first 1.5 s of stream (a pipeline that
+    cannot keep up, even with the replay thread starved on a loaded machine)."""
 
     def __init__(self) -> None:
         self.frames: list[int] = []
+        self.start: float | None = None
 
     def publish(self, step: LiveStep) -> None:
         self.frames.append(step.result.frame.index)
-        time.sleep(0.1)
+        t = step.result.frame.time
+        self.start = t if self.start is None else self.start
+        if t - self.start > 1.5:
+            time.sleep(0.1)
 
     def tick(self) -> None:
         pass
@@ -78,12 +83,15 @@ def test_frames_are_dropped_not_queued_when_behind(recording) -> None:
     with open_recording(recording) as rec:
         total = sum(1 for _ in rec.frames())
         slow = _Slow()
-        s = live(Config(), Replay(rec, speed=10.0), sinks=[slow], queue_frames=2)
+        s = live(Config(), Replay(rec, speed=1.0), sinks=[slow], queue_frames=2)
     assert s.stopped == "end of stream"
     assert s.dropped > 0
     assert s.frames + s.dropped == total
     assert s.frames == len(slow.frames)
     assert slow.frames == sorted(slow.frames)   # the oldest waiting frame is the one dropped
+    # none before the detector measured its period (a gap there would be taken for it)
+    first_gap = next(k for k, (a, b) in enumerate(pairwise(slow.frames)) if b != a + 1)
+    assert first_gap > 30
 
 
 def test_a_silent_scanner_is_reported_and_taken_again(silent_recording, tmp_path) -> None:
@@ -189,3 +197,16 @@ def test_no_scan_from_any_scanner_is_reported_once(recording) -> None:
         inp.push(next(scans), arrival=13.0)
     assert list(inp.events) == ["no scan from any scanner for 1.5 s",
                                 "scans again after 3.0 s"]
+
+
+def test_falling_behind_from_the_start_does_not_break_the_detector(recording) -> None:
+    # dropping frames before the accumulator measured the frame period made its period the
+    # gap (~1 s) and the run a ConfigError ("window shorter than one frame period")
+    class Behind(_Slow):
+        def publish(self, step: LiveStep) -> None:
+            self.frames.append(step.result.frame.index)
+            time.sleep(0.03)
+
+    with open_recording(recording) as rec:
+        s = live(Config(), Replay(rec, speed=10.0), sinks=[Behind()], queue_frames=2)
+    assert s.stopped == "end of stream" and s.frames > 0

@@ -18,7 +18,11 @@ as it holds a scan of every scanner that is sending
 queue; the calling thread steps the pipeline and publishes.  When it falls
 behind, the *oldest* waiting frame is dropped (counted, reported), so memory
 and lag stay bounded; ``Replay(speed=0)`` instead plays as fast as the
-pipeline takes frames and drops none.  A scanner whose scans stop for
+pipeline takes frames and drops none.  Nothing is dropped either before the
+legs detector has measured the frame period (the median of its first frame
+intervals after the background's first second: a gap there would be taken
+for the period and refused as longer than the accumulation window), nor
+the period warm-up's frames, which come at once.  A scanner whose scans stop for
 ``silent_s`` of stream time (the other scanners' stamps go on) is reported
 and frames close without it; its next scan takes it again.  SIGINT and
 SIGTERM (a ``KeyboardInterrupt`` in the calling thread) end the run
@@ -126,6 +130,10 @@ class LiveInput:
         self.events: deque[str] = deque(maxlen=1000)
         self.error: BaseException | None = None
         self.closed = False
+        # no frame is dropped until the consumer says the detector measured the frame period
+        # (legs mode: the accumulator's median of its first intervals; a gap there would
+        # make the period seconds long — see :func:`live`)
+        self.settled = True
         self.last_arrival = math.nan
         self._idle_told = False
         self._arrivals: dict[tuple[str, int], float] = {}
@@ -162,7 +170,7 @@ class LiveInput:
         if self.block:
             while len(self.queue) >= self.capacity and not self.closed:
                 self._cond.wait(0.1)
-        elif len(self.queue) >= self.capacity and not burst:
+        elif len(self.queue) >= self.capacity and not burst and self.settled:
             self.queue.popleft()
             self.dropped += 1
         self.queue.append((frame, arrivals))
@@ -487,6 +495,7 @@ def live(config: Config, source: Source, *, out: str | PathLike[str] | None = No
         pipe = Pipeline.from_config(config, source.scanners)
         inp = LiveInput(source.scanners, queue_frames, silent_s,
                         block=isinstance(source, Replay) and source.speed == 0)
+        inp.settled = not (pipe.mode == "legs" and pipe.legs.method == "accumulation")
         run = _Run(pipe, inp, all_sinks, status, event)
         source.start(inp)
         try:
@@ -542,6 +551,8 @@ class _Run:
     def _step(self, frame: Frame, arrivals: list[float]) -> None:
         cpu = time.thread_time()
         res = self.pipe.step(frame)
+        if not self.inp.settled and self.pipe.accumulator.n_frames > 0:
+            self.inp.settled = True     # the accumulator has its period: drops are harmless
         tracks, counts = step_rows(self.pipe, res)
         step = LiveStep(self.pipe, res, tracks, counts)
         for sink in self.sinks:
