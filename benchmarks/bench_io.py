@@ -40,7 +40,8 @@ def _best_rate(fn: Callable[[], int]) -> tuple[float, int]:
 def run() -> dict[str, object]:
     from rosbags.highlevel import AnyReader
 
-    from crowdscan.io.rosbag import LASERSCAN, open_recording, write_recording
+    from crowdscan.io.bagwrite import write_recording
+    from crowdscan.io.rosbag import LASERSCAN, open_recording
 
     def ours() -> int:
         with open_recording(DEMO) as rec:

@@ -31,7 +31,8 @@ from crowdscan.app.live import LATENCY_SKIP_S, Replay, live
 from crowdscan.app.live_foxglove import FoxgloveSink
 from crowdscan.app.live_ros import ZenohNode, ZenohPublisher
 from crowdscan.config import Config
-from crowdscan.io.rosbag import open_recording, write_recording
+from crowdscan.io.bagwrite import write_recording
+from crowdscan.io.rosbag import open_recording
 from crowdscan.simulation import simulate
 
 PEOPLE, SCANNERS, DURATION, SEED = 60, 4, 20.0, 11

@@ -45,20 +45,11 @@ from rosbags.typesys import Stores, get_typestore
 
 from crowdscan.colors import id_colors
 from crowdscan.errors import InputError
+from crowdscan.io.bagwrite import laserscan_message, mcap_writer, ros_time, tf_static_message
 from crowdscan.io.frames import FrameAssembler
 from crowdscan.io.pairing import check_frame_times
 from crowdscan.io.results import TrackTable, read_tracks_csv
-from crowdscan.io.rosbag import (
-    LASERSCAN,
-    TF_STATIC,
-    TFMESSAGE,
-    Recording,
-    laserscan_message,
-    mcap_writer,
-    open_recording,
-    ros_time,
-    tf_static_message,
-)
+from crowdscan.io.rosbag import LASERSCAN, TF_STATIC, TFMESSAGE, Recording, open_recording
 from crowdscan.types import NS_PER_S, Frame
 
 __all__ = ["ExportSummary", "MarkerSpec", "TrackMarkers", "export_mcap", "load_tracks",

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from crowdscan.cli import main
 from crowdscan.errors import InputError
-from crowdscan.io.rosbag import write_recording
+from crowdscan.io.bagwrite import write_recording
 from crowdscan.simulation import simulate
 from crowdscan.worldpoints import read_foreground
 

@@ -24,7 +24,7 @@ from bgsynth import cast, make_scanner, scan_at
 from click.testing import CliRunner
 
 from crowdscan.cli import main
-from crowdscan.io.rosbag import write_recording
+from crowdscan.io.bagwrite import write_recording
 from crowdscan.simulation import simulate, write_simulation
 from crowdscan.types import Scanner
 from crowdscan.worldpoints import read_foreground

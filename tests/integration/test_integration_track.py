@@ -98,7 +98,7 @@ def test_cli_simulate_track_evaluate(tmp_path: Path) -> None:
 
 
 def test_cli_errors_are_one_line(tmp_path: Path) -> None:
-    from crowdscan.io.rosbag import write_recording
+    from crowdscan.io.bagwrite import write_recording
 
     runner = CliRunner()
     lab = simulate("lab", duration=0.5, seed=1, scanners=1)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from crowdscan.io.rosbag import write_recording
+from crowdscan.io.bagwrite import write_recording
 from crowdscan.types import Scan, Scanner
 
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real"

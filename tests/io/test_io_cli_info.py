@@ -10,7 +10,8 @@ from click.testing import CliRunner
 from io_helpers import make_scanner, make_scans, write_raw_ros2
 
 from crowdscan.cli import main
-from crowdscan.io.rosbag import open_recording, write_recording
+from crowdscan.io.bagwrite import write_recording
+from crowdscan.io.rosbag import open_recording
 from crowdscan.io.scanners import write_scanners_toml
 from crowdscan.types import ScannerPose
 

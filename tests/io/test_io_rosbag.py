@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -14,10 +15,11 @@ from io_helpers import make_scanner, make_scans
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from conftest import WriteFn
 from crowdscan.io.laserscan import RawLaserScan
 from crowdscan.io.rosbag import LASERSCAN, normalize_ranges, open_recording
 from crowdscan.types import ScannerPose
+
+WriteFn = Callable[..., Path]   # the write_mcap fixture (tests/io/conftest.py)
 
 
 def test_demo_bag_counts_angles_rate(demo_bag: Path) -> None:
@@ -160,7 +162,7 @@ def test_closed_recording_and_unknown_scanner(demo_bag: Path) -> None:
 def test_round_trip_hypothesis(tmp_path_factory: pytest.TempPathFactory, n: int, inc: float,
                                amin: float, pose: tuple[float, float, float],
                                data: st.DataObject) -> None:
-    from crowdscan.io.rosbag import write_recording
+    from crowdscan.io.bagwrite import write_recording
     from crowdscan.types import Scan, Scanner
 
     s = Scanner("/s", "laser", amin, inc, n, 0.125, 30.0,
@@ -189,7 +191,7 @@ def test_round_trip_hypothesis(tmp_path_factory: pytest.TempPathFactory, n: int,
 
 def test_writer_rejects_unrepresentable_stamp_and_unknown_scanner(tmp_path: Path) -> None:
     from crowdscan.errors import InputError
-    from crowdscan.io.rosbag import write_recording
+    from crowdscan.io.bagwrite import write_recording
     from crowdscan.types import Scan
 
     s = make_scanner(n=3)

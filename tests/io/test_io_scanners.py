@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 from io_helpers import make_scanner, make_scans, write_raw_ros2
 
 from crowdscan.geometry import compose
-from crowdscan.io.rosbag import open_recording, write_recording
+from crowdscan.io.bagwrite import write_recording
+from crowdscan.io.rosbag import open_recording
 from crowdscan.io.scanners import (
     StaticTransform,
     load_scanners_toml,

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from crowdscan.io.rosbag import write_recording
+from crowdscan.io.bagwrite import write_recording
 from crowdscan.simulation import simulate
 
 DURATION = 4.0

@@ -26,8 +26,8 @@ import pytest
 
 from crowdscan.config import Config
 from crowdscan.io import ros2wire as wire
+from crowdscan.io.bagwrite import laserscan_message
 from crowdscan.io.results import read_tracks_csv
-from crowdscan.io.rosbag import laserscan_message
 from crowdscan.io.scanners import write_scanners_toml
 from crowdscan.types import NS_PER_S
 

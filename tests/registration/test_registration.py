@@ -12,7 +12,7 @@ from regsynth import hall, scanners_in_corners, scans
 from crowdscan.cli import main
 from crowdscan.errors import ConfigError, InputError
 from crowdscan.geometry import relative
-from crowdscan.io.rosbag import write_recording
+from crowdscan.io.bagwrite import write_recording
 from crowdscan.io.scanners import load_scanners_toml, write_scanners_toml
 from crowdscan.registration import (
     RegistrationParams,

@@ -11,8 +11,8 @@ from click.testing import CliRunner
 
 from crowdscan.errors import InputError
 from crowdscan.export import TRACKS_TOPIC, export_mcap
+from crowdscan.io.bagwrite import write_recording
 from crowdscan.io.results import TrackTable, write_tracks_csv
-from crowdscan.io.rosbag import write_recording
 from crowdscan.types import NS_PER_S, Scan, Scanner, ScannerPose
 
 T0 = 1_700_000_000 * NS_PER_S

@@ -13,8 +13,8 @@ from click.testing import CliRunner
 from PIL import Image
 
 from crowdscan.errors import InputError
+from crowdscan.io.bagwrite import write_recording
 from crowdscan.io.results import CountTable, TrackTable, write_counts_csv, write_tracks_csv
-from crowdscan.io.rosbag import write_recording
 from crowdscan.types import NS_PER_S, Scan, Scanner, ScannerPose
 from crowdscan.viz.data import Trajectories, count_series
 from crowdscan.viz.figures import draw_figure

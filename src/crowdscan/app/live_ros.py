@@ -45,7 +45,8 @@ from crowdscan.app.live import LiveInput, LiveStep
 from crowdscan.errors import InputError, where
 from crowdscan.export import TrackMarkers, marker_array_cdr, track_colors
 from crowdscan.io import ros2wire as wire
-from crowdscan.io.rosbag import decode_scan, ros_time, scanner_from_first
+from crowdscan.io.bagwrite import ros_time
+from crowdscan.io.rosbag import decode_scan, scanner_from_first
 from crowdscan.io.scanners import load_scanners_toml, resolve_poses
 from crowdscan.types import NS_PER_S, Scanner
 

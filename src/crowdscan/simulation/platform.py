@@ -27,8 +27,9 @@ import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from crowdscan.errors import ConfigError
+from crowdscan.io.bagwrite import laserscan_message, mcap_writer, ros_time
 from crowdscan.io.groundtruth import GroundTruthTable, write_gt_csv
-from crowdscan.io.rosbag import LASERSCAN, TFMESSAGE, laserscan_message, mcap_writer, ros_time
+from crowdscan.io.rosbag import LASERSCAN, TFMESSAGE
 from crowdscan.params import check
 from crowdscan.simulation.core import run_scene
 from crowdscan.simulation.presets import preset

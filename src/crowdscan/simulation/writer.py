@@ -20,8 +20,8 @@ from os import PathLike
 import numpy as np
 
 from crowdscan.io.atomic import atomic_write, ensure_dir
+from crowdscan.io.bagwrite import write_recording
 from crowdscan.io.groundtruth import write_gt_csv
-from crowdscan.io.rosbag import write_recording
 from crowdscan.io.scanners import write_scanners_toml
 from crowdscan.simulation.core import Progress, Simulation, run_scene
 from crowdscan.tomlio import dumps_toml
