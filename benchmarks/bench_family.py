@@ -65,11 +65,19 @@ LATE = 11.0
 """Seconds skipped by the ``*_late`` metrics, for comparison only: today's background
 learns from the recording's first 10 s, blind (the headline metrics skip nothing)."""
 
-HIGHER = ("mota", "idf1", "mota_late", "idf1_late", "success_ratio", "det_ratio_I",
-          "det_ratio_II", "realtime_factor", "recall", "precision")
-LOWER = ("motp", "id_switches", "false_positives", "misses", "fp_rate", "fn_rate",
-         "switch_rate", "count_var", "count_var_worst", "count_mean_abs",
-         "count_mean_abs_worst", "ms_per_frame_track", "ms_per_frame_pipeline")
+CAUSAL = "_causal"
+"""Suffix of the measures of the causal tracker's rows (``tracks_causal.csv``, before
+the offline stage ``[tracking.offline]``), beside the default output's."""
+
+_TRACK_HIGHER = ("mota", "idf1", "mota_late", "idf1_late", "success_ratio", "recall",
+                 "precision")
+_TRACK_LOWER = ("motp", "id_switches", "false_positives", "misses", "fp_rate", "fn_rate",
+                "switch_rate")
+HIGHER = (*_TRACK_HIGHER, *(k + CAUSAL for k in _TRACK_HIGHER), "det_ratio_I",
+          "det_ratio_II", "realtime_factor")
+LOWER = (*_TRACK_LOWER, *(k + CAUSAL for k in _TRACK_LOWER), "count_var",
+         "count_var_worst", "count_mean_abs", "count_mean_abs_worst", "ms_per_frame_track",
+         "ms_per_frame_pipeline")
 TARGETS: dict[str, dict[str, str]] = {
     "legs": {"mota": "median >= 0.90, worst decile >= 0.80", "idf1": "median >= 0.85",
              "det_ratio_II": ">= 0.964 from the first frame",
@@ -81,10 +89,10 @@ TARGETS: dict[str, dict[str, str]] = {
 }
 
 
-def _hypotheses(results: Path) -> tuple[Hypotheses, np.ndarray]:
-    """``tracks.csv`` and the output frames (``fused`` rows of ``counts.csv``), as
+def _hypotheses(results: Path, tracks: str = "tracks.csv") -> tuple[Hypotheses, np.ndarray]:
+    """A tracks file and the output frames (``fused`` rows of ``counts.csv``), as
     ``crowdscan evaluate`` reads them."""
-    t = read_tracks_csv(results / "tracks.csv")
+    t = read_tracks_csv(results / tracks)
     counts = read_counts_csv(results / "counts.csv")
     fused = np.array([s == FUSED for s in counts.scanner], bool)
     return Hypotheses(t.time, t.track_id, t.x, t.y), counts.stamp_ns[fused] / 1e9
@@ -112,16 +120,15 @@ def _counting(results: Path, rec: Path) -> dict[str, Any]:
                                       "rows": v["rows"]} for k, v in per.items()}}
 
 
-def judge(rec: Path, scene: Scene, results: Path, cfg: Config, duration: float
-          ) -> dict[str, Any]:
-    """Every measure of one ``track`` results folder against ``rec/gt.csv``."""
-    m = app.evaluate(cfg, results / "tracks.csv", rec / "gt.csv")
+def _tracking(rec: Path, scene: Scene, results: Path, cfg: Config, duration: float,
+              tracks: str = "tracks.csv") -> dict[str, Any]:
+    """The tracking measures of one tracks file of a results folder against ``rec/gt.csv``."""
+    m = app.evaluate(cfg, results / tracks, rec / "gt.csv", counts=results / "counts.csv")
     gt = read_gt_csv(rec / "gt.csv")
-    hyp, frames = _hypotheses(results)
+    hyp, frames = _hypotheses(results, tracks)
     matches = frame_matches(hyp, gt, cfg.evaluation, frames)
     xy = np.array([[s.x, s.y] for s in scene.scanners])
     out: dict[str, Any] = {
-        "association": cfg.pipeline.association,
         "mota": m.mota, "motp": m.motp, "idf1": m.idf1, "id_switches": m.id_switches,
         "false_positives": m.false_positives, "misses": m.misses,
         "fp_rate": m.false_positives / m.num_objects, "fn_rate": m.misses / m.num_objects,
@@ -130,8 +137,22 @@ def judge(rec: Path, scene: Scene, results: Path, cfg: Config, duration: float
         "failures": dict(m.failures), "gt_rows": m.num_objects,
         "breakdown": error_breakdown(matches, gt, xy, free=scene.obstacle_free)}
     if duration > LATE + 1.0:
-        late = app.evaluate(cfg, results / "tracks.csv", rec / "gt.csv", start=LATE)
+        late = app.evaluate(cfg, results / tracks, rec / "gt.csv",
+                            counts=results / "counts.csv", start=LATE)
         out |= {"mota_late": late.mota, "idf1_late": late.idf1}
+    return out
+
+
+def judge(rec: Path, scene: Scene, results: Path, cfg: Config, duration: float
+          ) -> dict[str, Any]:
+    """Every measure of one ``track`` results folder against ``rec/gt.csv``: the
+    default (offline) ``tracks.csv``, and the causal tracker's ``tracks_causal.csv``
+    when present under the same names with the suffix ``_causal``."""
+    out: dict[str, Any] = {"association": cfg.pipeline.association,
+                           **_tracking(rec, scene, results, cfg, duration)}
+    if (results / "tracks_causal.csv").is_file():
+        causal = _tracking(rec, scene, results, cfg, duration, "tracks_causal.csv")
+        out |= {f"{k}{CAUSAL}": v for k, v in causal.items()}
     out |= _detection(results, rec) if scene.mode == "legs" else _counting(results, rec)
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
             for k, v in out.items()}
@@ -144,7 +165,8 @@ def track_and_judge(rec: Path, scene: Scene, association: str | None, duration: 
     if association is not None:
         cfg = cfg.with_pipeline(association=association)
     results = rec / f"track-{cfg.pipeline.association}"
-    s = app.track(cfg, rec / "recording.mcap", results, detections=scene.mode == "legs")
+    s = app.track(cfg, rec / "recording.mcap", results, detections=scene.mode == "legs",
+                  keep_causal=True)
     return {"frames": s.frames, "ms_per_frame_track": 1e3 * s.wall_s / max(s.frames, 1),
             "ms_per_frame_pipeline": 1e3 * s.pipeline_s / max(s.frames, 1),
             "realtime_factor": duration / s.wall_s if s.wall_s > 0 else None,
@@ -178,14 +200,15 @@ def _stat(values: list[float], key: str) -> dict[str, Any]:
     return {"median": float(np.median(v)), "worst_decile": float(worst), "n": int(v.size)}
 
 
-def _pooled(runs: list[dict[str, Any]]) -> dict[str, Any]:
-    """The failure classes summed over the runs (misses: rows, misses and rate per bin)."""
+def _pooled(runs: list[dict[str, Any]], suffix: str = "") -> dict[str, Any]:
+    """The failure classes summed over the runs (misses: rows, misses and rate per bin);
+    ``suffix`` :data:`CAUSAL`: the causal tracker's."""
     misses: dict[str, dict[str, dict[str, Any]]] = {}
     fps = dict.fromkeys(("total", *FP_CLASSES), 0)
     sw = {"total": 0, "close_pair": 0, "elsewhere": 0}
     c_fail = dict.fromkeys(FAILURE_CLASSES, 0)
     for r in runs:
-        b = r["breakdown"]
+        b = r["breakdown" + suffix]
         for axis, bins in b["misses"].items():
             if axis == "total":
                 continue
@@ -198,7 +221,7 @@ def _pooled(runs: list[dict[str, Any]]) -> dict[str, Any]:
         for k in sw:
             sw[k] += b["id_switches"][k]
         for k in c_fail:
-            c_fail[k] += r["failures"].get(k, 0)
+            c_fail[k] += r["failures" + suffix].get(k, 0)
     for bins in misses.values():
         for cell in bins.values():
             cell["rate"] = cell["misses"] / cell["rows"] if cell["rows"] else None
@@ -222,6 +245,8 @@ def summarise(seeds: list[dict[str, Any]]) -> dict[str, Any]:
         kind = "dense" if name.startswith("dense") else name.split("/")[0]
         out[name] = {"seeds": [r["_seed"]["seed"] for r in runs], "metrics": stats,
                      "classes": _pooled(runs), "targets": TARGETS.get(kind, {})}
+        if all("breakdown" + CAUSAL in r for r in runs):
+            out[name]["classes" + CAUSAL] = _pooled(runs, CAUSAL)
     return out
 
 
@@ -239,9 +264,13 @@ def measure(seeds: list[int], modes: Sequence[str], *, duration: float = DURATIO
                 first = r["runs"][0]
                 print(f"{mode} seed {seed}: {r['drawn']['scanners']} scanners, "
                       f"{r['people_max']} people max, MOTA {first['mota']:.3f}, IDF1 "
-                      f"{first['idf1']:.3f} ({r['total_s']:.0f} s)", file=sys.stderr,
-                      flush=True)
+                      f"{first['idf1']:.3f} (causal {first.get('mota_causal', math.nan):.3f}"
+                      f" / {first.get('idf1_causal', math.nan):.3f}) ({r['total_s']:.0f} s)",
+                      file=sys.stderr, flush=True)
                 results.append(r)
+                if out is not None:     # kept as it comes: a cut run keeps its seeds
+                    with (out / "seeds.jsonl").open("a") as f:
+                        f.write(json.dumps(r, default=str) + "\n")
     finally:
         if out is None:
             shutil.rmtree(work, ignore_errors=True)
@@ -265,16 +294,21 @@ def table(report: dict[str, Any]) -> str:
             target = g["targets"].get(k, "")
             lines.append(f"  {k:<22} median {_fmt(st['median']):>8}   worst decile "
                          f"{_fmt(st['worst_decile']):>8}   {target}")
-        c = g["classes"]
-        for axis, bins in c["misses"].items():
-            cells = "  ".join(f"{b}: {_fmt(v['rate'])} of {v['rows']}" for b, v in bins.items())
-            lines.append(f"  miss rate {axis:<11} {cells}")
-        lines.append("  false positives       " + "  ".join(
-            f"{k} {v}" for k, v in c["false_positives"].items()))
-        lines.append("  id switches           " + "  ".join(
-            f"{k} {v}" for k, v in c["id_switches"].items()))
-        lines.append("  [C] failures          " + "  ".join(
-            f"{k} {v}" for k, v in c["c_failures"].items()))
+        for suffix in ("", CAUSAL):
+            c = g.get("classes" + suffix)
+            if c is None:
+                continue
+            lines.append(f"  -- failure classes{' (causal)' if suffix else ''}")
+            for axis, bins in c["misses"].items():
+                cells = "  ".join(f"{b}: {_fmt(v['rate'])} of {v['rows']}"
+                                  for b, v in bins.items())
+                lines.append(f"  miss rate {axis:<11} {cells}")
+            lines.append("  false positives       " + "  ".join(
+                f"{k} {v}" for k, v in c["false_positives"].items()))
+            lines.append("  id switches           " + "  ".join(
+                f"{k} {v}" for k, v in c["id_switches"].items()))
+            lines.append("  [C] failures          " + "  ".join(
+                f"{k} {v}" for k, v in c["c_failures"].items()))
     return "\n".join(lines)
 
 
@@ -287,7 +321,9 @@ def run() -> dict[str, Any]:
             "dense": {k: v for k, v in dense_report.items() if k != "per_seed"},
             "per_seed": [{"seed": r["seed"], "mode": r["mode"], "dense": r["dense"],
                           "people_max": r["people_max"],
-                          **{k: r["runs"][0][k] for k in ("mota", "idf1", "id_switches")}}
+                          **{k: r["runs"][0].get(k) for k in (
+                              "mota", "idf1", "id_switches", "mota_causal", "idf1_causal",
+                              "id_switches_causal")}}
                          for r in main_report["per_seed"] + dense_report["per_seed"]]}
 
 
