@@ -107,6 +107,13 @@ class PipelineParams:
         wall at 5.3 m of a 5.6 m scanner otherwise held a false track most of
         the time).  ``crowdscan count``, ``detect`` and ``foreground`` write
         the background model's foreground as it is and do not apply it.
+    tentative_history : bool
+        With the offline stage (``[tracking.offline] enabled``): a track's rows
+        from its birth to its confirmation — one or two steps, ≈ 0.5–1 s, that
+        the causal tracker does not report — go to the offline stage too once
+        it is confirmed, so a trajectory starts where the person was first
+        detected (default true; on the family's tuning seeds these first
+        moments were most of the misses).  The causal rows are unchanged.
     """
 
     mode: Mode = "legs"
@@ -120,6 +127,7 @@ class PipelineParams:
     seed: int = 0
     first_pass: bool = True
     range_margin: float = 0.3
+    tentative_history: bool = True
 
     def __post_init__(self) -> None:
         check(self.mode in ("legs", "bodies"), f"mode = {self.mode!r}: expected legs or bodies")

@@ -49,6 +49,7 @@ from crowdscan.io.results import (
 from crowdscan.io.rosbag import open_recording
 from crowdscan.pipeline import Pipeline
 from crowdscan.tracking.offline import OfflineStats, TrackletCollector, run_offline
+from crowdscan.tracking.offline.rows import CausalRows
 from crowdscan.types import Detections, Scanner, StepResult
 
 StepObserver = Callable[[Pipeline, StepResult], None]
@@ -102,6 +103,26 @@ class TrackSummary:
         return 1000.0 * self.wall_s / self.frames if self.frames else math.nan
 
 
+def with_history(confirmed: CausalRows, tentative: CausalRows) -> CausalRows:
+    """``confirmed`` and the rows of ``tentative`` whose track was confirmed later.
+
+    A track is reported from its confirmation on, one or two steps (≈ 0.5–1 s)
+    after the person's first foot gave it birth; its tentative rows before that
+    are the same filter's estimates.  Given to the offline stage, a trajectory
+    starts where the person was first detected (most misses on the family were
+    these first seconds of each person).  Both row sets have the same frames.
+    """
+    keep = np.isin(tentative.track_id, np.unique(confirmed.track_id))
+    if not keep.any():
+        return confirmed
+    t = tentative.select(keep)
+    return CausalRows.build(confirmed.stamp_ns, np.concatenate((confirmed.frame, t.frame)),
+                            np.concatenate((confirmed.track_id, t.track_id)),
+                            np.concatenate((confirmed.mean, t.mean)),
+                            np.concatenate((confirmed.cov, t.cov)),
+                            np.concatenate((confirmed.existence, t.existence)))
+
+
 class _CountRows:
     """``counts.csv`` rows kept until the offline stage has counted each frame's people."""
 
@@ -140,6 +161,9 @@ class _Results:
         self.detections: list[Detections] | None = [] if detections else None
         self.ids: set[int] = set()
         self.collector = TrackletCollector() if offline else None
+        # the tentative rows, given to the offline stage for the tracks confirmed later
+        self.tentative = (TrackletCollector() if offline and config.pipeline.tentative_history
+                          else None)
 
     def write(self, pipe: Pipeline, res: StepResult) -> None:
         stamp = res.frame.stamp_ns
@@ -147,6 +171,8 @@ class _Results:
             self.tracks.write_estimates(stamp, res.tracks)
         if self.collector is not None:
             self.collector.add(stamp, res.tracks)
+        if self.tentative is not None:
+            self.tentative.add(stamp, pipe.tracker.estimates(tentative=True))
         self.ids.update(t.id for t in res.tracks)
         if self.detections is not None:
             self.detections.append(res.detections)
@@ -168,8 +194,10 @@ class _Results:
         assert isinstance(self.counts, _CountRows)
         tell(progress, "offline", 0, 0)
         motion = self.config.tracker.motion
-        result = run_offline(self.collector.rows(), self.config.offline, motion.q,
-                             motion.backward_tolerance)
+        rows = self.collector.rows()
+        if self.tentative is not None:
+            rows = with_history(rows, self.tentative.rows())
+        result = run_offline(rows, self.config.offline, motion.q, motion.backward_tolerance)
         write_tracks_csv(self.out_dir / "tracks.csv", result.tracks, interpolated=True)
         # the fused rows count the offline stage's people in each frame
         write_counts_csv(self.out_dir / "counts.csv",

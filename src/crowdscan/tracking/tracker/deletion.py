@@ -79,9 +79,11 @@ class Deleter:
         if np.count_nonzero(bad):
             tracks.keep(~bad)
 
-    def reported(self, tracks: TrackStore, time_ns: int | None) -> BoolArray:
-        """Which tracks are shown at ``time_ns``: confirmed, supported within ``report_coast``."""
-        shown: BoolArray = tracks.status == CONFIRMED
+    def reported(self, tracks: TrackStore, time_ns: int | None, status: int = CONFIRMED
+                 ) -> BoolArray:
+        """Which tracks are shown at ``time_ns``: confirmed (``status``), supported within
+        ``report_coast``."""
+        shown: BoolArray = tracks.status == status
         if time_ns is not None:
             # a track coasting without any support is kept for re-acquisition but not
             # shown: almost every track that is on a person had support just now

@@ -22,7 +22,7 @@ from crowdscan.tracking.tracker.merging import Merger
 from crowdscan.tracking.tracker.motion import Clock, predict
 from crowdscan.tracking.tracker.params import TrackerParams
 from crowdscan.tracking.tracker.problem import ProblemBuilder
-from crowdscan.tracking.tracker.store import CONFIRMED, TrackStore
+from crowdscan.tracking.tracker.store import CONFIRMED, TENTATIVE, TrackStore
 from crowdscan.types import (
     BoolArray,
     Detections,
@@ -169,10 +169,14 @@ class Tracker:
                                          now, foot)
         return assigned, hit
 
-    def estimates(self) -> tuple[TrackEstimate, ...]:
-        """The reported tracks now (confirmed, with recent support) as TrackEstimates."""
+    def estimates(self, tentative: bool = False) -> tuple[TrackEstimate, ...]:
+        """The reported tracks now (confirmed, with recent support) as TrackEstimates;
+        ``tentative``: the tentative tracks with recent support instead (the history a
+        track has when it is confirmed: :func:`crowdscan.app.track`'s offline stage
+        starts a trajectory there)."""
         tracks = self.store
-        conf = self.deleter.reported(tracks, self.clock.time_ns).nonzero()[0]
+        conf = self.deleter.reported(tracks, self.clock.time_ns,
+                                     TENTATIVE if tentative else CONFIRMED).nonzero()[0]
         ex = _sigmoid(tracks.score[conf])
         mean, cov = tracks.mean.take(conf, axis=0), tracks.cov.take(conf, axis=0)
         if self._lead > 0 and conf.size:
