@@ -84,6 +84,7 @@ from crowdscan.types import (
     Detections,
     FloatArray,
     Frame,
+    IntArray,
     Points,
     Scan,
     Scanner,
@@ -204,6 +205,26 @@ class ForegroundStage:
 
 
 # ------------------------------------------------------------------ detectors
+def rate_weights(scanners: Sequence[Scanner]) -> IntArray | None:
+    """How many times each scanner's returns count in the accumulated window.
+
+    Frames follow the fastest scanner (:mod:`crowdscan.io.frames`), so a
+    scanner ``k`` times slower is in one frame in ``k`` and a foot it alone
+    sees piles up ``k`` times fewer points per frame: at 12 Hz beside a 47 Hz
+    scanner a foot hit once per scan has density 0.25, below every
+    ``min_density`` meant for "one return per scan".  Counting each of its
+    returns ``round(scan_time / fastest scan_time)`` times makes the density
+    *returns per scan* of whichever scanner saw the foot.  None (no weights)
+    when all scanners have one rate, or when a scanner's ``scan_time`` is
+    unknown (0).
+    """
+    period = np.array([s.scan_time for s in scanners], np.float64)
+    if period.size < 2 or not (period > 0).all():
+        return None
+    w: IntArray = np.maximum(1, np.rint(period / period.min())).astype(np.int64)
+    return None if (w == 1).all() else w
+
+
 class LegsDetector:
     """Legs mode's detector: [C]'s accumulated distribution or the clustering baseline.
 
@@ -213,16 +234,21 @@ class LegsDetector:
     coherency).
     """
 
-    def __init__(self, config: Config) -> None:
+    def __init__(self, config: Config, scanners: Sequence[Scanner] = ()) -> None:
         self.method = config.pipeline.detector
         self.params = config.accumulation
         self.clustering = config.clustering
         self.accumulator = Accumulator(self.params)
+        self.weights = rate_weights(scanners) if self.params.rate_weighted else None
 
     def step(self, points: Points, stamp_ns: int) -> Detections:
         """The frame's detections."""
         if self.method == "clustering":
             return cluster_points(points, stamp_ns, self.clustering)
+        if self.weights is not None and len(points.xy):
+            reps = self.weights[points.scanner_index]
+            points = Points(points.xy.repeat(reps, axis=0), points.scanner_index.repeat(reps),
+                            points.beam.repeat(reps))
         return self.accumulator.step(points, stamp_ns)
 
     @property
@@ -323,7 +349,7 @@ class Pipeline:
         self.area = covered_area(self.scanners, config.pipeline.coverage_range)
         self.tracker = Tracker(config.tracker, association or make_association(config),
                                area=self.area)
-        self.legs = LegsDetector(config)
+        self.legs = LegsDetector(config, self.scanners)
         self.bodies = BodiesDetector(config, self.scanners)
         self.restarts = 0
         self._last_ns: int | None = None

@@ -70,7 +70,7 @@ def detect(config: Config, recording: str | PathLike[str], out: str | PathLike[s
     with open_recording(recording, scanners_toml=scanners_toml) as rec:
         stage = ForegroundStage(config, rec.scanners)
         start_background(config, stage.model, rec, learn, progress)
-        detector = LegsDetector(config)
+        detector = LegsDetector(config, rec.scanners)
         total, done = sum(rec.counts.values()), 0
         for frame in rec.frames():
             points = stage.points(frame, stage.judge(frame.scans))

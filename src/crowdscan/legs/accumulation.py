@@ -149,6 +149,12 @@ class AccumulationParams:
         always before ``dwell`` has passed (``still_radius / dwell`` =
         0.8 m/s), whatever the frame rate; 0.05 let a 40 Hz swing foot,
         whose window-smeared maximum trails it, through now and then.
+    rate_weighted : bool
+        Scanners of different rates: each return of a scanner ``k`` times
+        slower than the fastest (``scan_time``, rounded) counts ``k`` times,
+        so the density is returns per *scan* of whichever scanner sees a foot,
+        not per frame (default true; no effect when all scanners have one rate;
+        :func:`crowdscan.pipeline.rate_weights`).
     """
 
     window: float = 0.2
@@ -166,6 +172,7 @@ class AccumulationParams:
     memory: float = 0.1
     dwell: float = 0.05
     still_radius: float = 0.04
+    rate_weighted: bool = True
 
     def __post_init__(self) -> None:
         for name in ("window", "cell", "h", "truncate", "peak_radius", "new_radius",
