@@ -188,7 +188,10 @@ class _Results:
             self._scan_counts(pipe, res)
 
     def finish(self, progress: Progress | None) -> OfflineStats | None:
-        """After the last frame: the offline stage, its ``tracks.csv`` and ``counts.csv``."""
+        """After the last frame: ``detections.csv``; the offline stage, its ``tracks.csv``
+        and ``counts.csv``."""
+        if self.detections is not None:
+            write_detections_csv(self.out_dir / "detections.csv", self.detections)
         if self.collector is None:
             return None
         assert isinstance(self.counts, _CountRows)
@@ -310,8 +313,6 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
             done += len(frame.scans)
             tell(progress, "track", done, total)
         stats = results.finish(progress)
-        if results.detections is not None:
-            write_detections_csv(out_dir / "detections.csv", results.detections)
         if timings:
             atomic_write(out_dir / "timings.json",
                          json.dumps(clock.per_frame_ms(), indent=2) + "\n")
