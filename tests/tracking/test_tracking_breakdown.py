@@ -91,6 +91,9 @@ def test_breakdown_by_hand() -> None:
     assert miss["by_distance"][">= 15 m"]["rate"] is None
     assert {k: (v["rows"], v["misses"]) for k, v in miss["by_time"].items()} == {
         "< 0.15 s": (8, 0), ">= 0.15 s": (6, 2)}
+    # A and B were matched before they were missed; D, never missed, from its first row
+    assert {k: (v["rows"], v["misses"]) for k, v in miss["by_acquisition"].items()} == {
+        "before first match": (0, 0), "acquired": (14, 2)}
     assert b["false_positives"] == {"total": 6, "ghost": 1, "duplicate": 1, "displaced": 1,
                                     "static": 0, "clutter": 2, "other": 1}
     assert b["id_switches"] == {"total": 2, "close_pair": 2, "elsewhere": 0}
@@ -101,6 +104,18 @@ def test_breakdown_by_hand() -> None:
     far = error_breakdown(frame_matches(hyp, gt), gt, None, BreakdownParams(close_pair=0.5))
     assert far["id_switches"] == {"total": 2, "close_pair": 0, "elsewhere": 2}
     assert "by_distance" not in far["misses"]
+
+
+def test_misses_before_the_first_match() -> None:
+    # no track in frame 0: everybody's first row is missed before they are acquired;
+    # A's miss in frame 3 comes after
+    gt, hyp = _gt(), _hyp()
+    late = hyp.time > 0.05
+    h = Hypotheses(hyp.time[late], hyp.track_id[late], hyp.x[late], hyp.y[late])
+    miss = error_breakdown(frame_matches(h, gt), gt, None)["misses"]
+    assert miss["total"] == 6
+    assert {k: (v["rows"], v["misses"]) for k, v in miss["by_acquisition"].items()} == {
+        "before first match": (4, 4), "acquired": (10, 2)}
 
 
 def test_breakdown_checks_its_inputs() -> None:

@@ -21,6 +21,10 @@ Misses (ground-truth rows without a track), each against the rows of its class
 ``by_time``
     Time since the first ground-truth frame, in the bins of ``time_bins``
     (a background still learning shows as misses early on).
+``by_acquisition``
+    ``before first match``: the person's rows before their first matched row
+    (every one a miss: the tracker has not acquired them yet, at the start or
+    after they came in), or ``acquired``.
 
 False positives (tracks matched to nobody), in this order of precedence:
 
@@ -142,6 +146,14 @@ def _misses(gt: GroundTruthTable, m: FrameMatches, scanners_xy: FloatArray | Non
     k = np.searchsorted(np.asarray(p.time_bins), since, side="right")
     out["by_time"] = {name: _rate(k == i, missed)
                       for i, name in enumerate(_bins(p.time_bins, " s"))}
+    # rows before the person's first matched row (all missed): the tracker has not
+    # acquired them yet, whenever they came
+    _, rank = np.unique(gt.person_id, return_inverse=True)
+    first = np.full(int(rank.max()) + 1 if rank.size else 0, np.inf)
+    np.minimum.at(first, rank[~missed], gt.time[~missed])
+    before = gt.time < first[rank]
+    out["by_acquisition"] = {"before first match": _rate(before, missed),
+                             "acquired": _rate(~before, missed)}
     return out
 
 
