@@ -23,6 +23,10 @@ on them, never tune on them.  Usage::
     python benchmarks/bench_family.py --dense --mode legs               # the dense sub-family
     python benchmarks/bench_family.py --association rbmcdaf,independent --table
     python benchmarks/bench_family.py --out /tmp/family-runs            # keep the folders
+    python benchmarks/bench_family.py --config off.toml     # e.g. [pipeline] tentative_history = false
+
+Every run also scores the causal tracker's rows (``tracks_causal.csv``, the keys
+with the suffix ``_causal``) beside the default output of the offline stage.
 
 JSON on stdout (``--table``: a compact text table instead, the JSON then in
 ``--out``/``family.json``); progress on stderr.
@@ -158,10 +162,11 @@ def judge(rec: Path, scene: Scene, results: Path, cfg: Config, duration: float
             for k, v in out.items()}
 
 
-def track_and_judge(rec: Path, scene: Scene, association: str | None, duration: float
-                    ) -> dict[str, Any]:
-    """``crowdscan track`` on ``rec/recording.mcap`` with defaults, then every measure."""
-    cfg = Config().with_pipeline(mode=scene.mode)
+def track_and_judge(rec: Path, scene: Scene, association: str | None, duration: float,
+                    base: Config | None = None) -> dict[str, Any]:
+    """``crowdscan track`` on ``rec/recording.mcap`` with defaults (or ``base``), then
+    every measure."""
+    cfg = (base or Config()).with_pipeline(mode=scene.mode)
     if association is not None:
         cfg = cfg.with_pipeline(association=association)
     results = rec / f"track-{cfg.pipeline.association}"
@@ -174,7 +179,8 @@ def track_and_judge(rec: Path, scene: Scene, association: str | None, duration: 
 
 
 def run_seed(seed: int, mode: str, *, duration: float, dense: bool = False,
-             associations: Sequence[str | None] = (None,), out: Path) -> dict[str, Any]:
+             associations: Sequence[str | None] = (None,), out: Path,
+             base: Config | None = None) -> dict[str, Any]:
     """One seed of the family: draw, simulate, write, track (per association), judge."""
     t0 = time.perf_counter()
     fam = random_scene(seed, mode, dense=dense)
@@ -183,7 +189,7 @@ def run_seed(seed: int, mode: str, *, duration: float, dense: bool = False,
     write_simulation(sim, rec)
     per_frame = np.bincount(np.unique(sim.gt.time, return_inverse=True)[1])
     t_sim = time.perf_counter() - t0
-    runs = [track_and_judge(rec, fam.scene, a, duration) for a in associations]
+    runs = [track_and_judge(rec, fam.scene, a, duration, base) for a in associations]
     return {"seed": seed, "mode": mode, "dense": dense, "drawn": fam.drawn.as_dict(),
             "people_max": int(per_frame.max()) if per_frame.size else 0,
             "people_at_start": int(per_frame[0]) if per_frame.size else 0,
@@ -252,7 +258,7 @@ def summarise(seeds: list[dict[str, Any]]) -> dict[str, Any]:
 
 def measure(seeds: list[int], modes: Sequence[str], *, duration: float = DURATION,
             dense: bool = False, associations: Sequence[str | None] = (None,),
-            out: Path | None = None) -> dict[str, Any]:
+            out: Path | None = None, base: Config | None = None) -> dict[str, Any]:
     """Every seed of every mode, and the summary; recordings kept only in ``out``."""
     work = Path(tempfile.mkdtemp(prefix="family-")) if out is None else out
     results = []
@@ -260,7 +266,7 @@ def measure(seeds: list[int], modes: Sequence[str], *, duration: float = DURATIO
         for mode in modes:
             for seed in seeds:
                 r = run_seed(seed, mode, duration=duration, dense=dense,
-                             associations=associations, out=work)
+                             associations=associations, out=work, base=base)
                 first = r["runs"][0]
                 print(f"{mode} seed {seed}: {r['drawn']['scanners']} scanners, "
                       f"{r['people_max']} people max, MOTA {first['mota']:.3f}, IDF1 "
@@ -340,12 +346,15 @@ def main(argv: list[str]) -> int:
                         help="the dense sub-family: 4 corner scanners, 0.3-0.4 people/m²")
     parser.add_argument("--out", type=Path, default=None, help="keep recordings and results")
     parser.add_argument("--table", action="store_true", help="print a text table, not JSON")
+    parser.add_argument("--config", type=Path, default=None,
+                        help="a config.toml instead of the defaults (e.g. one key changed)")
     args = parser.parse_args(argv)
     assoc: list[str | None] = ([None] if args.association is None
                                else [a.strip() for a in args.association.split(",")])
     modes = MODES if args.mode == "both" else (args.mode,)
     report = measure(family_seeds(args.seeds), modes, duration=args.duration,
-                     dense=args.dense, associations=assoc, out=args.out)
+                     dense=args.dense, associations=assoc, out=args.out,
+                     base=None if args.config is None else Config.load(args.config))
     text = json.dumps(report, indent=1, default=str)
     if args.out is not None:
         (args.out / "family.json").write_text(text + "\n")
