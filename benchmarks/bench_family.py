@@ -23,7 +23,7 @@ on them, never tune on them.  Usage::
     python benchmarks/bench_family.py --dense --mode legs               # the dense sub-family
     python benchmarks/bench_family.py --association rbmcdaf,independent --table
     python benchmarks/bench_family.py --out /tmp/family-runs            # keep the folders
-    python benchmarks/bench_family.py --config off.toml     # e.g. [pipeline] tentative_history = false
+    python benchmarks/bench_family.py --config off.toml   # e.g. tentative_history = false
 
 Every run also scores the causal tracker's rows (``tracks_causal.csv``, the keys
 with the suffix ``_causal``) beside the default output of the offline stage.
