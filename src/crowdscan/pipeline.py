@@ -85,6 +85,7 @@ from crowdscan.types import (
     Detections,
     FloatArray,
     Frame,
+    IntArray,
     Points,
     Scan,
     Scanner,
@@ -205,6 +206,26 @@ class ForegroundStage:
 
 
 # ------------------------------------------------------------------ detectors
+def rate_weights(scanners: Sequence[Scanner]) -> IntArray | None:
+    """How many times each scanner's returns count in the accumulated window.
+
+    Frames follow the fastest scanner (:mod:`crowdscan.io.frames`), so a
+    scanner ``k`` times slower is in one frame in ``k`` and a foot it alone
+    sees piles up ``k`` times fewer points per frame: at 12 Hz beside a 47 Hz
+    scanner a foot hit once per scan has density 0.25, below every
+    ``min_density`` meant for "one return per scan".  Counting each of its
+    returns ``round(scan_time / fastest scan_time)`` times makes the density
+    *returns per scan* of whichever scanner saw the foot.  None (no weights)
+    when all scanners have one rate, or when a scanner's ``scan_time`` is
+    unknown (0).
+    """
+    period = np.array([s.scan_time for s in scanners], np.float64)
+    if period.size < 2 or not (period > 0).all():
+        return None
+    w: IntArray = np.maximum(1, np.rint(period / period.min())).astype(np.int64)
+    return None if (w == 1).all() else w
+
+
 class LegsDetector:
     """Legs mode's detector: [C]'s accumulated distribution or the clustering baseline.
 
@@ -223,6 +244,7 @@ class LegsDetector:
         # the scanners' positions, for the segments' occlusion test
         self.origins = np.array([[s.pose.x, s.pose.y] for s in scanners]).reshape(-1, 2)
         self._index = {s.name: i for i, s in enumerate(scanners)}
+        self.weights = rate_weights(scanners) if self.params.rate_weighted else None
 
     def step(self, points: Points, stamp_ns: int, frame: Frame | None = None) -> Detections:
         """The frame's detections (``frame``: its scans' poses, for a moving platform)."""
@@ -234,6 +256,10 @@ class LegsDetector:
                     pose = scan.scanner.pose
                     self.origins[self._index[scan.scanner.name]] = (pose.x, pose.y)
             return detect_people(points, self.origins, stamp_ns, self.segments)
+        if self.weights is not None and len(points.xy):
+            reps = self.weights[points.scanner_index]
+            points = Points(points.xy.repeat(reps, axis=0), points.scanner_index.repeat(reps),
+                            points.beam.repeat(reps))
         return self.accumulator.step(points, stamp_ns)
 
     @property
