@@ -110,10 +110,16 @@ def _metrics(m: TrackingMetrics) -> dict[str, Any]:
             "failures": dict(m.failures)}
 
 
+VISIT_GAP = 3.0
+"""``--visit-gap`` of the per-visit scores (``*_visit``): a person out of the scene for
+longer than the stitching horizon (``max_gap``) comes back as a new identity."""
+
+
 def score(folder: Path, params: OfflineParams | None, breakdown: bool) -> dict[str, Any]:
     """Causal and offline metrics of one run (the offline stage re-run with ``params``)."""
     rec = folder / "rec"
     cfg = Config()
+    per_visit = replace(cfg.evaluation, visit_gap=VISIT_GAP)
     gt = read_gt_csv(rec / "gt.csv")
     rows = _load_rows(folder / "causal_rows.npz")
     frames = rows.stamp_ns / 1e9
@@ -128,6 +134,9 @@ def score(folder: Path, params: OfflineParams | None, breakdown: bool) -> dict[s
     xy = np.array([[s.x, s.y] for s in scene.scanners])
     for kind, hyp in (("causal", causal_hyp), ("offline", off_hyp)):
         out[kind] = _metrics(evaluate_tracking(hyp, gt, cfg.evaluation, frames))
+        v = evaluate_tracking(hyp, gt, per_visit, frames)
+        out[kind] |= {"idf1_visit": round(v.idf1, 4), "id_switches_visit": v.id_switches,
+                      "success_visit": round(v.success_ratio, 4)}
         if breakdown:
             b = error_breakdown(frame_matches(hyp, gt, cfg.evaluation, frames), gt, xy,
                                 free=scene.obstacle_free)

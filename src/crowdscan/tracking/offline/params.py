@@ -80,12 +80,15 @@ class OfflineParams:
     handover_distance: float = 1.0
     handover_window: float = 1.0
     keep_bonus: float = 1.0
+    end_speed_sigma: float = 0.0
+    lead_in: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("max_gap", "gate", "new_density", "speed_sigma"):
             value = getattr(self, name)
             check(math.isfinite(value) and value > 0, f"{name} = {value} must be > 0")
         for name in ("gap_cost", "max_fill", "contact_distance", "bridge", "max_contact",
-                     "handover_distance", "handover_window", "keep_bonus"):
+                     "handover_distance", "handover_window", "keep_bonus", "end_speed_sigma",
+                     "lead_in"):
             value = getattr(self, name)
             check(math.isfinite(value) and value >= 0, f"{name} = {value} must be >= 0")

@@ -178,8 +178,9 @@ def _links(rows: CausalRows, pieces: _Pieces, link_rows: tuple[IntArray, IntArra
     end_row, start_row = link_rows
     n = end_row.size
     every = np.arange(n)
-    ends = _states(rows, pieces, every, end_row, rows.mean[end_row],
-                   unpack_cov(rows.cov[end_row]))
+    end_cov = unpack_cov(rows.cov[end_row])
+    end_cov[pieces.natural_end, 2:, 2:] += params.end_speed_sigma**2 * np.eye(2)
+    ends = _states(rows, pieces, every, end_row, rows.mean[end_row], end_cov)
     starts = _states(rows, pieces, every, start_row, smoothed[start_row],
                      cov_at[np.searchsorted(want, start_row)])
     track = rows.track_id[pieces.first]
@@ -224,10 +225,44 @@ def _gaps(rows: CausalRows, pieces: _Pieces, succ: IntArray, max_fill: float
     return left[fill], right[fill]
 
 
+def _lead_in(rows: CausalRows, pieces: _Pieces, succ: IntArray, smoothed: FloatArray,
+             lead_in: float) -> tuple[IntArray, IntArray, FloatArray]:
+    """Rows before each person's first: the smoothed start run back at its velocity.
+
+    The causal tracker reports a person only once its track is confirmed; the
+    frames up to ``lead_in`` seconds before (in the same epoch) get the start
+    state moved back along its smoothed velocity.
+
+    Returns
+    -------
+    frame, source : (K,) ndarrays of int
+        Each new row's frame and the row it was run back from.
+    mean : (K, 4) ndarray
+    """
+    has_pred = np.zeros(succ.size, bool)
+    has_pred[succ[succ >= 0]] = True
+    head = pieces.first[np.flatnonzero(~has_pred)]
+    if lead_in <= 0 or not head.size:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4))
+    f0 = rows.frame[head]
+    t0 = pieces.time[head]
+    # a clock that never runs back: epochs one after the other (a lead-in stays in its own)
+    mono = pieces.clock + pieces.epoch * (float(pieces.clock.max(initial=0.0)) + 1e6)
+    lo = np.searchsorted(mono, mono[f0] - lead_in, side="left")
+    lo = np.maximum(lo, np.searchsorted(pieces.epoch, pieces.epoch[f0], side="left"))
+    n = np.maximum(f0 - lo, 0)
+    src = np.repeat(head, n)
+    frame = np.repeat(lo, n) + np.arange(src.size) - np.repeat(np.cumsum(n) - n, n)
+    dt = np.repeat(t0, n) - pieces.clock[frame]
+    mean = smoothed[src].copy()
+    mean[:, :2] -= dt[:, None] * mean[:, 2:]
+    return frame, src, mean
+
+
 def _assemble(rows: CausalRows, pieces: _Pieces, ids: IntArray, smoothed: FloatArray,
-              cov_at: FloatArray, want: IntArray, gaps: tuple[IntArray, IntArray], q: float
-              ) -> tuple[TrackTable, IntArray, int]:
-    """The output rows: every causal row smoothed and relabelled, plus the gap rows."""
+              cov_at: FloatArray, want: IntArray, gaps: tuple[IntArray, IntArray], q: float,
+              lead: tuple[IntArray, IntArray, FloatArray]) -> tuple[TrackTable, IntArray, int]:
+    """The output rows: every causal row smoothed and relabelled, plus the gap and lead-in rows."""
     left, right = gaps
     n_gap = rows.frame[right] - rows.frame[left] - 1
     gl, gr = np.repeat(left, n_gap), np.repeat(right, n_gap)
@@ -236,16 +271,18 @@ def _assemble(rows: CausalRows, pieces: _Pieces, ids: IntArray, smoothed: FloatA
     gmean = gap_rows(rows.mean[gl], unpack_cov(rows.cov[gl]), pieces.time[gl], smoothed[gr],
                      cov_at[np.searchsorted(want, gr)], pieces.time[gr],
                      pieces.clock[gframe], q)
-    frame = np.concatenate([rows.frame, gframe])
-    ident = np.concatenate([ids[pieces.piece], ids[pieces.piece[gl]]])
-    mean = np.concatenate([smoothed, gmean])
-    ex = np.concatenate([rows.existence, np.minimum(rows.existence[gl], rows.existence[gr])])
-    flag = np.concatenate([np.zeros(len(rows), bool), np.ones(gl.size, bool)])
+    lframe, lsrc, lmean = lead
+    frame = np.concatenate([rows.frame, gframe, lframe])
+    ident = np.concatenate([ids[pieces.piece], ids[pieces.piece[gl]], ids[pieces.piece[lsrc]]])
+    mean = np.concatenate([smoothed, gmean, lmean])
+    ex = np.concatenate([rows.existence, np.minimum(rows.existence[gl], rows.existence[gr]),
+                         rows.existence[lsrc]])
+    flag = np.concatenate([np.zeros(len(rows), bool), np.ones(gl.size + lsrc.size, bool)])
     order = np.lexsort((ident, frame))
     frame, mean = frame[order], mean[order]
     table = TrackTable(rows.stamp_ns[frame], ident[order], mean[:, 0], mean[:, 1], mean[:, 2],
                        mean[:, 3], ex[order], interpolated=flag[order])
-    return table, np.bincount(frame, minlength=rows.stamp_ns.size), int(gl.size)
+    return table, np.bincount(frame, minlength=rows.stamp_ns.size), int(gl.size + lsrc.size)
 
 
 def run_offline(rows: CausalRows, params: OfflineParams, q: float,
@@ -289,7 +326,8 @@ def run_offline(rows: CausalRows, params: OfflineParams, q: float,
     succ = _links(rows, pieces, link_rows, smoothed, cov_at, want, q, params)
     ids = _chain_ids(rows, pieces, succ)
     table, count, filled = _assemble(rows, pieces, ids, smoothed, cov_at, want,
-                             _gaps(rows, pieces, succ, params.max_fill), q)
+                                     _gaps(rows, pieces, succ, params.max_fill), q,
+                                     _lead_in(rows, pieces, succ, smoothed, params.lead_in))
     track = rows.track_id[pieces.first]
     linked = succ >= 0
     same = np.zeros(succ.size, bool)
