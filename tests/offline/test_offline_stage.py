@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from offline_synth import PERIOD, Q, Tracklet, rows_of, walk
@@ -58,15 +60,43 @@ def test_a_gap_longer_than_max_fill_is_linked_not_filled() -> None:
 
 
 def test_a_gap_longer_than_the_horizon_is_not_linked() -> None:
-    # 3.5 s without the person, max_gap 3 s: two identities, nothing filled
+    # 3.5 s without the person, max_gap 3 s: two identities, the gap not filled — only
+    # the second one's lead-in, its 0.4 s (12 frames) before its first row, on the path
     rng = np.random.default_rng(2)
     path = walk((0.0, 0.0), (1.0, 0.0), 300)
     f1, f2 = np.arange(0, 100), np.arange(205, 300)
     rows = rows_of([Tracklet(1, f1, path[f1]), Tracklet(2, f2, path[f2])], 300, rng)
     out = run_offline(rows, PARAMS, Q)
-    assert np.unique(out.tracks.track_id).tolist() == [1, 2]
-    assert out.tracks.interpolated is not None and not out.tracks.interpolated.any()
+    t = out.tracks
+    assert np.unique(t.track_id).tolist() == [1, 2]
     assert out.stats.links == 0
+    frames = _frames(t, rows.stamp_ns)
+    assert t.interpolated is not None
+    assert frames[t.interpolated].tolist() == list(range(193, 205))
+    assert (t.track_id[t.interpolated] == 2).all()
+    assert _err(t, path, frames)[t.interpolated].max() < 0.15
+    bare = run_offline(rows, replace(PARAMS, lead_in=0.0), Q)
+    assert bare.tracks.interpolated is not None and not bare.tracks.interpolated.any()
+
+
+def test_lead_in_only_before_a_long_first_tracklet_and_within_the_recording() -> None:
+    # a person confirmed at frame 60 gets 0.4 s (12 frames) before it; one confirmed at
+    # frame 5 only the 5 frames the recording has; a tracklet shorter than lead_life none
+    rng = np.random.default_rng(5)
+    a = walk((0.0, 0.0), (1.2, 0.0), 300)
+    b = walk((0.0, 3.0), (0.0, -1.0), 300)
+    c = walk((5.0, 5.0), (0.5, 0.5), 300)
+    fa, fb, fc = np.arange(60, 300), np.arange(5, 300), np.arange(100, 160)
+    rows = rows_of([Tracklet(1, fa, a[fa]), Tracklet(2, fb, b[fb]), Tracklet(3, fc, c[fc])],
+                   300, rng)
+    t = run_offline(rows, PARAMS, Q).tracks
+    frames = _frames(t, rows.stamp_ns)
+    assert t.interpolated is not None
+    lead = {i: frames[t.interpolated & (t.track_id == i)].tolist() for i in (1, 2, 3)}
+    assert lead == {1: list(range(48, 60)), 2: list(range(5)), 3: []}
+    on = t.track_id == 1
+    assert np.hypot(t.x[on] - a[frames[on], 0], t.y[on] - a[frames[on], 1])[
+        t.interpolated[on]].max() < 0.15
 
 
 def test_one_track_keeps_its_identity_and_is_smoothed() -> None:

@@ -64,6 +64,20 @@ class OfflineParams:
         a contact is preferred to crossing over (default 1.0): it decided
         with every measurement, the relink only from the motion on either
         side.
+    end_speed_sigma : float
+        Velocity spread added to a tracklet's end state before it is
+        predicted across a gap, m/s (default 0.5): a track ends because its
+        filter lost the person, and its last velocity is the least sure
+        (drawn off by a neighbour's points, or lagging a person who stopped).
+    lead_in : float
+        Each person's first frames before their first row are filled, up to
+        this long, seconds (default 0.4; 0 = none): the causal tracker
+        reports a track only once it is confirmed, the start is known
+        offline.  The rows (flagged ``interpolated``) are the smoothed start
+        run back along its velocity.
+    lead_life : float
+        Only a person whose first tracklet lasts at least this long gets a
+        lead-in, seconds (default 3.0): short tracklets are the false ones.
     """
 
     enabled: bool = True
@@ -80,8 +94,9 @@ class OfflineParams:
     handover_distance: float = 1.0
     handover_window: float = 1.0
     keep_bonus: float = 1.0
-    end_speed_sigma: float = 0.0
-    lead_in: float = 0.0
+    end_speed_sigma: float = 0.5
+    lead_in: float = 0.4
+    lead_life: float = 3.0
 
     def __post_init__(self) -> None:
         for name in ("max_gap", "gate", "new_density", "speed_sigma"):
@@ -89,6 +104,6 @@ class OfflineParams:
             check(math.isfinite(value) and value > 0, f"{name} = {value} must be > 0")
         for name in ("gap_cost", "max_fill", "contact_distance", "bridge", "max_contact",
                      "handover_distance", "handover_window", "keep_bonus", "end_speed_sigma",
-                     "lead_in"):
+                     "lead_in", "lead_life"):
             value = getattr(self, name)
             check(math.isfinite(value) and value >= 0, f"{name} = {value} must be >= 0")

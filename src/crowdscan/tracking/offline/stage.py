@@ -226,7 +226,7 @@ def _gaps(rows: CausalRows, pieces: _Pieces, succ: IntArray, max_fill: float
 
 
 def _lead_in(rows: CausalRows, pieces: _Pieces, succ: IntArray, smoothed: FloatArray,
-             lead_in: float) -> tuple[IntArray, IntArray, FloatArray]:
+             lead_in: float, lead_life: float) -> tuple[IntArray, IntArray, FloatArray]:
     """Rows before each person's first: the smoothed start run back at its velocity.
 
     The causal tracker reports a person only once its track is confirmed; the
@@ -241,7 +241,9 @@ def _lead_in(rows: CausalRows, pieces: _Pieces, succ: IntArray, smoothed: FloatA
     """
     has_pred = np.zeros(succ.size, bool)
     has_pred[succ[succ >= 0]] = True
-    head = pieces.first[np.flatnonzero(~has_pred)]
+    heads = np.flatnonzero(~has_pred)
+    heads = heads[pieces.last_time[heads] - pieces.first_time[heads] >= lead_life]
+    head = pieces.first[heads]
     if lead_in <= 0 or not head.size:
         return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4))
     f0 = rows.frame[head]
@@ -327,7 +329,8 @@ def run_offline(rows: CausalRows, params: OfflineParams, q: float,
     ids = _chain_ids(rows, pieces, succ)
     table, count, filled = _assemble(rows, pieces, ids, smoothed, cov_at, want,
                                      _gaps(rows, pieces, succ, params.max_fill), q,
-                                     _lead_in(rows, pieces, succ, smoothed, params.lead_in))
+                                     _lead_in(rows, pieces, succ, smoothed, params.lead_in,
+                                              params.lead_life))
     track = rows.track_id[pieces.first]
     linked = succ >= 0
     same = np.zeros(succ.size, bool)
