@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from time import process_time
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from crowdscan.io.results import TrackTable
 from crowdscan.tracking.offline.contacts import (
@@ -44,7 +45,7 @@ from crowdscan.tracking.offline.linking import Spans, States, assign, links
 from crowdscan.tracking.offline.params import OfflineParams
 from crowdscan.tracking.offline.rows import CausalRows, frame_clock, trailing_coast, unpack_cov
 from crowdscan.tracking.offline.smoothing import gap_rows, smooth_segments
-from crowdscan.types import FloatArray, IntArray
+from crowdscan.types import BoolArray, FloatArray, IntArray
 
 
 @dataclass(frozen=True)
@@ -226,7 +227,8 @@ def _gaps(rows: CausalRows, pieces: _Pieces, succ: IntArray, max_fill: float
 
 
 def _lead_in(rows: CausalRows, pieces: _Pieces, succ: IntArray, smoothed: FloatArray,
-             lead_in: float, lead_life: float) -> tuple[IntArray, IntArray, FloatArray]:
+             lead_in: float, lead_life: float, clear: float
+             ) -> tuple[IntArray, IntArray, FloatArray]:
     """Rows before each person's first: the smoothed start run back at its velocity.
 
     The causal tracker reports a person only once its track is confirmed; the
@@ -258,7 +260,27 @@ def _lead_in(rows: CausalRows, pieces: _Pieces, succ: IntArray, smoothed: FloatA
     dt = np.repeat(t0, n) - pieces.clock[frame]
     mean = smoothed[src].copy()
     mean[:, :2] -= dt[:, None] * mean[:, 2:]
-    return frame, src, mean
+    # no two people in one place: a lead-in ends where it would come within
+    # ``clear`` of another track's row in the same frame (the frames before it go too)
+    ok = _clear_of(rows, smoothed, frame, mean, rows.track_id[src], clear)
+    run = np.repeat(np.arange(head.size), n)
+    bad_last = np.full(head.size, -1, np.int64)
+    np.maximum.at(bad_last, run[~ok], np.flatnonzero(~ok))
+    keep = np.arange(src.size) > bad_last[run]
+    return frame[keep], src[keep], mean[keep]
+
+
+def _clear_of(rows: CausalRows, smoothed: FloatArray, frame: IntArray, xy: FloatArray,
+              track: IntArray, clear: float) -> BoolArray:
+    """Which points (frame, xy) are farther than ``clear`` from every row of another track."""
+    if clear <= 0 or not frame.size or not len(rows):
+        return np.ones(frame.size, bool)
+    spacing = 2.0 * clear + 1.0
+    tree = cKDTree(np.column_stack((smoothed[:, :2], rows.frame * spacing)))
+    near = tree.query_ball_point(np.column_stack((xy[:, :2], frame * spacing)), clear)
+    # a loop over the lead-in rows (a few per person), each a short list of neighbours
+    return np.array([not np.any(rows.track_id[nb] != t) if nb else True
+                     for nb, t in zip(near, track.tolist(), strict=True)], bool)
 
 
 def _assemble(rows: CausalRows, pieces: _Pieces, ids: IntArray, smoothed: FloatArray,
@@ -330,7 +352,7 @@ def run_offline(rows: CausalRows, params: OfflineParams, q: float,
     table, count, filled = _assemble(rows, pieces, ids, smoothed, cov_at, want,
                                      _gaps(rows, pieces, succ, params.max_fill), q,
                                      _lead_in(rows, pieces, succ, smoothed, params.lead_in,
-                                              params.lead_life))
+                                              params.lead_life, params.contact_distance))
     track = rows.track_id[pieces.first]
     linked = succ >= 0
     same = np.zeros(succ.size, bool)
