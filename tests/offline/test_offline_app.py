@@ -11,6 +11,7 @@ from click.testing import CliRunner
 from crowdscan import app
 from crowdscan.cli import main
 from crowdscan.config import Config
+from crowdscan.io.groundtruth import read_gt_csv
 from crowdscan.io.results import FUSED, read_counts_csv, read_tracks_csv
 
 
@@ -92,3 +93,13 @@ def test_a_recording_without_people(recs: dict[str, Path], tmp_path: Path) -> No
     counts = read_counts_csv(tmp_path / "e" / "counts.csv")
     assert len(counts) > 0 and not counts.count.any()
     assert "0 people from 0 causal tracks" in out
+    # that results folder judged against a recording with people: every person missed,
+    # nothing false, and no error
+    m = app.evaluate(Config(), tmp_path / "e" / "tracks.csv", recs["hall"] / "gt.csv",
+                     counts=None)
+    gt_rows = len(read_gt_csv(recs["hall"] / "gt.csv"))
+    assert (m.misses, m.false_positives, m.id_switches) == (gt_rows, 0, 0)
+    assert m.mota == 0.0 and m.idf1 == 0.0 and m.success_ratio == 0.0
+    # a results folder without tracks.csv at all: exit 2, the file named
+    code, out = cli("evaluate", tmp_path / "none" / "tracks.csv", recs["hall"] / "gt.csv")
+    assert code == 2 and "none/tracks.csv: no such file" in out
