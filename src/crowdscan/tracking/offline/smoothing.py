@@ -91,14 +91,17 @@ def smooth_segments(mean: FloatArray, cov: Packed, time: FloatArray, bounds: Int
         dt = np.maximum(time[rows + 1] - time[rows], 0.0)
         fm, fP = mean[rows], unpack_cov(cov[rows])
         pm, pP, gain = kalman.rts_gain(fm, fP, dt, q)
+        block_m, block_P = np.empty_like(fm), np.empty_like(fP)
         at = 0
+        # the active segments only shrink: the next step's are a prefix of this one's
         for k in counts.tolist():
             b = slice(at, at + k)
-            m, P = kalman.rts_apply(fm[b], fP[b], pm[b], pP[b], gain[b], cur_m[:k], cur_P[:k])
-            cur_m[:k], cur_P[:k] = m, P
-            out_m[rows[b]] = m
-            _keep(out_P, slot[rows[b]], P)
+            cur_m, cur_P = kalman.rts_apply(fm[b], fP[b], pm[b], pP[b], gain[b], cur_m[:k],
+                                            cur_P[:k])
+            block_m[b], block_P[b] = cur_m, cur_P
             at += k
+        out_m[rows] = block_m
+        _keep(out_P, slot[rows], block_P)
         s = e
     return out_m, out_P
 
