@@ -104,9 +104,9 @@ def causal_run(name: str, seed: int, duration: float, out: Path) -> Path:
 
 
 def _metrics(m: TrackingMetrics) -> dict[str, Any]:
-    return {"mota": round(m.mota, 4), "idf1": round(m.idf1, 4), "hota": round(m.hota, 4),
+    return {"mota": round(m.mota, 6), "idf1": round(m.idf1, 6), "hota": round(m.hota, 6),
             "id_switches": m.id_switches, "false_positives": m.false_positives,
-            "misses": m.misses, "success": round(m.success_ratio, 4),
+            "misses": m.misses, "success": round(m.success_ratio, 6),
             "failures": dict(m.failures)}
 
 
@@ -135,8 +135,8 @@ def score(folder: Path, params: OfflineParams | None, breakdown: bool) -> dict[s
     for kind, hyp in (("causal", causal_hyp), ("offline", off_hyp)):
         out[kind] = _metrics(evaluate_tracking(hyp, gt, cfg.evaluation, frames))
         v = evaluate_tracking(hyp, gt, per_visit, frames)
-        out[kind] |= {"idf1_visit": round(v.idf1, 4), "id_switches_visit": v.id_switches,
-                      "success_visit": round(v.success_ratio, 4)}
+        out[kind] |= {"idf1_visit": round(v.idf1, 6), "id_switches_visit": v.id_switches,
+                      "success_visit": round(v.success_ratio, 6)}
         if breakdown:
             b = error_breakdown(frame_matches(hyp, gt, cfg.evaluation, frames), gt, xy,
                                 free=scene.obstacle_free)
