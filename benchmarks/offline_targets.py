@@ -39,15 +39,18 @@ import numpy as np
 from crowdscan import app
 from crowdscan.config import Config
 from crowdscan.evaluation.breakdown import error_breakdown
-from crowdscan.evaluation.tracking import Hypotheses, TrackingMetrics, evaluate_tracking, \
-    frame_matches
+from crowdscan.evaluation.tracking import (
+    Hypotheses,
+    TrackingMetrics,
+    evaluate_tracking,
+    frame_matches,
+)
 from crowdscan.io.groundtruth import read_gt_csv
 from crowdscan.pipeline import Pipeline
 from crowdscan.simulation import run_scene, write_simulation
 from crowdscan.simulation.scene import load_scene
 from crowdscan.simulation.walkers import SocialForceParams
-from crowdscan.tracking.offline import CausalRows, OfflineParams, TrackletCollector, \
-    run_offline
+from crowdscan.tracking.offline import CausalRows, OfflineParams, TrackletCollector, run_offline
 from crowdscan.types import StepResult
 
 _FIELDS = ("stamp_ns", "frame", "track_id", "mean", "cov", "existence")
