@@ -232,7 +232,8 @@ def _lead_in(rows: CausalRows, pieces: _Pieces, succ: IntArray, smoothed: FloatA
     """Rows before each person's first: the smoothed start run back at its velocity.
 
     The causal tracker reports a person only once its track is confirmed; the
-    frames up to ``lead_in`` seconds before (in the same epoch) get the start
+    frames up to ``lead_in`` seconds before a chain's first tracklet (in the
+    same epoch; the tracklet lasting ``lead_life`` or more) get its start
     state moved back along its smoothed velocity.
 
     Returns
@@ -241,9 +242,11 @@ def _lead_in(rows: CausalRows, pieces: _Pieces, succ: IntArray, smoothed: FloatA
         Each new row's frame and the row it was run back from.
     mean : (K, 4) ndarray
     """
+    # the confirmation delay is at a causal track's start: a chain that starts at a
+    # cut has its causal track's earlier rows (another person's) before it
     has_pred = np.zeros(succ.size, bool)
     has_pred[succ[succ >= 0]] = True
-    heads = np.flatnonzero(~has_pred)
+    heads = pieces.natural_start[~has_pred[pieces.natural_start]]
     heads = heads[pieces.last_time[heads] - pieces.first_time[heads] >= lead_life]
     head = pieces.first[heads]
     if lead_in <= 0 or not head.size:
