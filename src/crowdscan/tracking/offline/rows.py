@@ -121,8 +121,14 @@ class TrackletCollector:
 
     def __init__(self) -> None:
         self._stamps: list[int] = []
-        self._frames: list[tuple[int, int]] = []      # (frame, rows) of the pending frames
-        self._pending: list[tuple[int, FloatArray, FloatArray, float]] = []
+        self._frame: list[int] = []         # the pending frames that have tracks
+        self._rows: list[int] = []          # and their numbers of tracks
+        # one flat list per field, not a tuple per track: tuples are objects the
+        # garbage collector tracks and rescans, which doubled the cost of collecting
+        self._ids: list[int] = []
+        self._states: list[FloatArray] = []
+        self._covs: list[FloatArray] = []
+        self._ex: list[float] = []
         self._blocks: list[_Part] = []
 
     @property
@@ -136,24 +142,28 @@ class TrackletCollector:
         self._stamps.append(int(stamp_ns))
         if not tracks:
             return
-        self._frames.append((k, len(tracks)))
-        self._pending += [(t.id, t.state, t.cov, t.existence) for t in tracks]
-        if len(self._frames) >= self.BLOCK:
+        self._frame.append(k)
+        self._rows.append(len(tracks))
+        for t in tracks:
+            self._ids.append(t.id)
+            self._states.append(t.state)
+            self._covs.append(t.cov)
+            self._ex.append(t.existence)
+        if len(self._frame) >= self.BLOCK:
             self._merge()
 
     def _merge(self) -> None:
-        if not self._pending:
+        if not self._ids:
             return
-        ids, states, covs, ex = zip(*self._pending, strict=True)
-        frame = np.repeat(np.array([f for f, _ in self._frames], np.int64),
-                          [n for _, n in self._frames])
+        frame = np.repeat(np.array(self._frame, np.int64), self._rows)
         n = frame.size
         # np.array stacks the small arrays in one pass (concatenating them is twice as slow)
-        self._blocks.append((frame, np.array(ids, np.int64),
-                             np.array(states, np.float64).reshape(n, 4),
-                             pack_cov(np.array(covs, np.float64).reshape(n, 4, 4)),
-                             np.array(ex, np.float64)))
-        self._frames, self._pending = [], []
+        self._blocks.append((frame, np.array(self._ids, np.int64),
+                             np.array(self._states, np.float64).reshape(n, 4),
+                             pack_cov(np.array(self._covs, np.float64).reshape(n, 4, 4)),
+                             np.array(self._ex, np.float64)))
+        self._frame, self._rows, self._ids = [], [], []
+        self._states, self._covs, self._ex = [], [], []
 
     def rows(self) -> CausalRows:
         """Every row so far, grouped by track id (see :class:`CausalRows`)."""
