@@ -15,6 +15,7 @@ from io_helpers import write_raw_ros2
 
 from crowdscan.cli import main
 from crowdscan.errors import ConfigError, CrowdscanError, InputError
+from crowdscan.io import rosbag
 from crowdscan.io.rosbag import open_recording
 
 S = 10**9
@@ -186,11 +187,22 @@ CASES: list[tuple[str, Case, type[CrowdscanError], str]] = [
 ]
 
 
+#: the cases that read the real demo bag (../shared); the others make their own input
+NEEDS_DEMO = {_truncated, _topic_missing}
+
+
+def _demo_for(case: Case, request: pytest.FixtureRequest) -> Path:
+    """The demo bag for the cases that read it (skips without ../shared); else a path never read."""
+    if case in NEEDS_DEMO:
+        return request.getfixturevalue("demo_bag")  # type: ignore[no-any-return]
+    return Path("/nonexistent/demo.bag")
+
+
 @pytest.mark.parametrize(("case", "kind", "match"), [c[1:] for c in CASES],
                          ids=[c[0] for c in CASES])
 def test_bad_input_library(case: Case, kind: type[CrowdscanError], match: str, tmp_path: Path,
-                           demo_bag: Path) -> None:
-    path, _, kwargs = case(tmp_path, demo_bag)
+                           request: pytest.FixtureRequest) -> None:
+    path, _, kwargs = case(tmp_path, _demo_for(case, request))
     with pytest.raises(kind, match=match) as info, \
             open_recording(path, **kwargs) as rec:  # type: ignore[arg-type]
         for _ in rec.scans():
@@ -201,8 +213,8 @@ def test_bad_input_library(case: Case, kind: type[CrowdscanError], match: str, t
 @pytest.mark.parametrize(("case", "kind", "match"), [c[1:] for c in CASES],
                          ids=[c[0] for c in CASES])
 def test_bad_input_cli(case: Case, kind: type[CrowdscanError], match: str, tmp_path: Path,
-                       demo_bag: Path) -> None:
-    path, args, _ = case(tmp_path, demo_bag)
+                       request: pytest.FixtureRequest) -> None:
+    path, args, _ = case(tmp_path, _demo_for(case, request))
     result = CliRunner().invoke(main, ["info", str(path), *args])
     assert result.exit_code == 2, result.output
     lines = result.stderr.splitlines()
@@ -212,15 +224,41 @@ def test_bad_input_cli(case: Case, kind: type[CrowdscanError], match: str, tmp_p
     assert "Traceback" not in result.output and result.stdout == ""
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root can read any file")
-def test_unreadable_file(tmp_path: Path, demo_bag: Path) -> None:
+def test_unreadable_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A file this user may not read: one line naming it.  Root may read any file, so for
+    root the permission check is made to answer as it does for anyone else."""
     p = tmp_path / "locked.bag"
-    p.write_bytes(demo_bag.read_bytes()[:100])
+    p.write_bytes(b"#ROSBAG V2.0\n" + bytes(100))
     p.chmod(0)
-    with pytest.raises(InputError, match=r"locked\.bag: cannot read"):
+    if os.geteuid() == 0:
+        real = os.access
+        monkeypatch.setattr(rosbag.os, "access", lambda f, mode: (
+            not mode & os.R_OK and real(f, mode)) if Path(f) == p else real(f, mode))
+    with pytest.raises(InputError, match=r"locked\.bag: cannot read: permission denied"):
+        open_recording(p)
+    result = CliRunner().invoke(main, ["info", str(p)])   # click's own check says it first
+    assert result.exit_code == 2 and result.stderr.count("\n") == 1
+    assert re.search(r"locked\.bag'? (is not readable|: cannot read)", result.stderr)
+
+
+def test_read_error_after_the_check(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The file passes the access check but the read fails (an I/O error, revoked access):
+    the OSError is translated at the reader's boundary, naming the file."""
+    p = tmp_path / "flaky.bag"
+    p.write_bytes(b"#ROSBAG V2.0\n" + bytes(100))
+    real_open = Path.open
+
+    def failing_open(self: Path, *args: object, **kwargs: object) -> object:
+        if self == p:
+            raise OSError(5, "Input/output error")
+        return real_open(self, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(Path, "open", failing_open)
+    with pytest.raises(InputError, match=r"flaky\.bag: cannot read: Input/output error$"):
         open_recording(p)
     result = CliRunner().invoke(main, ["info", str(p)])
-    assert result.exit_code == 2 and "locked.bag: cannot read" in result.stderr
+    assert result.exit_code == 2 and result.stderr.count("\n") == 1
+    assert "flaky.bag: cannot read: Input/output error" in result.stderr
 
 
 def test_reorder_within_window_and_duplicates(tmp_path: Path) -> None:

@@ -191,3 +191,38 @@ def test_a_walker_whose_feet_do_not_confirm_is_confirmed_on_support() -> None:
     p = ConfirmationParams()
     assert first[0.5] - 3.0 <= p.start_confirm + 0.5
     assert first[1e6] - 3.0 >= p.confirm_stationary - 0.1
+
+
+
+@pytest.mark.parametrize(("offset", "merging", "ends"), [
+    ((0.0, 0.12), MergingParams(), True),                       # on the walker: ends
+    ((0.1, 0.0), MergingParams(), True),                        # just ahead of them: ends
+    ((0.0, 0.12), MergingParams(merge_distance=0.0), False),    # merging off: lives on
+    ((0.0, 0.9), MergingParams(), False),                       # 0.9 m away: not a duplicate
+])
+def test_a_duplicate_track_ends_through_step(offset: tuple[float, float], merging: MergingParams,
+                                             ends: bool) -> None:
+    """A second confirmed track appears on a tracked walker (feet only); the tracker's own
+    steps end the younger within ``merge_time`` (measured: 9 frames at 30 Hz), the walker
+    keeps its id; without merging, or 0.9 m away, it is still there 0.6 s later."""
+    import dataclasses
+
+    people = [Person((-5.0, 0.0), (1.2, 0.0))]
+    tr = Tracker(dataclasses.replace(TrackerParams(), merging=merging), area=400.0)
+    frames = [det for det, _ in detections(people, 5.0)]
+    for det in frames[:60]:
+        tr.step(det)
+    (walker,) = tr.estimates()
+    dup = tr.store.take(np.array([0]))
+    dup.ids[:] = 99
+    dup.mean[:, 0:2] += offset
+    dup.born_ns[:] = tr.time_ns
+    tr.store.append(dup)
+    alive = []
+    for det in frames[60:80]:
+        tr.step(det)
+        assert walker.id in tr.store.ids
+        alive.append(99 in tr.store.ids)
+    due = round(TrackerParams().merging.merge_time * 30) + 1
+    assert all(alive[:due - 1]), alive          # not at once: after merge_time together
+    assert not any(alive[due:]) if ends else all(alive), alive

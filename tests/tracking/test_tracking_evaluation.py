@@ -96,3 +96,40 @@ def test_no_hypotheses_at_all() -> None:
     m = evaluate_tracking(_hyp(np.zeros((0, 4))), GT)
     assert m.misses == 6 and m.mota == pytest.approx(0.0)
     assert m.failures["missed"] == 2 and m.success_ratio == 0.0
+
+
+def test_too_fast_disturbed_broken_and_false_track_classes() -> None:
+    """[C] Table 2's remaining classes, one person each, by hand.
+
+    Person 1 runs at 2.5 m/s; their track ends at 2 s and a new one takes over at
+    2.6 s: *too fast*.  Person 3 walks the same at 1 m/s: *broken*.  Person 2 stands;
+    at 2 s their track wanders off (and lives on, a false positive) and a new track
+    takes over at 2.5 s: *disturbed*.  Track 40 sits where nobody is for 4 s: a
+    *false track* (not a person's failure).
+    """
+    times = np.round(np.arange(0.0, 4.0, 0.1), 3)
+    gt_rows, hyp_rows = [], []
+    for t in times:
+        people = [(1, 2.5 * t, -10.0, 2.5), (2, 0.0, 10.0, 0.0), (3, 1.0 * t, -20.0, 1.0)]
+        gt_rows += [[t, pid, x, y, vx] for pid, x, y, vx in people]
+        for pid, x, y, _ in (people[0], people[2]):
+            if t < 2.0:
+                hyp_rows.append([t, 10 * pid, x, y])
+            elif t >= 2.6:
+                hyp_rows.append([t, 10 * pid + 1, x, y])
+        hyp_rows.append([t, 20, 0.0, 10.0 if t < 2.0 else 14.0])
+        if t >= 2.5:
+            hyp_rows.append([t, 21, 0.0, 10.0])
+        hyp_rows.append([t, 40, 30.0, 30.0])
+    a = np.array(gt_rows, dtype=float)
+    n = a.shape[0]
+    z = np.zeros(n)
+    gt = GroundTruthTable(a[:, 0], a[:, 1].astype(np.int64), a[:, 2], a[:, 3], a[:, 4], z,
+                          np.zeros(n, np.int64), np.zeros((n, 0), np.int64), ())
+    m = evaluate_tracking(_hyp(hyp_rows), gt)
+    assert m.failures == {"missed": 0, "broken": 1, "too fast": 1, "false track": 1,
+                          "disturbed": 1, "attracted": 0, "swapped": 0}
+    assert m.trajectories == 3 and m.successful == 0
+    # the speed threshold is what tells "too fast" from "broken"
+    slow = evaluate_tracking(_hyp(hyp_rows), gt, EvaluationParams(fast_speed=3.0))
+    assert (slow.failures["too fast"], slow.failures["broken"]) == (0, 2)
