@@ -114,3 +114,41 @@ def test_real_bag_walls_removed_legs_kept(method: str, tmp_path: Path) -> None:
     per_beam = np.bincount(beams, minlength=512) / ready.size
     # walls are gone: apart from a few range-limit beams, no beam is foreground most of the time
     assert (per_beam > 0.5).sum() <= 8, np.flatnonzero(per_beam > 0.5)
+
+
+def test_occupancy_background_through_track_count_detect(tmp_path: Path) -> None:
+    """``--background occupancy`` ([R] §3) behind every command that uses a background:
+    the results are written, say so in config.toml, and measure up (seeded; measured:
+    lab count fused mean|Δn| 0.515, lab bodies MOTA 0.929, hall legs MOTA 0.797,
+    hall detection ratio 0.844 / 0.837 in situation I / II)."""
+    import json
+
+    from crowdscan import app
+
+    app.simulate("lab", tmp_path / "lab", duration=12.0, seed=2)
+    app.simulate("hall", tmp_path / "hall", duration=8.0, seed=2)
+    runner = CliRunner()
+
+    def run(*args: object) -> str:
+        res = runner.invoke(main, [str(a) for a in args])
+        assert res.exit_code == 0, res.output
+        return res.output
+
+    occ = ("--background", "occupancy")
+    run("count", tmp_path / "lab" / "recording.mcap", "--out", tmp_path / "c", *occ)
+    rep = json.loads(run("evaluate-count", tmp_path / "c" / "counts.csv",
+                         tmp_path / "lab" / "gt.csv", "--json", "--start", "2"))
+    assert rep["scanners"]["fused"]["mean_abs"] < 0.55, rep
+    run("track", tmp_path / "lab" / "recording.mcap", "--out", tmp_path / "tl", "--mode",
+        "bodies", *occ)
+    assert json.loads(run("evaluate", tmp_path / "tl" / "tracks.csv", tmp_path / "lab" / "gt.csv",
+                          "--json", "--start", "2"))["mota"] > 0.9
+    run("track", tmp_path / "hall" / "recording.mcap", "--out", tmp_path / "th", *occ)
+    assert json.loads(run("evaluate", tmp_path / "th" / "tracks.csv",
+                          tmp_path / "hall" / "gt.csv", "--json", "--start", "2"))["mota"] > 0.77
+    run("detect", tmp_path / "hall" / "recording.mcap", "--out", tmp_path / "d", *occ)
+    det = json.loads(run("evaluate-detection", tmp_path / "d" / "detections.csv",
+                         tmp_path / "hall" / "gt.csv", "--json", "--start", "2"))
+    assert det["situation"]["I"]["ratio_mean"] > 0.82 and det["situation"]["II"]["ratio_mean"] > 0.81
+    for out in ("c", "tl", "th", "d"):
+        assert 'background = "occupancy"' in (tmp_path / out / "config.toml").read_text(), out

@@ -134,11 +134,15 @@ def test_learn_from_a_separate_empty_recording(tmp_path: Path) -> None:
     learn_from_recording(model, tmp_path / "c" / "background.mcap", sim.scanners)
     assert all(model.ready(s.name) for s in sim.scanners)
     # learned from the empty scene: every return on a person is foreground from the first scan
+    judged = []
     for scan, hit in zip(sim.scans[:40], sim.hit_id[:40], strict=True):
         fg = model.foreground(scan)
         on_person = (hit >= 0) & np.isfinite(scan.ranges)
-        assert fg[on_person].mean() > 0.95 if on_person.any() else True
+        assert on_person.any()          # every scan sees someone (2,060 returns in all)
+        assert fg[on_person].mean() > 0.95
         assert not fg[hit == -1].any()
+        judged.append(fg[on_person])
+    assert np.concatenate(judged).size > 2000
     with pytest.raises(InputError, match=r"scanners .* differ"):
         learn_from_recording(model, tmp_path / "c" / "background.mcap", sim.scanners[:1])
     with pytest.raises(InputError, match="occupancy grid"):

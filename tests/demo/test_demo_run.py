@@ -47,13 +47,24 @@ def test_metric_floors(demo: DemoResult) -> None:
     hall, lab = demo.runs
     assert (hall.mode, lab.mode) == ("legs", "bodies")
     assert hall.people >= 40 and hall.frames == 210 and lab.frames == 75
-    # the seeded runs are short, these are floors well below what they reach
-    assert hall.metrics["recall"] > 0.3
-    assert lab.metrics["mota"] > 0.5
+    # seeded runs: floors just under what they reach (measured: hall recall 0.767,
+    # MOTA 0.767, IDF1 0.867; lab MOTA 1.0; situation I detection ratio 0.840)
+    assert hall.metrics["recall"] > 0.74 and hall.metrics["mota"] > 0.74
+    assert hall.metrics["idf1"] > 0.84
+    assert lab.metrics["mota"] > 0.97
     assert hall.detection is not None
-    assert hall.detection["situation"]["I"]["ratio_mean"] > 0.6
-    assert set(lab.counting) >= {"fuzzy", "threshold 0.25 m"}
-    assert hall.realtime_factor > 0 and "total" in hall.timings_ms
+    assert hall.detection["situation"]["I"]["ratio_mean"] > 0.81
+    # [R]: the fuzzy count beats the fixed threshold on every scanner (var 0.34 / 0.23
+    # against 2.29 / 1.40)
+    fuzzy, threshold = lab.counting["fuzzy"], lab.counting["threshold 0.25 m"]
+    for topic in ("/scan_0", "/scan_1"):
+        assert fuzzy[topic]["var"] < 0.5 * threshold[topic]["var"], topic
+    # the real-time factor is recording time over the pipeline's time, whose cost per
+    # frame holds every stage's
+    stages = sum(v for k, v in hall.timings_ms.items() if k != "total")
+    assert hall.timings_ms["total"] >= stages > 0
+    pipeline_s = hall.timings_ms["total"] * hall.frames / 1000.0
+    assert hall.realtime_factor == pytest.approx(hall.duration / pipeline_s, rel=1e-6)
 
 
 def test_report_content(demo: DemoResult) -> None:

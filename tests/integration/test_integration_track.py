@@ -92,7 +92,9 @@ def test_cli_simulate_track_evaluate(tmp_path: Path) -> None:
                              "--json", "--start", str(LEARN + 2.0)])
     assert r.exit_code == 0, r.output
     d = json.loads(r.output)
-    assert d["mota"] > 0.4 and set(d["failures"]) >= {"missed", "swapped"}
+    # measured (seed 1): MOTA 0.804, IDF1 0.887, [C] success 0.808 (9 missed, 1 swapped)
+    assert d["mota"] > 0.78 and d["idf1"] > 0.86, d
+    assert d["success_ratio"] > 0.78 and d["failures"]["missed"] <= 10, d
     r = runner.invoke(main, ["evaluate", str(out / "tracks.csv"), str(sim_dir / "gt.csv")])
     assert r.exit_code == 0 and "MOTA" in r.output and "success ratio" in r.output
 

@@ -40,7 +40,8 @@ def write_raw_ros2(path: Path, messages: list[tuple[str, int, dict[str, Any]]], 
                    tf: Sequence[tuple[str, str, Sequence[float], Sequence[float]]] = ()) -> Path:
     """A ROS2 bag folder of LaserScan messages with any field values (even invalid ones).
 
-    ``messages`` are ``(topic, stamp_ns, overrides)``; defaults are a 10-beam scan.
+    ``messages`` are ``(topic, stamp_ns, overrides)``; defaults are a 10-beam scan; an
+    override ``raw`` (bytes) is written instead of the serialised message.
     ``tf`` entries ``(parent, child, (x, y, z), (qx, qy, qz, qw))`` go to ``/tf_static``.  The
     bag's receive time is the list position (in ms), so the bag keeps the list's order
     whatever the header stamps are.
@@ -87,7 +88,9 @@ def write_raw_ros2(path: Path, messages: list[tuple[str, int, dict[str, Any]]], 
                                                        nanosec=stamp % 10**9),
                 frame_id=over.get("frame_id", topic.strip("/") + "_link"))
             fields.pop("frame_id", None)
+            raw = fields.pop("raw", None)   # bytes as they are: a malformed message
             msg = T["sensor_msgs/msg/LaserScan"](header=header, **fields)
             writer.write(conns[topic], (position + 2) * 10**6,
-                         store.serialize_cdr(msg, "sensor_msgs/msg/LaserScan"))
+                         raw if raw is not None
+                         else store.serialize_cdr(msg, "sensor_msgs/msg/LaserScan"))
     return path

@@ -117,6 +117,20 @@ def _two_scanners_no_pose(tmp: Path, demo: Path) -> tuple[Path, list[str], dict[
     return write_raw_ros2(tmp / "bag", msgs), [], {}
 
 
+def _later(**over: object) -> Case:
+    """Two good scans, then one with ``over``: the error of the reader's later scans."""
+    def case(tmp: Path, demo: Path) -> tuple[Path, list[str], dict[str, object]]:
+        msgs = scans("/scan_0", [S, 2 * S]) + scans("/scan_0", [3 * S], **over)
+        return write_raw_ros2(tmp / "bag", msgs), [], {}
+    return case
+
+
+def _first(**over: object) -> Case:
+    def case(tmp: Path, demo: Path) -> tuple[Path, list[str], dict[str, object]]:
+        return write_raw_ros2(tmp / "bag", scans("/scan_0", [S, 2 * S], **over)), [], {}
+    return case
+
+
 def _two(tmp: Path) -> Path:
     msgs = scans("/scan_0", [S, 2 * S]) + scans("/scan_1", [S + 5, 2 * S + 5])
     return write_raw_ros2(tmp / "bag", msgs)
@@ -155,6 +169,19 @@ CASES: list[tuple[str, Case, type[CrowdscanError], str]] = [
     ("NaN angle first", _nan_angle_first, InputError, r"topic /scan_0: scan 0: angle_min is nan"),
     ("Inf angle later", _inf_angle_later, InputError,
      r"topic /scan_0: scan 2: non-finite angle: .*angle_max=inf"),
+    ("malformed first message", _first(raw=bytes(12)), InputError,
+     r"bag: topic /scan_0: scan 0: malformed LaserScan message"),
+    ("malformed later message", _later(raw=bytes(12)), InputError,
+     r"bag: topic /scan_0: scan 2: malformed LaserScan message \(12 bytes\)"),
+    ("no ranges", _first(ranges=np.zeros(0)), InputError,
+     r"topic /scan_0: scan 0: no ranges \(len\(ranges\) is 0\)"),
+    ("angle_min shifted later", _later(angle_min=-0.4), InputError,
+     r"topic /scan_0: scan 2: beam angles changed from angle_min=-0\.5, angle_increment=0\.1"
+     r"\d* to angle_min=-0\.4"),
+    ("angle_increment changed later", _later(angle_increment=0.09), InputError,
+     r"topic /scan_0: scan 2: beam angles changed .* angle_increment=0\.09"),
+    ("frame_id changed later", _later(frame_id="other_link"), InputError,
+     r"topic /scan_0: scan 2: header\.frame_id changed from 'scan_0_link' to 'other_link'"),
     ("stamp backwards", _stamp_backwards, InputError,
      r"topic /scan_0: scan 3: stamp 10\.100000 s goes back 1\.900000 s"),
     ("scanner pose missing (no poses)", _two_scanners_no_pose, InputError,
