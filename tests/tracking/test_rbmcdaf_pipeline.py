@@ -45,3 +45,29 @@ def test_rbmcdaf_pipeline_reproducible_with_metric_floor(corridor: Any) -> None:
     # not beat the independent one on this corridor (docs/results.md)
     assert rb.mota > 0.35 and ind.mota > 0.35
     assert abs(rb.mota - ind.mota) < 0.15
+
+
+def test_rbmcdaf_changes_the_tracks_where_people_are_close() -> None:
+    """On a crowd (60 people, seed 3) RBMC-DAF's tracks differ from the independent
+    association's — first in frame 35 (measured), on a track 0.64 m from another: a
+    close group, the only place the joint association acts ([C] §6.3).  (On a short
+    ``hall`` run no group is ambiguous enough and the two are byte-identical.)"""
+    sim = simulate("crowd", duration=6.0, seed=3, people=60)
+    runs = {}
+    for association in ("rbmcdaf", "independent"):
+        pipe = Pipeline.from_config(Config().with_pipeline(mode="legs",
+                                                           association=association),
+                                    sim.scanners)
+        pipe.prepare(sim.scans)
+        runs[association] = [{e.id: e.state[:2].tolist() for e in r.tracks}
+                             for r in pipe.run(frames_of(sim.scans, sim.frames))]
+    rb, ind = runs["rbmcdaf"], runs["independent"]
+    differ = [k for k, (a, b) in enumerate(zip(rb, ind, strict=True)) if a != b]
+    assert differ and 10 <= differ[0] <= 60, differ[:3]
+    a, b = rb[differ[0]], ind[differ[0]]
+    changed = [i for i in a.keys() | b.keys() if a.get(i) != b.get(i)]
+    xy = np.array(list(b.values()))
+    for i in changed:
+        p = np.array(a.get(i) or b[i])
+        others = np.sort(np.hypot(*(xy - p).T))
+        assert others[1 if i in b else 0] < 1.0, (i, others[:3])
