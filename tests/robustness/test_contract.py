@@ -259,7 +259,8 @@ def _c23(t: Path, w: World) -> Made:
 def _c24(t: Path, w: World) -> Made:
     bad = raw(t, 150, ranges=np.full(10, np.nan))
     return (["detect", bad, "--out", t / "o"],
-            rf"{re.escape(str(bad))}: topic /scan_0: scan 100: all 1010 returns", [t / "o"])
+            rf"{re.escape(str(bad))}: topic /scan_0: all 1500 returns of the learning window "
+            r"are invalid \(NaN\)$", [t / "o"])
 
 
 @case("--learn with --background occupancy")
@@ -564,6 +565,7 @@ def one_line_error(args: list[object], pattern: str, absent: list[Path], tmp: Pa
     assert len(lines) == 1, res.stderr
     assert lines[0].startswith("crowdscan: error: ")
     assert re.search(pattern, lines[0]), lines[0]
+    assert not re.search(r"(\S+): \1: ", lines[0]), f"a name said twice: {lines[0]}"
     assert res.stdout == ""
     for p in absent:
         assert not p.exists(), f"{p} left behind"

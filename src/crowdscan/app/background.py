@@ -54,6 +54,8 @@ def start_background(config: Config, model: BackgroundModel, rec: Recording,
     try:
         learn_whole(model, _told(rec, progress), config.reference)
     except InputError as err:
+        if str(err).startswith(f"{rec.path}: "):   # the reader's own errors name it already
+            raise
         raise InputError(f"{rec.path}: {err}") from err
     return "recording"
 
