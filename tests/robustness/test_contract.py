@@ -650,3 +650,12 @@ def test_results_of_one_recording_pass_every_pairing_check(world: World,
         res = runner.invoke(main, [str(a) for a in args])
         assert res.exit_code == 0, (args, res.output)
     assert len(read_tracks_csv(world.hallres / "tracks.csv")) > 100
+
+
+def test_docs_reliability_lists_every_case() -> None:
+    """docs/reliability.md's table has a row for every case here, by its name."""
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "reliability.md").read_text()
+    rows = {line.split(" | ")[0].removeprefix("| ").replace("\\|", "|")
+            for line in doc.splitlines() if line.startswith("| ")}
+    missing = [name for name in CASES if name not in rows]
+    assert not missing, f"docs/reliability.md has no row for: {missing}"
