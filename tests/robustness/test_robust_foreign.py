@@ -254,11 +254,28 @@ def test_foreground_both_methods(legs: tuple[World, Generated, Path], tmp_path: 
         "--config", str(cfg))
     cli("foreground", str(gen.path), "--out", str(tmp_path / "ref"), "--config",
         str(config(tmp_path)))
+    gt = read_csv(gen.gt_csv)
     for m in ("occ", "ref"):
         with np.load(tmp_path / m / "foreground.npz") as z:
             arrays = {k: z[k] for k in z.files}
         floats = [a for a in arrays.values() if a.dtype.kind == "f"]
         assert floats and all(np.isfinite(a).all() for a in floats)
+        # after learning, the foreground is the walkers: the share of points within
+        # 0.5 m of a person at the frame's time
+        near, total = 0, 0
+        off, xy, stamps = arrays["offsets"], arrays["xy"], arrays["frame_stamp_ns"] / 1e9
+        for k, t in enumerate(stamps):
+            if t - stamps[0] < LEARN + 0.5 or off[k] == off[k + 1]:
+                continue
+            at = gt[np.abs(gt["time"] - t) < 1e-3]
+            if not len(at):
+                continue
+            pts = xy[off[k]:off[k + 1]]
+            d = np.hypot(pts[:, None, 0] - at["x"][None], pts[:, None, 1] - at["y"][None])
+            near += int((d.min(axis=1) < 0.5).sum())
+            total += len(pts)
+        # measured: 97.5 % of ≈ 5,930 points, both methods
+        assert total > 5000 and near / total > 0.96, (m, near, total)
 
 
 def test_register_recovers_perturbed_poses(legs: tuple[World, Generated, Path],
@@ -332,6 +349,12 @@ def test_pointcloud_to_laserscan_defaults(tmp_path: Path) -> None:
         str(config(tmp_path)))
     t = read_csv(tmp_path / "t" / "tracks.csv")
     assert len(t) > 0 and np.isfinite(t["x"]).all()
+    # no /tf: the tracks are in the scanner's frame; with its pose they meet the truth
+    cli("track", str(gen.path), "--out", str(tmp_path / "w"), "--config",
+        str(config(tmp_path)), "--scanners", str(gen.scanners_toml))
+    rep = json.loads(cli("evaluate", str(tmp_path / "w" / "tracks.csv"), str(gen.gt_csv),
+                         "--start", str(LEARN + 0.5), "--json"))
+    assert rep["mota"] > 0.97 and rep["idf1"] > 0.97, rep   # measured: 1.0 / 1.0
 
 
 def test_changed_beam_geometry_is_a_one_line_error(tmp_path: Path) -> None:
