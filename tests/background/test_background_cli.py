@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from crowdscan import app
 from crowdscan.cli import main
 from crowdscan.errors import InputError
 from crowdscan.io.rosbag import write_recording
@@ -121,10 +123,6 @@ def test_occupancy_background_through_track_count_detect(tmp_path: Path) -> None
     the results are written, say so in config.toml, and measure up (seeded; measured:
     lab count fused mean|Δn| 0.515, lab bodies MOTA 0.929, hall legs MOTA 0.797,
     hall detection ratio 0.844 / 0.837 in situation I / II)."""
-    import json
-
-    from crowdscan import app
-
     app.simulate("lab", tmp_path / "lab", duration=12.0, seed=2)
     app.simulate("hall", tmp_path / "hall", duration=8.0, seed=2)
     runner = CliRunner()
@@ -149,6 +147,7 @@ def test_occupancy_background_through_track_count_detect(tmp_path: Path) -> None
     run("detect", tmp_path / "hall" / "recording.mcap", "--out", tmp_path / "d", *occ)
     det = json.loads(run("evaluate-detection", tmp_path / "d" / "detections.csv",
                          tmp_path / "hall" / "gt.csv", "--json", "--start", "2"))
-    assert det["situation"]["I"]["ratio_mean"] > 0.82 and det["situation"]["II"]["ratio_mean"] > 0.81
+    ratio = {k: v["ratio_mean"] for k, v in det["situation"].items()}
+    assert ratio["I"] > 0.82 and ratio["II"] > 0.81, ratio
     for out in ("c", "tl", "th", "d"):
         assert 'background = "occupancy"' in (tmp_path / out / "config.toml").read_text(), out

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from tracking_synth import Person, detections, leg_points
@@ -205,8 +207,6 @@ def test_a_duplicate_track_ends_through_step(offset: tuple[float, float], mergin
     """A second confirmed track appears on a tracked walker (feet only); the tracker's own
     steps end the younger within ``merge_time`` (measured: 9 frames at 30 Hz), the walker
     keeps its id; without merging, or 0.9 m away, it is still there 0.6 s later."""
-    import dataclasses
-
     people = [Person((-5.0, 0.0), (1.2, 0.0))]
     tr = Tracker(dataclasses.replace(TrackerParams(), merging=merging), area=400.0)
     frames = [det for det, _ in detections(people, 5.0)]

@@ -235,8 +235,7 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
         recording first (``[pipeline] first_pass``;
         :func:`~crowdscan.app.background.start_background`).
     detections : bool
-        Also write every frame's detections as ``detections.csv`` (kept in
-        memory until the end).
+        Also write every frame's detections as ``detections.csv`` (held until the end).
     fused_count : {"tracks", "fusion"}
         Bodies mode: the ``fused`` row of each frame holds the number of
         confirmed tracks, written before the frame's scan rows (``tracks``,
