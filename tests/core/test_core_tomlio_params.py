@@ -13,7 +13,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from crowdscan.errors import ConfigError, InputError
-from crowdscan.io.atomic import atomic_open, atomic_write, ensure_dir, outputs, read_output
+from crowdscan.io.atomic import atomic_open, atomic_write, ensure_dir
 from crowdscan.params import check, params_from_dict, params_to_dict
 from crowdscan.tomlio import dumps_toml, load_toml
 
@@ -111,18 +111,6 @@ def test_atomic_write_and_failure(tmp_path: Path) -> None:
         raise ValueError("stop")
     assert target.read_bytes() == b"bytes"
     assert sorted(p.name for p in target.parent.iterdir()) == ["out.txt"]
-
-
-def test_read_output_reads_a_pending_write(tmp_path: Path) -> None:
-    """Inside a transaction a written file waits for the end; reading it back reads the temp."""
-    target = tmp_path / "fig.png"
-    with outputs(tmp_path):
-        atomic_write(target, b"png")
-        assert not target.exists()
-        assert read_output(target) == b"png"
-    assert target.read_bytes() == b"png" and read_output(target) == b"png"
-    with pytest.raises(FileNotFoundError):
-        read_output(tmp_path / "never.png")
 
 
 def test_ensure_dir_errors(tmp_path: Path) -> None:

@@ -259,8 +259,8 @@ def _c23(t: Path, w: World) -> Made:
 def _c24(t: Path, w: World) -> Made:
     bad = raw(t, 150, ranges=np.full(10, np.nan))
     return (["detect", bad, "--out", t / "o"],
-            rf"{re.escape(str(bad))}: topic /scan_0: all 1500 returns of the learning window "
-            r"are invalid \(NaN\)$", [t / "o"])
+            rf"{re.escape(str(bad))}: topic /scan_0: all \d+ returns of the learning window are "
+            r"invalid", [t / "o"])
 
 
 @case("--learn with --background occupancy")

@@ -81,7 +81,8 @@ def test_a_killed_runs_temps_are_removed_by_the_next_run(recording: Path,
                                                          tmp_path: Path) -> None:
     out = tmp_path / "out"
     out.mkdir()
-    got = signal_mid_run(["track", str(recording), "--out", str(out)], signal.SIGKILL,
+    got = signal_mid_run(["track", str(recording), "--out", str(out), "--causal"],
+                         signal.SIGKILL,
                          stage="track", at_least=200)
     assert 0 < got.done < got.total and got.returncode == -9
     left = temps(out)

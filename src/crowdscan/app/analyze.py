@@ -30,7 +30,7 @@ from crowdscan.analytics.samples import Samples, Timeline
 from crowdscan.analytics.zones import ZoneSet, load_zones
 from crowdscan.app.common import Progress, tell
 from crowdscan.errors import InputError
-from crowdscan.io.atomic import atomic_write, ensure_dir
+from crowdscan.io.atomic import atomic_write, ensure_dir, writes_outputs
 from crowdscan.io.results import FUSED, read_counts_csv
 from crowdscan.io.scanners import load_scanners_toml
 from crowdscan.io.tables import write_table
@@ -166,6 +166,7 @@ def report_table(totals: Mapping[str, Any], truth: Mapping[str, Any] | None
     return rows
 
 
+@writes_outputs("out")
 def analyze(results_dir: str | PathLike[str], zones: str | PathLike[str] | ZoneSet,
             out: str | PathLike[str], *, gt: str | PathLike[str] | None = None,
             start: float = 0.0, bin: float | None = None, cell: float | None = None,

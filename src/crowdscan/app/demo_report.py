@@ -18,7 +18,6 @@ from matplotlib.figure import Figure
 from crowdscan.app.analyze import report_table
 from crowdscan.app.common import Progress, tell
 from crowdscan.app.demo_runs import DemoParams, RunResult, pct
-from crowdscan.io.atomic import read_output
 from crowdscan.viz import plots
 from crowdscan.viz.analytics import analytics_section
 from crowdscan.viz.animate import AnimationParams, ScanAnimation
@@ -230,7 +229,7 @@ def analytics_sections(runs: list[RunResult]) -> list[ReportSection]:
         a = r.analytics
         if a is None:
             continue
-        pngs = {name: read_output(path) for name, path in a.figures.items()}
+        pngs = {name: path.read_bytes() for name, path in a.figures.items()}
         truth = a.truth.totals() if a.truth is not None else None
         out.append(analytics_section(a.tracked, a.truth, report_table(a.totals, truth), pngs,
                                      key=f"analytics-{r.preset}", tag=f"{r.preset} ({r.mode})",

@@ -230,12 +230,12 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
     scanners_toml : path-like, optional
         Scanner poses (default: the recording's ``/tf_static``, or identity).
     learn : path-like, optional
-        An empty recording of the same scanners to learn the reference
-        background from; without it the background is learnt from the whole
-        recording first (``[pipeline] first_pass``;
+        An empty recording of the same scanners to learn the reference background
+        from; without it, from the whole recording first (``[pipeline] first_pass``;
         :func:`~crowdscan.app.background.start_background`).
     detections : bool
-        Also write every frame's detections as ``detections.csv`` (held until the end).
+        Also write every frame's detections as ``detections.csv`` (kept in
+        memory until the end).
     fused_count : {"tracks", "fusion"}
         Bodies mode: the ``fused`` row of each frame holds the number of
         confirmed tracks, written before the frame's scan rows (``tracks``,

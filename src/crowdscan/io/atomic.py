@@ -306,19 +306,6 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO[st
         raise
 
 
-def read_output(path: str | os.PathLike[str]) -> bytes:
-    """The bytes of an output written in this transaction (its temp while the rename waits).
-
-    Inside an :func:`outputs` block a finished file is renamed only at the
-    block's end; a later step of the same command that reads it back (the
-    demo's report embeds ``analyze``'s figures) reads the pending temp.
-    """
-    target = Path(path)
-    tx = _CURRENT.get()
-    pending = {t: tmp for tmp, t in tx.pending} if tx is not None else {}
-    return Path(pending.get(target, target)).read_bytes()
-
-
 def atomic_write(path: str | os.PathLike[str], data: str | bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     with atomic_open(path, "wb" if isinstance(data, bytes) else "w") as handle:
