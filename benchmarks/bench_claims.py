@@ -42,7 +42,7 @@ from click.testing import CliRunner
 from crowdscan.analytics.presets import preset_zones
 from crowdscan.app.analyze import analyze
 from crowdscan.cli import main
-from crowdscan.simulation import simulate
+from crowdscan.simulation import simulate, write_simulation
 
 HERE = Path(__file__).resolve().parent
 README = {
@@ -95,7 +95,7 @@ def hall_rows(tmp: Path) -> dict[str, Any]:
     empty = tmp / "empty.toml"
     empty.write_text((hall / "scene.toml").read_text().replace(
         'source = "replay"', 'source = "crowd"', 1))
-    simulate("hall", duration=12.0, seed=2, scene=empty).write(tmp / "hall_empty")
+    write_simulation(simulate("hall", duration=12.0, seed=2, scene=empty), tmp / "hall_empty")
     cli("detect", hall / "recording.mcap", "--scanners", hall / "scanners.toml", "--learn",
         tmp / "hall_empty" / "recording.mcap", "--out", tmp / "acc")
     det = json.loads(cli("evaluate-detection", tmp / "acc" / "detections.csv", hall / "gt.csv",
