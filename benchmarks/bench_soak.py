@@ -10,7 +10,8 @@ and the tracker's state run on.  The pipeline is the default legs pipeline
 (RBMC-DAF) as a live stream: no first pass, the reference background learns
 its first second.
 
-Every 5 minutes of stream: the resident memory (``/proc/self/statm``) and
+Every 5 minutes of stream: the resident memory (``/proc/self/statm``, after
+``gc.collect`` and ``malloc_trim``; the peak beside it) and
 the CPU milliseconds per frame of ``Pipeline.step`` over those 5 minutes
 (``time.process_time``: the machine is shared, wall time means little).
 Reported: ``rss_growth`` = last mark / first mark − 1 (flat: within 10 %),
@@ -25,8 +26,12 @@ Reported: ``rss_growth`` = last mark / first mark − 1 (flat: within 10 %),
 from __future__ import annotations
 
 import argparse
+import ctypes
+import ctypes.util
+import gc
 import json
 import os
+import resource
 import sys
 import time
 from collections.abc import Iterator
@@ -42,7 +47,16 @@ MARK_MINUTES = int(os.environ.get("SOAK_MARK", "5"))
 
 
 def rss_mb() -> float:
-    """This process's resident memory now, MB (Linux ``/proc/self/statm``)."""
+    """This process's resident memory now, MB (Linux ``/proc/self/statm``).
+
+    After a garbage collection and glibc's ``malloc_trim``: without them the
+    figure also holds freed memory the allocator kept (the first hour's
+    marks went 224–305 MB and back with no trend).
+    """
+    gc.collect()
+    libc = ctypes.util.find_library("c")
+    if libc is not None and hasattr(ctypes.CDLL(libc), "malloc_trim"):
+        ctypes.CDLL(libc).malloc_trim(0)
     with open("/proc/self/statm", encoding="ascii") as f:
         pages = int(f.read().split()[1])
     return pages * os.sysconf("SC_PAGE_SIZE") / 1e6
@@ -99,6 +113,7 @@ def soak(minutes: int, seed: int = 1) -> dict[str, Any]:
             "rss_growth": round(rss[-1] / rss[0] - 1.0, 4),
             "rss_spread": round(max(rss) / min(rss) - 1.0, 4),
             "cost_ratio": round(cost[-1] / cost[0], 3),
+            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3, 1),
             "restarts": pipe.restarts, "simulation_cpu_s": round(sim_cpu, 1),
             "timing": "CPU time (time.process_time); machine shared"}
 
