@@ -48,11 +48,11 @@ HERE = Path(__file__).resolve().parent
 README = {
     "detection": "stance-foot detection ratio, hall, situation I / II: 98.7 % / 99.1 %",
     "tracking_hall": "tracking hall, 60 s: MOTA / IDF1 / ID switches (RBMC-DAF): "
-                     "0.948 / 0.935 / 12",
-    "success_hall": "[C] success ratio, hall (60 s): 87.8 %",
+                     "0.957 / 0.947 / 9",
+    "success_hall": "[C] success ratio, hall (60 s): 88.6 %",
     "first_frame": "MOTA from the first frame without --learn (60 s, seeds 1–3): hall / "
-                   "corridor / crowd / lab 0.906–0.915 / 0.923–0.940 / 0.915–0.927 / "
-                   "0.930–0.958 (with --learn: 0.946–0.948 / the same / 0.916–0.926 / the same)",
+                   "corridor / crowd / lab 0.913–0.924 / 0.929–0.946 / 0.916–0.932 / "
+                   "0.947–0.968 (with --learn: 0.955–0.957 / the same / 0.922–0.930 / the same)",
     "count_lab": "people count var(Δn), lab, one scanner: fuzzy vs best threshold 0.209 vs "
                  "0.443 (seed 12)",
     "registration": "registration of 4 scanners from 0.2–0.3 m / 3–5° off (12 seeds): "
