@@ -62,7 +62,7 @@ README = {
     "stonesoup": "tracker on the same detections vs Stone Soup GNN / JPDA: 23.9× / 46.6× "
                  "faster, MOTA 0.872 vs 0.651 / 0.637",
     "line_counts": "line counts from the tracks vs the truth, corridor 120 s, 5 seeds, 3 lines "
-                   "pooled, per direction: within 5.0 % (0–6 off, of 101–121)",
+                   "pooled, per direction: within 4.2 % (0–5 off, of 101–121)",
 }
 
 
