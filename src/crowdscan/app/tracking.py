@@ -230,9 +230,8 @@ def track(config: Config, recording: str | PathLike[str], out: str | PathLike[st
     scanners_toml : path-like, optional
         Scanner poses (default: the recording's ``/tf_static``, or identity).
     learn : path-like, optional
-        An empty recording of the same scanners to learn the reference background
-        from; without it, from the whole recording first (``[pipeline] first_pass``;
-        :func:`~crowdscan.app.background.start_background`).
+        An empty recording to learn the reference background from (default:
+        ``[pipeline] first_pass``; :func:`~crowdscan.app.background.start_background`).
     detections : bool
         Also write every frame's detections as ``detections.csv`` (kept in
         memory until the end).
