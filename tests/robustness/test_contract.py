@@ -565,6 +565,7 @@ def one_line_error(args: list[object], pattern: str, absent: list[Path], tmp: Pa
     assert len(lines) == 1, res.stderr
     assert lines[0].startswith("crowdscan: error: ")
     assert re.search(pattern, lines[0]), lines[0]
+    assert not re.search(r"(\S+): \1: ", lines[0]), f"a name said twice: {lines[0]}"
     assert res.stdout == ""
     for p in absent:
         assert not p.exists(), f"{p} left behind"
@@ -649,3 +650,12 @@ def test_results_of_one_recording_pass_every_pairing_check(world: World,
         res = runner.invoke(main, [str(a) for a in args])
         assert res.exit_code == 0, (args, res.output)
     assert len(read_tracks_csv(world.hallres / "tracks.csv")) > 100
+
+
+def test_docs_reliability_lists_every_case() -> None:
+    """docs/reliability.md's table has a row for every case here, by its name."""
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "reliability.md").read_text()
+    rows = {line.split(" | ")[0].removeprefix("| ").replace("\\|", "|")
+            for line in doc.splitlines() if line.startswith("| ")}
+    missing = [name for name in CASES if name not in rows]
+    assert not missing, f"docs/reliability.md has no row for: {missing}"
