@@ -88,7 +88,8 @@ def test_full_of_people_from_the_first_frame_is_tracked_from_the_start(tmp_path:
     late = [r for r in tracks if float(r["time"]) - t0 >= 2.0]
     assert len(late) / len({r["time"] for r in late}) > 38
     # the stream start (live scanners) is blind for its first second only
-    run("track", tmp_path / "c" / "recording.mcap", "--out", tmp_path / "s", "--no-first-pass")
+    run("track", tmp_path / "c" / "recording.mcap", "--out", tmp_path / "s", "--no-first-pass",
+        "--causal")
     stream = rows(tmp_path / "s" / "tracks.csv")
     assert stream and min(float(r["time"]) for r in stream) - t0 >= 1.0
 

@@ -140,8 +140,11 @@ def _ignore_interrupts() -> None:
     """On a local worker: Ctrl-C reaches the whole process group, but it is the client's.
 
     The client cancels the tasks and stops the cluster; a worker that died of
-    the interrupt on its own would only print its tracebacks.
+    the interrupt on its own would only print its tracebacks.  So would a
+    worker whose cluster is closed under it (heartbeat warnings with
+    tracebacks): its ``distributed`` logs say errors only.
     """
+    logging.getLogger("distributed").setLevel(logging.ERROR)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
