@@ -18,6 +18,9 @@ the commands of the results page (the CLI in-process, in a temp folder):
   wall ms best of 3 — on a loaded machine this is higher than on a quiet one);
 - ``stonesoup``: only where Stone Soup is installed (§4.4 uses a venv of its
   own: ``benchmarks/peer_stonesoup.py``); otherwise the reason;
+- ``moving_robot``: ``track`` (defaults) on ``person_following_outdoor_1.bag`` from
+  ``../shared/data/real/`` and ``evaluate --protocol leg_tracker`` (§4.5), with the
+  track call's CPU time;
 - ``line_counts``: ``corridor`` 120 s seeds 2–6, ``track --learn``, ``analyze
   --start 2`` in the preset's zones (§8.2): per seed and direction, tracked
   against true crossings over the 3 lines.
@@ -33,6 +36,8 @@ import json
 import subprocess
 import sys
 import tempfile
+import time
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -41,18 +46,19 @@ from click.testing import CliRunner
 
 from crowdscan.analytics.presets import preset_zones
 from crowdscan.app.analyze import analyze
+from crowdscan.app.legtracker import evaluate_leg_tracker
 from crowdscan.cli import main
 from crowdscan.simulation import simulate, write_simulation
 
 HERE = Path(__file__).resolve().parent
 README = {
     "detection": "stance-foot detection ratio, hall, situation I / II: 98.7 % / 99.1 %",
-    "tracking_hall": "tracking hall, 60 s: MOTA / IDF1 / ID switches (RBMC-DAF): "
-                     "0.957 / 0.947 / 9",
-    "success_hall": "[C] success ratio, hall (60 s): 88.6 %",
+    "tracking_hall": "tracking hall, 60 s: MOTA / IDF1 / ID switches (RBMC-DAF, with "
+                     "--learn): 0.989 / 0.959 / 9",
+    "success_hall": "[C] success ratio, hall (60 s): 91.9 % (113 of 123)",
     "first_frame": "MOTA from the first frame without --learn (60 s, seeds 1–3): hall / "
-                   "corridor / crowd / lab 0.913–0.924 / 0.929–0.946 / 0.916–0.932 / "
-                   "0.947–0.968 (with --learn: 0.955–0.957 / the same / 0.922–0.930 / the same)",
+                   "corridor / crowd / lab 0.955–0.958 / 0.946–0.962 / 0.935–0.953 / "
+                   "0.954–0.980 (with --learn: 0.986–0.989 / the same / 0.941–0.951 / the same)",
     "count_lab": "people count var(Δn), lab, one scanner: fuzzy vs best threshold 0.209 vs "
                  "0.443 (seed 12)",
     "registration": "registration of 4 scanners from 0.2–0.3 m / 3–5° off (12 seeds): "
@@ -61,8 +67,10 @@ README = {
                      "1.70–1.83 / 1.14–1.25 ms",
     "stonesoup": "tracker on the same detections vs Stone Soup GNN / JPDA: 23.9× / 46.6× "
                  "faster, MOTA 0.872 vs 0.651 / 0.637",
+    "moving_robot": "moving robot, leg_tracker's person_following_outdoor_1 (valid / ID "
+                    "switches / misses / MOTP): 6,163 / 2 / 14 / 0.076 m (≈ 69× real time, CPU)",
     "line_counts": "line counts from the tracks vs the truth, corridor 120 s, 5 seeds, 3 lines "
-                   "pooled, per direction: within 4.2 % (0–5 off, of 101–121)",
+                   "pooled, per direction: within 5.0 % (0–6 off, of 101–121)",
 }
 
 
@@ -186,6 +194,23 @@ def line_counts(tmp: Path) -> dict[str, Any]:
             "truth": [min(r["truth"] for r in rows), max(r["truth"] for r in rows)]}
 
 
+def moving_robot(tmp: Path) -> dict[str, Any]:
+    """``person_following_outdoor_1``: ``track`` with defaults, scored by leg_tracker's
+    protocol (results.md §4.5); CPU seconds of the track call."""
+    zipped = HERE.parent.parent / "shared" / "data" / "real" / "person_following_outdoor_1.bag.zip"
+    if not zipped.is_file():
+        return {"skipped": f"{zipped} is not there"}
+    with zipfile.ZipFile(zipped) as z:
+        z.extractall(tmp)
+    bag = next(tmp.rglob("person_following_outdoor_1.bag"))
+    cpu = time.process_time()
+    cli("track", bag, "--out", tmp / "pf")
+    cpu = time.process_time() - cpu
+    m = evaluate_leg_tracker(bag, tmp / "pf" / "tracks.csv")
+    return {"metrics": {k: v for k, v in vars(m).items() if isinstance(v, int | float)},
+            "track_cpu_s": round(cpu, 1)}
+
+
 def measure(wanted: set[str] | None = None) -> dict[str, Any]:
     """The rows (``wanted``: some of them), each ``{"readme": …, "measured": …}``."""
     parts: dict[str, Callable[[Path], dict[str, Any]]] = {
@@ -195,6 +220,7 @@ def measure(wanted: set[str] | None = None) -> dict[str, Any]:
         "registration": lambda t: {"registration": registration()},
         "pipeline_cost": lambda t: {"pipeline_cost": pipeline_cost()},
         "stonesoup": lambda t: {"stonesoup": stonesoup()},
+        "moving_robot": lambda t: {"moving_robot": moving_robot(t)},
         "line_counts": lambda t: {"line_counts": line_counts(t)},
     }
     measured: dict[str, Any] = {}
