@@ -17,6 +17,7 @@ reason.
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from collections.abc import Mapping
@@ -140,3 +141,17 @@ def check(condition: bool, message: str) -> None:
     """
     if not condition:
         raise ConfigError(message)
+
+
+def positive(params: object, *names: str) -> None:
+    """Refuse (:class:`ConfigError`) a field of ``params`` that is not finite and > 0."""
+    for name in names:
+        value = getattr(params, name)
+        check(math.isfinite(value) and value > 0, f"{name} = {value} must be > 0")
+
+
+def non_negative(params: object, *names: str) -> None:
+    """Refuse a field of ``params`` that is not finite and >= 0."""
+    for name in names:
+        value = getattr(params, name)
+        check(math.isfinite(value) and value >= 0, f"{name} = {value} must be >= 0")

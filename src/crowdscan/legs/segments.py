@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from crowdscan.geometry import close_pairs
-from crowdscan.params import check
+from crowdscan.params import check, non_negative, positive
 from crowdscan.types import BoolArray, Detections, FloatArray, IntArray, Points
 
 
@@ -72,9 +72,7 @@ class SegmentsParams:
     sigma: float = 0.08
 
     def __post_init__(self) -> None:
-        for name in ("jump", "leg_max", "pair_max", "pair_dist", "sigma"):
-            value = getattr(self, name)
-            check(np.isfinite(value) and value > 0, f"{name} = {value} must be > 0")
+        positive(self, "jump", "leg_max", "pair_max", "pair_dist", "sigma")
         check(self.max_beam_gap >= 1, f"max_beam_gap = {self.max_beam_gap} must be >= 1")
         check(self.min_points >= 1, f"min_points = {self.min_points} must be >= 1")
         check(0 <= self.leg_min < self.leg_max < self.pair_max,
@@ -82,8 +80,7 @@ class SegmentsParams:
               f"{self.leg_max}, {self.pair_max}")
         check(0 < self.lone_existence <= 1,
               f"lone_existence = {self.lone_existence} must be in (0, 1]")
-        check(np.isfinite(self.occlusion_margin) and self.occlusion_margin >= 0,
-              f"occlusion_margin = {self.occlusion_margin} must be >= 0")
+        non_negative(self, "occlusion_margin")
 
 
 @dataclass(frozen=True, eq=False)

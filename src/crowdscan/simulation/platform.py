@@ -30,7 +30,7 @@ from crowdscan.errors import ConfigError
 from crowdscan.io.bagwrite import laserscan_message, mcap_writer, ros_time
 from crowdscan.io.groundtruth import GroundTruthTable, write_gt_csv
 from crowdscan.io.rosbag import LASERSCAN, TFMESSAGE
-from crowdscan.params import check
+from crowdscan.params import check, positive
 from crowdscan.simulation.core import run_scene
 from crowdscan.simulation.presets import preset
 from crowdscan.simulation.raycast import beam_directions, cast_circles, cast_segments
@@ -75,9 +75,7 @@ class PlatformParams:
     min_hits: int = 3
 
     def __post_init__(self) -> None:
-        for name in ("lag", "rate", "fov_deg", "range_max"):
-            value = getattr(self, name)
-            check(math.isfinite(value) and value > 0, f"{name} = {value} must be > 0")
+        positive(self, "lag", "rate", "fov_deg", "range_max")
         check(self.n_beams >= 2, f"n_beams = {self.n_beams} must be >= 2")
         check(self.min_hits >= 1, f"min_hits = {self.min_hits} must be >= 1")
 

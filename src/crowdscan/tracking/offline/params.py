@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-from crowdscan.params import check
+from crowdscan.params import non_negative, positive
 
 
 @dataclass(frozen=True)
@@ -99,11 +98,7 @@ class OfflineParams:
     lead_life: float = 3.0
 
     def __post_init__(self) -> None:
-        for name in ("max_gap", "gate", "new_density", "speed_sigma"):
-            value = getattr(self, name)
-            check(math.isfinite(value) and value > 0, f"{name} = {value} must be > 0")
-        for name in ("gap_cost", "max_fill", "contact_distance", "bridge", "max_contact",
+        positive(self, "max_gap", "gate", "new_density", "speed_sigma")
+        non_negative(self, "gap_cost", "max_fill", "contact_distance", "bridge", "max_contact",
                      "handover_distance", "handover_window", "keep_bonus", "end_speed_sigma",
-                     "lead_in", "lead_life"):
-            value = getattr(self, name)
-            check(math.isfinite(value) and value >= 0, f"{name} = {value} must be >= 0")
+                     "lead_in", "lead_life")

@@ -5,21 +5,10 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from crowdscan.params import check
+from crowdscan.params import check, non_negative, positive
 
-
-def positive(params: object, *names: str) -> None:
-    """Refuse (:class:`~crowdscan.errors.ConfigError`) a field of ``params`` not finite and > 0."""
-    for name in names:
-        value = getattr(params, name)
-        check(math.isfinite(value) and value > 0, f"{name} = {value} must be > 0")
-
-
-def non_negative(params: object, *names: str) -> None:
-    """Refuse a field of ``params`` that is not finite and >= 0."""
-    for name in names:
-        value = getattr(params, name)
-        check(math.isfinite(value) and value >= 0, f"{name} = {value} must be >= 0")
+__all__ = ["MAX_Q", "MAX_SIGMA", "MAX_VELOCITY_VAR", "bounded", "fraction", "non_negative",
+           "positive"]
 
 
 def fraction(params: object, name: str, interval: Literal["(0, 1)", "(0, 1]", "[0, 1]"]
