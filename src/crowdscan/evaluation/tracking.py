@@ -300,9 +300,7 @@ def evaluate_tracking(hyp: Hypotheses, gt: GroundTruthTable,
     SPEC.md §5.7; [C] §7 and Table 2 for the success ratio.
     """
     p = params or EvaluationParams()
-    if len(gt) == 0:
-        raise InputError("ground truth: no rows")
-    gt = split_visits(gt, p.visit_gap)
+    gt = split_visits(gt, p.visit_gap)   # an empty one: _accumulate says so
     run = _accumulate(hyp, gt, p, frame_times)
     failures, n_traj, n_ok = _success(run.acc.mot_events, gt, run.gt_inverse, run.gt_times, p)
     return _metrics(run.acc, failures, n_traj, n_ok,
@@ -524,9 +522,7 @@ def frame_matches(hyp: Hypotheses, gt: GroundTruthTable, params: EvaluationParam
         No ground truth.
     """
     p = params or EvaluationParams()
-    if len(gt) == 0:
-        raise InputError("ground truth: no rows")
-    gt = split_visits(gt, p.visit_gap)
+    gt = split_visits(gt, p.visit_gap)   # an empty one: _accumulate says so
     run = _accumulate(hyp, gt, p, frame_times)
     ev = run.acc.mot_events
     etype = ev["Type"].astype(str).to_numpy()
