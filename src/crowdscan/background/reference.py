@@ -43,8 +43,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from crowdscan.background.ranges import background_ranges, scan_period
+from crowdscan.background.recede import NO_CANDIDATE as _NO_CANDIDATE
+from crowdscan.background.recede import NO_RETURN as _NO_RETURN
+from crowdscan.background.recede import band, replay_recede
 from crowdscan.background.sample import EvenSample
 from crowdscan.background.states import scanner_state
+from crowdscan.background.streamfit import StreamFit
 from crowdscan.errors import InputError, where
 from crowdscan.params import check
 from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray, Scan, Scanner
@@ -174,10 +178,6 @@ class ReferenceParams:
               f"limit_fraction = {self.limit_fraction} must be in (0, 1]")
 
 
-# candidate ranges of receding beams: none yet, and "no return" as a finite sentinel so
-# that the comparisons stay free of inf − inf
-_NO_CANDIDATE = -1.0e12
-_NO_RETURN = 1.0e12
 _MIN_REPLAY = 3
 """Fewest scans of the first pass's sample that recede a background (sparse samples)."""
 
@@ -186,8 +186,8 @@ _MIN_REPLAY = 3
 class _State:
     scanner: Scanner
     first_ns: int | None = None
-    buffer: list[FloatArray] = field(default_factory=list)
-    stamps: list[int] = field(default_factory=list)
+    # the scans learned from so far, until learn_time (sorted for the refits)
+    learner: StreamFit | None = None
     # a stream that has its bootstrap background and still collects for the refit
     learning: bool = False
     next_fit: float = 0.0                    # seconds after first_ns
@@ -291,33 +291,36 @@ class ReferenceBackground:
     def _set_background(self, state: _State, bg: FloatArray) -> None:
         bg.setflags(write=False)
         state.background = bg
-        # inf − inf would be NaN (never foreground); a beam without background is +inf
-        finite = np.isfinite(bg)
-        safe = np.where(finite, bg, 0.0)
-        margin = self.params.margin + self.params.range_factor * safe
-        state.threshold = np.where(finite, safe - margin, np.inf)
-        state.beyond = np.where(finite, safe + margin, np.inf)
-        state.near_limit = bg > self.params.limit_fraction * state.scanner.range_max
+        state.threshold, state.beyond, state.near_limit = band(bg, self.params,
+                                                               state.scanner.range_max)
         self._backgrounds += 1
 
     def _fit(self, state: _State, stack: FloatArray, index: int | None,
              stamps: Sequence[int] | IntArray = (), *, stride: int = 1,
              support_fraction: float | None = None, majority: float | None = None) -> None:
         """Fit ``state``'s background to ``stack``, scans ``stride`` apart."""
+        self._check_window(state, stack.shape[0], stack.size,
+                           bool(np.isnan(stack).all()), index)
+        self._take_fit(state, background_ranges(stack, self.params, support_fraction, majority),
+                       scan_period(state.scanner, stamps, stride))
+
+    def _check_window(self, state: _State, n_scans: int, n_returns: int, all_nan: bool,
+                      index: int | None) -> None:
         name = state.scanner.name
-        if stack.shape[0] < self.params.min_scans:
+        if n_scans < self.params.min_scans:
             raise InputError(f"{where(topic=name)}too few scans to learn a background: "
-                             f"{stack.shape[0]} < min_scans = {self.params.min_scans}")
-        if np.isnan(stack).all():
-            raise InputError(f"{where(topic=name, index=index)}all {stack.size} returns "
+                             f"{n_scans} < min_scans = {self.params.min_scans}")
+        if all_nan:
+            raise InputError(f"{where(topic=name, index=index)}all {n_returns} returns "
                              f"of the learning window are invalid (NaN)")
+
+    def _take_fit(self, state: _State, bg: FloatArray, period: float) -> None:
+        """``bg`` as ``state``'s fitted background, counts for scans ``period`` apart."""
         if state.threshold is None:
             self._n_ready += 1
-        self._set_background(state, background_ranges(stack, self.params, support_fraction,
-                                                      majority))
-        state.period = scan_period(state.scanner, stamps, stride)
+        self._set_background(state, bg)
+        state.period = period
         self._set_counts(state, state.period)
-        state.buffer, state.stamps = [], []
 
     def _set_counts(self, state: _State, period: float) -> None:
         """The recede / absorb counts of ``state`` at scan ``period``; its counting restarts."""
@@ -412,17 +415,23 @@ class ReferenceBackground:
                 self._replay(state, stack, state.period * sample.stride)
 
     def _replay(self, state: _State, stack: FloatArray, period: float) -> None:
-        """Recede ``state``'s background over the rows of ``stack``, ``period`` apart."""
+        """Recede ``state``'s background over the rows of ``stack``, ``period`` apart.
+
+        :func:`~crowdscan.background.recede.replay_recede`: what :meth:`_recede`
+        of each row in turn does, at once; the counts restart after.
+        """
         self._set_counts(state, period)
-        state.n_recede = max(state.n_recede, _MIN_REPLAY)
-        state.n_recede_inf = max(state.n_recede_inf, state.n_recede)
-        block = self._block(state.scanner.name)
-        for row in stack:
-            self._recede(block, row)
-            block = self._block(state.scanner.name)
+        n_recede = max(state.n_recede, _MIN_REPLAY)
+        bg = state.background
+        assert bg is not None
+        new = replay_recede(stack, bg, self.params, state.scanner.range_max, n_recede,
+                            max(state.n_recede_inf, n_recede))
+        if not np.array_equal(new, bg):
+            self._set_background(state, new)
         self._set_counts(state, state.period)
 
     def _finish_learning(self, state: _State) -> None:
+        state.learner = None
         if state.learning:
             state.learning = False
             self._n_learning -= 1
@@ -493,21 +502,24 @@ class ReferenceBackground:
         """
         if state.first_ns is None:
             state.first_ns = scan.stamp_ns
-        state.buffer.append(scan.ranges)
-        state.stamps.append(scan.stamp_ns)
+            state.learner = StreamFit(state.scanner.n_beams, self.params.margin)
+        learner = state.learner
+        assert learner is not None
+        learner.add(scan.ranges, scan.stamp_ns)
         elapsed = (scan.stamp_ns - state.first_ns) / NS_PER_S
         p = self.params
         boot = min(p.bootstrap_time, p.learn_time)
-        if elapsed < boot or len(state.buffer) < p.min_scans:
+        if elapsed < boot or learner.n_scans < p.min_scans:
             return state.threshold is not None
         final = elapsed >= p.learn_time
         if not final and state.threshold is not None and elapsed < state.next_fit:
             return True
-        stack, stamps = np.stack(state.buffer), list(state.stamps)
+        stack = learner.rows()
         part = self._parts[state.scanner.name]
         before = state.background
         near = self._near_count[part].copy(), self._near_candidate[part].copy()
-        self._fit(state, stack, scan.index, stamps)
+        self._check_window(state, stack.shape[0], stack.size, learner.all_nan(), scan.index)
+        self._take_fit(state, learner.fit(p), scan_period(state.scanner, learner.stamps()))
         if state.n_recede:
             self._replay(state, stack, state.period)
         if before is not None:
@@ -522,7 +534,6 @@ class ReferenceBackground:
             self._finish_learning(state)
         else:
             # keep collecting for the next fit
-            state.buffer, state.stamps = list(stack), stamps
             state.next_fit = elapsed + max(boot, state.period)
             if not state.learning:
                 state.learning = True
