@@ -32,6 +32,7 @@ the recording (to 1 µs, :mod:`crowdscan.io.pairing`) — otherwise
 
 from __future__ import annotations
 
+import functools
 import itertools
 import os
 import struct
@@ -343,7 +344,7 @@ def marker_array_cdr(specs: list[MarkerSpec], frame_ns: int, fixed: str) -> byte
     for m in specs:
         buf += pad[-(len(buf) - 4) % 4]
         buf += header
-        buf += _cdr_padded(_cdr_string(m.ns))
+        buf += _cdr_text(m.ns)
         buf += _MARKER_INTS.pack(m.id, m.type, m.action)
         buf += pad[-(len(buf) - 4) % 8]
         buf += _POSE_SCALE.pack(*m.pose, 0.0, 0.0, 0.0, 1.0, *m.scale)
@@ -355,7 +356,7 @@ def marker_array_cdr(specs: list[MarkerSpec], frame_ns: int, fixed: str) -> byte
             for p in m.points:
                 buf += _POINT.pack(*p)
         buf += tail1
-        buf += _cdr_padded(_cdr_string(m.text))
+        buf += _cdr_text(m.text)
         buf += tail2
     return bytes(buf)
 
@@ -363,6 +364,12 @@ def marker_array_cdr(specs: list[MarkerSpec], frame_ns: int, fixed: str) -> byte
 def _cdr_padded(raw: bytes) -> bytes:
     """``raw`` (starting 4-aligned) padded to a multiple of 4 bytes."""
     return raw + bytes(-len(raw) % 4)
+
+
+@functools.lru_cache(maxsize=4096)
+def _cdr_text(text: str) -> bytes:
+    """``_cdr_padded(_cdr_string(text))``, remembered: the same few namespaces and ids."""
+    return _cdr_padded(_cdr_string(text))
 
 
 def _cdr_string(text: str) -> bytes:

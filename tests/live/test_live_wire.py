@@ -59,3 +59,23 @@ def test_the_fast_marker_bytes_are_rosbags_bytes(n, fixed) -> None:
     want = wire.serialize(markers.frame(slice(0, n), stamp, fixed), wire.MARKER_ARRAY)
     assert marker_array_cdr(markers.specs(slice(0, n)), stamp, fixed) == want
     assert len(wire.deserialize(want, wire.MARKER_ARRAY).markers) == 1 + 3 * n
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 60])
+@pytest.mark.parametrize("fixed", ["world", "map", "abc", ""])
+def test_the_fast_pose_array_bytes_are_rosbags_bytes(n, fixed) -> None:
+    rng = np.random.default_rng(n + 100)
+    stamp = 1_700_000_123_456_789
+    poses = rng.normal(size=(n, 7))
+    T = wire.typestore().types
+    Point, Quat = T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"]
+    msg = T[wire.POSE_ARRAY](
+        header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
+            sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id=fixed),
+        poses=[T["geometry_msgs/msg/Pose"](position=Point(x=p[0], y=p[1], z=p[2]),
+                                           orientation=Quat(x=p[3], y=p[4], z=p[5], w=p[6]))
+               for p in poses.tolist()])
+    raw = wire.pose_array_cdr(stamp, fixed, poses)
+    assert raw == wire.serialize(msg, wire.POSE_ARRAY)
+    back = wire.deserialize(raw, wire.POSE_ARRAY)
+    assert back.header.frame_id == fixed and len(back.poses) == n

@@ -41,7 +41,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
-from typing import Protocol
+from typing import Generic, Protocol, TypeVar
 
 import numpy as np
 
@@ -62,6 +62,8 @@ QUEUE_FRAMES = 4
 LATENCY_SAMPLES = 100_000
 #: stream seconds at the start whose frames the latency figures leave out
 LATENCY_SKIP_S = 2.0
+
+P = TypeVar("P")
 
 
 def causal(config: Config) -> Config:
@@ -322,26 +324,39 @@ class FileSink:
         self.files.__exit__(None, None, None)
 
 
-class Trails:
-    """Each confirmed track's positions over the last ``seconds`` (what the live views draw)."""
+class Trails(Generic[P]):
+    """Each confirmed track's positions over the last ``seconds`` (what the live views draw).
 
-    def __init__(self, seconds: float = 5.0) -> None:
+    Parameters
+    ----------
+    point : callable
+        ``point(x, y)`` → what a trail holds per position, made once when
+        the position is added (a view's point object: a trail of 5 s at
+        30 Hz has 150 of them, a frame adds one per track).
+    seconds : float
+    """
+
+    def __init__(self, point: Callable[[float, float], P], seconds: float = 5.0) -> None:
+        self.point = point
         self.seconds = seconds
-        self.points: dict[int, deque[tuple[int, float, float]]] = {}
+        self.points: dict[int, deque[tuple[int, P]]] = {}
 
-    def update(self, tracks: TrackTable) -> dict[int, list[tuple[float, float]]]:
-        """Add one frame's rows; each of its tracks' trail, oldest first (ended tracks go)."""
+    def update(self, tracks: TrackTable) -> dict[int, deque[tuple[int, P]]]:
+        """Add one frame's rows; each of its tracks' trail of (stamp, point), oldest first.
+
+        Tracks not in ``tracks`` (ended) are forgotten.
+        """
         oldest = (int(tracks.stamp_ns[0]) - round(self.seconds * NS_PER_S)) if len(tracks) else 0
-        kept: dict[int, deque[tuple[int, float, float]]] = {}
+        kept: dict[int, deque[tuple[int, P]]] = {}
         for stamp, tid, x, y in zip(tracks.stamp_ns.tolist(), tracks.track_id.tolist(),
                                     tracks.x.tolist(), tracks.y.tolist(), strict=True):
             trail = self.points.get(tid) or deque()
-            trail.append((stamp, x, y))
+            trail.append((stamp, self.point(x, y)))
             while trail[0][0] < oldest:
                 trail.popleft()
             kept[tid] = trail
         self.points = kept
-        return {tid: [(x, y) for _, x, y in trail] for tid, trail in kept.items()}
+        return kept
 
 
 def step_rows(pipe: Pipeline, res: StepResult) -> tuple[TrackTable, CountTable]:

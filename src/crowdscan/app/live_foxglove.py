@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import deque
 from typing import Any
 
 from crowdscan.app.live import LiveStep, Trails
@@ -49,10 +50,11 @@ COUNTS_SCHEMA = {
 }
 
 
-def _thin(trail: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    """At most :data:`TRAIL_POINTS` of a trail, evenly spaced, its newest point kept."""
+def _thin(trail: deque[tuple[int, Any]]) -> list[Any]:
+    """At most :data:`TRAIL_POINTS` points of a trail, evenly spaced, its newest point kept."""
     step = -(-len(trail) // TRAIL_POINTS)
-    return trail[::-1][::step][::-1] if step > 1 else trail
+    kept = list(trail)[::-1][::step][::-1] if step > 1 else trail
+    return [point for _, point in kept]
 
 
 class FoxgloveSink:
@@ -94,7 +96,12 @@ class FoxgloveSink:
                                  data=json.dumps(COUNTS_SCHEMA).encode())
         self.counts = foxglove.Channel(COUNTS, schema=schema, message_encoding="json",
                                        context=ctx)
-        self.trails = Trails(trail_s)
+        m = foxglove.messages
+        self.trails = Trails(lambda x, y: m.Point3(x=x, y=y, z=0.05), trail_s)
+        # the parts every entity has alike, made once
+        self._ident = m.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+        self._size = m.Vector3(x=0.5, y=0.5, z=1.7)
+        self._white = m.Color(r=1.0, g=1.0, b=1.0, a=1.0)
         self._closed = False
 
     def _time(self, ns: int) -> Any:
@@ -118,25 +125,24 @@ class FoxgloveSink:
         trails = self.trails.update(step.tracks)
         ids = step.tracks.track_id
         rgba = id_colors(ids)
+        ident, size, white = self._ident, self._size, self._white
         entities = []
-        for k, tid in enumerate(ids.tolist()):
-            x, y = float(step.tracks.x[k]), float(step.tracks.y[k])
-            r, g, b = (float(c) for c in rgba[k][:3])
+        for tid, x, y, (r, g, b) in zip(ids.tolist(), step.tracks.x.tolist(),
+                                        step.tracks.y.tolist(), rgba[:, :3].tolist(),
+                                        strict=True):
             color = m.Color(r=r, g=g, b=b, a=0.8)
-            ident = m.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
             entities.append(m.SceneEntity(
                 timestamp=t, frame_id=WORLD, id=str(tid),
                 cylinders=[m.CylinderPrimitive(
                     pose=m.Pose(position=m.Vector3(x=x, y=y, z=0.85), orientation=ident),
-                    size=m.Vector3(x=0.5, y=0.5, z=1.7), bottom_scale=1.0, top_scale=1.0,
-                    color=color)],
+                    size=size, bottom_scale=1.0, top_scale=1.0, color=color)],
                 texts=[m.TextPrimitive(
                     pose=m.Pose(position=m.Vector3(x=x, y=y, z=2.0), orientation=ident),
-                    billboard=True, font_size=14.0, scale_invariant=True,
-                    color=m.Color(r=1.0, g=1.0, b=1.0, a=1.0), text=str(tid))],
+                    billboard=True, font_size=14.0, scale_invariant=True, color=white,
+                    text=str(tid))],
                 lines=[m.LinePrimitive(
                     type=m.LinePrimitiveLineType.LineStrip, thickness=0.05, color=color,
-                    points=[m.Point3(x=px, y=py, z=0.05) for px, py in _thin(trails[tid])])]))
+                    points=_thin(trails[tid]))]))
         return m.SceneUpdate(
             deletions=[m.SceneEntityDeletion(timestamp=t, type=m.SceneEntityDeletionType.All)],
             entities=entities)

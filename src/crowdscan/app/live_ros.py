@@ -41,11 +41,12 @@ from os import PathLike
 from types import TracebackType
 from typing import Any, Self
 
+import numpy as np
+
 from crowdscan.app.live import LiveInput, LiveStep
 from crowdscan.errors import InputError, where
 from crowdscan.export import TrackMarkers, marker_array_cdr, track_colors
 from crowdscan.io import ros2wire as wire
-from crowdscan.io.bagwrite import ros_time
 from crowdscan.io.rosbag import decode_scan, scanner_from_first
 from crowdscan.io.scanners import load_scanners_toml, resolve_poses
 from crowdscan.types import NS_PER_S, Scanner
@@ -280,17 +281,14 @@ class ZenohPublisher:
         # the bytes of markers.frame(…), written directly (rosbags' objects cost ~10×)
         self._put(TRACKS, marker_array_cdr(markers.specs(slice(0, len(tracks))), stamp,
                                            self.fixed))
-        Pose, Point, Quat = (T["geometry_msgs/msg/Pose"], T["geometry_msgs/msg/Point"],
-                             T["geometry_msgs/msg/Quaternion"])
-        poses = []
-        for x, y, vx, vy in zip(tracks.x.tolist(), tracks.y.tolist(), tracks.vx.tolist(),
-                                tracks.vy.tolist(), strict=True):
-            half = math.atan2(vy, vx) / 2.0
-            poses.append(Pose(position=Point(x=x, y=y, z=0.0),
-                              orientation=Quat(x=0.0, y=0.0, z=math.sin(half),
-                                               w=math.cos(half))))
-        header = T["std_msgs/msg/Header"](stamp=ros_time(self.store, stamp), frame_id=self.fixed)
-        self._put(PEOPLE, T[wire.POSE_ARRAY](header=header, poses=poses))
+        # yaw along the velocity (z = sin(yaw / 2), w = cos(yaw / 2)); libm's, as before
+        halves = [math.atan2(vy, vx) / 2.0 for vx, vy in zip(tracks.vx.tolist(),
+                                                              tracks.vy.tolist(), strict=True)]
+        poses = np.zeros((len(tracks), 7))
+        poses[:, 0], poses[:, 1] = tracks.x, tracks.y
+        poses[:, 5] = [math.sin(h) for h in halves]
+        poses[:, 6] = [math.cos(h) for h in halves]
+        self._put(PEOPLE, wire.pose_array_cdr(stamp, self.fixed, poses))
         c = step.counts
         body = {"stamp": stamp / NS_PER_S, "people": len(tracks),
                 "counts": dict(zip(c.scanner, c.count.tolist(), strict=True))}

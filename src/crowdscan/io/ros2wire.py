@@ -37,6 +37,7 @@ import struct
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
 from crowdscan.errors import InputError
@@ -52,6 +53,8 @@ ADMIN = "@ros2_lv"
 #: rmw_zenoh's compact QoS of a default profile with KEEP_LAST 10 (reliable, volatile)
 DEFAULT_QOS = "::,10:,:,:,,"
 _ATTACHMENT = struct.Struct("<qqB16s")
+_STAMP = struct.Struct("<iI")
+_U32 = struct.Struct("<I")
 #: bytes of an rmw_zenoh attachment
 ATTACHMENT_SIZE = _ATTACHMENT.size
 #: an empty enclave or namespace in a liveliness token
@@ -159,6 +162,36 @@ def parse_attachment(raw: bytes) -> tuple[int, int, bytes]:
     if n != 16:
         raise InputError(f"attachment: GID length {n}, not 16")
     return seq, stamp, gid
+
+
+def pose_array_cdr(stamp_ns: int, frame_id: str, poses: np.ndarray) -> bytes:
+    """The CDR bytes (with the encapsulation header) of a ``geometry_msgs/msg/PoseArray``.
+
+    Parameters
+    ----------
+    stamp_ns : int
+        The header's stamp.
+    frame_id : str
+    poses : (n, 7) ndarray
+        Per pose ``x, y, z, qx, qy, qz, qw``.
+
+    Notes
+    -----
+    Written directly — the header, the count, then the poses as float64 at
+    8-byte alignment (counted from the end of the 4-byte encapsulation
+    header) — instead of building rosbags message objects per pose: the
+    same bytes as :func:`serialize` of the message (tested).
+    """
+    name = frame_id.encode() + b"\x00"
+    buf = bytearray(b"\x00\x01\x00\x00")
+    buf += _STAMP.pack(stamp_ns // 10**9, stamp_ns % 10**9)
+    buf += _U32.pack(len(name)) + name
+    buf += bytes(-(len(buf) - 4) % 4)
+    buf += _U32.pack(poses.shape[0])
+    if poses.shape[0]:
+        buf += bytes(-(len(buf) - 4) % 8)
+        buf += np.ascontiguousarray(poses, dtype="<f8").tobytes()
+    return bytes(buf)
 
 
 def serialize(msg: Any, ros_type: str) -> bytes:
