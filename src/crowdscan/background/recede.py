@@ -102,21 +102,27 @@ def replay_recede(stack: FloatArray, bg: FloatArray, params: BandRule, range_max
     while beams.size:
         r = stack[:, beams]
         threshold, beyond, near = band(out[beams], params, range_max)
-        live = rows >= start[beams][None, :]
-        far = live & (r > beyond)                     # NaN compares False; +inf is beyond
-        on = live & (r >= threshold) & (r <= beyond)
+        far = r > beyond                              # NaN compares False; +inf is beyond
+        on = (r >= threshold) & (r <= beyond)
+        if start[beams].any():                        # after a recession: the rows after it
+            live = rows >= start[beams][None, :]
+            far &= live
+            on &= live
         none = far & (r >= NO_RETURN)
         finite_far = far & ~none
         # a finite candidate needs n_recede finite returns beyond in a row (no return on
         # the background nor no-return between: they reset the count or the candidate)
-        followed = (_runs(finite_far, on | none) >= n_recede).any(axis=0)
+        followed = finite_far.sum(axis=0) >= n_recede
+        if followed.any():
+            f = np.flatnonzero(followed)
+            followed[f] = (_runs(finite_far[:, f], on[:, f] | none[:, f]) >= n_recede).any(axis=0)
         # the rest: a no-return's count is its place in its run between breaks
-        rest = ~followed
-        if rest.any():
+        need = np.where(near, n_recede_inf, n_recede)
+        rest = np.flatnonzero(~followed & (none.sum(axis=0) >= need))
+        if rest.size:
             count = _runs(none[:, rest], on[:, rest] | finite_far[:, rest])
-            need = np.where(near[rest], n_recede_inf, n_recede)
-            done = (count >= need[None, :]).any(axis=0)
-            out[beams[rest][done]] = np.inf
+            done = (count >= need[rest][None, :]).any(axis=0)
+            out[beams[rest[done]]] = np.inf
         nxt = []
         for k in np.flatnonzero(followed).tolist():
             b = int(beams[k])
@@ -133,7 +139,7 @@ def replay_recede(stack: FloatArray, bg: FloatArray, params: BandRule, range_max
 
 def _runs(hit: BoolArray, breaks: BoolArray) -> IntArray:
     """Per row and column, the ``hit`` rows since the column's last ``breaks`` row (0 off hits)."""
-    run = np.cumsum(hit, axis=0)
+    run = np.cumsum(hit, axis=0, dtype=np.int32)
     out: IntArray = np.where(hit, run - np.maximum.accumulate(np.where(breaks, run, 0), axis=0),
                              0)
     return out

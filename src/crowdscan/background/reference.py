@@ -555,9 +555,10 @@ class ReferenceBackground:
             The scans' ranges concatenated (N,), their foreground (N,) — what
             :meth:`foreground` of each scan returns, in one fresh array — and
             the slice of each scan; ``None`` (and nothing done) unless every
-            scanner has learned (and none still collects for its refit) and
-            ``scans`` is one scan of each, in order: then call
-            :meth:`foreground` per scan.
+            scanner has a background and ``scans`` is one scan of each, in
+            order: then call :meth:`foreground` per scan.  Scanners still
+            learning (until ``learn_time``) store their scan and refit first,
+            as :meth:`foreground` does.
 
         Notes
         -----
@@ -565,7 +566,7 @@ class ReferenceBackground:
         beam's test involves only that beam), on the concatenated beams: one
         pass instead of one per scanner, whose numpy calls were the cost.
         """
-        if not scans or self._n_ready < len(self._order) or self._n_learning:
+        if not scans or self._n_ready < len(self._order):
             return None
         scanners = tuple(scan.scanner for scan in scans)
         if scanners != self._frame_scanners:
@@ -573,6 +574,11 @@ class ReferenceBackground:
                     s.n_beams != self._states[s.name].scanner.n_beams for s in scanners):
                 return None
             self._frame_scanners = scanners
+        if self._n_learning:
+            for scan in scans:
+                state = self._states[scan.scanner.name]
+                if state.learning:
+                    self._collect(state, scan)
         r = np.concatenate([scan.ranges for scan in scans])
         block = self._block(None)
         if block.n_min:
