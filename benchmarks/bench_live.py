@@ -8,19 +8,29 @@ time) through :func:`crowdscan.app.live.live` with every sink on: the files
 (``--publish``, connected to a second zenoh peer on localhost that
 subscribes to everything).  Published = every sink has returned.
 
-Reported: per scan (arrival → published; a frame waits for the last of its
-scanners' scans, so this includes up to a period of waiting) and per frame
-(its newest scan's arrival → published: the processing), median and 99th
-percentile, ms, over the frames after the first 2 s (``LATENCY_SKIP_S``: the
-period's warm-up burst, the 1 s background bootstrap); frames dropped behind;
-the frame period; the process's CPU time per frame.
-The machine is shared (2 cores, several helpers at once): the figures are
-upper bounds of what it does alone.
+Reported, over the frames after the first 2 s (``LATENCY_SKIP_S``: the
+period's warm-up burst, the 1 s background bootstrap), median and 99th
+percentile, ms:
+
+- ``frame_latency_ms`` — the target's measure: from the arrival of a frame's
+  *newest* scan (the one that completes it) to the frame published;
+- ``scan_latency_ms`` — from each scan's arrival: the scanners are not
+  synchronised, so a frame's older scans also wait, up to a period, for the
+  others (frame assembly), before any processing;
+- ``step_cpu_ms`` / ``pipeline_cpu_ms`` — CPU time of the stepping thread per
+  frame: the pipeline and every sink / the pipeline alone (what an idle core
+  would take);
+
+and the frames dropped behind, the frame period, the process's CPU per frame,
+the 1-minute load average before and after.  The machine is shared (2 cores,
+several helpers at once): the wall-clock figures are upper bounds of what it
+does alone.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import socket
 import tempfile
 import time
@@ -60,6 +70,7 @@ def run() -> dict[str, Any]:
         received = [0]
         sub = peer.declare_subscriber("0/crowdscan/**", lambda _: received.__setitem__(
             0, received[0] + 1))
+        load_before = os.getloadavg()[0]
         with open_recording(path) as rec, ZenohNode(f"tcp/127.0.0.1:{port}") as node:
             fox = FoxgloveSink(rec.scanners, 0)
             t0 = time.process_time()
@@ -68,28 +79,34 @@ def run() -> dict[str, Any]:
             cpu = time.process_time() - t0
         sub.undeclare()
         peer.close()
+    load_after = os.getloadavg()[0]
     period_ms = 1000.0 / 30.0
+
+    def stats(pair: tuple[float, float]) -> dict[str, float]:
+        return {"median": round(pair[0], 2), "p99": round(pair[1], 2)}
+
+    frame, step = summary.frame_latency_ms, summary.step_cpu_ms
     return {
         "setup": f"crowd preset, {PEOPLE} people, {SCANNERS} scanners x 30 Hz, {DURATION} s, "
                  f"seed {SEED}; replay x1 with --out, --foxglove, --publish (zenoh peer on "
                  f"localhost); shared 2-core machine",
+        "load_average_1min": [round(load_before, 2), round(load_after, 2)],
         "frame_period_ms": round(period_ms, 2),
         "latency_skips_first_s": LATENCY_SKIP_S,
         "frames": summary.frames, "dropped": summary.dropped,
-        "scan_latency_ms": {"median": round(summary.scan_latency_ms[0], 2),
-                            "p99": round(summary.scan_latency_ms[1], 2)},
-        "frame_latency_ms": {"median": round(summary.frame_latency_ms[0], 2),
-                             "p99": round(summary.frame_latency_ms[1], 2)},
-        "step_cpu_ms": {"median": round(summary.step_cpu_ms[0], 2),
-                        "p99": round(summary.step_cpu_ms[1], 2)},
+        "frame_latency_ms": stats(frame),
+        "scan_latency_ms": stats(summary.scan_latency_ms),
+        "step_cpu_ms": stats(step),
+        "pipeline_cpu_ms": stats(summary.pipeline_cpu_ms),
         "process_cpu_ms_per_frame": round(1000.0 * cpu / max(summary.frames, 1), 2),
         "zenoh_samples_received": received[0],
+        # the target (issue 22): the newest scan's arrival → published, median and p99
         "within_one_period": {
-            "scan_median": bool(summary.scan_latency_ms[0] <= period_ms),
-            "scan_p99": bool(summary.scan_latency_ms[1] <= period_ms),
-            "step_cpu_p99": bool(summary.step_cpu_ms[1] <= period_ms)},
+            "frame_median": bool(frame[0] <= period_ms),
+            "frame_p99": bool(frame[1] <= period_ms),
+            "step_cpu_median": bool(step[0] <= period_ms),
+            "step_cpu_p99": bool(step[1] <= period_ms)},
     }
-
 
 if __name__ == "__main__":
     print(json.dumps(run(), indent=2))

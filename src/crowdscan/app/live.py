@@ -410,6 +410,8 @@ class LiveSummary:
     step_cpu_ms : (median, p99)
         CPU time of the stepping thread per frame, pipeline and every sink,
         milliseconds (the same frames): what the latency is on an idle core.
+    pipeline_cpu_ms : (median, p99)
+        The same for :meth:`Pipeline.step` alone (the rest is the sinks').
     """
 
     source: str
@@ -424,6 +426,7 @@ class LiveSummary:
     silences: dict[str, int]
     out_dir: Path | None
     step_cpu_ms: tuple[float, float] = (math.nan, math.nan)
+    pipeline_cpu_ms: tuple[float, float] = (math.nan, math.nan)
 
 
 class _Latency:
@@ -437,10 +440,12 @@ class _Latency:
         self.scan: deque[float] = deque(maxlen=LATENCY_SAMPLES)
         self.frame: deque[float] = deque(maxlen=LATENCY_SAMPLES)
         self.cpu: deque[float] = deque(maxlen=LATENCY_SAMPLES)
+        self.pipeline_cpu: deque[float] = deque(maxlen=LATENCY_SAMPLES)
         self.skip_ns = round(skip_s * NS_PER_S)
         self.first_ns: int | None = None
 
-    def add(self, arrivals: list[float], published: float, stamp_ns: int, cpu: float) -> float:
+    def add(self, arrivals: list[float], published: float, stamp_ns: int, cpu: float,
+            pipeline_cpu: float) -> float:
         got = [published - a for a in arrivals if math.isfinite(a)]
         if self.first_ns is None:
             self.first_ns = stamp_ns
@@ -448,6 +453,7 @@ class _Latency:
             self.scan.extend(got)
             self.frame.append(min(got))
             self.cpu.append(cpu)
+            self.pipeline_cpu.append(pipeline_cpu)
         return min(got) if got else math.nan
 
     @staticmethod
@@ -526,7 +532,7 @@ def live(config: Config, source: Source, *, out: str | PathLike[str] | None = No
     return LiveSummary(source.name, run.frames, inp.scans, inp.dropped, len(run.ids), stopped,
                        time.monotonic() - run.t0, _Latency.stats(run.latency.scan),
                        _Latency.stats(run.latency.frame), dict(inp.health.silences), out_dir,
-                       _Latency.stats(run.latency.cpu))
+                       _Latency.stats(run.latency.cpu), _Latency.stats(run.latency.pipeline_cpu))
 
 
 class _Run:
@@ -566,6 +572,7 @@ class _Run:
     def _step(self, frame: Frame, arrivals: list[float]) -> None:
         cpu = time.thread_time()
         res = self.pipe.step(frame)
+        pipeline_cpu = time.thread_time() - cpu
         if not self.inp.settled and self.pipe.accumulator.n_frames > 0:
             self.inp.settled = True     # the accumulator has its period: drops are harmless
         tracks, counts = step_rows(self.pipe, res)
@@ -574,7 +581,7 @@ class _Run:
             sink.publish(step)
         published = time.monotonic()
         self.lag = self.latency.add(arrivals, published, frame.stamp_ns,
-                                    time.thread_time() - cpu)
+                                    time.thread_time() - cpu, pipeline_cpu)
         self.frames += 1
         self.people = len(res.tracks)
         self.ids.update(t.id for t in res.tracks)
