@@ -21,10 +21,15 @@ bit for bit (``tests/background/test_background_streamfit.py``).
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 import numpy as np
+from numpy.typing import NDArray
 
 from crowdscan.background.ranges import RangeRule
-from crowdscan.types import FloatArray, IntArray
+from crowdscan.types import BoolArray, FloatArray, IntArray
+
+T = TypeVar("T", bound=np.generic)
 
 
 class StreamFit:
@@ -107,11 +112,14 @@ class StreamFit:
         n = self._keys.shape[0]
         gained = np.cumsum(np.bincount(lo, minlength=n + 1) - np.bincount(hi, minlength=n + 1))
         old_support = self._support + gained[:n]
-        at = np.searchsorted(self._keys, keys, side="right")
-        self._keys = np.insert(self._keys, at, keys)
-        self._values = np.insert(self._values, at, values)
-        self._beam = np.insert(self._beam, at, beams)
-        self._support = np.insert(old_support, at, support)
+        # where the new returns go in the merged arrays (np.insert's rule), found once
+        at = np.searchsorted(self._keys, keys, side="right") + np.arange(keys.shape[0])
+        old = np.ones(n + keys.shape[0], dtype=np.bool_)
+        old[at] = False
+        self._keys = _merged(self._keys, keys, at, old)
+        self._values = _merged(self._values, values, at, old)
+        self._beam = _merged(self._beam, beams, at, old)
+        self._support = _merged(old_support, support, at, old)
 
     def fit(self, params: RangeRule) -> FloatArray:
         """(n_beams,) :func:`~crowdscan.background.ranges.background_ranges` of the scans so far."""
@@ -135,3 +143,11 @@ class StreamFit:
         v = self._values
         out[b] = 0.5 * (v[lo + (count - 1) // 2] + v[lo + count // 2])
         return out
+
+
+def _merged(old: NDArray[T], new: NDArray[T], at: IntArray, keep: BoolArray) -> NDArray[T]:
+    """``old`` with ``new`` at the positions ``at`` of the result (``keep``: the others)."""
+    out = np.empty(keep.shape[0], dtype=old.dtype)
+    out[keep] = old
+    out[at] = new
+    return out
