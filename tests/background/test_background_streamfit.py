@@ -96,3 +96,18 @@ def test_frame_pass_while_learning_is_the_per_scan_path() -> None:
     for sc in (a, b):
         np.testing.assert_array_equal(whole.background(sc.name), single.background(sc.name))
     assert passes >= 50 and not whole._n_learning      # one pass from the bootstrap on
+
+
+def test_when_the_scans_are_merged_changes_no_fit() -> None:
+    rng = np.random.default_rng(12)
+    params = ReferenceParams()
+    stack = _scene(rng, 200, 40)
+    fits = [StreamFit(40, params.margin, every, phase)
+            for every, phase in ((0, 0), (1, 0), (8, 3), (7, 6))]
+    for k, row in enumerate(stack):
+        for f in fits:
+            f.add(row, k)
+        if k % 29 == 28:
+            want = background_ranges(stack[:k + 1], params)
+            for f in fits:
+                np.testing.assert_array_equal(f.fit(params), want)

@@ -178,6 +178,8 @@ class ReferenceParams:
               f"limit_fraction = {self.limit_fraction} must be in (0, 1]")
 
 
+#: a stream's learning scans are merged into its sorted returns every this many scans
+MERGE_EVERY = 8
 _MIN_REPLAY = 3
 """Fewest scans of the first pass's sample that recede a background (sparse samples)."""
 
@@ -502,7 +504,10 @@ class ReferenceBackground:
         """
         if state.first_ns is None:
             state.first_ns = scan.stamp_ns
-            state.learner = StreamFit(state.scanner.n_beams, self.params.margin)
+            # merged every MERGE_EVERY scans, the scanners at other scans (the same fits)
+            k = self._order.index(state.scanner.name)
+            state.learner = StreamFit(state.scanner.n_beams, self.params.margin, MERGE_EVERY,
+                                      k * max(1, MERGE_EVERY // len(self._order)))
         learner = state.learner
         assert learner is not None
         learner.add(scan.ranges, scan.stamp_ns)

@@ -40,11 +40,20 @@ class StreamFit:
     n_beams : int
     margin : float
         Returns within ``margin / 2`` of each other support each other.
+    merge_every : int
+        Merge the new scans every this many (0: only at a fit), at scans
+        ``phase``, ``phase + merge_every``, …: a fit then merges the last few
+        only, and several scanners (other phases) merge in other frames.
+        When the merges happen changes nothing in the fits.
+    phase : int
     """
 
-    def __init__(self, n_beams: int, margin: float) -> None:
+    def __init__(self, n_beams: int, margin: float, merge_every: int = 0,
+                 phase: int = 0) -> None:
         self.n_beams = n_beams
         self.w = margin / 2
+        self.merge_every = merge_every
+        self.phase = phase
         self.n_scans = 0
         self._rows: FloatArray = np.empty((16, n_beams))
         self._stamps: list[int] = []
@@ -67,6 +76,8 @@ class StreamFit:
         self._stamps.append(stamp_ns)
         self.n_scans += 1
         self._any_valid = self._any_valid or not np.isnan(ranges).all()
+        if self.merge_every and (self.n_scans + self.phase) % self.merge_every == 0:
+            self._merge()
 
     def all_nan(self) -> bool:
         """True while every return so far is invalid (NaN)."""
