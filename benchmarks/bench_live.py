@@ -22,9 +22,10 @@ percentile, ms:
   would take);
 
 and the frames dropped behind, the frame period, the process's CPU per frame,
-the 1-minute load average before and after.  The machine is shared (2 cores,
-several helpers at once): the wall-clock figures are upper bounds of what it
-does alone.
+the 1-minute load average before and after, and what the stream
+background's last refit (300 scans) costs one scanner, part by part.  The
+machine is shared (2 cores, several helpers at once): the wall-clock figures
+are upper bounds of what it does alone.
 """
 
 from __future__ import annotations
@@ -40,10 +41,15 @@ from typing import Any
 from crowdscan.app.live import LATENCY_SKIP_S, Replay, live
 from crowdscan.app.live_foxglove import FoxgloveSink
 from crowdscan.app.live_ros import ZenohNode, ZenohPublisher
+from crowdscan.background.ranges import background_ranges
+from crowdscan.background.recede import replay_recede
+from crowdscan.background.reference import MERGE_EVERY, ReferenceParams
+from crowdscan.background.streamfit import StreamFit
 from crowdscan.config import Config
 from crowdscan.io.bagwrite import write_recording
 from crowdscan.io.rosbag import open_recording
 from crowdscan.simulation import simulate
+from crowdscan.types import NS_PER_S
 
 PEOPLE, SCANNERS, DURATION, SEED = 60, 4, 20.0, 11
 
@@ -58,8 +64,40 @@ def _peer(port: int) -> Any:
     return zenoh.open(c)
 
 
+def _refit(sim: Any) -> dict[str, float]:
+    """CPU ms of the stream's last refit (at ``learn_time``) of one scanner, by part.
+
+    The fit (with the merge of the scans since the last merge, fewer than
+    ``MERGE_EVERY``), the receding replay over all the scans so far; beside them the same fit
+    by ``background_ranges`` from scratch (what each refit would cost
+    without :class:`StreamFit`).
+    """
+    params = ReferenceParams()
+    scanner = sim.scanners[0]
+    scans = [s for s in sim.scans if s.scanner.name == scanner.name]
+    first = scans[0].stamp_ns
+    window = [s for s in scans if (s.stamp_ns - first) / NS_PER_S <= params.learn_time]
+    fit = StreamFit(scanner.n_beams, params.margin, MERGE_EVERY)
+    for s in window:
+        fit.add(s.ranges, s.stamp_ns)
+    n = round(params.recede_time / scanner.scan_time)
+    t1 = time.process_time()
+    bg = fit.fit(params)
+    t2 = time.process_time()
+    replay_recede(fit.rows(), bg, params, scanner.range_max, n,
+                  round(params.recede_inf_time / scanner.scan_time))
+    t3 = time.process_time()
+    background_ranges(fit.rows(), params)
+    t4 = time.process_time()
+    return {"scans": fit.n_scans, "beams": scanner.n_beams,
+            "merge_and_fit": round(1000 * (t2 - t1), 2),
+            "replay": round(1000 * (t3 - t2), 2),
+            "fit_from_scratch": round(1000 * (t4 - t3), 2)}
+
+
 def run() -> dict[str, Any]:
     sim = simulate("crowd", duration=DURATION, seed=SEED, people=PEOPLE, scanners=SCANNERS)
+    refit = _refit(sim)
     with tempfile.TemporaryDirectory(prefix="bench-live-") as tmp:
         path = Path(tmp) / "recording.mcap"
         write_recording(path, sim.scanners, sim.scans)
@@ -100,6 +138,7 @@ def run() -> dict[str, Any]:
         "pipeline_cpu_ms": stats(summary.pipeline_cpu_ms),
         "process_cpu_ms_per_frame": round(1000.0 * cpu / max(summary.frames, 1), 2),
         "zenoh_samples_received": received[0],
+        "refit_cpu_ms_per_scanner": refit,
         # the target (issue 22): the newest scan's arrival → published, median and p99
         "within_one_period": {
             "frame_median": bool(frame[0] <= period_ms),
