@@ -20,9 +20,10 @@ so a run of no-returns counts from 1 after any finite return beyond or return
 on the background: where a beam has fewer than ``n_recede`` finite returns
 beyond, its count of no-returns is a cumulative sum between such breaks (one
 pass over the stack), and a background of ``+inf`` is final.  Only beams with
-``n_recede`` finite returns beyond can take a finite candidate; they are
-followed return by return (few: the beams that people hid when the
-background was fitted), then judged again against their new background.
+``n_recede`` finite returns beyond in a row (no return on the background nor
+no-return between) can take a finite candidate; they are followed return by
+return in Python (few: the beams that people hid when the background was
+fitted), then judged again against their new background.
 """
 
 from __future__ import annotations
