@@ -19,6 +19,7 @@ from crowdscan.config import Config
 from crowdscan.io.frames import FrameAssembler
 from crowdscan.io.livefiles import LiveCsv
 from crowdscan.io.rosbag import open_recording
+from crowdscan.legs.accumulation import _PERIOD_FRAMES
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -89,9 +90,10 @@ def test_frames_are_dropped_not_queued_when_behind(recording) -> None:
     assert s.frames + s.dropped == total
     assert s.frames == len(slow.frames)
     assert slow.frames == sorted(slow.frames)   # the oldest waiting frame is the one dropped
-    # none before the detector measured its period (a gap there would be taken for it)
+    # none before the detector measured its period (a gap there would be taken for it);
+    # later ones, even among the warm-up's burst, depend on how loaded the machine is
     first_gap = next(k for k, (a, b) in enumerate(pairwise(slow.frames)) if b != a + 1)
-    assert first_gap > 30
+    assert first_gap >= _PERIOD_FRAMES
 
 
 def test_a_silent_scanner_is_reported_and_taken_again(silent_recording, tmp_path) -> None:
