@@ -24,6 +24,7 @@ on them, never tune on them.  Usage::
     python benchmarks/bench_family.py --association rbmcdaf,independent --table
     python benchmarks/bench_family.py --out /tmp/family-runs            # keep the folders
     python benchmarks/bench_family.py --config off.toml   # e.g. tentative_history = false
+    python benchmarks/bench_family.py --seeds 1-6 --mode legs --stages  # where misses are lost
 
 Every run also scores the causal tracker's rows (``tracks_causal.csv``, the keys
 with the suffix ``_causal``) beside the default output of the offline stage.
@@ -58,6 +59,7 @@ from crowdscan.io.results import FUSED, read_counts_csv, read_tracks_csv
 from crowdscan.simulation import run_scene, write_simulation
 from crowdscan.simulation.family import MODES, family_seeds, random_scene
 from crowdscan.simulation.scene import Scene
+from family_stages import StageProbe, pooled_stages, stage_losses
 
 HELD_OUT = "1000-1019"
 DURATION = 30.0
@@ -163,24 +165,30 @@ def judge(rec: Path, scene: Scene, results: Path, cfg: Config, duration: float
 
 
 def track_and_judge(rec: Path, scene: Scene, association: str | None, duration: float,
-                    base: Config | None = None) -> dict[str, Any]:
+                    base: Config | None = None, stages: bool = False) -> dict[str, Any]:
     """``crowdscan track`` on ``rec/recording.mcap`` with defaults (or ``base``), then
-    every measure."""
+    every measure; ``stages`` (legs mode): also where each missed row was lost
+    (:mod:`family_stages`; the probe's work inflates the times)."""
     cfg = (base or Config()).with_pipeline(mode=scene.mode)
     if association is not None:
         cfg = cfg.with_pipeline(association=association)
     results = rec / f"track-{cfg.pipeline.association}"
+    probe = StageProbe(read_gt_csv(rec / "gt.csv")) if stages and scene.mode == "legs" else None
     s = app.track(cfg, rec / "recording.mcap", results, detections=scene.mode == "legs",
-                  keep_causal=True)
-    return {"frames": s.frames, "ms_per_frame_track": 1e3 * s.wall_s / max(s.frames, 1),
-            "ms_per_frame_pipeline": 1e3 * s.pipeline_s / max(s.frames, 1),
-            "realtime_factor": duration / s.wall_s if s.wall_s > 0 else None,
-            **judge(rec, scene, results, cfg, duration)}
+                  keep_causal=True, observers=() if probe is None else (probe,))
+    out = {"frames": s.frames, "ms_per_frame_track": 1e3 * s.wall_s / max(s.frames, 1),
+           "ms_per_frame_pipeline": 1e3 * s.pipeline_s / max(s.frames, 1),
+           "realtime_factor": duration / s.wall_s if s.wall_s > 0 else None,
+           **judge(rec, scene, results, cfg, duration)}
+    if probe is not None:
+        hyp, frames = _hypotheses(results)
+        out["stages"] = stage_losses(probe, frame_matches(hyp, probe.gt, cfg.evaluation, frames))
+    return out
 
 
 def run_seed(seed: int, mode: str, *, duration: float, dense: bool = False,
              associations: Sequence[str | None] = (None,), out: Path,
-             base: Config | None = None) -> dict[str, Any]:
+             base: Config | None = None, stages: bool = False) -> dict[str, Any]:
     """One seed of the family: draw, simulate, write, track (per association), judge."""
     t0 = time.perf_counter()
     fam = random_scene(seed, mode, dense=dense)
@@ -189,7 +197,7 @@ def run_seed(seed: int, mode: str, *, duration: float, dense: bool = False,
     write_simulation(sim, rec)
     per_frame = np.bincount(np.unique(sim.gt.time, return_inverse=True)[1])
     t_sim = time.perf_counter() - t0
-    runs = [track_and_judge(rec, fam.scene, a, duration, base) for a in associations]
+    runs = [track_and_judge(rec, fam.scene, a, duration, base, stages) for a in associations]
     return {"seed": seed, "mode": mode, "dense": dense, "drawn": fam.drawn.as_dict(),
             "people_max": int(per_frame.max()) if per_frame.size else 0,
             "people_at_start": int(per_frame[0]) if per_frame.size else 0,
@@ -253,12 +261,15 @@ def summarise(seeds: list[dict[str, Any]]) -> dict[str, Any]:
                      "classes": _pooled(runs), "targets": TARGETS.get(kind, {})}
         if all("breakdown" + CAUSAL in r for r in runs):
             out[name]["classes" + CAUSAL] = _pooled(runs, CAUSAL)
+        if any("stages" in r for r in runs):
+            out[name]["stages"] = pooled_stages(runs)
     return out
 
 
 def measure(seeds: list[int], modes: Sequence[str], *, duration: float = DURATION,
             dense: bool = False, associations: Sequence[str | None] = (None,),
-            out: Path | None = None, base: Config | None = None) -> dict[str, Any]:
+            out: Path | None = None, base: Config | None = None,
+            stages: bool = False) -> dict[str, Any]:
     """Every seed of every mode, and the summary; recordings kept only in ``out``."""
     work = Path(tempfile.mkdtemp(prefix="family-")) if out is None else out
     results = []
@@ -266,7 +277,7 @@ def measure(seeds: list[int], modes: Sequence[str], *, duration: float = DURATIO
         for mode in modes:
             for seed in seeds:
                 r = run_seed(seed, mode, duration=duration, dense=dense,
-                             associations=associations, out=work, base=base)
+                             associations=associations, out=work, base=base, stages=stages)
                 first = r["runs"][0]
                 print(f"{mode} seed {seed}: {r['drawn']['scanners']} scanners, "
                       f"{r['people_max']} people max, MOTA {first['mota']:.3f}, IDF1 "
@@ -315,6 +326,9 @@ def table(report: dict[str, Any]) -> str:
                 f"{k} {v}" for k, v in c["id_switches"].items()))
             lines.append("  [C] failures          " + "  ".join(
                 f"{k} {v}" for k, v in c["c_failures"].items()))
+        for returns, cell in g.get("stages", {}).items():
+            lines.append(f"  stages, returns {returns:<7} " + "  ".join(
+                f"{k} {v}" for k, v in cell.items()))
     return "\n".join(lines)
 
 
@@ -348,13 +362,17 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--table", action="store_true", help="print a text table, not JSON")
     parser.add_argument("--config", type=Path, default=None,
                         help="a config.toml instead of the defaults (e.g. one key changed)")
+    parser.add_argument("--stages", action="store_true",
+                        help="legs: where each missed row was lost (foreground, detector, "
+                             "births, confirmation; family_stages.py)")
     args = parser.parse_args(argv)
     assoc: list[str | None] = ([None] if args.association is None
                                else [a.strip() for a in args.association.split(",")])
     modes = MODES if args.mode == "both" else (args.mode,)
     report = measure(family_seeds(args.seeds), modes, duration=args.duration,
                      dense=args.dense, associations=assoc, out=args.out,
-                     base=None if args.config is None else Config.load(args.config))
+                     base=None if args.config is None else Config.load(args.config),
+                     stages=args.stages)
     text = json.dumps(report, indent=1, default=str)
     if args.out is not None:
         (args.out / "family.json").write_text(text + "\n")
