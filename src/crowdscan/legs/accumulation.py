@@ -126,6 +126,9 @@ class AccumulationParams:
         Maxima are searched among cells hit in the latest ``recent`` frames
         (default 1; 0 = every cell of the window, [C]'s plain search).  See
         :meth:`Accumulator.maxima`.
+    recent_time : float
+        The same in seconds, for every frame rate: the latest ``max(1,
+        round(recent_time / period))`` frames (default 0 = ``recent`` frames).
     memory : float
         A reported (or waiting) maximum not seen for longer than this is
         forgotten, seconds (default 0.1 s, at least one frame period): a
@@ -169,6 +172,7 @@ class AccumulationParams:
     sigma: float = 0.05
     frame_period: float = 0.0
     recent: int = 1
+    recent_time: float = 0.0
     memory: float = 0.1
     dwell: float = 0.05
     still_radius: float = 0.04
@@ -186,6 +190,8 @@ class AccumulationParams:
         check(self.cell <= self.h, f"cell = {self.cell} must not exceed h = {self.h}")
         check(self.frame_period >= 0, f"frame_period = {self.frame_period} must be >= 0")
         check(self.recent >= 0, f"recent = {self.recent} must be >= 0")
+        check(np.isfinite(self.recent_time) and self.recent_time >= 0,
+              f"recent_time = {self.recent_time} must be >= 0")
         check(np.isfinite(self.memory) and self.memory >= 0,
               f"memory = {self.memory} must be >= 0")
         check(np.isfinite(self.dwell) and self.dwell >= 0,
@@ -208,6 +214,14 @@ def _check_window(window: float, period: float) -> None:
         raise ConfigError(
             f"window = {window} s is shorter than one frame period ({period:.6g} s)")
 
+
+
+def _recent_frames(params: AccumulationParams, period: float) -> int:
+    """Frames whose cells are searched for maxima at this frame period (``recent_time``
+    in frames, else ``recent``)."""
+    if params.recent_time > 0:
+        return max(1, round(params.recent_time / period))
+    return params.recent
 
 
 def dense_density(xy: FloatArray, params: AccumulationParams, n_frames: float,
@@ -267,6 +281,10 @@ class Accumulator:
         self._period_ns = round(p.frame_period * NS_PER_S) if p.frame_period > 0 else 0
         self._n_frames = (max(1, round(p.window / p.frame_period))
                           if p.frame_period > 0 else 0)
+        # frames whose cells are the maxima's candidates (recent, or recent_time)
+        self._recent = p.recent
+        if p.frame_period > 0:
+            self._recent = _recent_frames(p, p.frame_period)
         # per frame in the window: its distinct cells and all its points' cells, sorted
         self._frames: deque[tuple[IntArray, IntArray]] = deque()
         self._keys: IntArray = np.zeros(0, np.int64)
@@ -320,6 +338,7 @@ class Accumulator:
                 period = self._period_ns / NS_PER_S
                 _check_window(self.params.window, period)
                 self._n_frames = max(1, round(self.params.window / period))
+                self._recent = _recent_frames(self.params, period)
         cells = cell_keys(points.xy, self.params.cell)
         cells.sort()  # a fresh array
         self._frames.append((distinct_sorted(cells), cells))
@@ -536,7 +555,7 @@ class Accumulator:
     # ---------------------------------------------------------------- maxima
     def _recent_keys(self) -> IntArray:
         """(Q,) sorted keys of the cells hit in the latest ``recent`` frames (all when 0)."""
-        k = self.params.recent
+        k = self._recent
         if k <= 0 or k >= len(self._frames):
             return self._keys
         if k == 1:
