@@ -303,3 +303,21 @@ def test_row_table_equals_the_counts_cumulative_sum(n: int) -> None:
         np.bincount(rows - int(rows[0])).cumsum(out=want[1:])
         assert base == int(rows[0])
         assert start.dtype == np.int64 and np.array_equal(start, want)
+
+
+@pytest.mark.parametrize(("period", "recent_time", "frames_kept"),
+                         [(1 / 40, 0.1, 4), (1 / 10, 0.1, 1), (1 / 40, 0.0, 1), (1 / 40, 0.01, 1)])
+def test_recent_time_keeps_a_maximum_for_that_long_at_every_rate(
+        period: float, recent_time: float, frames_kept: int) -> None:
+    # a foot hit once (enough points for a maximum), then frames without it: its
+    # maximum stays a candidate for max(1, round(recent_time / period)) frames
+    params = AccumulationParams(frame_period=period, window=0.2, recent_time=recent_time)
+    acc = Accumulator(params)
+    ns = round(period * 1e9)
+    foot_xy = np.repeat([[1.0, 1.0]], 40, axis=0)
+    acc.step(pts(foot_xy), ns)
+    seen = [len(acc.step(pts(np.zeros((0, 2))), (k + 2) * ns)) for k in range(6)]
+    # the first frame with the foot, then frames_kept − 1 empty ones with its maximum
+    assert seen == [1] * (frames_kept - 1) + [0] * (7 - frames_kept)
+    with pytest.raises(ConfigError, match="recent_time = -1"):
+        AccumulationParams(recent_time=-1)
