@@ -7,7 +7,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from crowdscan.errors import ConfigError
 from crowdscan.tracking import kalman
 from crowdscan.tracking.tracker import (
     ConfirmationParams,
@@ -18,8 +17,7 @@ from crowdscan.tracking.tracker import (
 )
 from crowdscan.tracking.tracker.confirmation import Confirmation
 from crowdscan.tracking.tracker.deletion import Deleter
-from crowdscan.tracking.tracker.detection import DetectionModel, NewMeasurements
-from crowdscan.tracking.tracker.initiation import InitiationParams, Initiator
+from crowdscan.tracking.tracker.detection import DetectionModel
 from crowdscan.tracking.tracker.motion import Clock
 from crowdscan.tracking.tracker.store import CONFIRMED, FIELDS, TENTATIVE
 from crowdscan.types import NS_PER_S
@@ -117,38 +115,3 @@ def test_start_speedup_gathers_the_same_evidence_faster() -> None:
     assert Confirmation(ConfirmationParams()).speedup == 2.0
     assert Confirmation(ConfirmationParams(start_confirm=0.0)).speedup == 1.0
     assert Confirmation(ConfirmationParams(start_confirm=6.0)).speedup == 1.0
-
-
-def _walker(vx: float) -> TrackStore:
-    """One track at the origin walking along +x at ``vx`` m/s, its last foot there too."""
-    tracks = TrackStore.born(np.array([1], np.int64), np.zeros((1, 2)),
-                             kalman.initial_covariance(np.eye(2)[None] * 0.01, 1.0),
-                             np.zeros((1, 2)), np.zeros(1), 0)
-    tracks.mean[0, 2] = vx
-    return tracks
-
-
-@pytest.mark.parametrize(("vx", "across", "born"), [
-    (1.0, 0.2, [False, True, False]),   # walking: ahead excluded, beside born
-    (1.0, 0.0, [False, False, False]),  # across 0: the circle of birth_exclusion
-    (0.0, 0.2, [True, True, False]),    # standing: a circle of birth_exclusion_across
-])
-def test_birth_exclusion_follows_the_heading(vx: float, across: float, born: list[bool]
-                                             ) -> None:
-    # three unassigned feet: 0.4 m ahead, 0.4 m beside, 0.1 m beside the track
-    z = np.array([[0.4, 0.0], [0.0, 0.4], [0.0, 0.1]])
-    new = NewMeasurements(z, np.broadcast_to(np.eye(2) * 0.0025, (3, 2, 2)).copy(), np.ones(3))
-    init = Initiator(InitiationParams(birth_exclusion=0.5, birth_exclusion_across=across),
-                     foot_sigma=0.2, heading_speed=0.3)
-    for foot, expect in ((True, born), (False, [False, False, False])):
-        tracks = _walker(vx)
-        init.birth(tracks, new, np.full(1, -1, np.int64), 0, foot)
-        # a birth's last foot is its measurement (the feet born here are > 0.5 m
-        # apart or alone, so each is a birth of its own)
-        got = [bool(np.isclose(tracks.anchor[1:], p).all(axis=1).any()) for p in z]
-        assert got == expect, (foot, got)
-
-
-def test_birth_exclusion_across_must_not_exceed_the_exclusion() -> None:
-    with pytest.raises(ConfigError, match="birth_exclusion_across"):
-        InitiationParams(birth_exclusion=0.3, birth_exclusion_across=0.4)

@@ -1,14 +1,10 @@
 """Step 6: births from the new measurements no track took.
 
-A new measurement near a track's position or last foot is the other foot of
-a tracked person, not a new person: nearer than ``birth_exclusion``, or, for
-a foot (legs mode), inside an ellipse aligned with the track's heading —
-``birth_exclusion`` along it, ``birth_exclusion_across`` across it (a
-person's own feet lie along their path, a neighbour walking beside them
-lies to the side).  New measurements closer than ``birth_exclusion`` to each
-other (two feet seen at once) give one birth at their mean.  A new track
-starts tentative with the score ``birth_score + ln e`` (``e``: the
-measurement's existence).
+A new measurement nearer than ``birth_exclusion`` to a track's position or
+last foot is the other foot of a tracked person, not a new person; new
+measurements closer than that to each other (two feet seen at once) give one
+birth at their mean.  A new track starts tentative with the score
+``birth_score + ln e`` (``e``: the measurement's existence).
 """
 
 from __future__ import annotations
@@ -19,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from crowdscan.params import check
 from crowdscan.tracking import kalman
 from crowdscan.tracking.tracker.checks import (
     MAX_VELOCITY_VAR,
@@ -30,7 +25,7 @@ from crowdscan.tracking.tracker.checks import (
 from crowdscan.tracking.tracker.detection import NewMeasurements
 from crowdscan.tracking.tracker.neighbours import nearest_within
 from crowdscan.tracking.tracker.store import TrackStore
-from crowdscan.types import BoolArray, FloatArray, IntArray
+from crowdscan.types import FloatArray, IntArray
 
 
 @dataclass(frozen=True)
@@ -47,18 +42,7 @@ class InitiationParams:
         ``[tracker.confirmation] confirm_score``).
     birth_exclusion : float
         No birth within this distance of an existing track's position or last
-        foot, metres (default 0.5: a step width plus half a step); in legs
-        mode along the track's heading only (``birth_exclusion_across``).
-    birth_exclusion_across : float
-        Legs mode: across a walking track's heading the exclusion reaches this
-        far, metres (default 0.2; 0 = a circle of ``birth_exclusion``).  A
-        person's own unassigned foot lies within 0.12–0.14 m of the track
-        across its heading in 9 of 10 cases (median 0.05), a neighbour's at
-        0.2–0.3 m (median; the family's tuning seeds): a circle of 0.5 m
-        keeps a person walking or standing beside a tracked one from ever
-        getting a track.  Below ``[tracker.detection] heading_speed`` the
-        heading is unknown and the ellipse blends into a circle of this
-        radius (a standing person's feet are within ~0.15 m of them).
+        foot, metres (default 0.5: a step width plus half a step).
     min_birth_existence : float
         Measurements less likely than this to be real give no birth (default 0.3).
     """
@@ -66,15 +50,11 @@ class InitiationParams:
     velocity_var: float = 1.0
     birth_score: float = 0.0
     birth_exclusion: float = 0.5
-    birth_exclusion_across: float = 0.0
     min_birth_existence: float = 0.3
 
     def __post_init__(self) -> None:
         bounded(self, MAX_VELOCITY_VAR, "m² s⁻²", "velocity_var")
-        non_negative(self, "birth_exclusion", "birth_exclusion_across")
-        check(self.birth_exclusion_across <= self.birth_exclusion,
-              f"birth_exclusion_across = {self.birth_exclusion_across} must not exceed "
-              f"birth_exclusion = {self.birth_exclusion}")
+        non_negative(self, "birth_exclusion")
         fraction(self, "min_birth_existence", "[0, 1]")
 
 
@@ -88,9 +68,6 @@ class Initiator:
         Legs mode: how far a foot lies from its person along the heading
         (``[tracker.detection] sigma_along``); a birth from a foot is that
         much less sure of the person's position.
-    heading_speed : float
-        Legs mode: the speed above which a track's heading orients the birth
-        exclusion (``[tracker.detection] heading_speed``).
 
     Attributes
     ----------
@@ -99,11 +76,9 @@ class Initiator:
         a reset).
     """
 
-    def __init__(self, params: InitiationParams, foot_sigma: float,
-                 heading_speed: float = 0.3) -> None:
+    def __init__(self, params: InitiationParams, foot_sigma: float) -> None:
         self.params = params
         self.foot_sigma = foot_sigma
-        self.heading_speed = heading_speed
         self.next_id = 1
 
     def birth(self, tracks: TrackStore, new: NewMeasurements, assigned: IntArray, now: int,
@@ -120,12 +95,8 @@ class Initiator:
         if len(tracks) and np.count_nonzero(free) and p.birth_exclusion > 0:
             # near a track's position or its last foot: the other foot, not a person
             # (one search over both: near either is near the nearest of the union)
-            ref = np.concatenate([tracks.mean[:, 0:2], tracks.anchor])
-            near = nearest_within(z, ref, p.birth_exclusion)[1]
-            if foot and p.birth_exclusion_across > 0:
-                cand = (free & near).nonzero()[0]
-                near[cand] = self._in_heading_ellipse(z[cand], ref, tracks.mean[:, 2:4])
-            free &= ~near
+            free &= ~nearest_within(z, np.concatenate([tracks.mean[:, 0:2], tracks.anchor]),
+                                    p.birth_exclusion)[1]
         idx = free.nonzero()[0]
         if idx.size == 0:
             return
@@ -142,35 +113,6 @@ class Initiator:
         self.next_id += k
         tracks.append(TrackStore.born(ids, xy, kalman.initial_covariance(cov, p.velocity_var),
                                       anchor, score, now))
-
-
-    def _in_heading_ellipse(self, z: FloatArray, ref: FloatArray, velocity: FloatArray
-                            ) -> BoolArray:
-        """Which of ``z (K, 2)`` lie in the exclusion ellipse of a reference point.
-
-        ``ref (2N, 2)``: the tracks' positions, then their last feet; ``velocity
-        (N, 2)``: the tracks' (both points of a track share its heading).  The
-        ellipse has semi-axes ``birth_exclusion`` along the heading and
-        ``birth_exclusion_across`` across it; below ``heading_speed`` the along
-        axis shrinks linearly to the across one (a circle when standing).
-        """
-        p = self.params
-        v = np.concatenate([velocity, velocity])
-        speed = np.hypot(v[:, 0], v[:, 1])
-        w = np.minimum(speed / max(self.heading_speed, 1e-9), 1.0)
-        along_axis = w * p.birth_exclusion + (1.0 - w) * p.birth_exclusion_across
-        # the heading (cos, sin); (1, 0) when standing (the ellipse is a circle then)
-        u = np.where(speed[:, None] > 1e-12, v / np.maximum(speed, 1e-12)[:, None],
-                     np.array([1.0, 0.0]))
-        # (K, 2N) offsets in each track's heading frame (a few unassigned feet
-        # against a few dozen tracks)
-        d = z[:, None, :] - ref[None, :, :]
-        along = d[..., 0] * u[:, 0] + d[..., 1] * u[:, 1]
-        across = d[..., 1] * u[:, 0] - d[..., 0] * u[:, 1]
-        inside = ((along / along_axis) ** 2
-                  + (across / p.birth_exclusion_across) ** 2) < 1.0
-        out: BoolArray = inside.any(axis=1)
-        return out
 
 
 def _cluster_seeds(xy: FloatArray, weight: FloatArray, radius: float

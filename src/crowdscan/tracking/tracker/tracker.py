@@ -69,8 +69,7 @@ class Tracker:
         self.clock = Clock(p.motion)
         self.detection = DetectionModel(p.detection)
         self.problem = ProblemBuilder(p.association, p.motion.q, area)
-        self.initiator = Initiator(p.initiation, foot_sigma=p.detection.sigma_along,
-                                   heading_speed=p.detection.heading_speed)
+        self.initiator = Initiator(p.initiation, foot_sigma=p.detection.sigma_along)
         self.confirmation = Confirmation(p.confirmation)
         self.keepalive = KeepAlive(p.keepalive)
         self.body = BodyCentre(p.body, p.motion.q)
