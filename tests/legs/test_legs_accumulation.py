@@ -321,3 +321,23 @@ def test_recent_time_keeps_a_maximum_for_that_long_at_every_rate(
     assert seen == [1] * (frames_kept - 1) + [0] * (7 - frames_kept)
     with pytest.raises(ConfigError, match="recent_time = -1"):
         AccumulationParams(recent_time=-1)
+
+
+def test_a_maximum_of_older_frames_is_never_reported_new() -> None:
+    # 40 Hz, candidates from the last 0.1 s (4 frames), dwell 0.05 s (2 frames): a
+    # foot hit in one frame only leaves a maximum that stays put in the window —
+    # ripe for the dwell on the next frame, yet no landing (a swing foot's trail)
+    period = 1 / 40
+    ns = round(period * 1e9)
+    params = AccumulationParams(frame_period=period, window=0.2, recent_time=0.1)
+    foot_xy = np.repeat([[1.0, 1.0]], 40, axis=0)
+    empty = np.zeros((0, 2))
+    acc = Accumulator(params)
+    dets = [acc.step(pts(xy), (k + 1) * ns) for k, xy in enumerate([foot_xy] + [empty] * 5)]
+    assert [len(d) for d in dets] == [1, 1, 1, 1, 0, 0]
+    assert not any(d.new.any() for d in dets)
+    # hit again two frames later: the same anchor is ripe and now reported, once
+    acc = Accumulator(params)
+    frames = [foot_xy, empty, foot_xy, empty, foot_xy]
+    news = [int(acc.step(pts(xy), (k + 1) * ns).new.sum()) for k, xy in enumerate(frames)]
+    assert news == [0, 0, 1, 0, 0]

@@ -125,10 +125,16 @@ class AccumulationParams:
     recent : int
         Maxima are searched among cells hit in the latest ``recent`` frames
         (default 1; 0 = every cell of the window, [C]'s plain search).  See
-        :meth:`Accumulator.maxima`.
+        :meth:`Accumulator.maxima`.  With more than one, a maximum whose cell
+        was not hit in the latest frame keeps its foot alive (a persisting
+        maximum) but is never reported new: a swing foot's trail stays put in
+        the window and would pass the dwell test.
     recent_time : float
         The same in seconds, for every frame rate: the latest ``max(1,
         round(recent_time / period))`` frames (default 0 = ``recent`` frames).
+        0.1 s found more of the sparse (occluded) people of the randomised
+        family's tuning seeds, but cost `corridor` IDF1 (``docs/results.md``
+        §9.5): not the default.
     memory : float
         A reported (or waiting) maximum not seen for longer than this is
         forgotten, seconds (default 0.1 s, at least one frame period): a
@@ -595,22 +601,29 @@ class Accumulator:
         points, whatever the floor's area.  An occlusion shorter than
         ``recent`` keeps a stance foot's maximum alive.
         """
+        xy, density, _ = self._search()
+        return xy, density
+
+    def _search(self) -> tuple[FloatArray, FloatArray, IntArray]:
+        """:meth:`maxima`, and the key of each maximum's cell."""
         p = self.params
+        none = np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
         if self._keys.size == 0 or self._n_frames == 0:
-            return np.zeros((0, 2)), np.zeros(0)
+            return none
         threshold_raw = p.min_density * self._n_frames
         qkeys = self._recent_keys()
         if qkeys.size == 0:
-            return np.zeros((0, 2)), np.zeros(0)
+            return none
         qi, cj, offset = self._pairs(qkeys >> SHIFT, qkeys & MASK)
         w = self._w_offset[offset] * self._fcounts[cj]
         raw: FloatArray = np.bincount(qi, weights=w, minlength=qkeys.size)  # type: ignore[assignment]
         above = raw >= threshold_raw
         if not above.any():
-            return np.zeros((0, 2)), np.zeros(0)
+            return none
         above[self._suppressed(qkeys, qi, cj, offset, raw, above)] = False
         win = above.nonzero()[0]
-        return self._mean_shift(qkeys.size, qi, cj, w, raw, win)
+        xy, density = self._mean_shift(qkeys.size, qi, cj, w, raw, win)
+        return xy, density, qkeys[win]
 
     def _suppressed(self, qkeys: IntArray, qi: IntArray, cj: IntArray, offset: IntArray,
                     raw: FloatArray, above: BoolArray) -> IntArray:
@@ -727,8 +740,15 @@ class Accumulator:
         p = self.params
         now = int(stamp_ns)
         self._update(points, now)
-        xy, density = self.maxima()
-        new = self._dwell.update(xy, now, self._period_ns)
+        xy, density, keys = self._search()
+        if self._recent <= 1:
+            new = self._dwell.update(xy, now, self._period_ns)
+        else:
+            # a maximum found only among older frames' cells keeps its foot alive
+            # but is no landing (a swing foot's trail stays put in the window and
+            # would pass the dwell): only a cell hit in this frame is reported new
+            hit = np.isin(keys, self._frames[-1][0], assume_unique=True)
+            new = self._dwell.update(xy, now, self._period_ns, hit)
         intensity = self._intensity(density)
         # the arrays are fresh and of the right dtypes: no copies, no checks
         return Detections.adopt(now, xy, p.sigma, new, intensity, "foot")

@@ -38,10 +38,13 @@ class DwellTest:
         self._first: IntArray = np.zeros(0, np.int64)
         self._last: IntArray = np.zeros(0, np.int64)
 
-    def update(self, xy: FloatArray, now: int, period_ns: int) -> BoolArray:
+    def update(self, xy: FloatArray, now: int, period_ns: int,
+               may_report: BoolArray | None = None) -> BoolArray:
         """Which of the frame's (M, 2) maxima are reported new now.
 
-        ``period_ns`` is the frame period (0 while unknown: ``memory`` stands in).
+        ``period_ns`` is the frame period (0 while unknown: ``memory`` stands in);
+        ``may_report (M,)``: the maxima that may be reported (default all) — the
+        others keep or start their anchors only, which stay ripe.
         """
         period = period_ns or round(self.memory * NS_PER_S) or 1
         memory_ns = max(round(self.memory * NS_PER_S), period)
@@ -72,6 +75,8 @@ class DwellTest:
         # now − first + T ≥ dwell − T/4, in integers; a reported anchor's first
         # time is REPORTED, which is never ripe
         new: BoolArray = first[owner] <= now + period - round(self.dwell * NS_PER_S) + period // 4
+        if may_report is not None:
+            new &= may_report
         rows = new.nonzero()[0]
         if rows.size:
             reported = first[:a] == REPORTED
