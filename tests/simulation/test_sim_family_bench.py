@@ -19,6 +19,9 @@ _PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_family.py"
 
 
 def _load() -> ModuleType:
+    # as `python benchmarks/bench_family.py` runs it: its sibling modules importable
+    if str(_PATH.parent) not in sys.path:
+        sys.path.append(str(_PATH.parent))
     spec = importlib.util.spec_from_file_location("bench_family", _PATH)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
@@ -89,3 +92,21 @@ def test_worst_decile_is_the_bad_end() -> None:
     assert bench._stat(values, "misses")["worst_decile"] == pytest.approx(9.1)
     assert bench._stat([None, float("nan")], "idf1")["median"] is None
     assert np.isclose(bench._stat([0.5], "idf1")["worst_decile"], 0.5)
+
+
+def test_stages_charge_every_miss_to_one_stage(tmp_path: Path) -> None:
+    report = bench.measure([7], ("legs",), duration=3.0, out=tmp_path, stages=True)
+    (run,) = report["per_seed"][0]["runs"]
+    stages = run["stages"]
+    assert sum(c["rows"] for c in stages.values()) == run["gt_rows"]
+    assert sum(c["misses"] for c in stages.values()) == run["misses"]
+    names = importlib.import_module("family_stages").STAGES
+    for cell in stages.values():
+        assert sum(cell[k] for k in names) == cell["misses"]
+        assert 0 <= cell["maximum_now"] <= cell["rows"]
+    # the people present from the first frame: most rows have a maximum and a track near
+    busy = max(stages.values(), key=lambda c: c["rows"])
+    assert busy["maximum_now"] > busy["rows"] / 2 and busy["confirmed_near"] > busy["rows"] / 2
+    pooled = report["summary"]["legs/rbmcdaf"]["stages"]
+    assert pooled == stages
+    assert "stages, returns" in bench.table(report)
