@@ -132,9 +132,9 @@ class AccumulationParams:
     recent_time : float
         The same in seconds, for every frame rate: the latest ``max(1,
         round(recent_time / period))`` frames (default 0 = ``recent`` frames).
-        0.1 s found more of the sparse (occluded) people of the randomised
-        family's tuning seeds, but cost `corridor` IDF1 (``docs/results.md``
-        §9.5): not the default.
+        0.1 s found more of the sparse people (1–30 returns in 0.5 s) of the
+        randomised family's tuning seeds, but cost ``corridor`` IDF1
+        (``docs/results.md`` §9.5): not the default.
     memory : float
         A reported (or waiting) maximum not seen for longer than this is
         forgotten, seconds (default 0.1 s, at least one frame period): a
