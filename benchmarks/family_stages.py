@@ -106,7 +106,7 @@ class StageProbe:
         self.tentative[rows] = _near(xy[store.status == TENTATIVE], centre, r_track)
         self.confirmed[rows] = _near(xy[store.status == CONFIRMED], centre, r_track)
 
-    def _window(self, per_row: IntArray, recent: float) -> IntArray:
+    def window_sum(self, per_row: IntArray, recent: float) -> IntArray:
         """Per row, the sum of ``per_row`` over the person's rows in ``(t − recent, t]``."""
         return recent_returns(dataclasses.replace(self.gt, hits=per_row), recent)
 
@@ -117,8 +117,8 @@ def stage_losses(probe: StageProbe, matches: FrameMatches, recent: float = 0.5
     returns (module docstring); JSON-ready counts."""
     returns = recent_returns(probe.gt, recent)
     missed = matches.gt_track < 0
-    fg = probe._window(probe.foreground, recent) > 0
-    mx = probe._window(probe.maximum.astype(np.int64), recent) > 0
+    fg = probe.window_sum(probe.foreground, recent) > 0
+    mx = probe.window_sum(probe.maximum.astype(np.int64), recent) > 0
     stage = np.select([~fg, ~mx, ~probe.tentative & ~probe.confirmed, ~probe.confirmed],
                       [0, 1, 2, 3], 4)
     out: dict[str, Any] = {}
