@@ -125,7 +125,16 @@ class AccumulationParams:
     recent : int
         Maxima are searched among cells hit in the latest ``recent`` frames
         (default 1; 0 = every cell of the window, [C]'s plain search).  See
-        :meth:`Accumulator.maxima`.
+        :meth:`Accumulator.maxima`.  With more than one, a maximum whose cell
+        was not hit in the latest frame keeps its foot alive (a persisting
+        maximum) but is never reported new: a swing foot's trail stays put in
+        the window and would pass the dwell test.
+    recent_time : float
+        The same in seconds, for every frame rate: the latest ``max(1,
+        round(recent_time / period))`` frames (default 0 = ``recent`` frames).
+        0.1 s found more of the sparse people (1–30 returns in 0.5 s) of the
+        randomised family's tuning seeds, but cost ``corridor`` IDF1
+        (``docs/results.md`` §9.5): not the default.
     memory : float
         A reported (or waiting) maximum not seen for longer than this is
         forgotten, seconds (default 0.1 s, at least one frame period): a
@@ -169,6 +178,7 @@ class AccumulationParams:
     sigma: float = 0.05
     frame_period: float = 0.0
     recent: int = 1
+    recent_time: float = 0.0
     memory: float = 0.1
     dwell: float = 0.05
     still_radius: float = 0.04
@@ -186,6 +196,8 @@ class AccumulationParams:
         check(self.cell <= self.h, f"cell = {self.cell} must not exceed h = {self.h}")
         check(self.frame_period >= 0, f"frame_period = {self.frame_period} must be >= 0")
         check(self.recent >= 0, f"recent = {self.recent} must be >= 0")
+        check(np.isfinite(self.recent_time) and self.recent_time >= 0,
+              f"recent_time = {self.recent_time} must be >= 0")
         check(np.isfinite(self.memory) and self.memory >= 0,
               f"memory = {self.memory} must be >= 0")
         check(np.isfinite(self.dwell) and self.dwell >= 0,
@@ -208,6 +220,14 @@ def _check_window(window: float, period: float) -> None:
         raise ConfigError(
             f"window = {window} s is shorter than one frame period ({period:.6g} s)")
 
+
+
+def _recent_frames(params: AccumulationParams, period: float) -> int:
+    """Frames whose cells are searched for maxima at this frame period (``recent_time``
+    in frames, else ``recent``)."""
+    if params.recent_time > 0:
+        return max(1, round(params.recent_time / period))
+    return params.recent
 
 
 def dense_density(xy: FloatArray, params: AccumulationParams, n_frames: float,
@@ -267,6 +287,10 @@ class Accumulator:
         self._period_ns = round(p.frame_period * NS_PER_S) if p.frame_period > 0 else 0
         self._n_frames = (max(1, round(p.window / p.frame_period))
                           if p.frame_period > 0 else 0)
+        # frames whose cells are the maxima's candidates (recent, or recent_time)
+        self._recent = p.recent
+        if p.frame_period > 0:
+            self._recent = _recent_frames(p, p.frame_period)
         # per frame in the window: its distinct cells and all its points' cells, sorted
         self._frames: deque[tuple[IntArray, IntArray]] = deque()
         self._keys: IntArray = np.zeros(0, np.int64)
@@ -320,6 +344,7 @@ class Accumulator:
                 period = self._period_ns / NS_PER_S
                 _check_window(self.params.window, period)
                 self._n_frames = max(1, round(self.params.window / period))
+                self._recent = _recent_frames(self.params, period)
         cells = cell_keys(points.xy, self.params.cell)
         cells.sort()  # a fresh array
         self._frames.append((distinct_sorted(cells), cells))
@@ -536,7 +561,7 @@ class Accumulator:
     # ---------------------------------------------------------------- maxima
     def _recent_keys(self) -> IntArray:
         """(Q,) sorted keys of the cells hit in the latest ``recent`` frames (all when 0)."""
-        k = self.params.recent
+        k = self._recent
         if k <= 0 or k >= len(self._frames):
             return self._keys
         if k == 1:
@@ -576,22 +601,29 @@ class Accumulator:
         points, whatever the floor's area.  An occlusion shorter than
         ``recent`` keeps a stance foot's maximum alive.
         """
+        xy, density, _ = self._search()
+        return xy, density
+
+    def _search(self) -> tuple[FloatArray, FloatArray, IntArray]:
+        """:meth:`maxima`, and the key of each maximum's cell."""
         p = self.params
+        none = np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
         if self._keys.size == 0 or self._n_frames == 0:
-            return np.zeros((0, 2)), np.zeros(0)
+            return none
         threshold_raw = p.min_density * self._n_frames
         qkeys = self._recent_keys()
         if qkeys.size == 0:
-            return np.zeros((0, 2)), np.zeros(0)
+            return none
         qi, cj, offset = self._pairs(qkeys >> SHIFT, qkeys & MASK)
         w = self._w_offset[offset] * self._fcounts[cj]
         raw: FloatArray = np.bincount(qi, weights=w, minlength=qkeys.size)  # type: ignore[assignment]
         above = raw >= threshold_raw
         if not above.any():
-            return np.zeros((0, 2)), np.zeros(0)
+            return none
         above[self._suppressed(qkeys, qi, cj, offset, raw, above)] = False
         win = above.nonzero()[0]
-        return self._mean_shift(qkeys.size, qi, cj, w, raw, win)
+        xy, density = self._mean_shift(qkeys.size, qi, cj, w, raw, win)
+        return xy, density, qkeys[win]
 
     def _suppressed(self, qkeys: IntArray, qi: IntArray, cj: IntArray, offset: IntArray,
                     raw: FloatArray, above: BoolArray) -> IntArray:
@@ -708,8 +740,15 @@ class Accumulator:
         p = self.params
         now = int(stamp_ns)
         self._update(points, now)
-        xy, density = self.maxima()
-        new = self._dwell.update(xy, now, self._period_ns)
+        xy, density, keys = self._search()
+        if self._recent <= 1:
+            new = self._dwell.update(xy, now, self._period_ns)
+        else:
+            # a maximum found only among older frames' cells keeps its foot alive
+            # but is no landing (a swing foot's trail stays put in the window and
+            # would pass the dwell): only a cell hit in this frame is reported new
+            hit = np.isin(keys, self._frames[-1][0], assume_unique=True)
+            new = self._dwell.update(xy, now, self._period_ns, hit)
         intensity = self._intensity(density)
         # the arrays are fresh and of the right dtypes: no copies, no checks
         return Detections.adopt(now, xy, p.sigma, new, intensity, "foot")
