@@ -117,8 +117,12 @@ class PipelineParams:
         scanner returns a surface only now and then, so the background cannot
         learn it and it flickers as foreground (0.3: on the real demo bag a
         wall at 5.3 m of a 5.6 m scanner otherwise held a false track most of
-        the time).  ``crowdscan count``, ``detect`` and ``foreground`` write
-        the background model's foreground as it is and do not apply it.
+        the time).  On a moving platform (``platform = "moving"``) none are
+        dropped: there is no per-beam background to flicker, and the returns
+        near the limit are the far people (the simulated robot's scanner
+        reaches 5.6 m; dropping beyond 5.3 m missed most people there).
+        ``crowdscan count``, ``detect`` and ``foreground`` write the
+        background model's foreground as it is and do not apply it.
     tentative_history : bool
         With the offline stage (``[tracking.offline] enabled``): a track's rows
         from its birth to its confirmation — one or two steps, ≈ 0.5–1 s, that

@@ -355,7 +355,9 @@ class Pipeline:
         self.scanners = tuple(scanners)
         self.scanner_index = {s.name: i for i, s in enumerate(self.scanners)}
         self.mode = config.pipeline.mode
-        self.foreground = ForegroundStage(config, self.scanners, config.pipeline.range_margin)
+        # the margin is for a fixed scanner's per-beam background (config.py)
+        margin = 0.0 if config.pipeline.platform == "moving" else config.pipeline.range_margin
+        self.foreground = ForegroundStage(config, self.scanners, margin)
         self.background = self.foreground.model
         self.area = covered_area(self.scanners, config.pipeline.coverage_range)
         self.tracker = Tracker(config.tracker, association or make_association(config),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import click
@@ -188,3 +189,6 @@ def _leg_tracker(tracks: Path, gt: Path, max_dist: float | None, topic: str | No
     click.echo(f"valid {m.valid}   ID switches {m.id_switches}   misses {m.misses}   "
                f"FP {m.false_positives}   MOTA {m.mota:.3f}   MOTP {m.motp:.3f} m   "
                f"({m.objects} objects, {m.frames} frames)")
+    if not math.isnan(m.mota_seen):
+        click.echo(f"FP on unseen people {m.on_unseen}   MOTA with them not false "
+                   f"{m.mota_seen:.3f}")

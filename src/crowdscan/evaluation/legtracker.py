@@ -26,7 +26,17 @@ numbers beside the peer's Table III:
    its last match over frames where it is absent or unmatched.
 
 MOTA = 1 − (switches + misses + FP) / objects; MOTP = mean distance of all
-matches (valid and switches), metres.  Where only some people are labelled
+matches (valid and switches), metres.
+
+**Unseen people (crowdscan's addition; only where they are given).**  The
+labels are the people the scanner sees; a person it does not see in a frame
+(hidden behind another, beyond its range) is no object, so a track that
+keeps them through it is one of the protocol's FP although a person is
+there.  Given the unseen people per frame (the simulator writes them), the
+FP are one minimum-distance assignment to them (``dist < max_dist``):
+``on_unseen`` counts the FP so assigned (each unseen person takes at most
+one), and ``mota_seen`` = 1 − (switches + misses + FP − on_unseen) / objects.
+Valid, switches, misses, FP and MOTA stay the protocol's.  Where only some people are labelled
 (``person_following_outdoor_1``: the followed person), FP and MOTA count the
 unlabelled passers-by too and are not comparable; the peer reports valid,
 switches, misses and MOTP there.
@@ -88,7 +98,8 @@ class LegTrackerMetrics:
     """The protocol's counts (module docstring) and the scores made of them.
 
     ``valid`` is ``clear_mot.py``'s "correct assignments"; ``mota`` and ``motp``
-    are NaN without objects / matches.
+    are NaN without objects / matches; ``on_unseen`` and ``mota_seen`` (module
+    docstring) are 0 and NaN without unseen people.
     """
 
     valid: int
@@ -99,6 +110,8 @@ class LegTrackerMetrics:
     frames: int
     mota: float
     motp: float
+    on_unseen: int = 0
+    mota_seen: float = math.nan
 
     def as_dict(self) -> dict[str, float | int | None]:
         """The fields as JSON-ready values (NaN → None)."""
@@ -159,8 +172,18 @@ def _frame_matches(tracks: FrameRows, people: FrameRows, t: slice, p: slice,
     return out
 
 
+def _on_unseen(t_xy: FloatArray, u_xy: FloatArray, max_dist: float) -> int:
+    """Unmatched tracks assigned one-to-one to unseen people closer than ``max_dist``."""
+    if not len(t_xy) or not len(u_xy):
+        return 0
+    d = np.hypot(t_xy[:, None, 0] - u_xy[None, :, 0], t_xy[:, None, 1] - u_xy[None, :, 1])
+    rows, cols = linear_sum_assignment(d)
+    return int(np.count_nonzero(d[rows, cols] < max_dist))
+
+
 def clear_mot(tracks: FrameRows, people: FrameRows, n_frames: int,
-              max_dist: float = MATCH_THRESHOLD) -> LegTrackerMetrics:
+              max_dist: float = MATCH_THRESHOLD, unseen: FrameRows | None = None
+              ) -> LegTrackerMetrics:
     """Score ``tracks`` against ``people`` frame by frame as ``clear_mot.py`` does.
 
     Parameters
@@ -171,6 +194,9 @@ def clear_mot(tracks: FrameRows, people: FrameRows, n_frames: int,
         Frames (scans) of the recording.
     max_dist : float
         Match threshold, metres (strict: a pair at exactly ``max_dist`` is no match).
+    unseen : FrameRows, optional
+        The people present but not seen in each frame (module docstring):
+        ``on_unseen`` and ``mota_seen``.
 
     Returns
     -------
@@ -178,18 +204,23 @@ def clear_mot(tracks: FrameRows, people: FrameRows, n_frames: int,
     """
     if not (max_dist > 0 and math.isfinite(max_dist)):
         raise InputError(f"max_dist = {max_dist}: must be finite and > 0")
-    for rows, what in ((tracks, "tracks"), (people, "people")):
+    none = np.zeros(0, np.int64)
+    hidden = unseen if unseen is not None else FrameRows(none, none, np.zeros((0, 2)))
+    for rows, what in ((tracks, "tracks"), (people, "people"), (hidden, "unseen people")):
         if rows.frame.size and not 0 <= rows.frame[0] <= rows.frame[-1] < n_frames:
             raise InputError(f"{what}: frame index outside 0 … {n_frames - 1}")
-    tb, pb = tracks.bounds(n_frames), people.bounds(n_frames)
+    tb, pb, ub = tracks.bounds(n_frames), people.bounds(n_frames), hidden.bounds(n_frames)
     memory = _Memory()
-    valid = switches = misses = fps = 0
+    valid = switches = misses = fps = on_unseen = 0
     dist_sum = 0.0
     matched = 0
     for k in range(n_frames):
         t, p = slice(tb[k], tb[k + 1]), slice(pb[k], pb[k + 1])
         matches = _frame_matches(tracks, people, t, p, memory, max_dist)
         fps += (tb[k + 1] - tb[k]) - len(matches)
+        if ub[k + 1] > ub[k] and tb[k + 1] - tb[k] > len(matches):
+            free = np.setdiff1d(np.arange(tb[k], tb[k + 1]), [tb[k] + m[0] for m in matches])
+            on_unseen += _on_unseen(tracks.xy[free], hidden.xy[ub[k]:ub[k + 1]], max_dist)
         misses += (pb[k + 1] - pb[k]) - len(matches)
         pairs = [(int(tracks.ident[t][i]), int(people.ident[p][j])) for i, j, _ in matches]
         for track, person in pairs:
@@ -205,5 +236,8 @@ def clear_mot(tracks: FrameRows, people: FrameRows, n_frames: int,
     objects = int(people.frame.size)
     mota = 1.0 - (switches + misses + fps) / objects if objects else math.nan
     motp = dist_sum / matched if matched else math.nan
+    seen = 1.0 - (switches + misses + fps - on_unseen) / objects \
+        if objects and unseen is not None else math.nan
     return LegTrackerMetrics(int(valid), int(switches), int(misses), int(fps), objects,
-                             int(n_frames), float(mota), float(motp))
+                             int(n_frames), float(mota), float(motp), int(on_unseen),
+                             float(seen))

@@ -7,7 +7,9 @@ scanner's frame, each written between the receive times of two scans; a
 ``leg_tracker/msg/PersonArray`` (``people[]``) on that topic is read too.  Their
 types are registered from the definitions stored in the recording
 (:meth:`crowdscan.io.rosbag.Recording.messages`).  The label's frame is the
-scan it follows (:mod:`crowdscan.evaluation.legtracker`).
+scan it follows (:mod:`crowdscan.evaluation.legtracker`).  A simulated
+recording also has the people present but not seen on :data:`UNSEEN_TOPIC`
+(read the same way; scored as "unseen people" there).
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from crowdscan.types import FloatArray, IntArray, Scanner
 
 #: leg_tracker's ground-truth topic
 GT_TOPIC = "/ground_truth_people_tracks"
+#: the people present but not seen, where known (crowdscan's simulator; the same messages)
+UNSEEN_TOPIC = "/ground_truth_people_unseen"
 
 
 @dataclass(frozen=True, eq=False)

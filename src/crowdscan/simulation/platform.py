@@ -12,7 +12,11 @@ drift from the world over minutes, as a real robot's do.  Ground truth: the
 true world positions (``gt.csv``, ``world`` frame) and, in the scanner's
 frame, every person seen by at least :attr:`PlatformParams.min_hits` beams
 of a sweep as leg_tracker labels (``/ground_truth_people_tracks``, 1 ms after
-that sweep, :mod:`crowdscan.io.people`).
+that sweep, :mod:`crowdscan.io.people`), and every other person present then
+as *unseen* (``/ground_truth_people_unseen``, the same messages): hidden behind
+another, out of range or of the field of view, seen by too few beams — no
+object to score, but a track on one is on a person
+(:mod:`crowdscan.evaluation.legtracker`, "Unseen people").
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from crowdscan.errors import ConfigError
 from crowdscan.io.bagwrite import laserscan_message, mcap_writer, ros_time
 from crowdscan.io.groundtruth import GroundTruthTable, write_gt_csv
+from crowdscan.io.people import GT_TOPIC, UNSEEN_TOPIC
 from crowdscan.io.rosbag import LASERSCAN, TFMESSAGE
 from crowdscan.params import check, positive
 from crowdscan.simulation.core import run_scene
@@ -91,12 +96,16 @@ class PlatformRun:
     scans : list of Scan
     true_pose, odom_pose : (F, 3) ndarray
         x, y, yaw of the scanner per sweep: in the world, and as odometry says.
-    label_frame, label_id : (R,) ndarray of int64
-        Per label: its sweep and the person.
+    label_frame, label_id, label_hits : (R,) ndarray of int64
+        Per label: its sweep, the person and the beams that hit them.
     label_xy : (R, 2) ndarray
         In the scanner's frame.
     world_xy : (R, 2) ndarray
         The same people in the world frame.
+    unseen_frame, unseen_id : (U,) ndarray of int64
+        The people present in a sweep but not labelled in it: sweep, person.
+    unseen_xy : (U, 2) ndarray
+        Their positions in the scanner's frame.
     followed : int
         The id of the followed person.
     """
@@ -107,8 +116,12 @@ class PlatformRun:
     odom_pose: FloatArray
     label_frame: IntArray
     label_id: IntArray
+    label_hits: IntArray
     label_xy: FloatArray
     world_xy: FloatArray
+    unseen_frame: IntArray
+    unseen_id: IntArray
+    unseen_xy: FloatArray
     followed: int
 
 
@@ -174,7 +187,8 @@ def simulate_platform(duration: float, seed: int, params: PlatformParams | None 
     frames = np.unique(gt.time)
     seg, circ = scene.segments(), scene.circles()
     scans: list[Scan] = []
-    lab_f, lab_id, lab_xy, world = [], [], [], []
+    lab_f, lab_id, lab_hits, lab_xy, world = [], [], [], [], []
+    hid_f, hid_id, hid_xy = [], [], []
     for k, (t, pose) in enumerate(zip(times, true, strict=True)):
         g = frames[np.argmin(np.abs(frames - t))]
         rows = np.flatnonzero(gt.time == g)
@@ -194,19 +208,29 @@ def simulate_platform(duration: float, seed: int, params: PlatformParams | None 
         stamp = round(t * 1e9)
         scans.append(Scan(scanner, stamp, r, k))
         seen, n_hits = np.unique(hit[hit >= 0], return_counts=True)
-        seen = seen[n_hits >= p.min_hits]
-        sel = rows[np.isin(gt.person_id[rows], seen)]
+        keep = n_hits >= p.min_hits
+        seen, n_hits = seen[keep], n_hits[keep]
+        labelled = np.isin(gt.person_id[rows], seen)
+        sel, hid = rows[labelled], rows[~labelled]
         c, s = math.cos(pose[2]), math.sin(pose[2])
-        dx, dy = gt.x[sel] - pose[0], gt.y[sel] - pose[1]
+        dx, dy = gt.x[rows] - pose[0], gt.y[rows] - pose[1]
+        local = np.column_stack([c * dx + s * dy, -s * dx + c * dy])
         lab_f.append(np.full(sel.size, k))
         lab_id.append(gt.person_id[sel])
-        lab_xy.append(np.column_stack([c * dx + s * dy, -s * dx + c * dy]))
+        lab_hits.append(n_hits[np.searchsorted(seen, gt.person_id[sel])])
+        lab_xy.append(local[labelled])
         world.append(np.column_stack([gt.x[sel], gt.y[sel]]))
+        hid_f.append(np.full(hid.size, k))
+        hid_id.append(gt.person_id[hid])
+        hid_xy.append(local[~labelled])
     return PlatformRun(scanner, scans, true, _odometry(true, times, p),
                        np.concatenate(lab_f).astype(np.int64),
                        np.concatenate(lab_id).astype(np.int64),
+                       np.concatenate(lab_hits).astype(np.int64),
                        np.concatenate(lab_xy).reshape(-1, 2), np.concatenate(world).reshape(-1, 2),
-                       followed)
+                       np.concatenate(hid_f).astype(np.int64),
+                       np.concatenate(hid_id).astype(np.int64),
+                       np.concatenate(hid_xy).reshape(-1, 2), followed)
 
 
 PERSON = "leg_tracker/msg/Person"
@@ -236,21 +260,26 @@ def write_platform(run: PlatformRun, out_dir: str | PathLike[str]) -> Path:
 
     ``recording.mcap``: ``/scan`` (frame ``laser``), ``/tf_static`` (``base_link →
     laser``, identity), ``/tf`` (``odom → base_link``, the odometry, at every sweep)
-    and ``/ground_truth_people_tracks`` (leg_tracker ``Person`` labels, scanner
-    frame, 1 ms after their sweep).  ``gt.csv``: the labelled people's true
-    positions in the world frame at their sweep's stamp (``vx, vy, hits`` 0).
+    ``/ground_truth_people_tracks`` (leg_tracker ``Person`` labels, scanner
+    frame, 1 ms after their sweep) and ``/ground_truth_people_unseen`` (the
+    unseen people, the same way).  ``gt.csv``: the labelled people's true
+    positions in the world frame at their sweep's stamp, with the beams that
+    hit them (``hits``; ``vx, vy`` 0).
     """
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     store = get_typestore(Stores.ROS2_HUMBLE)
     store.register(get_types_from_msg(_PERSON_MSG, PERSON))
-    label_bounds = np.searchsorted(run.label_frame, np.arange(len(run.scans) + 1))
+    sweeps = np.arange(len(run.scans) + 1)
+    people = ((np.searchsorted(run.label_frame, sweeps), run.label_id, run.label_xy),
+              (np.searchsorted(run.unseen_frame, sweeps), run.unseen_id, run.unseen_xy))
     with mcap_writer(out / "recording.mcap") as w:
         c_scan = w.add_connection(TOPIC, LASERSCAN, typestore=store)
         c_tf = w.add_connection("/tf", TFMESSAGE, typestore=store)
         c_static = w.add_connection("/tf_static", TFMESSAGE, typestore=store)
-        c_gt = w.add_connection("/ground_truth_people_tracks", PERSON, typestore=store)
+        c_people = [w.add_connection(topic, PERSON, typestore=store)
+                    for topic in (GT_TOPIC, UNSEEN_TOPIC)]
         first = run.scans[0].stamp_ns
         w.write(c_static, first, store.serialize_cdr(
             _tf(store, first, BASE, LASER, 0.0, 0.0, 0.0), TFMESSAGE))
@@ -260,14 +289,15 @@ def write_platform(run: PlatformRun, out_dir: str | PathLike[str]) -> Path:
                 _tf(store, scan.stamp_ns, ODOM, BASE, x, y, yaw), TFMESSAGE))
             w.write(c_scan, scan.stamp_ns, store.serialize_cdr(
                 laserscan_message(store, run.scanner, scan), LASERSCAN))
-            for i in range(label_bounds[k], label_bounds[k + 1]):
-                lx, ly = (float(v) for v in run.label_xy[i])
-                w.write(c_gt, scan.stamp_ns + 1_000_000, store.serialize_cdr(
-                    _person(store, int(run.label_id[i]), lx, ly), PERSON))
+            for conn, (bounds, ids, xy) in zip(c_people, people, strict=True):
+                for i in range(bounds[k], bounds[k + 1]):
+                    lx, ly = (float(v) for v in xy[i])
+                    w.write(conn, scan.stamp_ns + 1_000_000, store.serialize_cdr(
+                        _person(store, int(ids[i]), lx, ly), PERSON))
     stamps = np.array([s.stamp_ns for s in run.scans], np.int64)[run.label_frame]
     n = run.label_id.size
     z = np.zeros(n)
     write_gt_csv(out / "gt.csv", GroundTruthTable(
         stamps / 1e9, run.label_id, run.world_xy[:, 0], run.world_xy[:, 1], z, z,
-        np.zeros(n, np.int64), np.zeros((n, 0), np.int64), ()))
+        run.label_hits, np.zeros((n, 0), np.int64), ()))
     return out
