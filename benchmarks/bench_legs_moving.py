@@ -18,12 +18,16 @@ and ``/right_scan``.  Methods, each scored on the test scans:
 ``width``
     the segments detector's size test (``min_points``, ``leg_min … leg_max``);
 ``width + in front``
-    the segments detector's leg test (also nearer than both neighbours);
+    the size test and nearer than both neighbours (the detector's test before);
+``width + stands free``
+    the segments detector's leg test: the size test, in front of a neighbour
+    on at least one side and flush with neither
+    (:mod:`crowdscan.legs.segments`);
 ``random forest``
     scikit-learn's ``RandomForestClassifier`` (200 trees, leaves of ≥ 2, seed
     0; leg_tracker's method) on :func:`crowdscan.legs.features.segment_features`,
     at the probability threshold whose out-of-bag recall on the *training* legs
-    equals the ``width + in front`` rule's there (so the two compare at one
+    equals the ``width + stands free`` rule's there (so the two compare at one
     recall); only when scikit-learn is installed (the ``bench`` extra).
 
 Precision = legs found / segments called legs (positive scans' labelled legs and
@@ -43,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from crowdscan.io.rosbag import open_recording
-from crowdscan.legs.features import segment_features
+from crowdscan.legs.features import N_FEATURES, segment_features
 from crowdscan.legs.segments import SegmentsParams, segment_points
 from crowdscan.types import FloatArray, Points
 
@@ -55,6 +59,10 @@ TEST = ("positive_4_extracted.bag", "positive_6_extracted.bag")
 NEG_TRAIN = ("/left_scan", "/rear_scan")
 NEG_TEST = ("/right_scan",)
 ORIGIN = np.zeros((1, 2))
+#: columns of segment_features (the forest's); the rules also read the two after them
+FEATURES = N_FEATURES
+#: the segments detector's leg test
+RULE = "width + stands free"
 
 
 def _points(scan: Any) -> Points:
@@ -66,8 +74,10 @@ def _points(scan: Any) -> Points:
 
 
 def _scan_rows(points: Points, params: SegmentsParams) -> tuple[FloatArray, FloatArray]:
+    """The segments' features, then (bench-only columns) ``front_sides`` and ``flush``."""
     seg = segment_points(points, ORIGIN, params)
-    return segment_features(seg, points, ORIGIN), seg.centre
+    return np.column_stack([segment_features(seg, points, ORIGIN), seg.front_sides,
+                            seg.flush]), seg.centre
 
 
 def positives(name: str, params: SegmentsParams) -> tuple[FloatArray, np.ndarray, int]:
@@ -107,7 +117,8 @@ def negatives(topics: tuple[str, ...], params: SegmentsParams) -> tuple[FloatArr
 def _rules(f: FloatArray, p: SegmentsParams) -> dict[str, np.ndarray]:
     width = (f[:, 0] >= p.min_points) & (f[:, 1] >= p.leg_min) & (f[:, 1] <= p.leg_max)
     return {"all segments": np.ones(f.shape[0], bool), "width": width,
-            "width + in front": width & (f[:, 8] > 0)}
+            "width + in front": width & (f[:, 8] > 0),
+            "width + stands free": width & (f[:, FEATURES] >= 1) & (f[:, FEATURES + 1] == 0)}
 
 
 def _score(pos_call: np.ndarray, neg_call: np.ndarray, n_labels: int, n_neg: int
@@ -122,16 +133,16 @@ def _forest(forest_class: Any, train: list[tuple[FloatArray, np.ndarray, int]],
             n_neg: int, p: SegmentsParams) -> dict[str, float]:
     """The forest at the threshold whose out-of-bag recall on the training legs is the rule's."""
     pos_train = np.concatenate([f for f, _, _ in train])
-    x = np.concatenate([pos_train, neg_train])
+    x = np.concatenate([pos_train, neg_train])[:, :FEATURES]
     y = np.concatenate([np.ones(pos_train.shape[0], bool), np.zeros(neg_train.shape[0], bool)])
     forest = forest_class(n_estimators=200, min_samples_leaf=2, random_state=0, n_jobs=1,
                           oob_score=True).fit(x, y)
     oob = forest.oob_decision_function_[: pos_train.shape[0], 1]
-    rule_recall = float(_rules(pos_train, p)["width + in front"].mean())
+    rule_recall = float(_rules(pos_train, p)[RULE].mean())
     threshold = float(np.quantile(oob, 1.0 - rule_recall))
     t1 = time.process_time()
-    pos_call = forest.predict_proba(pos_test)[:, 1] >= threshold
-    neg_call = forest.predict_proba(neg_test)[:, 1] >= threshold
+    pos_call = forest.predict_proba(pos_test[:, :FEATURES])[:, 1] >= threshold
+    neg_call = forest.predict_proba(neg_test[:, :FEATURES])[:, 1] >= threshold
     scored: dict[str, float] = _score(pos_call, neg_call, n_labels, n_neg)
     scored["threshold"] = round(threshold, 4)
     scored["predict_cpu_ms_per_segment"] = round(
