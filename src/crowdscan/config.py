@@ -7,6 +7,7 @@ naming it)::
     [pipeline]                 PipelineParams: mode, which method each stage uses, coverage
     [background.reference]     crowdscan.background.ReferenceParams
     [background.occupancy]     crowdscan.background.OccupancyParams
+    [background.world]         crowdscan.background.worldgrid.WorldGridParams
     [legs.accumulation]        crowdscan.legs.AccumulationParams
     [legs.clustering]          crowdscan.legs.ClusteringParams
     [legs.segments]            crowdscan.legs.segments.SegmentsParams
@@ -40,6 +41,7 @@ from os import PathLike
 from typing import Any, Literal
 
 from crowdscan.background import OccupancyParams, ReferenceParams
+from crowdscan.background.worldgrid import WorldGridParams
 from crowdscan.errors import ConfigError
 from crowdscan.evaluation.tracking import EvaluationParams
 from crowdscan.fusion import FusionParams
@@ -68,11 +70,13 @@ class PipelineParams:
         ``legs``: scanners at ankle height, [C]'s accumulated-distribution
         stance-foot detector; ``bodies``: waist height, [R]'s fuzzy segments
         fused over scanners (default ``legs``).
-    background : {"reference", "occupancy", "none"}
+    background : {"reference", "occupancy", "none", "world"}
         Static/dynamic separation (default ``reference``, [C] §3); ``crowdscan
         count``, ``detect`` and ``foreground`` take it too (``--background``,
         ``foreground --method``); ``none``: every valid return is foreground
-        (a moving platform, see ``platform``).
+        (a moving platform, see ``platform``); ``world``: [R]'s occupancy on a
+        local grid in the fixed frame (a moving platform placed by ``/tf``,
+        :mod:`crowdscan.background.worldgrid`, ``[background.world]``).
     detector : {"accumulation", "clustering", "segments"}
         Legs mode: [C]'s accumulated distribution (§4.2, default), the
         single-frame clustering baseline (§4.1; no region coherency then) or
@@ -133,7 +137,7 @@ class PipelineParams:
     """
 
     mode: Mode = "legs"
-    background: Literal["reference", "occupancy", "none"] = "reference"
+    background: Literal["reference", "occupancy", "none", "world"] = "reference"
     detector: Literal["accumulation", "clustering", "segments"] = "accumulation"
     segmentation: Literal["fuzzy", "threshold"] = "fuzzy"
     association: Literal["independent", "rbmcdaf"] = "rbmcdaf"
@@ -148,8 +152,9 @@ class PipelineParams:
 
     def __post_init__(self) -> None:
         check(self.mode in ("legs", "bodies"), f"mode = {self.mode!r}: expected legs or bodies")
-        check(self.background in ("reference", "occupancy", "none"),
-              f"background = {self.background!r}: expected reference, occupancy or none")
+        check(self.background in ("reference", "occupancy", "none", "world"),
+              f"background = {self.background!r}: expected reference, occupancy, none "
+              "or world")
         check(self.detector in ("accumulation", "clustering", "segments"),
               f"detector = {self.detector!r}: expected accumulation, clustering or segments")
         check(self.platform in ("auto", "fixed", "moving"),
@@ -174,6 +179,7 @@ SECTIONS: tuple[tuple[tuple[str, ...], str, type], ...] = (
     (("pipeline",), "pipeline", PipelineParams),
     (("background", "reference"), "reference", ReferenceParams),
     (("background", "occupancy"), "occupancy", OccupancyParams),
+    (("background", "world"), "world", WorldGridParams),
     (("legs", "accumulation"), "accumulation", AccumulationParams),
     (("legs", "clustering"), "clustering", ClusteringParams),
     (("legs", "segments"), "segments", SegmentsParams),
@@ -196,6 +202,7 @@ class Config:
     pipeline: PipelineParams = field(default_factory=PipelineParams)
     reference: ReferenceParams = field(default_factory=ReferenceParams)
     occupancy: OccupancyParams = field(default_factory=OccupancyParams)
+    world: WorldGridParams = field(default_factory=WorldGridParams)
     accumulation: AccumulationParams = field(default_factory=AccumulationParams)
     clustering: ClusteringParams = field(default_factory=ClusteringParams)
     segments: SegmentsParams = field(default_factory=SegmentsParams)

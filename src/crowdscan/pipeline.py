@@ -64,7 +64,10 @@ import numpy as np
 
 from crowdscan.background import (
     BackgroundModel,
+    OccupancyParams,
     ReferenceBackground,
+    ReferenceParams,
+    WorldGridParams,
     learn_whole,
     make_background,
 )
@@ -109,8 +112,10 @@ def make_association(config: Config) -> AssociationStrategy:
 def configured_background(config: Config, scanners: Sequence[Scanner]) -> BackgroundModel:
     """The background model ``config.pipeline.background`` names, with its parameters."""
     bg = config.pipeline.background
-    return make_background(bg, scanners, config.reference if bg == "reference"
-                           else config.occupancy)
+    params: ReferenceParams | OccupancyParams | WorldGridParams = (
+        config.reference if bg == "reference" else config.world if bg == "world"
+        else config.occupancy)
+    return make_background(bg, scanners, params)
 
 
 # ------------------------------------------------------------------ foreground

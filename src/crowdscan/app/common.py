@@ -8,6 +8,9 @@ from crowdscan.config import Config
 from crowdscan.io.motion import Motion, placement_by_tf, platform_of, tf_motion
 from crowdscan.io.rosbag import Recording
 
+#: the backgrounds that hold on a moving platform (the others are per beam: fixed scanners)
+MOVING_BACKGROUNDS = ("none", "world")
+
 Progress = Callable[[str, int, int], None]
 """``progress(stage, done, total)``: ``done`` of ``total`` units (scans, frames) of ``stage``;
 ``total`` is 0 when unknown.  The library never prints: the CLI draws a bar from it."""
@@ -41,5 +44,8 @@ def for_platform(config: Config, rec: Recording, fixed_frame: str | None = None
     if platform == "fixed" or (motion is not None and motion.platform == "fixed"):
         return config, motion
     detector = "segments" if config.pipeline.mode == "legs" else config.pipeline.detector
-    return config.with_section("pipeline", platform="moving", background="none",
+    background = config.pipeline.background
+    if background not in MOVING_BACKGROUNDS:   # a fixed scanner's per-beam background
+        background = "world" if moving_tf else "none"
+    return config.with_section("pipeline", platform="moving", background=background,
                                detector=detector), motion

@@ -27,6 +27,7 @@ from typing import Literal, Protocol, runtime_checkable
 from crowdscan.background.none import NoBackground
 from crowdscan.background.occupancy import OccupancyBackground, OccupancyParams
 from crowdscan.background.reference import ReferenceBackground, ReferenceParams
+from crowdscan.background.worldgrid import WorldGridBackground, WorldGridParams
 from crowdscan.errors import ConfigError, InputError
 from crowdscan.io.rosbag import open_recording
 from crowdscan.types import BoolArray, Scan, Scanner
@@ -38,6 +39,8 @@ __all__ = [
     "OccupancyParams",
     "ReferenceBackground",
     "ReferenceParams",
+    "WorldGridBackground",
+    "WorldGridParams",
     "learn_from_recording",
     "learn_whole",
     "make_background",
@@ -69,20 +72,21 @@ class BackgroundModel(Protocol):
 
 
 def make_background(
-    method: Literal["reference", "occupancy", "none"],
+    method: Literal["reference", "occupancy", "none", "world"],
     scanners: Sequence[Scanner],
-    params: ReferenceParams | OccupancyParams | None = None,
+    params: ReferenceParams | OccupancyParams | WorldGridParams | None = None,
 ) -> BackgroundModel:
     """Build the background model ``method`` for ``scanners``.
 
     Parameters
     ----------
-    method : {"reference", "occupancy", "none"}
+    method : {"reference", "occupancy", "none", "world"}
         ``none``: every valid return is foreground (:class:`NoBackground`;
-        ``params`` ignored).
+        ``params`` ignored); ``world``: the world grid of a moving platform
+        (:class:`~crowdscan.background.worldgrid.WorldGridBackground`).
     scanners : sequence of Scanner
         The recording's scanners (names must be unique).
-    params : ReferenceParams or OccupancyParams, optional
+    params : ReferenceParams, OccupancyParams or WorldGridParams, optional
         Must match ``method``; ``None`` takes the defaults.
 
     Raises
@@ -102,8 +106,13 @@ def make_background(
         return OccupancyBackground(scanners, params)
     if method == "none":
         return NoBackground(scanners)
-    raise ConfigError(f"background method {method!r}: expected 'reference', 'occupancy' or "
-                      "'none'")
+    if method == "world":
+        if params is not None and not isinstance(params, WorldGridParams):
+            raise ConfigError(f"background method 'world' needs WorldGridParams, "
+                              f"got {type(params).__name__}")
+        return WorldGridBackground(scanners, params)
+    raise ConfigError(f"background method {method!r}: expected 'reference', 'occupancy', "
+                      "'none' or 'world'")
 
 
 def learn_from_recording(model: BackgroundModel, path: str | PathLike[str],
@@ -167,8 +176,8 @@ def learn_whole(model: BackgroundModel, scans: Iterable[Scan],
     if isinstance(model, ReferenceBackground):
         model.learn_whole(scans)
         return
-    if isinstance(model, NoBackground):
-        return
+    if isinstance(model, NoBackground | WorldGridBackground):
+        return   # nothing to learn ahead (the world grid: worldgrid's docstring)
     if not isinstance(model, OccupancyBackground):
         raise InputError(f"no first pass for a {type(model).__name__}")
     first = ReferenceBackground(model.scanners, params)

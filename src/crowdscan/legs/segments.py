@@ -161,8 +161,9 @@ def segment_points(points: Points, origins: FloatArray, params: SegmentsParams) 
     ahead[0, prev_ok] = dist[prev_i[prev_ok]] - seg_range[prev_ok]
     ahead[1, next_ok] = dist[next_i[next_ok]] - seg_range[next_ok]
     front = ahead > m
-    return ScanSegments(start, end, size, centre, width, front.all(axis=0),
-                        front.sum(axis=0).astype(np.int64), (np.abs(ahead) <= m).any(axis=0))
+    flush = np.abs(ahead) <= m
+    return ScanSegments(start, end, size, centre, width, front[0] & front[1],
+                        front.sum(axis=0).astype(np.int64), flush[0] | flush[1])
 
 
 def _behind_surface(seg: ScanSegments, points: Points, origins: FloatArray,

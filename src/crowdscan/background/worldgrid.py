@@ -1,0 +1,241 @@
+"""[R]'s occupancy idea on a world grid: the static background of a moving platform.
+
+A moving scanner's beams sweep over the world, so a per-beam background
+(:mod:`~crowdscan.background.reference`, :mod:`~crowdscan.background.occupancy`)
+learns nothing that holds.  Placed by its pose in the fixed frame
+(``/tf``, :mod:`crowdscan.io.placement`), every return falls in a cell of one
+square grid of ``cell`` metres in that frame, and [R] §3's binary filter runs
+per cell: a return raises its cell's evidence, a beam passing through a cell
+lowers it, and a return is *static* when a cell within ``tolerance`` cells
+of it holds ``time_to_static`` seconds of evidence.  Evidence is counted in
+seconds (each scan adds the time since that scanner's previous one), so one
+configuration serves any rate:
+
+- a hit adds ``dt``, a free pass subtracts ``dt · cap / time_to_release``,
+  clamped to ``[0, cap]`` with ``cap = 2 · time_to_static`` (a wall survives
+  a few stray passes; a cell left by a standing person is free again after
+  about ``time_to_release / 2``);
+- a cell not observed before (never hit, never passed) starts its first hit at
+  ``time_to_static − time_to_static_unseen``: a wall coming into view is
+  static after ``time_to_static_unseen`` of hits, while the floor people walk
+  on, which the scanner saw free, needs the full ``time_to_static``, so
+  walking and briefly standing people stay dynamic (the addition of
+  :mod:`~crowdscan.background.occupancy`, here essential: a driving robot
+  sees new walls all the time).
+
+**Drift.**  Odometry drifts (the simulated robot: ≈ 1 cm/s), so an old map
+would put walls where they are no more.  The grid is *local* — ``radius``
+metres around the latest scan's scanner, moved along with it (cells that
+leave it are forgotten) — and *rolling*: a cell not observed for
+``forget_time`` seconds reverts to never observed.  What remains is recent
+evidence, against which the drift is below the ``tolerance`` while it
+accumulates; a wall that drifts into the cell beside its old one is already
+static there (the tolerance) and collects its own evidence meanwhile.
+
+Nothing is learnt ahead (no first pass over the recording: that would
+smear the minutes of drift into one map), so the first
+``time_to_static_unseen`` seconds have no background.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from crowdscan.errors import InputError, where
+from crowdscan.params import check, positive
+from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray, Scan, Scanner
+
+
+@dataclass(frozen=True)
+class WorldGridParams:
+    """Parameters of the world grid (module docstring).
+
+    Parameters
+    ----------
+    cell : float
+        Cell size, metres (default 0.1).
+    time_to_static : float
+        Seconds of hits that turn a cell seen free before static (default 10).
+    time_to_static_unseen : float
+        The same for a cell not observed before (default 1).
+    time_to_release : float
+        Seconds of free passes from the upper clamp to empty (default 1).
+    tolerance : int
+        Cells either side consulted when judging a return (default 1).
+    radius : float
+        Half the side of the local grid, metres; 0 (default) = the largest
+        ``range_max`` of the scanners + 1 m, at most 40 m.
+    forget_time : float
+        A cell not observed for this long reverts to never observed, seconds
+        (default 30).
+    inf_free_fraction : float
+        A beam without a return frees its cells up to this fraction of its
+        ``range_max`` (default 0.9; as the polar grid's).
+    """
+
+    cell: float = 0.1
+    time_to_static: float = 10.0
+    time_to_static_unseen: float = 1.0
+    time_to_release: float = 1.0
+    tolerance: int = 1
+    radius: float = 0.0
+    forget_time: float = 30.0
+    inf_free_fraction: float = 0.9
+
+    def __post_init__(self) -> None:
+        positive(self, "cell", "time_to_static", "time_to_release", "forget_time")
+        check(0.0 < self.time_to_static_unseen <= self.time_to_static,
+              f"time_to_static_unseen = {self.time_to_static_unseen} must be in "
+              f"(0, time_to_static = {self.time_to_static}]")
+        check(0 <= self.tolerance <= 5, f"tolerance = {self.tolerance} must be in [0, 5]")
+        check(math.isfinite(self.radius) and self.radius >= 0,
+              f"radius = {self.radius} must be >= 0")
+        check(0.0 <= self.inf_free_fraction <= 1.0,
+              f"inf_free_fraction = {self.inf_free_fraction} must be in [0, 1]")
+
+
+#: the longest step (seconds) between two scans of a scanner that counts as evidence
+_MAX_DT = 0.5
+#: the auto radius's upper limit, metres
+_MAX_RADIUS = 40.0
+
+
+class WorldGridBackground:
+    """The :class:`~crowdscan.background.BackgroundModel` of ``background = "world"``.
+
+    One grid for all scanners (they share the fixed frame).  ``foreground``
+    updates the grid with the scan, then judges it.
+    """
+
+    def __init__(self, scanners: Sequence[Scanner], params: WorldGridParams | None = None):
+        self.params = p = params if params is not None else WorldGridParams()
+        self.scanners = tuple(scanners)
+        names = [s.name for s in self.scanners]
+        for name in names:
+            if names.count(name) > 1:
+                raise InputError(f"{where(topic=name)}duplicate scanner name")
+        reach = max((s.range_max for s in self.scanners), default=10.0)
+        radius = p.radius or min(reach + 1.0, _MAX_RADIUS)
+        self.n = 2 * math.ceil(radius / p.cell) + 1
+        self.cap = np.float32(2 * p.time_to_static)
+        self.evidence = np.zeros((self.n, self.n), np.float32)
+        self.seen = np.zeros((self.n, self.n), bool)
+        self.last = np.zeros((self.n, self.n), np.float64)   # seconds, last observed
+        self.corner: tuple[int, int] | None = None           # cell index of [0, 0]
+        self._prev_ns: dict[str, int] = {}
+
+    # ------------------------------------------------------------------ geometry
+    def _recentre(self, x: float, y: float) -> None:
+        """Keep the scanner near the grid's middle: shift it by whole cells, forget the rest."""
+        c = self.params.cell
+        want = (math.floor(x / c) - self.n // 2, math.floor(y / c) - self.n // 2)
+        if self.corner is None:
+            self.corner = want
+            return
+        dx, dy = want[0] - self.corner[0], want[1] - self.corner[1]
+        if max(abs(dx), abs(dy)) <= self.n // 8:
+            return
+        self.corner = want
+        for name in ("evidence", "seen", "last"):
+            old = getattr(self, name)
+            new = np.zeros_like(old)
+            if abs(dx) < self.n and abs(dy) < self.n:
+                src = old[max(dx, 0):self.n + min(dx, 0), max(dy, 0):self.n + min(dy, 0)]
+                new[max(-dx, 0):max(-dx, 0) + src.shape[0],
+                    max(-dy, 0):max(-dy, 0) + src.shape[1]] = src
+            setattr(self, name, new)
+
+    def _cells(self, xy: FloatArray) -> tuple[IntArray, BoolArray]:
+        """Flat cell index of each point, and whether it lies on the grid."""
+        assert self.corner is not None
+        c = self.params.cell
+        i = np.floor(xy[:, 0] / c).astype(np.int64) - self.corner[0]
+        j = np.floor(xy[:, 1] / c).astype(np.int64) - self.corner[1]
+        on = (i >= 0) & (i < self.n) & (j >= 0) & (j < self.n)
+        return np.where(on, i * self.n + j, 0), on
+
+    def _returns(self, scan: Scan) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The scanner's position, each beam's direction (n, 2) and its range."""
+        pose = scan.scanner.pose
+        ang = scan.scanner.angles + pose.yaw
+        return (np.array([pose.x, pose.y]), np.column_stack([np.cos(ang), np.sin(ang)]),
+                scan.ranges)
+
+    # ------------------------------------------------------------------ the model
+    def _update(self, scan: Scan) -> None:
+        p = self.params
+        origin, dirs, r = self._returns(scan)
+        self._recentre(float(origin[0]), float(origin[1]))
+        now = scan.stamp_ns / NS_PER_S
+        prev = self._prev_ns.get(scan.scanner.name)
+        if prev is None:
+            dt = min(scan.scanner.scan_time or 0.1, _MAX_DT)
+        else:
+            dt = min(max((scan.stamp_ns - prev) / NS_PER_S, 0.0), _MAX_DT)
+        self._prev_ns[scan.scanner.name] = scan.stamp_ns
+        hit = np.isfinite(r)
+        # free passes: samples one cell apart up to the return (less the tolerance's
+        # cells, so range noise does not clear the surface) or, without one, a fraction
+        # of the range limit; on every k-th beam only, k such that neighbouring
+        # sampled beams stay less than a cell apart at the range limit
+        stop = np.where(hit, r - (p.tolerance + 1) * p.cell,
+                        np.where(np.isnan(r), 0.0, p.inf_free_fraction * scan.scanner.range_max))
+        spread = abs(scan.scanner.angle_increment) * scan.scanner.range_max
+        every = max(1, int(p.cell / spread)) if spread > 0 else 1
+        sub = stop[::every]
+        steps = np.arange(0.0, max(float(sub.max(initial=0.0)), 0.0), p.cell)
+        beam, k = np.nonzero(steps[None, :] < sub[:, None])
+        free_idx, on = self._cells(origin + dirs[::every][beam] * steps[k, None])
+        free = np.zeros(self.n * self.n, bool)
+        free[free_idx[on]] = True
+        hit_idx, on = self._cells(origin + dirs[hit] * r[hit, None])
+        hits = np.zeros(self.n * self.n, bool)
+        hits[hit_idx[on]] = True
+        free &= ~hits
+        e, seen, last = self.evidence.reshape(-1), self.seen.reshape(-1), self.last.reshape(-1)
+        new = hits & ~seen
+        e[new] = p.time_to_static - p.time_to_static_unseen
+        e[hits] = np.minimum(e[hits] + dt, self.cap)
+        e[free] = np.maximum(e[free] - dt * self.cap / p.time_to_release, 0.0)
+        touched = hits | free
+        seen |= touched
+        last[touched] = now
+        stale = seen & (now - last > p.forget_time)
+        e[stale], seen[stale] = 0.0, False
+
+    def _static(self, scan: Scan) -> BoolArray:
+        """(n_beams,) the returns within ``tolerance`` cells of a static cell."""
+        p = self.params
+        origin, dirs, r = self._returns(scan)
+        out = np.zeros(r.shape[0], bool)
+        hit = np.flatnonzero(np.isfinite(r))
+        if self.corner is None or not hit.size:
+            return out
+        static = self.evidence >= p.time_to_static
+        t = p.tolerance
+        if t:   # dilate by the tolerance (a max filter of a boolean grid)
+            padded = np.pad(static, t)
+            static = np.zeros_like(static)
+            for di in range(2 * t + 1):
+                for dj in range(2 * t + 1):
+                    static |= padded[di:di + self.n, dj:dj + self.n]
+        idx, on = self._cells(origin + dirs[hit] * r[hit, None])
+        out[hit] = on & static.reshape(-1)[idx]
+        return out
+
+    def foreground(self, scan: Scan) -> BoolArray:
+        """(n_beams,) True for a return that is not static (after learning the scan)."""
+        self._update(scan)
+        return np.isfinite(scan.ranges) & ~self._static(scan)
+
+    def static(self, scan: Scan) -> BoolArray:
+        """(n_beams,) True for a return on a static cell (the grid is not updated)."""
+        return self._static(scan)
+
+    def ready(self, scanner: str) -> bool:
+        """Always True: the grid learns as it goes (module docstring)."""
+        return True
