@@ -12,16 +12,19 @@ seconds (each scan adds the time since that scanner's previous one), so one
 configuration serves any rate:
 
 - a hit adds ``dt``, a free pass subtracts ``dt · cap / time_to_release``,
-  clamped to ``[0, cap]`` with ``cap = 2 · time_to_static`` (a wall survives
-  a few stray passes; a cell left by a standing person is free again after
-  about ``time_to_release / 2``);
-- a cell not observed before (never hit, never passed) starts its first hit at
-  ``time_to_static − time_to_static_unseen``: a wall coming into view is
-  static after ``time_to_static_unseen`` of hits, while the floor people walk
-  on, which the scanner saw free, needs the full ``time_to_static``, so
-  walking and briefly standing people stay dynamic (the addition of
-  :mod:`~crowdscan.background.occupancy`, here essential: a driving robot
-  sees new walls all the time).
+  clamped to ``[0, cap]`` with ``cap = 2 · time_to_static``.  A cell is
+  10 cm and a chair leg 3 cm, so beams beside a thin post pass through its
+  cell: with the default (a pass removes what a hit adds) a post seen from a
+  driving robot still becomes static, whereas [R]'s fast release (1 s)
+  cleared it for ever;
+- a cell not observed before (never hit, never passed) may start its first
+  hit at ``time_to_static − time_to_static_unseen`` (the shortcut of
+  :mod:`~crowdscan.background.occupancy` for walls hidden since the start).
+  Off by default: a driving robot sees new ground all the time, and people
+  standing on it were absorbed (simulated robot, seed 1: misses 123 → 352
+  at 1 s, 178 at 3 s).  Walls need no background here: the segments
+  detector drops them by shape; the grid is for what has a leg's shape and
+  does not walk (chair and table legs, poles).
 
 **Drift.**  Odometry drifts (the simulated robot: ≈ 1 cm/s), so an old map
 would put walls where they are no more.  The grid is *local* — ``radius``
@@ -61,9 +64,13 @@ class WorldGridParams:
     time_to_static : float
         Seconds of hits that turn a cell seen free before static (default 10).
     time_to_static_unseen : float
-        The same for a cell not observed before (default 1).
+        The same for a cell not observed before (default 10: the same; the
+        polar grid's 1 s absorbed people standing where the robot had not
+        looked yet — module docstring).
     time_to_release : float
-        Seconds of free passes from the upper clamp to empty (default 1).
+        Seconds of free passes from the upper clamp to empty (default 20: a
+        pass removes what a hit adds; faster release cleared thin posts,
+        whose cells beams beside them pass through).
     tolerance : int
         Cells either side consulted when judging a return (default 1).
     radius : float
@@ -79,8 +86,8 @@ class WorldGridParams:
 
     cell: float = 0.1
     time_to_static: float = 10.0
-    time_to_static_unseen: float = 1.0
-    time_to_release: float = 1.0
+    time_to_static_unseen: float = 10.0
+    time_to_release: float = 20.0
     tolerance: int = 1
     radius: float = 0.0
     forget_time: float = 30.0

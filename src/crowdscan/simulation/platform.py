@@ -39,6 +39,7 @@ from crowdscan.params import check, positive
 from crowdscan.simulation.core import run_scene
 from crowdscan.simulation.presets import preset
 from crowdscan.simulation.raycast import beam_directions, cast_circles, cast_segments
+from crowdscan.simulation.scene import FloorParams
 from crowdscan.simulation.sensor import NO_RETURN, STATIC, measure
 from crowdscan.types import FloatArray, IntArray, Scan, Scanner, ScannerPose
 
@@ -67,6 +68,10 @@ class PlatformParams:
         Odometry's heading drift, rad/s (default 0.002, ≈ 7° in a minute).
     min_hits : int
         A person is labelled in a sweep seen by at least this many beams (default 3).
+    clutter : int
+        Thin posts (chair and table legs, poles: radius 1.5–4 cm, leg-shaped to
+        a scanner) placed uniformly on the floor, none within 0.5 m of the
+        robot's path (default 0).  A furnished room; the preset has none.
     """
 
     scene: str = "hall"
@@ -78,11 +83,13 @@ class PlatformParams:
     scale_error: float = 0.01
     yaw_drift: float = 0.002
     min_hits: int = 3
+    clutter: int = 0
 
     def __post_init__(self) -> None:
         positive(self, "lag", "rate", "fov_deg", "range_max")
         check(self.n_beams >= 2, f"n_beams = {self.n_beams} must be >= 2")
         check(self.min_hits >= 1, f"min_hits = {self.min_hits} must be >= 1")
+        check(self.clutter >= 0, f"clutter = {self.clutter} must be >= 0")
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,6 +149,18 @@ def _robot_path(times: FloatArray, gt_t: FloatArray, ids: IntArray, pos: FloatAr
     return np.column_stack([back, np.unwrap(yaw)])
 
 
+def _posts(floor: FloorParams, path: FloatArray, n: int, seed: int) -> FloatArray:
+    """(≤ n, 3) x, y, radius of ``n`` thin posts on ``floor``, off the robot's ``path``."""
+    rng = np.random.default_rng([seed, 7])
+    xy = rng.uniform((floor.xmin, floor.ymin), (floor.xmax, floor.ymax), size=(n, 2))
+    radius = rng.uniform(0.015, 0.04, size=n)
+    if n and path.size:
+        d = np.hypot(xy[:, None, 0] - path[None, :, 0], xy[:, None, 1] - path[None, :, 1])
+        keep = d.min(axis=1) > 0.5
+        xy, radius = xy[keep], radius[keep]
+    return np.column_stack([xy, radius])
+
+
 def _odometry(true: FloatArray, times: FloatArray, p: PlatformParams) -> FloatArray:
     """Dead reckoning of ``true`` with a scale error and a heading drift."""
     out = np.zeros_like(true)
@@ -186,6 +205,7 @@ def simulate_platform(duration: float, seed: int, params: PlatformParams | None 
     rng = np.random.default_rng(seed + 1)
     frames = np.unique(gt.time)
     seg, circ = scene.segments(), scene.circles()
+    circ = np.vstack([circ.reshape(-1, 3), _posts(scene.floor, true, p.clutter, seed)])
     scans: list[Scan] = []
     lab_f, lab_id, lab_hits, lab_xy, world = [], [], [], [], []
     hid_f, hid_id, hid_xy = [], [], []
