@@ -203,6 +203,19 @@ class ForegroundStage:
             fg &= ranges < self._limits
         return FrameForeground([fg[part] for part in parts], ranges, fg)
 
+    def every_point(self, frame: Frame, foreground: FrameForeground
+                    ) -> tuple[Points, BoolArray]:
+        """Every valid return of the frame in the world frame, and which are background.
+
+        For the segments detector on a background (``world``): a leg is judged
+        beside the returns around it, the wall behind it too (removing the wall
+        first would leave its unlearnt pieces standing free, like legs).
+        """
+        finite = [np.isfinite(scan.ranges) for scan in frame.scans]
+        points = world_points(frame, finite, self.scanner_index)
+        static = [~m[f] for m, f in zip(foreground.masks, finite, strict=True)]
+        return points, np.concatenate(static) if static else np.zeros(0, bool)
+
     def points(self, frame: Frame, foreground: FrameForeground) -> Points:
         """The frame's foreground returns in the world frame."""
         if foreground.ranges is None or foreground.mask is None:
@@ -251,8 +264,13 @@ class LegsDetector:
         self._index = {s.name: i for i, s in enumerate(scanners)}
         self.weights = rate_weights(scanners) if self.params.rate_weighted else None
 
-    def step(self, points: Points, stamp_ns: int, frame: Frame | None = None) -> Detections:
-        """The frame's detections (``frame``: its scans' poses, for a moving platform)."""
+    def step(self, points: Points, stamp_ns: int, frame: Frame | None = None,
+             static: BoolArray | None = None) -> Detections:
+        """The frame's detections (``frame``: its scans' poses, for a moving platform).
+
+        ``static``: the segments detector given every return, which of them are
+        background (:meth:`ForegroundStage.every_point`).
+        """
         if self.method == "clustering":
             return cluster_points(points, stamp_ns, self.clustering)
         if self.method == "segments":
@@ -260,7 +278,7 @@ class LegsDetector:
                 for scan in frame.scans:
                     pose = scan.scanner.pose
                     self.origins[self._index[scan.scanner.name]] = (pose.x, pose.y)
-            return detect_people(points, self.origins, stamp_ns, self.segments)
+            return detect_people(points, self.origins, stamp_ns, self.segments, static)
         if self.weights is not None and len(points.xy):
             reps = self.weights[points.scanner_index]
             points = Points(points.xy.repeat(reps, axis=0), points.scanner_index.repeat(reps),
@@ -424,7 +442,11 @@ class Pipeline:
         self._last_ns = stamp
 
         if self.mode == "legs":
-            detections = self.legs.step(points, stamp, frame)
+            if self.legs.method == "segments" and self.config.pipeline.background == "world":
+                every, static = self.foreground.every_point(frame, fg)
+                detections = self.legs.step(every, stamp, frame, static)
+            else:
+                detections = self.legs.step(points, stamp, frame)
             t3 = time.perf_counter()
             timings["detect"] = t3 - t2
             tracks = self.tracker.step(detections, self.legs.coherency, points.xy)

@@ -92,3 +92,25 @@ def test_segment_features_of_a_leg_and_a_wall() -> None:
     assert f[wall, 3] < 1e-6 < f[leg, 3]                    # a wall is a line, a leg is not
     assert segment_features(segment_points(Points.empty(), ORIGIN, SegmentsParams()),
                             Points.empty(), ORIGIN).shape == (0, N_FEATURES)
+
+
+def test_a_leg_partly_hidden_on_one_side_is_kept() -> None:
+    # the far leg at 3 m peeks out beside a nearer leg at 2 m: its near-side neighbour
+    # is the occluder (nearer), its other side is the wall (farther)
+    points = _scan([(2.0, 0.0), (3.0, 0.13)])
+    seg = segment_points(points, ORIGIN, SegmentsParams())
+    far = np.flatnonzero((seg.size < 60) & (np.hypot(*seg.centre.T) > 2.5))
+    assert far.size == 1
+    assert seg.front_sides[far[0]] == 1 and not seg.flush[far[0]] and not seg.in_front[far[0]]
+    det = detect_people(points, ORIGIN, 0)
+    assert np.hypot(det.xy[:, 0] - 3.0, det.xy[:, 1] - 0.13).min() < 0.1
+
+
+def test_a_surface_between_two_nearer_things_is_no_leg() -> None:
+    # the wall seen in the 0.2 m gap between two posts: nearer returns on both sides
+    points = _scan([(2.0, -0.2), (2.0, 0.2)], radius=0.08, wall=2.3)
+    seg = segment_points(points, ORIGIN, SegmentsParams())
+    gap = np.flatnonzero(np.abs(np.hypot(*seg.centre.T) - 2.3) < 0.05)
+    assert gap.size and (seg.front_sides[gap] == 0).all()
+    det = detect_people(points, ORIGIN, 0)
+    assert np.hypot(det.xy[:, 0] - 2.3, det.xy[:, 1]).min() > 0.2

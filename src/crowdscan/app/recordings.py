@@ -21,7 +21,7 @@ from crowdscan.app.common import Progress, tell
 from crowdscan.errors import ConfigError
 from crowdscan.export import ExportSummary, export_mcap
 from crowdscan.io.atomic import writes_outputs
-from crowdscan.io.motion import platform_of
+from crowdscan.io.motion import platform_of, tf_root
 from crowdscan.io.rosbag import Recording, open_recording
 from crowdscan.simulation import Simulation, make_scene, run_scene, write_simulation
 from crowdscan.simulation.platform import PlatformRun, simulate_platform, write_platform
@@ -133,15 +133,17 @@ def collect_info(rec: Recording, progress: Progress | None = None) -> dict[str, 
     """
     tally = _tally(rec, progress)
     all_stamps = [t for v in tally.stamps.values() for t in v]
+    motion = platform_of(rec)
     return {
         "recording": str(rec.path),
         "storage": rec.storage,
-        "fixed_frame": rec.fixed_frame,
+        # what track places the scans in: a scanner moving in /tf hangs from its root
+        "fixed_frame": tf_root(rec) if motion.tf == "moving" else rec.fixed_frame,
         "topics": dict(sorted(rec.topics.items())),
         "duration_s": (max(all_stamps) - min(all_stamps)) / 1e9 if all_stamps else 0.0,
         "scans": tally.total,
         "scanners": [_scanner_info(s, rec, tally) for s in rec.scanners],
-        "motion": platform_of(rec).as_dict(),
+        "motion": motion.as_dict(),
     }
 
 

@@ -32,8 +32,12 @@ metres around the latest scan's scanner, moved along with it (cells that
 leave it are forgotten) — and *rolling*: a cell not observed for
 ``forget_time`` seconds reverts to never observed.  What remains is recent
 evidence, against which the drift is below the ``tolerance`` while it
-accumulates; a wall that drifts into the cell beside its old one is already
-static there (the tolerance) and collects its own evidence meanwhile.
+accumulates; and a cell hit within ``tolerance`` of a static cell turns
+static after ``time_to_follow`` (1 s) of hits, so a wall or a chair leg that
+the drift moves into the next cell stays static (seen half the time, it
+would otherwise take 20 s there and be a person meanwhile: a robot circling a
+room with 0.004 rad/s of heading drift, the tests).  A person brushing
+past a post within a cell of it is the price.
 
 Nothing is learnt ahead (no first pass over the recording: that would
 smear the minutes of drift into one map), so the first
@@ -71,6 +75,10 @@ class WorldGridParams:
         Seconds of free passes from the upper clamp to empty (default 20: a
         pass removes what a hit adds; faster release cleared thin posts,
         whose cells beams beside them pass through).
+    time_to_follow : float
+        Seconds of hits that turn static a cell within ``tolerance`` of a
+        static one (default 1: a surface that the drift moves into the next
+        cell stays static — module docstring).
     tolerance : int
         Cells either side consulted when judging a return (default 1).
     radius : float
@@ -88,6 +96,7 @@ class WorldGridParams:
     time_to_static: float = 10.0
     time_to_static_unseen: float = 10.0
     time_to_release: float = 20.0
+    time_to_follow: float = 1.0
     tolerance: int = 1
     radius: float = 0.0
     forget_time: float = 30.0
@@ -97,6 +106,9 @@ class WorldGridParams:
         positive(self, "cell", "time_to_static", "time_to_release", "forget_time")
         check(0.0 < self.time_to_static_unseen <= self.time_to_static,
               f"time_to_static_unseen = {self.time_to_static_unseen} must be in "
+              f"(0, time_to_static = {self.time_to_static}]")
+        check(0.0 < self.time_to_follow <= self.time_to_static,
+              f"time_to_follow = {self.time_to_follow} must be in "
               f"(0, time_to_static = {self.time_to_static}]")
         check(0 <= self.tolerance <= 5, f"tolerance = {self.tolerance} must be in [0, 5]")
         check(math.isfinite(self.radius) and self.radius >= 0,
@@ -206,6 +218,8 @@ class WorldGridBackground:
         e, seen, last = self.evidence.reshape(-1), self.seen.reshape(-1), self.last.reshape(-1)
         new = hits & ~seen
         e[new] = p.time_to_static - p.time_to_static_unseen
+        follow = hits & self._near_static().reshape(-1)
+        e[follow] = np.maximum(e[follow], p.time_to_static - p.time_to_follow)
         e[hits] = np.minimum(e[hits] + dt, self.cap)
         e[free] = np.maximum(e[free] - dt * self.cap / p.time_to_release, 0.0)
         touched = hits | free
@@ -216,22 +230,26 @@ class WorldGridBackground:
 
     def _static(self, scan: Scan) -> BoolArray:
         """(n_beams,) the returns within ``tolerance`` cells of a static cell."""
-        p = self.params
         origin, dirs, r = self._returns(scan)
         out = np.zeros(r.shape[0], bool)
         hit = np.flatnonzero(np.isfinite(r))
         if self.corner is None or not hit.size:
             return out
-        static = self.evidence >= p.time_to_static
-        t = p.tolerance
-        if t:   # dilate by the tolerance (a max filter of a boolean grid)
-            padded = np.pad(static, t)
-            static = np.zeros_like(static)
-            for di in range(2 * t + 1):
-                for dj in range(2 * t + 1):
-                    static |= padded[di:di + self.n, dj:dj + self.n]
         idx, on = self._cells(origin + dirs[hit] * r[hit, None])
-        out[hit] = on & static.reshape(-1)[idx]
+        out[hit] = on & self._near_static().reshape(-1)[idx]
+        return out
+
+    def _near_static(self) -> BoolArray:
+        """(n, n) the cells within ``tolerance`` of a static cell."""
+        static = self.evidence >= self.params.time_to_static
+        t = self.params.tolerance
+        if not t:
+            return static
+        padded = np.pad(static, t)    # a max filter of the boolean grid
+        out = np.zeros_like(static)
+        for di in range(2 * t + 1):
+            for dj in range(2 * t + 1):
+                out |= padded[di:di + self.n, dj:dj + self.n]
         return out
 
     def foreground(self, scan: Scan) -> BoolArray:

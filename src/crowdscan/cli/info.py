@@ -71,10 +71,11 @@ def info(recording: Path, as_json: bool, topics: Sequence[str],
         click.echo(json.dumps(summary, indent=2))
         return
     out = Console()
-    out.print(f"[bold]{summary['recording']}[/bold]  ({summary['storage']}), "
-              f"fixed frame [bold]{summary['fixed_frame']}[/bold]")
-    out.print(f"duration {summary['duration_s']:.3f} s, {summary['scans']} scans")
     m = summary["motion"]
+    root = " (the root of /tf above the moving scanner)" if m["tf"] == "moving" else ""
+    out.print(f"[bold]{summary['recording']}[/bold]  ({summary['storage']}), "
+              f"fixed frame [bold]{summary['fixed_frame']}[/bold]{root}")
+    out.print(f"duration {summary['duration_s']:.3f} s, {summary['scans']} scans")
     tf = {"moving": f"/tf moves {', '.join(m['moving_frames'])}",
           "static": "/tf static only", "none": "no /tf"}[m["tf"]]
     agree = "" if m["agreement"] is None else f", scans agree {m['agreement']:.2f}"

@@ -124,6 +124,21 @@ def tf_motion(rec: Recording) -> tuple[TfKind, tuple[str, ...]]:
     return ("moving" if moving else "static"), tuple(dict.fromkeys(moving))
 
 
+def tf_root(rec: Recording) -> str:
+    """The root of the tf tree above the first scanner's frame (``track``'s default fixed frame).
+
+    From ``/tf_static`` and the first :data:`TF_SCAN_MESSAGES` of ``/tf``, the
+    chain :func:`placement_by_tf` follows (there from all of ``/tf``).
+    """
+    dynamic = _edges(rec, TF, TF_SCAN_MESSAGES) if TF in rec.topics else {}
+    static = _edges(rec, TF_STATIC, None) if TF_STATIC in rec.topics else {}
+    parent = {child: par for par, child in {**dynamic, **static}}
+    chain = [rec.scanners[0].frame_id] if rec.scanners else []
+    while chain and chain[-1] in parent and parent[chain[-1]] not in chain:
+        chain.append(parent[chain[-1]])
+    return chain[-1] if chain else rec.fixed_frame
+
+
 def scan_agreement(rec: Recording) -> float:
     """The median agreement of scan pairs :data:`LAG_S` apart (module docstring); 1 if none."""
     history: dict[str, deque[tuple[int, FloatArray]]] = {s.name: deque() for s in rec.scanners}

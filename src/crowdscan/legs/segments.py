@@ -215,7 +215,8 @@ def pair_legs(legs: FloatArray, pair_dist: float) -> tuple[IntArray, IntArray]:
 
 
 def detect_people(points: Points, origins: FloatArray, stamp_ns: int,
-                  params: SegmentsParams | None = None) -> Detections:
+                  params: SegmentsParams | None = None, static: BoolArray | None = None
+                  ) -> Detections:
     """The people of one frame's raw returns (module docstring).
 
     Parameters
@@ -226,6 +227,10 @@ def detect_people(points: Points, origins: FloatArray, stamp_ns: int,
         The scanners' positions.
     stamp_ns : int
     params : SegmentsParams, optional
+    static : (N,) ndarray of bool, optional
+        Which of ``points`` a background holds static (a moving platform's
+        world grid): segments are cut and judged among all the returns, then
+        one with half or more of its returns static is background, no leg.
 
     Returns
     -------
@@ -236,6 +241,8 @@ def detect_people(points: Points, origins: FloatArray, stamp_ns: int,
     p = params or SegmentsParams()
     seg = segment_points(points, origins, p)
     ok = (seg.front_sides >= 1) & ~seg.flush & (seg.size >= p.min_points)
+    if static is not None and seg.start.size:
+        ok &= 2 * np.add.reduceat(static.astype(np.int64), seg.start) < seg.size
     leg = ok & (seg.width >= p.leg_min) & (seg.width <= p.leg_max)
     both = ok & (seg.width > p.leg_max) & (seg.width <= p.pair_max) & \
         (seg.size >= 2 * p.min_points)
