@@ -84,6 +84,19 @@ def test_for_platform_switches_background_and_detector(tmp_path: Path) -> None:
         assert (p.platform, p.background, p.detector) == ("moving", "none", "segments")
         fixed = Config().with_section("pipeline", platform="fixed")
         assert for_platform(fixed, rec) == (fixed, None)
+        # no /tf: no world grid; a background chosen for a moving platform is kept
+        mine = Config().with_section("pipeline", background="world")
+        assert for_platform(mine, rec)[0].pipeline.background == "world"
+
+
+def test_for_platform_moving_tf_gets_the_world_grid(tmp_path: Path) -> None:
+    odom = [[("odom", "base_link", 0.1 * k, 0.0, 0.01 * k)] for k in range(30)]
+    with open_recording(_bag(tmp_path, tf=odom, static=[("base_link", "laser", 0, 0, 0)])) as rec:
+        cfg, motion = for_platform(Config(), rec)
+        assert motion is not None and motion.tf == "moving"
+        assert (cfg.pipeline.background, cfg.pipeline.detector) == ("world", "segments")
+        none = Config().with_section("pipeline", background="none")
+        assert for_platform(none, rec)[0].pipeline.background == "none"
 
 
 def test_info_says_which(tmp_path: Path) -> None:

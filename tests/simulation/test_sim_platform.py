@@ -15,7 +15,7 @@ from crowdscan.cli import main
 from crowdscan.config import Config
 from crowdscan.errors import ConfigError
 from crowdscan.io.groundtruth import read_gt_csv
-from crowdscan.io.people import read_people_truth
+from crowdscan.io.people import UNSEEN_TOPIC, read_people_truth
 from crowdscan.io.rosbag import open_recording
 from crowdscan.simulation.platform import PlatformParams, simulate_platform
 
@@ -48,7 +48,18 @@ def test_labels_are_the_truth_in_the_scanners_frame(robot: Path) -> None:
         truth = read_people_truth(rec)
     assert truth.person_id.tolist() == run.label_id.tolist()
     assert truth.xy == pytest.approx(run.label_xy, abs=1e-6)
-    assert len(read_gt_csv(robot / "gt.csv")) == run.label_id.size
+    gt = read_gt_csv(robot / "gt.csv")
+    assert len(gt) == run.label_id.size
+    assert gt.hits.tolist() == run.label_hits.tolist() and run.label_hits.min() >= 3
+    # every person present at a sweep is labelled or unseen, never both
+    for k in (0, len(run.scans) // 2, len(run.scans) - 1):
+        seen = set(run.label_id[run.label_frame == k].tolist())
+        hidden = set(run.unseen_id[run.unseen_frame == k].tolist())
+        assert seen and hidden and not seen & hidden
+    with open_recording(robot / "recording.mcap") as rec:
+        unseen = read_people_truth(rec, topic=UNSEEN_TOPIC)
+    assert unseen.person_id.tolist() == run.unseen_id.tolist()
+    assert unseen.xy == pytest.approx(run.unseen_xy, abs=1e-6)
 
 
 def test_info_tracks_and_scores_it(robot: Path, tmp_path: Path) -> None:
@@ -56,12 +67,18 @@ def test_info_tracks_and_scores_it(robot: Path, tmp_path: Path) -> None:
                                                 "--json"]).stdout)
     assert info["motion"] == {"tf": "moving", "moving_frames": ["laser"], "agreement": None,
                               "platform": "moving"}
+    # what track uses: the root of /tf above the scanner, not /tf_static's base_link
+    assert info["fixed_frame"] == "odom"
+    text = CliRunner().invoke(main, ["info", str(robot / "recording.mcap")]).stdout
+    assert "fixed frame odom (the root of /tf above the moving scanner)" in " ".join(text.split())
     track(Config(), robot / "recording.mcap", tmp_path / "t")
     m = evaluate_leg_tracker(robot / "recording.mcap", tmp_path / "t" / "tracks.csv")
-    # measured 0.702 (926 valid, 22 switches, 299 misses, 51 FP) on this seed: floors under it
-    assert m.mota > 0.68 and m.valid > 900
+    # measured MOTA 0.890, with the unseen people not false 0.923 (1179 valid, 12 switches,
+    # 56 misses, 69 FP of which 41 on unseen people) on this seed: floors under it
+    assert m.mota > 0.87 and m.mota_seen > 0.90 and m.valid > 1150 and m.on_unseen > 20
     assert m.valid + m.id_switches + m.misses == m.objects
-    assert 'platform = "moving"' in (tmp_path / "t" / "config.toml").read_text()
+    config = (tmp_path / "t" / "config.toml").read_text()
+    assert 'platform = "moving"' in config and 'background = "world"' in config
 
 
 def test_bad_input() -> None:

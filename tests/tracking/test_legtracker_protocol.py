@@ -83,3 +83,21 @@ def test_empty_and_bad_input() -> None:
         _rows([(1, 1, 0, 0), (0, 1, 0, 0)])
     with pytest.raises(InputError, match="max_dist"):
         clear_mot(empty, empty, 1, max_dist=0.0)
+
+
+def test_unseen_people_take_false_positives_one_each() -> None:
+    # frame 0: FP 12 at (9, 9); frame 5: FP 11 beside A; frame 6: FP 10 at (5.75, 0)
+    unseen = _rows([(0, 7, 9.2, 9), (0, 8, 9.3, 9),   # one unseen person takes 12
+                    (5, 9, 0.0, 0.1),                  # 11 at (0.05, 0): taken
+                    (6, 7, 7.0, 0)])                   # 1.25 m from 10: not
+    m = clear_mot(TRACKS, PEOPLE, 7, unseen=unseen)
+    plain = clear_mot(TRACKS, PEOPLE, 7)
+    assert (m.valid, m.id_switches, m.misses, m.false_positives, m.mota) == \
+        (plain.valid, plain.id_switches, plain.misses, plain.false_positives, plain.mota)
+    assert m.on_unseen == 2
+    assert m.mota_seen == pytest.approx(
+        1 - (m.id_switches + m.misses + m.false_positives - 2) / m.objects)
+    assert plain.on_unseen == 0 and math.isnan(plain.mota_seen)
+    assert m.as_dict()["on_unseen"] == 2 and plain.as_dict()["mota_seen"] is None
+    with pytest.raises(InputError, match="unseen people: frame index"):
+        clear_mot(TRACKS, PEOPLE, 7, unseen=_rows([(7, 1, 0, 0)]))
