@@ -34,21 +34,36 @@ Precision = legs found / segments called legs (positive scans' labelled legs and
 every negative scan's segment; unlabelled segments of positive scans are not
 counted, as leg_tracker trains); recall = legs found / labelled legs.
 
+**The simulated robot** (``robot``): ``crowdscan simulate robot`` on the
+held-out seed :data:`ROBOT_SEED` (60 s; and the same drive with
+:data:`CLUTTER` thin posts on the floor, a furnished room), tracked with the
+default (``background = "world"``: the recording has ``/tf``) and with
+``background = "none"``, scored by ``evaluate --protocol leg_tracker``; the
+cost is the CPU time of :func:`crowdscan.app.track` (reading the recording,
+placing the scans, the offline stage) against the drive's length — the
+issue's "≥ 20× real time for one 10 Hz scanner".
+
     python benchmarks/bench_legs_moving.py          # JSON
+    python benchmarks/bench_legs_moving.py robot    # only the simulated robot
 """
 
 from __future__ import annotations
 
 import json
+import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from crowdscan.app import evaluate_leg_tracker, track
+from crowdscan.config import Config
 from crowdscan.io.rosbag import open_recording
 from crowdscan.legs.features import N_FEATURES, segment_features
 from crowdscan.legs.segments import SegmentsParams, segment_points
+from crowdscan.simulation.platform import PlatformParams, simulate_platform, write_platform
 from crowdscan.types import FloatArray, Points
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real" / \
@@ -63,6 +78,9 @@ ORIGIN = np.zeros((1, 2))
 FEATURES = N_FEATURES
 #: the segments detector's leg test
 RULE = "width + stands free"
+#: the simulated robot's seed (held out: ≥ 1000, never looked at while tuning) and posts
+ROBOT_SEED = 1000
+CLUTTER = 300
 
 
 def _points(scan: Any) -> Points:
@@ -150,7 +168,36 @@ def _forest(forest_class: Any, train: list[tuple[FloatArray, np.ndarray, int]],
     return scored
 
 
+def robot(seed: int = ROBOT_SEED, duration: float = 60.0) -> dict[str, Any]:
+    """The simulated robot's scores and cost, per background and furnishing (module docstring)."""
+    out: dict[str, Any] = {"seed": seed, "duration_s": duration}
+    with tempfile.TemporaryDirectory(prefix="bench-robot-") as tmp:
+        for clutter in (0, CLUTTER):
+            run_ = simulate_platform(duration, seed, PlatformParams(clutter=clutter))
+            rec = write_platform(run_, Path(tmp) / f"sim{clutter}") / "recording.mcap"
+            length = (run_.scans[-1].stamp_ns - run_.scans[0].stamp_ns) / 1e9
+            for background in ("world", "none"):
+                cfg = Config() if background == "world" else \
+                    Config().with_section("pipeline", background="none")
+                res = Path(tmp) / f"t{clutter}{background}"
+                t0 = time.process_time()
+                track(cfg, rec, res)
+                cpu = time.process_time() - t0
+                m = evaluate_leg_tracker(rec, res / "tracks.csv").as_dict()
+                m.update(cpu_s=round(cpu, 2), ms_per_scan=round(1e3 * cpu / len(run_.scans), 2),
+                         x_real_time=round(length / cpu, 1))
+                out[f"clutter {clutter}, {background}"] = m
+    return out
+
+
 def run() -> dict[str, Any]:
+    out = {"robot": robot()}
+    out.update(training_scans())
+    return out
+
+
+def training_scans() -> dict[str, Any]:
+    """The leg tests on leg_tracker's labelled scans (module docstring)."""
     if not DATA.is_dir():
         return {"skipped": f"{DATA} not available"}
     p = SegmentsParams()
@@ -181,4 +228,4 @@ def run() -> dict[str, Any]:
 
 
 if __name__ == "__main__":
-    print(json.dumps(run(), indent=2))
+    print(json.dumps(robot() if sys.argv[1:] == ["robot"] else run(), indent=2))
