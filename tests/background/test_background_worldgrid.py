@@ -118,10 +118,11 @@ def test_grid_follows_the_platform_and_forgets() -> None:
     far = ScannerPose(30.0, 0.0, 0.0)
     fg = bg.foreground(Scan(SCANNER.with_pose(far, "tf"), 12 * 10**9, wall, 121))
     assert fg.all()
-    # nothing seen for longer than forget_time: forgotten
+    # nothing seen for longer than forget_time: forgotten (the grid looks every 10 scans)
     assert bg.seen.any()
-    bg.foreground(Scan(SCANNER.with_pose(far, "tf"), 20 * 10**9,
-                       np.full(SCANNER.n_beams, np.nan), 122))
+    for k in range(10):
+        bg.foreground(Scan(SCANNER.with_pose(far, "tf"), 20 * 10**9 + k,
+                           np.full(SCANNER.n_beams, np.nan), 122 + k))
     assert not bg.seen.any()
 
 

@@ -121,6 +121,8 @@ class WorldGridParams:
 _MAX_DT = 0.5
 #: the auto radius's upper limit, metres
 _MAX_RADIUS = 40.0
+#: scans between two sweeps for cells not observed for ``forget_time``
+_FORGET_EVERY = 10
 
 
 class WorldGridBackground:
@@ -146,6 +148,7 @@ class WorldGridBackground:
         self.last = np.zeros((self.n, self.n), np.float64)   # seconds, last observed
         self.corner: tuple[int, int] | None = None           # cell index of [0, 0]
         self._prev_ns: dict[str, int] = {}
+        self._scans = 0
 
     # ------------------------------------------------------------------ geometry
     def _recentre(self, x: float, y: float) -> None:
@@ -185,81 +188,93 @@ class WorldGridBackground:
                 scan.ranges)
 
     # ------------------------------------------------------------------ the model
-    def _update(self, scan: Scan) -> None:
-        p = self.params
-        origin, dirs, r = self._returns(scan)
-        self._recentre(float(origin[0]), float(origin[1]))
-        now = scan.stamp_ns / NS_PER_S
+    def _dt(self, scan: Scan) -> float:
+        """Seconds of evidence the scan adds: since that scanner's previous one."""
         prev = self._prev_ns.get(scan.scanner.name)
-        if prev is None:
-            dt = min(scan.scanner.scan_time or 0.1, _MAX_DT)
-        else:
-            dt = min(max((scan.stamp_ns - prev) / NS_PER_S, 0.0), _MAX_DT)
         self._prev_ns[scan.scanner.name] = scan.stamp_ns
-        hit = np.isfinite(r)
-        # free passes: samples one cell apart up to the return (less the tolerance's
-        # cells, so range noise does not clear the surface) or, without one, a fraction
-        # of the range limit; on every k-th beam only, k such that neighbouring
-        # sampled beams stay less than a cell apart at the range limit
-        stop = np.where(hit, r - (p.tolerance + 1) * p.cell,
+        if prev is None:
+            return min(scan.scanner.scan_time or 0.1, _MAX_DT)
+        return min(max((scan.stamp_ns - prev) / NS_PER_S, 0.0), _MAX_DT)
+
+    def _free_cells(self, scan: Scan, origin: FloatArray, dirs: FloatArray) -> IntArray:
+        """The cells the scan's beams pass through (flat indices, duplicates kept).
+
+        Samples one cell apart up to each return (less the tolerance's cells, so
+        range noise does not clear the surface) or, without one, a fraction of
+        the range limit; on every k-th beam only, k such that neighbouring
+        sampled beams stay less than a cell apart at the range limit.
+        """
+        p, r = self.params, scan.ranges
+        stop = np.where(np.isfinite(r), r - (p.tolerance + 1) * p.cell,
                         np.where(np.isnan(r), 0.0, p.inf_free_fraction * scan.scanner.range_max))
         spread = abs(scan.scanner.angle_increment) * scan.scanner.range_max
         every = max(1, int(p.cell / spread)) if spread > 0 else 1
         sub = stop[::every]
         steps = np.arange(0.0, max(float(sub.max(initial=0.0)), 0.0), p.cell)
         beam, k = np.nonzero(steps[None, :] < sub[:, None])
-        free_idx, on = self._cells(origin + dirs[::every][beam] * steps[k, None])
+        idx, on = self._cells(origin + dirs[::every][beam] * steps[k, None])
+        return idx[on]
+
+    def _update(self, scan: Scan, hit_idx: IntArray, origin: FloatArray,
+                dirs: FloatArray) -> None:
+        """[R]'s filter on the cells of the scan's returns ``hit_idx`` and its free passes."""
+        p = self.params
+        dt = self._dt(scan)
+        now = scan.stamp_ns / NS_PER_S
+        hits = np.unique(hit_idx)
         free = np.zeros(self.n * self.n, bool)
-        free[free_idx[on]] = True
-        hit_idx, on = self._cells(origin + dirs[hit] * r[hit, None])
-        hits = np.zeros(self.n * self.n, bool)
-        hits[hit_idx[on]] = True
-        free &= ~hits
+        free[self._free_cells(scan, origin, dirs)] = True
+        free[hits] = False
+        passed = np.flatnonzero(free)
         e, seen, last = self.evidence.reshape(-1), self.seen.reshape(-1), self.last.reshape(-1)
-        new = hits & ~seen
+        new = hits[~seen[hits]]
         e[new] = p.time_to_static - p.time_to_static_unseen
-        follow = hits & self._near_static().reshape(-1)
+        follow = hits[self._near_static(hits)]
         e[follow] = np.maximum(e[follow], p.time_to_static - p.time_to_follow)
         e[hits] = np.minimum(e[hits] + dt, self.cap)
-        e[free] = np.maximum(e[free] - dt * self.cap / p.time_to_release, 0.0)
-        touched = hits | free
-        seen |= touched
-        last[touched] = now
-        stale = seen & (now - last > p.forget_time)
-        e[stale], seen[stale] = 0.0, False
+        e[passed] = np.maximum(e[passed] - dt * self.cap / p.time_to_release, 0.0)
+        for cells in (hits, passed):
+            seen[cells] = True
+            last[cells] = now
+        self._scans += 1
+        if self._scans % _FORGET_EVERY == 0:
+            stale = seen & (now - last > p.forget_time)
+            e[stale], seen[stale] = 0.0, False
 
-    def _static(self, scan: Scan) -> BoolArray:
-        """(n_beams,) the returns within ``tolerance`` cells of a static cell."""
-        origin, dirs, r = self._returns(scan)
-        out = np.zeros(r.shape[0], bool)
-        hit = np.flatnonzero(np.isfinite(r))
-        if self.corner is None or not hit.size:
-            return out
-        idx, on = self._cells(origin + dirs[hit] * r[hit, None])
-        out[hit] = on & self._near_static().reshape(-1)[idx]
-        return out
-
-    def _near_static(self) -> BoolArray:
-        """(n, n) the cells within ``tolerance`` of a static cell."""
+    def _near_static(self, flat: IntArray) -> BoolArray:
+        """Whether a static cell lies within ``tolerance`` cells of each cell ``flat``."""
         static = self.evidence >= self.params.time_to_static
         t = self.params.tolerance
-        if not t:
-            return static
-        padded = np.pad(static, t)    # a max filter of the boolean grid
-        out = np.zeros_like(static)
-        for di in range(2 * t + 1):
-            for dj in range(2 * t + 1):
-                out |= padded[di:di + self.n, dj:dj + self.n]
+        i, j = np.divmod(flat, self.n)
+        out = np.zeros(flat.shape[0], bool)
+        for di in range(-t, t + 1):
+            ii = np.clip(i + di, 0, self.n - 1)
+            for dj in range(-t, t + 1):
+                out |= static[ii, np.clip(j + dj, 0, self.n - 1)]
+        return out
+
+    def _judge(self, scan: Scan, update: bool) -> BoolArray:
+        """(n_beams,) the returns within ``tolerance`` cells of a static cell."""
+        origin, dirs, r = self._returns(scan)
+        if update:
+            self._recentre(float(origin[0]), float(origin[1]))
+        out = np.zeros(r.shape[0], bool)
+        if self.corner is None:
+            return out
+        hit = np.flatnonzero(np.isfinite(r))
+        idx, on = self._cells(origin + dirs[hit] * r[hit, None])
+        if update:
+            self._update(scan, idx[on], origin, dirs)
+        out[hit[on]] = self._near_static(idx[on])
         return out
 
     def foreground(self, scan: Scan) -> BoolArray:
         """(n_beams,) True for a return that is not static (after learning the scan)."""
-        self._update(scan)
-        return np.isfinite(scan.ranges) & ~self._static(scan)
+        return np.isfinite(scan.ranges) & ~self._judge(scan, update=True)
 
     def static(self, scan: Scan) -> BoolArray:
         """(n_beams,) True for a return on a static cell (the grid is not updated)."""
-        return self._static(scan)
+        return self._judge(scan, update=False)
 
     def ready(self, scanner: str) -> bool:
         """Always True: the grid learns as it goes (module docstring)."""
