@@ -68,7 +68,7 @@ README = {
     "stonesoup": "tracker on the same detections vs Stone Soup GNN / JPDA: 23.9× / 46.6× "
                  "faster, MOTA 0.872 vs 0.651 / 0.637",
     "moving_robot": "moving robot, leg_tracker's person_following_outdoor_1 (valid / ID "
-                    "switches / misses / MOTP): 6,163 / 2 / 14 / 0.076 m (≈ 69× real time, CPU)",
+                    "switches / misses / MOTP): 6,163 / 2 / 14 / 0.068 m (≈ 49× real time, CPU)",
     "line_counts": "line counts from the tracks vs the truth, corridor 120 s, 5 seeds, 3 lines "
                    "pooled, per direction: within 5.0 % (0–6 off, of 101–121)",
 }
@@ -207,7 +207,7 @@ def moving_robot(tmp: Path) -> dict[str, Any]:
     cli("track", bag, "--out", tmp / "pf")
     cpu = time.process_time() - cpu
     m = evaluate_leg_tracker(bag, tmp / "pf" / "tracks.csv")
-    return {"metrics": {k: v for k, v in vars(m).items() if isinstance(v, int | float)},
+    return {"metrics": m.as_dict(),
             "track_cpu_s": round(cpu, 1)}
 
 
