@@ -64,6 +64,7 @@ import numpy as np
 
 from crowdscan.background import (
     BackgroundModel,
+    NoBackground,
     OccupancyParams,
     ReferenceBackground,
     ReferenceParams,
@@ -285,6 +286,17 @@ class LegsDetector:
                             points.beam.repeat(reps))
         return self.accumulator.step(points, stamp_ns)
 
+    def frame_step(self, stage: ForegroundStage, frame: Frame, foreground: FrameForeground,
+                   points: Points) -> Detections:
+        """:meth:`step` on the frame's foreground ``points``, or for the segments
+        detector on a background that is not ``none`` (the world grid), on every
+        return with the background's judgement (:meth:`ForegroundStage.every_point`)."""
+        stamp = int(frame.stamp_ns)
+        if self.method == "segments" and not isinstance(stage.model, NoBackground):
+            every, static = stage.every_point(frame, foreground)
+            return self.step(every, stamp, frame, static)
+        return self.step(points, stamp, frame)
+
     @property
     def coherency(self) -> Coherency | None:
         """The accumulator's region coherency ([C] eq. 14), None for clustering."""
@@ -442,11 +454,7 @@ class Pipeline:
         self._last_ns = stamp
 
         if self.mode == "legs":
-            if self.legs.method == "segments" and self.config.pipeline.background == "world":
-                every, static = self.foreground.every_point(frame, fg)
-                detections = self.legs.step(every, stamp, frame, static)
-            else:
-                detections = self.legs.step(points, stamp, frame)
+            detections = self.legs.frame_step(self.foreground, frame, fg, points)
             t3 = time.perf_counter()
             timings["detect"] = t3 - t2
             tracks = self.tracker.step(detections, self.legs.coherency, points.xy)

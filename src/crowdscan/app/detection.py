@@ -74,8 +74,8 @@ def detect(config: Config, recording: str | PathLike[str], out: str | PathLike[s
         detector = LegsDetector(config, rec.scanners)
         total, done = sum(rec.counts.values()), 0
         for frame in rec.frames():
-            points = stage.points(frame, stage.judge(frame.scans))
-            results.append(detector.step(points, frame.stamp_ns, frame))
+            fg = stage.judge(frame.scans)
+            results.append(detector.frame_step(stage, frame, fg, stage.points(frame, fg)))
             done += len(frame.scans)
             tell(progress, "detect", done, total)
         write_detections_csv(out_dir / "detections.csv", results)
