@@ -134,3 +134,4 @@ def test_bad_parameters() -> None:
     with pytest.raises(ConfigError, match="WorldGridParams"):
         make_background("world", [SCANNER], Config().reference)
     assert Config.from_dict({"background": {"world": {"cell": 0.05}}}).world.cell == 0.05
+

@@ -15,6 +15,7 @@ PERSON_MSG = "geometry_msgs/Pose pose\nuint32 id\n"
 PERSON = "leg_tracker/msg/Person"
 SCAN = "sensor_msgs/msg/LaserScan"
 TF = "tf2_msgs/msg/TFMessage"
+GRID = "nav_msgs/msg/OccupancyGrid"
 
 
 def store() -> Any:
@@ -63,9 +64,9 @@ def person_msg(ts: Any, ident: int, x: float, y: float) -> Any:
 
 
 def write_ros1(path: Path, messages: Sequence[tuple[str, int, Any]]) -> Path:
-    """A ROS1 bag of ``(topic, receive time ns, message)`` (types: scan, tf, Person)."""
+    """A ROS1 bag of ``(topic, receive time ns, message)`` (types: scan, tf, Person, map)."""
     ts = store()
-    kinds = {SCAN: SCAN, TF: TF, PERSON: PERSON}
+    kinds = {SCAN: SCAN, TF: TF, PERSON: PERSON, GRID: GRID}
     with Writer(path) as writer:
         conns: dict[str, Any] = {}
         for topic, t, msg in sorted(messages, key=lambda m: m[1]):
@@ -74,3 +75,17 @@ def write_ros1(path: Path, messages: Sequence[tuple[str, int, Any]]) -> Path:
                 conns[topic] = writer.add_connection(topic, kind, typestore=ts)
             writer.write(conns[topic], t, ts.serialize_ros1(msg, kind))
     return path
+
+
+def map_msg(ts: Any, frame_id: str, occupied: np.ndarray, resolution: float,
+            origin: tuple[float, float]) -> Any:
+    """A ``nav_msgs/OccupancyGrid``: ``occupied`` (H, W) bool → 100, else 0."""
+    T = ts.types
+    h, w = occupied.shape
+    pose = T["geometry_msgs/msg/Pose"](
+        position=T["geometry_msgs/msg/Point"](x=origin[0], y=origin[1], z=0.0),
+        orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
+    info = T["nav_msgs/msg/MapMetaData"](map_load_time=_time(ts, 0), resolution=resolution,
+                                         width=w, height=h, origin=pose)
+    return T[GRID](header=T["std_msgs/msg/Header"](seq=0, stamp=_time(ts, 0), frame_id=frame_id),
+                   info=info, data=np.where(occupied, 100, 0).astype(np.int8).reshape(-1))

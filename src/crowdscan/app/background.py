@@ -21,10 +21,17 @@ from pathlib import Path
 import numpy as np
 
 from crowdscan.app.common import Progress, tell
-from crowdscan.background import BackgroundModel, NoBackground, learn_from_recording, learn_whole
+from crowdscan.background import (
+    BackgroundModel,
+    NoBackground,
+    WorldGridBackground,
+    learn_from_recording,
+    learn_whole,
+)
 from crowdscan.config import Config
 from crowdscan.errors import InputError, located, where
 from crowdscan.io.atomic import atomic_write, ensure_dir, writes_outputs
+from crowdscan.io.gridmap import read_map
 from crowdscan.io.results import write_config_toml
 from crowdscan.io.rosbag import Recording, open_recording
 from crowdscan.pipeline import ForegroundStage
@@ -52,6 +59,10 @@ def start_background(config: Config, model: BackgroundModel, rec: Recording,
             raise InputError(f"{learn}: --learn needs a background; [pipeline] background is "
                              "'none' (a moving platform)")
         return "none"
+    if isinstance(model, WorldGridBackground):   # learns as it goes; the map at once
+        gridmap = read_map(rec)
+        if gridmap is not None and gridmap.frame_id == rec.fixed_frame:
+            model.use_map(gridmap)
     if learn is not None:
         learn_from_recording(model, learn, rec.scanners)
         return "empty"

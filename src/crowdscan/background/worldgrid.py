@@ -40,8 +40,11 @@ room with 0.004 rad/s of heading drift, the tests).  A person brushing
 past a post within a cell of it is the price.
 
 Nothing is learnt ahead (no first pass over the recording: that would
-smear the minutes of drift into one map), so the first
-``time_to_static_unseen`` seconds have no background.
+smear the minutes of drift into one map), so the first ``time_to_static``
+seconds have no background — except **the recording's map**: given its
+``/map`` (:mod:`crowdscan.io.gridmap`) in the fixed frame (a robot that
+localises in it), a return within ``tolerance`` cells of an occupied map cell
+is static from the first scan (:meth:`WorldGridBackground.use_map`).
 """
 
 from __future__ import annotations
@@ -53,6 +56,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from crowdscan.errors import InputError, where
+from crowdscan.io.gridmap import GridMap
 from crowdscan.params import check, positive
 from crowdscan.types import NS_PER_S, BoolArray, FloatArray, IntArray, Scan, Scanner
 
@@ -149,6 +153,14 @@ class WorldGridBackground:
         self.corner: tuple[int, int] | None = None           # cell index of [0, 0]
         self._prev_ns: dict[str, int] = {}
         self._scans = 0
+        self.map: GridMap | None = None
+        self._map_margin = 0
+
+    def use_map(self, gridmap: GridMap) -> None:
+        """Hold static every return on an occupied cell of ``gridmap`` (in the fixed frame)."""
+        self.map = gridmap
+        self._map_margin = math.ceil(self.params.tolerance * self.params.cell
+                                     / gridmap.resolution - 1e-9)
 
     # ------------------------------------------------------------------ geometry
     def _recentre(self, x: float, y: float) -> None:
@@ -262,10 +274,13 @@ class WorldGridBackground:
         if self.corner is None:
             return out
         hit = np.flatnonzero(np.isfinite(r))
-        idx, on = self._cells(origin + dirs[hit] * r[hit, None])
+        xy = origin + dirs[hit] * r[hit, None]
+        idx, on = self._cells(xy)
         if update:
             self._update(scan, idx[on], origin, dirs)
         out[hit[on]] = self._near_static(idx[on])
+        if self.map is not None:
+            out[hit] |= self.map.at(xy, self._map_margin)
         return out
 
     def foreground(self, scan: Scan) -> BoolArray:
