@@ -118,7 +118,7 @@ def test_unknown_scanner_and_bad_params() -> None:
         ReferenceParams(support_fraction=2.0)
     with pytest.raises(ConfigError, match="needs ReferenceParams"):
         make_background("reference", [], params=object())  # type: ignore[arg-type]
-    with pytest.raises(ConfigError, match="expected 'reference', 'occupancy' or 'none'"):
+    with pytest.raises(ConfigError, match="expected 'reference', 'occupancy', 'none' or 'world'"):
         make_background("magic", [])  # type: ignore[arg-type]
 
 
