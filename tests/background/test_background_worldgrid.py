@@ -135,3 +135,18 @@ def test_bad_parameters() -> None:
         make_background("world", [SCANNER], Config().reference)
     assert Config.from_dict({"background": {"world": {"cell": 0.05}}}).world.cell == 0.05
 
+
+
+def test_a_relocalisation_starts_the_grid_afresh() -> None:
+    bg = WorldGridBackground([SCANNER])
+    wall = np.full(SCANNER.n_beams, 3.0)
+
+    def scan(k: int, x: float) -> Scan:
+        return Scan(SCANNER.with_pose(ScannerPose(x, 0.0, 0.0), "tf"), k * 100_000_000, wall, k)
+
+    for k in range(120):
+        fg = bg.foreground(scan(k, 0.0))
+    assert not fg.any()
+    assert not bg.foreground(scan(120, 0.5)).all()     # a step: still the known grid
+    assert bg.foreground(scan(121, 2.0)).all()         # a 1.5 m jump: all new
+    assert not bg.seen.reshape(-1)[bg.evidence.reshape(-1) > 1.0].any()

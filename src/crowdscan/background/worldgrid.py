@@ -39,6 +39,10 @@ would otherwise take 20 s there and be a person meanwhile: a robot circling a
 room with 0.004 rad/s of heading drift, the tests).  A person brushing
 past a post within a cell of it is the price.
 
+A **relocalisation** (``/tf`` jumps: the scanner moves more than
+:data:`JUMP_M` or turns more than :data:`JUMP_RAD` between two of its scans)
+makes the grid's cells wrong all at once: it starts afresh.
+
 Nothing is learnt ahead (no first pass over the recording: that would
 smear the minutes of drift into one map), so the first ``time_to_static``
 seconds have no background — except **the recording's map**: given its
@@ -127,6 +131,8 @@ _MAX_DT = 0.5
 _MAX_RADIUS = 40.0
 #: scans between two sweeps for cells not observed for ``forget_time``
 _FORGET_EVERY = 10
+#: a step of a scanner between two of its scans beyond these is a jump (metres, radians)
+JUMP_M, JUMP_RAD = 1.0, 0.5
 
 
 class WorldGridBackground:
@@ -152,6 +158,7 @@ class WorldGridBackground:
         self.last = np.zeros((self.n, self.n), np.float64)   # seconds, last observed
         self.corner: tuple[int, int] | None = None           # cell index of [0, 0]
         self._prev_ns: dict[str, int] = {}
+        self._prev_pose: dict[str, tuple[float, float, float]] = {}
         self._scans = 0
         self.map: GridMap | None = None
         self._map_margin = 0
@@ -253,6 +260,18 @@ class WorldGridBackground:
             stale = seen & (now - last > p.forget_time)
             e[stale], seen[stale] = 0.0, False
 
+    def _jumped(self, scan: Scan) -> None:
+        """Start afresh when the scanner jumped since its previous scan (module docstring)."""
+        pose = scan.scanner.pose
+        prev = self._prev_pose.get(scan.scanner.name)
+        self._prev_pose[scan.scanner.name] = (pose.x, pose.y, pose.yaw)
+        if prev is None:
+            return
+        turn = abs(math.remainder(pose.yaw - prev[2], 2 * math.pi))
+        if math.hypot(pose.x - prev[0], pose.y - prev[1]) > JUMP_M or turn > JUMP_RAD:
+            self.evidence[:] = 0.0
+            self.seen[:] = False
+
     def _near_static(self, flat: IntArray) -> BoolArray:
         """Whether a static cell lies within ``tolerance`` cells of each cell ``flat``."""
         static = self.evidence >= self.params.time_to_static
@@ -269,6 +288,7 @@ class WorldGridBackground:
         """(n_beams,) the returns within ``tolerance`` cells of a static cell."""
         origin, dirs, r = self._returns(scan)
         if update:
+            self._jumped(scan)
             self._recentre(float(origin[0]), float(origin[1]))
         out = np.zeros(r.shape[0], bool)
         if self.corner is None:
