@@ -40,8 +40,9 @@ room with 0.004 rad/s of heading drift, the tests).  A person brushing
 past a post within a cell of it is the price.
 
 A **relocalisation** (``/tf`` jumps: the scanner moves more than
-:data:`JUMP_M` or turns more than :data:`JUMP_RAD` between two of its scans)
-makes the grid's cells wrong all at once: it starts afresh.
+:data:`JUMP_M` between two of its scans) makes the grid's cells wrong all at
+once: it starts afresh.  (Not on a turn alone: a platform may turn fast in
+place, and the simulated robot's heading swings where its person stops.)
 
 Nothing is learnt ahead (no first pass over the recording: that would
 smear the minutes of drift into one map), so the first ``time_to_static``
@@ -131,8 +132,8 @@ _MAX_DT = 0.5
 _MAX_RADIUS = 40.0
 #: scans between two sweeps for cells not observed for ``forget_time``
 _FORGET_EVERY = 10
-#: a step of a scanner between two of its scans beyond these is a jump (metres, radians)
-JUMP_M, JUMP_RAD = 1.0, 0.5
+#: a step of a scanner between two of its scans beyond this is a jump (metres)
+JUMP_M = 1.0
 
 
 class WorldGridBackground:
@@ -158,7 +159,7 @@ class WorldGridBackground:
         self.last = np.zeros((self.n, self.n), np.float64)   # seconds, last observed
         self.corner: tuple[int, int] | None = None           # cell index of [0, 0]
         self._prev_ns: dict[str, int] = {}
-        self._prev_pose: dict[str, tuple[float, float, float]] = {}
+        self._prev_xy: dict[str, tuple[float, float]] = {}
         self._scans = 0
         self.map: GridMap | None = None
         self._map_margin = 0
@@ -263,12 +264,9 @@ class WorldGridBackground:
     def _jumped(self, scan: Scan) -> None:
         """Start afresh when the scanner jumped since its previous scan (module docstring)."""
         pose = scan.scanner.pose
-        prev = self._prev_pose.get(scan.scanner.name)
-        self._prev_pose[scan.scanner.name] = (pose.x, pose.y, pose.yaw)
-        if prev is None:
-            return
-        turn = abs(math.remainder(pose.yaw - prev[2], 2 * math.pi))
-        if math.hypot(pose.x - prev[0], pose.y - prev[1]) > JUMP_M or turn > JUMP_RAD:
+        prev = self._prev_xy.get(scan.scanner.name)
+        self._prev_xy[scan.scanner.name] = (pose.x, pose.y)
+        if prev is not None and math.hypot(pose.x - prev[0], pose.y - prev[1]) > JUMP_M:
             self.evidence[:] = 0.0
             self.seen[:] = False
 
