@@ -222,13 +222,15 @@ class WorldGridBackground:
         Samples one cell apart up to each return (less the tolerance's cells, so
         range noise does not clear the surface) or, without one, a fraction of
         the range limit; on every k-th beam only, k such that neighbouring
-        sampled beams stay less than a cell apart at the range limit.
+        sampled beams stay less than two cells apart at the range limit (a
+        cell between them is passed in the next scans, the platform moving;
+        this is most of the grid's cost).
         """
         p, r = self.params, scan.ranges
         stop = np.where(np.isfinite(r), r - (p.tolerance + 1) * p.cell,
                         np.where(np.isnan(r), 0.0, p.inf_free_fraction * scan.scanner.range_max))
         spread = abs(scan.scanner.angle_increment) * scan.scanner.range_max
-        every = max(1, int(p.cell / spread)) if spread > 0 else 1
+        every = max(1, int(2 * p.cell / spread)) if spread > 0 else 1
         sub = stop[::every]
         steps = np.arange(0.0, max(float(sub.max(initial=0.0)), 0.0), p.cell)
         beam, k = np.nonzero(steps[None, :] < sub[:, None])
