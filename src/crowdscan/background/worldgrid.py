@@ -21,8 +21,8 @@ configuration serves any rate:
   hit at ``time_to_static − time_to_static_unseen`` (the shortcut of
   :mod:`~crowdscan.background.occupancy` for walls hidden since the start).
   Off by default: a driving robot sees new ground all the time, and people
-  standing on it were absorbed (simulated robot, seed 1: misses 123 → 352
-  at 1 s, 178 at 3 s).  Walls need no background here: the segments
+  standing on it were absorbed (simulated robot, tuning seed 1, while building
+  it: misses 123 → 352 at 1 s, 178 at 3 s).  Walls need no background here: the segments
   detector drops them by shape; the grid is for what has a leg's shape and
   does not walk (chair and table legs, poles).
 
