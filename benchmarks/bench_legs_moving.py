@@ -18,33 +18,52 @@ and ``/right_scan``.  Methods, each scored on the test scans:
 ``width``
     the segments detector's size test (``min_points``, ``leg_min … leg_max``);
 ``width + in front``
-    the segments detector's leg test (also nearer than both neighbours);
+    the size test and nearer than both neighbours (the detector's test before);
+``width + stands free``
+    the segments detector's leg test: the size test, in front of a neighbour
+    on at least one side and flush with neither
+    (:mod:`crowdscan.legs.segments`);
 ``random forest``
     scikit-learn's ``RandomForestClassifier`` (200 trees, leaves of ≥ 2, seed
     0; leg_tracker's method) on :func:`crowdscan.legs.features.segment_features`,
     at the probability threshold whose out-of-bag recall on the *training* legs
-    equals the ``width + in front`` rule's there (so the two compare at one
+    equals the ``width + stands free`` rule's there (so the two compare at one
     recall); only when scikit-learn is installed (the ``bench`` extra).
 
 Precision = legs found / segments called legs (positive scans' labelled legs and
 every negative scan's segment; unlabelled segments of positive scans are not
 counted, as leg_tracker trains); recall = legs found / labelled legs.
 
+**The simulated robot** (``robot``): ``crowdscan simulate robot`` on the
+held-out seed :data:`ROBOT_SEED` (60 s; and the same drive with
+:data:`CLUTTER` thin posts on the floor, a furnished room), tracked with the
+default (``background = "world"``: the recording has ``/tf``) and with
+``background = "none"``, scored by ``evaluate --protocol leg_tracker``; the
+cost is the CPU time of :func:`crowdscan.app.track` (reading the recording,
+placing the scans, the offline stage) against the drive's length — the
+issue's "≥ 20× real time for one 10 Hz scanner".
+
     python benchmarks/bench_legs_moving.py          # JSON
+    python benchmarks/bench_legs_moving.py robot    # only the simulated robot
 """
 
 from __future__ import annotations
 
 import json
+import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from crowdscan.app import evaluate_leg_tracker, track
+from crowdscan.config import Config
 from crowdscan.io.rosbag import open_recording
-from crowdscan.legs.features import segment_features
+from crowdscan.legs.features import N_FEATURES, segment_features
 from crowdscan.legs.segments import SegmentsParams, segment_points
+from crowdscan.simulation.platform import PlatformParams, simulate_platform, write_platform
 from crowdscan.types import FloatArray, Points
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real" / \
@@ -55,6 +74,13 @@ TEST = ("positive_4_extracted.bag", "positive_6_extracted.bag")
 NEG_TRAIN = ("/left_scan", "/rear_scan")
 NEG_TEST = ("/right_scan",)
 ORIGIN = np.zeros((1, 2))
+#: columns of segment_features (the forest's); the rules also read the two after them
+FEATURES = N_FEATURES
+#: the segments detector's leg test
+RULE = "width + stands free"
+#: the simulated robot's seed (held out: ≥ 1000, never looked at while tuning) and posts
+ROBOT_SEED = 1000
+CLUTTER = 300
 
 
 def _points(scan: Any) -> Points:
@@ -66,8 +92,10 @@ def _points(scan: Any) -> Points:
 
 
 def _scan_rows(points: Points, params: SegmentsParams) -> tuple[FloatArray, FloatArray]:
+    """The segments' features, then (bench-only columns) ``front_sides`` and ``flush``."""
     seg = segment_points(points, ORIGIN, params)
-    return segment_features(seg, points, ORIGIN), seg.centre
+    return np.column_stack([segment_features(seg, points, ORIGIN), seg.front_sides,
+                            seg.flush]), seg.centre
 
 
 def positives(name: str, params: SegmentsParams) -> tuple[FloatArray, np.ndarray, int]:
@@ -107,7 +135,8 @@ def negatives(topics: tuple[str, ...], params: SegmentsParams) -> tuple[FloatArr
 def _rules(f: FloatArray, p: SegmentsParams) -> dict[str, np.ndarray]:
     width = (f[:, 0] >= p.min_points) & (f[:, 1] >= p.leg_min) & (f[:, 1] <= p.leg_max)
     return {"all segments": np.ones(f.shape[0], bool), "width": width,
-            "width + in front": width & (f[:, 8] > 0)}
+            "width + in front": width & (f[:, 8] > 0),
+            "width + stands free": width & (f[:, FEATURES] >= 1) & (f[:, FEATURES + 1] == 0)}
 
 
 def _score(pos_call: np.ndarray, neg_call: np.ndarray, n_labels: int, n_neg: int
@@ -122,16 +151,16 @@ def _forest(forest_class: Any, train: list[tuple[FloatArray, np.ndarray, int]],
             n_neg: int, p: SegmentsParams) -> dict[str, float]:
     """The forest at the threshold whose out-of-bag recall on the training legs is the rule's."""
     pos_train = np.concatenate([f for f, _, _ in train])
-    x = np.concatenate([pos_train, neg_train])
+    x = np.concatenate([pos_train, neg_train])[:, :FEATURES]
     y = np.concatenate([np.ones(pos_train.shape[0], bool), np.zeros(neg_train.shape[0], bool)])
     forest = forest_class(n_estimators=200, min_samples_leaf=2, random_state=0, n_jobs=1,
                           oob_score=True).fit(x, y)
     oob = forest.oob_decision_function_[: pos_train.shape[0], 1]
-    rule_recall = float(_rules(pos_train, p)["width + in front"].mean())
+    rule_recall = float(_rules(pos_train, p)[RULE].mean())
     threshold = float(np.quantile(oob, 1.0 - rule_recall))
     t1 = time.process_time()
-    pos_call = forest.predict_proba(pos_test)[:, 1] >= threshold
-    neg_call = forest.predict_proba(neg_test)[:, 1] >= threshold
+    pos_call = forest.predict_proba(pos_test[:, :FEATURES])[:, 1] >= threshold
+    neg_call = forest.predict_proba(neg_test[:, :FEATURES])[:, 1] >= threshold
     scored: dict[str, float] = _score(pos_call, neg_call, n_labels, n_neg)
     scored["threshold"] = round(threshold, 4)
     scored["predict_cpu_ms_per_segment"] = round(
@@ -139,7 +168,36 @@ def _forest(forest_class: Any, train: list[tuple[FloatArray, np.ndarray, int]],
     return scored
 
 
+def robot(seed: int = ROBOT_SEED, duration: float = 60.0) -> dict[str, Any]:
+    """The simulated robot's scores and cost, per background and furnishing (module docstring)."""
+    out: dict[str, Any] = {"seed": seed, "duration_s": duration}
+    with tempfile.TemporaryDirectory(prefix="bench-robot-") as tmp:
+        for clutter in (0, CLUTTER):
+            run_ = simulate_platform(duration, seed, PlatformParams(clutter=clutter))
+            rec = write_platform(run_, Path(tmp) / f"sim{clutter}") / "recording.mcap"
+            length = (run_.scans[-1].stamp_ns - run_.scans[0].stamp_ns) / 1e9
+            for background in ("world", "none"):
+                cfg = Config() if background == "world" else \
+                    Config().with_section("pipeline", background="none")
+                res = Path(tmp) / f"t{clutter}{background}"
+                t0 = time.process_time()
+                track(cfg, rec, res)
+                cpu = time.process_time() - t0
+                m = evaluate_leg_tracker(rec, res / "tracks.csv").as_dict()
+                m.update(cpu_s=round(cpu, 2), ms_per_scan=round(1e3 * cpu / len(run_.scans), 2),
+                         x_real_time=round(length / cpu, 1))
+                out[f"clutter {clutter}, {background}"] = m
+    return out
+
+
 def run() -> dict[str, Any]:
+    out = {"robot": robot()}
+    out.update(training_scans())
+    return out
+
+
+def training_scans() -> dict[str, Any]:
+    """The leg tests on leg_tracker's labelled scans (module docstring)."""
     if not DATA.is_dir():
         return {"skipped": f"{DATA} not available"}
     p = SegmentsParams()
@@ -170,4 +228,4 @@ def run() -> dict[str, Any]:
 
 
 if __name__ == "__main__":
-    print(json.dumps(run(), indent=2))
+    print(json.dumps(robot() if sys.argv[1:] == ["robot"] else run(), indent=2))

@@ -64,7 +64,11 @@ import numpy as np
 
 from crowdscan.background import (
     BackgroundModel,
+    NoBackground,
+    OccupancyParams,
     ReferenceBackground,
+    ReferenceParams,
+    WorldGridParams,
     learn_whole,
     make_background,
 )
@@ -109,8 +113,10 @@ def make_association(config: Config) -> AssociationStrategy:
 def configured_background(config: Config, scanners: Sequence[Scanner]) -> BackgroundModel:
     """The background model ``config.pipeline.background`` names, with its parameters."""
     bg = config.pipeline.background
-    return make_background(bg, scanners, config.reference if bg == "reference"
-                           else config.occupancy)
+    params: ReferenceParams | OccupancyParams | WorldGridParams = (
+        config.reference if bg == "reference" else config.world if bg == "world"
+        else config.occupancy)
+    return make_background(bg, scanners, params)
 
 
 # ------------------------------------------------------------------ foreground
@@ -198,6 +204,19 @@ class ForegroundStage:
             fg &= ranges < self._limits
         return FrameForeground([fg[part] for part in parts], ranges, fg)
 
+    def every_point(self, frame: Frame, foreground: FrameForeground
+                    ) -> tuple[Points, BoolArray]:
+        """Every valid return of the frame in the world frame, and which are background.
+
+        For the segments detector on a background (``world``): a leg is judged
+        beside the returns around it, the wall behind it too (removing the wall
+        first would leave its unlearnt pieces standing free, like legs).
+        """
+        finite = [np.isfinite(scan.ranges) for scan in frame.scans]
+        points = world_points(frame, finite, self.scanner_index)
+        static = [~m[f] for m, f in zip(foreground.masks, finite, strict=True)]
+        return points, np.concatenate(static) if static else np.zeros(0, bool)
+
     def points(self, frame: Frame, foreground: FrameForeground) -> Points:
         """The frame's foreground returns in the world frame."""
         if foreground.ranges is None or foreground.mask is None:
@@ -246,8 +265,13 @@ class LegsDetector:
         self._index = {s.name: i for i, s in enumerate(scanners)}
         self.weights = rate_weights(scanners) if self.params.rate_weighted else None
 
-    def step(self, points: Points, stamp_ns: int, frame: Frame | None = None) -> Detections:
-        """The frame's detections (``frame``: its scans' poses, for a moving platform)."""
+    def step(self, points: Points, stamp_ns: int, frame: Frame | None = None,
+             static: BoolArray | None = None) -> Detections:
+        """The frame's detections (``frame``: its scans' poses, for a moving platform).
+
+        ``static``: the segments detector given every return, which of them are
+        background (:meth:`ForegroundStage.every_point`).
+        """
         if self.method == "clustering":
             return cluster_points(points, stamp_ns, self.clustering)
         if self.method == "segments":
@@ -255,12 +279,23 @@ class LegsDetector:
                 for scan in frame.scans:
                     pose = scan.scanner.pose
                     self.origins[self._index[scan.scanner.name]] = (pose.x, pose.y)
-            return detect_people(points, self.origins, stamp_ns, self.segments)
+            return detect_people(points, self.origins, stamp_ns, self.segments, static)
         if self.weights is not None and len(points.xy):
             reps = self.weights[points.scanner_index]
             points = Points(points.xy.repeat(reps, axis=0), points.scanner_index.repeat(reps),
                             points.beam.repeat(reps))
         return self.accumulator.step(points, stamp_ns)
+
+    def frame_step(self, stage: ForegroundStage, frame: Frame, foreground: FrameForeground,
+                   points: Points) -> Detections:
+        """:meth:`step` on the frame's foreground ``points``, or for the segments
+        detector on a background that is not ``none`` (the world grid), on every
+        return with the background's judgement (:meth:`ForegroundStage.every_point`)."""
+        stamp = int(frame.stamp_ns)
+        if self.method == "segments" and not isinstance(stage.model, NoBackground):
+            every, static = stage.every_point(frame, foreground)
+            return self.step(every, stamp, frame, static)
+        return self.step(points, stamp, frame)
 
     @property
     def coherency(self) -> Coherency | None:
@@ -355,7 +390,9 @@ class Pipeline:
         self.scanners = tuple(scanners)
         self.scanner_index = {s.name: i for i, s in enumerate(self.scanners)}
         self.mode = config.pipeline.mode
-        self.foreground = ForegroundStage(config, self.scanners, config.pipeline.range_margin)
+        # the margin is for a fixed scanner's per-beam background (config.py)
+        margin = 0.0 if config.pipeline.platform == "moving" else config.pipeline.range_margin
+        self.foreground = ForegroundStage(config, self.scanners, margin)
         self.background = self.foreground.model
         self.area = covered_area(self.scanners, config.pipeline.coverage_range)
         self.tracker = Tracker(config.tracker, association or make_association(config),
@@ -417,7 +454,7 @@ class Pipeline:
         self._last_ns = stamp
 
         if self.mode == "legs":
-            detections = self.legs.step(points, stamp, frame)
+            detections = self.legs.frame_step(self.foreground, frame, fg, points)
             t3 = time.perf_counter()
             timings["detect"] = t3 - t2
             tracks = self.tracker.step(detections, self.legs.coherency, points.xy)
