@@ -191,3 +191,26 @@ def test_a_crossing_without_a_swap_is_left_alone(seed: int) -> None:
     out = run_offline(rows, PARAMS, Q)
     assert out.stats.cuts >= 2 and out.stats.crossed == 0
     assert np.unique(out.tracks.track_id).tolist() == [1, 2]
+
+
+@pytest.mark.parametrize("seed", [9, 13, 21])
+def test_a_duplicate_beside_a_pair_takes_over_no_identity(seed: int) -> None:
+    """Two people walk side by side 0.6 m apart, each with their own causal track; a
+    second track on one of them for 1 s ends beside the pair.  The causal tracks go on
+    through the handover cuts plausibly, so the stage keeps both identities (a relink
+    there needs the motion after the cut to reject the causal continuation)."""
+    rng = np.random.default_rng(seed)
+    n = 300
+    a = walk((0.0, 0.0), (1.0, 0.0), n) + 0.003 * rng.normal(0, 1, (n, 2)).cumsum(0)
+    b = walk((0.0, 0.6), (1.0, 0.0), n) + 0.003 * rng.normal(0, 1, (n, 2)).cumsum(0)
+    f = np.arange(n)
+    d = np.arange(120, 150)
+    rows = rows_of([Tracklet(1, f, a), Tracklet(2, f, b),
+                    Tracklet(3, d, b[d] + rng.normal(0, 0.1, (d.size, 2)))], n, rng)
+    out = run_offline(rows, PARAMS, Q)
+    t = out.tracks
+    frames = _frames(t, rows.stamp_ns)
+    to_a = _err(t, a, frames) < _err(t, b, frames)
+    away = (frames < 100) | (frames > 170)
+    assert np.unique(t.track_id[away & to_a]).tolist() == [1]
+    assert np.unique(t.track_id[away & ~to_a]).tolist() == [2]

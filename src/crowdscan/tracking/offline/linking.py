@@ -17,7 +17,15 @@ squared Mahalanobis distance ≤ ``gate``).  *Contact* links join the pieces
 of two tracklets cut at a contact (:mod:`.contacts`): each piece before the
 cut to each piece after it, scored from the states on either side of the
 contact; the causal continuation gets ``keep_bonus`` and is never worse
-than leaving the piece unlinked.  Two pieces that overlap in time are never
+than leaving the piece unlinked.  A piece before a cut or after one is
+linked to anything but its causal continuation only where that continuation
+fails the test every link must pass (``gate``, a positive LLR): the causal
+tracker went on through the cut with every measurement up to it, so a relink
+needs evidence it did not have — the smoothed motion after the cut
+disagreeing with it.  Beside a partner (two people walking or standing side
+by side, a second track on one of them that ends) the motion model alone
+cannot tell the two apart, and relinking there mostly exchanged them.
+Two pieces that overlap in time are never
 linked: a person is in one place at a time.
 
 Every end takes at most one start and every start at most one end, and the
@@ -168,7 +176,16 @@ def links(end: States, start: States, spans: Spans, continuation: IntArray, q: f
     own = np.arange(i.size) >= i.size - continuation.size
     llr, d2 = log_ratio(end, start, i, j, q, params)
     cost = np.where(own, np.minimum(-llr, 0.0) - params.keep_bonus, -llr)
-    take = own | ((d2 <= params.gate) & (llr > 0))
+    plausible = (d2 <= params.gate) & (llr > 0)
+    # the causal tracker went on through the cut with every measurement up to it: the
+    # pieces either side are relinked elsewhere only where the smoothed motion after
+    # the cut rejects that continuation (beside a partner the motion model alone
+    # cannot tell two people apart, and a relink would only exchange them)
+    held = np.zeros(end.piece.size, bool)
+    held[continuation[plausible[own]]] = True
+    after_held = np.zeros(end.piece.size, bool)
+    after_held[continuation[plausible[own]] + 1] = True
+    take = own | (plausible & ~held[i] & ~after_held[j])
     return Candidates(end.piece[i[take]], start.piece[j[take]], cost[take])
 
 
