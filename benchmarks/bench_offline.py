@@ -4,7 +4,9 @@ For each duration: ``hall`` (seed 1, ≤ 56 people, 30 Hz) simulated in memory;
 the legs pipeline (``Pipeline.step``, rbmcdaf, the background learnt from the
 empty scene) run over every frame with a
 :class:`~crowdscan.tracking.offline.TrackletCollector` fed each frame's
-confirmed tracks; then :func:`~crowdscan.tracking.offline.run_offline`.
+confirmed tracks and another its tentative ones (``[pipeline]
+tentative_history``, as ``crowdscan track`` does); then
+:func:`~crowdscan.tracking.offline.run_offline`.
 CPU seconds (``time.process_time``: the machine is shared, wall time means
 little) of the causal steps, of collecting and of the stage, its share of
 the causal cost, the stage's peak of traced memory and the rows it holds,
@@ -26,6 +28,7 @@ import time
 import tracemalloc
 from typing import Any
 
+from crowdscan.app.tracking import with_history
 from crowdscan.background import ReferenceBackground
 from crowdscan.config import Config
 from crowdscan.pipeline import Pipeline, frames_of
@@ -45,16 +48,21 @@ def measure(minutes: float, seed: int = 1) -> dict[str, Any]:
     model.learn(background_scans(sim))
     causal = collect = 0.0
     collector = TrackletCollector()
+    tentative = TrackletCollector() if cfg.pipeline.tentative_history else None
     for frame in frames_of(sim.scans, sim.frames):
         t0 = time.process_time()
         res = pipe.step(frame)
         t1 = time.process_time()
         collector.add(res.frame.stamp_ns, res.tracks)
+        if tentative is not None:
+            tentative.add(res.frame.stamp_ns, pipe.tracker.estimates(tentative=True))
         causal += t1 - t0
         collect += time.process_time() - t1
     del sim
     t0 = time.process_time()
     rows = collector.rows()
+    if tentative is not None:
+        rows = with_history(rows, tentative.rows())
     rows_s = time.process_time() - t0
     held = sum(a.nbytes for a in (rows.frame, rows.track_id, rows.mean, rows.cov,
                                   rows.existence))

@@ -7,7 +7,9 @@ and both ``tracks_causal.csv`` and ``tracks.csv`` are scored against ``gt.csv``
 (:func:`crowdscan.app.evaluate`: MOTA, IDF1, HOTA, ID switches, FP, FN, [C]
 success) with the failure classes of each
 (:func:`crowdscan.evaluation.breakdown.error_breakdown`).  The causal run also
-keeps its rows for the offline stage (``causal_rows.npz``), so that the stage
+keeps its rows (``causal_rows.npz``) and the offline stage's input
+(``offline_rows.npz``: with the tentative rows of ``[pipeline]
+tentative_history``, as ``crowdscan track`` gives it), so that the stage
 can be re-run with other ``[tracking.offline]`` parameters without the
 pipeline (``--offline-config``, for tuning on seeds that are not reported).
 
@@ -20,7 +22,7 @@ shoulder-to-shoulder scene, :data:`PAIRS`) or a scene TOML path::
     python benchmarks/offline_targets.py hall:2 random-legs:5 --offline-config try.toml
 
 The folders go to ``--out`` (default ``/tmp/offline-targets``); a run whose
-``causal_rows.npz`` is there is not simulated or tracked again.  JSON on
+``offline_rows.npz`` is there is not simulated or tracked again.  JSON on
 stdout, one object per run; progress on stderr.
 """
 
@@ -37,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from crowdscan import app
+from crowdscan.app.tracking import with_history
 from crowdscan.config import Config
 from crowdscan.evaluation.breakdown import error_breakdown
 from crowdscan.evaluation.tracking import (
@@ -86,20 +89,27 @@ def _simulate(name: str, seed: int, duration: float, rec: Path) -> None:
 def causal_run(name: str, seed: int, duration: float, out: Path) -> Path:
     """Simulate and track one run (once: kept in ``out``); the run's folder."""
     folder = out / f"{Path(name).stem}-{seed}-{duration:g}s"
-    if (folder / "causal_rows.npz").exists():
+    if (folder / "offline_rows.npz").exists():
         return folder
     rec = folder / "rec"
-    _simulate(name, seed, duration, rec)
+    if not (rec / "recording.mcap").exists():
+        _simulate(name, seed, duration, rec)
     mode = load_scene(rec / "scene.toml").mode
-    collector = TrackletCollector()
-
-    def keep(_: Pipeline, res: StepResult) -> None:
-        collector.add(res.frame.stamp_ns, res.tracks)
-
+    collector, tentative = TrackletCollector(), TrackletCollector()
     cfg = Config().with_pipeline(mode=mode)
+
+    def keep(pipe: Pipeline, res: StepResult) -> None:
+        collector.add(res.frame.stamp_ns, res.tracks)
+        if cfg.pipeline.tentative_history:
+            tentative.add(res.frame.stamp_ns, pipe.tracker.estimates(tentative=True))
+
     s = app.track(cfg, rec / "recording.mcap", folder / "track", keep_causal=True,
                   observers=(keep,))
-    _save_rows(collector.rows(), folder / "causal_rows.npz")
+    rows = collector.rows()
+    _save_rows(rows, folder / "causal_rows.npz")
+    # the offline stage's input as ``crowdscan track`` gives it (``tentative_history``)
+    _save_rows(with_history(rows, tentative.rows()) if cfg.pipeline.tentative_history
+               else rows, folder / "offline_rows.npz")
     (folder / "timing.json").write_text(json.dumps({
         "pipeline_s": s.pipeline_s, "wall_s": s.wall_s, "frames": s.frames,
         "offline_s": s.offline.seconds if s.offline else None}))
@@ -129,7 +139,8 @@ def score(folder: Path, params: OfflineParams | None, breakdown: bool) -> dict[s
     causal_hyp = Hypotheses(frames[rows.frame], rows.track_id, rows.mean[:, 0],
                             rows.mean[:, 1])
     motion = cfg.tracker.motion
-    res = run_offline(rows, params or cfg.offline, motion.q, motion.backward_tolerance)
+    res = run_offline(_load_rows(folder / "offline_rows.npz"), params or cfg.offline, motion.q,
+                      motion.backward_tolerance)
     t = res.tracks
     off_hyp = Hypotheses(t.time, t.track_id, t.x, t.y)
     out: dict[str, Any] = {"run": folder.name}
