@@ -62,7 +62,8 @@ class OfflineParams:
         Log-likelihood by which the causal tracker's own continuation across
         a contact is preferred to crossing over (default 1.0): it decided
         with every measurement, the relink only from the motion on either
-        side.
+        side.  A continuation that passes the link test itself (``gate``, a
+        positive score) is never broken (:mod:`.linking`).
     end_speed_sigma : float
         Velocity spread added to a tracklet's end state before it is
         predicted across a gap, m/s (default 0.5): a track ends because its
