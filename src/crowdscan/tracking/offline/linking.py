@@ -24,9 +24,9 @@ tracker went on through the cut with every measurement up to it, so a relink
 needs evidence it did not have — the smoothed motion after the cut
 disagreeing with it.  Beside a partner (two people walking or standing side
 by side, a second track on one of them that ends) the motion model alone
-cannot tell the two apart, and relinking there mostly exchanged them.
-Two pieces that overlap in time are never
-linked: a person is in one place at a time.
+cannot tell the two apart, and relinking there mostly exchanged them.  Two
+pieces that overlap in time are never linked: a person is in one place at a
+time.
 
 Every end takes at most one start and every start at most one end, and the
 links taken maximise the summed LLR (a link is only worth taking when its
@@ -181,11 +181,11 @@ def links(end: States, start: States, spans: Spans, continuation: IntArray, q: f
     # pieces either side are relinked elsewhere only where the smoothed motion after
     # the cut rejects that continuation (beside a partner the motion model alone
     # cannot tell two people apart, and a relink would only exchange them)
-    held = np.zeros(end.piece.size, bool)
-    held[continuation[plausible[own]]] = True
-    after_held = np.zeros(end.piece.size, bool)
-    after_held[continuation[plausible[own]] + 1] = True
-    take = own | (plausible & ~held[i] & ~after_held[j])
+    kept = continuation[plausible[own]]
+    before, after = np.zeros((2, end.piece.size), bool)
+    before[kept] = True
+    after[kept + 1] = True
+    take = own | (plausible & ~before[i] & ~after[j])
     return Candidates(end.piece[i[take]], start.piece[j[take]], cost[take])
 
 
