@@ -48,8 +48,11 @@ that another scanner looked through is dropped, as in [R].  Without this
 [R]'s fused count misses every person hidden from one of two scanners.
 
 With a single scanner in the frame every candidate is a single-view object.
-The fused people count is the sum of the object probabilities (for the
-threshold baseline, the number of objects with probability ≥ 0.5).
+The fused people count is the sum of the object probabilities, except that a
+single-view object adds its segment's share of its scanner's count
+(``ScanSegmentation.counted``: [R]'s size model, not the partial view's
+``FuzzyParams.partial_view``); for the threshold baseline, the number of
+objects with probability ≥ 0.5.
 """
 
 from __future__ import annotations
@@ -220,6 +223,7 @@ class _Candidates:
     beam_range: FloatArray   # (n_beams,) range of the scan's returns per beam, inf if none
     probability: FloatArray  # (n,)
     width: FloatArray        # (n,)
+    counted: FloatArray      # (n,) share of the count (ScanSegmentation.counted)
 
 
 def _candidates(seg: ScanSegmentation, scanner: Scanner, params: FusionParams) -> _Candidates:
@@ -249,7 +253,8 @@ def _candidates(seg: ScanSegmentation, scanner: Scanner, params: FusionParams) -
         seg.scanner_index, nodes, xy[start], xy[stop - 1], np.minimum(a0, a1),
         np.maximum(a0, a1), scanner.pose.yaw + 0.5 * (a0 + a1),
         moments[:, 6] / np.maximum(moments[:, 0], 1.0), moments[:, :6],
-        seg.p_cv[nodes], beam_range, seg.probability[nodes], seg.width[nodes])
+        seg.p_cv[nodes], beam_range, seg.probability[nodes], seg.width[nodes],
+        seg.counted[nodes])
 
 
 def _boundary_view(c: _Candidates, other: _Candidates, other_scanner: Scanner,
@@ -390,6 +395,7 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
     axes_l: list[FloatArray] = []
     angles_l: list[FloatArray] = []
     probs: list[FloatArray] = []
+    counted: list[FloatArray] = []   # the single-view objects' shares of the count
     members: list[list[tuple[int, int]]] = []
     pair_id: list[IntArray] = []
     pair_rows: list[IntArray] = []
@@ -430,13 +436,16 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
             axes_l.append(ax)
             angles_l.append(ang)
             probs.append(c.probability[k])
+            counted.append(c.counted[k])
             members.extend([[(c.scanner_index, i)] for i in c.nodes[k].tolist()])
             n_single += k.shape[0]
     if not centers:
         return FusionResult(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0), (),
                             0.0, pairs, 0)
     P = np.clip(np.concatenate(probs), 0.0, 1.0)
-    count = float((P >= 0.5).sum()) if hard else float(P.sum())
+    n_pair = P.shape[0] - n_single
+    counts = np.concatenate([P[:n_pair], *(np.clip(c, 0.0, 1.0) for c in counted)])
+    count = float((P >= 0.5).sum()) if hard else float(counts.sum())
     return FusionResult(np.concatenate(centers), np.concatenate(axes_l),
                         np.concatenate(angles_l), P, tuple(tuple(m) for m in members), count,
                         pairs, n_single)

@@ -195,3 +195,68 @@ def test_two_people_shoulder_to_shoulder() -> None:
     assert len(seg) == 3 and seg.strength[0] == pytest.approx(s)
     assert seg.count == pytest.approx(s * pp[0] + (1 - s) * (pp[1] + pp[2]))
     assert 1.5 < seg.count < 2.0
+
+
+def _sliver_scan(n_front: int, n_sliver: int, gap_range: float = 6.0):
+    """Ranges of one scan (0.25° beams): a wall at 8 m, a near object at 3 m over
+    ``n_front`` beams and, right beside it, ``n_sliver`` returns at ``gap_range``."""
+    ranges = np.full(200, 8.0)
+    ranges[60:60 + n_front] = 3.0
+    ranges[60 + n_front:60 + n_front + n_sliver] = gap_range
+    return ranges
+
+
+@pytest.mark.parametrize("n_sliver, low, high", [(1, 0.0, 0.2), (2, 0.8, 1.0), (4, 0.99, 1.0)])
+def test_partial_view_sliver_behind_nearer_object(n_sliver, low, high):
+    """A sliver hidden at one end by a nearer object is a partly seen person: from two
+    returns on its probability is high; its share of [R]'s count is eq. 18's (tiny)."""
+    from crowdscan.segmentation.fuzzy import hidden_ends
+
+    ranges = _sliver_scan(40, n_sliver)
+    beams = np.arange(100, 100 + n_sliver)
+    r = ranges[beams]
+    p = FuzzyParams()
+    hidden = hidden_ends(ranges, beams, r, 1, p.occlusion_margin)
+    # the two beams before each return are looked at: the first two are hidden
+    assert hidden[:, 0].tolist() == [True] * min(2, n_sliver) + [False] * max(n_sliver - 2, 0)
+    assert not hidden[:, 1].any()
+    seg = fuzzy_segmentation(r, beams * RES, RES, p, beams=beams, hidden=hidden)
+    assert low <= seg.probability[0] <= high
+    plain = fuzzy_segmentation(r, beams * RES, RES, p, beams=beams)
+    assert seg.count == pytest.approx(plain.count)
+    assert seg.counted[0] == pytest.approx(plain.probability[0])
+    assert plain.probability[0] < 0.1                   # [R]: narrower than l_min
+    off = fuzzy_segmentation(r, beams * RES, RES, FuzzyParams(partial_view=False), beams=beams,
+                             hidden=hidden)
+    assert off.probability[0] == pytest.approx(plain.probability[0])
+
+
+def test_partial_view_needs_a_nearer_neighbour():
+    """The same sliver with a farther neighbour (the wall) on both sides is seen whole:
+    eq. 18 as it is; an end at the edge of the field of view is hidden."""
+    from crowdscan.segmentation.fuzzy import hidden_ends
+
+    ranges = np.full(200, 8.0)
+    ranges[100:103] = 6.0
+    beams = np.arange(100, 103)
+    hidden = hidden_ends(ranges, beams, ranges[beams], 1, 0.3)
+    assert not hidden.any()
+    edge = hidden_ends(ranges, np.arange(0, 3), ranges[:3], 1, 0.3)
+    assert edge[0, 0] and not edge[0, 1]
+    reverse = hidden_ends(ranges, np.arange(0, 3)[::-1].copy(), ranges[:3], -1, 0.3)
+    assert reverse[2, 1] and not reverse[2, 0]
+
+
+def test_partial_view_lower_bound_in_beams():
+    """The lower inflection is 1.5 beam spacings at the node's range (or l_min, if
+    smaller): the same number of returns at every resolution and range."""
+    from crowdscan.segmentation.fuzzy import node_size_probability
+
+    p = FuzzyParams()
+    for res_deg, rng in ((0.25, 4.0), (0.5, 6.0), (0.17, 10.0)):
+        res = math.radians(res_deg)
+        b = rng * math.tan(res)
+        width = np.array([1.0, 1.5, 2.0]) * b
+        out = node_size_probability(width, np.full(3, rng), np.ones(3, bool), res, p)
+        assert out[1] == pytest.approx(0.5 * (1.0 - spline_sigmoid(width[1], 0.75, 0.08)))
+        assert out[0] < 0.2 and out[2] > 0.8

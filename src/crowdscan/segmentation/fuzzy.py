@@ -81,6 +81,25 @@ class FuzzyParams:
         keeps the width unbiased at every angular resolution: an object of
         width ``W`` at range ``r`` gets about ``W / (r φ_res)`` returns, whose
         first-to-last angle falls one beam short of ``W / r``.
+    partial_view : bool
+        A node whose first or last return is hidden — one of the two beams
+        next to it on that side returns nearer by ``occlusion_margin``, or
+        lies outside the field of view — is a partly seen object: its width
+        is only a lower bound, so eq. 18's lower sigmoid is taken at
+        ``min(l_min, partial_beams · b)`` with half-width ``min(δ_l, b)``,
+        ``b = r̄ tan φ_res`` the beam spacing at its range
+        (:func:`node_size_probability`).  A single return (a mixed pixel at
+        a depth edge) stays improbable; two or more consecutive returns on a
+        surface beside a nearer object can be a person half hidden behind
+        it.  Default True (an extension of [R]: a person partly hidden
+        behind another is narrower than ``l_min``).
+    partial_beams : float
+        That inflection in beam spacings, ``> 0`` (default 1.5: between one
+        return and two).
+    occlusion_margin : float
+        How much nearer (metres) a neighbouring return must be to hide a
+        node's end, ``>= 0`` (default 0.30 m, as the fusion's: more than a
+        torso's depth).
 
     Notes
     -----
@@ -99,9 +118,13 @@ class FuzzyParams:
     l_max: float = 0.75
     delta_l: float = 0.08
     beam_width: bool = True
+    partial_view: bool = True
+    partial_beams: float = 1.5
+    occlusion_margin: float = 0.30
 
     def __post_init__(self) -> None:
-        for name in ("c", "alpha", "delta", "l_min", "l_max", "delta_l"):
+        for name in ("c", "alpha", "delta", "l_min", "l_max", "delta_l", "partial_beams",
+                     "occlusion_margin"):
             value = getattr(self, name)
             check(isinstance(value, int | float) and math.isfinite(value),
                   f"{name} = {value!r} must be a finite number")
@@ -112,6 +135,9 @@ class FuzzyParams:
         check(self.l_min >= 0.0, f"l_min = {self.l_min} must be >= 0")
         check(self.l_min < self.l_max,
               f"l_min = {self.l_min} must be < l_max = {self.l_max}")
+        check(self.partial_beams > 0.0, f"partial_beams = {self.partial_beams} must be > 0")
+        check(self.occlusion_margin >= 0.0,
+              f"occlusion_margin = {self.occlusion_margin} must be >= 0")
 
 
 def spline_sigmoid(x: ArrayLike, alpha: float, delta: float) -> FloatArray:
@@ -161,6 +187,63 @@ def pedestrian_probability(width: ArrayLike, l_min: float, l_max: float,
     """
     w = np.asarray(width, dtype=np.float64)
     out: FloatArray = spline_sigmoid(w, l_min, delta_l) * (1.0 - spline_sigmoid(w, l_max, delta_l))
+    return out
+
+
+def node_size_probability(width: FloatArray, mean_range: FloatArray, partial: BoolArray,
+                          resolution: float, params: FuzzyParams) -> FloatArray:
+    """``P_ped`` of every node; partly seen nodes with the lower bound at the beam spacing.
+
+    Parameters
+    ----------
+    width, mean_range : (N,) ndarray
+        ``w(p)`` and ``r̄(p)`` of each node.
+    partial : (N,) ndarray of bool
+        The node's end is hidden (``FuzzyParams.partial_view``).
+    resolution : float
+        ``φ_res``.
+    params : FuzzyParams
+
+    Returns
+    -------
+    (N,) ndarray in ``[0, 1]``
+
+    Notes
+    -----
+    [R] eq. 18; for a partly seen node the lower sigmoid is
+    ``S(w; min(l_min, k b), min(δ_l, b))`` with ``b = r̄ tan φ_res`` and ``k``
+    = ``partial_beams``: in beams, the same at every resolution and range.
+    """
+    pp = pedestrian_probability(width, params.l_min, params.l_max, params.delta_l)
+    if not params.partial_view or not partial.any():
+        return pp
+    b = mean_range[partial] * math.tan(resolution)
+    low = np.minimum(params.l_min, params.partial_beams * b)
+    half = np.minimum(params.delta_l, b)
+    t = np.clip((width[partial] - low + half) / (2.0 * half), 0.0, 1.0)
+    lower = np.where(t <= 0.5, 2.0 * t * t, 1.0 - 2.0 * (1.0 - t) ** 2)
+    out = pp.copy()
+    out[partial] = lower * (1.0 - spline_sigmoid(width[partial], params.l_max, params.delta_l))
+    return out
+
+
+def hidden_ends(scan_ranges: FloatArray, beams: IntArray, ranges: FloatArray, step: int,
+                margin: float) -> BoolArray:
+    """``(L, 2)``: the beam before / after each return (in angular order) hides it.
+
+    A return's side is hidden when one of the two beams next to it on that
+    side returns nearer by ``margin`` or lies outside the scan (the field of
+    view's edge); ``step`` is +1 when the beam index grows with the angle,
+    −1 otherwise.
+    """
+    n = scan_ranges.shape[0]
+    out = np.zeros((beams.shape[0], 2), dtype=bool)
+    for side, sign in ((0, -step), (1, step)):
+        for k in (1, 2):
+            nb = beams + sign * k
+            outside = (nb < 0) | (nb >= n)
+            near = scan_ranges[np.clip(nb, 0, n - 1)] < ranges - margin
+            out[:, side] |= outside | (near & ~outside)
     return out
 
 
@@ -243,7 +326,7 @@ class ScanSegmentation:
     width : (N,) ndarray
         ``w(p)`` (metres).
     p_ped : (N,) ndarray
-        ``P_ped(w(p))``.
+        ``P_ped(w(p))`` (a partly seen node's: ``FuzzyParams.partial_view``).
     p_cv : (N,) ndarray
         ``P(p) / P_ped(w(p))`` = ``s(p) Π_ancestors (1 − s)`` ([R] eq. 22): the
         probability that the node is one object, size not counted.
@@ -259,6 +342,11 @@ class ScanSegmentation:
         All ranges of the scan (static returns included), when segmented from a
         :class:`~crowdscan.types.Scan`: the fusion uses them to tell what
         hides what.
+    p_count : (N,) ndarray or None
+        [R]'s ``P(p_i)`` with eq. 18 as it is, where ``probability`` differs
+        from it (``FuzzyParams.partial_view``: a partly seen node's
+        probability); ``count`` and ``n_ped`` are its sums.  None: the same
+        as ``probability``.
     """
 
     method: str
@@ -279,10 +367,16 @@ class ScanSegmentation:
     n_ped: FloatArray
     count: float
     scan_ranges: FloatArray | None = None
+    p_count: FloatArray | None = None
     _world: dict[int, FloatArray] = field(default_factory=dict, repr=False, compare=False)
 
     def __len__(self) -> int:
         return int(self.start.shape[0])
+
+    @property
+    def counted(self) -> FloatArray:
+        """Each node's share of :attr:`count` (``p_count``, or ``probability``)."""
+        return self.probability if self.p_count is None else self.p_count
 
     @property
     def n_returns(self) -> int:
@@ -466,7 +560,8 @@ def _subtree_sums(s: FloatArray, values: FloatArray, parent: IntArray, depth: In
 
 def fuzzy_segmentation(ranges: ArrayLike, angles: ArrayLike, resolution: float,
                        params: FuzzyParams, *, beams: ArrayLike | None = None,
-                       scanner_index: int = 0, stamp_ns: int = 0) -> ScanSegmentation:
+                       scanner_index: int = 0, stamp_ns: int = 0,
+                       hidden: ArrayLike | None = None) -> ScanSegmentation:
     """Fuzzy segmentation and people count of one scanner's dynamic returns.
 
     Parameters
@@ -482,6 +577,11 @@ def fuzzy_segmentation(ranges: ArrayLike, angles: ArrayLike, resolution: float,
         Beam indices (default ``0 … L − 1``).
     scanner_index, stamp_ns : int
         Carried into the result.
+    hidden : (L, 2) array_like of bool, optional
+        Per return, whether its neighbour before / after it is hidden
+        (:func:`hidden_ends`); a node whose first return is hidden before it
+        or whose last is hidden after it is partly seen
+        (``FuzzyParams.partial_view``).  Default: nothing hidden.
 
     Returns
     -------
@@ -514,11 +614,19 @@ def fuzzy_segmentation(ranges: ArrayLike, angles: ArrayLike, resolution: float,
     p_cv = s * np.exp(log_a)
     prob = pp * p_cv
     n_seg, n_ped = _subtree_counts(start, stop, parent, s, pp, link, log_a, depth)
+    p_count = None
+    if hidden is not None and params.partial_view:
+        h = np.asarray(hidden, dtype=bool).reshape(L, 2)
+        csum = np.concatenate(([0.0], np.cumsum(r)))
+        seen = node_size_probability(width, (csum[stop] - csum[start]) / (stop - start),
+                                     h[start, 0] | h[stop - 1, 1], resolution, params)
+        if not np.array_equal(seen, pp):
+            p_count, prob, pp = read_only(prob), seen * p_cv, seen
     return ScanSegmentation(
         "fuzzy", scanner_index, int(stamp_ns), read_only(b.copy()), read_only(r.copy()),
         read_only(a.copy()), read_only(start), read_only(stop), read_only(s), read_only(width),
         read_only(pp), read_only(p_cv), read_only(prob), read_only(parent), read_only(n_seg),
-        read_only(n_ped), float(n_ped[0]))
+        read_only(n_ped), float(n_ped[0]), p_count=p_count)
 
 
 def _ancestors(start: IntArray, stop: IntArray, link: IntArray) -> BoolArray:
@@ -612,6 +720,8 @@ def segment_scan(scan: Scan, params: FuzzyParams, mask: ArrayLike | None = None,
         See :func:`fuzzy_segmentation`.
     """
     beams, r, a = scan_returns(scan, mask)
+    hidden = (hidden_ends(scan.ranges, beams, r, 1 if scan.scanner.angle_increment > 0 else -1,
+                          params.occlusion_margin) if params.partial_view else None)
     seg = fuzzy_segmentation(r, a, scan.scanner.resolution, params, beams=beams,
-                             scanner_index=scanner_index, stamp_ns=scan.stamp_ns)
+                             scanner_index=scanner_index, stamp_ns=scan.stamp_ns, hidden=hidden)
     return dataclasses.replace(seg, scan_ranges=scan.ranges, _world={})
