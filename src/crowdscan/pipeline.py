@@ -424,7 +424,7 @@ class Pipeline:
         else:
             detections = self._bodies(frame, fg.masks, timings)
             t3 = time.perf_counter()
-            tracks = self.tracker.step(detections)
+            tracks = self.tracker.step(detections, points=points.xy)
         timings["track"] = time.perf_counter() - t3
         return StepResult(frame, points, detections, tracks, float(len(tracks)), timings)
 

@@ -1,4 +1,4 @@
-"""Step 5 (legs mode, beyond [C]): the frame's points measure each track's body centre.
+"""Step 5 (beyond [C]): the frame's points measure each track's body centre.
 
 A stance foot comes about twice a second; between them the person's legs are
 in every frame.  After the association each foreground point of the frame
@@ -9,6 +9,9 @@ side by side apart, and the frame-rate measurements keep the velocity right
 between the feet.  The association strategy makes the update
 (:meth:`~crowdscan.tracking.association.AssociationStrategy.observe`: a
 stateful one conditions its own beliefs on the same measurements).
+In bodies mode (``objects``) the points are the torsos' returns at waist
+height, and the same split keeps the tracks of a close pair apart where the
+fused objects merge or vanish.
 """
 
 from __future__ import annotations
@@ -43,11 +46,21 @@ class BodyParams:
         the other; 0.10 over-trusted it); in (0, 10].
     body_min_points : int
         Fewest points for a body-centre measurement (default 3).
+    objects : bool
+        Bodies mode too: the frame's waist-height points measure each track's
+        body centre, as the feet's tracks are measured in legs mode.  Default
+        True: two people standing or walking shoulder to shoulder are one
+        segment to a scanner that sees them from the side (wider than one
+        person, so no object of either), and the nearest-track split of
+        their returns keeps each of their tracks on its own half.  Chosen on
+        the randomised family's tuning seeds and *pairs* seeds 2 and 3
+        (docs/results.md §9.3).
     """
 
     body_radius: float = 0.6
     body_sigma: float = 0.15
     body_min_points: int = 3
+    objects: bool = True
 
     def __post_init__(self) -> None:
         bounded(self, MAX_SIGMA, "m", "body_sigma")

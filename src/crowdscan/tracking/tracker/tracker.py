@@ -108,8 +108,9 @@ class Tracker:
             ``coherency(start (K, 2), end (K, 2)) -> (K,)`` for this frame
             (legs mode: the accumulator's), default 1 everywhere.
         points : (N, 2) ndarray, optional
-            Legs mode: the frame's foreground points (world frame), for the
-            body-centre measurements; without them only the feet update the tracks.
+            The frame's foreground points (world frame), for the body-centre
+            measurements (bodies mode: with ``[tracker.body] objects``);
+            without them only the detections update the tracks.
 
         Returns
         -------
@@ -138,7 +139,7 @@ class Tracker:
         self.confirmation.score_support(tracks, hit, kept, feet, pd, now, dt,
                                         self.clock.first_ns)
         # 5. the frame's points measure the body centres
-        if foot and points is not None:
+        if points is not None and (foot or self.params.body.objects):
             self.body.update(tracks, points, self._lead, self.association)
         # 6. confirm, end duplicates and failed tracks, give birth
         self.confirmation.confirm(tracks, now, self.clock.first_ns)
