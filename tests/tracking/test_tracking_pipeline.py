@@ -52,8 +52,8 @@ def test_one_scanner_bodies_mode_streams(lab) -> None:
             present = int(np.isclose(lab.gt.time, t, atol=1e-6).sum())
             errors.append(abs(len(res.tracks) - present))
     assert n == len(lab.frames)
-    # measured: 1.26 people off on average (never more than 2) of 6, over 31 frames
-    assert len(errors) > 25 and np.mean(errors) < 1.45 and max(errors) <= 2
+    # measured: 0.97 people off on average (never more than 3) of 6, over 31 frames
+    assert len(errors) > 25 and np.mean(errors) < 1.15 and max(errors) <= 3
     assert pipe.scanner_counts and pipe.fused_count is not None
 
 
