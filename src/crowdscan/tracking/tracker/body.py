@@ -19,13 +19,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
 
 from crowdscan.params import check
 from crowdscan.tracking.association import AssociationStrategy
 from crowdscan.tracking.tracker.checks import MAX_SIGMA, bounded, non_negative
 from crowdscan.tracking.tracker.neighbours import centroids, isotropic, nearest_within
 from crowdscan.tracking.tracker.store import TrackStore
-from crowdscan.types import FloatArray
+from crowdscan.types import FloatArray, IntArray
 
 
 @dataclass(frozen=True)
@@ -55,16 +57,24 @@ class BodyParams:
         their returns keeps each of their tracks on its own half.  Chosen on
         the randomised family's tuning seeds and *pairs* seeds 2 and 3
         (docs/results.md §9.3).
+    min_separation : float
+        Bodies mode: tracks whose body positions are closer than this are
+        taken for one person and share one measurement, the centroid of all
+        their points, metres (default 0.35: two torsos' centres are farther
+        apart; the nearest-track split would otherwise keep two tracks of
+        one person on its two halves, out of the merger's reach).  0 splits
+        always.
     """
 
     body_radius: float = 0.6
     body_sigma: float = 0.15
     body_min_points: int = 3
     objects: bool = True
+    min_separation: float = 0.35
 
     def __post_init__(self) -> None:
         bounded(self, MAX_SIGMA, "m", "body_sigma")
-        non_negative(self, "body_radius")
+        non_negative(self, "body_radius", "min_separation")
         check(self.body_min_points >= 1,
               f"body_min_points = {self.body_min_points} must be >= 1")
 
@@ -84,11 +94,12 @@ class BodyCentre:
         self.q = q
 
     def update(self, tracks: TrackStore, xy: FloatArray, lead: float,
-               association: AssociationStrategy) -> None:
+               association: AssociationStrategy, *, objects: bool = False) -> None:
         """Update ``tracks`` in place with the body centres measured by ``xy (P, 2)``.
 
         ``xy`` are the frame's foreground points (world frame); ``lead``
-        (``τ``) the seconds by which each state leads the body.
+        (``τ``) the seconds by which each state leads the body; ``objects``:
+        bodies mode (tracks closer than ``min_separation`` share their points).
 
         Notes
         -----
@@ -103,15 +114,33 @@ class BodyCentre:
         body = tracks.mean[:, 0:2] - lead * tracks.mean[:, 2:4]
         owner, ok = nearest_within(xy, body, p.body_radius)
         owner = owner[ok]
+        # bodies mode: tracks too close to be two people share their points
+        group = (_one_person(body, p.min_separation)
+                 if objects and p.min_separation > 0 and n > 1 else None)
+        if group is not None:
+            owner = group[owner]
         pts = xy.compress(ok, axis=0)
         cnt = np.bincount(owner, minlength=n)
         rows = (cnt >= p.body_min_points).nonzero()[0]
+        if group is not None:   # every member of a group measured at its centroid
+            rows = np.flatnonzero(cnt[group] >= p.body_min_points)
         if rows.size == 0:
             return
-        centre = centroids(owner, pts, cnt, rows)
+        centre = centroids(owner, pts, cnt, rows if group is None else group[rows])
         R = isotropic(rows.size, p.body_sigma)
         # the strategy updates the tracks (RBMC-DAF its groups' particles too, in
         # the same batch of Kalman updates)
         tracks.mean[rows], tracks.cov[rows] = association.observe(
             tracks.ids.take(rows), centre, R, lead=lead, q=self.q,
             mean=tracks.mean.take(rows, axis=0), cov=tracks.cov.take(rows, axis=0))
+
+
+def _one_person(body: FloatArray, separation: float) -> IntArray:
+    """Each track's group: tracks closer than ``separation`` (transitively) are one,
+    labelled by its lowest track row."""
+    d2 = ((body[:, None, :] - body[None, :, :]) ** 2).sum(axis=-1)
+    _, label = connected_components(csr_matrix(d2 < separation * separation), directed=False)
+    first = np.full(body.shape[0], body.shape[0], dtype=np.int64)
+    np.minimum.at(first, label, np.arange(body.shape[0]))
+    out: IntArray = first[label]
+    return out

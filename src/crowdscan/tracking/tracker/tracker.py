@@ -140,7 +140,7 @@ class Tracker:
                                         self.clock.first_ns)
         # 5. the frame's points measure the body centres
         if points is not None and (foot or self.params.body.objects):
-            self.body.update(tracks, points, self._lead, self.association)
+            self.body.update(tracks, points, self._lead, self.association, objects=not foot)
         # 6. confirm, end duplicates and failed tracks, give birth
         self.confirmation.confirm(tracks, now, self.clock.first_ns)
         self.merger.merge(tracks, now, foot)
