@@ -226,3 +226,35 @@ def test_a_duplicate_track_ends_through_step(offset: tuple[float, float], mergin
     due = round(TrackerParams().merging.merge_time * 30) + 1
     assert all(alive[:due - 1]), alive          # not at once: after merge_time together
     assert not any(alive[due:]) if ends else all(alive), alive
+
+
+def _torso_points(centre: tuple[float, float], n: int = 12) -> np.ndarray:
+    """Returns on the near half of a torso (semi-axes 0.22 × 0.13 m) facing −y."""
+    a = np.linspace(np.pi * 1.1, np.pi * 1.9, n)
+    return np.column_stack((centre[0] + 0.22 * np.cos(a), centre[1] + 0.13 * np.sin(a)))
+
+
+def test_bodies_mode_splits_a_pair_but_not_one_torso() -> None:
+    """Bodies mode: two tracks 0.5 m apart on a pair shoulder to shoulder each move to
+    their own torso's points; two tracks 0.2 m apart on one torso (a duplicate) get the
+    same measurement (both move towards its centroid, for the merger), not a half each."""
+    from crowdscan.tracking.association import IndependentMAP
+    from crowdscan.tracking.tracker.body import BodyCentre
+
+    body = BodyCentre(BodyParams(), q=0.5)
+    pair = np.vstack((_torso_points((0.0, 0.0)), _torso_points((0.5, 0.0))))
+    tracks = _two_tracks(np.array([[0.05, 0.0], [0.45, 0.0]]), np.zeros((2, 2)), (0.0, 0.0))
+    body.update(tracks, pair, 0.0, IndependentMAP(), objects=True)
+    assert tracks.mean[0, 0] < 0.04 and tracks.mean[1, 0] > 0.46   # each towards its own torso
+    one = _torso_points((0.0, 0.0))
+    dup = _two_tracks(np.array([[-0.1, 0.0], [0.1, 0.0]]), np.zeros((2, 2)), (0.0, 0.0))
+    body.update(dup, one, 0.0, IndependentMAP(), objects=True)
+    split = _two_tracks(np.array([[-0.1, 0.0], [0.1, 0.0]]), np.zeros((2, 2)), (0.0, 0.0))
+    body.update(split, one, 0.0, IndependentMAP(), objects=False)   # legs mode's split
+    # 0.2 m apart before: the shared measurement draws them together, the split apart
+    assert abs(dup.mean[1, 0] - dup.mean[0, 0]) < 0.15
+    assert abs(split.mean[1, 0] - split.mean[0, 0]) > 0.2
+    off = _two_tracks(np.array([[-0.1, 0.0], [0.1, 0.0]]), np.zeros((2, 2)), (0.0, 0.0))
+    BodyCentre(BodyParams(min_separation=0.0), q=0.5).update(off, one, 0.0, IndependentMAP(),
+                                                            objects=True)
+    np.testing.assert_allclose(off.mean, split.mean)
