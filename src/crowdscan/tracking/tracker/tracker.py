@@ -139,8 +139,9 @@ class Tracker:
         self.confirmation.score_support(tracks, hit, kept, feet, pd, now, dt,
                                         self.clock.first_ns)
         # 5. the frame's points measure the body centres
-        if points is not None and (foot or self.params.body.objects):
-            self.body.update(tracks, points, self._lead, self.association, objects=not foot)
+        bodies = detections.kind in ("object", "body") and self.params.body.objects
+        if points is not None and (foot or bodies):
+            self.body.update(tracks, points, self._lead, self.association, objects=bodies)
         # 6. confirm, end duplicates and failed tracks, give birth
         self.confirmation.confirm(tracks, now, self.clock.first_ns)
         self.merger.merge(tracks, now, foot)
