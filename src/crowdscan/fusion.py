@@ -373,8 +373,7 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
     Parameters
     ----------
     segmentations : sequence of ScanSegmentation
-        At most one per scanner; ``scanner_index`` indexes ``scanners``.  All of
-        one method (``"fuzzy"`` or ``"threshold"``).
+        At most one per scanner (``scanner_index`` indexes ``scanners``), one method.
     scanners : sequence of Scanner
         The recording's scanners (for their poses).
     params : FusionParams
@@ -385,8 +384,8 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
 
     Notes
     -----
-    [R] §6, eq. 21–23 (SPEC §3.7); the combination of pairs for N > 2 and the
-    single-view objects are described in the module docstring.
+    [R] §6, eq. 21–23 (SPEC §3.7); the combination of pairs for N > 2, the
+    single-view objects and their shares of the count: module docstring.
     """
     segs = list(segmentations)  # empty ones too: seeing nothing is evidence
     hard = any(s.method == "threshold" for s in segs)
@@ -395,7 +394,7 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
     axes_l: list[FloatArray] = []
     angles_l: list[FloatArray] = []
     probs: list[FloatArray] = []
-    counted: list[FloatArray] = []   # the single-view objects' shares of the count
+    counted: list[FloatArray] = []
     members: list[list[tuple[int, int]]] = []
     pair_id: list[IntArray] = []
     pair_rows: list[IntArray] = []
@@ -427,10 +426,9 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
     n_single = 0
     if params.single_view:
         for x, c in enumerate(cands):
-            keep = uncontradicted[x] & ~crossed[x]
-            if not keep.any():
+            k = np.flatnonzero(uncontradicted[x] & ~crossed[x])
+            if not k.size:
                 continue
-            k = np.flatnonzero(keep)
             center, ax, ang = _single_view_ellipses(c, k, scanners[c.scanner_index], params)
             centers.append(center)
             axes_l.append(ax)
@@ -443,9 +441,8 @@ def fuse(segmentations: Sequence[ScanSegmentation], scanners: Sequence[Scanner],
         return FusionResult(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0), (),
                             0.0, pairs, 0)
     P = np.clip(np.concatenate(probs), 0.0, 1.0)
-    n_pair = P.shape[0] - n_single
-    counts = np.concatenate([P[:n_pair], *(np.clip(c, 0.0, 1.0) for c in counted)])
-    count = float((P >= 0.5).sum()) if hard else float(counts.sum())
+    shares = np.clip(np.concatenate([P[:P.shape[0] - n_single], *counted]), 0.0, 1.0)
+    count = float((P >= 0.5).sum()) if hard else float(shares.sum())
     return FusionResult(np.concatenate(centers), np.concatenate(axes_l),
                         np.concatenate(angles_l), P, tuple(tuple(m) for m in members), count,
                         pairs, n_single)
