@@ -151,7 +151,7 @@ def test_every_old_flat_key_names_its_new_table() -> None:
     fields = {f"tracker.{f.name}": {g.name for g in dataclasses.fields(getattr(TrackerParams(),
                                                                                f.name))}
               for f in dataclasses.fields(TrackerParams)}
-    added = {"objects"}     # fields new since the flat table was split: never a flat key
+    added = {"objects", "min_separation"}   # new since the flat table was split
     assert {k for names in fields.values() for k in names} - added == set(moved)
     for key, table in moved.items():
         assert key in fields[table]
