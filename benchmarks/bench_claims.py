@@ -58,7 +58,7 @@ README = {
     "success_hall": "[C] success ratio, hall (60 s): 91.9 % (113 of 123)",
     "first_frame": "MOTA from the first frame without --learn (60 s, seeds 1–3): hall / "
                    "corridor / crowd / lab 0.955–0.958 / 0.946–0.962 / 0.935–0.953 / "
-                   "0.954–0.980 (with --learn: 0.986–0.989 / the same / 0.941–0.951 / the same)",
+                   "0.966–0.982 (with --learn: 0.986–0.989 / the same / 0.941–0.951 / the same)",
     "count_lab": "people count var(Δn), lab, one scanner: fuzzy vs best threshold 0.209 vs "
                  "0.443 (seed 12)",
     "registration": "registration of 4 scanners from 0.2–0.3 m / 3–5° off (12 seeds): "
