@@ -288,9 +288,7 @@ class Accumulator:
         self._n_frames = (max(1, round(p.window / p.frame_period))
                           if p.frame_period > 0 else 0)
         # frames whose cells are the maxima's candidates (recent, or recent_time)
-        self._recent = p.recent
-        if p.frame_period > 0:
-            self._recent = _recent_frames(p, p.frame_period)
+        self._recent = _recent_frames(p, p.frame_period) if p.frame_period > 0 else p.recent
         # per frame in the window: its distinct cells and all its points' cells, sorted
         self._frames: deque[tuple[IntArray, IntArray]] = deque()
         self._keys: IntArray = np.zeros(0, np.int64)

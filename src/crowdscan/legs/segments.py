@@ -104,8 +104,6 @@ class ScanSegments:
         Mean of the segment's points.
     width : (S,) ndarray
         Distance of its first and last point.
-    in_front : (S,) ndarray of bool
-        Nearer to its scanner than the returns on both sides (or no return there).
     front_sides : (S,) ndarray of int64
         On how many of its two sides it is in front (0, 1, 2).
     flush : (S,) ndarray of bool
@@ -117,9 +115,14 @@ class ScanSegments:
     size: IntArray
     centre: FloatArray
     width: FloatArray
-    in_front: BoolArray
     front_sides: IntArray
     flush: BoolArray
+
+    @property
+    def in_front(self) -> BoolArray:
+        """(S,) nearer to its scanner than the returns on both sides (or no return there)."""
+        out: BoolArray = self.front_sides == 2
+        return out
 
 
 def segment_points(points: Points, origins: FloatArray, params: SegmentsParams) -> ScanSegments:
@@ -137,8 +140,7 @@ def segment_points(points: Points, origins: FloatArray, params: SegmentsParams) 
     n = xy.shape[0]
     if n == 0:
         z = np.zeros(0, np.int64)
-        no = np.zeros(0, bool)
-        return ScanSegments(z, z, z, np.zeros((0, 2)), np.zeros(0), no, z, no)
+        return ScanSegments(z, z, z, np.zeros((0, 2)), np.zeros(0), z, np.zeros(0, bool))
     step = np.hypot(*np.diff(xy, axis=0).T)
     cut = (step > params.jump) | (np.diff(beam) > params.max_beam_gap) | (np.diff(sc) != 0)
     start = np.concatenate([[0], np.flatnonzero(cut) + 1]).astype(np.int64)
@@ -165,8 +167,8 @@ def segment_points(points: Points, origins: FloatArray, params: SegmentsParams) 
     ahead[1, next_ok] = dist[next_i[next_ok]] - seg_range[next_ok]
     front = ahead > m
     flush = np.abs(ahead) <= m
-    return ScanSegments(start, end, size, centre, width, front[0] & front[1],
-                        front.sum(axis=0).astype(np.int64), flush[0] | flush[1])
+    return ScanSegments(start, end, size, centre, width, front.sum(axis=0).astype(np.int64),
+                        flush[0] | flush[1])
 
 
 def _behind_surface(seg: ScanSegments, points: Points, origins: FloatArray,

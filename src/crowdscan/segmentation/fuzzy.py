@@ -140,15 +140,16 @@ class FuzzyParams:
               f"occlusion_margin = {self.occlusion_margin} must be >= 0")
 
 
-def spline_sigmoid(x: ArrayLike, alpha: float, delta: float) -> FloatArray:
+def spline_sigmoid(x: ArrayLike, alpha: float | FloatArray,
+                   delta: float | FloatArray) -> FloatArray:
     """The quadratic spline sigmoid ``S(x; α, δ)``.
 
     Parameters
     ----------
     x : (...) array_like
-    alpha : float
-        Inflection point, ``S(α) = 0.5``.
-    delta : float
+    alpha : float or ndarray
+        Inflection point, ``S(α) = 0.5`` (an array: one per element of ``x``).
+    delta : float or ndarray
         Half-width (``> 0``): ``S = 0`` below ``α − δ`` and ``1`` above ``α + δ``.
 
     Returns
@@ -220,10 +221,10 @@ def node_size_probability(width: FloatArray, mean_range: FloatArray, partial: Bo
     b = mean_range[partial] * math.tan(resolution)
     low = np.minimum(params.l_min, params.partial_beams * b)
     half = np.minimum(params.delta_l, b)
-    t = np.clip((width[partial] - low + half) / (2.0 * half), 0.0, 1.0)
-    lower = np.where(t <= 0.5, 2.0 * t * t, 1.0 - 2.0 * (1.0 - t) ** 2)
+    w = width[partial]
     out = pp.copy()
-    out[partial] = lower * (1.0 - spline_sigmoid(width[partial], params.l_max, params.delta_l))
+    out[partial] = spline_sigmoid(w, low, half) * (1.0 - spline_sigmoid(w, params.l_max,
+                                                                      params.delta_l))
     return out
 
 
@@ -243,7 +244,7 @@ def hidden_ends(scan_ranges: FloatArray, beams: IntArray, ranges: FloatArray, st
             nb = beams + sign * k
             outside = (nb < 0) | (nb >= n)
             near = scan_ranges[np.clip(nb, 0, n - 1)] < ranges - margin
-            out[:, side] |= outside | (near & ~outside)
+            out[:, side] |= outside | near
     return out
 
 
@@ -442,6 +443,13 @@ def empty_segmentation(method: str, scanner_index: int, stamp_ns: int) -> ScanSe
                             ei, e, e, 0.0)
 
 
+def node_mean_ranges(ranges: FloatArray, start: IntArray, stop: IntArray) -> FloatArray:
+    """Mean range ``r̄(p)`` of every node's returns ``[start, stop)``, at once."""
+    csum = np.concatenate(([0.0], np.cumsum(ranges)))
+    out: FloatArray = (csum[stop] - csum[start]) / (stop - start)
+    return out
+
+
 def node_widths(ranges: FloatArray, angles: FloatArray, start: IntArray, stop: IntArray,
                 resolution: float, beam_width: bool) -> FloatArray:
     """Width ``w(p) = r̄(p) · tan(δφ(p))`` of every node, at once.
@@ -463,8 +471,7 @@ def node_widths(ranges: FloatArray, angles: FloatArray, start: IntArray, stop: I
     -----
     SPEC §3.5 (the transcription of [R] eq. 17 garbled ``tan`` into ``arctan``).
     """
-    csum = np.concatenate(([0.0], np.cumsum(ranges)))
-    mean_r = (csum[stop] - csum[start]) / (stop - start)
+    mean_r = node_mean_ranges(ranges, start, stop)
     dphi = np.abs(angles[stop - 1] - angles[start]) + (resolution if beam_width else 0.0)
     out: FloatArray = mean_r * np.tan(np.minimum(dphi, 0.5 * np.pi - 1e-6))
     return out
@@ -617,8 +624,7 @@ def fuzzy_segmentation(ranges: ArrayLike, angles: ArrayLike, resolution: float,
     p_count = None
     if hidden is not None and params.partial_view:
         h = np.asarray(hidden, dtype=bool).reshape(L, 2)
-        csum = np.concatenate(([0.0], np.cumsum(r)))
-        seen = node_size_probability(width, (csum[stop] - csum[start]) / (stop - start),
+        seen = node_size_probability(width, node_mean_ranges(r, start, stop),
                                      h[start, 0] | h[stop - 1, 1], resolution, params)
         if not np.array_equal(seen, pp):
             p_count, prob, pp = read_only(prob), seen * p_cv, seen

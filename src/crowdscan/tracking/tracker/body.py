@@ -121,9 +121,8 @@ class BodyCentre:
             owner = group[owner]
         pts = xy.compress(ok, axis=0)
         cnt = np.bincount(owner, minlength=n)
-        rows = (cnt >= p.body_min_points).nonzero()[0]
-        if group is not None:   # every member of a group measured at its centroid
-            rows = np.flatnonzero(cnt[group] >= p.body_min_points)
+        # every member of a group is measured at the group's centroid
+        rows = np.flatnonzero((cnt if group is None else cnt[group]) >= p.body_min_points)
         if rows.size == 0:
             return
         centre = centroids(owner, pts, cnt, rows if group is None else group[rows])
